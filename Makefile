@@ -1,0 +1,141 @@
+# ptcal - build, test, install.
+#
+#   make                 libptcal.a, libptcal.so (versioned) and the ptcal CLI (build/double)
+#   make REAL=float      the same with the float core (build/float)
+#   make test            every test: double, float, ASan+UBSan, CLI, core checks
+#   make cross CROSS_COMPILE=arm-none-eabi-   the core alone for Cortex-M4F
+#   make install PREFIX=/usr/local DESTDIR=   headers, libraries, ptcal.pc, CLI
+#   make bench           host benchmarks against OpenCV (needs libopencv-dev)
+
+REAL ?= double
+ifeq ($(REAL),float)
+  REALDEF := -DPTCAL_REAL_FLOAT=1
+else ifeq ($(REAL),double)
+  REALDEF :=
+else
+  $(error REAL must be double or float)
+endif
+
+VERSION := 0.1.0
+SOVER   := 0
+PREFIX  ?= /usr/local
+DESTDIR ?=
+
+CC      ?= cc
+OPT     ?= -O2
+SAN     ?=
+B       ?= build/$(REAL)$(if $(SAN),-san)
+WARN    := -Wall -Wextra -Werror
+CORE_CFLAGS := -std=c99 $(WARN) $(OPT) $(REALDEF) -Iinclude -fPIC $(SAN)
+HOST_CFLAGS := -std=c11 $(WARN) $(OPT) $(REALDEF) -Iinclude -Ihost -D_POSIX_C_SOURCE=200809L $(SAN)
+LDLIBS  := -lm
+
+CORE_SRC := $(wildcard src/*.c)
+CORE_OBJ := $(patsubst src/%.c,$(B)/core/%.o,$(CORE_SRC))
+CLI_SRC  := $(wildcard host/cli/*.c)
+CLI_OBJ  := $(patsubst host/cli/%.c,$(B)/cli/%.o,$(CLI_SRC))
+HDRS     := $(wildcard include/ptcal/*.h) src/internal.h
+
+TESTS    := test_linalg test_calib
+TEST_BIN := $(addprefix $(B)/tests/,$(TESTS))
+PY       := /usr/bin/python3
+
+.PHONY: all lib cli test test-one test-cli check cross install uninstall bench clean deps
+
+all: lib cli
+
+lib: $(B)/libptcal.a $(B)/libptcal.so.$(VERSION)
+cli: $(B)/ptcal
+
+$(B)/core/%.o: src/%.c $(HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CORE_CFLAGS) -c $< -o $@
+
+$(B)/libptcal.a: $(CORE_OBJ)
+	rm -f $@
+	ar rcs $@ $^
+
+$(B)/libptcal.so.$(VERSION): $(CORE_OBJ)
+	$(CC) -shared -Wl,-soname,libptcal.so.$(SOVER) $(SAN) -o $@ $^ $(LDLIBS)
+	ln -sf libptcal.so.$(VERSION) $(B)/libptcal.so.$(SOVER)
+	ln -sf libptcal.so.$(SOVER) $(B)/libptcal.so
+
+$(B)/cli/%.o: host/cli/%.c $(HDRS) $(wildcard host/cli/*.h)
+	@mkdir -p $(dir $@)
+	$(CC) $(HOST_CFLAGS) -c $< -o $@
+
+$(B)/ptcal: $(CLI_OBJ) $(B)/libptcal.a
+	$(CC) $(SAN) -o $@ $(CLI_OBJ) $(B)/libptcal.a $(LDLIBS)
+
+$(B)/tests/%: tests/%.c tests/testutil.h $(B)/libptcal.a
+	@mkdir -p $(dir $@)
+	$(CC) $(HOST_CFLAGS) -Itests -o $@ $< $(B)/libptcal.a -lcmocka $(LDLIBS)
+
+# One configuration's unit tests.
+test-one: $(TEST_BIN)
+	@set -e; for t in $(TEST_BIN); do echo "== $$t"; $$t; done
+
+# CLI tests against one configuration's binary.
+test-cli: $(B)/ptcal
+	$(PY) tests/test_cli.py $(B)/ptcal
+
+test:
+	$(MAKE) --no-print-directory REAL=double test-one test-cli
+	$(MAKE) --no-print-directory REAL=float test-one test-cli
+	$(MAKE) --no-print-directory REAL=double OPT="-O1 -g" \
+	    SAN="-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer" test-one test-cli
+	$(MAKE) --no-print-directory check
+
+# The core must not allocate or do I/O; report the Cortex-M4F footprint.
+FORBIDDEN := malloc|calloc|realloc|free|printf|fprintf|sprintf|snprintf|vprintf|puts|putchar|fopen|fclose|fread|fwrite|fputs|fgets|stdout|stderr|exit|abort
+check: lib
+	@bad=$$(nm -u $(CORE_OBJ) | awk '{print $$NF}' | grep -Ew '$(FORBIDDEN)' | sort -u | tr '\n' ' '); \
+	if [ -n "$$bad" ]; then echo "check: core references forbidden symbols: $$bad"; exit 1; fi; \
+	extra=$$(nm -u $(CORE_OBJ) | awk '{print $$NF}' | sort -u | grep -Ev '^(sqrtf?|fabsf?|atan2f?|cosf?|sinf?|cbrtf?|hypotf?|acosf?|memcpy|memset|__.*)$$' | tr '\n' ' '); \
+	if [ -n "$$extra" ]; then echo "check: core references symbols outside libm: $$extra"; exit 1; fi; \
+	echo "check: core references no heap, stdio or non-libm symbols"
+	@if command -v arm-none-eabi-gcc >/dev/null; then \
+	    $(MAKE) --no-print-directory cross REAL=float CROSS_COMPILE=arm-none-eabi- ; \
+	    $(MAKE) --no-print-directory cross REAL=double CROSS_COMPILE=arm-none-eabi- ; \
+	else echo "check: arm-none-eabi-gcc not found, Cortex-M build skipped"; fi
+
+# Core alone for a Cortex-M4F, with per-function stack usage and call graph.
+CROSS_COMPILE ?= arm-none-eabi-
+XB := build/cross-$(REAL)
+MCU_FLAGS := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -Os
+XCFLAGS := -std=c99 $(WARN) $(MCU_FLAGS) $(REALDEF) -Iinclude -ffunction-sections -fdata-sections \
+           -fstack-usage -fcallgraph-info=su
+XOBJ := $(patsubst src/%.c,$(XB)/%.o,$(CORE_SRC))
+$(XB)/%.o: src/%.c $(HDRS)
+	@mkdir -p $(XB)
+	cd $(XB) && $(CROSS_COMPILE)gcc $(patsubst -Iinclude,-I$(CURDIR)/include,$(XCFLAGS)) -c $(CURDIR)/$< -o $(notdir $@)
+$(XB)/libptcal.a: $(XOBJ)
+	rm -f $@
+	$(CROSS_COMPILE)ar rcs $@ $^
+cross: $(XB)/libptcal.a
+	@$(CROSS_COMPILE)size -t $(XOBJ) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): core .text %d bytes (%.1f KiB), .data %d, .bss %d\n", $$1, $$1/1024, $$2, $$3}'
+	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_calibrate --label "$(REAL)"
+
+install: all
+	install -d $(DESTDIR)$(PREFIX)/include/ptcal $(DESTDIR)$(PREFIX)/lib/pkgconfig $(DESTDIR)$(PREFIX)/bin
+	install -m 644 include/ptcal/*.h $(DESTDIR)$(PREFIX)/include/ptcal/
+	install -m 644 $(B)/libptcal.a $(DESTDIR)$(PREFIX)/lib/
+	install -m 755 $(B)/libptcal.so.$(VERSION) $(DESTDIR)$(PREFIX)/lib/
+	ln -sf libptcal.so.$(VERSION) $(DESTDIR)$(PREFIX)/lib/libptcal.so.$(SOVER)
+	ln -sf libptcal.so.$(SOVER) $(DESTDIR)$(PREFIX)/lib/libptcal.so
+	install -m 755 $(B)/ptcal $(DESTDIR)$(PREFIX)/bin/
+	sed -e 's|@PREFIX@|$(PREFIX)|g' -e 's|@VERSION@|$(VERSION)|g' \
+	    -e 's|@CFLAGS@|$(REALDEF)|g' host/ptcal.pc.in > $(DESTDIR)$(PREFIX)/lib/pkgconfig/ptcal.pc
+
+uninstall:
+	rm -rf $(DESTDIR)$(PREFIX)/include/ptcal
+	rm -f $(DESTDIR)$(PREFIX)/lib/libptcal.* $(DESTDIR)$(PREFIX)/lib/pkgconfig/ptcal.pc $(DESTDIR)$(PREFIX)/bin/ptcal
+
+bench: lib
+	$(MAKE) --no-print-directory -C host/bench ROOT=$(CURDIR) B=$(CURDIR)/$(B)
+
+deps:
+	sh host/install-deps.sh
+
+clean:
+	rm -rf build

@@ -1,0 +1,90 @@
+/*
+ * ptcal/types.h - the scalar type, status codes and small value types.
+ *
+ * The core is built for one real type: `double` by default, `float` when the
+ * library and everything that includes this header is compiled with
+ * -DPTCAL_REAL_FLOAT=1 (the Makefile's `REAL=float`).  Mixing the two in one
+ * program is an ABI error; ptcal_real_size() lets a program check at run time.
+ */
+#ifndef PTCAL_TYPES_H
+#define PTCAL_TYPES_H
+
+#include <stddef.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#if defined(PTCAL_REAL_FLOAT) && PTCAL_REAL_FLOAT
+typedef float ptcal_real;
+#define PTCAL_REAL_EPSILON 1.1920929e-7f
+#else
+typedef double ptcal_real;
+#define PTCAL_REAL_EPSILON 2.220446049250313e-16
+#endif
+
+/* A complex number of the real type (no <complex.h>: not every embedded
+ * libc ships it, and the layout is fixed here). */
+typedef struct ptcal_complex {
+    ptcal_real re;
+    ptcal_real im;
+} ptcal_complex;
+
+/*
+ * Status codes.  Every function of the library that can fail returns one;
+ * PTCAL_OK is 0 and every error is negative.  When a function returns an
+ * error it has written nothing to its output arguments unless its
+ * documentation says otherwise.
+ */
+typedef enum ptcal_status {
+    PTCAL_OK = 0,
+    /* A pointer was NULL, a count or option was out of range. */
+    PTCAL_ERR_ARG = -1,
+    /* An input number was NaN or infinite. */
+    PTCAL_ERR_NONFINITE = -2,
+    /* A matrix that must be invertible is singular (for a homography:
+     * det H = 0, or so close to it that H carries no rotation). */
+    PTCAL_ERR_SINGULAR = -3,
+    /* A homography is not conjugate to a rotation: after scaling to
+     * det = 1 its eigenvalues are not {1, e^{+-i theta}} within tolerance. */
+    PTCAL_ERR_NOT_ROTATION = -4,
+    /* A homography's rotation angle is below the minimum angle: the camera
+     * did not move (enough) and the homography fixes nothing. */
+    PTCAL_ERR_STATIONARY = -5,
+    /* All rotations are about one axis, and the chosen constraints do not
+     * make K observable from that motion. */
+    PTCAL_ERR_ONE_AXIS = -6,
+    /* The equations have no unique solution (a null space of dimension > 1,
+     * or a rank-deficient least-squares problem). */
+    PTCAL_ERR_DEGENERATE = -7,
+    /* The solution is not a camera: C = K K^T is not positive definite, or a
+     * focal length came out non-positive. */
+    PTCAL_ERR_NOT_POSDEF = -8,
+    /* An iterative routine did not converge within its iteration limit. */
+    PTCAL_ERR_NO_CONVERGENCE = -9,
+    /* A known-axis method (formula, Algorithm I) was given a homography
+     * whose rotation is not about the stated camera axis. */
+    PTCAL_ERR_AXIS = -10,
+    /* More homographies than PTCAL_MAX_HOMOGRAPHIES. */
+    PTCAL_ERR_CAPACITY = -11
+} ptcal_status;
+
+/* A short English description of a status ("ok", "invalid argument", ...).
+ * Never NULL; unknown codes give "unknown status". */
+const char *ptcal_strerror(int status);
+
+/* sizeof(ptcal_real) the library was built with (4 or 8). */
+size_t ptcal_real_size(void);
+
+/* The library's version, "MAJOR.MINOR.PATCH". */
+const char *ptcal_version(void);
+
+#define PTCAL_VERSION_MAJOR 0
+#define PTCAL_VERSION_MINOR 1
+#define PTCAL_VERSION_PATCH 0
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* PTCAL_TYPES_H */

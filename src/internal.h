@@ -1,0 +1,106 @@
+/* Internal helpers of the ptcal core: math-function selection for the real
+ * type and small constants.  Not installed. */
+#ifndef PTCAL_INTERNAL_H
+#define PTCAL_INTERNAL_H
+
+#include <math.h>
+#include "ptcal/ptcal.h"
+
+#if defined(PTCAL_REAL_FLOAT) && PTCAL_REAL_FLOAT
+#define R_(x) (x##f)
+#define RSQRT sqrtf
+#define RFABS fabsf
+#define RATAN2 atan2f
+#define RCOS cosf
+#define RSIN sinf
+#define RCBRT cbrtf
+#define RHYPOT hypotf
+#define RACOS acosf
+#define RTINY 1e-30f
+#else
+#define R_(x) (x)
+#define RSQRT sqrt
+#define RFABS fabs
+#define RATAN2 atan2
+#define RCOS cos
+#define RSIN sin
+#define RCBRT cbrt
+#define RHYPOT hypot
+#define RACOS acos
+#define RTINY 1e-290
+#endif
+
+#define RPI R_(3.14159265358979323846)
+
+static inline int ptcal_isfinite_r(ptcal_real x)
+{
+    /* x - x is NaN for inf and NaN; comparison with itself is false for NaN. */
+    ptcal_real d = x - x;
+    return d == d;
+}
+
+static inline ptcal_real ptcal_sq(ptcal_real x) { return x * x; }
+
+/* Product of the row norms: the largest |det| a matrix with these rows can
+ * have (Hadamard), the scale a determinant is judged against. */
+ptcal_real ptcal__hadamard(const ptcal_real a[9]);
+
+/* ---- internal calibration plumbing shared by the method files ---- */
+
+/* Normalising similarity N = [[1/s,0,-cx/s],[0,1/s,-cy/s],[0,0,1]]. */
+typedef struct ptcal_norm {
+    ptcal_real cx, cy, s;
+} ptcal_norm;
+
+/* One homography prepared for the solvers: normalised (N H N^-1), scaled to
+ * det 1, with its eigen-structure. */
+typedef struct ptcal_prep {
+    ptcal_real p[9];     /* N H N^{-1} / cbrt(det) */
+    ptcal_real angle;    /* >= 0 */
+    ptcal_real t3[3];    /* unit real eigenvector (fixed axis, image of K n) */
+    ptcal_complex f[3];  /* unit eigenvector for e^{-i theta} */
+} ptcal_prep;
+
+/* Which symmetric unknown the linear methods solve for and its basis. */
+typedef struct ptcal_symbasis {
+    int use_omega;       /* 0: C = K K^T (DIAC); 1: omega = C^{-1} (IAC) */
+    int m;               /* number of basis matrices */
+    ptcal_real b[6][9];  /* basis matrices */
+} ptcal_symbasis;
+
+int ptcal__prepare(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_options *opt,
+                   ptcal_prep *out);
+
+/* The homographies as the solvers see them: prepared one at a time, on
+ * demand, so no method keeps an array of N prepared homographies (stack use
+ * does not grow with N). */
+typedef struct ptcal_src {
+    const ptcal_real (*h)[9];
+    int n;
+    ptcal_norm nm;
+    const ptcal_options *opt;
+} ptcal_src;
+
+static inline int ptcal__get(const ptcal_src *src, int i, ptcal_prep *out)
+{
+    return ptcal__prepare(src->h[i], &src->nm, src->opt, out);
+}
+
+/* Centre 0 and a scale ~ f from the homographies themselves. */
+void ptcal__scale_guess(const ptcal_real (*h)[9], int n, ptcal_norm *nm);
+void ptcal__symbasis(unsigned constraints, ptcal_symbasis *sb);
+int ptcal__k_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, unsigned constraints,
+                      ptcal_real k[9]);
+int ptcal__hartley(const ptcal_src *src, unsigned constraints, ptcal_real k[9]);
+int ptcal__alg2(const ptcal_src *src, unsigned constraints, ptcal_real k[9]);
+int ptcal__known_axis(const ptcal_src *src, int use_alg1, unsigned constraints, ptcal_real k[9]);
+ptcal_axis ptcal__nearest_axis(const ptcal_real t3[3]);
+int ptcal__axis_family(const ptcal_real p[9], ptcal_real angle, ptcal_axis axis, int use_alg1,
+                       ptcal_real k1[9], ptcal_real *theta);
+/* Map from the free intrinsics y (m of them) to k = (fx, fy, s, cx, cy):
+ * k = B y.  Returns m; *ifx, *ify the indices of fx and fy in y. */
+int ptcal__kmap(unsigned constraints, ptcal_real B[5][5], int *ifx, int *ify);
+/* Smallest singular-value gap ratio accepted as "unique" null space. */
+ptcal_real ptcal__gap_tol(void);
+
+#endif

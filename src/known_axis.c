@@ -1,0 +1,361 @@
+/*
+ * Rotations about known camera axes: the closed forms of Props 1-3 (as
+ * corrected in the errata), Algorithm I's constrained least squares
+ * (section 3.5), and the combination of the per-axis families into K.
+ *
+ * Families (K1 is the family's representative):
+ *   Z (roll): K = K1 diag(a, a, 1), K1 with ku = 1;
+ *   Y (pan):  K = K1 diag(1, a, 1), K1 with kv = 1;
+ *   X (tilt): K = K1 diag(a, 1, 1), K1 with ku = 1.
+ * The sign of theta is the one that makes the family's focal positive:
+ * sign(p21) for Z, -sign(p31) for Y, sign(p32) for X.
+ */
+#include "internal.h"
+
+static void axis_rotation(ptcal_axis axis, ptcal_real co, ptcal_real si, ptcal_real r[9])
+{
+    ptcal_mat3_identity(r);
+    switch (axis) {
+    case PTCAL_AXIS_Z:
+        r[0] = co; r[1] = -si; r[3] = si; r[4] = co;
+        break;
+    case PTCAL_AXIS_Y:
+        r[0] = co; r[2] = si; r[6] = -si; r[8] = co;
+        break;
+    default: /* X */
+        r[4] = co; r[5] = -si; r[7] = si; r[8] = co;
+        break;
+    }
+}
+
+/* K1 of the family from the 4 free numbers x = (focal, s, pu, pv). */
+static void k1_from_x(ptcal_axis axis, const ptcal_real x[4], ptcal_real k[9])
+{
+    ptcal_mat3_identity(k);
+    if (axis == PTCAL_AXIS_Y)
+        k[0] = x[0]; /* ku; kv = 1 */
+    else
+        k[4] = x[0]; /* kv; ku = 1 */
+    k[1] = x[1];
+    k[2] = x[2];
+    k[5] = x[3];
+}
+
+int ptcal__axis_family(const ptcal_real p[9], ptcal_real angle, ptcal_axis axis, int use_alg1,
+                       ptcal_real k1[9], ptcal_real *theta)
+{
+    ptcal_real sgn;
+    switch (axis) {
+    case PTCAL_AXIS_Z: sgn = p[3] >= 0 ? 1 : -1; break;
+    case PTCAL_AXIS_Y: sgn = p[6] <= 0 ? 1 : -1; break;
+    case PTCAL_AXIS_X: sgn = p[7] >= 0 ? 1 : -1; break;
+    default: return PTCAL_ERR_ARG;
+    }
+    const ptcal_real th = sgn * angle;
+    const ptcal_real co = RCOS(th), si = RSIN(th);
+    const ptcal_real sh = RSIN(R_(0.5) * th);
+    const ptcal_real d = R_(4.0) * sh * sh; /* 2 (1 - cos) */
+    ptcal_real x[4];
+    if (!use_alg1) {
+        /* closed forms, p scaled to det 1 */
+        switch (axis) {
+        case PTCAL_AXIS_Z:
+            x[0] = p[3] / si;
+            x[1] = (p[0] - co) / si;
+            x[2] = (p[2] * (R_(1.0) - p[4]) + p[1] * p[5]) / d;
+            x[3] = (p[3] * p[2] + (R_(1.0) - p[0]) * p[5]) / d;
+            break;
+        case PTCAL_AXIS_Y:
+            x[0] = -si / p[6];
+            x[1] = -p[7] / p[6];
+            x[2] = (p[0] - co) / p[6];
+            x[3] = p[3] / p[6];
+            break;
+        default:
+            x[0] = si / p[7];
+            x[3] = (co - p[8]) / p[7];
+            x[1] = -(R_(1.0) + co) * ((R_(1.0) - p[8]) * p[1] + p[2] * p[7]) / (R_(2.0) * si * p[7]);
+            x[2] = ((R_(1.0) + p[8]) * p[1] - p[2] * p[7]) / (R_(2.0) * p[7]);
+            break;
+        }
+    } else {
+        /* Algorithm I: min ||P K1 - K1 R|| over the 4 free numbers with the
+         * focal > 0.  The residual is affine in x: probe it. */
+        ptcal_real r[9];
+        axis_rotation(axis, co, si, r);
+        ptcal_real base[9], cols[4][9];
+        for (int j = -1; j < 4; j++) {
+            ptcal_real xx[4] = {0, 0, 0, 0}, kk[9], a[9], b[9];
+            if (j >= 0)
+                xx[j] = 1;
+            k1_from_x(axis, xx, kk);
+            ptcal_mat3_mul(p, kk, a);
+            ptcal_mat3_mul(kk, r, b);
+            for (int q = 0; q < 9; q++) {
+                ptcal_real v = a[q] - b[q];
+                if (j < 0)
+                    base[q] = v;
+                else
+                    cols[j][q] = v - base[q];
+            }
+        }
+        ptcal_lsq ls;
+        ptcal_lsq_init(&ls, 4);
+        for (int q = 0; q < 9; q++) {
+            ptcal_real row[4] = {cols[0][q], cols[1][q], cols[2][q], cols[3][q]};
+            int st = ptcal_lsq_add(&ls, row, -base[q], 1);
+            if (st != PTCAL_OK)
+                return st;
+        }
+        ptcal_real lower[4] = {R_(1e-6), 0, 0, 0};
+        unsigned act = 0;
+        int st = ptcal_lsq_solve(&ls, 1u, lower, 0, x, 0, &act);
+        if (st != PTCAL_OK)
+            return st;
+        if (act)
+            return PTCAL_ERR_NOT_POSDEF;
+    }
+    for (int j = 0; j < 4; j++)
+        if (!ptcal_isfinite_r(x[j]))
+            return PTCAL_ERR_AXIS;
+    if (!(x[0] > 0))
+        return PTCAL_ERR_NOT_POSDEF;
+    k1_from_x(axis, x, k1);
+    if (theta)
+        *theta = th;
+    return PTCAL_OK;
+}
+
+/* Does the homography's structure fit rotation about this camera axis?
+ * X: t3 ~ (1,0,0); Y: t3 ~ (s, fy, 0); Z: p31 = p32 = 0. */
+static int axis_fits(const ptcal_prep *p, ptcal_axis axis, ptcal_real tol)
+{
+    switch (axis) {
+    case PTCAL_AXIS_X: return RFABS(p->t3[1]) <= tol && RFABS(p->t3[2]) <= tol;
+    case PTCAL_AXIS_Y: return RFABS(p->t3[2]) <= tol;
+    default: {
+        ptcal_real s = RSIN(p->angle);
+        return RFABS(p->p[6]) <= tol * s && RFABS(p->p[7]) <= tol * s;
+    }
+    }
+}
+
+/* Columns of K that the family's free parameter scales (bit c = column c). */
+static unsigned family_cols(ptcal_axis axis)
+{
+    return axis == PTCAL_AXIS_Z ? 3u : axis == PTCAL_AXIS_Y ? 2u : 1u;
+}
+
+/* Algorithm I step 3 for two families a, b:
+ *   min over lambda, alpha, beta > 0 of || Ka D_a(alpha) - lambda Kb D_b(beta) ||_F,
+ * linear in (alpha, lambda, mu = lambda beta).  Step 4: the two members are
+ * averaged and scaled to K33 = 1. */
+static int combine_two(const ptcal_real ka[9], ptcal_axis aa, const ptcal_real kb[9], ptcal_axis ab,
+                       ptcal_real k[9])
+{
+    const unsigned fa = family_cols(aa), fb = family_cols(ab);
+    ptcal_lsq ls;
+    ptcal_lsq_init(&ls, 3);
+    for (int r = 0; r < 3; r++)
+        for (int c = r; c < 3; c++) {
+            ptcal_real va = ka[3 * r + c], vb = kb[3 * r + c];
+            ptcal_real row[3] = {0, 0, 0}, rhs = 0;
+            if (fa & (1u << c))
+                row[0] = va;
+            else
+                rhs = -va;
+            if (fb & (1u << c))
+                row[2] = -vb;
+            else
+                row[1] = -vb;
+            int st = ptcal_lsq_add(&ls, row, rhs, 1);
+            if (st != PTCAL_OK)
+                return st;
+        }
+    ptcal_real x[3], lower[3] = {R_(1e-6), R_(1e-6), R_(1e-6)};
+    unsigned act = 0;
+    int st = ptcal_lsq_solve(&ls, 7u, lower, 0, x, 0, &act);
+    if (st != PTCAL_OK)
+        return st;
+    if (act)
+        return PTCAL_ERR_NOT_POSDEF;
+    const ptcal_real alpha = x[0], lambda = x[1], beta = x[2] / x[1];
+    for (int r = 0; r < 3; r++)
+        for (int c = 0; c < 3; c++) {
+            ptcal_real a = ka[3 * r + c] * ((fa & (1u << c)) ? alpha : 1);
+            ptcal_real b = lambda * kb[3 * r + c] * ((fb & (1u << c)) ? beta : 1);
+            k[3 * r + c] = R_(0.5) * (a + b);
+        }
+    for (int i = 0; i < 9; i++)
+        k[i] /= k[8];
+    k[3] = k[6] = k[7] = 0;
+    return PTCAL_OK;
+}
+
+int ptcal__kmap(unsigned constraints, ptcal_real B[5][5], int *ifx, int *ify)
+{
+    const int pp = (constraints & PTCAL_KNOWN_PP) != 0;
+    const int sq = (constraints & PTCAL_SQUARE_PIXEL) != 0;
+    const int zs = sq || (constraints & PTCAL_ZERO_SKEW) != 0;
+    for (int i = 0; i < 5; i++)
+        for (int j = 0; j < 5; j++)
+            B[i][j] = 0;
+    int m = 0;
+    *ifx = m;
+    B[0][m++] = 1;
+    if (sq) {
+        B[1][*ifx] = 1;
+        *ify = *ifx;
+    } else {
+        *ify = m;
+        B[1][m++] = 1;
+    }
+    if (!zs)
+        B[2][m++] = 1;
+    if (!pp) {
+        B[3][m++] = 1;
+        B[4][m++] = 1;
+    }
+    return m;
+}
+
+/* Prepare homography i, choose its axis, check it fits, and compute its
+ * family representative K1. */
+static int get_family(const ptcal_src *src, int i, int use_alg1, ptcal_axis *axis, ptcal_real k1[9])
+{
+    ptcal_prep p;
+    int st = ptcal__get(src, i, &p);
+    if (st != PTCAL_OK)
+        return st;
+    const ptcal_axis *axes = src->opt->axes;
+    ptcal_axis ax = (axes && axes[i] != PTCAL_AXIS_AUTO) ? axes[i] : ptcal__nearest_axis(p.t3);
+    if (ax != PTCAL_AXIS_X && ax != PTCAL_AXIS_Y && ax != PTCAL_AXIS_Z)
+        return PTCAL_ERR_ARG;
+    if (!axis_fits(&p, ax, src->opt->axis_tol))
+        return PTCAL_ERR_AXIS;
+    *axis = ax;
+    return ptcal__axis_family(p.p, p.angle, ax, use_alg1, k1, 0);
+}
+
+/* N families (or constraints): each family fixes 4 linear equations on
+ * k = (fx, fy, s, cx, cy); the constraints substitute unknowns away. */
+static int combine_many(const ptcal_src *src, int use_alg1, unsigned constraints, ptcal_real k[9])
+{
+    ptcal_real B[5][5];
+    int ifx, ify;
+    const int m = ptcal__kmap(constraints, B, &ifx, &ify);
+    ptcal_lsq ls;
+    ptcal_lsq_init(&ls, m);
+    for (int i = 0; i < src->n; i++) {
+        ptcal_real q[9];
+        ptcal_axis ax;
+        int st = get_family(src, i, use_alg1, &ax, q);
+        if (st != PTCAL_OK)
+            return st;
+        ptcal_real eq[4][5] = {{0}}, rhs[4];
+        /* rows on (fx, fy, s, cx, cy) */
+        eq[0][3] = 1; rhs[0] = q[2];
+        eq[1][4] = 1; rhs[1] = q[5];
+        switch (ax) {
+        case PTCAL_AXIS_Z:
+            eq[2][2] = 1; eq[2][0] = -q[1]; rhs[2] = 0;
+            eq[3][1] = 1; eq[3][0] = -q[4]; rhs[3] = 0;
+            break;
+        case PTCAL_AXIS_Y:
+            eq[2][0] = 1; rhs[2] = q[0];
+            eq[3][2] = 1; eq[3][1] = -q[1]; rhs[3] = 0;
+            break;
+        default:
+            eq[2][1] = 1; rhs[2] = q[4];
+            eq[3][2] = 1; rhs[3] = q[1];
+            break;
+        }
+        for (int e = 0; e < 4; e++) {
+            ptcal_real row[5] = {0};
+            for (int j = 0; j < m; j++)
+                for (int c = 0; c < 5; c++)
+                    row[j] += eq[e][c] * B[c][j];
+            st = ptcal_lsq_add(&ls, row, rhs[e], 1);
+            if (st != PTCAL_OK)
+                return st;
+        }
+    }
+    ptcal_real y[5], lower[5] = {0};
+    lower[ifx] = R_(1e-6);
+    lower[ify] = R_(1e-6);
+    unsigned act = 0;
+    int st = ptcal_lsq_solve(&ls, (1u << ifx) | (1u << ify), lower, 0, y, 0, &act);
+    if (st != PTCAL_OK)
+        return st;
+    if (act)
+        return PTCAL_ERR_NOT_POSDEF;
+    ptcal_real kf[5];
+    for (int c = 0; c < 5; c++) {
+        kf[c] = 0;
+        for (int j = 0; j < m; j++)
+            kf[c] += B[c][j] * y[j];
+    }
+    ptcal_real out[9] = {kf[0], kf[2], kf[3], 0, kf[1], kf[4], 0, 0, 1};
+    for (int i = 0; i < 9; i++)
+        k[i] = out[i];
+    return PTCAL_OK;
+}
+
+int ptcal__known_axis(const ptcal_src *src, int use_alg1, unsigned constraints, ptcal_real k[9])
+{
+    ptcal_real k1[2][9];
+    ptcal_axis ax[2] = {PTCAL_AXIS_AUTO, PTCAL_AXIS_AUTO};
+    unsigned seen = 0;
+    for (int i = 0; i < src->n; i++) {
+        ptcal_real q[9];
+        ptcal_axis a;
+        int st = get_family(src, i, use_alg1, &a, q);
+        if (st != PTCAL_OK)
+            return st;
+        if (i < 2) {
+            ax[i] = a;
+            for (int j = 0; j < 9; j++)
+                k1[i][j] = q[j];
+        }
+        seen |= 1u << a;
+    }
+    const int one_axis = (seen & (seen - 1u)) == 0;
+    if (src->n == 2 && constraints == 0 && !one_axis)
+        return combine_two(k1[0], ax[0], k1[1], ax[1], k);
+    if (one_axis && !(constraints & PTCAL_SQUARE_PIXEL))
+        return PTCAL_ERR_ONE_AXIS;
+    return combine_many(src, use_alg1, constraints, k);
+}
+
+int ptcal_formula_family(const ptcal_real h[9], ptcal_axis axis, const ptcal_options *opt,
+                         ptcal_real k1[9], ptcal_real *theta)
+{
+    if (!h || !k1 || (axis != PTCAL_AXIS_X && axis != PTCAL_AXIS_Y && axis != PTCAL_AXIS_Z))
+        return PTCAL_ERR_ARG;
+    ptcal_options def;
+    if (!opt) {
+        ptcal_options_default(&def);
+        opt = &def;
+    }
+    ptcal_norm nm;
+    ptcal__scale_guess((const ptcal_real(*)[9])h, 1, &nm);
+    ptcal_prep p;
+    int st = ptcal__prepare(h, &nm, opt, &p);
+    if (st != PTCAL_OK)
+        return st;
+    if (!axis_fits(&p, axis, opt->axis_tol))
+        return PTCAL_ERR_AXIS;
+    ptcal_real kn[9];
+    st = ptcal__axis_family(p.p, p.angle, axis, 0, kn, theta);
+    if (st != PTCAL_OK)
+        return st;
+    /* back to pixels, K = diag(s, s, 1) K', then the family's gauge again */
+    for (int i = 0; i < 6; i++)
+        kn[i] *= nm.s;
+    const unsigned cols = family_cols(axis);
+    const ptcal_real g = (axis == PTCAL_AXIS_Y) ? kn[4] : kn[0];
+    for (int r = 0; r < 3; r++)
+        for (int c = 0; c < 3; c++)
+            k1[3 * r + c] = (cols & (1u << c)) ? kn[3 * r + c] / g : kn[3 * r + c];
+    return PTCAL_OK;
+}

@@ -1,0 +1,255 @@
+/*
+ * Small dense least squares: a streaming Givens QR of [A | b], an exact
+ * bound-constrained solve by enumeration of active sets, the homogeneous
+ * (null-vector) solve, and a one-sided Jacobi SVD for matrices up to 8x8.
+ */
+#include "internal.h"
+
+#define LS_STRIDE (PTCAL_LSQ_MAX + 1)
+
+int ptcal_lsq_init(ptcal_lsq *ls, int n)
+{
+    if (!ls || n < 1 || n > PTCAL_LSQ_MAX)
+        return PTCAL_ERR_ARG;
+    ls->n = n;
+    ls->rows = 0;
+    for (int i = 0; i < LS_STRIDE * LS_STRIDE; i++)
+        ls->r[i] = 0;
+    return PTCAL_OK;
+}
+
+int ptcal_lsq_add(ptcal_lsq *ls, const ptcal_real *a, ptcal_real b, ptcal_real w)
+{
+    if (!ls || !a || ls->n < 1 || ls->n > PTCAL_LSQ_MAX)
+        return PTCAL_ERR_ARG;
+    const int n = ls->n;
+    ptcal_real row[LS_STRIDE];
+    for (int j = 0; j < n; j++)
+        row[j] = w * a[j];
+    row[n] = w * b;
+    for (int j = 0; j <= n; j++)
+        if (!ptcal_isfinite_r(row[j]))
+            return PTCAL_ERR_NONFINITE;
+    for (int k = 0; k <= n; k++) {
+        if (row[k] == 0)
+            continue;
+        ptcal_real *rk = &ls->r[LS_STRIDE * k];
+        ptcal_real h = RHYPOT(rk[k], row[k]);
+        ptcal_real c = rk[k] / h, s = row[k] / h;
+        for (int j = k; j <= n; j++) {
+            ptcal_real t = c * rk[j] + s * row[j];
+            row[j] = -s * rk[j] + c * row[j];
+            rk[j] = t;
+        }
+        row[k] = 0;
+    }
+    ls->rows++;
+    return PTCAL_OK;
+}
+
+int ptcal_svd_small(ptcal_real *a, int m, int n, ptcal_real *s, ptcal_real *v)
+{
+    if (!a || !s || m < 1 || n < 1 || m > 8 || n > 8 || m < n)
+        return PTCAL_ERR_ARG;
+    ptcal_real vv[64];
+    for (int i = 0; i < n * n; i++)
+        vv[i] = (i % (n + 1) == 0) ? R_(1.0) : R_(0.0);
+    ptcal_real fro = 0;
+    for (int i = 0; i < m * n; i++)
+        fro += a[i] * a[i];
+    /* columns below this squared norm are rounding noise: leave them */
+    const ptcal_real negl = fro * PTCAL_REAL_EPSILON * PTCAL_REAL_EPSILON;
+    int converged = 0;
+    for (int sweep = 0; sweep < 60 && !converged; sweep++) {
+        converged = 1;
+        for (int p = 0; p < n - 1; p++)
+            for (int q = p + 1; q < n; q++) {
+                ptcal_real al = 0, be = 0, ga = 0;
+                for (int i = 0; i < m; i++) {
+                    ptcal_real x = a[i * n + p], y = a[i * n + q];
+                    al += x * x;
+                    be += y * y;
+                    ga += x * y;
+                }
+                if (ga == 0 || al <= negl || be <= negl ||
+                    RFABS(ga) <= PTCAL_REAL_EPSILON * RSQRT(al * be))
+                    continue;
+                converged = 0;
+                ptcal_real zeta = (be - al) / (R_(2.0) * ga);
+                ptcal_real t = (zeta >= 0 ? R_(1.0) : R_(-1.0)) /
+                               (RFABS(zeta) + RSQRT(R_(1.0) + zeta * zeta));
+                ptcal_real c = R_(1.0) / RSQRT(R_(1.0) + t * t), sn = c * t;
+                for (int i = 0; i < m; i++) {
+                    ptcal_real x = a[i * n + p], y = a[i * n + q];
+                    a[i * n + p] = c * x - sn * y;
+                    a[i * n + q] = sn * x + c * y;
+                }
+                for (int i = 0; i < n; i++) {
+                    ptcal_real x = vv[i * n + p], y = vv[i * n + q];
+                    vv[i * n + p] = c * x - sn * y;
+                    vv[i * n + q] = sn * x + c * y;
+                }
+            }
+    }
+    if (!converged)
+        return PTCAL_ERR_NO_CONVERGENCE;
+    for (int j = 0; j < n; j++) {
+        ptcal_real ss = 0;
+        for (int i = 0; i < m; i++)
+            ss += a[i * n + j] * a[i * n + j];
+        s[j] = RSQRT(ss);
+    }
+    /* selection sort, descending, permuting columns of a and vv */
+    for (int j = 0; j < n - 1; j++) {
+        int best = j;
+        for (int k = j + 1; k < n; k++)
+            if (s[k] > s[best])
+                best = k;
+        if (best == j)
+            continue;
+        ptcal_real t = s[j];
+        s[j] = s[best];
+        s[best] = t;
+        for (int i = 0; i < m; i++) {
+            t = a[i * n + j];
+            a[i * n + j] = a[i * n + best];
+            a[i * n + best] = t;
+        }
+        for (int i = 0; i < n; i++) {
+            t = vv[i * n + j];
+            vv[i * n + j] = vv[i * n + best];
+            vv[i * n + best] = t;
+        }
+    }
+    if (v)
+        for (int i = 0; i < n * n; i++)
+            v[i] = vv[i];
+    return PTCAL_OK;
+}
+
+static ptcal_real default_rcond(void)
+{
+#if defined(PTCAL_REAL_FLOAT) && PTCAL_REAL_FLOAT
+    return R_(1e-4);
+#else
+    return R_(1e-9);
+#endif
+}
+
+/* Minimise ||R[:, F] x_F - (R[:, n] - R[:, S] lower_S)|| over the free set F.
+ * Returns 1 and fills x (all n entries) and *res, or 0 when rank-deficient. */
+static int solve_face(const ptcal_lsq *ls, unsigned fixed, const ptcal_real *lower, ptcal_real rcond,
+                      ptcal_real *x, ptcal_real *res)
+{
+    const int n = ls->n, m = n + 1;
+    int free_idx[PTCAL_LSQ_MAX], nf = 0;
+    ptcal_real rhs[LS_STRIDE];
+    for (int i = 0; i < m; i++)
+        rhs[i] = ls->r[LS_STRIDE * i + n];
+    for (int j = 0; j < n; j++) {
+        if (fixed & (1u << j)) {
+            x[j] = lower[j];
+            for (int i = 0; i < m; i++)
+                rhs[i] -= ls->r[LS_STRIDE * i + j] * lower[j];
+        } else {
+            free_idx[nf++] = j;
+        }
+    }
+    if (nf > 0) {
+        ptcal_real a[LS_STRIDE * PTCAL_LSQ_MAX], s[PTCAL_LSQ_MAX], v[PTCAL_LSQ_MAX * PTCAL_LSQ_MAX];
+        for (int i = 0; i < m; i++)
+            for (int k = 0; k < nf; k++)
+                a[i * nf + k] = ls->r[LS_STRIDE * i + free_idx[k]];
+        if (ptcal_svd_small(a, m, nf, s, v) != PTCAL_OK)
+            return 0;
+        if (!(s[0] > 0) || !(s[nf - 1] > rcond * s[0]))
+            return 0;
+        ptcal_real xf[PTCAL_LSQ_MAX] = {0};
+        for (int k = 0; k < nf; k++) {
+            ptcal_real d = 0;
+            for (int i = 0; i < m; i++)
+                d += a[i * nf + k] * rhs[i];
+            d /= s[k] * s[k];
+            for (int j = 0; j < nf; j++)
+                xf[j] += v[j * nf + k] * d;
+        }
+        for (int k = 0; k < nf; k++)
+            x[free_idx[k]] = xf[k];
+    }
+    ptcal_real rr = 0;
+    for (int i = 0; i < m; i++) {
+        ptcal_real e = -rhs[i];
+        for (int k = 0; k < nf; k++)
+            e += ls->r[LS_STRIDE * i + free_idx[k]] * x[free_idx[k]];
+        rr += e * e;
+    }
+    *res = RSQRT(rr);
+    return 1;
+}
+
+int ptcal_lsq_solve(const ptcal_lsq *ls, unsigned bounded, const ptcal_real *lower,
+                    ptcal_real rcond, ptcal_real *x, ptcal_real *resid, unsigned *active)
+{
+    if (!ls || !x || ls->n < 1 || ls->n > PTCAL_LSQ_MAX)
+        return PTCAL_ERR_ARG;
+    const int n = ls->n;
+    bounded &= (1u << n) - 1u;
+    if (bounded && !lower)
+        return PTCAL_ERR_ARG;
+    if (rcond <= 0)
+        rcond = default_rcond();
+    ptcal_real cand[PTCAL_LSQ_MAX], best[PTCAL_LSQ_MAX], res, best_res = 0;
+    unsigned best_set = 0;
+    int have = 0;
+    if (!solve_face(ls, 0, lower, rcond, cand, &res))
+        return PTCAL_ERR_DEGENERATE;
+    /* every subset of the bounded unknowns, the empty one first */
+    unsigned sub = 0;
+    do {
+        if (sub == 0 || solve_face(ls, sub, lower, rcond, cand, &res)) {
+            int feasible = 1;
+            for (int j = 0; j < n; j++)
+                if ((bounded & (1u << j)) && !(sub & (1u << j)) && cand[j] < lower[j])
+                    feasible = 0;
+            if (feasible && (!have || res < best_res)) {
+                have = 1;
+                best_res = res;
+                best_set = sub;
+                for (int j = 0; j < n; j++)
+                    best[j] = cand[j];
+            }
+        }
+        sub = (sub - bounded) & bounded;
+    } while (sub != 0);
+    if (!have)
+        return PTCAL_ERR_DEGENERATE; /* unreachable: the all-fixed face is feasible */
+    for (int j = 0; j < n; j++)
+        x[j] = best[j];
+    if (resid)
+        *resid = best_res;
+    if (active)
+        *active = best_set;
+    return PTCAL_OK;
+}
+
+int ptcal_lsq_null(const ptcal_lsq *ls, ptcal_real *x, ptcal_real *sv)
+{
+    if (!ls || !x || ls->n < 1 || ls->n > PTCAL_LSQ_MAX)
+        return PTCAL_ERR_ARG;
+    const int n = ls->n;
+    if (ls->rows < n - 1)
+        return PTCAL_ERR_DEGENERATE;
+    ptcal_real a[PTCAL_LSQ_MAX * PTCAL_LSQ_MAX], s[PTCAL_LSQ_MAX], v[PTCAL_LSQ_MAX * PTCAL_LSQ_MAX];
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < n; j++)
+            a[i * n + j] = ls->r[LS_STRIDE * i + j];
+    int st = ptcal_svd_small(a, n, n, s, v);
+    if (st != PTCAL_OK)
+        return st;
+    for (int j = 0; j < n; j++)
+        x[j] = v[j * n + (n - 1)];
+    if (sv)
+        for (int j = 0; j < n; j++)
+            sv[j] = s[j];
+    return PTCAL_OK;
+}

@@ -1,0 +1,161 @@
+/* 3x3 real matrices and 3-vectors, complex scalars and 3-vectors. */
+#include "internal.h"
+
+void ptcal_mat3_identity(ptcal_real out[9])
+{
+    for (int i = 0; i < 9; i++)
+        out[i] = (i % 4 == 0) ? R_(1.0) : R_(0.0);
+}
+
+void ptcal_mat3_mul(const ptcal_real a[9], const ptcal_real b[9], ptcal_real out[9])
+{
+    for (int r = 0; r < 3; r++)
+        for (int c = 0; c < 3; c++)
+            out[3 * r + c] = a[3 * r] * b[c] + a[3 * r + 1] * b[3 + c] + a[3 * r + 2] * b[6 + c];
+}
+
+void ptcal_mat3_transpose(const ptcal_real a[9], ptcal_real out[9])
+{
+    for (int r = 0; r < 3; r++)
+        for (int c = 0; c < 3; c++)
+            out[3 * c + r] = a[3 * r + c];
+}
+
+ptcal_real ptcal_mat3_det(const ptcal_real a[9])
+{
+    return a[0] * (a[4] * a[8] - a[5] * a[7]) - a[1] * (a[3] * a[8] - a[5] * a[6]) +
+           a[2] * (a[3] * a[7] - a[4] * a[6]);
+}
+
+ptcal_real ptcal_mat3_trace(const ptcal_real a[9]) { return a[0] + a[4] + a[8]; }
+
+ptcal_real ptcal_mat3_norm(const ptcal_real a[9])
+{
+    ptcal_real s = 0;
+    for (int i = 0; i < 9; i++)
+        s += a[i] * a[i];
+    return RSQRT(s);
+}
+
+void ptcal_mat3_mulv(const ptcal_real a[9], const ptcal_real v[3], ptcal_real out[3])
+{
+    for (int r = 0; r < 3; r++)
+        out[r] = a[3 * r] * v[0] + a[3 * r + 1] * v[1] + a[3 * r + 2] * v[2];
+}
+
+ptcal_real ptcal__hadamard(const ptcal_real a[9])
+{
+    ptcal_real p = 1;
+    for (int r = 0; r < 3; r++)
+        p *= ptcal_vec3_norm(&a[3 * r]);
+    return p;
+}
+
+int ptcal_mat3_isfinite(const ptcal_real a[9])
+{
+    for (int i = 0; i < 9; i++)
+        if (!ptcal_isfinite_r(a[i]))
+            return 0;
+    return 1;
+}
+
+int ptcal_mat3_inverse(const ptcal_real a[9], ptcal_real out[9])
+{
+    if (!a || !out)
+        return PTCAL_ERR_ARG;
+    if (!ptcal_mat3_isfinite(a))
+        return PTCAL_ERR_NONFINITE;
+    ptcal_real adj[9];
+    adj[0] = a[4] * a[8] - a[5] * a[7];
+    adj[1] = a[2] * a[7] - a[1] * a[8];
+    adj[2] = a[1] * a[5] - a[2] * a[4];
+    adj[3] = a[5] * a[6] - a[3] * a[8];
+    adj[4] = a[0] * a[8] - a[2] * a[6];
+    adj[5] = a[2] * a[3] - a[0] * a[5];
+    adj[6] = a[3] * a[7] - a[4] * a[6];
+    adj[7] = a[1] * a[6] - a[0] * a[7];
+    adj[8] = a[0] * a[4] - a[1] * a[3];
+    ptcal_real det = a[0] * adj[0] + a[1] * adj[3] + a[2] * adj[6];
+    if (!(RFABS(det) > RTINY) || !(RFABS(det) > R_(16.0) * PTCAL_REAL_EPSILON * ptcal__hadamard(a)))
+        return PTCAL_ERR_SINGULAR;
+    for (int i = 0; i < 9; i++)
+        out[i] = adj[i] / det;
+    return PTCAL_OK;
+}
+
+ptcal_real ptcal_vec3_dot(const ptcal_real a[3], const ptcal_real b[3])
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+void ptcal_vec3_cross(const ptcal_real a[3], const ptcal_real b[3], ptcal_real out[3])
+{
+    ptcal_real x = a[1] * b[2] - a[2] * b[1];
+    ptcal_real y = a[2] * b[0] - a[0] * b[2];
+    ptcal_real z = a[0] * b[1] - a[1] * b[0];
+    out[0] = x;
+    out[1] = y;
+    out[2] = z;
+}
+
+ptcal_real ptcal_vec3_norm(const ptcal_real a[3]) { return RSQRT(ptcal_vec3_dot(a, a)); }
+
+ptcal_complex ptcal_c_add(ptcal_complex a, ptcal_complex b)
+{
+    ptcal_complex r = {a.re + b.re, a.im + b.im};
+    return r;
+}
+
+ptcal_complex ptcal_c_sub(ptcal_complex a, ptcal_complex b)
+{
+    ptcal_complex r = {a.re - b.re, a.im - b.im};
+    return r;
+}
+
+ptcal_complex ptcal_c_mul(ptcal_complex a, ptcal_complex b)
+{
+    ptcal_complex r = {a.re * b.re - a.im * b.im, a.re * b.im + a.im * b.re};
+    return r;
+}
+
+ptcal_complex ptcal_c_div(ptcal_complex a, ptcal_complex b)
+{
+    /* Smith's algorithm: no overflow for large |b|. */
+    ptcal_complex r;
+    if (RFABS(b.re) >= RFABS(b.im)) {
+        ptcal_real t = b.im / b.re, d = b.re + b.im * t;
+        r.re = (a.re + a.im * t) / d;
+        r.im = (a.im - a.re * t) / d;
+    } else {
+        ptcal_real t = b.re / b.im, d = b.re * t + b.im;
+        r.re = (a.re * t + a.im) / d;
+        r.im = (a.im * t - a.re) / d;
+    }
+    return r;
+}
+
+ptcal_complex ptcal_c_conj(ptcal_complex a)
+{
+    ptcal_complex r = {a.re, -a.im};
+    return r;
+}
+
+ptcal_real ptcal_c_abs(ptcal_complex a) { return RHYPOT(a.re, a.im); }
+
+void ptcal_cvec3_cross(const ptcal_complex a[3], const ptcal_complex b[3], ptcal_complex out[3])
+{
+    ptcal_complex x = ptcal_c_sub(ptcal_c_mul(a[1], b[2]), ptcal_c_mul(a[2], b[1]));
+    ptcal_complex y = ptcal_c_sub(ptcal_c_mul(a[2], b[0]), ptcal_c_mul(a[0], b[2]));
+    ptcal_complex z = ptcal_c_sub(ptcal_c_mul(a[0], b[1]), ptcal_c_mul(a[1], b[0]));
+    out[0] = x;
+    out[1] = y;
+    out[2] = z;
+}
+
+ptcal_real ptcal_cvec3_norm(const ptcal_complex a[3])
+{
+    ptcal_real s = 0;
+    for (int i = 0; i < 3; i++)
+        s += a[i].re * a[i].re + a[i].im * a[i].im;
+    return RSQRT(s);
+}

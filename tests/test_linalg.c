@@ -1,0 +1,270 @@
+/* Unit tests of the fixed-size linear algebra against independent truth. */
+#include "testutil.h"
+
+static const tcam CAM = {812.0, 790.0, 3.5, 410.0, 255.0};
+
+/* Eigen-decomposition of P = K R K^{-1}: eigenvalues {1, e^{-+i theta}},
+ * real eigenvector K n, complex one K (a + i b) for e^{-i theta}. */
+static void check_eig_at(double deg)
+{
+    const double ax[3] = {0.1, 0.97, 0.2};
+    double r[9], k[9];
+    t_rot(ax[0], ax[1], ax[2], deg * DEG, r);
+    ptcal_real h[9];
+    t_homog(CAM, r, 1.0, h);
+    ptcal_eigen3 e;
+    assert_int_equal(ptcal_eig3(h, &e), PTCAL_OK);
+    assert_int_equal(e.n_real, 1);
+    double th = deg * DEG;
+    double tol = IS_FLOAT ? 2e-5 : 1e-12;
+    assert_true(fabs(e.value[0].re - 1.0) < tol);
+    assert_true(fabs(e.value[0].im) == 0.0);
+    assert_true(fabs(e.value[1].re - cos(th)) < tol);
+    assert_true(fabs(e.value[1].im + sin(th)) < tol);
+    assert_true(fabs(e.value[2].im - sin(th)) < tol);
+    /* real eigenvector ~ K n */
+    t_kmat(CAM, k);
+    double n = sqrt(ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2]);
+    double kn[3];
+    for (int i = 0; i < 3; i++)
+        kn[i] = (k[3 * i] * ax[0] + k[3 * i + 1] * ax[1] + k[3 * i + 2] * ax[2]) / n;
+    double knn = sqrt(kn[0] * kn[0] + kn[1] * kn[1] + kn[2] * kn[2]);
+    double dot = 0;
+    for (int i = 0; i < 3; i++)
+        dot += kn[i] / knn * e.vector[0][i].re;
+    double vtol = IS_FLOAT ? 2e-4 : 1e-9;
+    assert_true(fabs(fabs(dot) - 1.0) < vtol);
+    /* complex eigenvector ~ K (a + i b), (a, b, n) right-handed */
+    double nn[3] = {ax[0] / n, ax[1] / n, ax[2] / n};
+    double a[3] = {nn[1], -nn[0], 0};
+    double an = sqrt(a[0] * a[0] + a[1] * a[1]);
+    for (int i = 0; i < 3; i++)
+        a[i] /= an;
+    double b[3] = {nn[1] * a[2] - nn[2] * a[1], nn[2] * a[0] - nn[0] * a[2], nn[0] * a[1] - nn[1] * a[0]};
+    double vr[3], vi[3], vn = 0;
+    for (int i = 0; i < 3; i++) {
+        vr[i] = k[3 * i] * a[0] + k[3 * i + 1] * a[1] + k[3 * i + 2] * a[2];
+        vi[i] = k[3 * i] * b[0] + k[3 * i + 1] * b[1] + k[3 * i + 2] * b[2];
+        vn += vr[i] * vr[i] + vi[i] * vi[i];
+    }
+    vn = sqrt(vn);
+    /* |<v_true, v>| = 1 for unit vectors spanning the same complex line */
+    double re = 0, im = 0, gn = 0;
+    for (int i = 0; i < 3; i++) {
+        double gr = e.vector[1][i].re, gi = e.vector[1][i].im;
+        re += (vr[i] * gr + vi[i] * gi) / vn;
+        im += (vr[i] * gi - vi[i] * gr) / vn;
+        gn += gr * gr + gi * gi;
+    }
+    assert_true(fabs(gn - 1.0) < vtol);
+    if (!(fabs(sqrt(re * re + im * im) - 1.0) < vtol))
+        fail_msg("complex eigenvector off at %g deg: |<v,w>| = %.12g", deg, sqrt(re * re + im * im));
+    /* conjugate pair */
+    for (int i = 0; i < 3; i++) {
+        assert_true(e.vector[2][i].re == e.vector[1][i].re);
+        assert_true(e.vector[2][i].im == -e.vector[1][i].im);
+    }
+}
+
+static void test_eig_angles(void **state)
+{
+    (void)state;
+    const double angles[] = {0.5, 2, 10, 45, 90, 170};
+    for (size_t i = 0; i < sizeof angles / sizeof angles[0]; i++)
+        check_eig_at(angles[i]);
+}
+
+static void test_eig_real_spectrum(void **state)
+{
+    (void)state;
+    /* similar to diag(3, 2, -1) */
+    double s[9] = {1, 2, 0, 0, 1, 1, 1, 0, 1}, d[9] = {3, 0, 0, 0, 2, 0, 0, 0, -1}, t[9], a[9];
+    double si[9]; /* inverse of s by cofactors */
+    double det = s[0] * (s[4] * s[8] - s[5] * s[7]) - s[1] * (s[3] * s[8] - s[5] * s[6]) +
+                 s[2] * (s[3] * s[7] - s[4] * s[6]);
+    si[0] = (s[4] * s[8] - s[5] * s[7]) / det;
+    si[1] = (s[2] * s[7] - s[1] * s[8]) / det;
+    si[2] = (s[1] * s[5] - s[2] * s[4]) / det;
+    si[3] = (s[5] * s[6] - s[3] * s[8]) / det;
+    si[4] = (s[0] * s[8] - s[2] * s[6]) / det;
+    si[5] = (s[2] * s[3] - s[0] * s[5]) / det;
+    si[6] = (s[3] * s[7] - s[4] * s[6]) / det;
+    si[7] = (s[1] * s[6] - s[0] * s[7]) / det;
+    si[8] = (s[0] * s[4] - s[1] * s[3]) / det;
+    t_mul(s, d, t);
+    t_mul(t, si, a);
+    ptcal_real ar[9];
+    for (int i = 0; i < 9; i++)
+        ar[i] = (ptcal_real)a[i];
+    ptcal_eigen3 e;
+    assert_int_equal(ptcal_eig3(ar, &e), PTCAL_OK);
+    assert_int_equal(e.n_real, 3);
+    double tol = IS_FLOAT ? 1e-4 : 1e-11;
+    assert_true(fabs(e.value[0].re - 3) < tol);
+    assert_true(fabs(e.value[1].re - 2) < tol);
+    assert_true(fabs(e.value[2].re + 1) < tol);
+    /* eigenvectors are the columns of s */
+    for (int k = 0; k < 3; k++) {
+        double c[3] = {s[k], s[3 + k], s[6 + k]}, cn = sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
+        double dot = 0;
+        for (int i = 0; i < 3; i++)
+            dot += c[i] / cn * e.vector[k][i].re;
+        assert_true(fabs(fabs(dot) - 1) < tol * 10);
+    }
+}
+
+static void test_eig_bad_input(void **state)
+{
+    (void)state;
+    ptcal_real id[9] = {2, 0, 0, 0, 2, 0, 0, 0, 2}, nan9[9] = {1, 0, 0, 0, 1, 0, 0, 0, NAN};
+    ptcal_eigen3 e;
+    assert_int_equal(ptcal_eig3(id, &e), PTCAL_ERR_DEGENERATE);
+    assert_int_equal(ptcal_eig3(nan9, &e), PTCAL_ERR_NONFINITE);
+    assert_int_equal(ptcal_eig3(NULL, &e), PTCAL_ERR_ARG);
+    assert_int_equal(ptcal_eig3(id, NULL), PTCAL_ERR_ARG);
+}
+
+static void test_rq_and_chol(void **state)
+{
+    (void)state;
+    double k[9], r[9], v[9];
+    t_kmat(CAM, k);
+    t_rot(0.3, -0.5, 0.8, 0.7, r);
+    t_mul(k, r, v);
+    ptcal_real vr[9], kr[9], qr[9];
+    for (int i = 0; i < 9; i++)
+        vr[i] = (ptcal_real)v[i];
+    assert_int_equal(ptcal_rq3(vr, kr, qr), PTCAL_OK);
+    double tol = IS_FLOAT ? 1e-5 : 1e-12;
+    for (int i = 0; i < 9; i++) {
+        assert_true(fabs(kr[i] - k[i]) <= tol * CAM.fx);
+        assert_true(fabs(qr[i] - r[i]) <= tol * 10);
+    }
+    /* reverse Cholesky of C = K K^T gives K itself (the plain Cholesky
+     * factor's transpose would not be upper triangular with this C) */
+    double kt[9] = {k[0], k[3], k[6], k[1], k[4], k[7], k[2], k[5], k[8]}, c[9];
+    t_mul(k, kt, c);
+    ptcal_real cr[9], kk[9];
+    for (int i = 0; i < 9; i++)
+        cr[i] = (ptcal_real)c[i];
+    assert_int_equal(ptcal_chol_upper3(cr, kk), PTCAL_OK);
+    for (int i = 0; i < 9; i++)
+        assert_true(fabs(kk[i] - k[i]) <= (IS_FLOAT ? 1e-3 : 1e-9) * CAM.fx);
+    ptcal_real notpd[9] = {1, 2, 0, 2, 1, 0, 0, 0, 1};
+    assert_int_equal(ptcal_chol_upper3(notpd, kk), PTCAL_ERR_NOT_POSDEF);
+    ptcal_real sing[9] = {1, 2, 3, 2, 4, 6, 0, 0, 1};
+    assert_int_equal(ptcal_rq3(sing, kr, qr), PTCAL_ERR_SINGULAR);
+    ptcal_real inv[9];
+    assert_int_equal(ptcal_mat3_inverse(sing, inv), PTCAL_ERR_SINGULAR);
+}
+
+static void test_lsq(void **state)
+{
+    (void)state;
+    /* y = 2 + 3 t - t^2 sampled exactly: the unconstrained fit is exact */
+    ptcal_lsq ls;
+    assert_int_equal(ptcal_lsq_init(&ls, 3), PTCAL_OK);
+    for (int i = 0; i < 20; i++) {
+        double t = -1 + 0.1 * i;
+        ptcal_real a[3] = {1, (ptcal_real)t, (ptcal_real)(t * t)};
+        assert_int_equal(ptcal_lsq_add(&ls, a, (ptcal_real)(2 + 3 * t - t * t), 1), PTCAL_OK);
+    }
+    ptcal_real x[3], res;
+    unsigned act = 99;
+    assert_int_equal(ptcal_lsq_solve(&ls, 0, NULL, 0, x, &res, &act), PTCAL_OK);
+    double tol = IS_FLOAT ? 1e-4 : 1e-12;
+    assert_true(fabs(x[0] - 2) < tol && fabs(x[1] - 3) < tol && fabs(x[2] + 1) < tol);
+    assert_true(res < tol);
+    assert_int_equal(act, 0);
+    /* bound x2 >= 0: the optimum moves to the bound, found exactly; compare
+     * with the independent 2-parameter fit of 2 + 3t - t^2 by (1, t) */
+    ptcal_real lower[3] = {0, 0, 0};
+    assert_int_equal(ptcal_lsq_solve(&ls, 4u, lower, 0, x, &res, &act), PTCAL_OK);
+    assert_int_equal(act, 4u);
+    assert_true(x[2] == 0);
+    {
+        double s0 = 0, s1 = 0, s2 = 0, b0 = 0, b1 = 0;
+        for (int i = 0; i < 20; i++) {
+            double t = -1 + 0.1 * i, y = 2 + 3 * t - t * t;
+            s0 += 1;
+            s1 += t;
+            s2 += t * t;
+            b0 += y;
+            b1 += t * y;
+        }
+        double det = s0 * s2 - s1 * s1;
+        double c0 = (s2 * b0 - s1 * b1) / det, c1 = (s0 * b1 - s1 * b0) / det;
+        assert_true(fabs(x[0] - c0) < tol * 10 && fabs(x[1] - c1) < tol * 10);
+    }
+    /* rank deficiency */
+    ptcal_lsq ld;
+    ptcal_lsq_init(&ld, 2);
+    for (int i = 0; i < 5; i++) {
+        ptcal_real a[2] = {(ptcal_real)i, (ptcal_real)(2 * i)};
+        ptcal_lsq_add(&ld, a, 1, 1);
+    }
+    assert_int_equal(ptcal_lsq_solve(&ld, 0, NULL, 0, x, NULL, NULL), PTCAL_ERR_DEGENERATE);
+    /* homogeneous: rows orthogonal to (1, 2, 2)/3 */
+    ptcal_lsq lh;
+    ptcal_lsq_init(&lh, 3);
+    ptcal_real r1[3] = {2, -1, 0}, r2[3] = {0, 1, -1}, r3[3] = {2, 0, -1};
+    ptcal_lsq_add(&lh, r1, 0, 1);
+    ptcal_lsq_add(&lh, r2, 0, 1);
+    ptcal_lsq_add(&lh, r3, 0, 1);
+    ptcal_real sv[3];
+    assert_int_equal(ptcal_lsq_null(&lh, x, sv), PTCAL_OK);
+    double d = fabs(x[0] * 1 + x[1] * 2 + x[2] * 2) / 3;
+    assert_true(fabs(d - 1) < tol);
+    assert_true(sv[2] < tol * 10 && sv[1] > 0.1);
+    /* bad arguments */
+    assert_int_equal(ptcal_lsq_init(&ls, 0), PTCAL_ERR_ARG);
+    assert_int_equal(ptcal_lsq_init(&ls, PTCAL_LSQ_MAX + 1), PTCAL_ERR_ARG);
+    ptcal_lsq_init(&ls, 2);
+    ptcal_real bad[2] = {1, NAN};
+    assert_int_equal(ptcal_lsq_add(&ls, bad, 0, 1), PTCAL_ERR_NONFINITE);
+}
+
+static void test_svd(void **state)
+{
+    (void)state;
+    /* A = U diag(5, 2, 0.5) V^T with rotations U, V */
+    double u[9], v[9], a[9], d[9] = {5, 0, 0, 0, 2, 0, 0, 0, 0.5}, t[9];
+    t_rot(1, 2, 3, 0.9, u);
+    t_rot(-1, 0.5, 2, 1.3, v);
+    double vt[9] = {v[0], v[3], v[6], v[1], v[4], v[7], v[2], v[5], v[8]};
+    t_mul(u, d, t);
+    t_mul(t, vt, a);
+    ptcal_real ar[9], s[3], vv[9];
+    for (int i = 0; i < 9; i++)
+        ar[i] = (ptcal_real)a[i];
+    assert_int_equal(ptcal_svd_small(ar, 3, 3, s, vv), PTCAL_OK);
+    double tol = IS_FLOAT ? 1e-5 : 1e-13;
+    assert_true(fabs(s[0] - 5) < tol * 5 && fabs(s[1] - 2) < tol * 5 && fabs(s[2] - 0.5) < tol * 5);
+    for (int k = 0; k < 3; k++) {
+        double dot = vv[k] * v[k] + vv[3 + k] * v[3 + k] + vv[6 + k] * v[6 + k];
+        assert_true(fabs(fabs(dot) - 1) < tol * 100);
+    }
+}
+
+static void test_strerror(void **state)
+{
+    (void)state;
+    for (int s = 0; s >= PTCAL_ERR_CAPACITY; s--) {
+        const char *m = ptcal_strerror(s);
+        assert_non_null(m);
+        assert_string_not_equal(m, "unknown status");
+    }
+    assert_string_equal(ptcal_strerror(-999), "unknown status");
+    assert_int_equal(ptcal_real_size(), sizeof(ptcal_real));
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_eig_angles),     cmocka_unit_test(test_eig_real_spectrum),
+        cmocka_unit_test(test_eig_bad_input),  cmocka_unit_test(test_rq_and_chol),
+        cmocka_unit_test(test_lsq),            cmocka_unit_test(test_svd),
+        cmocka_unit_test(test_strerror),
+    };
+    return cmocka_run_group_tests_name(IS_FLOAT ? "linalg (float)" : "linalg (double)", tests, NULL, NULL);
+}
