@@ -40,7 +40,7 @@ TESTS    := test_linalg test_calib
 TEST_BIN := $(addprefix $(B)/tests/,$(TESTS))
 PY       := /usr/bin/python3
 
-.PHONY: all lib cli test test-one test-cli check cross install uninstall bench clean deps
+.PHONY: all lib cli test test-one test-cli check cross install uninstall bench clean deps demo
 
 all: lib cli
 
@@ -87,13 +87,8 @@ test:
 	$(MAKE) --no-print-directory check
 
 # The core must not allocate or do I/O; report the Cortex-M4F footprint.
-FORBIDDEN := malloc|calloc|realloc|free|printf|fprintf|sprintf|snprintf|vprintf|puts|putchar|fopen|fclose|fread|fwrite|fputs|fgets|stdout|stderr|exit|abort
 check: lib
-	@bad=$$(nm -u $(CORE_OBJ) | awk '{print $$NF}' | grep -Ew '$(FORBIDDEN)' | sort -u | tr '\n' ' '); \
-	if [ -n "$$bad" ]; then echo "check: core references forbidden symbols: $$bad"; exit 1; fi; \
-	extra=$$(nm -u $(CORE_OBJ) | awk '{print $$NF}' | sort -u | grep -Ev '^(sqrtf?|fabsf?|atan2f?|cosf?|sinf?|cbrtf?|hypotf?|acosf?|memcpy|memset|__.*)$$' | tr '\n' ' '); \
-	if [ -n "$$extra" ]; then echo "check: core references symbols outside libm: $$extra"; exit 1; fi; \
-	echo "check: core references no heap, stdio or non-libm symbols"
+	@sh host/tools/check_core.sh $(B)/libptcal.a
 	@if command -v arm-none-eabi-gcc >/dev/null; then \
 	    $(MAKE) --no-print-directory cross REAL=float CROSS_COMPILE=arm-none-eabi- ; \
 	    $(MAKE) --no-print-directory cross REAL=double CROSS_COMPILE=arm-none-eabi- ; \
@@ -112,9 +107,13 @@ $(XB)/%.o: src/%.c $(HDRS)
 $(XB)/libptcal.a: $(XOBJ)
 	rm -f $@
 	$(CROSS_COMPILE)ar rcs $@ $^
+# Targets for the float build: .text <= 16 KiB, worst stack <= 2 KiB.
+XLIMITS := $(if $(filter float,$(REAL)),--limit 2048,)
+XTEXT   := $(if $(filter float,$(REAL)),16384,0)
 cross: $(XB)/libptcal.a
-	@$(CROSS_COMPILE)size -t $(XOBJ) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): core .text %d bytes (%.1f KiB), .data %d, .bss %d\n", $$1, $$1/1024, $$2, $$3}'
-	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_calibrate --label "$(REAL)"
+	@$(CROSS_COMPILE)size -t $(XOBJ) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): core .text %d bytes (%.1f KiB), .data %d, .bss %d\n", $$1, $$1/1024, $$2, $$3; \
+	    if ($(XTEXT) > 0 && $$1 > $(XTEXT)) { print "cross: .text exceeds $(XTEXT) bytes"; exit 1 } }'
+	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_calibrate --label "$(REAL)" $(XLIMITS)
 
 install: all
 	install -d $(DESTDIR)$(PREFIX)/include/ptcal $(DESTDIR)$(PREFIX)/lib/pkgconfig $(DESTDIR)$(PREFIX)/bin
@@ -133,6 +132,15 @@ uninstall:
 
 bench: lib
 	$(MAKE) --no-print-directory -C host/bench ROOT=$(CURDIR) B=$(CURDIR)/$(B)
+
+# The main job on bundled data: K from each bundled homography set, printed
+# next to the truth recorded in the file.
+demo: cli
+	@for f in host/data/*.txt; do \
+	    size=$$(sed -n 's/^# image \([0-9]*x[0-9]*\).*/\1/p' $$f); \
+	    echo "== $$f"; sed -n 's/^# truth /truth:  /p' $$f; \
+	    $(B)/ptcal solve --size $$size $$f | $(PY) -c 'import json,sys; j=json.load(sys.stdin); print("ptcal:  fx=%.3f fy=%.3f skew=%.3f cx=%.3f cy=%.3f  (%s, rms rotation error %.2g)" % (j["fx"], j["fy"], j["skew"], j["cx"], j["cy"], j["method"], j["rms_rotation_error"]))' || exit 1; \
+	done
 
 deps:
 	sh host/install-deps.sh

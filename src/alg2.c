@@ -71,8 +71,12 @@ int ptcal__alg2(const ptcal_src *src, unsigned constraints, ptcal_real k[9])
     ptcal_symbasis sb;
     ptcal__symbasis(constraints, &sb);
     ptcal_real bv[6][6]; /* basis matrices in isometric coordinates */
-    for (int j = 0; j < sb.m; j++)
-        sym_vec(sb.b[j], bv[j]);
+    for (int j = 0; j < sb.m; j++) {
+        ptcal_real b[9];
+        for (int q = 0; q < 9; q++)
+            b[q] = ptcal__basis_at(&sb, j, q / 3, q % 3);
+        sym_vec(b, bv[j]);
+    }
     ptcal_lsq ls;
     ptcal_lsq_init(&ls, sb.m);
     for (int i = 0; i < src->n; i++) {

@@ -8,7 +8,7 @@ static const char *const method_names[] = {"auto", "hartley", "formula", "alg1",
 
 const char *ptcal_method_name(ptcal_method m)
 {
-    if ((int)m < 0 || (int)m >= (int)(sizeof method_names / sizeof method_names[0]))
+    if ((unsigned)m >= sizeof method_names / sizeof method_names[0])
         return "unknown";
     return method_names[m];
 }
@@ -34,7 +34,7 @@ int ptcal_method_from_name(const char *name)
 
 static int options_valid(const ptcal_options *o)
 {
-    if ((int)o->method < PTCAL_METHOD_AUTO || (int)o->method > PTCAL_METHOD_ALG2)
+    if ((unsigned)o->method > (unsigned)PTCAL_METHOD_ALG2)
         return 0;
     if (o->constraints & ~(PTCAL_ZERO_SKEW | PTCAL_SQUARE_PIXEL | PTCAL_KNOWN_PP))
         return 0;
@@ -55,7 +55,7 @@ static int options_valid(const ptcal_options *o)
  * matter), 2 atan(sqrt(l2 / l1)) -- exactly the angle between the axes for
  * two homographies, 0 when all share one axis.  Also validates every
  * homography (returns its status, index in *bad). */
-static int axis_spread(const ptcal_src *src, ptcal_real *spread, int *bad)
+static PTCAL_NOINLINE int axis_spread(const ptcal_src *src, ptcal_real *spread, int *bad)
 {
     ptcal_real s[9] = {0};
     for (int i = 0; i < src->n; i++) {
@@ -114,7 +114,7 @@ static void denormalise(const ptcal_norm *nm, const ptcal_real kn[9], ptcal_real
     k[3] = k[6] = k[7] = 0;
 }
 
-static void diagnose(const ptcal_real h[9], const ptcal_prep *p, const ptcal_real k[9],
+static PTCAL_NOINLINE void diagnose(const ptcal_real h[9], const ptcal_prep *p, const ptcal_real k[9],
                      const ptcal_norm *nm, ptcal_motion *mo)
 {
     ptcal_real ki[9], t[9], q[9], qt[9], e[9];

@@ -8,9 +8,6 @@
  */
 #include "internal.h"
 
-/* Rows of the upper triangle of a symmetric residual, Frobenius-weighted. */
-static const int ut_r[6] = {0, 0, 0, 1, 1, 2}, ut_c[6] = {0, 1, 2, 1, 2, 2};
-
 int ptcal__hartley(const ptcal_src *src, unsigned constraints, ptcal_real k[9])
 {
     ptcal_symbasis sb;
@@ -18,31 +15,23 @@ int ptcal__hartley(const ptcal_src *src, unsigned constraints, ptcal_real k[9])
     ptcal_lsq ls;
     ptcal_lsq_init(&ls, sb.m);
     for (int i = 0; i < src->n; i++) {
-        ptcal_real g[9], gt[9], col[6][9];
+        ptcal_real g[9];
         ptcal_prep pp;
         int st = ptcal__get(src, i, &pp);
         if (st != PTCAL_OK)
             return st;
-        if (sb.use_omega) {
+        if (sb.use_omega)
             ptcal_mat3_transpose(pp.p, g);
-        } else {
+        else
             for (int q = 0; q < 9; q++)
                 g[q] = pp.p[q];
-        }
-        ptcal_mat3_transpose(g, gt);
-        for (int j = 0; j < sb.m; j++) {
-            ptcal_real t[9];
-            ptcal_mat3_mul(g, sb.b[j], t);
-            ptcal_mat3_mul(t, gt, col[j]);
-            for (int q = 0; q < 9; q++)
-                col[j][q] -= sb.b[j][q];
-        }
+        /* the six entries of G S G^T - S, Frobenius-weighted */
         for (int e = 0; e < 6; e++) {
+            const int r = ptcal__ut_r[e], c = ptcal__ut_c[e];
             ptcal_real row[6];
-            int idx = 3 * ut_r[e] + ut_c[e];
             for (int j = 0; j < sb.m; j++)
-                row[j] = col[j][idx];
-            st = ptcal_lsq_add(&ls, row, 0, ut_r[e] == ut_c[e] ? R_(1.0) : R_(1.41421356237));
+                row[j] = ptcal__basis_congruent(&sb, j, g, r, c) - ptcal__basis_at(&sb, j, r, c);
+            st = ptcal_lsq_add(&ls, row, 0, r == c ? R_(1.0) : R_(1.41421356237309505));
             if (st != PTCAL_OK)
                 return st;
         }

@@ -32,6 +32,13 @@
 
 #define RPI R_(3.14159265358979323846)
 
+/* Keep a helper's frame out of its caller's (stack depth on small MCUs). */
+#if defined(__GNUC__)
+#define PTCAL_NOINLINE __attribute__((noinline))
+#else
+#define PTCAL_NOINLINE
+#endif
+
 static inline int ptcal_isfinite_r(ptcal_real x)
 {
     /* x - x is NaN for inf and NaN; comparison with itself is false for NaN. */
@@ -40,6 +47,9 @@ static inline int ptcal_isfinite_r(ptcal_real x)
 }
 
 static inline ptcal_real ptcal_sq(ptcal_real x) { return x * x; }
+
+/* One-sided Jacobi SVD into caller storage v (n x n); see ptcal_svd_small. */
+int ptcal__svd(ptcal_real *a, int m, int n, ptcal_real *s, ptcal_real *v);
 
 /* Product of the row norms: the largest |det| a matrix with these rows can
  * have (Hadamard), the scale a determinant is judged against. */
@@ -61,12 +71,50 @@ typedef struct ptcal_prep {
     ptcal_complex f[3];  /* unit eigenvector for e^{-i theta} */
 } ptcal_prep;
 
-/* Which symmetric unknown the linear methods solve for and its basis. */
+/* Which symmetric unknown the linear methods solve for and its basis.
+ * Basis matrix j is the sum of one or two symmetric unit matrices E_ab + E_ba
+ * (a = b: the single entry), named by upper-triangle index 0..5 =
+ * (00, 01, 02, 11, 12, 22); term2[j] = 255 when there is one. */
 typedef struct ptcal_symbasis {
     int use_omega;       /* 0: C = K K^T (DIAC); 1: omega = C^{-1} (IAC) */
     int m;               /* number of basis matrices */
-    ptcal_real b[6][9];  /* basis matrices */
+    unsigned char term1[6], term2[6];
 } ptcal_symbasis;
+
+extern const unsigned char ptcal__ut_r[6], ptcal__ut_c[6];
+
+/* Entry (r, c) of basis matrix j. */
+static inline ptcal_real ptcal__basis_at(const ptcal_symbasis *sb, int j, int r, int c)
+{
+    ptcal_real v = 0;
+    for (int t = 0; t < 2; t++) {
+        unsigned char u = t ? sb->term2[j] : sb->term1[j];
+        if (u > 5)
+            continue;
+        int a = ptcal__ut_r[u], b = ptcal__ut_c[u];
+        if ((a == r && b == c) || (a == c && b == r))
+            v += 1;
+    }
+    return v;
+}
+
+/* Entry (r, c) of G B_j G^T. */
+static inline ptcal_real ptcal__basis_congruent(const ptcal_symbasis *sb, int j, const ptcal_real g[9],
+                                                int r, int c)
+{
+    ptcal_real v = 0;
+    for (int t = 0; t < 2; t++) {
+        unsigned char u = t ? sb->term2[j] : sb->term1[j];
+        if (u > 5)
+            continue;
+        int a = ptcal__ut_r[u], b = ptcal__ut_c[u];
+        if (a == b)
+            v += g[3 * r + a] * g[3 * c + a];
+        else
+            v += g[3 * r + a] * g[3 * c + b] + g[3 * r + b] * g[3 * c + a];
+    }
+    return v;
+}
 
 int ptcal__prepare(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_options *opt,
                    ptcal_prep *out);
@@ -97,9 +145,6 @@ int ptcal__known_axis(const ptcal_src *src, int use_alg1, unsigned constraints, 
 ptcal_axis ptcal__nearest_axis(const ptcal_real t3[3]);
 int ptcal__axis_family(const ptcal_real p[9], ptcal_real angle, ptcal_axis axis, int use_alg1,
                        ptcal_real k1[9], ptcal_real *theta);
-/* Map from the free intrinsics y (m of them) to k = (fx, fy, s, cx, cy):
- * k = B y.  Returns m; *ifx, *ify the indices of fx and fy in y. */
-int ptcal__kmap(unsigned constraints, ptcal_real B[5][5], int *ifx, int *ify);
 /* Smallest singular-value gap ratio accepted as "unique" null space. */
 ptcal_real ptcal__gap_tol(void);
 

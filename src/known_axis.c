@@ -150,7 +150,7 @@ static unsigned family_cols(ptcal_axis axis)
  *   min over lambda, alpha, beta > 0 of || Ka D_a(alpha) - lambda Kb D_b(beta) ||_F,
  * linear in (alpha, lambda, mu = lambda beta).  Step 4: the two members are
  * averaged and scaled to K33 = 1. */
-static int combine_two(const ptcal_real ka[9], ptcal_axis aa, const ptcal_real kb[9], ptcal_axis ab,
+static PTCAL_NOINLINE int combine_two(const ptcal_real ka[9], ptcal_axis aa, const ptcal_real kb[9], ptcal_axis ab,
                        ptcal_real k[9])
 {
     const unsigned fa = family_cols(aa), fb = family_cols(ab);
@@ -192,36 +192,9 @@ static int combine_two(const ptcal_real ka[9], ptcal_axis aa, const ptcal_real k
     return PTCAL_OK;
 }
 
-int ptcal__kmap(unsigned constraints, ptcal_real B[5][5], int *ifx, int *ify)
-{
-    const int pp = (constraints & PTCAL_KNOWN_PP) != 0;
-    const int sq = (constraints & PTCAL_SQUARE_PIXEL) != 0;
-    const int zs = sq || (constraints & PTCAL_ZERO_SKEW) != 0;
-    for (int i = 0; i < 5; i++)
-        for (int j = 0; j < 5; j++)
-            B[i][j] = 0;
-    int m = 0;
-    *ifx = m;
-    B[0][m++] = 1;
-    if (sq) {
-        B[1][*ifx] = 1;
-        *ify = *ifx;
-    } else {
-        *ify = m;
-        B[1][m++] = 1;
-    }
-    if (!zs)
-        B[2][m++] = 1;
-    if (!pp) {
-        B[3][m++] = 1;
-        B[4][m++] = 1;
-    }
-    return m;
-}
-
 /* Prepare homography i, choose its axis, check it fits, and compute its
  * family representative K1. */
-static int get_family(const ptcal_src *src, int i, int use_alg1, ptcal_axis *axis, ptcal_real k1[9])
+static PTCAL_NOINLINE int get_family(const ptcal_src *src, int i, int use_alg1, ptcal_axis *axis, ptcal_real k1[9])
 {
     ptcal_prep p;
     int st = ptcal__get(src, i, &p);
@@ -239,11 +212,21 @@ static int get_family(const ptcal_src *src, int i, int use_alg1, ptcal_axis *axi
 
 /* N families (or constraints): each family fixes 4 linear equations on
  * k = (fx, fy, s, cx, cy); the constraints substitute unknowns away. */
-static int combine_many(const ptcal_src *src, int use_alg1, unsigned constraints, ptcal_real k[9])
+static PTCAL_NOINLINE int combine_many(const ptcal_src *src, int use_alg1, unsigned constraints,
+                                       ptcal_real k[9])
 {
-    ptcal_real B[5][5];
-    int ifx, ify;
-    const int m = ptcal__kmap(constraints, B, &ifx, &ify);
+    /* unknowns y: fx, then fy unless square, then s unless zero skew, then
+     * cx, cy unless known (index -1: not an unknown; fy -> fx when square) */
+    const int pp = (constraints & PTCAL_KNOWN_PP) != 0;
+    const int sq = (constraints & PTCAL_SQUARE_PIXEL) != 0;
+    const int zs = sq || (constraints & PTCAL_ZERO_SKEW) != 0;
+    signed char col[5];
+    int m = 0;
+    col[0] = (signed char)m++;
+    col[1] = sq ? col[0] : (signed char)m++;
+    col[2] = zs ? (signed char)-1 : (signed char)m++;
+    col[3] = pp ? (signed char)-1 : (signed char)m++;
+    col[4] = pp ? (signed char)-1 : (signed char)m++;
     ptcal_lsq ls;
     ptcal_lsq_init(&ls, m);
     for (int i = 0; i < src->n; i++) {
@@ -252,49 +235,43 @@ static int combine_many(const ptcal_src *src, int use_alg1, unsigned constraints
         int st = get_family(src, i, use_alg1, &ax, q);
         if (st != PTCAL_OK)
             return st;
-        ptcal_real eq[4][5] = {{0}}, rhs[4];
-        /* rows on (fx, fy, s, cx, cy) */
-        eq[0][3] = 1; rhs[0] = q[2];
-        eq[1][4] = 1; rhs[1] = q[5];
-        switch (ax) {
-        case PTCAL_AXIS_Z:
-            eq[2][2] = 1; eq[2][0] = -q[1]; rhs[2] = 0;
-            eq[3][1] = 1; eq[3][0] = -q[4]; rhs[3] = 0;
-            break;
-        case PTCAL_AXIS_Y:
-            eq[2][0] = 1; rhs[2] = q[0];
-            eq[3][2] = 1; eq[3][1] = -q[1]; rhs[3] = 0;
-            break;
-        default:
-            eq[2][1] = 1; rhs[2] = q[4];
-            eq[3][2] = 1; rhs[3] = q[1];
-            break;
-        }
+        /* four equations  a . (fx, fy, s, cx, cy) = b  per family */
         for (int e = 0; e < 4; e++) {
-            ptcal_real row[5] = {0};
-            for (int j = 0; j < m; j++)
-                for (int c = 0; c < 5; c++)
-                    row[j] += eq[e][c] * B[c][j];
-            st = ptcal_lsq_add(&ls, row, rhs[e], 1);
+            ptcal_real a[5] = {0, 0, 0, 0, 0}, b = 0, row[5] = {0, 0, 0, 0, 0};
+            if (e == 0) {
+                a[3] = 1; b = q[2];               /* cx = pu */
+            } else if (e == 1) {
+                a[4] = 1; b = q[5];               /* cy = pv */
+            } else if (ax == PTCAL_AXIS_Z) {
+                if (e == 2) { a[2] = 1; a[0] = -q[1]; }   /* s = (s/fx) fx */
+                else { a[1] = 1; a[0] = -q[4]; }          /* fy = (fy/fx) fx */
+            } else if (ax == PTCAL_AXIS_Y) {
+                if (e == 2) { a[0] = 1; b = q[0]; }       /* fx */
+                else { a[2] = 1; a[1] = -q[1]; }          /* s = (s/fy) fy */
+            } else {
+                if (e == 2) { a[1] = 1; b = q[4]; }       /* fy */
+                else { a[2] = 1; b = q[1]; }              /* s */
+            }
+            for (int c = 0; c < 5; c++)
+                if (col[c] >= 0)
+                    row[(int)col[c]] += a[c];
+            st = ptcal_lsq_add(&ls, row, b, 1);
             if (st != PTCAL_OK)
                 return st;
         }
     }
-    ptcal_real y[5], lower[5] = {0};
-    lower[ifx] = R_(1e-6);
-    lower[ify] = R_(1e-6);
+    ptcal_real y[5], lower[5] = {0, 0, 0, 0, 0};
+    lower[(int)col[0]] = R_(1e-6);
+    lower[(int)col[1]] = R_(1e-6);
     unsigned act = 0;
-    int st = ptcal_lsq_solve(&ls, (1u << ifx) | (1u << ify), lower, 0, y, 0, &act);
+    int st = ptcal_lsq_solve(&ls, (1u << col[0]) | (1u << col[1]), lower, 0, y, 0, &act);
     if (st != PTCAL_OK)
         return st;
     if (act)
         return PTCAL_ERR_NOT_POSDEF;
     ptcal_real kf[5];
-    for (int c = 0; c < 5; c++) {
-        kf[c] = 0;
-        for (int j = 0; j < m; j++)
-            kf[c] += B[c][j] * y[j];
-    }
+    for (int c = 0; c < 5; c++)
+        kf[c] = col[c] >= 0 ? y[(int)col[c]] : 0;
     ptcal_real out[9] = {kf[0], kf[2], kf[3], 0, kf[1], kf[4], 0, 0, 1};
     for (int i = 0; i < 9; i++)
         k[i] = out[i];

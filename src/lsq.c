@@ -51,7 +51,14 @@ int ptcal_svd_small(ptcal_real *a, int m, int n, ptcal_real *s, ptcal_real *v)
 {
     if (!a || !s || m < 1 || n < 1 || m > 8 || n > 8 || m < n)
         return PTCAL_ERR_ARG;
+    if (v)
+        return ptcal__svd(a, m, n, s, v);
     ptcal_real vv[64];
+    return ptcal__svd(a, m, n, s, vv);
+}
+
+int ptcal__svd(ptcal_real *a, int m, int n, ptcal_real *s, ptcal_real *vv)
+{
     for (int i = 0; i < n * n; i++)
         vv[i] = (i % (n + 1) == 0) ? R_(1.0) : R_(0.0);
     ptcal_real fro = 0;
@@ -121,9 +128,6 @@ int ptcal_svd_small(ptcal_real *a, int m, int n, ptcal_real *s, ptcal_real *v)
             vv[i * n + best] = t;
         }
     }
-    if (v)
-        for (int i = 0; i < n * n; i++)
-            v[i] = vv[i];
     return PTCAL_OK;
 }
 
@@ -136,53 +140,63 @@ static ptcal_real default_rcond(void)
 #endif
 }
 
-/* Minimise ||R[:, F] x_F - (R[:, n] - R[:, S] lower_S)|| over the free set F.
- * Returns 1 and fills x (all n entries) and *res, or 0 when rank-deficient. */
-static int solve_face(const ptcal_lsq *ls, unsigned fixed, const ptcal_real *lower, ptcal_real rcond,
-                      ptcal_real *x, ptcal_real *res)
+/* Minimise ||R[:, F] x_F - (R[:, n] - R[:, S] lower_S)|| over the free set F
+ * (S = fixed): the free columns of the triangular factor plus the adjusted
+ * right-hand side are re-triangularised by Givens rotations in one small
+ * copy, then back-substituted.  Returns 1 and fills x (all n entries) and
+ * *res, or 0 when the free columns are rank-deficient (a pivot below rcond
+ * times the largest). */
+static PTCAL_NOINLINE int solve_face(const ptcal_lsq *ls, unsigned fixed, const ptcal_real *lower,
+                                     ptcal_real rcond, ptcal_real *x, ptcal_real *res)
 {
     const int n = ls->n, m = n + 1;
     int free_idx[PTCAL_LSQ_MAX], nf = 0;
-    ptcal_real rhs[LS_STRIDE];
-    for (int i = 0; i < m; i++)
-        rhs[i] = ls->r[LS_STRIDE * i + n];
     for (int j = 0; j < n; j++) {
-        if (fixed & (1u << j)) {
+        if (fixed & (1u << j))
             x[j] = lower[j];
-            for (int i = 0; i < m; i++)
-                rhs[i] -= ls->r[LS_STRIDE * i + j] * lower[j];
-        } else {
+        else
             free_idx[nf++] = j;
-        }
     }
-    if (nf > 0) {
-        ptcal_real a[LS_STRIDE * PTCAL_LSQ_MAX], s[PTCAL_LSQ_MAX], v[PTCAL_LSQ_MAX * PTCAL_LSQ_MAX];
-        for (int i = 0; i < m; i++)
-            for (int k = 0; k < nf; k++)
-                a[i * nf + k] = ls->r[LS_STRIDE * i + free_idx[k]];
-        if (ptcal_svd_small(a, m, nf, s, v) != PTCAL_OK)
-            return 0;
-        if (!(s[0] > 0) || !(s[nf - 1] > rcond * s[0]))
-            return 0;
-        ptcal_real xf[PTCAL_LSQ_MAX] = {0};
-        for (int k = 0; k < nf; k++) {
-            ptcal_real d = 0;
-            for (int i = 0; i < m; i++)
-                d += a[i * nf + k] * rhs[i];
-            d /= s[k] * s[k];
-            for (int j = 0; j < nf; j++)
-                xf[j] += v[j * nf + k] * d;
-        }
+    const int w = nf + 1; /* columns: free unknowns, then the rhs */
+    ptcal_real t[LS_STRIDE * LS_STRIDE];
+    for (int i = 0; i < m; i++) {
+        const ptcal_real *ri = &ls->r[LS_STRIDE * i];
+        ptcal_real rhs = ri[n];
+        for (int j = 0; j < n; j++)
+            if (fixed & (1u << j))
+                rhs -= ri[j] * lower[j];
         for (int k = 0; k < nf; k++)
-            x[free_idx[k]] = xf[k];
+            t[i * w + k] = ri[free_idx[k]];
+        t[i * w + nf] = rhs;
+    }
+    for (int k = 0; k < nf; k++)
+        for (int i = k + 1; i < m; i++) {
+            ptcal_real y = t[i * w + k];
+            if (y == 0)
+                continue;
+            ptcal_real xk = t[k * w + k], h = RHYPOT(xk, y), c = xk / h, sn = y / h;
+            for (int j = k; j < w; j++) {
+                ptcal_real a = t[k * w + j], b = t[i * w + j];
+                t[k * w + j] = c * a + sn * b;
+                t[i * w + j] = -sn * a + c * b;
+            }
+        }
+    ptcal_real dmax = 0;
+    for (int k = 0; k < nf; k++)
+        if (RFABS(t[k * w + k]) > dmax)
+            dmax = RFABS(t[k * w + k]);
+    for (int k = 0; k < nf; k++)
+        if (!(RFABS(t[k * w + k]) > rcond * dmax))
+            return 0;
+    for (int k = nf - 1; k >= 0; k--) {
+        ptcal_real v = t[k * w + nf];
+        for (int j = k + 1; j < nf; j++)
+            v -= t[k * w + j] * x[free_idx[j]];
+        x[free_idx[k]] = v / t[k * w + k];
     }
     ptcal_real rr = 0;
-    for (int i = 0; i < m; i++) {
-        ptcal_real e = -rhs[i];
-        for (int k = 0; k < nf; k++)
-            e += ls->r[LS_STRIDE * i + free_idx[k]] * x[free_idx[k]];
-        rr += e * e;
-    }
+    for (int i = nf; i < m; i++)
+        rr += t[i * w + nf] * t[i * w + nf];
     *res = RSQRT(rr);
     return 1;
 }
@@ -243,7 +257,7 @@ int ptcal_lsq_null(const ptcal_lsq *ls, ptcal_real *x, ptcal_real *sv)
     for (int i = 0; i < n; i++)
         for (int j = 0; j < n; j++)
             a[i * n + j] = ls->r[LS_STRIDE * i + j];
-    int st = ptcal_svd_small(a, n, n, s, v);
+    int st = ptcal__svd(a, n, n, s, v);
     if (st != PTCAL_OK)
         return st;
     for (int j = 0; j < n; j++)

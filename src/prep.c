@@ -140,13 +140,15 @@ ptcal_axis ptcal__nearest_axis(const ptcal_real t3[3])
     return ay >= az ? PTCAL_AXIS_Y : PTCAL_AXIS_Z;
 }
 
-/* Symmetric 3x3 unit matrices, upper-triangle index order. */
-static void sym_unit(ptcal_real m[9], int r, int c)
+const unsigned char ptcal__ut_r[6] = {0, 0, 0, 1, 1, 2}, ptcal__ut_c[6] = {0, 1, 2, 1, 2, 2};
+
+enum { U00, U01, U02, U11, U12, U22, UNONE = 255 };
+
+static void add_basis(ptcal_symbasis *sb, unsigned char t1, unsigned char t2)
 {
-    for (int i = 0; i < 9; i++)
-        m[i] = 0;
-    m[3 * r + c] = 1;
-    m[3 * c + r] = 1;
+    sb->term1[sb->m] = t1;
+    sb->term2[sb->m] = t2;
+    sb->m++;
 }
 
 void ptcal__symbasis(unsigned constraints, ptcal_symbasis *sb)
@@ -154,37 +156,34 @@ void ptcal__symbasis(unsigned constraints, ptcal_symbasis *sb)
     const int pp = (constraints & PTCAL_KNOWN_PP) != 0;
     const int sq = (constraints & PTCAL_SQUARE_PIXEL) != 0;
     const int zs = sq || (constraints & PTCAL_ZERO_SKEW) != 0;
-    int m = 0;
+    sb->m = 0;
     if (!zs) {
         /* DIAC C = K K^T; with the principal point at the origin C13 = C23 = 0 */
         sb->use_omega = 0;
-        sym_unit(sb->b[m++], 0, 0);
-        sym_unit(sb->b[m++], 0, 1);
+        add_basis(sb, U00, UNONE);
+        add_basis(sb, U01, UNONE);
         if (!pp)
-            sym_unit(sb->b[m++], 0, 2);
-        sym_unit(sb->b[m++], 1, 1);
+            add_basis(sb, U02, UNONE);
+        add_basis(sb, U11, UNONE);
         if (!pp)
-            sym_unit(sb->b[m++], 1, 2);
-        sym_unit(sb->b[m++], 2, 2);
+            add_basis(sb, U12, UNONE);
+        add_basis(sb, U22, UNONE);
     } else {
         /* IAC omega = K^-T K^-1: zero skew <=> w12 = 0; square: w11 = w22;
          * principal point at the origin (zero skew): w13 = w23 = 0 */
         sb->use_omega = 1;
         if (sq) {
-            sym_unit(sb->b[m], 0, 0);
-            sb->b[m][4] = 1;
-            m++;
+            add_basis(sb, U00, U11);
         } else {
-            sym_unit(sb->b[m++], 0, 0);
-            sym_unit(sb->b[m++], 1, 1);
+            add_basis(sb, U00, UNONE);
+            add_basis(sb, U11, UNONE);
         }
         if (!pp) {
-            sym_unit(sb->b[m++], 0, 2);
-            sym_unit(sb->b[m++], 1, 2);
+            add_basis(sb, U02, UNONE);
+            add_basis(sb, U12, UNONE);
         }
-        sym_unit(sb->b[m++], 2, 2);
+        add_basis(sb, U22, UNONE);
     }
-    sb->m = m;
 }
 
 int ptcal__k_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, unsigned constraints,
@@ -193,7 +192,7 @@ int ptcal__k_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, unsigned co
     ptcal_real s[9] = {0}, c[9];
     for (int j = 0; j < sb->m; j++)
         for (int i = 0; i < 9; i++)
-            s[i] += x[j] * sb->b[j][i];
+            s[i] += x[j] * ptcal__basis_at(sb, j, i / 3, i % 3);
     if (sb->use_omega) {
         if (ptcal_mat3_inverse(s, c) != PTCAL_OK)
             return PTCAL_ERR_NOT_POSDEF;

@@ -1,0 +1,318 @@
+/*
+ * ptcal - command-line front end of the ptcal core (host code).
+ *
+ *   ptcal solve [options] [FILE]
+ *
+ * Reads homographies (9 numbers a line, row-major, '#' starts a comment;
+ * x_i ~ H x_0 in OpenCV pixel coordinates) from FILE or standard input and
+ * prints K and per-homography diagnostics as JSON on standard output.
+ * Any error: one line on standard error, nothing on standard output, exit 1
+ * (exit 2 for a usage error).
+ */
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "ptcal/ptcal.h"
+
+#define RAD2DEG (180.0 / 3.14159265358979323846)
+
+static void usage(FILE *f)
+{
+    fprintf(f,
+            "usage: ptcal solve [options] [FILE]\n"
+            "       ptcal --version\n"
+            "\n"
+            "solve: intrinsics from homographies of a camera rotating about its centre.\n"
+            "  FILE            one homography per line, 9 numbers row-major ('-' or none: stdin)\n"
+            "  --method M      auto (default), hartley, formula, alg1, alg2\n"
+            "  --size WxH      image size in pixels (normalisation; default: estimated)\n"
+            "  --zero-skew     constrain skew = 0\n"
+            "  --square        constrain fx = fy and skew = 0\n"
+            "  --pp CX,CY      known principal point\n"
+            "  --axes A,B,...  camera axis of each rotation for formula/alg1: x, y, z or auto\n"
+            "  --min-angle D   smallest rotation accepted, degrees (default 0.2)\n");
+}
+
+static int die(const char *fmt, const char *arg)
+{
+    fprintf(stderr, "ptcal: ");
+    fprintf(stderr, fmt, arg);
+    fputc('\n', stderr);
+    return 1;
+}
+
+/* Parse the homography file.  Returns the count, or -1 after printing an error. */
+static int read_homographies(FILE *in, const char *name, double (*h)[9], int cap)
+{
+    char line[4096];
+    int n = 0, lineno = 0;
+    while (fgets(line, sizeof line, in)) {
+        lineno++;
+        size_t len = strlen(line);
+        if (len == sizeof line - 1 && line[len - 1] != '\n') {
+            fprintf(stderr, "ptcal: %s:%d: line too long\n", name, lineno);
+            return -1;
+        }
+        char *hash = strchr(line, '#');
+        if (hash)
+            *hash = '\0';
+        char *p = line;
+        double v[9];
+        int k = 0;
+        for (;;) {
+            while (*p == ' ' || *p == '\t' || *p == ',' || *p == '\r' || *p == '\n')
+                p++;
+            if (!*p)
+                break;
+            if (k == 9) {
+                fprintf(stderr, "ptcal: %s:%d: more than 9 numbers\n", name, lineno);
+                return -1;
+            }
+            char *end;
+            errno = 0;
+            v[k] = strtod(p, &end);
+            if (end == p || (*end && !strchr(" \t,\r\n", *end))) {
+                int tl = (int)strcspn(p, " \t,\r\n");
+                fprintf(stderr, "ptcal: %s:%d: not a number: '%.*s'\n", name, lineno, tl > 20 ? 20 : tl, p);
+                return -1;
+            }
+            if (!isfinite(v[k]) || errno == ERANGE) {
+                fprintf(stderr, "ptcal: %s:%d: number out of range or not finite\n", name, lineno);
+                return -1;
+            }
+            k++;
+            p = end;
+        }
+        if (k == 0)
+            continue;
+        if (k != 9) {
+            fprintf(stderr, "ptcal: %s:%d: expected 9 numbers, found %d\n", name, lineno, k);
+            return -1;
+        }
+        if (n == cap) {
+            fprintf(stderr, "ptcal: %s:%d: more than %d homographies\n", name, lineno, cap);
+            return -1;
+        }
+        memcpy(h[n++], v, sizeof v);
+    }
+    if (ferror(in)) {
+        fprintf(stderr, "ptcal: %s: read error\n", name);
+        return -1;
+    }
+    if (n == 0) {
+        fprintf(stderr, "ptcal: %s: no homographies\n", name);
+        return -1;
+    }
+    return n;
+}
+
+static const char *axis_name(ptcal_axis a)
+{
+    switch (a) {
+    case PTCAL_AXIS_X: return "x";
+    case PTCAL_AXIS_Y: return "y";
+    case PTCAL_AXIS_Z: return "z";
+    default: return "auto";
+    }
+}
+
+static void print_json(const ptcal_result *r, const double (*h)[9], const ptcal_options *o)
+{
+    printf("{\n");
+    printf("  \"fx\": %.10g,\n  \"fy\": %.10g,\n  \"skew\": %.10g,\n  \"cx\": %.10g,\n  \"cy\": %.10g,\n",
+           (double)r->fx, (double)r->fy, (double)r->skew, (double)r->cx, (double)r->cy);
+    printf("  \"K\": [[%.10g, %.10g, %.10g], [%.10g, %.10g, %.10g], [%.10g, %.10g, %.10g]],\n",
+           (double)r->K[0], (double)r->K[1], (double)r->K[2], (double)r->K[3], (double)r->K[4],
+           (double)r->K[5], (double)r->K[6], (double)r->K[7], (double)r->K[8]);
+    printf("  \"method\": \"%s\",\n", ptcal_method_name(r->method));
+    printf("  \"constraints\": {\"zero_skew\": %s, \"square_pixels\": %s, \"known_pp\": %s},\n",
+           (o->constraints & (PTCAL_ZERO_SKEW | PTCAL_SQUARE_PIXEL)) ? "true" : "false",
+           (o->constraints & PTCAL_SQUARE_PIXEL) ? "true" : "false",
+           (o->constraints & PTCAL_KNOWN_PP) ? "true" : "false");
+    printf("  \"real\": \"%s\",\n", ptcal_real_size() == 4 ? "float" : "double");
+    printf("  \"rms_rotation_error\": %.6g,\n", (double)r->rms_rotation_error);
+    printf("  \"homographies\": [\n");
+    for (int i = 0; i < r->n; i++) {
+        const ptcal_motion *m = &r->motion[i];
+        printf("    {\"index\": %d, \"angle_deg\": %.8g, \"axis\": [%.8g, %.8g, %.8g], "
+               "\"camera_axis\": \"%s\", \"rotation_error\": %.6g,\n",
+               i, (double)m->angle * RAD2DEG, (double)m->axis[0], (double)m->axis[1],
+               (double)m->axis[2], axis_name(m->camera_axis), (double)m->rotation_error);
+        printf("     \"H\": [%.12g, %.12g, %.12g, %.12g, %.12g, %.12g, %.12g, %.12g, %.12g]}%s\n",
+               h[i][0], h[i][1], h[i][2], h[i][3], h[i][4], h[i][5], h[i][6], h[i][7], h[i][8],
+               i + 1 < r->n ? "," : "");
+    }
+    printf("  ]\n}\n");
+}
+
+static int parse_axes(const char *s, ptcal_axis *axes, int cap, int *count)
+{
+    int n = 0;
+    const char *p = s;
+    while (*p) {
+        if (n == cap)
+            return 0;
+        size_t len = strcspn(p, ",");
+        if (len == 1 && (p[0] == 'x' || p[0] == 'X'))
+            axes[n] = PTCAL_AXIS_X;
+        else if (len == 1 && (p[0] == 'y' || p[0] == 'Y'))
+            axes[n] = PTCAL_AXIS_Y;
+        else if (len == 1 && (p[0] == 'z' || p[0] == 'Z'))
+            axes[n] = PTCAL_AXIS_Z;
+        else if (len == 4 && strncmp(p, "auto", 4) == 0)
+            axes[n] = PTCAL_AXIS_AUTO;
+        else
+            return 0;
+        n++;
+        p += len;
+        if (*p == ',')
+            p++;
+    }
+    *count = n;
+    return n > 0;
+}
+
+static int cmd_solve(int argc, char **argv)
+{
+    ptcal_options o;
+    ptcal_options_default(&o);
+    static ptcal_axis axes[PTCAL_MAX_HOMOGRAPHIES];
+    int naxes = 0;
+    const char *file = NULL;
+    for (int i = 0; i < argc; i++) {
+        const char *a = argv[i];
+        const char *val = (i + 1 < argc) ? argv[i + 1] : NULL;
+        if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
+            usage(stdout);
+            return 0;
+        } else if (!strcmp(a, "--method")) {
+            if (!val || ptcal_method_from_name(val) < 0) {
+                fprintf(stderr, "ptcal: --method: unknown method '%s'\n", val ? val : "");
+                return 2;
+            }
+            o.method = (ptcal_method)ptcal_method_from_name(val);
+            i++;
+        } else if (!strcmp(a, "--size")) {
+            double w, h;
+            char x;
+            if (!val || sscanf(val, "%lf%c%lf", &w, &x, &h) != 3 || (x != 'x' && x != 'X') ||
+                !(w >= 2) || !(h >= 2) || w > 1e6 || h > 1e6) {
+                fprintf(stderr, "ptcal: --size: expected WxH, e.g. 640x480\n");
+                return 2;
+            }
+            o.width = (ptcal_real)w;
+            o.height = (ptcal_real)h;
+            i++;
+        } else if (!strcmp(a, "--zero-skew")) {
+            o.constraints |= PTCAL_ZERO_SKEW;
+        } else if (!strcmp(a, "--square")) {
+            o.constraints |= PTCAL_SQUARE_PIXEL | PTCAL_ZERO_SKEW;
+        } else if (!strcmp(a, "--pp")) {
+            double cx, cy;
+            char c;
+            if (!val || sscanf(val, "%lf%c%lf", &cx, &c, &cy) != 3 || c != ',' || !isfinite(cx) ||
+                !isfinite(cy)) {
+                fprintf(stderr, "ptcal: --pp: expected CX,CY\n");
+                return 2;
+            }
+            o.constraints |= PTCAL_KNOWN_PP;
+            o.cx = (ptcal_real)cx;
+            o.cy = (ptcal_real)cy;
+            i++;
+        } else if (!strcmp(a, "--axes")) {
+            if (!val || !parse_axes(val, axes, PTCAL_MAX_HOMOGRAPHIES, &naxes)) {
+                fprintf(stderr, "ptcal: --axes: expected a comma list of x, y, z, auto\n");
+                return 2;
+            }
+            i++;
+        } else if (!strcmp(a, "--min-angle")) {
+            char *end;
+            double d = val ? strtod(val, &end) : -1;
+            if (!val || *end || !(d >= 0) || d > 90) {
+                fprintf(stderr, "ptcal: --min-angle: expected degrees in [0, 90]\n");
+                return 2;
+            }
+            o.min_angle = (ptcal_real)(d / RAD2DEG);
+            i++;
+        } else if (a[0] == '-' && a[1]) {
+            fprintf(stderr, "ptcal: solve: unknown option '%s' (see ptcal solve --help)\n", a);
+            return 2;
+        } else if (file) {
+            fprintf(stderr, "ptcal: solve: more than one input file\n");
+            return 2;
+        } else {
+            file = a;
+        }
+    }
+    FILE *in = stdin;
+    const char *name = "<stdin>";
+    if (file && strcmp(file, "-")) {
+        in = fopen(file, "r");
+        if (!in)
+            return die("cannot open %s", file);
+        name = file;
+    }
+    static double hd[PTCAL_MAX_HOMOGRAPHIES][9];
+    static ptcal_real hr[PTCAL_MAX_HOMOGRAPHIES][9];
+    int n = read_homographies(in, name, hd, PTCAL_MAX_HOMOGRAPHIES);
+    if (in != stdin)
+        fclose(in);
+    if (n < 0)
+        return 1;
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < 9; j++)
+            hr[i][j] = (ptcal_real)hd[i][j];
+    if (naxes) {
+        if (naxes != n) {
+            fprintf(stderr, "ptcal: --axes names %d axes for %d homographies\n", naxes, n);
+            return 2;
+        }
+        o.axes = axes;
+    }
+    static ptcal_result r;
+    int st = ptcal_calibrate((const ptcal_real(*)[9])hr, n, &o, &r);
+    if (st != PTCAL_OK) {
+        /* name the homography at fault when it is one homography's own error */
+        if (st == PTCAL_ERR_NONFINITE || st == PTCAL_ERR_SINGULAR || st == PTCAL_ERR_NOT_ROTATION ||
+            st == PTCAL_ERR_STATIONARY) {
+            for (int i = 0; i < n; i++) {
+                int s1 = ptcal_analyze(hr[i], &o, NULL, NULL, NULL);
+                if (s1 != PTCAL_OK) {
+                    fprintf(stderr, "ptcal: homography %d: %s\n", i + 1, ptcal_strerror(s1));
+                    return 1;
+                }
+            }
+        }
+        fprintf(stderr, "ptcal: %s\n", ptcal_strerror(st));
+        return 1;
+    }
+    print_json(&r, (const double(*)[9])hd, &o);
+    if (fflush(stdout) != 0 || ferror(stdout)) {
+        fprintf(stderr, "ptcal: write error\n");
+        return 1;
+    }
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    if (argc < 2) {
+        usage(stderr);
+        return 2;
+    }
+    if (!strcmp(argv[1], "--version")) {
+        printf("ptcal %s (%s)\n", ptcal_version(), ptcal_real_size() == 4 ? "float" : "double");
+        return 0;
+    }
+    if (!strcmp(argv[1], "-h") || !strcmp(argv[1], "--help")) {
+        usage(stdout);
+        return 0;
+    }
+    if (!strcmp(argv[1], "solve"))
+        return cmd_solve(argc - 2, argv + 2);
+    fprintf(stderr, "ptcal: unknown command '%s' (see ptcal --help)\n", argv[1]);
+    return 2;
+}

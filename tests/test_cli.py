@@ -1,0 +1,201 @@
+#!/usr/bin/python3
+"""CLI tests for `ptcal solve`: good input recovers the true K (built here
+from its definition), malformed input fails with one line on stderr and
+nothing on stdout.  Usage: test_cli.py PATH/TO/ptcal"""
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+
+PTCAL = sys.argv[1] if len(sys.argv) > 1 else "build/double/ptcal"
+HERE = os.path.dirname(os.path.abspath(__file__))
+DATA = os.path.join(HERE, "..", "host", "data")
+FLOAT = "float" in subprocess.run([PTCAL, "--version"], capture_output=True, text=True).stdout
+TOL = 2e-3 if FLOAT else 1e-7
+
+
+def mat(a, b):
+    return [[sum(a[i][k] * b[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+
+
+def rot(axis, deg):
+    n = math.sqrt(sum(v * v for v in axis))
+    x, y, z = (v / n for v in axis)
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    t = 1 - c
+    return [[t * x * x + c, t * x * y - s * z, t * x * z + s * y],
+            [t * x * y + s * z, t * y * y + c, t * y * z - s * x],
+            [t * x * z - s * y, t * y * z + s * x, t * z * z + c]]
+
+
+def kmat(fx, fy, s, cx, cy):
+    return [[fx, s, cx], [0, fy, cy], [0, 0, 1]]
+
+
+def kinv(fx, fy, s, cx, cy):
+    return [[1 / fx, -s / (fx * fy), (s * cy - cx * fy) / (fx * fy)], [0, 1 / fy, -cy / fy], [0, 0, 1]]
+
+
+def homog(cam, axis, deg):
+    return mat(mat(kmat(*cam), rot(axis, deg)), kinv(*cam))
+
+
+def line(h):
+    return " ".join("%.17g" % v for row in h for v in row)
+
+
+def run(args, stdin=None):
+    return subprocess.run([PTCAL] + args, input=stdin, capture_output=True, text=True)
+
+
+CAM = (801.5, 776.25, 2.5, 402.0, 233.0)
+GOOD = "# pan then tilt\n%s\n\n%s  # trailing comment\n" % (
+    line(homog(CAM, (0.03, 1, 0.02), 15)), line(homog(CAM, (1, -0.02, 0.03), -11)))
+
+tests = []
+
+
+def test(f):
+    tests.append(f)
+    return f
+
+
+def check_k(out, cam, tol=TOL):
+    j = json.loads(out)
+    for key, want in zip(("fx", "fy", "skew", "cx", "cy"), cam):
+        assert abs(j[key] - want) <= tol * cam[0], (key, j[key], want)
+    k = j["K"]
+    assert len(k) == 3 and all(len(r) == 3 for r in k)
+    assert k[2] == [0, 0, 1] and k[1][0] == 0
+    return j
+
+
+@test
+def solve_stdin_default():
+    r = run(["solve", "--size", "800x480"], GOOD)
+    assert r.returncode == 0, r.stderr
+    assert r.stderr == ""
+    j = check_k(r.stdout, CAM)
+    assert j["method"] == "alg2"
+    assert len(j["homographies"]) == 2
+    h0 = j["homographies"][0]
+    assert abs(h0["angle_deg"] - 15) < 1e-3 and h0["camera_axis"] == "y"
+    assert h0["rotation_error"] < 1e-3
+    assert j["homographies"][1]["camera_axis"] == "x"
+
+
+@test
+def solve_file_every_method():
+    with tempfile.NamedTemporaryFile("w", suffix=".txt", delete=False) as f:
+        f.write(GOOD)
+        path = f.name
+    try:
+        for m in ("auto", "hartley", "alg2"):
+            r = run(["solve", "--method", m, path])
+            assert r.returncode == 0, (m, r.stderr)
+            check_k(r.stdout, CAM)
+    finally:
+        os.unlink(path)
+
+
+@test
+def solve_known_axes():
+    cam = (650.0, 640.0, 0.0, 300.0, 250.0)
+    text = "%s\n%s\n" % (line(homog(cam, (0, 1, 0), 12)), line(homog(cam, (1, 0, 0), 9)))
+    for m in ("formula", "alg1"):
+        r = run(["solve", "--method", m, "--axes", "y,x", "--size", "640x480"], text)
+        assert r.returncode == 0, (m, r.stderr)
+        check_k(r.stdout, cam)
+
+
+@test
+def solve_constraints():
+    cam = (700.0, 700.0, 0.0, 310.0, 245.0)
+    one_pan = line(homog(cam, (0.02, 1, 0.03), 14)) + "\n"
+    r = run(["solve"], one_pan)
+    assert r.returncode != 0 and r.stdout == "" and "one axis" in r.stderr
+    r = run(["solve", "--square", "--size", "640x480"], one_pan)
+    assert r.returncode == 0, r.stderr
+    j = check_k(r.stdout, cam, TOL * 10)
+    assert j["skew"] == 0 and j["fx"] == j["fy"]
+    r = run(["solve", "--zero-skew", "--pp", "310,245"], GOOD.replace("", ""))
+    assert r.returncode == 0, r.stderr
+    j = json.loads(r.stdout)
+    assert j["cx"] == 310 and j["cy"] == 245 and j["skew"] == 0
+
+
+@test
+def bundled_exact_data():
+    r = run(["solve", "--size", "752x582", os.path.join(DATA, "seed_exact_752x582.txt")])
+    assert r.returncode == 0, r.stderr
+    check_k(r.stdout, (931.954, 987.688, -0.98802, 386.005, 271.862), 1e-4 if FLOAT else 1e-8)
+
+
+@test
+def bundled_noisy_data_close():
+    r = run(["solve", "--size", "640x480", os.path.join(DATA, "rig_vga_6poses.txt")])
+    assert r.returncode == 0, r.stderr
+    check_k(r.stdout, (612.0, 608.0, 0.0, 331.0, 236.0), 0.01)
+
+
+def fails(args, stdin, needle, code=1):
+    r = run(args, stdin)
+    assert r.returncode == code, (args, r.returncode, r.stderr)
+    assert r.stdout == "", r.stdout
+    lines = r.stderr.strip().split("\n")
+    assert len(lines) == 1 and lines[0].startswith("ptcal:"), r.stderr
+    assert needle in lines[0], (needle, lines[0])
+
+
+@test
+def malformed_input():
+    h = line(homog(CAM, (0, 1, 0), 10))
+    fails(["solve"], "", "no homographies")
+    fails(["solve"], "# only a comment\n", "no homographies")
+    fails(["solve"], "1 2 3\n", "expected 9 numbers, found 3")
+    fails(["solve"], h + " 7\n", "more than 9 numbers")
+    fails(["solve"], "1 0 0 0 1 0 0 0 abc\n", "not a number")
+    fails(["solve"], "1 0 0 0 1 0 0 0 nan\n", "not finite")
+    fails(["solve"], "1 0 0 0 1 0 0 0 1e999\n", "out of range")
+    fails(["solve"], (h + "\n") * 40, "more than 32 homographies")
+    fails(["solve", "/nonexistent/file"], "", "cannot open")
+
+
+@test
+def degenerate_motion():
+    h = line(homog(CAM, (0, 1, 0), 10))
+    fails(["solve"], h + "\n1 0 0 0 1 0 0 0 1\n", "homography 2: rotation too small")
+    fails(["solve"], h + "\n1 2 3 2 4 6 0 0 1\n", "homography 2: singular")
+    fails(["solve"], h + "\n1.3 0 5 0 1 2 0 0 0.769\n", "homography 2: homography is not induced by a rotation")
+    fails(["solve"], h + "\n" + line(homog(CAM, (0, 1, 0), -20)) + "\n", "one axis")
+
+
+@test
+def usage_errors():
+    fails(["solve", "--method", "opencv"], GOOD, "unknown method", 2)
+    fails(["solve", "--size", "640"], GOOD, "--size", 2)
+    fails(["solve", "--bogus"], GOOD, "unknown option", 2)
+    fails(["solve", "--axes", "y"], GOOD, "names 1 axes for 2", 2)
+    fails(["frobnicate"], "", "unknown command", 2)
+    r = run(["--version"])
+    assert r.returncode == 0 and r.stdout.startswith("ptcal ")
+
+
+def main():
+    passed = failed = 0
+    for t in tests:
+        try:
+            t()
+            passed += 1
+            print("[ OK ] cli %s" % t.__name__)
+        except Exception as e:  # report every failure, keep going
+            failed += 1
+            print("[FAIL] cli %s: %r" % (t.__name__, e))
+    print("cli: %d passed, %d failed" % (passed, failed))
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
