@@ -5,7 +5,7 @@
 #   make test            every test: double, float, ASan+UBSan, CLI, core checks
 #   make cross CROSS_COMPILE=arm-none-eabi-   the core alone for Cortex-M4F
 #   make install PREFIX=/usr/local DESTDIR=   headers, libraries, ptcal.pc, CLI
-#   make bench           host benchmarks against OpenCV (needs libopencv-dev)
+#   make bench           host benchmarks against OpenCV (installs libopencv-dev)
 
 REAL ?= double
 ifeq ($(REAL),float)
@@ -131,7 +131,8 @@ uninstall:
 	rm -f $(DESTDIR)$(PREFIX)/lib/libptcal.* $(DESTDIR)$(PREFIX)/lib/pkgconfig/ptcal.pc $(DESTDIR)$(PREFIX)/bin/ptcal
 
 bench: lib
-	$(MAKE) --no-print-directory -C host/bench ROOT=$(CURDIR) B=$(CURDIR)/$(B)
+	sh host/install-deps.sh --bench
+	$(MAKE) --no-print-directory -C host/bench ROOT=$(CURDIR) B=$(CURDIR)/$(B) TRIALS=$(TRIALS)
 
 # The main job on bundled data: K from each bundled homography set, printed
 # next to the truth recorded in the file.

@@ -1,0 +1,16 @@
+# Host benchmarks (not tests): ptcal against OpenCV 4.6 from Debian's
+# libopencv-dev.  Called by the top-level `make bench`.
+ROOT ?= ../..
+B    ?= $(ROOT)/build/double
+CXX  ?= g++
+CXXFLAGS := -std=c++17 -O2 -Wall -Wextra -I$(ROOT)/include $(shell pkg-config --cflags opencv4)
+LIBS := $(shell pkg-config --libs-only-L opencv4) -lopencv_stitching -lopencv_core -lm
+
+.PHONY: all run
+all: run
+
+$(B)/bench_calib: bench_calib.cpp $(B)/libptcal.a
+	$(CXX) $(CXXFLAGS) -o $@ $< $(B)/libptcal.a $(LIBS)
+
+run: $(B)/bench_calib
+	$(B)/bench_calib $(TRIALS)

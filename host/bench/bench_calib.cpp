@@ -1,0 +1,244 @@
+// Benchmark of ptcal's calibration methods against OpenCV 4.6's
+// cv::detail::calibrateRotatingCamera, side by side, same inputs, one run.
+//
+//  1. time per solve, 2 and 10 homographies;
+//  2. accuracy on the seed's section 5.1 simulation: 752x582 image, random
+//     realistic K, a pan and a tilt with axes up to 3 degrees off the camera
+//     axes, angles 25-60 % of the field of view, 8 and 100 matches per pair,
+//     Gaussian noise sigma on the second image's points, H by normalised DLT.
+//
+// Not a test: it prints figures.  Usage: bench_calib [trials]
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+#include <opencv2/stitching/detail/autocalib.hpp>
+
+extern "C" {
+#include "ptcal/ptcal.h"
+}
+
+namespace {
+
+struct Cam {
+    double fx, fy, s, cx, cy;
+};
+
+cv::Matx33d kmat(const Cam &c) { return cv::Matx33d(c.fx, c.s, c.cx, 0, c.fy, c.cy, 0, 0, 1); }
+
+cv::Matx33d rot(cv::Vec3d axis, double rad)
+{
+    axis *= 1.0 / cv::norm(axis);
+    cv::Matx33d k(0, -axis[2], axis[1], axis[2], 0, -axis[0], -axis[1], axis[0], 0);
+    return cv::Matx33d::eye() + std::sin(rad) * k + (1 - std::cos(rad)) * (k * k);
+}
+
+// Normalised DLT (Hartley): x1 ~ H x0.
+cv::Matx33d dlt(const std::vector<cv::Vec2d> &x0, const std::vector<cv::Vec2d> &x1)
+{
+    auto norm = [](const std::vector<cv::Vec2d> &p) {
+        cv::Vec2d c(0, 0);
+        for (auto &q : p) c += q;
+        c *= 1.0 / p.size();
+        double d = 0;
+        for (auto &q : p) d += cv::norm(q - c);
+        double s = std::sqrt(2.0) / (d / p.size());
+        return cv::Matx33d(s, 0, -s * c[0], 0, s, -s * c[1], 0, 0, 1);
+    };
+    cv::Matx33d t0 = norm(x0), t1 = norm(x1);
+    cv::Mat a((int)x0.size() * 2, 9, CV_64F);
+    for (size_t i = 0; i < x0.size(); i++) {
+        cv::Vec3d p = t0 * cv::Vec3d(x0[i][0], x0[i][1], 1), q = t1 * cv::Vec3d(x1[i][0], x1[i][1], 1);
+        double *r0 = a.ptr<double>((int)(2 * i)), *r1 = a.ptr<double>((int)(2 * i + 1));
+        double v0[9] = {0, 0, 0, -q[2] * p[0], -q[2] * p[1], -q[2] * p[2], q[1] * p[0], q[1] * p[1], q[1] * p[2]};
+        double v1[9] = {q[2] * p[0], q[2] * p[1], q[2] * p[2], 0, 0, 0, -q[0] * p[0], -q[0] * p[1], -q[0] * p[2]};
+        std::copy(v0, v0 + 9, r0);
+        std::copy(v1, v1 + 9, r1);
+    }
+    cv::Mat w, u, vt;
+    cv::SVD::compute(a, w, u, vt, cv::SVD::FULL_UV);
+    cv::Matx33d h;
+    for (int i = 0; i < 9; i++) h.val[i] = vt.at<double>(8, i);
+    h = t1.inv() * h * t0;
+    return h * (1.0 / h(2, 2));
+}
+
+struct Method {
+    std::string name;
+    int ptcal_method; // -1: OpenCV raw, -2: OpenCV on centred H
+    unsigned constraints;
+};
+
+// Solve; returns false on failure (a status, or a non-finite K).
+bool solve(const Method &m, const std::vector<cv::Matx33d> &hs, int w, int h, Cam *out,
+           const ptcal_axis *axes)
+{
+    if (m.ptcal_method < 0) {
+        std::vector<cv::Mat> v;
+        cv::Matx33d n = cv::Matx33d::eye(), ni = cv::Matx33d::eye();
+        if (m.ptcal_method == -2) {
+            n = cv::Matx33d(1, 0, -(w - 1) / 2.0, 0, 1, -(h - 1) / 2.0, 0, 0, 1);
+            ni = n.inv();
+        }
+        for (auto &x : hs) v.push_back(cv::Mat(n * x * ni));
+        cv::Mat k;
+        if (!cv::detail::calibrateRotatingCamera(v, k)) return false;
+        cv::Matx33d kk = ni * cv::Matx33d(k);
+        kk = kk * (1.0 / kk(2, 2));
+        *out = {kk(0, 0), kk(1, 1), kk(0, 1), kk(0, 2), kk(1, 2)};
+        return std::isfinite(out->fx) && std::isfinite(out->fy) && std::isfinite(out->cx) &&
+               std::isfinite(out->cy) && std::isfinite(out->s);
+    }
+    ptcal_real hr[PTCAL_MAX_HOMOGRAPHIES][9];
+    for (size_t i = 0; i < hs.size(); i++)
+        for (int j = 0; j < 9; j++) hr[i][j] = (ptcal_real)hs[i].val[j];
+    ptcal_options o;
+    ptcal_options_default(&o);
+    o.method = (ptcal_method)m.ptcal_method;
+    o.constraints = m.constraints;
+    o.width = (ptcal_real)w;
+    o.height = (ptcal_real)h;
+    o.axes = axes;
+    ptcal_result r;
+    if (ptcal_calibrate(hr, (int)hs.size(), &o, &r) != PTCAL_OK) return false;
+    *out = {r.fx, r.fy, r.skew, r.cx, r.cy};
+    return true;
+}
+
+double pct(std::vector<double> v, double q)
+{
+    if (v.empty()) return NAN;
+    std::sort(v.begin(), v.end());
+    double idx = q * (v.size() - 1);
+    size_t i = (size_t)idx;
+    double f = idx - i;
+    return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
+}
+
+struct Trial {
+    Cam cam;
+    std::vector<cv::Matx33d> hs;
+};
+
+Trial make_trial(std::mt19937_64 &rng, int w, int h, int npts, double sigma, int nrot)
+{
+    std::uniform_real_distribution<double> U(0, 1);
+    std::normal_distribution<double> N(0, 1);
+    Trial t;
+    double f = 600 + 600 * U(rng);
+    t.cam = {f, f * (0.95 + 0.1 * U(rng)), 2 * (U(rng) - 0.5), (w - 1) / 2.0 + 40 * (U(rng) - 0.5),
+             (h - 1) / 2.0 + 40 * (U(rng) - 0.5)};
+    cv::Matx33d k = kmat(t.cam), ki = k.inv();
+    double fovx = 2 * std::atan(w / (2 * t.cam.fx)), fovy = 2 * std::atan(h / (2 * t.cam.fy));
+    for (int i = 0; i < nrot; i++) {
+        bool pan = (i % 2 == 0);
+        double off = 3.0 * M_PI / 180;
+        cv::Vec3d ax = pan ? cv::Vec3d(off * (2 * U(rng) - 1), 1, off * (2 * U(rng) - 1))
+                           : cv::Vec3d(1, off * (2 * U(rng) - 1), off * (2 * U(rng) - 1));
+        double frac = 0.25 + 0.35 * U(rng);
+        double ang = (pan ? fovx : fovy) * frac * (U(rng) < 0.5 ? -1 : 1);
+        cv::Matx33d hh = k * rot(ax, ang) * ki;
+        std::vector<cv::Vec2d> x0, x1;
+        int guard = 0;
+        while ((int)x0.size() < npts && guard++ < 100000) {
+            cv::Vec3d p(U(rng) * (w - 1), U(rng) * (h - 1), 1);
+            cv::Vec3d q = hh * p;
+            cv::Vec2d qq(q[0] / q[2], q[1] / q[2]);
+            if (q[2] <= 0 || qq[0] < 0 || qq[0] > w - 1 || qq[1] < 0 || qq[1] > h - 1) continue;
+            x0.push_back(cv::Vec2d(p[0], p[1]));
+            x1.push_back(qq + cv::Vec2d(sigma * N(rng), sigma * N(rng)));
+        }
+        t.hs.push_back(sigma == 0 && npts == 0 ? hh : dlt(x0, x1));
+    }
+    return t;
+}
+
+double time_solve(const Method &m, const std::vector<cv::Matx33d> &hs, int w, int h, const ptcal_axis *axes)
+{
+    // median over 7 batches of the mean time per solve
+    std::vector<double> per;
+    Cam c;
+    int reps = m.ptcal_method < 0 ? 2000 : 20000;
+    for (int b = 0; b < 7; b++) {
+        auto t0 = std::chrono::steady_clock::now();
+        for (int i = 0; i < reps; i++) solve(m, hs, w, h, &c, axes);
+        auto t1 = std::chrono::steady_clock::now();
+        per.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count() / reps);
+    }
+    return pct(per, 0.5);
+}
+
+} // namespace
+
+int main(int argc, char **argv)
+{
+    int trials = argc > 1 ? std::atoi(argv[1]) : 100;
+    const int w = 752, h = 582;
+    cv::setNumThreads(1);
+    const std::vector<Method> methods = {
+        {"ptcal alg2 (default)", PTCAL_METHOD_ALG2, 0},
+        {"ptcal hartley", PTCAL_METHOD_HARTLEY, 0},
+        {"ptcal alg1", PTCAL_METHOD_ALG1, 0},
+        {"ptcal formula", PTCAL_METHOD_FORMULA, 0},
+        {"ptcal alg2 zero-skew", PTCAL_METHOD_ALG2, PTCAL_ZERO_SKEW},
+        {"ptcal hartley zero-skew", PTCAL_METHOD_HARTLEY, PTCAL_ZERO_SKEW},
+        {"OpenCV raw", -1, 0},
+        {"OpenCV centred H", -2, 0},
+    };
+    std::printf("ptcal %s (%s core) vs OpenCV %s\n\n", ptcal_version(), ptcal_real_size() == 4 ? "float" : "double",
+                CV_VERSION);
+
+    // ---- 1. time per solve
+    std::mt19937_64 rng(7);
+    std::printf("## Time per solve (exact homographies, single thread, median of 7 batches)\n\n");
+    std::printf("| method | 2 homographies | 10 homographies |\n|---|---|---|\n");
+    Trial t2 = make_trial(rng, w, h, 0, 0, 2), t10 = make_trial(rng, w, h, 0, 0, 10);
+    std::vector<ptcal_axis> ax10(10);
+    for (int i = 0; i < 10; i++) ax10[i] = (i % 2 == 0) ? PTCAL_AXIS_Y : PTCAL_AXIS_X;
+    double opencv2 = 0;
+    std::vector<double> times2;
+    for (auto &m : methods) {
+        double a = time_solve(m, t2.hs, w, h, ax10.data()), b = time_solve(m, t10.hs, w, h, ax10.data());
+        if (m.ptcal_method == -1) opencv2 = a;
+        times2.push_back(a);
+        std::printf("| %s | %.2f µs | %.2f µs |\n", m.name.c_str(), a, b);
+    }
+    std::printf("\nOpenCV raw / ptcal default, 2 homographies: %.1fx\n\n", opencv2 / times2[0]);
+
+    // ---- 2. accuracy
+    std::printf("## Accuracy, seed §5.1 simulation (%d trials per row; pan + tilt; axes up to 3° off)\n\n", trials);
+    std::printf("focal error = mean of |fx-fx0|/fx0 and |fy-fy0|/fy0; pp error = |(cx,cy)-(cx0,cy0)| in px; "
+                "median (90th percentile) over the trials that did not fail\n\n");
+    std::printf("| matches | σ px | method | focal err | pp err px | failures |\n|---|---|---|---|---|---|\n");
+    const int npts_list[2] = {8, 100};
+    const double sig_list[4] = {0, 0.5, 1, 2};
+    for (int np : npts_list)
+        for (double sg : sig_list) {
+            std::mt19937_64 r2(1000 + np * 10 + (int)(sg * 10));
+            std::vector<Trial> ts;
+            for (int i = 0; i < trials; i++) ts.push_back(make_trial(r2, w, h, np, sg, 2));
+            ptcal_axis ax2[2] = {PTCAL_AXIS_Y, PTCAL_AXIS_X};
+            for (auto &m : methods) {
+                std::vector<double> fe, pe;
+                int fails = 0;
+                for (auto &t : ts) {
+                    Cam c;
+                    if (!solve(m, t.hs, w, h, &c, ax2)) {
+                        fails++;
+                        continue;
+                    }
+                    fe.push_back(0.5 * (std::fabs(c.fx - t.cam.fx) / t.cam.fx + std::fabs(c.fy - t.cam.fy) / t.cam.fy));
+                    pe.push_back(std::hypot(c.cx - t.cam.cx, c.cy - t.cam.cy));
+                }
+                std::printf("| %d | %.1f | %s | %.2f %% (%.2f) | %.2f (%.2f) | %d / %d |\n", np, sg, m.name.c_str(),
+                            100 * pct(fe, 0.5), 100 * pct(fe, 0.9), pct(pe, 0.5), pct(pe, 0.9), fails, trials);
+            }
+        }
+    return 0;
+}
