@@ -11,8 +11,9 @@
  * symmetric S (in the basis the constraints select) minimising
  * sum_k w_k dist(S, span_k)^2, the Frobenius distance to each family, with
  * weight w_k = sin(theta_k) (eigenvectors of P degrade like 1/sin theta).
- * For N = 2 and no constraints this is the seed's min ||C1(a1) - C2(a2,a3)||
- * in the symmetric form the errata recommends.  K is the reverse Cholesky
+ * For N = 2 and no constraints the seed's min ||C1(a1) - C2(a2,a3)|| in
+ * the symmetric form the errata recommends is solved in closed form (the
+ * principal angles between the two families; equal weights).  K is the reverse Cholesky
  * factor of C, the same K as the RQ step of the seed's step 5.
  */
 #include "internal.h"
@@ -29,15 +30,9 @@ static void sym_vec(const ptcal_real s[9], ptcal_real v[6])
     v[5] = s[8];
 }
 
-static void outer_add(ptcal_real m[9], const ptcal_real a[3], ptcal_real w)
-{
-    for (int r = 0; r < 3; r++)
-        for (int c = 0; c < 3; c++)
-            m[3 * r + c] += w * a[r] * a[c];
-}
-
-/* The family's two generators in C (use_omega = 0) or omega. */
-static int family_generators(const ptcal_prep *p, int use_omega, ptcal_real gm[9], ptcal_real gn[9])
+/* The family's two generators M = t1 t1^T + t2 t2^T and N = t3 t3^T (in
+ * omega: the columns of T^{-T} instead), in isometric coordinates. */
+static int family_generators(const ptcal_prep *p, int use_omega, ptcal_real gm[6], ptcal_real gn[6])
 {
     ptcal_real t[9];
     for (int i = 0; i < 3; i++) {
@@ -45,29 +40,123 @@ static int family_generators(const ptcal_prep *p, int use_omega, ptcal_real gm[9
         t[3 * i + 1] = p->f[i].im;
         t[3 * i + 2] = p->t3[i];
     }
-    ptcal_real cols[9];
+    ptcal_real u[9];
     if (use_omega) {
         ptcal_real ti[9];
-        int st = ptcal_mat3_inverse(t, ti);
-        if (st != PTCAL_OK)
+        if (ptcal_mat3_inverse(t, ti) != PTCAL_OK)
             return PTCAL_ERR_DEGENERATE;
-        ptcal_mat3_transpose(ti, cols); /* U = T^{-T} */
+        ptcal_mat3_transpose(ti, u); /* U = T^{-T} */
     } else {
         for (int i = 0; i < 9; i++)
-            cols[i] = t[i];
+            u[i] = t[i];
     }
-    for (int i = 0; i < 9; i++)
-        gm[i] = gn[i] = 0;
-    ptcal_real u1[3] = {cols[0], cols[3], cols[6]}, u2[3] = {cols[1], cols[4], cols[7]},
-               u3[3] = {cols[2], cols[5], cols[8]};
-    outer_add(gm, u1, 1);
-    outer_add(gm, u2, 1);
-    outer_add(gn, u3, 1);
+    const ptcal_real r2 = R_(1.41421356237309505);
+    for (int e = 0; e < 6; e++) {
+        const int r = ptcal__ut_r[e], c = ptcal__ut_c[e];
+        const ptcal_real w = r == c ? R_(1.0) : r2;
+        gm[e] = w * (u[3 * r] * u[3 * c] + u[3 * r + 1] * u[3 * c + 1]);
+        gn[e] = w * u[3 * r + 2] * u[3 * c + 2];
+    }
     return PTCAL_OK;
 }
 
-int ptcal__alg2(const ptcal_src *src, unsigned constraints, ptcal_real k[9])
+/* Orthonormal basis (q1, q2) of homography i's family span, isometric
+ * coordinates, in C or omega. */
+static int family_basis(ptcal_src *src, int i, int use_omega, ptcal_real q1[6], ptcal_real q2[6],
+                        ptcal_real *si)
 {
+    ptcal_prep pp;
+    int st = ptcal__get(src, i, &pp);
+    if (st != PTCAL_OK)
+        return st;
+    st = family_generators(&pp, use_omega, q1, q2);
+    if (st != PTCAL_OK)
+        return st;
+    /* Gram-Schmidt, the projection twice for safety */
+    ptcal_real n1 = 0;
+    for (int e = 0; e < 6; e++)
+        n1 += q1[e] * q1[e];
+    if (!(n1 > 0))
+        return PTCAL_ERR_DEGENERATE;
+    n1 = R_(1.0) / RSQRT(n1);
+    for (int e = 0; e < 6; e++)
+        q1[e] *= n1;
+    for (int pass = 0; pass < 2; pass++) {
+        ptcal_real d = 0;
+        for (int e = 0; e < 6; e++)
+            d += q1[e] * q2[e];
+        for (int e = 0; e < 6; e++)
+            q2[e] -= d * q1[e];
+    }
+    ptcal_real n2 = 0;
+    for (int e = 0; e < 6; e++)
+        n2 += q2[e] * q2[e];
+    if (!(n2 > 0))
+        return PTCAL_ERR_DEGENERATE;
+    n2 = R_(1.0) / RSQRT(n2);
+    for (int e = 0; e < 6; e++)
+        q2[e] *= n2;
+    *si = pp.si;
+    return PTCAL_OK;
+}
+
+/* Two families, no constraints: the seed's Algorithm II in the errata's
+ * symmetric form, min || Q1 a - Q2 b || over unit (a, b), in closed form.
+ * The minimiser pairs the top singular vectors (u, v) of the 2 x 2 matrix
+ * Q1^T Q2, whose singular values are the cosines of the principal angles
+ * between the two spans; C is the bisector Q1 u + Q2 v.  The second
+ * principal angle measures uniqueness (0 when both spans coincide). */
+static PTCAL_NOINLINE int alg2_pair(ptcal_src *src, ptcal_real k[9])
+{
+    ptcal_real a1[6], a2[6], b1[6], b2[6], sa, sbv;
+    int st = family_basis(src, 0, 0, a1, a2, &sa);
+    if (st != PTCAL_OK)
+        return st;
+    st = family_basis(src, 1, 0, b1, b2, &sbv);
+    if (st != PTCAL_OK)
+        return st;
+    ptcal_real s00 = 0, s01 = 0, s10 = 0, s11 = 0;
+    for (int e = 0; e < 6; e++) {
+        s00 += a1[e] * b1[e];
+        s01 += a1[e] * b2[e];
+        s10 += a2[e] * b1[e];
+        s11 += a2[e] * b2[e];
+    }
+    /* top eigenvector of S^T S = [[p, q], [q, r]] */
+    const ptcal_real p = s00 * s00 + s10 * s10, q = s00 * s01 + s10 * s11, r = s01 * s01 + s11 * s11;
+    const ptcal_real hm = R_(0.5) * (p - r);
+    const ptcal_real l1 = R_(0.5) * (p + r) + RSQRT(hm * hm + q * q), l2 = p + r - l1;
+    ptcal_real v0 = q, v1 = l1 - p, w0 = l1 - r, w1 = q;
+    if (v0 * v0 + v1 * v1 < w0 * w0 + w1 * w1) {
+        v0 = w0;
+        v1 = w1;
+    }
+    ptcal_real vn = v0 * v0 + v1 * v1;
+    if (!(vn > 0) || !(l1 > 0))
+        return PTCAL_ERR_DEGENERATE;
+    vn = R_(1.0) / RSQRT(vn);
+    v0 *= vn;
+    v1 *= vn;
+    /* 1 - cos^2 of the second principal angle, scaled like the general
+     * path's normal-matrix ratio (trace 8 for two families) */
+    if (!((R_(1.0) - l2) / R_(16.0) > ptcal__gap_tol()))
+        return PTCAL_ERR_DEGENERATE;
+    const ptcal_real sg = R_(1.0) / RSQRT(l1);
+    const ptcal_real u0 = (s00 * v0 + s01 * v1) * sg, u1 = (s10 * v0 + s11 * v1) * sg;
+    ptcal_real c6[6];
+    for (int e = 0; e < 6; e++)
+        c6[e] = u0 * a1[e] + u1 * a2[e] + v0 * b1[e] + v1 * b2[e];
+    ptcal_symbasis sb;
+    ptcal__symbasis(0, &sb);
+    const ptcal_real ir2 = R_(0.70710678118654752);
+    ptcal_real x[6] = {c6[0], c6[1] * ir2, c6[2] * ir2, c6[3], c6[4] * ir2, c6[5]};
+    return ptcal__k_from_sym(&sb, x, 0, k);
+}
+
+int ptcal__alg2(ptcal_src *src, unsigned constraints, ptcal_real k[9])
+{
+    if (constraints == 0 && src->n == 2)
+        return alg2_pair(src, k);
     ptcal_symbasis sb;
     ptcal__symbasis(constraints, &sb);
     ptcal_real bv[6][6]; /* basis matrices in isometric coordinates */
@@ -77,65 +166,44 @@ int ptcal__alg2(const ptcal_src *src, unsigned constraints, ptcal_real k[9])
             b[q] = ptcal__basis_at(&sb, j, q / 3, q % 3);
         sym_vec(b, bv[j]);
     }
-    ptcal_lsq ls;
-    ptcal_lsq_init(&ls, sb.m);
-    for (int i = 0; i < src->n; i++) {
-        ptcal_real gm[9], gn[9], q1[6], q2[6];
-        ptcal_prep pp;
-        int st = ptcal__get(src, i, &pp);
-        if (st != PTCAL_OK)
-            return st;
-        st = family_generators(&pp, sb.use_omega, gm, gn);
-        if (st != PTCAL_OK)
-            return st;
-        sym_vec(gm, q1);
-        sym_vec(gn, q2);
-        /* orthonormalise (Gram-Schmidt, twice for safety) */
-        ptcal_real n1 = 0;
-        for (int e = 0; e < 6; e++)
-            n1 += q1[e] * q1[e];
-        n1 = RSQRT(n1);
-        if (!(n1 > 0))
-            return PTCAL_ERR_DEGENERATE;
-        for (int e = 0; e < 6; e++)
-            q1[e] /= n1;
-        for (int pass = 0; pass < 2; pass++) {
+    /* normal matrix: sum_k w_k^2 B^T (I - q1 q1^T - q2 q2^T) B  (projector) */
+    const int m = sb.m;
+    ptcal_real btb[36], nrm[36] = {0};
+    for (int a = 0; a < m; a++)
+        for (int b = 0; b < m; b++) {
             ptcal_real d = 0;
             for (int e = 0; e < 6; e++)
-                d += q1[e] * q2[e];
-            for (int e = 0; e < 6; e++)
-                q2[e] -= d * q1[e];
+                d += bv[a][e] * bv[b][e];
+            btb[a * m + b] = d;
         }
-        ptcal_real n2 = 0;
-        for (int e = 0; e < 6; e++)
-            n2 += q2[e] * q2[e];
-        n2 = RSQRT(n2);
-        if (!(n2 > 0))
-            return PTCAL_ERR_DEGENERATE;
-        for (int e = 0; e < 6; e++)
-            q2[e] /= n2;
-        /* rows of (I - q1 q1^T - q2 q2^T) B */
-        ptcal_real w = RSIN(pp.angle);
-        for (int e = 0; e < 6; e++) {
-            ptcal_real row[6];
-            for (int j = 0; j < sb.m; j++) {
-                ptcal_real d1 = 0, d2 = 0;
-                for (int f = 0; f < 6; f++) {
-                    d1 += q1[f] * bv[j][f];
-                    d2 += q2[f] * bv[j][f];
-                }
-                row[j] = bv[j][e] - d1 * q1[e] - d2 * q2[e];
+    for (int i = 0; i < src->n; i++) {
+        ptcal_real q1[6], q2[6], si;
+        int st = family_basis(src, i, sb.use_omega, q1, q2, &si);
+        if (st != PTCAL_OK)
+            return st;
+        ptcal_real u1[6], u2[6];
+        for (int j = 0; j < m; j++) {
+            ptcal_real d1 = 0, d2 = 0;
+            for (int e = 0; e < 6; e++) {
+                d1 += q1[e] * bv[j][e];
+                d2 += q2[e] * bv[j][e];
             }
-            st = ptcal_lsq_add(&ls, row, 0, w);
-            if (st != PTCAL_OK)
-                return st;
+            u1[j] = d1;
+            u2[j] = d2;
         }
+        ptcal_real w2 = si * si; /* weight sin(theta) */
+        for (int a = 0; a < m; a++)
+            for (int b = a; b < m; b++)
+                nrm[a * m + b] += w2 * (btb[a * m + b] - u1[a] * u1[b] - u2[a] * u2[b]);
     }
-    ptcal_real x[6], sv[6];
-    int st = ptcal_lsq_null(&ls, x, sv);
+    for (int a = 0; a < m; a++)
+        for (int b = 0; b < a; b++)
+            nrm[a * m + b] = nrm[b * m + a];
+    ptcal_real x[6], gap;
+    int st = ptcal__psd_null(nrm, m, x, &gap);
     if (st != PTCAL_OK)
         return st;
-    if (sb.m >= 2 && !(sv[sb.m - 2] > ptcal__gap_tol() * sv[0]))
+    if (m >= 2 && !(gap > ptcal__gap_tol()))
         return PTCAL_ERR_DEGENERATE;
     return ptcal__k_from_sym(&sb, x, constraints, k);
 }
@@ -152,10 +220,14 @@ int ptcal_family_k(const ptcal_real h[9], ptcal_real a, ptcal_real k[9])
     int st = ptcal__prepare(h, &nm, &opt, &pp);
     if (st != PTCAL_OK)
         return st;
-    ptcal_real gm[9], gn[9], c[9], kk[9];
+    ptcal_real gm[6], gn[6], c[9], kk[9];
     family_generators(&pp, 0, gm, gn);
-    for (int i = 0; i < 9; i++)
-        c[i] = a * gm[i] + gn[i];
+    const ptcal_real ir2 = R_(0.70710678118654752);
+    for (int e = 0; e < 6; e++) {
+        const int r = ptcal__ut_r[e], cc = ptcal__ut_c[e];
+        const ptcal_real v = (a * gm[e] + gn[e]) * (r == cc ? R_(1.0) : ir2);
+        c[3 * r + cc] = c[3 * cc + r] = v;
+    }
     st = ptcal_chol_upper3(c, kk);
     if (st != PTCAL_OK)
         return st;

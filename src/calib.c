@@ -44,56 +44,27 @@ static int options_valid(const ptcal_options *o)
         return 0;
     if ((o->constraints & PTCAL_KNOWN_PP) && (!ptcal_isfinite_r(o->cx) || !ptcal_isfinite_r(o->cy)))
         return 0;
-    if (!(o->min_angle >= 0) || !(o->rotation_tol > 0) || !(o->min_axis_angle >= 0) ||
+    if (!(o->min_angle >= 0) || !(o->min_angle < R_(1.5)) || !(o->rotation_tol > 0) || !(o->min_axis_angle >= 0) ||
         !(o->axis_tol > 0) || !ptcal_isfinite_r(o->min_angle) || !ptcal_isfinite_r(o->rotation_tol) ||
         !ptcal_isfinite_r(o->min_axis_angle) || !ptcal_isfinite_r(o->axis_tol))
         return 0;
     return 1;
 }
 
-/* Spread of the fixed axes: from the scatter S = sum t3 t3^T (signs do not
- * matter), 2 atan(sqrt(l2 / l1)) -- exactly the angle between the axes for
- * two homographies, 0 when all share one axis.  Also validates every
- * homography (returns its status, index in *bad). */
-static PTCAL_NOINLINE int axis_spread(const ptcal_src *src, ptcal_real *spread, int *bad)
+/* Do the fixed axes spread less than min_axis_angle?  From their scatter
+ * S = sum t3 t3^T (signs do not matter): with c2 the sum of S's principal
+ * 2x2 minors, asin(2 sqrt(c2) / tr S) is exactly the angle between the
+ * axes for two homographies (up to 90 deg), 0 when all share one axis. */
+static int one_axis(const ptcal_real s[9], ptcal_real min_axis_angle)
 {
-    ptcal_real s[9] = {0};
-    for (int i = 0; i < src->n; i++) {
-        ptcal_prep p;
-        int st = ptcal__get(src, i, &p);
-        if (st != PTCAL_OK) {
-            *bad = i;
-            return st;
-        }
-        for (int r = 0; r < 3; r++)
-            for (int c = 0; c < 3; c++)
-                s[3 * r + c] += p.t3[r] * p.t3[c];
-    }
-    /* eigenvalues of the symmetric S (trigonometric form, no vectors needed) */
-    ptcal_real q = (s[0] + s[4] + s[8]) / R_(3.0);
-    ptcal_real p1 = s[1] * s[1] + s[2] * s[2] + s[5] * s[5];
-    ptcal_real p2 = ptcal_sq(s[0] - q) + ptcal_sq(s[4] - q) + ptcal_sq(s[8] - q) + R_(2.0) * p1;
-    ptcal_real pp = RSQRT(p2 / R_(6.0));
-    ptcal_real l1 = q, l2 = q;
-    if (pp > 0) {
-        ptcal_real b[9];
-        for (int i = 0; i < 9; i++)
-            b[i] = s[i] / pp;
-        b[0] -= q / pp;
-        b[4] -= q / pp;
-        b[8] -= q / pp;
-        ptcal_real r = ptcal_mat3_det(b) / R_(2.0);
-        r = r < -1 ? -1 : (r > 1 ? 1 : r);
-        ptcal_real phi = RACOS(r) / R_(3.0);
-        l1 = q + R_(2.0) * pp * RCOS(phi);
-        ptcal_real l3 = q + R_(2.0) * pp * RCOS(phi + R_(2.0) * RPI / R_(3.0));
-        l2 = R_(3.0) * q - l1 - l3;
-    }
-    *spread = (l1 > 0 && l2 > 0) ? R_(2.0) * RATAN2(RSQRT(l2), RSQRT(l1)) : 0;
-    return PTCAL_OK;
+    const ptcal_real tr = s[0] + s[4] + s[8];
+    const ptcal_real c2 = (s[0] * s[4] - s[1] * s[3]) + (s[0] * s[8] - s[2] * s[6]) +
+                          (s[4] * s[8] - s[5] * s[7]);
+    const ptcal_real sm = min_axis_angle < R_(1.5707963) ? RSIN(min_axis_angle) : R_(1.0);
+    return !(R_(4.0) * c2 > tr * tr * sm * sm);
 }
 
-static int run_method(ptcal_method m, const ptcal_src *src, unsigned constraints, ptcal_real kn[9])
+static int run_method(ptcal_method m, ptcal_src *src, unsigned constraints, ptcal_real kn[9])
 {
     switch (m) {
     case PTCAL_METHOD_HARTLEY: return ptcal__hartley(src, constraints, kn);
@@ -114,31 +85,56 @@ static void denormalise(const ptcal_norm *nm, const ptcal_real kn[9], ptcal_real
     k[3] = k[6] = k[7] = 0;
 }
 
-static PTCAL_NOINLINE void diagnose(const ptcal_real h[9], const ptcal_prep *p, const ptcal_real k[9],
-                     const ptcal_norm *nm, ptcal_motion *mo)
+/* Diagnostics of one homography under K: Q = K^{-1} H K scaled to det 1;
+ * angle and axis of Q (axis from the skew part, or near pi from the
+ * symmetric part), and || Q^T Q - I ||. */
+static PTCAL_NOINLINE void diagnose(const ptcal_real h[9], const ptcal_real k[9], const ptcal_real ki[9],
+                                    ptcal_motion *mo)
 {
-    ptcal_real ki[9], t[9], q[9], qt[9], e[9];
-    ptcal_mat3_inverse(k, ki);
-    ptcal_mat3_mul(ki, h, t);
-    ptcal_mat3_mul(t, k, q);
-    ptcal_real d = RCBRT(ptcal_mat3_det(q));
+    /* Q = K^{-1} H K with both K factors upper triangular */
+    ptcal_real t[9], q[9];
+    for (int c = 0; c < 3; c++) {
+        t[c] = ki[0] * h[c] + ki[1] * h[3 + c] + ki[2] * h[6 + c];
+        t[3 + c] = ki[4] * h[3 + c] + ki[5] * h[6 + c];
+        t[6 + c] = h[6 + c];
+    }
+    for (int r = 0; r < 3; r++) {
+        const ptcal_real *tr = &t[3 * r];
+        q[3 * r] = tr[0] * k[0];
+        q[3 * r + 1] = tr[0] * k[1] + tr[1] * k[4];
+        q[3 * r + 2] = tr[0] * k[2] + tr[1] * k[5] + tr[2];
+    }
+    const ptcal_real d = R_(1.0) / RCBRT(ptcal_mat3_det(q));
     for (int i = 0; i < 9; i++)
-        q[i] /= d;
-    ptcal_mat3_transpose(q, qt);
-    ptcal_mat3_mul(qt, q, e);
-    e[0] -= 1;
-    e[4] -= 1;
-    e[8] -= 1;
-    mo->rotation_error = ptcal_mat3_norm(e);
-    mo->angle = p->angle;
-    /* axis = K^{-1} N^{-1} t3 */
-    ptcal_real ni[9] = {nm->s, 0, nm->cx, 0, nm->s, nm->cy, 0, 0, 1}, tp[3], ax[3];
-    ptcal_mat3_mulv(ni, p->t3, tp);
-    ptcal_mat3_mulv(ki, tp, ax);
-    ptcal_real an = ptcal_vec3_norm(ax);
+        q[i] *= d;
+    /* || Q^T Q - I ||_F over the symmetric product */
+    ptcal_real err = 0;
+    for (int a = 0; a < 3; a++)
+        for (int b = a; b < 3; b++) {
+            ptcal_real v = q[a] * q[b] + q[3 + a] * q[3 + b] + q[6 + a] * q[6 + b] - (a == b);
+            err += (a == b ? R_(1.0) : R_(2.0)) * v * v;
+        }
+    mo->rotation_error = RSQRT(err);
     ptcal_real vee[3] = {q[7] - q[5], q[2] - q[6], q[3] - q[1]};
-    if (ptcal_vec3_dot(vee, ax) < 0)
-        an = -an;
+    ptcal_real sn = R_(0.5) * ptcal_vec3_norm(vee), cs = R_(0.5) * (q[0] + q[4] + q[8] - 1);
+    mo->angle = RATAN2(sn, cs);
+    ptcal_real ax[3];
+    if (cs > R_(-0.5) && sn > 0) {
+        for (int i = 0; i < 3; i++)
+            ax[i] = vee[i];
+    } else {
+        /* Q + Q^T = 2 cos I + 2 (1 - cos) n n^T: the largest column of n n^T */
+        int j = 0;
+        for (int i = 1; i < 3; i++)
+            if (q[4 * i] > q[4 * j])
+                j = i;
+        for (int i = 0; i < 3; i++)
+            ax[i] = R_(0.5) * (q[3 * i + j] + q[3 * j + i]) - (i == j ? cs : 0);
+        if (ptcal_vec3_dot(ax, vee) < 0)
+            for (int i = 0; i < 3; i++)
+                ax[i] = -ax[i];
+    }
+    ptcal_real an = ptcal_vec3_norm(ax);
     for (int i = 0; i < 3; i++)
         mo->axis[i] = ax[i] / an;
     mo->camera_axis = ptcal__nearest_axis(mo->axis);
@@ -166,9 +162,9 @@ int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt, p
         cons |= PTCAL_ZERO_SKEW;
     ptcal_method method = o.method == PTCAL_METHOD_AUTO ? PTCAL_METHOD_ALG2 : o.method;
 
-    ptcal_src src = {h, n, {0, 0, 1}, &o};
+    ptcal_src src = {h, n, {0, 0, 1}, &o, {0}, 0};
     ptcal_norm *nm = &src.nm;
-    int st, bad = 0;
+    int st;
     if (o.width > 0) {
         nm->cx = R_(0.5) * (o.width - 1);
         nm->cy = R_(0.5) * (o.height - 1);
@@ -194,16 +190,24 @@ int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt, p
         nm->cx = o.cx;
         nm->cy = o.cy;
     }
-    ptcal_real spread;
-    st = axis_spread(&src, &spread, &bad);
-    if (st != PTCAL_OK)
-        return st;
-    if (spread < o.min_axis_angle && !(cons & PTCAL_SQUARE_PIXEL))
-        return PTCAL_ERR_ONE_AXIS;
     ptcal_real kn[9], k[9];
-    st = run_method(method, &src, cons, kn);
-    if (st != PTCAL_OK)
-        return st;
+    ptcal__src_reset(&src);
+    int mst = run_method(method, &src, cons, kn);
+    if (mst != PTCAL_OK || src.seen < n) {
+        /* The method stopped early: check every homography, so that the
+         * status names the real cause (a bad homography, or one axis). */
+        ptcal__src_reset(&src);
+        for (int i = 0; i < n; i++) {
+            ptcal_prep p;
+            st = ptcal__get(&src, i, &p);
+            if (st != PTCAL_OK)
+                return st;
+        }
+    }
+    if (one_axis(src.scatter, o.min_axis_angle) && !(cons & PTCAL_SQUARE_PIXEL))
+        return PTCAL_ERR_ONE_AXIS;
+    if (mst != PTCAL_OK)
+        return mst;
     denormalise(nm, kn, k);
     if (cons & PTCAL_KNOWN_PP) {
         k[2] = o.cx;
@@ -212,17 +216,17 @@ int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt, p
     if (!ptcal_mat3_isfinite(k) || !(k[0] > 0) || !(k[4] > 0))
         return PTCAL_ERR_NOT_POSDEF;
     /* Diagnostics: checked in full before anything is written to *res. */
+    ptcal_real ki[9];
+    if (ptcal_mat3_inverse(k, ki) != PTCAL_OK)
+        return PTCAL_ERR_NOT_POSDEF;
     for (int pass = 0; pass < 2; pass++) {
         ptcal_real acc = 0;
         for (int i = 0; i < n; i++) {
-            ptcal_prep p;
             ptcal_motion mo;
-            st = ptcal__get(&src, i, &p);
-            if (st != PTCAL_OK)
-                return st;
-            diagnose(h[i], &p, k, nm, &mo);
-            if (!ptcal_isfinite_r(mo.rotation_error) || !ptcal_isfinite_r(mo.axis[0]) ||
-                !ptcal_isfinite_r(mo.axis[1]) || !ptcal_isfinite_r(mo.axis[2]))
+            diagnose(h[i], k, ki, &mo);
+            if (!ptcal_isfinite_r(mo.rotation_error) || !ptcal_isfinite_r(mo.angle) ||
+                !ptcal_isfinite_r(mo.axis[0]) || !ptcal_isfinite_r(mo.axis[1]) ||
+                !ptcal_isfinite_r(mo.axis[2]))
                 return PTCAL_ERR_NOT_POSDEF;
             acc += ptcal_sq(mo.rotation_error);
             if (pass == 1)

@@ -8,8 +8,8 @@
  * eigenvector cross products keep their relative accuracy.  The depressed
  * cubic is solved by Cardano's formula without cancellation (one real root)
  * or the trigonometric form (three real roots), the roots are polished by
- * Newton's method, and each eigenvector is the largest cross product of two
- * rows of (B - lambda I), then refined by one step of inverse iteration.
+ * Newton's method, and each eigenvector is the best-conditioned column of a
+ * product of shifted matrices (Cayley-Hamilton): real arithmetic only.
  */
 #include "internal.h"
 
@@ -19,120 +19,88 @@ static ptcal_complex cplx(ptcal_real re, ptcal_real im)
     return c;
 }
 
-/* Null vector of the complex 3x3 matrix m (row-major) from the best pair of
- * rows; returns the squared norm of the chosen cross product. */
-static ptcal_real null_vector(const ptcal_complex m[9], ptcal_complex v[3])
-{
-    static const int pairs[3][2] = {{0, 1}, {0, 2}, {1, 2}};
-    ptcal_real best = -1;
-    for (int k = 0; k < 3; k++) {
-        ptcal_complex c[3];
-        ptcal_cvec3_cross(&m[3 * pairs[k][0]], &m[3 * pairs[k][1]], c);
-        ptcal_real n = ptcal_cvec3_norm(c);
-        if (n > best) {
-            best = n;
-            v[0] = c[0];
-            v[1] = c[1];
-            v[2] = c[2];
-        }
-    }
-    return best;
-}
+/* Squared magnitude. */
+static ptcal_real cabs2(ptcal_complex a) { return a.re * a.re + a.im * a.im; }
 
-/* Solve the complex 3x3 system m x = b by Gaussian elimination with partial
- * pivoting; returns 0 when a pivot vanishes. */
-static int csolve3(ptcal_complex m[9], ptcal_complex b[3], ptcal_complex x[3])
-{
-    int perm[3] = {0, 1, 2};
-    for (int c = 0; c < 3; c++) {
-        int p = c;
-        ptcal_real best = ptcal_c_abs(m[3 * perm[c] + c]);
-        for (int r = c + 1; r < 3; r++) {
-            ptcal_real a = ptcal_c_abs(m[3 * perm[r] + c]);
-            if (a > best) {
-                best = a;
-                p = r;
-            }
-        }
-        if (!(best > 0))
-            return 0;
-        int t = perm[c];
-        perm[c] = perm[p];
-        perm[p] = t;
-        ptcal_complex piv = m[3 * perm[c] + c];
-        for (int r = c + 1; r < 3; r++) {
-            ptcal_complex f = ptcal_c_div(m[3 * perm[r] + c], piv);
-            for (int k = c; k < 3; k++)
-                m[3 * perm[r] + k] = ptcal_c_sub(m[3 * perm[r] + k], ptcal_c_mul(f, m[3 * perm[c] + k]));
-            b[perm[r]] = ptcal_c_sub(b[perm[r]], ptcal_c_mul(f, b[perm[c]]));
-        }
-    }
-    for (int c = 2; c >= 0; c--) {
-        ptcal_complex s = b[perm[c]];
-        for (int k = c + 1; k < 3; k++)
-            s = ptcal_c_sub(s, ptcal_c_mul(m[3 * perm[c] + k], x[k]));
-        x[c] = ptcal_c_div(s, m[3 * perm[c] + c]);
-    }
-    return 1;
-}
-
+/* Scale v to unit Hermitian norm with its largest component real positive. */
 static void normalise_phase(ptcal_complex v[3])
 {
     int big = 0;
-    ptcal_real bm = -1;
-    for (int i = 0; i < 3; i++) {
-        ptcal_real a = ptcal_c_abs(v[i]);
-        if (a > bm) {
-            bm = a;
+    ptcal_real b2 = cabs2(v[0]);
+    for (int i = 1; i < 3; i++)
+        if (cabs2(v[i]) > b2) {
+            b2 = cabs2(v[i]);
             big = i;
         }
-    }
-    /* multiply by conj(v[big]) / |v[big]|, then scale to unit norm */
-    ptcal_complex ph = cplx(v[big].re / bm, -v[big].im / bm);
-    ptcal_real n = 0;
-    for (int i = 0; i < 3; i++) {
+    ptcal_real n2 = cabs2(v[0]) + cabs2(v[1]) + cabs2(v[2]);
+    /* multiply by conj(v[big]) / (|v[big]| |v|) */
+    ptcal_real f = R_(1.0) / RSQRT(b2 * n2);
+    ptcal_complex ph = cplx(v[big].re * f, -v[big].im * f);
+    for (int i = 0; i < 3; i++)
         v[i] = ptcal_c_mul(v[i], ph);
-        n += v[i].re * v[i].re + v[i].im * v[i].im;
-    }
-    n = RSQRT(n);
-    for (int i = 0; i < 3; i++) {
-        v[i].re /= n;
-        v[i].im /= n;
-    }
     v[big].im = 0;
 }
 
-/* Eigenvector of the (shifted, scaled) real matrix b for eigenvalue z. */
-static int eigvec(const ptcal_real b[9], ptcal_complex z, ptcal_complex v[3])
+/* m = (b - z1 I)(b - z2 I) for real shifts; out = m */
+static void shifted_product(const ptcal_real b[9], ptcal_real z1, ptcal_real z2, ptcal_real out[9])
 {
-    ptcal_complex m[9];
+    ptcal_real x[9], y[9];
     for (int i = 0; i < 9; i++)
-        m[i] = cplx(b[i], 0);
-    for (int i = 0; i < 3; i++)
-        m[4 * i] = ptcal_c_sub(m[4 * i], z);
-    ptcal_real n = null_vector(m, v);
-    /* b has unit norm, so rows of m are O(1): a cross product this small
-     * means m has rank < 2 (a repeated eigenvalue with a 2-D eigenspace). */
-    if (!(n > R_(1e3) * PTCAL_REAL_EPSILON))
-        return 0;
-    normalise_phase(v);
-    /* One step of inverse iteration with a shift just off z. */
-    ptcal_real d = R_(16.0) * PTCAL_REAL_EPSILON * (R_(1.0) + ptcal_c_abs(z));
-    ptcal_complex zs = cplx(z.re + d, z.im);
-    for (int i = 0; i < 9; i++)
-        m[i] = cplx(b[i], 0);
-    for (int i = 0; i < 3; i++)
-        m[4 * i] = ptcal_c_sub(m[4 * i], zs);
-    ptcal_complex rhs[3] = {v[0], v[1], v[2]}, x[3];
-    if (csolve3(m, rhs, x)) {
-        ptcal_real xn = ptcal_cvec3_norm(x);
-        if (xn > 0 && ptcal_isfinite_r(xn)) {
-            v[0] = x[0];
-            v[1] = x[1];
-            v[2] = x[2];
-            normalise_phase(v);
+        x[i] = y[i] = b[i];
+    for (int i = 0; i < 3; i++) {
+        x[4 * i] -= z1;
+        y[4 * i] -= z2;
+    }
+    ptcal_mat3_mul(x, y, out);
+}
+
+/* Index of the column of m with the largest norm; its squared norm. */
+static int best_column(const ptcal_real m[9], ptcal_real *n2)
+{
+    int best = 0;
+    ptcal_real bn = -1;
+    for (int c = 0; c < 3; c++) {
+        ptcal_real v = m[c] * m[c] + m[3 + c] * m[3 + c] + m[6 + c] * m[6 + c];
+        if (v > bn) {
+            bn = v;
+            best = c;
         }
     }
+    *n2 = bn;
+    return best;
+}
+
+/* Real eigenvalue r of unit-norm b with the other two eigenvalues z2, z3
+ * (a conjugate pair a +- ib, or two reals): the columns of
+ * (b - z2 I)(b - z3 I) all lie along r's eigenvector (Cayley-Hamilton), and
+ * the largest one is the best conditioned.  Returns 0 when the product has
+ * no column clear of rounding (a repeated eigenvalue). */
+static int real_vector(const ptcal_real b[9], ptcal_real a, ptcal_real im, ptcal_real re2, int pair,
+                       ptcal_complex v[3])
+{
+    ptcal_real m[9];
+    if (pair) {
+        /* (b - aI)^2 + im^2 I */
+        shifted_product(b, a, a, m);
+        for (int i = 0; i < 3; i++)
+            m[4 * i] += im * im;
+    } else {
+        shifted_product(b, a, re2, m);
+    }
+    ptcal_real n2;
+    int c = best_column(m, &n2);
+    if (!(n2 > R_(1e6) * PTCAL_REAL_EPSILON * PTCAL_REAL_EPSILON))
+        return 0;
+    ptcal_real f = R_(1.0) / RSQRT(n2);
+    ptcal_real sg = 1;
+    int big = 0;
+    for (int i = 1; i < 3; i++)
+        if (RFABS(m[3 * i + c]) > RFABS(m[3 * big + c]))
+            big = i;
+    if (m[3 * big + c] < 0)
+        sg = -1;
+    for (int i = 0; i < 3; i++)
+        v[i] = cplx(sg * f * m[3 * i + c], 0);
     return 1;
 }
 
@@ -155,7 +123,7 @@ int ptcal_eig3(const ptcal_real a[9], ptcal_eigen3 *out)
 {
     if (!a || !out)
         return PTCAL_ERR_ARG;
-    if (!ptcal_mat3_isfinite(a))
+    if (!ptcal__finite9(a))
         return PTCAL_ERR_NONFINITE;
     ptcal_real mu = ptcal_mat3_trace(a) / R_(3.0);
     ptcal_real b[9];
@@ -164,11 +132,15 @@ int ptcal_eig3(const ptcal_real a[9], ptcal_eigen3 *out)
     b[0] -= mu;
     b[4] -= mu;
     b[8] -= mu;
-    ptcal_real sb = ptcal_mat3_norm(b), sa = ptcal_mat3_norm(a);
-    if (!(sb > R_(8.0) * PTCAL_REAL_EPSILON * sa) || !(sb > RTINY))
-        return PTCAL_ERR_DEGENERATE; /* a multiple of the identity */
+    ptcal_real sb2 = 0;
     for (int i = 0; i < 9; i++)
-        b[i] /= sb;
+        sb2 += b[i] * b[i];
+    const ptcal_real sa2 = sb2 + R_(3.0) * mu * mu; /* ||a||^2 = ||b||^2 + 3 mu^2 */
+    if (!(sb2 > R_(64.0) * PTCAL_REAL_EPSILON * PTCAL_REAL_EPSILON * sa2) || !(sb2 > RTINY))
+        return PTCAL_ERR_DEGENERATE; /* a multiple of the identity */
+    const ptcal_real sb = RSQRT(sb2), isb = R_(1.0) / sb;
+    for (int i = 0; i < 9; i++)
+        b[i] *= isb;
     /* det(l I - b) = l^3 + p l + q  (tr b = 0) */
     ptcal_real p = (b[0] * b[4] - b[1] * b[3]) + (b[0] * b[8] - b[2] * b[6]) +
                    (b[4] * b[8] - b[5] * b[7]);
@@ -189,12 +161,38 @@ int ptcal_eig3(const ptcal_real a[9], ptcal_eigen3 *out)
         e.value[0] = cplx(r, 0);
         e.value[1] = cplx(-r / R_(2.0), -im);
         e.value[2] = cplx(-r / R_(2.0), im);
-        if (!eigvec(b, e.value[0], e.vector[0]))
+        if (!(im > 0) || !real_vector(b, -r / R_(2.0), im, 0, 1, e.vector[0]))
             return PTCAL_ERR_DEGENERATE;
-        for (int i = 0; i < 3; i++)
-            e.vector[0][i].im = 0; /* real eigenvalue, real vector */
-        if (!eigvec(b, e.value[1], e.vector[1]))
-            return PTCAL_ERR_DEGENERATE;
+        /* vector for mu = a - i im: the columns of (b - conj(mu) I)(b - r I)
+         * lie in mu's eigenspace (the factor b - r I removes the real
+         * eigenvector, b - conj(mu) I the conjugate one) */
+        {
+            ptcal_real m1[9], m2[9], n2;
+            const ptcal_real ar = -r / R_(2.0);
+            shifted_product(b, ar, r, m1); /* (b - a I)(b - r I) */
+            for (int i = 0; i < 9; i++)
+                m2[i] = b[i];
+            for (int i = 0; i < 3; i++)
+                m2[4 * i] -= r; /* b - r I */
+            /* column j of m1 - i im m2 */
+            int best = 0;
+            ptcal_real bn = -1;
+            for (int c = 0; c < 3; c++) {
+                ptcal_real v = 0;
+                for (int i = 0; i < 3; i++)
+                    v += m1[3 * i + c] * m1[3 * i + c] + im * im * m2[3 * i + c] * m2[3 * i + c];
+                if (v > bn) {
+                    bn = v;
+                    best = c;
+                }
+            }
+            n2 = bn;
+            if (!(n2 > R_(1e6) * PTCAL_REAL_EPSILON * PTCAL_REAL_EPSILON))
+                return PTCAL_ERR_DEGENERATE;
+            for (int i = 0; i < 3; i++)
+                e.vector[1][i] = cplx(m1[3 * i + best], -im * m2[3 * i + best]);
+            normalise_phase(e.vector[1]);
+        }
         for (int i = 0; i < 3; i++)
             e.vector[2][i] = ptcal_c_conj(e.vector[1][i]);
     } else {
@@ -223,10 +221,8 @@ int ptcal_eig3(const ptcal_real a[9], ptcal_eigen3 *out)
         e.n_real = 3;
         for (int k = 0; k < 3; k++) {
             e.value[k] = cplx(r[k], 0);
-            if (!eigvec(b, e.value[k], e.vector[k]))
+            if (!real_vector(b, r[(k + 1) % 3], 0, r[(k + 2) % 3], 0, e.vector[k]))
                 return PTCAL_ERR_DEGENERATE;
-            for (int i = 0; i < 3; i++)
-                e.vector[k][i].im = 0;
         }
     }
     for (int k = 0; k < 3; k++) {

@@ -4,16 +4,17 @@
  * the IAC: P^T w P = w).  With C (or w) = sum_j x_j B_j over the basis the
  * constraints select, every P contributes the six independent entries of
  * P S P^T - S (off-diagonal ones weighted sqrt 2, i.e. the Frobenius norm)
- * as homogeneous rows; x is the smallest right singular vector.
+ * as homogeneous rows, accumulated into the normal matrix; x is its
+ * smallest eigenvector.
  */
 #include "internal.h"
 
-int ptcal__hartley(const ptcal_src *src, unsigned constraints, ptcal_real k[9])
+int ptcal__hartley(ptcal_src *src, unsigned constraints, ptcal_real k[9])
 {
     ptcal_symbasis sb;
     ptcal__symbasis(constraints, &sb);
-    ptcal_lsq ls;
-    ptcal_lsq_init(&ls, sb.m);
+    const int m = sb.m;
+    ptcal_real nrm[36] = {0};
     for (int i = 0; i < src->n; i++) {
         ptcal_real g[9];
         ptcal_prep pp;
@@ -28,19 +29,26 @@ int ptcal__hartley(const ptcal_src *src, unsigned constraints, ptcal_real k[9])
         /* the six entries of G S G^T - S, Frobenius-weighted */
         for (int e = 0; e < 6; e++) {
             const int r = ptcal__ut_r[e], c = ptcal__ut_c[e];
+            const ptcal_real w2 = r == c ? R_(1.0) : R_(2.0);
             ptcal_real row[6];
-            for (int j = 0; j < sb.m; j++)
+            for (int j = 0; j < m; j++)
                 row[j] = ptcal__basis_congruent(&sb, j, g, r, c) - ptcal__basis_at(&sb, j, r, c);
-            st = ptcal_lsq_add(&ls, row, 0, r == c ? R_(1.0) : R_(1.41421356237309505));
-            if (st != PTCAL_OK)
-                return st;
+            for (int a = 0; a < m; a++)
+                for (int b = a; b < m; b++)
+                    nrm[a * m + b] += w2 * row[a] * row[b];
         }
     }
-    ptcal_real x[6], sv[6];
-    int st = ptcal_lsq_null(&ls, x, sv);
+    for (int a = 0; a < m; a++)
+        for (int b = 0; b < a; b++)
+            nrm[a * m + b] = nrm[b * m + a];
+    if (!ptcal_mat3_isfinite(nrm) || !ptcal_mat3_isfinite(nrm + 9) || !ptcal_mat3_isfinite(nrm + 18) ||
+        !ptcal_mat3_isfinite(nrm + 27))
+        return PTCAL_ERR_NONFINITE;
+    ptcal_real x[6], gap;
+    int st = ptcal__psd_null(nrm, m, x, &gap);
     if (st != PTCAL_OK)
         return st;
-    if (sb.m >= 2 && !(sv[sb.m - 2] > ptcal__gap_tol() * sv[0]))
+    if (m >= 2 && !(gap > ptcal__gap_tol()))
         return PTCAL_ERR_DEGENERATE;
     return ptcal__k_from_sym(&sb, x, constraints, k);
 }

@@ -48,6 +48,12 @@ static inline int ptcal_isfinite_r(ptcal_real x)
 
 static inline ptcal_real ptcal_sq(ptcal_real x) { return x * x; }
 
+/* Unit null vector x of a symmetric PSD n x n matrix m (n <= 6, row-major,
+ * both triangles); *ratio (may be NULL) gets an estimate of its
+ * second-smallest eigenvalue over its trace.  PTCAL_ERR_DEGENERATE when m
+ * is zero or not finite. */
+int ptcal__psd_null(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio);
+
 /* One-sided Jacobi SVD into caller storage v (n x n); see ptcal_svd_small. */
 int ptcal__svd(ptcal_real *a, int m, int n, ptcal_real *s, ptcal_real *v);
 
@@ -62,11 +68,20 @@ typedef struct ptcal_norm {
     ptcal_real cx, cy, s;
 } ptcal_norm;
 
+/* 1 when every entry is finite (x - x is NaN for inf and NaN). */
+static inline int ptcal__finite9(const ptcal_real a[9])
+{
+    ptcal_real z = 0;
+    for (int i = 0; i < 9; i++)
+        z += a[i] - a[i];
+    return z == z;
+}
+
 /* One homography prepared for the solvers: normalised (N H N^-1), scaled to
  * det 1, with its eigen-structure. */
 typedef struct ptcal_prep {
     ptcal_real p[9];     /* N H N^{-1} / cbrt(det) */
-    ptcal_real angle;    /* >= 0 */
+    ptcal_real co, si;   /* cos and sin (>= 0) of the rotation angle */
     ptcal_real t3[3];    /* unit real eigenvector (fixed axis, image of K n) */
     ptcal_complex f[3];  /* unit eigenvector for e^{-i theta} */
 } ptcal_prep;
@@ -127,11 +142,30 @@ typedef struct ptcal_src {
     int n;
     ptcal_norm nm;
     const ptcal_options *opt;
+    /* Filled as homographies are prepared: sum of t3 t3^T (the spread of
+     * the rotation axes) and a bitmask-free count of the ones seen. */
+    ptcal_real scatter[9];
+    int seen;
 } ptcal_src;
 
-static inline int ptcal__get(const ptcal_src *src, int i, ptcal_prep *out)
+static inline int ptcal__get(ptcal_src *src, int i, ptcal_prep *out)
 {
-    return ptcal__prepare(src->h[i], &src->nm, src->opt, out);
+    int st = ptcal__prepare(src->h[i], &src->nm, src->opt, out);
+    if (st == PTCAL_OK) {
+        for (int r = 0; r < 3; r++)
+            for (int c = 0; c < 3; c++)
+                src->scatter[3 * r + c] += out->t3[r] * out->t3[c];
+        if (i + 1 > src->seen)
+            src->seen = i + 1;
+    }
+    return st;
+}
+
+static inline void ptcal__src_reset(ptcal_src *src)
+{
+    for (int i = 0; i < 9; i++)
+        src->scatter[i] = 0;
+    src->seen = 0;
 }
 
 /* Centre 0 and a scale ~ f from the homographies themselves. */
@@ -139,13 +173,14 @@ void ptcal__scale_guess(const ptcal_real (*h)[9], int n, ptcal_norm *nm);
 void ptcal__symbasis(unsigned constraints, ptcal_symbasis *sb);
 int ptcal__k_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, unsigned constraints,
                       ptcal_real k[9]);
-int ptcal__hartley(const ptcal_src *src, unsigned constraints, ptcal_real k[9]);
-int ptcal__alg2(const ptcal_src *src, unsigned constraints, ptcal_real k[9]);
-int ptcal__known_axis(const ptcal_src *src, int use_alg1, unsigned constraints, ptcal_real k[9]);
+int ptcal__hartley(ptcal_src *src, unsigned constraints, ptcal_real k[9]);
+int ptcal__alg2(ptcal_src *src, unsigned constraints, ptcal_real k[9]);
+int ptcal__known_axis(ptcal_src *src, int use_alg1, unsigned constraints, ptcal_real k[9]);
 ptcal_axis ptcal__nearest_axis(const ptcal_real t3[3]);
-int ptcal__axis_family(const ptcal_real p[9], ptcal_real angle, ptcal_axis axis, int use_alg1,
+int ptcal__axis_family(const ptcal_real p[9], ptcal_real co, ptcal_real si, ptcal_axis axis, int use_alg1,
                        ptcal_real k1[9], ptcal_real *theta);
-/* Smallest singular-value gap ratio accepted as "unique" null space. */
+/* Smallest (second-smallest eigenvalue / trace) of a normal matrix for a
+ * null space accepted as one-dimensional. */
 ptcal_real ptcal__gap_tol(void);
 
 #endif

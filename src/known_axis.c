@@ -41,7 +41,7 @@ static void k1_from_x(ptcal_axis axis, const ptcal_real x[4], ptcal_real k[9])
     k[5] = x[3];
 }
 
-int ptcal__axis_family(const ptcal_real p[9], ptcal_real angle, ptcal_axis axis, int use_alg1,
+int ptcal__axis_family(const ptcal_real p[9], ptcal_real co, ptcal_real sa, ptcal_axis axis, int use_alg1,
                        ptcal_real k1[9], ptcal_real *theta)
 {
     ptcal_real sgn;
@@ -51,10 +51,9 @@ int ptcal__axis_family(const ptcal_real p[9], ptcal_real angle, ptcal_axis axis,
     case PTCAL_AXIS_X: sgn = p[7] >= 0 ? 1 : -1; break;
     default: return PTCAL_ERR_ARG;
     }
-    const ptcal_real th = sgn * angle;
-    const ptcal_real co = RCOS(th), si = RSIN(th);
-    const ptcal_real sh = RSIN(R_(0.5) * th);
-    const ptcal_real d = R_(4.0) * sh * sh; /* 2 (1 - cos) */
+    const ptcal_real si = sgn * sa;
+    /* d = 2 (1 - cos) without cancellation at small angles */
+    const ptcal_real d = co > 0 ? R_(2.0) * sa * sa / (R_(1.0) + co) : R_(2.0) * (R_(1.0) - co);
     ptcal_real x[4];
     if (!use_alg1) {
         /* closed forms, p scaled to det 1 */
@@ -122,7 +121,7 @@ int ptcal__axis_family(const ptcal_real p[9], ptcal_real angle, ptcal_axis axis,
         return PTCAL_ERR_NOT_POSDEF;
     k1_from_x(axis, x, k1);
     if (theta)
-        *theta = th;
+        *theta = sgn * RATAN2(sa, co);
     return PTCAL_OK;
 }
 
@@ -134,7 +133,7 @@ static int axis_fits(const ptcal_prep *p, ptcal_axis axis, ptcal_real tol)
     case PTCAL_AXIS_X: return RFABS(p->t3[1]) <= tol && RFABS(p->t3[2]) <= tol;
     case PTCAL_AXIS_Y: return RFABS(p->t3[2]) <= tol;
     default: {
-        ptcal_real s = RSIN(p->angle);
+        ptcal_real s = p->si;
         return RFABS(p->p[6]) <= tol * s && RFABS(p->p[7]) <= tol * s;
     }
     }
@@ -194,7 +193,7 @@ static PTCAL_NOINLINE int combine_two(const ptcal_real ka[9], ptcal_axis aa, con
 
 /* Prepare homography i, choose its axis, check it fits, and compute its
  * family representative K1. */
-static PTCAL_NOINLINE int get_family(const ptcal_src *src, int i, int use_alg1, ptcal_axis *axis, ptcal_real k1[9])
+static PTCAL_NOINLINE int get_family(ptcal_src *src, int i, int use_alg1, ptcal_axis *axis, ptcal_real k1[9])
 {
     ptcal_prep p;
     int st = ptcal__get(src, i, &p);
@@ -207,12 +206,12 @@ static PTCAL_NOINLINE int get_family(const ptcal_src *src, int i, int use_alg1, 
     if (!axis_fits(&p, ax, src->opt->axis_tol))
         return PTCAL_ERR_AXIS;
     *axis = ax;
-    return ptcal__axis_family(p.p, p.angle, ax, use_alg1, k1, 0);
+    return ptcal__axis_family(p.p, p.co, p.si, ax, use_alg1, k1, 0);
 }
 
 /* N families (or constraints): each family fixes 4 linear equations on
  * k = (fx, fy, s, cx, cy); the constraints substitute unknowns away. */
-static PTCAL_NOINLINE int combine_many(const ptcal_src *src, int use_alg1, unsigned constraints,
+static PTCAL_NOINLINE int combine_many(ptcal_src *src, int use_alg1, unsigned constraints,
                                        ptcal_real k[9])
 {
     /* unknowns y: fx, then fy unless square, then s unless zero skew, then
@@ -278,7 +277,7 @@ static PTCAL_NOINLINE int combine_many(const ptcal_src *src, int use_alg1, unsig
     return PTCAL_OK;
 }
 
-int ptcal__known_axis(const ptcal_src *src, int use_alg1, unsigned constraints, ptcal_real k[9])
+int ptcal__known_axis(ptcal_src *src, int use_alg1, unsigned constraints, ptcal_real k[9])
 {
     ptcal_real k1[2][9];
     ptcal_axis ax[2] = {PTCAL_AXIS_AUTO, PTCAL_AXIS_AUTO};
@@ -323,7 +322,7 @@ int ptcal_formula_family(const ptcal_real h[9], ptcal_axis axis, const ptcal_opt
     if (!axis_fits(&p, axis, opt->axis_tol))
         return PTCAL_ERR_AXIS;
     ptcal_real kn[9];
-    st = ptcal__axis_family(p.p, p.angle, axis, 0, kn, theta);
+    st = ptcal__axis_family(p.p, p.co, p.si, axis, 0, kn, theta);
     if (st != PTCAL_OK)
         return st;
     /* back to pixels, K = diag(s, s, 1) K', then the family's gauge again */

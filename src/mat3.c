@@ -51,13 +51,7 @@ ptcal_real ptcal__hadamard(const ptcal_real a[9])
     return p;
 }
 
-int ptcal_mat3_isfinite(const ptcal_real a[9])
-{
-    for (int i = 0; i < 9; i++)
-        if (!ptcal_isfinite_r(a[i]))
-            return 0;
-    return 1;
-}
+int ptcal_mat3_isfinite(const ptcal_real a[9]) { return ptcal__finite9(a); }
 
 int ptcal_mat3_inverse(const ptcal_real a[9], ptcal_real out[9])
 {

@@ -23,26 +23,32 @@ void ptcal_options_default(ptcal_options *opt)
 ptcal_real ptcal__gap_tol(void)
 {
 #if defined(PTCAL_REAL_FLOAT) && PTCAL_REAL_FLOAT
-    return R_(2e-4);
+    return R_(3e-6);
 #else
-    return R_(1e-8);
+    return R_(1e-13);
 #endif
 }
 
 int ptcal__prepare(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_options *opt,
                    ptcal_prep *out)
 {
-    if (!ptcal_mat3_isfinite(h))
+    if (!ptcal__finite9(h))
         return PTCAL_ERR_NONFINITE;
-    /* g = N h N^{-1}, N = [[1/s,0,-cx/s],[0,1/s,-cy/s],[0,0,1]] */
-    const ptcal_real s = nm->s, cx = nm->cx, cy = nm->cy;
-    ptcal_real n[9] = {R_(1.0) / s, 0, -cx / s, 0, R_(1.0) / s, -cy / s, 0, 0, 1};
-    ptcal_real ni[9] = {s, 0, cx, 0, s, cy, 0, 0, 1};
+    /* g = N h N^{-1}, N = [[1/s,0,-cx/s],[0,1/s,-cy/s],[0,0,1]]:
+     * rows 0, 1 of N h are (h_r - c_r h_2) / s; then columns 0, 1 scale by s
+     * and column 2 becomes cx col0 + cy col1 + col2 (before scaling). */
+    const ptcal_real s = nm->s, cx = nm->cx, cy = nm->cy, is = R_(1.0) / s;
     ptcal_real t[9], g[9];
-    ptcal_mat3_mul(n, h, t);
-    ptcal_mat3_mul(t, ni, g);
-    if (!ptcal_mat3_isfinite(g))
-        return PTCAL_ERR_NONFINITE;
+    for (int c = 0; c < 3; c++) {
+        t[c] = (h[c] - cx * h[6 + c]) * is;
+        t[3 + c] = (h[3 + c] - cy * h[6 + c]) * is;
+        t[6 + c] = h[6 + c];
+    }
+    for (int r = 0; r < 3; r++) {
+        g[3 * r] = s * t[3 * r];
+        g[3 * r + 1] = s * t[3 * r + 1];
+        g[3 * r + 2] = cx * t[3 * r] + cy * t[3 * r + 1] + t[3 * r + 2];
+    }
     ptcal_real det = ptcal_mat3_det(g);
     if (!(RFABS(det) > RTINY) || !(RFABS(det) > R_(1e3) * PTCAL_REAL_EPSILON * ptcal__hadamard(g)))
         return PTCAL_ERR_SINGULAR;
@@ -67,8 +73,12 @@ int ptcal__prepare(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_opti
     ptcal_real dev2 = RFABS(ptcal_c_abs(e.value[1]) - R_(1.0));
     if (dev1 > opt->rotation_tol || dev2 > opt->rotation_tol)
         return PTCAL_ERR_NOT_ROTATION;
-    out->angle = RATAN2(RFABS(e.value[1].im), e.value[1].re);
-    if (out->angle < opt->min_angle)
+    /* angle = atan2(|Im|, Re) of the pair; below min_angle (< pi/2) is
+     * stationary: compared through the sine, no atan2 on this path */
+    const ptcal_real mag = ptcal_c_abs(e.value[1]);
+    out->co = e.value[1].re / mag;
+    out->si = RFABS(e.value[1].im) / mag;
+    if (out->co > 0 && out->si < RSIN(opt->min_angle))
         return PTCAL_ERR_STATIONARY;
     for (int i = 0; i < 3; i++) {
         out->t3[i] = e.vector[0][i].re;
@@ -120,7 +130,7 @@ int ptcal_analyze(const ptcal_real h[9], const ptcal_options *opt, ptcal_real *a
                            {pp.f[2].re, pp.f[2].im}};
     ptcal_real tn = ptcal_vec3_norm(tp), fn = ptcal_cvec3_norm(fp);
     if (angle)
-        *angle = pp.angle;
+        *angle = RATAN2(pp.si, pp.co);
     for (int i = 0; i < 3; i++) {
         if (t3)
             t3[i] = tp[i] / tn;
@@ -191,8 +201,15 @@ int ptcal__k_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, unsigned co
 {
     ptcal_real s[9] = {0}, c[9];
     for (int j = 0; j < sb->m; j++)
-        for (int i = 0; i < 9; i++)
-            s[i] += x[j] * ptcal__basis_at(sb, j, i / 3, i % 3);
+        for (int t = 0; t < 2; t++) {
+            unsigned char u = t ? sb->term2[j] : sb->term1[j];
+            if (u > 5)
+                continue;
+            int a = ptcal__ut_r[u], b = ptcal__ut_c[u];
+            s[3 * a + b] += x[j];
+            if (a != b)
+                s[3 * b + a] += x[j];
+        }
     if (sb->use_omega) {
         if (ptcal_mat3_inverse(s, c) != PTCAL_OK)
             return PTCAL_ERR_NOT_POSDEF;

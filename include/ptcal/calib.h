@@ -73,7 +73,9 @@ typedef struct ptcal_options {
      * det = 1 scaling) make PTCAL_ERR_NOT_ROTATION. */
     ptcal_real rotation_tol;
     /* Rotation axes all within this angle (radians, measured in normalised
-     * coordinates) of each other count as one axis. */
+     * coordinates) of each other count as one axis.  For two homographies
+     * it is the angle between their fixed axes; for more, asin(2 sqrt(c2) /
+     * tr S) of the axes' scatter S = sum t3 t3^T (c2: S's principal minors). */
     ptcal_real min_axis_angle;
     /* Known-axis methods: the homography's unit fixed direction (normalised
      * coordinates) may leave the stated axis's structure by this much
