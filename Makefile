@@ -90,7 +90,7 @@ test:
 check: lib
 	@sh host/tools/check_core.sh $(B)/libptcal.a
 	@if command -v arm-none-eabi-gcc >/dev/null; then \
-	    $(MAKE) --no-print-directory cross REAL=float CROSS_COMPILE=arm-none-eabi- ; \
+	    $(MAKE) --no-print-directory cross REAL=float CROSS_COMPILE=arm-none-eabi- && \
 	    $(MAKE) --no-print-directory cross REAL=double CROSS_COMPILE=arm-none-eabi- ; \
 	else echo "check: arm-none-eabi-gcc not found, Cortex-M build skipped"; fi
 

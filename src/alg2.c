@@ -153,10 +153,9 @@ static PTCAL_NOINLINE int alg2_pair(ptcal_src *src, ptcal_real k[9])
     return ptcal__k_from_sym(&sb, x, 0, k);
 }
 
-int ptcal__alg2(ptcal_src *src, unsigned constraints, ptcal_real k[9])
+/* N families and/or constraints: the projector normal matrix. */
+static PTCAL_NOINLINE int alg2_many(ptcal_src *src, unsigned constraints, ptcal_real k[9])
 {
-    if (constraints == 0 && src->n == 2)
-        return alg2_pair(src, k);
     ptcal_symbasis sb;
     ptcal__symbasis(constraints, &sb);
     ptcal_real bv[6][6]; /* basis matrices in isometric coordinates */
@@ -200,12 +199,19 @@ int ptcal__alg2(ptcal_src *src, unsigned constraints, ptcal_real k[9])
         for (int b = 0; b < a; b++)
             nrm[a * m + b] = nrm[b * m + a];
     ptcal_real x[6], gap;
-    int st = ptcal__psd_null(nrm, m, x, &gap);
+    int st = ptcal_psd_null(nrm, m, x, &gap);
     if (st != PTCAL_OK)
         return st;
     if (m >= 2 && !(gap > ptcal__gap_tol()))
         return PTCAL_ERR_DEGENERATE;
     return ptcal__k_from_sym(&sb, x, constraints, k);
+}
+
+int ptcal__alg2(ptcal_src *src, unsigned constraints, ptcal_real k[9])
+{
+    if (constraints == 0 && src->n == 2)
+        return alg2_pair(src, k);
+    return alg2_many(src, constraints, k);
 }
 
 int ptcal_family_k(const ptcal_real h[9], ptcal_real a, ptcal_real k[9])

@@ -160,7 +160,7 @@ int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt, p
     unsigned cons = o.constraints;
     if (cons & PTCAL_SQUARE_PIXEL)
         cons |= PTCAL_ZERO_SKEW;
-    ptcal_method method = o.method == PTCAL_METHOD_AUTO ? PTCAL_METHOD_ALG2 : o.method;
+    ptcal_method method = o.method == PTCAL_METHOD_AUTO ? PTCAL_METHOD_HARTLEY : o.method;
 
     ptcal_src src = {h, n, {0, 0, 1}, &o, {0}, 0};
     ptcal_norm *nm = &src.nm;

@@ -41,11 +41,8 @@ int ptcal__hartley(ptcal_src *src, unsigned constraints, ptcal_real k[9])
     for (int a = 0; a < m; a++)
         for (int b = 0; b < a; b++)
             nrm[a * m + b] = nrm[b * m + a];
-    if (!ptcal_mat3_isfinite(nrm) || !ptcal_mat3_isfinite(nrm + 9) || !ptcal_mat3_isfinite(nrm + 18) ||
-        !ptcal_mat3_isfinite(nrm + 27))
-        return PTCAL_ERR_NONFINITE;
     ptcal_real x[6], gap;
-    int st = ptcal__psd_null(nrm, m, x, &gap);
+    int st = ptcal_psd_null(nrm, m, x, &gap);
     if (st != PTCAL_OK)
         return st;
     if (m >= 2 && !(gap > ptcal__gap_tol()))

@@ -48,15 +48,6 @@ static inline int ptcal_isfinite_r(ptcal_real x)
 
 static inline ptcal_real ptcal_sq(ptcal_real x) { return x * x; }
 
-/* Unit null vector x of a symmetric PSD n x n matrix m (n <= 6, row-major,
- * both triangles); *ratio (may be NULL) gets an estimate of its
- * second-smallest eigenvalue over its trace.  PTCAL_ERR_DEGENERATE when m
- * is zero or not finite. */
-int ptcal__psd_null(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio);
-
-/* One-sided Jacobi SVD into caller storage v (n x n); see ptcal_svd_small. */
-int ptcal__svd(ptcal_real *a, int m, int n, ptcal_real *s, ptcal_real *v);
-
 /* Product of the row norms: the largest |det| a matrix with these rows can
  * have (Hadamard), the scale a determinant is judged against. */
 ptcal_real ptcal__hadamard(const ptcal_real a[9]);

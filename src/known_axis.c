@@ -41,6 +41,41 @@ static void k1_from_x(ptcal_axis axis, const ptcal_real x[4], ptcal_real k[9])
     k[5] = x[3];
 }
 
+/* Algorithm I for one homography: min ||P K1 - K1 R|| over the family's 4
+ * free numbers x with the focal x[0] > 0.  The residual is affine in x:
+ * K1(x) = K1(0) + sum_j x_j E_j with unit matrices E_j at (a_j, b_j), so
+ * column j of the system is P E_j - E_j R, entry (r, c) =
+ * P[r][a] [c = b] - [r = a] R[b][c], and the constant is P K1(0) - K1(0) R. */
+static PTCAL_NOINLINE int alg1_family(const ptcal_real p[9], ptcal_axis axis, ptcal_real co,
+                                      ptcal_real si, ptcal_real x[4])
+{
+    ptcal_real r[9], k0[9], a[9], b[9], zero[4] = {0, 0, 0, 0};
+    axis_rotation(axis, co, si, r);
+    k1_from_x(axis, zero, k0);
+    ptcal_mat3_mul(p, k0, a);
+    ptcal_mat3_mul(k0, r, b);
+    /* positions of the free numbers (focal, s, pu, pv) in K1 */
+    const int pa[4] = {axis == PTCAL_AXIS_Y ? 0 : 1, 0, 0, 1};
+    const int pb[4] = {axis == PTCAL_AXIS_Y ? 0 : 1, 1, 2, 2};
+    ptcal_lsq ls;
+    ptcal_lsq_init(&ls, 4);
+    for (int q = 0; q < 9; q++) {
+        const int rr = q / 3, cc = q % 3;
+        ptcal_real row[4];
+        for (int j = 0; j < 4; j++)
+            row[j] = (cc == pb[j] ? p[3 * rr + pa[j]] : 0) - (rr == pa[j] ? r[3 * pb[j] + cc] : 0);
+        int st = ptcal_lsq_add(&ls, row, b[q] - a[q], 1);
+        if (st != PTCAL_OK)
+            return st;
+    }
+    const ptcal_real lower[4] = {R_(1e-6), 0, 0, 0};
+    unsigned act = 0;
+    int st = ptcal_lsq_solve(&ls, 1u, lower, 0, x, 0, &act);
+    if (st != PTCAL_OK)
+        return st;
+    return act ? PTCAL_ERR_NOT_POSDEF : PTCAL_OK;
+}
+
 int ptcal__axis_family(const ptcal_real p[9], ptcal_real co, ptcal_real sa, ptcal_axis axis, int use_alg1,
                        ptcal_real k1[9], ptcal_real *theta)
 {
@@ -78,41 +113,9 @@ int ptcal__axis_family(const ptcal_real p[9], ptcal_real co, ptcal_real sa, ptca
             break;
         }
     } else {
-        /* Algorithm I: min ||P K1 - K1 R|| over the 4 free numbers with the
-         * focal > 0.  The residual is affine in x: probe it. */
-        ptcal_real r[9];
-        axis_rotation(axis, co, si, r);
-        ptcal_real base[9], cols[4][9];
-        for (int j = -1; j < 4; j++) {
-            ptcal_real xx[4] = {0, 0, 0, 0}, kk[9], a[9], b[9];
-            if (j >= 0)
-                xx[j] = 1;
-            k1_from_x(axis, xx, kk);
-            ptcal_mat3_mul(p, kk, a);
-            ptcal_mat3_mul(kk, r, b);
-            for (int q = 0; q < 9; q++) {
-                ptcal_real v = a[q] - b[q];
-                if (j < 0)
-                    base[q] = v;
-                else
-                    cols[j][q] = v - base[q];
-            }
-        }
-        ptcal_lsq ls;
-        ptcal_lsq_init(&ls, 4);
-        for (int q = 0; q < 9; q++) {
-            ptcal_real row[4] = {cols[0][q], cols[1][q], cols[2][q], cols[3][q]};
-            int st = ptcal_lsq_add(&ls, row, -base[q], 1);
-            if (st != PTCAL_OK)
-                return st;
-        }
-        ptcal_real lower[4] = {R_(1e-6), 0, 0, 0};
-        unsigned act = 0;
-        int st = ptcal_lsq_solve(&ls, 1u, lower, 0, x, 0, &act);
+        int st = alg1_family(p, axis, co, si, x);
         if (st != PTCAL_OK)
             return st;
-        if (act)
-            return PTCAL_ERR_NOT_POSDEF;
     }
     for (int j = 0; j < 4; j++)
         if (!ptcal_isfinite_r(x[j]))

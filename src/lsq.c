@@ -1,7 +1,6 @@
 /*
- * Small dense least squares: a streaming Givens QR of [A | b], an exact
- * bound-constrained solve by enumeration of active sets, the homogeneous
- * (null-vector) solve, and a one-sided Jacobi SVD for matrices up to 8x8.
+ * Small dense least squares: a streaming Givens QR of [A | b] and an exact
+ * bound-constrained solve by enumeration of active sets.
  */
 #include "internal.h"
 
@@ -44,90 +43,6 @@ int ptcal_lsq_add(ptcal_lsq *ls, const ptcal_real *a, ptcal_real b, ptcal_real w
         row[k] = 0;
     }
     ls->rows++;
-    return PTCAL_OK;
-}
-
-int ptcal_svd_small(ptcal_real *a, int m, int n, ptcal_real *s, ptcal_real *v)
-{
-    if (!a || !s || m < 1 || n < 1 || m > 8 || n > 8 || m < n)
-        return PTCAL_ERR_ARG;
-    if (v)
-        return ptcal__svd(a, m, n, s, v);
-    ptcal_real vv[64];
-    return ptcal__svd(a, m, n, s, vv);
-}
-
-int ptcal__svd(ptcal_real *a, int m, int n, ptcal_real *s, ptcal_real *vv)
-{
-    for (int i = 0; i < n * n; i++)
-        vv[i] = (i % (n + 1) == 0) ? R_(1.0) : R_(0.0);
-    ptcal_real fro = 0;
-    for (int i = 0; i < m * n; i++)
-        fro += a[i] * a[i];
-    /* columns below this squared norm are rounding noise: leave them */
-    const ptcal_real negl = fro * PTCAL_REAL_EPSILON * PTCAL_REAL_EPSILON;
-    int converged = 0;
-    for (int sweep = 0; sweep < 60 && !converged; sweep++) {
-        converged = 1;
-        for (int p = 0; p < n - 1; p++)
-            for (int q = p + 1; q < n; q++) {
-                ptcal_real al = 0, be = 0, ga = 0;
-                for (int i = 0; i < m; i++) {
-                    ptcal_real x = a[i * n + p], y = a[i * n + q];
-                    al += x * x;
-                    be += y * y;
-                    ga += x * y;
-                }
-                if (ga == 0 || al <= negl || be <= negl ||
-                    RFABS(ga) <= PTCAL_REAL_EPSILON * RSQRT(al * be))
-                    continue;
-                converged = 0;
-                ptcal_real zeta = (be - al) / (R_(2.0) * ga);
-                ptcal_real t = (zeta >= 0 ? R_(1.0) : R_(-1.0)) /
-                               (RFABS(zeta) + RSQRT(R_(1.0) + zeta * zeta));
-                ptcal_real c = R_(1.0) / RSQRT(R_(1.0) + t * t), sn = c * t;
-                for (int i = 0; i < m; i++) {
-                    ptcal_real x = a[i * n + p], y = a[i * n + q];
-                    a[i * n + p] = c * x - sn * y;
-                    a[i * n + q] = sn * x + c * y;
-                }
-                for (int i = 0; i < n; i++) {
-                    ptcal_real x = vv[i * n + p], y = vv[i * n + q];
-                    vv[i * n + p] = c * x - sn * y;
-                    vv[i * n + q] = sn * x + c * y;
-                }
-            }
-    }
-    if (!converged)
-        return PTCAL_ERR_NO_CONVERGENCE;
-    for (int j = 0; j < n; j++) {
-        ptcal_real ss = 0;
-        for (int i = 0; i < m; i++)
-            ss += a[i * n + j] * a[i * n + j];
-        s[j] = RSQRT(ss);
-    }
-    /* selection sort, descending, permuting columns of a and vv */
-    for (int j = 0; j < n - 1; j++) {
-        int best = j;
-        for (int k = j + 1; k < n; k++)
-            if (s[k] > s[best])
-                best = k;
-        if (best == j)
-            continue;
-        ptcal_real t = s[j];
-        s[j] = s[best];
-        s[best] = t;
-        for (int i = 0; i < m; i++) {
-            t = a[i * n + j];
-            a[i * n + j] = a[i * n + best];
-            a[i * n + best] = t;
-        }
-        for (int i = 0; i < n; i++) {
-            t = vv[i * n + j];
-            vv[i * n + j] = vv[i * n + best];
-            vv[i * n + best] = t;
-        }
-    }
     return PTCAL_OK;
 }
 
@@ -243,27 +158,5 @@ int ptcal_lsq_solve(const ptcal_lsq *ls, unsigned bounded, const ptcal_real *low
         *resid = best_res;
     if (active)
         *active = best_set;
-    return PTCAL_OK;
-}
-
-int ptcal_lsq_null(const ptcal_lsq *ls, ptcal_real *x, ptcal_real *sv)
-{
-    if (!ls || !x || ls->n < 1 || ls->n > PTCAL_LSQ_MAX)
-        return PTCAL_ERR_ARG;
-    const int n = ls->n;
-    if (ls->rows < n - 1)
-        return PTCAL_ERR_DEGENERATE;
-    ptcal_real a[PTCAL_LSQ_MAX * PTCAL_LSQ_MAX], s[PTCAL_LSQ_MAX], v[PTCAL_LSQ_MAX * PTCAL_LSQ_MAX];
-    for (int i = 0; i < n; i++)
-        for (int j = 0; j < n; j++)
-            a[i * n + j] = ls->r[LS_STRIDE * i + j];
-    int st = ptcal__svd(a, n, n, s, v);
-    if (st != PTCAL_OK)
-        return st;
-    for (int j = 0; j < n; j++)
-        x[j] = v[j * n + (n - 1)];
-    if (sv)
-        for (int j = 0; j < n; j++)
-            sv[j] = s[j];
     return PTCAL_OK;
 }

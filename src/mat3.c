@@ -112,22 +112,6 @@ ptcal_complex ptcal_c_mul(ptcal_complex a, ptcal_complex b)
     return r;
 }
 
-ptcal_complex ptcal_c_div(ptcal_complex a, ptcal_complex b)
-{
-    /* Smith's algorithm: no overflow for large |b|. */
-    ptcal_complex r;
-    if (RFABS(b.re) >= RFABS(b.im)) {
-        ptcal_real t = b.im / b.re, d = b.re + b.im * t;
-        r.re = (a.re + a.im * t) / d;
-        r.im = (a.im - a.re * t) / d;
-    } else {
-        ptcal_real t = b.re / b.im, d = b.re * t + b.im;
-        r.re = (a.re * t + a.im) / d;
-        r.im = (a.im * t - a.re) / d;
-    }
-    return r;
-}
-
 ptcal_complex ptcal_c_conj(ptcal_complex a)
 {
     ptcal_complex r = {a.re, -a.im};

@@ -6,16 +6,16 @@ const char *ptcal_strerror(int status)
     switch (status) {
     case PTCAL_OK: return "ok";
     case PTCAL_ERR_ARG: return "invalid argument";
-    case PTCAL_ERR_NONFINITE: return "input is not finite (NaN or infinity)";
+    case PTCAL_ERR_NONFINITE: return "input not finite (NaN or inf)";
     case PTCAL_ERR_SINGULAR: return "singular matrix";
-    case PTCAL_ERR_NOT_ROTATION: return "homography is not induced by a rotation (eigenvalues off the unit circle)";
-    case PTCAL_ERR_STATIONARY: return "rotation too small: the camera did not move enough";
-    case PTCAL_ERR_ONE_AXIS: return "all rotations are about one axis: K is not observable with these constraints";
-    case PTCAL_ERR_DEGENERATE: return "degenerate configuration: no unique solution";
-    case PTCAL_ERR_NOT_POSDEF: return "solution is not a camera (K K^T not positive definite)";
+    case PTCAL_ERR_NOT_ROTATION: return "not a rotation: eigenvalues off the unit circle";
+    case PTCAL_ERR_STATIONARY: return "rotation too small (stationary)";
+    case PTCAL_ERR_ONE_AXIS: return "all rotations about one axis: K not observable";
+    case PTCAL_ERR_DEGENERATE: return "degenerate: no unique solution";
+    case PTCAL_ERR_NOT_POSDEF: return "not a camera: K K^T not positive definite";
     case PTCAL_ERR_NO_CONVERGENCE: return "iteration did not converge";
-    case PTCAL_ERR_AXIS: return "homography is not a rotation about the stated camera axis";
-    case PTCAL_ERR_CAPACITY: return "too many homographies (PTCAL_MAX_HOMOGRAPHIES)";
+    case PTCAL_ERR_AXIS: return "not a rotation about the stated camera axis";
+    case PTCAL_ERR_CAPACITY: return "more than PTCAL_MAX_HOMOGRAPHIES homographies";
     default: return "unknown status";
     }
 }

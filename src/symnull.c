@@ -67,55 +67,79 @@ static ptcal_real rayleigh(const ptcal_real *m, int n, const ptcal_real *x)
     return r;
 }
 
-/* Smallest eigenvector of m (n x n, both triangles filled) from start x. */
-static int smallest(const ptcal_real *m, int n, ptcal_real tr, ptcal_real *x)
-{
-    ptcal_real l[NMAX * NMAX];
 #if defined(PTCAL_REAL_FLOAT) && PTCAL_REAL_FLOAT
-    ptcal_real shift = R_(1e-6) * tr;
+#define SHIFT R_(1e-6)
+#define CONVERGED R_(1e-6)
 #else
-    ptcal_real shift = R_(1e-13) * tr;
+#define SHIFT R_(1e-13)
+#define CONVERGED R_(1e-14)
 #endif
+
+int ptcal_psd_null(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio)
+{
+    if (!m || !x || n < 1 || n > NMAX)
+        return PTCAL_ERR_ARG;
+    for (int i = 0; i < n * n; i++)
+        if (!ptcal_isfinite_r(m[i]))
+            return PTCAL_ERR_NONFINITE;
+    ptcal_real tr = 0;
+    for (int i = 0; i < n; i++)
+        tr += m[i * n + i];
+    if (!(tr > 0))
+        return PTCAL_ERR_DEGENERATE;
+    /* factor m + shift I (a larger shift if rounding left m indefinite) */
+    ptcal_real l[NMAX * NMAX], shift = SHIFT * tr;
     int ok = 0;
     for (int t = 0; t < 6 && !ok; t++, shift *= 100)
         ok = cholesky(m, n, shift, l);
     if (!ok)
-        return 0;
-    for (int it = 0; it < 4; it++)
-        if (!inv_step(l, n, x))
-            return 0;
-    return 1;
-}
-
-int ptcal__psd_null(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio)
-{
-    ptcal_real tr = 0;
-    for (int i = 0; i < n; i++)
-        tr += m[i * n + i];
-    if (!(tr > 0) || !ptcal_isfinite_r(tr))
         return PTCAL_ERR_DEGENERATE;
-    /* start: a fixed vector with no special alignment to any basis */
+    /* inverse iteration from a vector with no special alignment; stop once
+     * a step no longer turns it */
     for (int i = 0; i < n; i++)
         x[i] = R_(1.0) + R_(0.37) * (ptcal_real)i;
-    if (!smallest(m, n, tr, x))
-        return PTCAL_ERR_DEGENERATE;
+    ptcal_real prev[NMAX];
+    for (int it = 0; it < 8; it++) {
+        for (int i = 0; i < n; i++)
+            prev[i] = x[i];
+        if (!inv_step(l, n, x))
+            return PTCAL_ERR_DEGENERATE;
+        ptcal_real d = 0;
+        for (int i = 0; i < n; i++)
+            d += prev[i] * x[i];
+        if (it > 0 && RFABS(d) > R_(1.0) - CONVERGED)
+            break;
+    }
     if (ratio) {
-        /* deflate: lift the found direction to the top of the spectrum */
-        ptcal_real d[NMAX * NMAX], y[NMAX];
-        for (int i = 0; i < n; i++)
-            for (int j = 0; j < n; j++)
-                d[i * n + j] = m[i * n + j] + tr * x[i] * x[j];
-        for (int i = 0; i < n; i++)
-            y[i] = (i & 1) ? R_(1.0) : R_(-0.6);
-        ptcal_real dot = 0;
-        for (int i = 0; i < n; i++)
-            dot += y[i] * x[i];
-        for (int i = 0; i < n; i++)
-            y[i] -= dot * x[i];
-        if (n < 2 || !smallest(d, n, tr, y))
-            *ratio = 0;
-        else
-            *ratio = rayleigh(d, n, y) / tr;
+        /* second-smallest eigenvalue: the same inverse iteration kept
+         * orthogonal to x, then its Rayleigh quotient (an upper estimate
+         * that is tight when the eigenvalue is small, the case it guards) */
+        ptcal_real y[NMAX];
+        *ratio = 0;
+        if (n >= 2) {
+            for (int i = 0; i < n; i++)
+                y[i] = (i & 1) ? R_(1.0) : R_(-0.6);
+            int good = 1;
+            for (int it = 0; it < 4 && good; it++) {
+                ptcal_real d = 0;
+                for (int i = 0; i < n; i++)
+                    d += y[i] * x[i];
+                for (int i = 0; i < n; i++)
+                    y[i] -= d * x[i];
+                good = inv_step(l, n, y);
+            }
+            if (good) {
+                ptcal_real d = 0;
+                for (int i = 0; i < n; i++)
+                    d += y[i] * x[i];
+                for (int i = 0; i < n; i++)
+                    y[i] -= d * x[i];
+                ptcal_real yy = 0;
+                for (int i = 0; i < n; i++)
+                    yy += y[i] * y[i];
+                *ratio = yy > 0 ? rayleigh(m, n, y) / (yy * tr) : 0;
+            }
+        }
     }
     return PTCAL_OK;
 }

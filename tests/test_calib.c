@@ -51,7 +51,7 @@ static void test_linear_methods_exact(void **state)
     ptcal_result r;
     ptcal_options o = opts(PTCAL_METHOD_AUTO, 0);
     assert_int_equal(ptcal_calibrate((const ptcal_real(*)[9])h, 2, &o, &r), PTCAL_OK);
-    assert_int_equal(r.method, PTCAL_METHOD_ALG2);
+    assert_int_equal(r.method, PTCAL_METHOD_HARTLEY);
 }
 
 static void test_many_homographies(void **state)

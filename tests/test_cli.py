@@ -78,7 +78,7 @@ def solve_stdin_default():
     assert r.returncode == 0, r.stderr
     assert r.stderr == ""
     j = check_k(r.stdout, CAM)
-    assert j["method"] == "alg2"
+    assert j["method"] == "hartley"
     assert len(j["homographies"]) == 2
     h0 = j["homographies"][0]
     assert abs(h0["angle_deg"] - 15) < 1e-3 and h0["camera_axis"] == "y"
@@ -168,7 +168,7 @@ def degenerate_motion():
     h = line(homog(CAM, (0, 1, 0), 10))
     fails(["solve"], h + "\n1 0 0 0 1 0 0 0 1\n", "homography 2: rotation too small")
     fails(["solve"], h + "\n1 2 3 2 4 6 0 0 1\n", "homography 2: singular")
-    fails(["solve"], h + "\n1.3 0 5 0 1 2 0 0 0.769\n", "homography 2: homography is not induced by a rotation")
+    fails(["solve"], h + "\n1.3 0 5 0 1 2 0 0 0.769\n", "homography 2: not a rotation")
     fails(["solve"], h + "\n" + line(homog(CAM, (0, 1, 0), -20)) + "\n", "one axis")
 
 

@@ -204,46 +204,36 @@ static void test_lsq(void **state)
         ptcal_lsq_add(&ld, a, 1, 1);
     }
     assert_int_equal(ptcal_lsq_solve(&ld, 0, NULL, 0, x, NULL, NULL), PTCAL_ERR_DEGENERATE);
-    /* homogeneous: rows orthogonal to (1, 2, 2)/3 */
-    ptcal_lsq lh;
-    ptcal_lsq_init(&lh, 3);
-    ptcal_real r1[3] = {2, -1, 0}, r2[3] = {0, 1, -1}, r3[3] = {2, 0, -1};
-    ptcal_lsq_add(&lh, r1, 0, 1);
-    ptcal_lsq_add(&lh, r2, 0, 1);
-    ptcal_lsq_add(&lh, r3, 0, 1);
-    ptcal_real sv[3];
-    assert_int_equal(ptcal_lsq_null(&lh, x, sv), PTCAL_OK);
-    double d = fabs(x[0] * 1 + x[1] * 2 + x[2] * 2) / 3;
-    assert_true(fabs(d - 1) < tol);
-    assert_true(sv[2] < tol * 10 && sv[1] > 0.1);
+    /* homogeneous: the normal matrix of rows orthogonal to (1, 2, 2)/3 */
+    {
+        const double rows[3][3] = {{2, -1, 0}, {0, 1, -1}, {2, 0, -1}};
+        ptcal_real m[9] = {0};
+        for (int r = 0; r < 3; r++)
+            for (int i = 0; i < 3; i++)
+                for (int j = 0; j < 3; j++)
+                    m[3 * i + j] += (ptcal_real)(rows[r][i] * rows[r][j]);
+        ptcal_real gap;
+        assert_int_equal(ptcal_psd_null(m, 3, x, &gap), PTCAL_OK);
+        double d = fabs(x[0] * 1 + x[1] * 2 + x[2] * 2) / 3;
+        assert_true(fabs(d - 1) < tol);
+        assert_true(gap > 0.01);
+        /* a two-dimensional null space has no gap */
+        ptcal_real m2[9] = {1, 0, 0, 0, 0, 0, 0, 0, 0};
+        assert_int_equal(ptcal_psd_null(m2, 3, x, &gap), PTCAL_OK);
+        assert_true(gap < 1e-4);
+        assert_true(fabs(x[0]) < 1e-3);
+        ptcal_real z[9] = {0};
+        assert_int_equal(ptcal_psd_null(z, 3, x, &gap), PTCAL_ERR_DEGENERATE);
+        m[4] = (ptcal_real)NAN;
+        assert_int_equal(ptcal_psd_null(m, 3, x, &gap), PTCAL_ERR_NONFINITE);
+        assert_int_equal(ptcal_psd_null(m, 7, x, &gap), PTCAL_ERR_ARG);
+    }
     /* bad arguments */
     assert_int_equal(ptcal_lsq_init(&ls, 0), PTCAL_ERR_ARG);
     assert_int_equal(ptcal_lsq_init(&ls, PTCAL_LSQ_MAX + 1), PTCAL_ERR_ARG);
     ptcal_lsq_init(&ls, 2);
     ptcal_real bad[2] = {1, NAN};
     assert_int_equal(ptcal_lsq_add(&ls, bad, 0, 1), PTCAL_ERR_NONFINITE);
-}
-
-static void test_svd(void **state)
-{
-    (void)state;
-    /* A = U diag(5, 2, 0.5) V^T with rotations U, V */
-    double u[9], v[9], a[9], d[9] = {5, 0, 0, 0, 2, 0, 0, 0, 0.5}, t[9];
-    t_rot(1, 2, 3, 0.9, u);
-    t_rot(-1, 0.5, 2, 1.3, v);
-    double vt[9] = {v[0], v[3], v[6], v[1], v[4], v[7], v[2], v[5], v[8]};
-    t_mul(u, d, t);
-    t_mul(t, vt, a);
-    ptcal_real ar[9], s[3], vv[9];
-    for (int i = 0; i < 9; i++)
-        ar[i] = (ptcal_real)a[i];
-    assert_int_equal(ptcal_svd_small(ar, 3, 3, s, vv), PTCAL_OK);
-    double tol = IS_FLOAT ? 1e-5 : 1e-13;
-    assert_true(fabs(s[0] - 5) < tol * 5 && fabs(s[1] - 2) < tol * 5 && fabs(s[2] - 0.5) < tol * 5);
-    for (int k = 0; k < 3; k++) {
-        double dot = vv[k] * v[k] + vv[3 + k] * v[3 + k] + vv[6 + k] * v[6 + k];
-        assert_true(fabs(fabs(dot) - 1) < tol * 100);
-    }
 }
 
 static void test_strerror(void **state)
@@ -263,7 +253,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_eig_angles),     cmocka_unit_test(test_eig_real_spectrum),
         cmocka_unit_test(test_eig_bad_input),  cmocka_unit_test(test_rq_and_chol),
-        cmocka_unit_test(test_lsq),            cmocka_unit_test(test_svd),
+        cmocka_unit_test(test_lsq),
         cmocka_unit_test(test_strerror),
     };
     return cmocka_run_group_tests_name(IS_FLOAT ? "linalg (float)" : "linalg (double)", tests, NULL, NULL);

@@ -182,8 +182,8 @@ int main(int argc, char **argv)
     const int w = 752, h = 582;
     cv::setNumThreads(1);
     const std::vector<Method> methods = {
-        {"ptcal alg2 (default)", PTCAL_METHOD_ALG2, 0},
-        {"ptcal hartley", PTCAL_METHOD_HARTLEY, 0},
+        {"ptcal hartley (default)", PTCAL_METHOD_HARTLEY, 0},
+        {"ptcal alg2", PTCAL_METHOD_ALG2, 0},
         {"ptcal alg1", PTCAL_METHOD_ALG1, 0},
         {"ptcal formula", PTCAL_METHOD_FORMULA, 0},
         {"ptcal alg2 zero-skew", PTCAL_METHOD_ALG2, PTCAL_ZERO_SKEW},

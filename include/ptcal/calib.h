@@ -28,8 +28,9 @@ extern "C" {
 #endif
 
 typedef enum ptcal_method {
-    /* The library's most accurate method for the given input: Algorithm II
-     * (measured against the others in host/bench; see README). */
+    /* The library's most accurate method: currently Hartley's linear method
+     * in normalised coordinates (measured against the others by host/bench
+     * on the seed's section 5.1 simulation; see README). */
     PTCAL_METHOD_AUTO = 0,
     /* Hartley's linear method (seed section 2): H C H^T = C for C = K K^T. */
     PTCAL_METHOD_HARTLEY = 1,

@@ -43,8 +43,6 @@ ptcal_real ptcal_vec3_norm(const ptcal_real a[3]);
 ptcal_complex ptcal_c_add(ptcal_complex a, ptcal_complex b);
 ptcal_complex ptcal_c_sub(ptcal_complex a, ptcal_complex b);
 ptcal_complex ptcal_c_mul(ptcal_complex a, ptcal_complex b);
-/* a / b; b = 0 gives inf/nan components (caller checks). */
-ptcal_complex ptcal_c_div(ptcal_complex a, ptcal_complex b);
 ptcal_complex ptcal_c_conj(ptcal_complex a);
 ptcal_real ptcal_c_abs(ptcal_complex a);
 /* Bilinear cross product (no conjugation): the null vector of two rows. */
@@ -136,21 +134,14 @@ int ptcal_lsq_solve(const ptcal_lsq *ls, unsigned bounded, const ptcal_real *low
                     ptcal_real rcond, ptcal_real *x, ptcal_real *resid, unsigned *active);
 
 /*
- * Homogeneous problem: the unit x minimising ||A x|| (b is ignored), i.e. the
- * right singular vector of A for its smallest singular value.  sv (may be
- * NULL) receives A's singular values, descending (n of them).
- * PTCAL_ERR_DEGENERATE when fewer than n-1 rows were added.
+ * Homogeneous problem: the unit x minimising ||A x|| for a symmetric positive
+ * semi-definite normal matrix m = A^T A (n x n, n <= PTCAL_LSQ_MAX, row-major,
+ * both triangles), by inverse iteration on a Cholesky factor.  gap (may be
+ * NULL) receives an estimate of m's second-smallest eigenvalue divided by its
+ * trace: near 0 when the null space is not one-dimensional.
+ * PTCAL_ERR_ARG, PTCAL_ERR_NONFINITE, PTCAL_ERR_DEGENERATE (m = 0).
  */
-int ptcal_lsq_null(const ptcal_lsq *ls, ptcal_real *x, ptcal_real *sv);
-
-/*
- * Singular value decomposition of a small m x n matrix (m, n <= 8, m >= n),
- * one-sided Jacobi.  a (row-major m x n) is overwritten by U Sigma; s gets
- * the n singular values in descending order, v (n x n, row-major, may be
- * NULL) the right singular vectors as columns.  Columns of a are permuted to
- * match.  PTCAL_ERR_ARG, PTCAL_ERR_NO_CONVERGENCE.
- */
-int ptcal_svd_small(ptcal_real *a, int m, int n, ptcal_real *s, ptcal_real *v);
+int ptcal_psd_null(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *gap);
 
 #ifdef __cplusplus
 }
