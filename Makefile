@@ -85,6 +85,7 @@ test:
 	$(MAKE) --no-print-directory REAL=double OPT="-O1 -g" \
 	    SAN="-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer" test-one test-cli
 	$(MAKE) --no-print-directory check
+	sh tests/test_install.sh
 
 # The core must not allocate or do I/O; report the Cortex-M4F footprint.
 check: lib

@@ -1,0 +1,48 @@
+#!/bin/sh
+# make install into a staging DESTDIR, then build and run a program against
+# the installed headers and library found through the installed ptcal.pc.
+set -e
+stage=$(mktemp -d)
+trap 'rm -rf "$stage"' EXIT
+make -s install PREFIX=/usr/local DESTDIR="$stage" >/dev/null
+pass=0
+fail=0
+check() {
+    if [ -e "$stage/usr/local/$1" ]; then pass=$((pass + 1)); else echo "[FAIL] install: missing $1"; fail=$((fail + 1)); fi
+}
+for f in include/ptcal/ptcal.h include/ptcal/types.h include/ptcal/linalg.h include/ptcal/calib.h \
+         lib/libptcal.a lib/libptcal.so lib/libptcal.so.0 lib/libptcal.so.0.1.0 lib/pkgconfig/ptcal.pc bin/ptcal; do
+    check "$f"
+done
+cat > "$stage/use.c" <<'C'
+#include <ptcal/ptcal.h>
+#include <stdio.h>
+int main(void)
+{
+    /* pan 10 deg and tilt 8 deg of K = [[500, 0, 320], [0, 500, 240]] */
+    const ptcal_real h[2][9] = {
+        {0.87367291930537261, 0, 122.38723561965247, -0.083351125280126559, 1, 23.026220812570443,
+         -0.00034729635533386067, 0, 1.0959425867190435},
+        {1, 0.089070784614441872, -24.491206310163534, 0, 1.0570711572024019, -85.61929171063224, 0,
+         0.00027834620192013091, 0.92346498028073898}};
+    ptcal_result r;
+    int st = ptcal_calibrate(h, 2, NULL, &r);
+    if (st != PTCAL_OK) {
+        printf("status %s\n", ptcal_strerror(st));
+        return 1;
+    }
+    printf("%.3f %.3f %.3f %.3f\n", (double)r.fx, (double)r.fy, (double)r.cx, (double)r.cy);
+    /* the true K: 500, 500, 320, 240 */
+    return (r.fx > 499.9 && r.fx < 500.1 && r.fy > 499.9 && r.fy < 500.1 && r.cx > 319.9 && r.cx < 320.1 &&
+            r.cy > 239.9 && r.cy < 240.1) ? 0 : 1;
+}
+C
+export PKG_CONFIG_PATH="$stage/usr/local/lib/pkgconfig" PKG_CONFIG_SYSROOT_DIR="$stage"
+if cc -o "$stage/use" "$stage/use.c" $(pkg-config --cflags ptcal) $(pkg-config --libs --static ptcal) \
+    && LD_LIBRARY_PATH="$stage/usr/local/lib" "$stage/use" > "$stage/out"; then
+    pass=$((pass + 1))
+else
+    echo "[FAIL] install: program against the installed library"; fail=$((fail + 1))
+fi
+echo "install: $pass passed, $fail failed"
+[ "$fail" -eq 0 ]
