@@ -154,15 +154,12 @@ int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt, p
         ptcal_options_default(&o);
     if (!options_valid(&o))
         return PTCAL_ERR_ARG;
-    for (int i = 0; i < n; i++)
-        if (!ptcal_mat3_isfinite(h[i]))
-            return PTCAL_ERR_NONFINITE;
     unsigned cons = o.constraints;
     if (cons & PTCAL_SQUARE_PIXEL)
         cons |= PTCAL_ZERO_SKEW;
     ptcal_method method = o.method == PTCAL_METHOD_AUTO ? PTCAL_METHOD_HARTLEY : o.method;
 
-    ptcal_src src = {h, n, {0, 0, 1}, &o, {0}, 0};
+    ptcal_src src = {h, n, {0, 0, 1}, &o, {0}, 0, 1};
     ptcal_norm *nm = &src.nm;
     int st;
     if (o.width > 0) {
@@ -172,9 +169,12 @@ int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt, p
     } else {
         /* Bootstrap: a scale from the homographies, then centre and scale
          * from a first solve. */
-        for (int i = 0; i < n; i++)
+        for (int i = 0; i < n; i++) {
+            if (!ptcal__finite9(h[i]))
+                return PTCAL_ERR_NONFINITE;
             if (!(RFABS(ptcal_mat3_det(h[i])) > 0))
                 return PTCAL_ERR_SINGULAR;
+        }
         ptcal__scale_guess(h, n, nm);
         ptcal_real k0[9];
         if (ptcal__hartley(&src, cons & ~PTCAL_KNOWN_PP, k0) == PTCAL_OK ||
@@ -192,7 +192,9 @@ int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt, p
     }
     ptcal_real kn[9], k[9];
     ptcal__src_reset(&src);
+    src.need_f = method == PTCAL_METHOD_ALG2;
     int mst = run_method(method, &src, cons, kn);
+    src.need_f = 1;
     if (mst != PTCAL_OK || src.seen < n) {
         /* The method stopped early: check every homography, so that the
          * status names the real cause (a bad homography, or one axis). */
@@ -215,11 +217,34 @@ int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt, p
     }
     if (!ptcal_mat3_isfinite(k) || !(k[0] > 0) || !(k[4] > 0))
         return PTCAL_ERR_NOT_POSDEF;
-    /* Diagnostics: checked in full before anything is written to *res. */
+    /* Diagnostics.  Every division in diagnose() has a non-zero divisor
+     * once the homographies passed ptcal__prepare (det H != 0; Q has a
+     * complex pair, so its skew part is non-zero; the symmetric-branch
+     * column has a diagonal >= (1 - cos)/3 > 0), so they can only fail to be
+     * finite by overflow.  When the magnitudes rule that out they are written
+     * in one pass; otherwise a first pass checks them all before anything
+     * is written to *res. */
     ptcal_real ki[9];
     if (ptcal_mat3_inverse(k, ki) != PTCAL_OK)
         return PTCAL_ERR_NOT_POSDEF;
-    for (int pass = 0; pass < 2; pass++) {
+#if defined(PTCAL_REAL_FLOAT) && PTCAL_REAL_FLOAT
+    const ptcal_real kbound = R_(1e4), hbound = R_(1e9);
+#else
+    const ptcal_real kbound = R_(1e9), hbound = R_(1e30);
+#endif
+    ptcal_real km = 0, kim = 0;
+    for (int i = 0; i < 9; i++) {
+        km = RFABS(k[i]) > km ? RFABS(k[i]) : km;
+        kim = RFABS(ki[i]) > kim ? RFABS(ki[i]) : kim;
+    }
+    int safe = km * kim < kbound;
+    for (int i = 0; i < n && safe; i++) {
+        ptcal_real hm = 0;
+        for (int j = 0; j < 9; j++)
+            hm = RFABS(h[i][j]) > hm ? RFABS(h[i][j]) : hm;
+        safe = hm * hm * hm < hbound * RFABS(ptcal_mat3_det(h[i]));
+    }
+    for (int pass = safe ? 1 : 0; pass < 2; pass++) {
         ptcal_real acc = 0;
         for (int i = 0; i < n; i++) {
             ptcal_motion mo;
@@ -227,7 +252,7 @@ int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt, p
             if (!ptcal_isfinite_r(mo.rotation_error) || !ptcal_isfinite_r(mo.angle) ||
                 !ptcal_isfinite_r(mo.axis[0]) || !ptcal_isfinite_r(mo.axis[1]) ||
                 !ptcal_isfinite_r(mo.axis[2]))
-                return PTCAL_ERR_NOT_POSDEF;
+                return PTCAL_ERR_NOT_POSDEF; /* pass 0 (pass 1 only runs when the bounds hold) */
             acc += ptcal_sq(mo.rotation_error);
             if (pass == 1)
                 res->motion[i] = mo;

@@ -119,7 +119,9 @@ static ptcal_real newton_cubic(ptcal_real x, ptcal_real p, ptcal_real q)
     return x;
 }
 
-int ptcal_eig3(const ptcal_real a[9], ptcal_eigen3 *out)
+int ptcal_eig3(const ptcal_real a[9], ptcal_eigen3 *out) { return ptcal__eig3(a, out, 1); }
+
+int ptcal__eig3(const ptcal_real a[9], ptcal_eigen3 *out, int pair_vectors)
 {
     if (!a || !out)
         return PTCAL_ERR_ARG;
@@ -163,7 +165,7 @@ int ptcal_eig3(const ptcal_real a[9], ptcal_eigen3 *out)
         e.value[2] = cplx(-r / R_(2.0), im);
         if (!(im > 0) || !real_vector(b, -r / R_(2.0), im, 0, 1, e.vector[0]))
             return PTCAL_ERR_DEGENERATE;
-        /* vector for mu = a - i im: the columns of (b - conj(mu) I)(b - r I)
+        if (pair_vectors) /* vector for mu = a - i im: the columns of (b - conj(mu) I)(b - r I)
          * lie in mu's eigenspace (the factor b - r I removes the real
          * eigenvector, b - conj(mu) I the conjugate one) */
         {
@@ -193,6 +195,9 @@ int ptcal_eig3(const ptcal_real a[9], ptcal_eigen3 *out)
                 e.vector[1][i] = cplx(m1[3 * i + best], -im * m2[3 * i + best]);
             normalise_phase(e.vector[1]);
         }
+        else
+            for (int i = 0; i < 3; i++)
+                e.vector[1][i] = cplx(0, 0);
         for (int i = 0; i < 3; i++)
             e.vector[2][i] = ptcal_c_conj(e.vector[1][i]);
     } else {

@@ -124,6 +124,11 @@ static inline ptcal_real ptcal__basis_congruent(const ptcal_symbasis *sb, int j,
 
 int ptcal__prepare(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_options *opt,
                    ptcal_prep *out);
+/* The same; need_f = 0 skips the complex eigenvector (out->f is zero). */
+int ptcal__prepare_ex(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_options *opt, int need_f,
+                      ptcal_prep *out);
+/* ptcal_eig3; pair_vectors = 0 leaves the complex pair's vectors zero. */
+int ptcal__eig3(const ptcal_real a[9], ptcal_eigen3 *out, int pair_vectors);
 
 /* The homographies as the solvers see them: prepared one at a time, on
  * demand, so no method keeps an array of N prepared homographies (stack use
@@ -137,11 +142,12 @@ typedef struct ptcal_src {
      * the rotation axes) and a bitmask-free count of the ones seen. */
     ptcal_real scatter[9];
     int seen;
+    int need_f; /* the solver uses the complex eigenvector f */
 } ptcal_src;
 
 static inline int ptcal__get(ptcal_src *src, int i, ptcal_prep *out)
 {
-    int st = ptcal__prepare(src->h[i], &src->nm, src->opt, out);
+    int st = ptcal__prepare_ex(src->h[i], &src->nm, src->opt, src->need_f, out);
     if (st == PTCAL_OK) {
         for (int r = 0; r < 3; r++)
             for (int c = 0; c < 3; c++)

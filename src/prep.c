@@ -32,6 +32,12 @@ ptcal_real ptcal__gap_tol(void)
 int ptcal__prepare(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_options *opt,
                    ptcal_prep *out)
 {
+    return ptcal__prepare_ex(h, nm, opt, 1, out);
+}
+
+int ptcal__prepare_ex(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_options *opt, int need_f,
+                      ptcal_prep *out)
+{
     if (!ptcal__finite9(h))
         return PTCAL_ERR_NONFINITE;
     /* g = N h N^{-1}, N = [[1/s,0,-cx/s],[0,1/s,-cy/s],[0,0,1]]:
@@ -56,7 +62,7 @@ int ptcal__prepare(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_opti
     for (int i = 0; i < 9; i++)
         out->p[i] = g[i] / k;
     ptcal_eigen3 e;
-    int st = ptcal_eig3(out->p, &e);
+    int st = ptcal__eig3(out->p, &e, need_f);
     if (st == PTCAL_ERR_DEGENERATE)
         return PTCAL_ERR_STATIONARY; /* p = I: no motion at all */
     if (st != PTCAL_OK)

@@ -10,7 +10,8 @@
 
 #define NMAX 6
 
-/* Cholesky of m + shift I into lower-triangular l; 0 on a non-positive pivot. */
+/* Cholesky of m + shift I into lower-triangular l (its diagonal holds the
+ * pivots' reciprocals); 0 on a non-positive pivot. */
 static int cholesky(const ptcal_real *m, int n, ptcal_real shift, ptcal_real *l)
 {
     for (int i = 0; i < n; i++)
@@ -21,9 +22,9 @@ static int cholesky(const ptcal_real *m, int n, ptcal_real shift, ptcal_real *l)
             if (i == j) {
                 if (!(s > 0))
                     return 0;
-                l[i * n + i] = RSQRT(s);
+                l[i * n + i] = R_(1.0) / RSQRT(s); /* the reciprocal of the pivot */
             } else {
-                l[i * n + j] = s / l[j * n + j];
+                l[i * n + j] = s * l[j * n + j];
             }
         }
     return 1;
@@ -36,13 +37,13 @@ static int inv_step(const ptcal_real *l, int n, ptcal_real *x)
         ptcal_real s = x[i];
         for (int k = 0; k < i; k++)
             s -= l[i * n + k] * x[k];
-        x[i] = s / l[i * n + i];
+        x[i] = s * l[i * n + i];
     }
     for (int i = n - 1; i >= 0; i--) {
         ptcal_real s = x[i];
         for (int k = i + 1; k < n; k++)
             s -= l[k * n + i] * x[k];
-        x[i] = s / l[i * n + i];
+        x[i] = s * l[i * n + i];
     }
     ptcal_real nn = 0;
     for (int i = 0; i < n; i++)
@@ -79,9 +80,11 @@ int ptcal_psd_null(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio)
 {
     if (!m || !x || n < 1 || n > NMAX)
         return PTCAL_ERR_ARG;
+    ptcal_real z = 0;
     for (int i = 0; i < n * n; i++)
-        if (!ptcal_isfinite_r(m[i]))
-            return PTCAL_ERR_NONFINITE;
+        z += m[i] - m[i];
+    if (z != z)
+        return PTCAL_ERR_NONFINITE;
     ptcal_real tr = 0;
     for (int i = 0; i < n; i++)
         tr += m[i * n + i];
@@ -120,7 +123,7 @@ int ptcal_psd_null(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio)
             for (int i = 0; i < n; i++)
                 y[i] = (i & 1) ? R_(1.0) : R_(-0.6);
             int good = 1;
-            for (int it = 0; it < 4 && good; it++) {
+            for (int it = 0; it < 2 && good; it++) {
                 ptcal_real d = 0;
                 for (int i = 0; i < n; i++)
                     d += y[i] * x[i];
