@@ -99,7 +99,7 @@ check: lib
 CROSS_COMPILE ?= arm-none-eabi-
 XB := build/cross-$(REAL)
 MCU_FLAGS := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -Os
-XCFLAGS := -std=c99 $(WARN) $(MCU_FLAGS) $(REALDEF) -Iinclude -ffunction-sections -fdata-sections \
+XCFLAGS := -std=c99 $(WARN) $(MCU_FLAGS) $(REALDEF) -Iinclude -ffunction-sections -fdata-sections -fno-math-errno \
            -fstack-usage -fcallgraph-info=su
 XOBJ := $(patsubst src/%.c,$(XB)/%.o,$(CORE_SRC))
 $(XB)/%.o: src/%.c $(HDRS)

@@ -37,12 +37,6 @@ ptcal_real ptcal_mat3_norm(const ptcal_real a[9])
     return RSQRT(s);
 }
 
-void ptcal_mat3_mulv(const ptcal_real a[9], const ptcal_real v[3], ptcal_real out[3])
-{
-    for (int r = 0; r < 3; r++)
-        out[r] = a[3 * r] * v[0] + a[3 * r + 1] * v[1] + a[3 * r + 2] * v[2];
-}
-
 ptcal_real ptcal__hadamard(const ptcal_real a[9])
 {
     ptcal_real p = 1;
@@ -82,29 +76,7 @@ ptcal_real ptcal_vec3_dot(const ptcal_real a[3], const ptcal_real b[3])
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
 }
 
-void ptcal_vec3_cross(const ptcal_real a[3], const ptcal_real b[3], ptcal_real out[3])
-{
-    ptcal_real x = a[1] * b[2] - a[2] * b[1];
-    ptcal_real y = a[2] * b[0] - a[0] * b[2];
-    ptcal_real z = a[0] * b[1] - a[1] * b[0];
-    out[0] = x;
-    out[1] = y;
-    out[2] = z;
-}
-
 ptcal_real ptcal_vec3_norm(const ptcal_real a[3]) { return RSQRT(ptcal_vec3_dot(a, a)); }
-
-ptcal_complex ptcal_c_add(ptcal_complex a, ptcal_complex b)
-{
-    ptcal_complex r = {a.re + b.re, a.im + b.im};
-    return r;
-}
-
-ptcal_complex ptcal_c_sub(ptcal_complex a, ptcal_complex b)
-{
-    ptcal_complex r = {a.re - b.re, a.im - b.im};
-    return r;
-}
 
 ptcal_complex ptcal_c_mul(ptcal_complex a, ptcal_complex b)
 {
@@ -119,16 +91,6 @@ ptcal_complex ptcal_c_conj(ptcal_complex a)
 }
 
 ptcal_real ptcal_c_abs(ptcal_complex a) { return RHYPOT(a.re, a.im); }
-
-void ptcal_cvec3_cross(const ptcal_complex a[3], const ptcal_complex b[3], ptcal_complex out[3])
-{
-    ptcal_complex x = ptcal_c_sub(ptcal_c_mul(a[1], b[2]), ptcal_c_mul(a[2], b[1]));
-    ptcal_complex y = ptcal_c_sub(ptcal_c_mul(a[2], b[0]), ptcal_c_mul(a[0], b[2]));
-    ptcal_complex z = ptcal_c_sub(ptcal_c_mul(a[0], b[1]), ptcal_c_mul(a[1], b[0]));
-    out[0] = x;
-    out[1] = y;
-    out[2] = z;
-}
 
 ptcal_real ptcal_cvec3_norm(const ptcal_complex a[3])
 {

@@ -25,8 +25,6 @@ ptcal_real ptcal_mat3_det(const ptcal_real a[9]);
 ptcal_real ptcal_mat3_trace(const ptcal_real a[9]);
 /* Frobenius norm. */
 ptcal_real ptcal_mat3_norm(const ptcal_real a[9]);
-/* out = a v. */
-void ptcal_mat3_mulv(const ptcal_real a[9], const ptcal_real v[3], ptcal_real out[3]);
 /* out = a^{-1}.  PTCAL_ERR_SINGULAR when |det a| <= 1e-300 (double) /
  * 1e-37 (float) or relative to the entries' scale cubed below epsilon^2;
  * PTCAL_ERR_ARG for NULL. out untouched on error. */
@@ -35,18 +33,13 @@ int ptcal_mat3_inverse(const ptcal_real a[9], ptcal_real out[9]);
 int ptcal_mat3_isfinite(const ptcal_real a[9]);
 
 ptcal_real ptcal_vec3_dot(const ptcal_real a[3], const ptcal_real b[3]);
-void ptcal_vec3_cross(const ptcal_real a[3], const ptcal_real b[3], ptcal_real out[3]);
 ptcal_real ptcal_vec3_norm(const ptcal_real a[3]);
 
 /* ---- complex scalars and 3-vectors ---- */
 
-ptcal_complex ptcal_c_add(ptcal_complex a, ptcal_complex b);
-ptcal_complex ptcal_c_sub(ptcal_complex a, ptcal_complex b);
 ptcal_complex ptcal_c_mul(ptcal_complex a, ptcal_complex b);
 ptcal_complex ptcal_c_conj(ptcal_complex a);
 ptcal_real ptcal_c_abs(ptcal_complex a);
-/* Bilinear cross product (no conjugation): the null vector of two rows. */
-void ptcal_cvec3_cross(const ptcal_complex a[3], const ptcal_complex b[3], ptcal_complex out[3]);
 /* Hermitian norm sqrt(sum |a_i|^2). */
 ptcal_real ptcal_cvec3_norm(const ptcal_complex a[3]);
 
