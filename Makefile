@@ -40,7 +40,7 @@ TESTS    := test_linalg test_calib
 TEST_BIN := $(addprefix $(B)/tests/,$(TESTS))
 PY       := /usr/bin/python3
 
-.PHONY: all lib cli test test-one test-cli check cross install uninstall bench clean deps demo
+.PHONY: all lib cli test test-one test-cli test-mcu check cross install uninstall bench clean deps demo
 
 all: lib cli
 
@@ -85,6 +85,9 @@ test:
 	$(MAKE) --no-print-directory REAL=double OPT="-O1 -g" \
 	    SAN="-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer" test-one test-cli
 	$(MAKE) --no-print-directory check
+	@if command -v qemu-system-arm >/dev/null && command -v arm-none-eabi-gcc >/dev/null; then \
+	    $(MAKE) --no-print-directory test-mcu; \
+	else echo "test-mcu: skipped (qemu-system-arm or arm-none-eabi-gcc missing; host/install-deps.sh installs them)"; fi
 	sh tests/test_install.sh
 
 # The core must not allocate or do I/O; report the Cortex-M4F footprint.
@@ -115,6 +118,18 @@ cross: $(XB)/libptcal.a
 	@$(CROSS_COMPILE)size -t $(XOBJ) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): core .text %d bytes (%.1f KiB), .data %d, .bss %d\n", $$1, $$1/1024, $$2, $$3; \
 	    if ($(XTEXT) > 0 && $$1 > $(XTEXT)) { print "cross: .text exceeds $(XTEXT) bytes"; exit 1 } }'
 	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_calibrate --label "$(REAL)" $(XLIMITS)
+
+# The float core on an emulated Cortex-M4F (qemu mps2-an386, semihosting).
+MCU_ELF := build/mcu/ptcal_mcu.elf
+$(MCU_ELF): tests/mcu/mcu_main.c tests/mcu/startup.c tests/mcu/mps2.ld build/cross-float/libptcal.a
+	@mkdir -p build/mcu
+	$(CROSS_COMPILE)gcc $(MCU_FLAGS) -DPTCAL_REAL_FLOAT=1 -std=c99 $(WARN) -Iinclude --specs=rdimon.specs \
+	    -T tests/mcu/mps2.ld -o $@ tests/mcu/startup.c tests/mcu/mcu_main.c build/cross-float/libptcal.a -lm
+build/cross-float/libptcal.a:
+	$(MAKE) --no-print-directory REAL=float build/cross-float/libptcal.a
+test-mcu: $(MCU_ELF)
+	timeout 120 qemu-system-arm -M mps2-an386 -nographic -monitor none -serial none \
+	    -semihosting-config enable=on,target=native -kernel $(MCU_ELF)
 
 install: all
 	install -d $(DESTDIR)$(PREFIX)/include/ptcal $(DESTDIR)$(PREFIX)/lib/pkgconfig $(DESTDIR)$(PREFIX)/bin

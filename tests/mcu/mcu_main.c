@@ -1,0 +1,108 @@
+/* The float core on an emulated Cortex-M4F: exact recovery of a known K by
+ * every method, and the error paths, from homographies built here. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+
+#include "ptcal/ptcal.h"
+
+static int failures, checks;
+
+static void rot(double ax, double ay, double az, double deg, double r[9])
+{
+    double n = sqrt(ax * ax + ay * ay + az * az), t = deg * 3.14159265358979323846 / 180.0;
+    ax /= n;
+    ay /= n;
+    az /= n;
+    double c = cos(t), s = sin(t), v = 1 - c;
+    double m[9] = {v * ax * ax + c,      v * ax * ay - s * az, v * ax * az + s * ay,
+                   v * ax * ay + s * az, v * ay * ay + c,      v * ay * az - s * ax,
+                   v * ax * az - s * ay, v * ay * az + s * ax, v * az * az + c};
+    for (int i = 0; i < 9; i++)
+        r[i] = m[i];
+}
+
+/* h = K R K^{-1} for K = [[fx, s, cx], [0, fy, cy], [0, 0, 1]] */
+static void homog(const double k[5], const double r[9], ptcal_real h[9])
+{
+    const double fx = k[0], fy = k[1], s = k[2], cx = k[3], cy = k[4];
+    const double km[9] = {fx, s, cx, 0, fy, cy, 0, 0, 1};
+    const double ki[9] = {1 / fx, -s / (fx * fy), (s * cy - cx * fy) / (fx * fy), 0, 1 / fy, -cy / fy, 0, 0, 1};
+    double t[9], o[9];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            t[3 * i + j] = km[3 * i] * r[j] + km[3 * i + 1] * r[3 + j] + km[3 * i + 2] * r[6 + j];
+        }
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            o[3 * i + j] = t[3 * i] * ki[j] + t[3 * i + 1] * ki[3 + j] + t[3 * i + 2] * ki[6 + j];
+    for (int i = 0; i < 9; i++)
+        h[i] = (ptcal_real)o[i];
+}
+
+static void expect(int ok, const char *what)
+{
+    checks++;
+    if (!ok) {
+        failures++;
+        printf("[FAIL] mcu %s\n", what);
+    }
+}
+
+int main(void)
+{
+    const double cam[5] = {931.954, 987.688, -0.98802, 520.5, 180.6};
+    double r[9];
+    ptcal_real h[2][9];
+    rot(0.04, 1.0, -0.03, 18.0, r);
+    homog(cam, r, h[0]);
+    rot(1.0, 0.05, 0.02, -12.0, r);
+    homog(cam, r, h[1]);
+    const ptcal_method methods[3] = {PTCAL_METHOD_AUTO, PTCAL_METHOD_HARTLEY, PTCAL_METHOD_ALG2};
+    for (int m = 0; m < 3; m++) {
+        ptcal_options o;
+        ptcal_options_default(&o);
+        o.method = methods[m];
+        o.width = 752;
+        o.height = 582;
+        ptcal_result res;
+        int st = ptcal_calibrate((const ptcal_real(*)[9])h, 2, &o, &res);
+        expect(st == PTCAL_OK, "calibrate status");
+        if (st == PTCAL_OK) {
+            double e = fabs(res.fx - cam[0]) + fabs(res.fy - cam[1]) + fabs(res.skew - cam[2]) +
+                       fabs(res.cx - cam[3]) + fabs(res.cy - cam[4]);
+            printf("mcu %-8s fx %.3f fy %.3f skew %.3f cx %.3f cy %.3f (sum |err| %.4f px)\n",
+                   ptcal_method_name(res.method), (double)res.fx, (double)res.fy, (double)res.skew,
+                   (double)res.cx, (double)res.cy, e);
+            expect(e < 2e-3 * cam[0], "K within 2e-3 of the truth");
+        }
+    }
+    /* seed experiment 1 with the known-axis methods */
+    ptcal_real g[2][9];
+    rot(1, 0, 0, 15.0, r);
+    homog(cam, r, g[0]);
+    rot(0, 1, 0, 20.0, r);
+    homog(cam, r, g[1]);
+    for (int m = 0; m < 2; m++) {
+        ptcal_options o;
+        ptcal_options_default(&o);
+        o.method = m ? PTCAL_METHOD_ALG1 : PTCAL_METHOD_FORMULA;
+        o.width = 752;
+        o.height = 582;
+        ptcal_result res;
+        int st = ptcal_calibrate((const ptcal_real(*)[9])g, 2, &o, &res);
+        expect(st == PTCAL_OK && fabs(res.fx - cam[0]) < 2.0 && fabs(res.cx - cam[3]) < 2.0, "known-axis method");
+    }
+    /* error paths */
+    ptcal_real bad[2][9];
+    for (int i = 0; i < 9; i++) {
+        bad[0][i] = h[0][i];
+        bad[1][i] = (i % 4 == 0) ? 1 : 0;
+    }
+    ptcal_result res;
+    expect(ptcal_calibrate((const ptcal_real(*)[9])bad, 2, NULL, &res) == PTCAL_ERR_STATIONARY, "stationary");
+    bad[1][4] = NAN;
+    expect(ptcal_calibrate((const ptcal_real(*)[9])bad, 2, NULL, &res) == PTCAL_ERR_NONFINITE, "non-finite");
+    printf("mcu: %d passed, %d failed\n", checks - failures, failures);
+    return failures ? 1 : 0;
+}
