@@ -125,9 +125,9 @@ $(MCU_ELF): tests/mcu/mcu_main.c tests/mcu/startup.c tests/mcu/mps2.ld build/cro
 	@mkdir -p build/mcu
 	$(CROSS_COMPILE)gcc $(MCU_FLAGS) -DPTCAL_REAL_FLOAT=1 -std=c99 $(WARN) -Iinclude --specs=rdimon.specs \
 	    -T tests/mcu/mps2.ld -o $@ tests/mcu/startup.c tests/mcu/mcu_main.c build/cross-float/libptcal.a -lm
-build/cross-float/libptcal.a:
-	$(MAKE) --no-print-directory REAL=float build/cross-float/libptcal.a
-test-mcu: $(MCU_ELF)
+test-mcu:
+	$(MAKE) --no-print-directory REAL=float CROSS_COMPILE=$(CROSS_COMPILE) build/cross-float/libptcal.a
+	$(MAKE) --no-print-directory CROSS_COMPILE=$(CROSS_COMPILE) $(MCU_ELF)
 	timeout 120 qemu-system-arm -M mps2-an386 -nographic -monitor none -serial none \
 	    -semihosting-config enable=on,target=native -kernel $(MCU_ELF)
 
