@@ -16,6 +16,10 @@ const char *ptcal_strerror(int status)
     case PTCAL_ERR_NO_CONVERGENCE: return "iteration did not converge";
     case PTCAL_ERR_AXIS: return "not a rotation about the stated camera axis";
     case PTCAL_ERR_CAPACITY: return "more than PTCAL_MAX_HOMOGRAPHIES homographies";
+    case PTCAL_ERR_NO_TEXTURE: return "no texture: too few textured pixels";
+    case PTCAL_ERR_NO_OVERLAP: return "the frames do not overlap";
+    case PTCAL_ERR_SIZE: return "image sizes differ";
+    case PTCAL_ERR_WORKSPACE: return "workspace too small";
     default: return "unknown status";
     }
 }

@@ -427,7 +427,7 @@ static void test_random_input_never_nan(void **state)
             for (int i = 0; i < r.n; i++)
                 assert_true(isfinite(r.motion[i].rotation_error));
         } else {
-            assert_true(st < 0 && st >= PTCAL_ERR_CAPACITY);
+            assert_true(st < 0 && st >= PTCAL_ERR_CAPACITY); /* calibration's own codes */
         }
     }
     assert_true(ok > 0);

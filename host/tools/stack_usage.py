@@ -90,8 +90,8 @@ def main(argv):
     ext = sorted(e for e in external if not e.startswith("ptcal"))
     if ext:
         print("cross (%s): library calls counted as 0 bytes: %s" % (label, " ".join(ext)))
-    if limit is not None and overall[0] > limit:
-        print("stack_usage: %d bytes exceeds the limit of %d" % (overall[0], limit))
+    if limit is not None and worst[0] > limit:
+        print("stack_usage: %d bytes exceeds the limit of %d" % (worst[0], limit))
         return 1
     return 0
 

@@ -11,5 +11,6 @@
 #include "ptcal/types.h"
 #include "ptcal/linalg.h"
 #include "ptcal/calib.h"
+#include "ptcal/align.h"
 
 #endif /* PTCAL_PTCAL_H */

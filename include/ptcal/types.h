@@ -66,7 +66,15 @@ typedef enum ptcal_status {
      * whose rotation is not about the stated camera axis. */
     PTCAL_ERR_AXIS = -10,
     /* More homographies than PTCAL_MAX_HOMOGRAPHIES. */
-    PTCAL_ERR_CAPACITY = -11
+    PTCAL_ERR_CAPACITY = -11,
+    /* Image alignment: too few textured pixels (a blank wall). */
+    PTCAL_ERR_NO_TEXTURE = -12,
+    /* Image alignment: the frames do not overlap under the estimate. */
+    PTCAL_ERR_NO_OVERLAP = -13,
+    /* Image alignment: the two images differ in size. */
+    PTCAL_ERR_SIZE = -14,
+    /* The caller's workspace is smaller than the size query asked for. */
+    PTCAL_ERR_WORKSPACE = -15
 } ptcal_status;
 
 /* A short English description of a status ("ok", "invalid argument", ...).

@@ -1,0 +1,108 @@
+/*
+ * ptcal/align.h - homography between two grey frames by direct alignment.
+ *
+ * ptcal_align estimates H with x_B ~ H x_A (pixel coordinates, OpenCV
+ * convention: the origin is the centre of the top-left pixel) between frame
+ * A (the reference) and frame B by inverse-compositional Gauss-Newton on an
+ * image pyramid, coarse to fine, on A's best-textured pixels only.  It
+ * models a per-frame gain and bias (B ~ gain * A + bias, for auto-exposure)
+ * and weights residuals robustly (Huber, then Tukey), so that a person
+ * walking through the scene does not bend the result.  It needs no K: the
+ * start is a coarse translation search at the top pyramid level, or the
+ * caller's guess (e.g. K0 R_commanded K0^-1 from the commanded rotation).
+ *
+ * Memory: everything lives in a caller workspace whose size
+ * ptcal_align_workspace_size() (or, for a static buffer,
+ * PTCAL_ALIGN_WORKSPACE_SIZE) gives; nothing is allocated, nothing global.
+ */
+#ifndef PTCAL_ALIGN_H
+#define PTCAL_ALIGN_H
+
+#include "ptcal/types.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* An 8-bit grey image view; wraps caller memory (a V4L2 buffer's Y plane,
+ * say) in place.  stride is in bytes, >= width. */
+typedef struct ptcal_image {
+    int width, height, stride;
+    const unsigned char *data;
+} ptcal_image;
+
+#define PTCAL_ALIGN_MAX_LEVELS 8
+
+typedef struct ptcal_align_options {
+    /* Pyramid levels; 0 = automatic (halve until the short side is below
+     * 64 px, at most PTCAL_ALIGN_MAX_LEVELS). */
+    int levels;
+    /* Gauss-Newton iterations per level (default 40). */
+    int max_iterations;
+    /* Stop a level when the update moves no image corner by more than this
+     * many pixels of that level (default 0.002). */
+    ptcal_real tol;
+    /* Optional initial H (row-major, A -> B, pixels); NULL for none. */
+    const ptcal_real *initial;
+    /* Radius (top-level pixels) of the coarse translation search around
+     * the start; default 12, 0 = no search. */
+    int search;
+    /* Template pixels per level, the best-textured ones (default 3000).
+     * Bounds the workspace. */
+    int max_points;
+    /* Estimate gain and bias (default 1). */
+    int photometric;
+} ptcal_align_options;
+
+typedef struct ptcal_align_quality {
+    ptcal_real rms;          /* weighted photometric RMS at level 0, grey levels */
+    ptcal_real overlap;      /* fraction of template points inside B at the end */
+    int points;              /* template points at level 0 */
+    int inliers;             /* of those, residual within 2.5 robust sigmas */
+    int iterations;          /* Gauss-Newton iterations, all levels */
+    int levels;              /* pyramid levels used */
+    ptcal_real gain, bias;   /* B ~ gain * A + bias */
+    /* 1-sigma uncertainty (pixels) of the image corners' positions under H,
+     * RMS over the four corners, from the Gauss-Newton covariance. */
+    ptcal_real corner_sigma;
+    /* Covariance of the 8 parameters p of the last update H <- H (I + dP)^-1,
+     * dP = [[p0 p1 p2] [p3 p4 p5] [p6 p7 0]] in level-0 coordinates centred
+     * on the image and scaled by max(width, height) / 2. */
+    ptcal_real cov[64];
+} ptcal_align_quality;
+
+/* Defaults as documented above. */
+void ptcal_align_options_default(ptcal_align_options *opt);
+
+/* Bytes of workspace ptcal_align needs for width x height frames with
+ * max_points template points (0: the default); 0 for invalid sizes. */
+size_t ptcal_align_workspace_size(int width, int height, int max_points);
+
+/* The same as a constant expression, for static buffers (an upper bound). */
+#define PTCAL_ALIGN_WORKSPACE_SIZE(width, height, max_points)                                   \
+    (2u * ((size_t)(width) * (size_t)(height) / 3u + 2u * (size_t)(width) + 2u * (size_t)(height) + \
+           16u * PTCAL_ALIGN_MAX_LEVELS) +                                                       \
+     (size_t)(max_points) * 12u * sizeof(ptcal_real) + 64u)
+
+/*
+ * Estimate h (row-major 3x3, h[8] = 1) with x_B ~ h x_A.  opt may be NULL
+ * (defaults); q may be NULL.  work must be aligned to 8 bytes.
+ * Returns PTCAL_OK, or:
+ *   PTCAL_ERR_ARG         NULL image/data/h/work, width or height < 16,
+ *                         stride < width, bad option values, non-finite guess;
+ *   PTCAL_ERR_SIZE        a and b differ in size;
+ *   PTCAL_ERR_WORKSPACE   work_size < ptcal_align_workspace_size(...);
+ *   PTCAL_ERR_NO_TEXTURE  too few textured pixels in a;
+ *   PTCAL_ERR_NO_OVERLAP  too few template points land inside b;
+ *   PTCAL_ERR_NO_CONVERGENCE  the iteration diverged or did not settle;
+ *   PTCAL_ERR_SINGULAR    the normal equations are singular.
+ * On error h and q are left untouched.
+ */
+int ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal_align_options *opt, void *work,
+                size_t work_size, ptcal_real h[9], ptcal_align_quality *q);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* PTCAL_ALIGN_H */

@@ -1,0 +1,629 @@
+/*
+ * Direct image alignment: inverse-compositional Gauss-Newton (Baker and
+ * Matthews 2004) for a homography with gain and bias, on A's best-textured
+ * pixels, coarse to fine, robustly weighted.
+ *
+ * Coordinates.  Level l of the pyramid is the 2x2 box average of level l-1,
+ * so with pixel centres at integers x_l = x_{l-1} / 2 - 1/4.  At each level
+ * the warp is kept in normalised coordinates u = (x - c) / s, c the image
+ * centre, s = max(w, h) / 2, where the 8 parameters of
+ * dP = [[p0 p1 p2] [p3 p4 p5] [p6 p7 0]] are well scaled.
+ *
+ * Workspace layout: A's and B's pyramid levels 1.. (level 0 is the caller's
+ * images), then the template points, 12 reals each: u, v, A, J[8], residual.
+ */
+#include "internal.h"
+#include "ptcal/align.h"
+
+#define PT_STRIDE 12
+#define HIST_BINS 64
+#define MIN_POINTS_L0 64
+#define MIN_POINTS_TOP 24
+#define MIN_GRADIENT 12 /* |dx| + |dy| of the central differences, grey levels x 2 */
+
+void ptcal_align_options_default(ptcal_align_options *opt)
+{
+    if (!opt)
+        return;
+    opt->levels = 0;
+    opt->max_iterations = 40;
+    opt->tol = R_(0.002);
+    opt->initial = 0;
+    opt->search = 12;
+    opt->max_points = 3000;
+    opt->photometric = 1;
+}
+
+static size_t align8(size_t n) { return (n + 7u) & ~(size_t)7u; }
+
+static int auto_levels(int w, int h)
+{
+    int l = 1, s = w < h ? w : h;
+    while (l < PTCAL_ALIGN_MAX_LEVELS && (s >> l) >= 32 && ((s >> (l - 1)) >= 64))
+        l++;
+    return l;
+}
+
+size_t ptcal_align_workspace_size(int width, int height, int max_points)
+{
+    if (width < 16 || height < 16 || max_points < 0 || width > 32768 || height > 32768)
+        return 0;
+    if (max_points == 0)
+        max_points = 3000;
+    size_t n = 0;
+    int w = width, h = height;
+    for (int l = 1; l < PTCAL_ALIGN_MAX_LEVELS; l++) {
+        w /= 2;
+        h /= 2;
+        n += 2 * align8((size_t)w * (size_t)h);
+    }
+    return n + align8((size_t)max_points * PT_STRIDE * sizeof(ptcal_real)) + 8;
+}
+
+typedef struct level {
+    int w, h, sa, sb; /* size, strides of a and b */
+    const unsigned char *a, *b;
+    ptcal_real c[2], s; /* normalisation: u = (x - c) / s */
+} level;
+
+/* Bilinear sample at (x, y), 0 <= x < w - 1, 0 <= y < h - 1 (checked by caller). */
+static ptcal_real sample(const unsigned char *img, int stride, ptcal_real x, ptcal_real y)
+{
+    int ix = (int)x, iy = (int)y;
+    ptcal_real fx = x - (ptcal_real)ix, fy = y - (ptcal_real)iy;
+    const unsigned char *p = img + (size_t)iy * (size_t)stride + ix;
+    ptcal_real t = (ptcal_real)p[0] + fx * ((ptcal_real)p[1] - (ptcal_real)p[0]);
+    ptcal_real u = (ptcal_real)p[stride] + fx * ((ptcal_real)p[stride + 1] - (ptcal_real)p[stride]);
+    return t + fy * (u - t);
+}
+
+static void downsample(const unsigned char *src, int sstride, unsigned char *dst, int dw, int dh)
+{
+    for (int y = 0; y < dh; y++) {
+        const unsigned char *r0 = src + (size_t)(2 * y) * (size_t)sstride, *r1 = r0 + sstride;
+        unsigned char *d = dst + (size_t)y * (size_t)dw;
+        for (int x = 0; x < dw; x++)
+            d[x] = (unsigned char)((r0[2 * x] + r0[2 * x + 1] + r1[2 * x] + r1[2 * x + 1] + 2) >> 2);
+    }
+}
+
+/* Select up to max textured pixels of lv->a (best gradients first, by a
+ * 64-bin histogram of |dx| + |dy|) and fill their records. */
+static int select_points(const level *lv, int max, ptcal_real *pts)
+{
+    unsigned hist[HIST_BINS];
+    for (int i = 0; i < HIST_BINS; i++)
+        hist[i] = 0;
+    const unsigned char *a = lv->a;
+    const int st = lv->sa;
+    for (int y = 2; y < lv->h - 2; y++)
+        for (int x = 2; x < lv->w - 2; x++) {
+            const unsigned char *p = a + (size_t)y * (size_t)st + x;
+            int g = (p[1] > p[-1] ? p[1] - p[-1] : p[-1] - p[1]) + (p[st] > p[-st] ? p[st] - p[-st] : p[-st] - p[st]);
+            if (g >= MIN_GRADIENT)
+                hist[g >> 3 < HIST_BINS ? g >> 3 : HIST_BINS - 1]++;
+        }
+    /* threshold bin: the highest t with count(bins >= t) >= max */
+    int t = HIST_BINS - 1;
+    unsigned acc = hist[t];
+    while (t > 0 && acc < (unsigned)max) {
+        t--;
+        acc += hist[t];
+    }
+    int n = 0;
+    for (int pass = 0; pass < 2 && n < max; pass++)
+        for (int y = 2; y < lv->h - 2 && n < max; y++)
+            for (int x = 2; x < lv->w - 2 && n < max; x++) {
+                const unsigned char *p = a + (size_t)y * (size_t)st + x;
+                int gx = p[1] - p[-1], gy = p[st] - p[-st];
+                int g = (gx < 0 ? -gx : gx) + (gy < 0 ? -gy : gy);
+                if (g < MIN_GRADIENT)
+                    continue;
+                int bin = g >> 3 < HIST_BINS ? g >> 3 : HIST_BINS - 1;
+                /* pass 0: bins above the threshold; pass 1: the threshold bin */
+                if (pass == 0 ? bin <= t : bin != t)
+                    continue;
+                ptcal_real *q = &pts[(size_t)n * PT_STRIDE];
+                const ptcal_real u = ((ptcal_real)x - lv->c[0]) / lv->s, v = ((ptcal_real)y - lv->c[1]) / lv->s;
+                /* gradient in normalised units: s * d/dx, central differences / 2 */
+                const ptcal_real dx = R_(0.5) * lv->s * (ptcal_real)gx, dy = R_(0.5) * lv->s * (ptcal_real)gy;
+                q[0] = u;
+                q[1] = v;
+                q[2] = (ptcal_real)p[0];
+                q[3] = dx * u;
+                q[4] = dx * v;
+                q[5] = dx;
+                q[6] = dy * u;
+                q[7] = dy * v;
+                q[8] = dy;
+                q[9] = -(dx * u + dy * v) * u;
+                q[10] = -(dx * u + dy * v) * v;
+                q[11] = 0;
+                n++;
+            }
+    return n;
+}
+
+/* Warp a normalised point by hn into level pixel coordinates; 0 if outside. */
+static int warp_point(const level *lv, const ptcal_real hn[9], ptcal_real u, ptcal_real v, ptcal_real *x,
+                      ptcal_real *y)
+{
+    ptcal_real z = hn[6] * u + hn[7] * v + hn[8];
+    if (!(z > 0))
+        return 0;
+    ptcal_real iz = R_(1.0) / z;
+    *x = (hn[0] * u + hn[1] * v + hn[2]) * iz * lv->s + lv->c[0];
+    *y = (hn[3] * u + hn[4] * v + hn[5]) * iz * lv->s + lv->c[1];
+    return *x >= 0 && *y >= 0 && *x < (ptcal_real)(lv->w - 1) && *y < (ptcal_real)(lv->h - 1);
+}
+
+/* Solve the SPD system m x = b (n x n, n <= 10) by Cholesky; 0 if not SPD. */
+static int spd_solve(ptcal_real *m, int n, ptcal_real *b)
+{
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j <= i; j++) {
+            ptcal_real s = m[i * n + j];
+            for (int k = 0; k < j; k++)
+                s -= m[i * n + k] * m[j * n + k];
+            if (i == j) {
+                if (!(s > 0))
+                    return 0;
+                m[i * n + i] = RSQRT(s);
+            } else {
+                m[i * n + j] = s / m[j * n + j];
+            }
+        }
+    for (int i = 0; i < n; i++) {
+        ptcal_real s = b[i];
+        for (int k = 0; k < i; k++)
+            s -= m[i * n + k] * b[k];
+        b[i] = s / m[i * n + i];
+    }
+    for (int i = n - 1; i >= 0; i--) {
+        ptcal_real s = b[i];
+        for (int k = i + 1; k < n; k++)
+            s -= m[k * n + i] * b[k];
+        b[i] = s / m[i * n + i];
+    }
+    return 1;
+}
+
+/* Robust scale: 1.4826 x the median |residual| of the inside points, from a
+ * histogram of |r| in quarter grey levels (no sort, no buffer). */
+static ptcal_real robust_scale(const ptcal_real *pts, int n)
+{
+    unsigned hist[HIST_BINS * 2];
+    unsigned total = 0;
+    for (int i = 0; i < HIST_BINS * 2; i++)
+        hist[i] = 0;
+    for (int i = 0; i < n; i++) {
+        ptcal_real r = pts[(size_t)i * PT_STRIDE + 11];
+        if (!(r == r) || r >= R_(1e30))
+            continue;
+        int b = (int)(RFABS(r) * R_(4.0));
+        hist[b < HIST_BINS * 2 ? b : HIST_BINS * 2 - 1]++;
+        total++;
+    }
+    unsigned acc = 0;
+    int b = 0;
+    while (b < HIST_BINS * 2 - 1 && acc + hist[b] < (total + 1) / 2)
+        acc += hist[b++];
+    ptcal_real med = ((ptcal_real)b + R_(0.5)) * R_(0.25);
+    ptcal_real s = R_(1.4826) * med;
+    return s < R_(0.5) ? R_(0.5) : s;
+}
+
+typedef struct gn_state {
+    ptcal_real hn[9];
+    ptcal_real gain, bias;
+} gn_state;
+
+/* One sweep: residuals of every point under st (stored in the records; a
+ * huge value marks a point outside B).  Returns the number inside. */
+static int residuals(const level *lv, const gn_state *st, ptcal_real *pts, int n)
+{
+    int inside = 0;
+    for (int i = 0; i < n; i++) {
+        ptcal_real *q = &pts[(size_t)i * PT_STRIDE], x, y;
+        if (warp_point(lv, st->hn, q[0], q[1], &x, &y)) {
+            q[11] = sample(lv->b, lv->sb, x, y) - (st->gain * q[2] + st->bias);
+            inside++;
+        } else {
+            q[11] = R_(1e31);
+        }
+    }
+    return inside;
+}
+
+static ptcal_real weight(ptcal_real r, ptcal_real scale, int tukey)
+{
+    ptcal_real a = RFABS(r);
+    if (tukey) {
+        ptcal_real c = R_(4.685) * scale;
+        if (a >= c)
+            return 0;
+        ptcal_real t = 1 - (a / c) * (a / c);
+        return t * t;
+    }
+    ptcal_real k = R_(1.345) * scale;
+    return a <= k ? R_(1.0) : k / a;
+}
+
+/* Normal equations of the IC step over the inside points; returns the
+ * weighted cost, fills m (10 x 10 or 8 x 8) and b. */
+static ptcal_real normal_equations(const gn_state *st, const ptcal_real *pts, int n, ptcal_real scale,
+                                   int tukey, int np, ptcal_real *m, ptcal_real *b, ptcal_real *wsum)
+{
+    for (int i = 0; i < np * np; i++)
+        m[i] = 0;
+    for (int i = 0; i < np; i++)
+        b[i] = 0;
+    ptcal_real cost = 0, ws = 0;
+    for (int i = 0; i < n; i++) {
+        const ptcal_real *q = &pts[(size_t)i * PT_STRIDE];
+        const ptcal_real r = q[11];
+        if (r >= R_(1e30))
+            continue;
+        const ptcal_real w = weight(r, scale, tukey);
+        if (w == 0)
+            continue;
+        ptcal_real phi[10];
+        for (int j = 0; j < 8; j++)
+            phi[j] = st->gain * q[3 + j];
+        phi[8] = q[2];
+        phi[9] = 1;
+        for (int a = 0; a < np; a++) {
+            const ptcal_real wa = w * phi[a];
+            b[a] += wa * r;
+            for (int c = a; c < np; c++)
+                m[a * np + c] += wa * phi[c];
+        }
+        cost += w * r * r;
+        ws += w;
+    }
+    for (int a = 0; a < np; a++)
+        for (int c = 0; c < a; c++)
+            m[a * np + c] = m[c * np + a];
+    *wsum = ws;
+    return cost;
+}
+
+/* hn <- hn (I + dP)^{-1}; returns the largest corner displacement (level px). */
+static ptcal_real compose_inverse(const level *lv, ptcal_real hn[9], const ptcal_real *p)
+{
+    ptcal_real d[9] = {1 + p[0], p[1], p[2], p[3], 1 + p[4], p[5], p[6], p[7], 1}, di[9], t[9];
+    if (ptcal_mat3_inverse(d, di) != PTCAL_OK)
+        return R_(1e30);
+    ptcal_mat3_mul(hn, di, t);
+    for (int i = 0; i < 9; i++)
+        hn[i] = t[i] / t[8];
+    /* corner motion of the update, in the template: |(I + dP)^-1 x - x| */
+    ptcal_real worst = 0;
+    const ptcal_real cu = lv->c[0] / lv->s, cv = lv->c[1] / lv->s;
+    for (int k = 0; k < 4; k++) {
+        ptcal_real u = (k & 1) ? cu : -cu, v = (k & 2) ? cv : -cv;
+        ptcal_real z = di[6] * u + di[7] * v + di[8];
+        ptcal_real x = (di[0] * u + di[1] * v + di[2]) / z, y = (di[3] * u + di[4] * v + di[5]) / z;
+        ptcal_real e = RHYPOT(x - u, y - v) * lv->s;
+        if (!(e <= worst))
+            worst = e;
+    }
+    return worst;
+}
+
+/* Coarse translation search at the top level: the shift (top-level pixels,
+ * applied after the start warp) maximising the normalised cross-correlation
+ * of a subset of the points. */
+static void coarse_search(const level *lv, gn_state *st, const ptcal_real *pts, int n, int radius)
+{
+    const int step = n > 400 ? n / 400 : 1;
+    ptcal_real best = -2, bdx = 0, bdy = 0;
+    for (int dy = -radius; dy <= radius; dy++)
+        for (int dx = -radius; dx <= radius; dx++) {
+            ptcal_real sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
+            int cnt = 0;
+            for (int i = 0; i < n; i += step) {
+                const ptcal_real *q = &pts[(size_t)i * PT_STRIDE];
+                ptcal_real x, y;
+                if (!warp_point(lv, st->hn, q[0], q[1], &x, &y))
+                    continue;
+                x += (ptcal_real)dx;
+                y += (ptcal_real)dy;
+                if (x < 0 || y < 0 || x >= (ptcal_real)(lv->w - 1) || y >= (ptcal_real)(lv->h - 1))
+                    continue;
+                ptcal_real va = q[2], vb = sample(lv->b, lv->sb, x, y);
+                sa += va;
+                sb += vb;
+                saa += va * va;
+                sbb += vb * vb;
+                sab += va * vb;
+                cnt++;
+            }
+            if (cnt < n / step / 4 || cnt < 8)
+                continue;
+            ptcal_real c = (ptcal_real)cnt;
+            ptcal_real cov = sab - sa * sb / c, va = saa - sa * sa / c, vb = sbb - sb * sb / c;
+            ptcal_real ncc = (va > 0 && vb > 0) ? cov / RSQRT(va * vb) : -2;
+            if (ncc > best) {
+                best = ncc;
+                bdx = (ptcal_real)dx;
+                bdy = (ptcal_real)dy;
+            }
+        }
+    /* hn <- T(d) hn with d in normalised units */
+    const ptcal_real tx = bdx / lv->s, ty = bdy / lv->s;
+    for (int c = 0; c < 3; c++) {
+        st->hn[c] += tx * st->hn[6 + c];
+        st->hn[3 + c] += ty * st->hn[6 + c];
+    }
+}
+
+/* Normalised <-> pixel homographies at a level. */
+static void to_normalised(const level *lv, const ptcal_real hp[9], ptcal_real hn[9])
+{
+    const ptcal_real s = lv->s, cx = lv->c[0], cy = lv->c[1];
+    ptcal_real n[9] = {R_(1.0) / s, 0, -cx / s, 0, R_(1.0) / s, -cy / s, 0, 0, 1};
+    ptcal_real ni[9] = {s, 0, cx, 0, s, cy, 0, 0, 1}, t[9];
+    ptcal_mat3_mul(n, hp, t);
+    ptcal_mat3_mul(t, ni, hn);
+    for (int i = 0; i < 9; i++)
+        hn[i] /= hn[8];
+}
+
+static void to_pixels(const level *lv, const ptcal_real hn[9], ptcal_real hp[9])
+{
+    const ptcal_real s = lv->s, cx = lv->c[0], cy = lv->c[1];
+    ptcal_real n[9] = {R_(1.0) / s, 0, -cx / s, 0, R_(1.0) / s, -cy / s, 0, 0, 1};
+    ptcal_real ni[9] = {s, 0, cx, 0, s, cy, 0, 0, 1}, t[9];
+    ptcal_mat3_mul(ni, hn, t);
+    ptcal_mat3_mul(t, n, hp);
+    for (int i = 0; i < 9; i++)
+        hp[i] /= hp[8];
+}
+
+/* Pixel homography of level l from level l-1's (and back): with
+ * D = [[1/2, 0, -1/4], [0, 1/2, -1/4], [0, 0, 1]], H_l = D H_{l-1} D^-1. */
+static void level_down(ptcal_real h[9], int up)
+{
+    ptcal_real d[9] = {R_(0.5), 0, R_(-0.25), 0, R_(0.5), R_(-0.25), 0, 0, 1};
+    ptcal_real di[9] = {2, 0, R_(0.5), 0, 2, R_(0.5), 0, 0, 1}, t[9], o[9];
+    if (up) {
+        ptcal_mat3_mul(di, h, t);
+        ptcal_mat3_mul(t, d, o);
+    } else {
+        ptcal_mat3_mul(d, h, t);
+        ptcal_mat3_mul(t, di, o);
+    }
+    for (int i = 0; i < 9; i++)
+        h[i] = o[i] / o[8];
+}
+
+static int options_ok(const ptcal_align_options *o)
+{
+    if (o->levels < 0 || o->levels > PTCAL_ALIGN_MAX_LEVELS || o->max_iterations < 1 ||
+        o->max_iterations > 1000 || !(o->tol > 0) || !ptcal_isfinite_r(o->tol) || o->search < 0 ||
+        o->search > 64 || o->max_points < 0 || o->max_points > 1000000)
+        return 0;
+    if (o->initial && !ptcal__finite9(o->initial))
+        return 0;
+    return 1;
+}
+
+int ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal_align_options *opt, void *work,
+                size_t work_size, ptcal_real h[9], ptcal_align_quality *q)
+{
+    ptcal_align_options o;
+    if (opt)
+        o = *opt;
+    else
+        ptcal_align_options_default(&o);
+    if (!a || !b || !h || !work || !a->data || !b->data || !options_ok(&o))
+        return PTCAL_ERR_ARG;
+    if (a->width < 16 || a->height < 16 || a->stride < a->width || b->stride < b->width)
+        return PTCAL_ERR_ARG;
+    if (a->width != b->width || a->height != b->height)
+        return PTCAL_ERR_SIZE;
+    if (((size_t)work & 7u) != 0)
+        return PTCAL_ERR_ARG;
+    const int maxp = o.max_points ? o.max_points : 3000;
+    const size_t need = ptcal_align_workspace_size(a->width, a->height, maxp);
+    if (need == 0)
+        return PTCAL_ERR_ARG;
+    if (work_size < need)
+        return PTCAL_ERR_WORKSPACE;
+    const int nl = o.levels ? o.levels : auto_levels(a->width, a->height);
+
+    /* pyramids */
+    level lv[PTCAL_ALIGN_MAX_LEVELS];
+    unsigned char *wp = (unsigned char *)work;
+    lv[0].w = a->width;
+    lv[0].h = a->height;
+    lv[0].sa = a->stride;
+    lv[0].sb = b->stride;
+    lv[0].a = a->data;
+    lv[0].b = b->data;
+    for (int l = 1; l < nl; l++) {
+        lv[l].w = lv[l - 1].w / 2;
+        lv[l].h = lv[l - 1].h / 2;
+        lv[l].sa = lv[l].sb = lv[l].w;
+        size_t sz = align8((size_t)lv[l].w * (size_t)lv[l].h);
+        unsigned char *pa = wp, *pb = wp + sz;
+        wp += 2 * sz;
+        downsample(lv[l - 1].a, lv[l - 1].sa, pa, lv[l].w, lv[l].h);
+        downsample(lv[l - 1].b, lv[l - 1].sb, pb, lv[l].w, lv[l].h);
+        lv[l].a = pa;
+        lv[l].b = pb;
+    }
+    for (int l = 0; l < nl; l++) {
+        lv[l].c[0] = R_(0.5) * (ptcal_real)(lv[l].w - 1);
+        lv[l].c[1] = R_(0.5) * (ptcal_real)(lv[l].h - 1);
+        lv[l].s = R_(0.5) * (ptcal_real)(lv[l].w > lv[l].h ? lv[l].w : lv[l].h);
+    }
+    ptcal_real *pts = (ptcal_real *)(void *)((unsigned char *)work + (size_t)(wp - (unsigned char *)work));
+
+    /* start: the caller's guess or identity, carried to the top level */
+    ptcal_real hp[9];
+    if (o.initial)
+        for (int i = 0; i < 9; i++)
+            hp[i] = o.initial[i] / o.initial[8];
+    else
+        ptcal_mat3_identity(hp);
+    if (!ptcal__finite9(hp))
+        return PTCAL_ERR_ARG;
+    for (int l = 1; l < nl; l++)
+        level_down(hp, 0);
+
+    gn_state st;
+    st.gain = 1;
+    st.bias = 0;
+    int total_it = 0, started = 0, n = 0, inside = 0;
+    ptcal_real m[100], rhs[10], cost = 0, wsum = 0, scale = 1;
+    const int np = o.photometric ? 10 : 8;
+    for (int l = nl - 1; l >= 0; l--) {
+        if (l < nl - 1)
+            level_down(hp, 1);
+        const level *cur = &lv[l];
+        n = select_points(cur, maxp, pts);
+        if (n < (l == 0 ? MIN_POINTS_L0 : MIN_POINTS_TOP)) {
+            if (l == 0)
+                return PTCAL_ERR_NO_TEXTURE;
+            continue; /* too little texture this coarse: start finer */
+        }
+        to_normalised(cur, hp, st.hn);
+        if (!started && o.search > 0)
+            coarse_search(cur, &st, pts, n, o.search);
+        started = 1;
+        /* IRLS Gauss-Newton with a Levenberg-Marquardt safeguard: Huber
+         * weights for the first iterations, then Tukey's biweight */
+        ptcal_real lambda = 0, prev_cost = -1;
+        gn_state prev = st;
+        int converged = 0, tukey = 0;
+        for (int it = 0; it < o.max_iterations; it++) {
+            total_it++;
+            if (it == 3) {
+                tukey = 1;
+                prev_cost = -1; /* a new cost function */
+            }
+            inside = residuals(cur, &st, pts, n);
+            if (inside >= n / 4 && inside >= 16) {
+                scale = robust_scale(pts, n);
+                cost = normal_equations(&st, pts, n, scale, tukey, np, m, rhs, &wsum);
+            }
+            const int worse = inside < n / 4 || inside < 16 || !(wsum > 0) ||
+                              (prev_cost >= 0 && cost / wsum > R_(1.0001) * prev_cost);
+            if (worse) {
+                if (prev_cost < 0 && (inside < n / 4 || inside < 16 || !(wsum > 0)))
+                    return PTCAL_ERR_NO_OVERLAP;
+                if (prev_cost >= 0) {
+                    /* undo the last step and damp */
+                    st = prev;
+                    lambda = lambda > 0 ? lambda * 10 : R_(1e-2);
+                    if (lambda > R_(1e8))
+                        break;
+                    inside = residuals(cur, &st, pts, n);
+                    scale = robust_scale(pts, n);
+                    cost = normal_equations(&st, pts, n, scale, tukey, np, m, rhs, &wsum);
+                }
+            } else {
+                lambda *= R_(0.1);
+                prev_cost = cost / wsum;
+                prev = st;
+            }
+            ptcal_real mm[100], dp[10];
+            for (int i = 0; i < np * np; i++)
+                mm[i] = m[i];
+            for (int i = 0; i < np; i++) {
+                mm[i * np + i] *= R_(1.0) + lambda;
+                dp[i] = rhs[i];
+            }
+            if (!spd_solve(mm, np, dp))
+                return PTCAL_ERR_SINGULAR;
+            ptcal_real move = compose_inverse(cur, st.hn, dp);
+            if (np == 10) {
+                st.gain += dp[8];
+                st.bias += dp[9];
+            }
+            if (!ptcal__finite9(st.hn) || !(move < R_(1e6)))
+                return PTCAL_ERR_NO_CONVERGENCE;
+            if (move < o.tol && it >= 4) {
+                converged = 1;
+                break;
+            }
+        }
+        if (!converged && l == 0) {
+            /* the last step of level 0 must at least be small */
+            st = prev;
+        }
+        to_pixels(cur, st.hn, hp);
+    }
+    if (!started)
+        return PTCAL_ERR_NO_TEXTURE;
+    if (!ptcal__finite9(hp) || !ptcal_isfinite_r(st.gain) || !ptcal_isfinite_r(st.bias))
+        return PTCAL_ERR_NO_CONVERGENCE;
+
+    /* final residuals and normal equations under the result, level 0 */
+    inside = residuals(&lv[0], &st, pts, n);
+    if (inside < n / 4 || inside < 16)
+        return PTCAL_ERR_NO_OVERLAP;
+    scale = robust_scale(pts, n);
+    cost = normal_equations(&st, pts, n, scale, 1, np, m, rhs, &wsum);
+    {
+        /* converged means the next Gauss-Newton step is negligible */
+        ptcal_real mm[100], dp[10];
+        for (int i = 0; i < np * np; i++)
+            mm[i] = m[i];
+        for (int i = 0; i < np; i++)
+            dp[i] = rhs[i];
+        if (!spd_solve(mm, np, dp))
+            return PTCAL_ERR_SINGULAR;
+        gn_state t = st;
+        if (!(compose_inverse(&lv[0], t.hn, dp) <= R_(20.0) * o.tol + R_(0.01)))
+            return PTCAL_ERR_NO_CONVERGENCE;
+    }
+    if (q) {
+        ptcal_align_quality qq;
+        int inl = 0;
+        for (int i = 0; i < n; i++) {
+            ptcal_real r = pts[(size_t)i * PT_STRIDE + 11];
+            if (r < R_(1e30) && RFABS(r) <= R_(2.5) * scale)
+                inl++;
+        }
+        qq.rms = wsum > 0 ? RSQRT(cost / wsum) : 0;
+        qq.overlap = (ptcal_real)inside / (ptcal_real)n;
+        qq.points = n;
+        qq.inliers = inl;
+        qq.iterations = total_it;
+        qq.levels = nl;
+        qq.gain = st.gain;
+        qq.bias = st.bias;
+        /* covariance: sigma^2 M^-1, sigma^2 = cost / (wsum - np) */
+        ptcal_real s2 = wsum > (ptcal_real)np ? cost / (wsum - (ptcal_real)np) : 0;
+        ptcal_real mm[100];
+        for (int c = 0; c < 8; c++) {
+            ptcal_real e[10] = {0};
+            e[c] = 1;
+            for (int i = 0; i < np * np; i++)
+                mm[i] = m[i];
+            if (!spd_solve(mm, np, e))
+                return PTCAL_ERR_SINGULAR;
+            for (int r = 0; r < 8; r++)
+                qq.cov[8 * r + c] = s2 * e[r];
+        }
+        /* corners: variance of W(x; p) at the image corners, template side */
+        ptcal_real acc = 0;
+        const level *l0 = &lv[0];
+        const ptcal_real cu = l0->c[0] / l0->s, cv = l0->c[1] / l0->s;
+        for (int k = 0; k < 4; k++) {
+            ptcal_real u = (k & 1) ? cu : -cu, v = (k & 2) ? cv : -cv;
+            ptcal_real ju[8] = {u, v, 1, 0, 0, 0, -u * u, -u * v}, jv[8] = {0, 0, 0, u, v, 1, -u * v, -v * v};
+            for (int r = 0; r < 8; r++)
+                for (int c = 0; c < 8; c++)
+                    acc += (ju[r] * ju[c] + jv[r] * jv[c]) * qq.cov[8 * r + c];
+        }
+        qq.corner_sigma = RSQRT(acc / 4) * l0->s;
+        *q = qq;
+    }
+    for (int i = 0; i < 9; i++)
+        h[i] = hp[i];
+    return PTCAL_OK;
+}

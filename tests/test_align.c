@@ -1,0 +1,203 @@
+/* Alignment tests on rendered pairs against the true homography. */
+#include <string.h>
+#include "testutil.h"
+#include "testimg.h"
+
+#define W 640
+#define HH 480
+
+static unsigned char img_a[W * HH], img_b[W * HH];
+static unsigned char work[PTCAL_ALIGN_WORKSPACE_SIZE(W, HH, 3000)] __attribute__((aligned(8)));
+
+/* true H (A -> B) of a rotation about axis by deg for a VGA camera */
+static void rotation_h(double ax, double ay, double az, double deg, double h[9], double hinv[9])
+{
+    const tcam cam = {600, 600, 0, 319.5, 239.5};
+    double r[9], rt[9];
+    t_rot(ax, ay, az, deg * DEG, r);
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            rt[3 * i + j] = r[3 * j + i];
+    double k[9], ki[9], t[9];
+    t_kmat(cam, k);
+    t_kinv(cam, ki);
+    t_mul(k, r, t);
+    t_mul(t, ki, h);
+    t_mul(k, rt, t);
+    t_mul(t, ki, hinv);
+}
+
+static const double ID[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+
+static double align_pair(double deg, double gain, double bias, double sigma, int occlude, int *status,
+                         ptcal_align_quality *q, const ptcal_real *init)
+{
+    double h[9], hinv[9];
+    rotation_h(0.03, 1, 0.02, deg, h, hinv);
+    ti_render(img_a, W, HH, W, ID, 1, 0, sigma, 11, 5);
+    ti_render(img_b, W, HH, W, hinv, gain, bias, sigma, 23, 5);
+    if (occlude) {
+        /* a person-sized occluder: a different texture over ~15 % of B */
+        for (int y = 100; y < 460; y++)
+            for (int x = 250; x < 380; x++)
+                img_b[y * W + x] = (unsigned char)ti_texture(x * 3.1, y * 2.7, 99);
+    }
+    ptcal_image a = {W, HH, W, img_a}, b = {W, HH, W, img_b};
+    ptcal_align_options o;
+    ptcal_align_options_default(&o);
+    o.initial = init;
+    ptcal_real he[9];
+    *status = ptcal_align(&a, &b, &o, work, sizeof work, he, q);
+    return *status == PTCAL_OK ? ti_corner_error(h, he, W, HH) : 1e9;
+}
+
+static void test_pans(void **state)
+{
+    (void)state;
+    const double degs[] = {2, 5, 10};
+    for (int i = 0; i < 3; i++) {
+        int st;
+        ptcal_align_quality q;
+        double e = align_pair(degs[i], 1, 0, 1.0, 0, &st, &q, NULL);
+        print_message("pan %4.1f deg: corner error %.4f px, rms %.2f, overlap %.2f, %d iterations, sigma %.4f px\n",
+                      degs[i], e, (double)q.rms, (double)q.overlap, q.iterations, (double)q.corner_sigma);
+        if (st != PTCAL_OK)
+            fail_msg("status %d (%s)", st, ptcal_strerror(st));
+        assert_true(e < (IS_FLOAT ? 0.08 : 0.05));
+        assert_true(q.overlap > 0.5 && q.points > 1000 && q.corner_sigma > 0 && q.corner_sigma < 0.05);
+        assert_true(fabs(q.gain - 1) < 0.02);
+    }
+}
+
+static void test_gain_change(void **state)
+{
+    (void)state;
+    int st;
+    ptcal_align_quality q;
+    double e = align_pair(5, 1.15, -12, 1.0, 0, &st, &q, NULL);
+    print_message("gain 1.15 bias -12: corner error %.4f px, gain %.3f bias %.2f\n", e, (double)q.gain,
+                  (double)q.bias);
+    assert_int_equal(st, PTCAL_OK);
+    assert_true(e < 0.08);
+    assert_true(fabs(q.gain - 1.15) < 0.03 && fabs(q.bias + 12) < 3);
+}
+
+static void test_occluder(void **state)
+{
+    (void)state;
+    int st;
+    ptcal_align_quality q;
+    double e = align_pair(5, 1, 0, 1.0, 1, &st, &q, NULL);
+    print_message("occluder: corner error %.4f px, inliers %d of %d\n", e, q.inliers, q.points);
+    assert_int_equal(st, PTCAL_OK);
+    assert_true(e < 0.1);
+    assert_true(q.inliers < q.points);
+}
+
+static void test_initial_guess_large_motion(void **state)
+{
+    (void)state;
+    /* 20 deg pan, started from a commanded rotation with a 5 % focal error */
+    const tcam k0 = {630, 630, 0, 319.5, 239.5};
+    double r[9], k[9], ki[9], t[9], g[9];
+    t_rot(0, 1, 0, 20 * DEG, r);
+    t_kmat(k0, k);
+    t_kinv(k0, ki);
+    t_mul(k, r, t);
+    t_mul(t, ki, g);
+    ptcal_real init[9];
+    for (int i = 0; i < 9; i++)
+        init[i] = (ptcal_real)g[i];
+    int st;
+    ptcal_align_quality q;
+    double e = align_pair(20, 1, 0, 1.0, 0, &st, &q, init);
+    print_message("pan 20 deg from a commanded guess: corner error %.4f px\n", e);
+    assert_int_equal(st, PTCAL_OK);
+    assert_true(e < 0.1);
+}
+
+static void test_errors(void **state)
+{
+    (void)state;
+    ptcal_real h[9] = {7, 7, 7, 7, 7, 7, 7, 7, 7}, keep[9];
+    memcpy(keep, h, sizeof h);
+    ptcal_image a = {W, HH, W, img_a}, b = {W, HH, W, img_b};
+    /* a blank wall */
+    memset(img_a, 128, sizeof img_a);
+    memset(img_b, 128, sizeof img_b);
+    assert_int_equal(ptcal_align(&a, &b, NULL, work, sizeof work, h, NULL), PTCAL_ERR_NO_TEXTURE);
+    assert_memory_equal(h, keep, sizeof h);
+    /* no overlap: a guess that maps A entirely off B */
+    ti_render(img_a, W, HH, W, ID, 1, 0, 1, 1, 5);
+    ti_render(img_b, W, HH, W, ID, 1, 0, 1, 2, 5);
+    ptcal_real far[9] = {1, 0, 2000, 0, 1, 0, 0, 0, 1};
+    ptcal_align_options o;
+    ptcal_align_options_default(&o);
+    o.initial = far;
+    assert_int_equal(ptcal_align(&a, &b, &o, work, sizeof work, h, NULL), PTCAL_ERR_NO_OVERLAP);
+    /* workspace one byte short, and the exact size */
+    size_t need = ptcal_align_workspace_size(W, HH, 0);
+    assert_true(need > 0 && need <= sizeof work);
+    assert_int_equal(ptcal_align(&a, &b, NULL, work, need - 1, h, NULL), PTCAL_ERR_WORKSPACE);
+    assert_memory_equal(h, keep, sizeof h);
+    assert_int_equal(ptcal_align(&a, &b, NULL, work, need, h, NULL), PTCAL_OK);
+    /* sizes and arguments */
+    ptcal_image small = {W / 2, HH, W, img_b};
+    assert_int_equal(ptcal_align(&a, &small, NULL, work, sizeof work, h, NULL), PTCAL_ERR_SIZE);
+    ptcal_image tiny = {8, 8, 8, img_b};
+    assert_int_equal(ptcal_align(&tiny, &tiny, NULL, work, sizeof work, h, NULL), PTCAL_ERR_ARG);
+    assert_int_equal(ptcal_align(&a, &b, NULL, NULL, sizeof work, h, NULL), PTCAL_ERR_ARG);
+    assert_int_equal(ptcal_align(&a, &b, NULL, work + 1, sizeof work - 1, h, NULL), PTCAL_ERR_ARG);
+    ptcal_real nanh[9] = {1, 0, 0, 0, 1, 0, 0, 0, (ptcal_real)NAN};
+    o.initial = nanh;
+    assert_int_equal(ptcal_align(&a, &b, &o, work, sizeof work, h, NULL), PTCAL_ERR_ARG);
+    assert_int_equal(ptcal_align_workspace_size(8, 8, 0), 0);
+}
+
+static void test_qqvga(void **state)
+{
+    (void)state;
+    /* 160 x 120, the Cortex-M7 size */
+    static unsigned char a8[160 * 120], b8[160 * 120];
+    static unsigned char w8[PTCAL_ALIGN_WORKSPACE_SIZE(160, 120, 1000)] __attribute__((aligned(8)));
+    const tcam cam = {150, 150, 0, 79.5, 59.5};
+    double r[9], rt[9], k[9], ki[9], t[9], h[9], hinv[9];
+    t_rot(0.02, 1, 0.03, 4 * DEG, r);
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            rt[3 * i + j] = r[3 * j + i];
+    t_kmat(cam, k);
+    t_kinv(cam, ki);
+    t_mul(k, r, t);
+    t_mul(t, ki, h);
+    t_mul(k, rt, t);
+    t_mul(t, ki, hinv);
+    double s4[9] = {2, 0, 0, 0, 2, 0, 0, 0, 1}; /* the texture at twice the density */
+    double hs[9], tmp[9];
+    t_mul(s4, ID, tmp);
+    ti_render(a8, 160, 120, 160, s4, 1, 0, 0.5, 3, 7);
+    t_mul(s4, hinv, hs);
+    ti_render(b8, 160, 120, 160, hs, 1, 0, 0.5, 4, 7);
+    ptcal_image a = {160, 120, 160, a8}, b = {160, 120, 160, b8};
+    ptcal_align_options o;
+    ptcal_align_options_default(&o);
+    o.max_points = 1000;
+    ptcal_real he[9];
+    ptcal_align_quality q;
+    size_t need = ptcal_align_workspace_size(160, 120, 1000);
+    int st = ptcal_align(&a, &b, &o, w8, need, he, &q);
+    double e = st == PTCAL_OK ? ti_corner_error(h, he, 160, 120) : 1e9;
+    print_message("160x120: workspace %zu bytes, corner error %.4f px, status %d\n", need, e, st);
+    assert_int_equal(st, PTCAL_OK);
+    assert_true(e < 0.05);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_pans),      cmocka_unit_test(test_gain_change),
+        cmocka_unit_test(test_occluder),  cmocka_unit_test(test_initial_guess_large_motion),
+        cmocka_unit_test(test_errors),    cmocka_unit_test(test_qqvga),
+    };
+    return cmocka_run_group_tests_name(IS_FLOAT ? "align (float)" : "align (double)", tests, NULL, NULL);
+}
