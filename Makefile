@@ -76,8 +76,15 @@ test-one: $(TEST_BIN)
 	@set -e; for t in $(TEST_BIN); do echo "== $$t"; $$t; done
 
 # CLI tests against one configuration's binary.
-test-cli: $(B)/ptcal
-	$(PY) tests/test_cli.py $(B)/ptcal
+$(B)/tests/mkpair: tests/mkpair.c tests/testimg.h
+	@mkdir -p $(dir $@)
+	$(CC) $(HOST_CFLAGS) -Itests -o $@ $< -lm
+$(B)/tests/test_pgm: tests/test_pgm.c host/cli/pgm.c host/cli/pgm.h
+	@mkdir -p $(dir $@)
+	$(CC) $(HOST_CFLAGS) -Ihost/cli -o $@ tests/test_pgm.c host/cli/pgm.c -lcmocka
+test-cli: $(B)/ptcal $(B)/tests/mkpair $(B)/tests/test_pgm
+	$(B)/tests/test_pgm
+	$(PY) tests/test_cli.py $(B)/ptcal $(B)/tests/mkpair
 
 test:
 	$(MAKE) --no-print-directory REAL=double test-one test-cli

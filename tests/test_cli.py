@@ -1,7 +1,8 @@
 #!/usr/bin/python3
-"""CLI tests for `ptcal solve`: good input recovers the true K (built here
-from its definition), malformed input fails with one line on stderr and
-nothing on stdout.  Usage: test_cli.py PATH/TO/ptcal"""
+"""CLI tests for `ptcal solve` and `ptcal align`: good input recovers the
+true K (built here from its definition) or the true H (rendered by mkpair),
+malformed input fails with one line on stderr and nothing on stdout.
+Usage: test_cli.py PATH/TO/ptcal PATH/TO/mkpair"""
 import json
 import math
 import os
@@ -10,6 +11,7 @@ import sys
 import tempfile
 
 PTCAL = sys.argv[1] if len(sys.argv) > 1 else "build/double/ptcal"
+MKPAIR = sys.argv[2] if len(sys.argv) > 2 else "build/double/tests/mkpair"
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, "..", "host", "data")
 FLOAT = "float" in subprocess.run([PTCAL, "--version"], capture_output=True, text=True).stdout
@@ -181,6 +183,75 @@ def usage_errors():
     fails(["frobnicate"], "", "unknown command", 2)
     r = run(["--version"])
     assert r.returncode == 0 and r.stdout.startswith("ptcal ")
+
+
+def corner_error(h, g, w=640, hh=480):
+    e = 0
+    for x, y in ((0, 0), (w - 1, 0), (0, hh - 1), (w - 1, hh - 1)):
+        p = [(h[0] * x + h[1] * y + h[2]) / (h[6] * x + h[7] * y + h[8]),
+             (h[3] * x + h[4] * y + h[5]) / (h[6] * x + h[7] * y + h[8])]
+        q = [(g[0] * x + g[1] * y + g[2]) / (g[6] * x + g[7] * y + g[8]),
+             (g[3] * x + g[4] * y + g[5]) / (g[6] * x + g[7] * y + g[8])]
+        e += math.hypot(p[0] - q[0], p[1] - q[1])
+    return e / 4
+
+
+def make_pair(d, deg, gain=1.0, bias=0.0):
+    out = subprocess.run([MKPAIR, d, str(deg), str(gain), str(bias)], capture_output=True, text=True, check=True)
+    return [float(v) for v in out.stdout.split()]
+
+
+@test
+def align_pan_and_overlay():
+    with tempfile.TemporaryDirectory() as d:
+        truth = make_pair(d, 6)
+        ov = os.path.join(d, "overlay.pgm")
+        r = run(["align", os.path.join(d, "A.pgm"), os.path.join(d, "B.pgm"), "--overlay", ov])
+        assert r.returncode == 0, r.stderr
+        j = json.loads(r.stdout)
+        assert corner_error(j["H"], truth) < 0.05, corner_error(j["H"], truth)
+        q = j["quality"]
+        assert q["points"] > 1000 and 0.5 < q["overlap"] <= 1 and q["corner_sigma"] < 0.05
+        with open(ov, "rb") as f:
+            head = f.read(15)
+        assert head.startswith(b"P5\n640 480\n255\n")
+        assert os.path.getsize(ov) == 15 + 640 * 480
+
+
+@test
+def align_gain_change_and_guess():
+    with tempfile.TemporaryDirectory() as d:
+        truth = make_pair(d, 4, 1.2, -10)
+        r = run(["align", os.path.join(d, "A.pgm"), os.path.join(d, "B.pgm")])
+        assert r.returncode == 0, r.stderr
+        j = json.loads(r.stdout)
+        assert corner_error(j["H"], truth) < 0.08
+        assert abs(j["quality"]["gain"] - 1.2) < 0.05
+        guess = ",".join("%.9g" % v for v in truth)
+        r = run(["align", "--initial", guess, "--search", "0", os.path.join(d, "A.pgm"), os.path.join(d, "B.pgm")])
+        assert r.returncode == 0, r.stderr
+        assert corner_error(json.loads(r.stdout)["H"], truth) < 0.08
+
+
+@test
+def align_errors():
+    with tempfile.TemporaryDirectory() as d:
+        a, b = os.path.join(d, "A.pgm"), os.path.join(d, "B.pgm")
+        make_pair(d, 3)
+        small, blank, junk = (os.path.join(d, n) for n in ("small.pgm", "blank.pgm", "junk.pgm"))
+        with open(small, "wb") as f:
+            f.write(b"P5\n64 48\n255\n" + bytes(64 * 48))
+        with open(blank, "wb") as f:
+            f.write(b"P5\n640 480\n255\n" + bytes([128]) * (640 * 480))
+        with open(junk, "wb") as f:
+            f.write(b"P5\n640 480\n255\n" + bytes(100))
+        fails(["align", a, small], "", "is 640x480 but")
+        fails(["align", blank, blank], "", "no texture")
+        fails(["align", a, junk], "", "junk.pgm: PGM data truncated")
+        fails(["align", a, os.path.join(d, "missing.pgm")], "", "missing.pgm: cannot open")
+        fails(["align", a], "", "expected exactly two images", 2)
+        fails(["align", "--initial", "1,2,3", a, b], "", "--initial", 2)
+        fails(["align", "--levels", "0", a, b], "", "--levels", 2)
 
 
 def main():

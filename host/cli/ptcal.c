@@ -15,6 +15,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "cmds.h"
 #include "ptcal/ptcal.h"
 
 #define RAD2DEG (180.0 / 3.14159265358979323846)
@@ -23,6 +24,7 @@ static void usage(FILE *f)
 {
     fprintf(f,
             "usage: ptcal solve [options] [FILE]\n"
+            "       ptcal align [options] A.pgm B.pgm   (see ptcal align --help)\n"
             "       ptcal --version\n"
             "\n"
             "solve: intrinsics from homographies of a camera rotating about its centre.\n"
@@ -313,6 +315,8 @@ int main(int argc, char **argv)
     }
     if (!strcmp(argv[1], "solve"))
         return cmd_solve(argc - 2, argv + 2);
+    if (!strcmp(argv[1], "align"))
+        return cmd_align(argc - 2, argv + 2);
     fprintf(stderr, "ptcal: unknown command '%s' (see ptcal --help)\n", argv[1]);
     return 2;
 }

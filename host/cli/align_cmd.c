@@ -1,0 +1,204 @@
+/*
+ * ptcal align A.pgm B.pgm: the homography from A's pixels to B's by direct
+ * alignment, with its quality report, as JSON; --overlay writes a
+ * checkerboard of A and B warped into A's frame, to judge it by eye.
+ */
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cmds.h"
+#include "pgm.h"
+#include "ptcal/ptcal.h"
+
+static void align_usage(FILE *f)
+{
+    fprintf(f, "usage: ptcal align [options] A.pgm B.pgm\n"
+               "  --initial h0,...,h8   initial H (A -> B, row-major), e.g. from the commanded rotation\n"
+               "  --overlay OUT.pgm     write A and the aligned B as a 32 px checkerboard\n"
+               "  --levels N            pyramid levels (default automatic)\n"
+               "  --max-points N        template pixels per level (default 3000)\n"
+               "  --search R            coarse search radius, top-level pixels (default 12; 0 = none)\n"
+               "  --no-photometric      do not estimate gain and bias\n");
+}
+
+static int parse_int(const char *s, int lo, int hi, int *out)
+{
+    char *end;
+    errno = 0;
+    long v = s ? strtol(s, &end, 10) : 0;
+    if (!s || *end || errno || v < lo || v > hi)
+        return 0;
+    *out = (int)v;
+    return 1;
+}
+
+static unsigned char bilinear(const unsigned char *g, int w, int h, double x, double y)
+{
+    if (!(x >= 0 && y >= 0 && x < w - 1 && y < h - 1))
+        return 0;
+    int ix = (int)x, iy = (int)y;
+    double fx = x - ix, fy = y - iy;
+    const unsigned char *p = g + (size_t)iy * w + ix;
+    double v = (p[0] * (1 - fx) + p[1] * fx) * (1 - fy) + (p[w] * (1 - fx) + p[w + 1] * fx) * fy;
+    return (unsigned char)(v + 0.5);
+}
+
+static int write_overlay(const char *path, const pgm_image *a, const pgm_image *b, const ptcal_real hr[9])
+{
+    unsigned char *o = malloc((size_t)a->width * a->height);
+    if (!o)
+        return -1;
+    double h[9];
+    for (int i = 0; i < 9; i++)
+        h[i] = hr[i];
+    for (int y = 0; y < a->height; y++)
+        for (int x = 0; x < a->width; x++) {
+            unsigned char v;
+            if (((x / 32) + (y / 32)) & 1) {
+                v = a->gray8[(size_t)y * a->width + x];
+            } else {
+                double z = h[6] * x + h[7] * y + h[8];
+                v = z > 0 ? bilinear(b->gray8, b->width, b->height, (h[0] * x + h[1] * y + h[2]) / z,
+                                     (h[3] * x + h[4] * y + h[5]) / z)
+                          : 0;
+            }
+            o[(size_t)y * a->width + x] = v;
+        }
+    int r = pgm_write(path, o, a->width, a->height, a->width);
+    free(o);
+    return r;
+}
+
+int cmd_align(int argc, char **argv)
+{
+    ptcal_align_options o;
+    ptcal_align_options_default(&o);
+    const char *files[2] = {NULL, NULL}, *overlay = NULL;
+    int nfiles = 0;
+    ptcal_real init[9];
+    for (int i = 0; i < argc; i++) {
+        const char *a = argv[i], *val = i + 1 < argc ? argv[i + 1] : NULL;
+        if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
+            align_usage(stdout);
+            return 0;
+        } else if (!strcmp(a, "--initial")) {
+            int k = 0;
+            const char *p = val;
+            char *end;
+            while (p && k < 9) {
+                double v = strtod(p, &end);
+                if (end == p || !isfinite(v))
+                    break;
+                init[k++] = (ptcal_real)v;
+                p = *end == ',' ? end + 1 : (*end ? NULL : end);
+                if (p && !*p)
+                    break;
+            }
+            if (k != 9 || (p && *p)) {
+                fprintf(stderr, "ptcal: --initial: expected 9 comma-separated numbers\n");
+                return 2;
+            }
+            o.initial = init;
+            i++;
+        } else if (!strcmp(a, "--overlay")) {
+            if (!val) {
+                fprintf(stderr, "ptcal: --overlay: expected an output file\n");
+                return 2;
+            }
+            overlay = val;
+            i++;
+        } else if (!strcmp(a, "--levels")) {
+            if (!parse_int(val, 1, PTCAL_ALIGN_MAX_LEVELS, &o.levels)) {
+                fprintf(stderr, "ptcal: --levels: expected 1..%d\n", PTCAL_ALIGN_MAX_LEVELS);
+                return 2;
+            }
+            i++;
+        } else if (!strcmp(a, "--max-points")) {
+            if (!parse_int(val, 100, 1000000, &o.max_points)) {
+                fprintf(stderr, "ptcal: --max-points: expected 100..1000000\n");
+                return 2;
+            }
+            i++;
+        } else if (!strcmp(a, "--search")) {
+            if (!parse_int(val, 0, 64, &o.search)) {
+                fprintf(stderr, "ptcal: --search: expected 0..64\n");
+                return 2;
+            }
+            i++;
+        } else if (!strcmp(a, "--no-photometric")) {
+            o.photometric = 0;
+        } else if (a[0] == '-' && a[1]) {
+            fprintf(stderr, "ptcal: align: unknown option '%s' (see ptcal align --help)\n", a);
+            return 2;
+        } else if (nfiles < 2) {
+            files[nfiles++] = a;
+        } else {
+            fprintf(stderr, "ptcal: align: expected exactly two images\n");
+            return 2;
+        }
+    }
+    if (nfiles != 2) {
+        fprintf(stderr, "ptcal: align: expected exactly two images (see ptcal align --help)\n");
+        return 2;
+    }
+    pgm_image img[2];
+    char err[256];
+    for (int k = 0; k < 2; k++)
+        if (pgm_read(files[k], &img[k], err, sizeof err) != 0) {
+            fprintf(stderr, "ptcal: %s: %s\n", files[k], err);
+            if (k == 1)
+                pgm_free(&img[0]);
+            return 1;
+        }
+    int rc = 1;
+    void *work = NULL;
+    if (img[0].width != img[1].width || img[0].height != img[1].height) {
+        fprintf(stderr, "ptcal: %s is %dx%d but %s is %dx%d\n", files[0], img[0].width, img[0].height, files[1],
+                img[1].width, img[1].height);
+        goto out;
+    }
+    size_t need = ptcal_align_workspace_size(img[0].width, img[0].height, o.max_points);
+    if (need == 0) {
+        fprintf(stderr, "ptcal: %s: image too small to align (%dx%d)\n", files[0], img[0].width, img[0].height);
+        goto out;
+    }
+    work = malloc(need);
+    if (!work) {
+        fprintf(stderr, "ptcal: out of memory\n");
+        goto out;
+    }
+    ptcal_image a = {img[0].width, img[0].height, img[0].width, img[0].gray8};
+    ptcal_image b = {img[1].width, img[1].height, img[1].width, img[1].gray8};
+    ptcal_real h[9];
+    ptcal_align_quality q;
+    int st = ptcal_align(&a, &b, &o, work, need, h, &q);
+    if (st != PTCAL_OK) {
+        fprintf(stderr, "ptcal: aligning %s to %s: %s\n", files[0], files[1], ptcal_strerror(st));
+        goto out;
+    }
+    if (overlay && write_overlay(overlay, &img[0], &img[1], h) != 0) {
+        fprintf(stderr, "ptcal: cannot write %s: %s\n", overlay, strerror(errno));
+        goto out;
+    }
+    printf("{\n  \"width\": %d,\n  \"height\": %d,\n", a.width, a.height);
+    printf("  \"H\": [%.12g, %.12g, %.12g, %.12g, %.12g, %.12g, %.12g, %.12g, %.12g],\n", (double)h[0],
+           (double)h[1], (double)h[2], (double)h[3], (double)h[4], (double)h[5], (double)h[6], (double)h[7],
+           (double)h[8]);
+    printf("  \"quality\": {\"rms\": %.6g, \"overlap\": %.6g, \"points\": %d, \"inliers\": %d, "
+           "\"iterations\": %d, \"levels\": %d, \"gain\": %.6g, \"bias\": %.6g, \"corner_sigma\": %.6g},\n",
+           (double)q.rms, (double)q.overlap, q.points, q.inliers, q.iterations, q.levels, (double)q.gain,
+           (double)q.bias, (double)q.corner_sigma);
+    printf("  \"workspace_bytes\": %zu", need);
+    if (overlay)
+        printf(",\n  \"overlay\": \"%s\"", overlay);
+    printf("\n}\n");
+    rc = 0;
+out:
+    free(work);
+    pgm_free(&img[0]);
+    pgm_free(&img[1]);
+    return rc;
+}

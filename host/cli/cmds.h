@@ -1,0 +1,7 @@
+/* Subcommands of the ptcal CLI. */
+#ifndef PTCAL_HOST_CMDS_H
+#define PTCAL_HOST_CMDS_H
+
+int cmd_align(int argc, char **argv);
+
+#endif

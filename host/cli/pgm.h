@@ -1,0 +1,23 @@
+/* PGM (P5) reading and writing for the host tools (host code: allocates). */
+#ifndef PTCAL_HOST_PGM_H
+#define PTCAL_HOST_PGM_H
+
+#include <stddef.h>
+
+typedef struct pgm_image {
+    int width, height;
+    int maxval;            /* 1..65535 as read; written images use 255 or 65535 */
+    unsigned char *gray8;  /* width * height bytes, 0..255 (16-bit input scaled) */
+} pgm_image;
+
+/* Read a binary PGM (P5, 8- or 16-bit).  Returns 0, or -1 with a message in
+ * err (size errlen) and *img untouched: not a P5 file, malformed header,
+ * maxval out of range, sizes out of range, truncated data. */
+int pgm_read(const char *path, pgm_image *img, char *err, size_t errlen);
+/* The same from memory. */
+int pgm_parse(const unsigned char *buf, size_t len, pgm_image *img, char *err, size_t errlen);
+/* Write 8-bit P5; returns 0 or -1 (errno set). */
+int pgm_write(const char *path, const unsigned char *gray, int width, int height, int stride);
+void pgm_free(pgm_image *img);
+
+#endif
