@@ -40,12 +40,16 @@ TESTS    := test_linalg test_calib test_align
 TEST_BIN := $(addprefix $(B)/tests/,$(TESTS))
 PY       := /usr/bin/python3
 
-.PHONY: all lib cli test test-one test-cli test-mcu check cross install uninstall bench clean deps demo
+.PHONY: all lib cli test test-one test-cli test-mcu check cross install uninstall bench clean deps demo data
 
 all: lib cli
 
 lib: $(B)/libptcal.a $(B)/libptcal.so.$(VERSION)
-cli: $(B)/ptcal
+cli: $(B)/ptcal $(B)/ptcal-render
+
+$(B)/ptcal-render: host/tools/render.c host/cli/pgm.c host/cli/pgm.h
+	@mkdir -p $(dir $@)
+	$(CC) $(HOST_CFLAGS) -Ihost/cli -o $@ host/tools/render.c host/cli/pgm.c -lm
 
 $(B)/core/%.o: src/%.c $(HDRS)
 	@mkdir -p $(dir $@)
@@ -162,14 +166,24 @@ bench: lib
 	sh host/install-deps.sh --bench
 	$(MAKE) --no-print-directory -C host/bench ROOT=$(CURDIR) B=$(CURDIR)/$(B) TRIALS=$(TRIALS)
 
-# The main job on bundled data: K from each bundled homography set, printed
-# next to the truth recorded in the file.
+# The main job on bundled data: K from each bundled recorded sequence
+# (frames -> homographies -> K) and from each bundled homography set,
+# printed next to the truth recorded with it.
 demo: cli
+	@for d in host/data/seq_*; do \
+	    echo "== $$d (frames)"; \
+	    $(B)/ptcal frames $$d | $(PY) -c 'import json,sys; j=json.load(sys.stdin); t=j["truth"]; print("truth:  fx=%.3f fy=%.3f skew=%.3f cx=%.3f cy=%.3f" % (t["fx"], t["fy"], t["skew"], t["cx"], t["cy"])); print("ptcal:  fx=%.3f fy=%.3f skew=%.3f cx=%.3f cy=%.3f  (%s, %d homographies by direct alignment)" % (j["fx"], j["fy"], j["skew"], j["cx"], j["cy"], j["method"], len(j["homographies"])))' || exit 1; \
+	done
 	@for f in host/data/*.txt; do \
 	    size=$$(sed -n 's/^# image \([0-9]*x[0-9]*\).*/\1/p' $$f); \
-	    echo "== $$f"; sed -n 's/^# truth /truth:  /p' $$f; \
+	    echo "== $$f (homographies)"; sed -n 's/^# truth /truth:  /p' $$f; \
 	    $(B)/ptcal solve --size $$size $$f | $(PY) -c 'import json,sys; j=json.load(sys.stdin); print("ptcal:  fx=%.3f fy=%.3f skew=%.3f cx=%.3f cy=%.3f  (%s, rms rotation error %.2g)" % (j["fx"], j["fy"], j["skew"], j["cx"], j["cy"], j["method"], j["rms_rotation_error"]))' || exit 1; \
 	done
+
+# Regenerate the bundled reference data (homography sets, sequences).
+data: $(B)/ptcal-render
+	$(PY) host/tools/make_homographies.py host/data
+	sh host/tools/make_sequences.sh $(B)/ptcal-render
 
 deps:
 	sh host/install-deps.sh

@@ -144,6 +144,19 @@ static int select_points(const level *lv, int max, ptcal_real *pts)
     return n;
 }
 
+/* Pixels of an image with a gradient of at least MIN_GRADIENT (up to cap). */
+static int count_textured(const unsigned char *img, int w, int h, int st, int cap)
+{
+    int n = 0;
+    for (int y = 2; y < h - 2 && n < cap; y++)
+        for (int x = 2; x < w - 2; x++) {
+            const unsigned char *p = img + (size_t)y * (size_t)st + x;
+            int g = (p[1] > p[-1] ? p[1] - p[-1] : p[-1] - p[1]) + (p[st] > p[-st] ? p[st] - p[-st] : p[-st] - p[st]);
+            n += g >= MIN_GRADIENT;
+        }
+    return n;
+}
+
 /* Warp a normalised point by hn into level pixel coordinates; 0 if outside. */
 static int warp_point(const level *lv, const ptcal_real hn[9], ptcal_real u, ptcal_real v, ptcal_real *x,
                       ptcal_real *y)
@@ -461,6 +474,11 @@ int ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal_align_op
     }
     ptcal_real *pts = (ptcal_real *)(void *)((unsigned char *)work + (size_t)(wp - (unsigned char *)work));
 
+    /* B must have texture too (aligning to a blank frame would let the
+     * gain collapse to 0 and "explain" it) */
+    if (count_textured(b->data, b->width, b->height, b->stride, MIN_POINTS_L0) < MIN_POINTS_L0)
+        return PTCAL_ERR_NO_TEXTURE;
+
     /* start: the caller's guess or identity, carried to the top level */
     ptcal_real hp[9];
     if (o.initial)
@@ -559,6 +577,9 @@ int ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal_align_op
     if (!started)
         return PTCAL_ERR_NO_TEXTURE;
     if (!ptcal__finite9(hp) || !ptcal_isfinite_r(st.gain) || !ptcal_isfinite_r(st.bias))
+        return PTCAL_ERR_NO_CONVERGENCE;
+    /* a gain far from 1 means B is explained by its bias, not by A */
+    if (!(st.gain > R_(0.25) && st.gain < R_(4.0)))
         return PTCAL_ERR_NO_CONVERGENCE;
 
     /* final residuals and normal equations under the result, level 0 */

@@ -127,6 +127,11 @@ static void test_errors(void **state)
     memset(img_b, 128, sizeof img_b);
     assert_int_equal(ptcal_align(&a, &b, NULL, work, sizeof work, h, NULL), PTCAL_ERR_NO_TEXTURE);
     assert_memory_equal(h, keep, sizeof h);
+    /* a textured A against a blank B: no texture, not a collapsed gain */
+    ti_render(img_a, W, HH, W, ID, 1, 0, 1, 1, 5);
+    memset(img_b, 90, sizeof img_b);
+    assert_int_equal(ptcal_align(&a, &b, NULL, work, sizeof work, h, NULL), PTCAL_ERR_NO_TEXTURE);
+    assert_memory_equal(h, keep, sizeof h);
     /* no overlap: a guess that maps A entirely off B */
     ti_render(img_a, W, HH, W, ID, 1, 0, 1, 1, 5);
     ti_render(img_b, W, HH, W, ID, 1, 0, 1, 2, 5);

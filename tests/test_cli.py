@@ -254,6 +254,65 @@ def align_errors():
         fails(["align", "--levels", "0", a, b], "", "--levels", 2)
 
 
+def check_seq(j, tol_f, tol_pp):
+    t = j["truth"]
+    for k in ("fx", "fy"):
+        assert abs(j[k] - t[k]) <= tol_f * t[k], (k, j[k], t[k])
+    for k in ("cx", "cy"):
+        assert abs(j[k] - t[k]) <= tol_pp, (k, j[k], t[k])
+
+
+@test
+def frames_bundled_sequences():
+    # end to end: rendered photographs -> direct alignment -> K
+    r = run(["frames", os.path.join(DATA, "seq_astronaut")])
+    assert r.returncode == 0, r.stderr
+    j = json.loads(r.stdout)
+    check_seq(j, 0.005, 1.0)
+    assert len(j["homographies"]) == 3 and j["reference"] == "ref.pgm"
+    for h in j["homographies"]:
+        assert h["quality"]["corner_sigma"] < 0.1 and h["rotation_error"] < 0.01
+    r = run(["frames", os.path.join(DATA, "seq_coffee")])
+    assert r.returncode == 0, r.stderr
+    check_seq(json.loads(r.stdout), 0.015, 2.0)
+    # square pixels (true for this camera) tighten it
+    r = run(["frames", "--square", os.path.join(DATA, "seq_coffee")])
+    assert r.returncode == 0, r.stderr
+    check_seq(json.loads(r.stdout), 0.01, 2.0)
+
+
+@test
+def frames_file_list_and_guess():
+    d = os.path.join(DATA, "seq_astronaut")
+    files = [os.path.join(d, n) for n in ("ref.pgm", "frame01.pgm", "frame02.pgm", "frame03.pgm")]
+    r = run(["frames"] + files)
+    assert r.returncode == 0, r.stderr
+    j = json.loads(r.stdout)
+    assert "truth" not in j
+    assert abs(j["fx"] - 290) < 2 and abs(j["cy"] - 117) < 1.5
+    r = run(["frames", "--nominal-f", "320", d])
+    assert r.returncode == 0, r.stderr
+    check_seq(json.loads(r.stdout), 0.005, 1.0)
+
+
+@test
+def frames_errors():
+    d = os.path.join(DATA, "seq_astronaut")
+    with tempfile.TemporaryDirectory() as t:
+        blank = os.path.join(t, "blank.pgm")
+        with open(blank, "wb") as f:
+            f.write(b"P5\n320 240\n255\n" + bytes([90]) * (320 * 240))
+        fails(["frames", os.path.join(d, "ref.pgm"), blank], "", "frame blank.pgm: aligning to ref.pgm: no texture")
+        fails(["frames", os.path.join(d, "ref.pgm"), os.path.join(t, "nope.pgm")], "", "frame nope.pgm: cannot open")
+        with open(os.path.join(t, "manifest.txt"), "w") as f:
+            f.write("ptcal-sequence 1\nframe ref.pgm\n")
+        fails(["frames", t], "", "needs a reference and at least one more frame")
+        with open(os.path.join(t, "manifest.txt"), "w") as f:
+            f.write("hello\n")
+        fails(["frames", t], "", "not a ptcal sequence manifest")
+        fails(["frames", os.path.join(d, "ref.pgm")], "", "expected a sequence directory", 2)
+
+
 def main():
     passed = failed = 0
     for t in tests:

@@ -3,5 +3,6 @@
 #define PTCAL_HOST_CMDS_H
 
 int cmd_align(int argc, char **argv);
+int cmd_frames(int argc, char **argv);
 
 #endif

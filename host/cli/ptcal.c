@@ -25,6 +25,7 @@ static void usage(FILE *f)
     fprintf(f,
             "usage: ptcal solve [options] [FILE]\n"
             "       ptcal align [options] A.pgm B.pgm   (see ptcal align --help)\n"
+            "       ptcal frames [options] REF.pgm F1.pgm ... | DIR   (see ptcal frames --help)\n"
             "       ptcal --version\n"
             "\n"
             "solve: intrinsics from homographies of a camera rotating about its centre.\n"
@@ -317,6 +318,8 @@ int main(int argc, char **argv)
         return cmd_solve(argc - 2, argv + 2);
     if (!strcmp(argv[1], "align"))
         return cmd_align(argc - 2, argv + 2);
+    if (!strcmp(argv[1], "frames"))
+        return cmd_frames(argc - 2, argv + 2);
     fprintf(stderr, "ptcal: unknown command '%s' (see ptcal --help)\n", argv[1]);
     return 2;
 }

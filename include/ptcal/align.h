@@ -92,9 +92,10 @@ size_t ptcal_align_workspace_size(int width, int height, int max_points);
  *                         stride < width, bad option values, non-finite guess;
  *   PTCAL_ERR_SIZE        a and b differ in size;
  *   PTCAL_ERR_WORKSPACE   work_size < ptcal_align_workspace_size(...);
- *   PTCAL_ERR_NO_TEXTURE  too few textured pixels in a;
+ *   PTCAL_ERR_NO_TEXTURE  too few textured pixels in a or in b;
  *   PTCAL_ERR_NO_OVERLAP  too few template points land inside b;
- *   PTCAL_ERR_NO_CONVERGENCE  the iteration diverged or did not settle;
+ *   PTCAL_ERR_NO_CONVERGENCE  the iteration diverged or did not settle, or
+ *                         the fitted gain left [0.25, 4] (B does not show A);
  *   PTCAL_ERR_SINGULAR    the normal equations are singular.
  * On error h and q are left untouched.
  */

@@ -1,0 +1,283 @@
+/*
+ * ptcal frames REF.pgm F1.pgm [F2.pgm ...]   or   ptcal frames DIR
+ *
+ * Aligns the reference frame to every other frame (direct alignment), then
+ * calibrates from the homographies with the library's default method, and
+ * prints K, the homographies and their quality as JSON.  DIR is a recorded
+ * sequence: DIR/manifest.txt names the frames (the first is the reference)
+ * and may carry the commanded pan/tilt and, for rendered sequences, the true
+ * K, which is then reported next to the estimate.
+ */
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+#include "cmds.h"
+#include "pgm.h"
+#include "ptcal/ptcal.h"
+
+#define MAXF (PTCAL_MAX_HOMOGRAPHIES + 1)
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
+typedef struct seq {
+    int n;
+    char path[MAXF][4096];
+    char name[MAXF][256];
+    double pan[MAXF], tilt[MAXF];
+    int has_cmd;
+    int has_truth;
+    double truth[5];
+} seq;
+
+static void frames_usage(FILE *f)
+{
+    fprintf(f, "usage: ptcal frames [options] REF.pgm F1.pgm [F2.pgm ...]\n"
+               "       ptcal frames [options] DIR      (a recorded sequence: DIR/manifest.txt)\n"
+               "  --method M       calibration method (default auto)\n"
+               "  --zero-skew      constrain skew = 0\n"
+               "  --square         constrain fx = fy, skew = 0\n"
+               "  --nominal-f F    start each alignment from K0 R_commanded K0^-1, K0 with focal F\n"
+               "                   (needs the manifest's commanded pan/tilt)\n");
+}
+
+static const char *base_name(const char *p)
+{
+    const char *s = strrchr(p, '/');
+    return s ? s + 1 : p;
+}
+
+/* Read DIR/manifest.txt.  Returns 0 or -1 after printing an error. */
+static int read_manifest(const char *dir, seq *s)
+{
+    char mp[4096];
+    snprintf(mp, sizeof mp, "%s/manifest.txt", dir);
+    FILE *f = fopen(mp, "r");
+    if (!f) {
+        fprintf(stderr, "ptcal: %s: cannot open: %s\n", mp, strerror(errno));
+        return -1;
+    }
+    char line[1024];
+    int lineno = 0, magic = 0;
+    s->n = 0;
+    s->has_cmd = 1;
+    while (fgets(line, sizeof line, f)) {
+        lineno++;
+        char *hash = strchr(line, '#');
+        if (hash)
+            *hash = 0;
+        char key[32];
+        if (sscanf(line, "%31s", key) != 1)
+            continue;
+        if (!strcmp(key, "ptcal-sequence")) {
+            magic = 1;
+        } else if (!strcmp(key, "frame")) {
+            char name[256];
+            double pan = NAN, tilt = NAN;
+            int got = sscanf(line, "%*s %255s pan %lf tilt %lf", name, &pan, &tilt);
+            if (got < 1 || strchr(name, '/') || s->n == MAXF) {
+                fprintf(stderr, "ptcal: %s:%d: %s\n", mp, lineno,
+                        s->n == MAXF ? "too many frames" : "expected: frame NAME [pan P tilt T ...]");
+                fclose(f);
+                return -1;
+            }
+            snprintf(s->name[s->n], sizeof s->name[0], "%s", name);
+            snprintf(s->path[s->n], sizeof s->path[0], "%s/%s", dir, name);
+            s->pan[s->n] = pan;
+            s->tilt[s->n] = tilt;
+            if (got < 3)
+                s->has_cmd = 0;
+            s->n++;
+        } else if (!strcmp(key, "K")) {
+            if (sscanf(line, "%*s %lf %lf %lf %lf %lf", &s->truth[0], &s->truth[1], &s->truth[2], &s->truth[3],
+                       &s->truth[4]) != 5) {
+                fprintf(stderr, "ptcal: %s:%d: expected: K fx fy skew cx cy\n", mp, lineno);
+                fclose(f);
+                return -1;
+            }
+            s->has_truth = 1;
+        }
+    }
+    fclose(f);
+    if (!magic) {
+        fprintf(stderr, "ptcal: %s: not a ptcal sequence manifest (no 'ptcal-sequence' line)\n", mp);
+        return -1;
+    }
+    if (s->n < 2) {
+        fprintf(stderr, "ptcal: %s: needs a reference and at least one more frame\n", mp);
+        return -1;
+    }
+    return 0;
+}
+
+/* K0 R K0^-1 for a commanded pan (about y) then tilt (about x), degrees. */
+static void commanded_h(double f, int w, int h, double pan, double tilt, ptcal_real out[9])
+{
+    const double a = pan * M_PI / 180, b = tilt * M_PI / 180;
+    const double ry[9] = {cos(a), 0, sin(a), 0, 1, 0, -sin(a), 0, cos(a)};
+    const double rx[9] = {1, 0, 0, 0, cos(b), -sin(b), 0, sin(b), cos(b)};
+    double r[9], rt[9];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            r[3 * i + j] = ry[3 * i] * rx[j] + ry[3 * i + 1] * rx[3 + j] + ry[3 * i + 2] * rx[6 + j];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            rt[3 * i + j] = r[3 * j + i]; /* x_i ~ K R^T K^-1 x_0 */
+    const double cx = 0.5 * (w - 1), cy = 0.5 * (h - 1);
+    const double k[9] = {f, 0, cx, 0, f, cy, 0, 0, 1}, ki[9] = {1 / f, 0, -cx / f, 0, 1 / f, -cy / f, 0, 0, 1};
+    double t[9], o[9];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            t[3 * i + j] = k[3 * i] * rt[j] + k[3 * i + 1] * rt[3 + j] + k[3 * i + 2] * rt[6 + j];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            o[3 * i + j] = t[3 * i] * ki[j] + t[3 * i + 1] * ki[3 + j] + t[3 * i + 2] * ki[6 + j];
+    for (int i = 0; i < 9; i++)
+        out[i] = (ptcal_real)(o[i] / o[8]);
+}
+
+int cmd_frames(int argc, char **argv)
+{
+    static seq s;
+    memset(&s, 0, sizeof s);
+    ptcal_options co;
+    ptcal_options_default(&co);
+    double nominal_f = 0;
+    int nargs = 0;
+    const char *args[MAXF];
+    for (int i = 0; i < argc; i++) {
+        const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
+        if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
+            frames_usage(stdout);
+            return 0;
+        } else if (!strcmp(a, "--method")) {
+            if (!v || ptcal_method_from_name(v) < 0) {
+                fprintf(stderr, "ptcal: --method: unknown method '%s'\n", v ? v : "");
+                return 2;
+            }
+            co.method = (ptcal_method)ptcal_method_from_name(v);
+            i++;
+        } else if (!strcmp(a, "--zero-skew")) {
+            co.constraints |= PTCAL_ZERO_SKEW;
+        } else if (!strcmp(a, "--square")) {
+            co.constraints |= PTCAL_SQUARE_PIXEL | PTCAL_ZERO_SKEW;
+        } else if (!strcmp(a, "--nominal-f")) {
+            char *end;
+            nominal_f = v ? strtod(v, &end) : 0;
+            if (!v || *end || !(nominal_f > 0) || !isfinite(nominal_f)) {
+                fprintf(stderr, "ptcal: --nominal-f: expected a focal length in pixels\n");
+                return 2;
+            }
+            i++;
+        } else if (a[0] == '-' && a[1]) {
+            fprintf(stderr, "ptcal: frames: unknown option '%s' (see ptcal frames --help)\n", a);
+            return 2;
+        } else if (nargs < MAXF) {
+            args[nargs++] = a;
+        } else {
+            fprintf(stderr, "ptcal: frames: more than %d frames\n", MAXF);
+            return 2;
+        }
+    }
+    struct stat sb;
+    if (nargs == 1 && stat(args[0], &sb) == 0 && S_ISDIR(sb.st_mode)) {
+        if (read_manifest(args[0], &s) != 0)
+            return 1;
+    } else if (nargs >= 2) {
+        for (int i = 0; i < nargs; i++) {
+            snprintf(s.path[i], sizeof s.path[0], "%s", args[i]);
+            snprintf(s.name[i], sizeof s.name[0], "%s", base_name(args[i]));
+        }
+        s.n = nargs;
+    } else {
+        fprintf(stderr, "ptcal: frames: expected a sequence directory or a reference and at least one frame\n");
+        return 2;
+    }
+    if (nominal_f > 0 && !s.has_cmd) {
+        fprintf(stderr, "ptcal: --nominal-f needs commanded pan/tilt for every frame (a manifest)\n");
+        return 2;
+    }
+    static pgm_image img[MAXF];
+    char err[256];
+    int loaded = 0, rc = 1;
+    void *work = NULL;
+    static ptcal_real hs[PTCAL_MAX_HOMOGRAPHIES][9];
+    static ptcal_align_quality qs[PTCAL_MAX_HOMOGRAPHIES];
+    for (int i = 0; i < s.n; i++, loaded++)
+        if (pgm_read(s.path[i], &img[i], err, sizeof err) != 0) {
+            fprintf(stderr, "ptcal: frame %s: %s\n", s.name[i], err);
+            goto out;
+        }
+    for (int i = 1; i < s.n; i++)
+        if (img[i].width != img[0].width || img[i].height != img[0].height) {
+            fprintf(stderr, "ptcal: frame %s: %dx%d, but the reference is %dx%d\n", s.name[i], img[i].width,
+                    img[i].height, img[0].width, img[0].height);
+            goto out;
+        }
+    ptcal_align_options ao;
+    ptcal_align_options_default(&ao);
+    size_t need = ptcal_align_workspace_size(img[0].width, img[0].height, ao.max_points);
+    if (!need || !(work = malloc(need))) {
+        fprintf(stderr, "ptcal: frame %s: cannot align frames of %dx%d\n", s.name[0], img[0].width, img[0].height);
+        goto out;
+    }
+    ptcal_image ref = {img[0].width, img[0].height, img[0].width, img[0].gray8};
+    for (int i = 1; i < s.n; i++) {
+        ptcal_image fi = {img[i].width, img[i].height, img[i].width, img[i].gray8};
+        ptcal_real init[9];
+        ao.initial = NULL;
+        if (nominal_f > 0) {
+            commanded_h(nominal_f, ref.width, ref.height, s.pan[i] - s.pan[0], s.tilt[i] - s.tilt[0], init);
+            ao.initial = init;
+        }
+        int st = ptcal_align(&ref, &fi, &ao, work, need, hs[i - 1], &qs[i - 1]);
+        if (st != PTCAL_OK) {
+            fprintf(stderr, "ptcal: frame %s: aligning to %s: %s\n", s.name[i], s.name[0], ptcal_strerror(st));
+            goto out;
+        }
+    }
+    co.width = (ptcal_real)ref.width;
+    co.height = (ptcal_real)ref.height;
+    static ptcal_result r;
+    int st = ptcal_calibrate((const ptcal_real(*)[9])hs, s.n - 1, &co, &r);
+    if (st != PTCAL_OK) {
+        fprintf(stderr, "ptcal: calibrating from %d homographies: %s\n", s.n - 1, ptcal_strerror(st));
+        goto out;
+    }
+    printf("{\n  \"fx\": %.8g,\n  \"fy\": %.8g,\n  \"skew\": %.8g,\n  \"cx\": %.8g,\n  \"cy\": %.8g,\n", (double)r.fx,
+           (double)r.fy, (double)r.skew, (double)r.cx, (double)r.cy);
+    printf("  \"K\": [[%.8g, %.8g, %.8g], [0, %.8g, %.8g], [0, 0, 1]],\n", (double)r.K[0], (double)r.K[1],
+           (double)r.K[2], (double)r.K[4], (double)r.K[5]);
+    printf("  \"method\": \"%s\",\n  \"width\": %d,\n  \"height\": %d,\n  \"reference\": \"%s\",\n",
+           ptcal_method_name(r.method), ref.width, ref.height, s.name[0]);
+    if (s.has_truth)
+        printf("  \"truth\": {\"fx\": %.8g, \"fy\": %.8g, \"skew\": %.8g, \"cx\": %.8g, \"cy\": %.8g},\n", s.truth[0],
+               s.truth[1], s.truth[2], s.truth[3], s.truth[4]);
+    printf("  \"homographies\": [\n");
+    for (int i = 0; i < s.n - 1; i++) {
+        const ptcal_real *h = hs[i];
+        const ptcal_align_quality *q = &qs[i];
+        const ptcal_motion *m = &r.motion[i];
+        printf("    {\"frame\": \"%s\", \"H\": [%.10g, %.10g, %.10g, %.10g, %.10g, %.10g, %.10g, %.10g, %.10g],\n",
+               s.name[i + 1], (double)h[0], (double)h[1], (double)h[2], (double)h[3], (double)h[4], (double)h[5],
+               (double)h[6], (double)h[7], (double)h[8]);
+        printf("     \"quality\": {\"rms\": %.5g, \"overlap\": %.4g, \"points\": %d, \"inliers\": %d, "
+               "\"iterations\": %d, \"gain\": %.5g, \"bias\": %.5g, \"corner_sigma\": %.4g},\n",
+               (double)q->rms, (double)q->overlap, q->points, q->inliers, q->iterations, (double)q->gain,
+               (double)q->bias, (double)q->corner_sigma);
+        printf("     \"angle_deg\": %.6g, \"axis\": [%.6g, %.6g, %.6g], \"rotation_error\": %.4g}%s\n",
+               (double)m->angle * 180 / M_PI, (double)m->axis[0], (double)m->axis[1], (double)m->axis[2],
+               (double)m->rotation_error, i + 2 < s.n ? "," : "");
+    }
+    printf("  ]\n}\n");
+    rc = 0;
+out:
+    free(work);
+    for (int i = 0; i < loaded; i++)
+        pgm_free(&img[i]);
+    return rc;
+}

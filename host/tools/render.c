@@ -1,0 +1,358 @@
+/*
+ * ptcal-render: render a pan-tilt rig's frames of a textured scene and write
+ * them as a recorded sequence (the format `ptcal frames DIR` reads and a
+ * real rig records): DIR/manifest.txt plus one PGM per frame.
+ *
+ * Scene: the texture lies on the plane z = 1 of the reference camera (pose
+ * 0), tex_px = tex_centre + tex_f (d_x / d_z, d_y / d_z), mirrored beyond its
+ * edges so there are no borders.  Camera i looks along R_i with
+ * R_i = Rot(pan_axis, pan_i) Rot(tilt_axis, tilt_i): a pixel x_i sees world
+ * direction d = R_0^T R_i K^-1 undistort(x_i).  Then x_0 ~ K R_0^T R_i K^-1 x_i,
+ * so the true homography from the reference to frame i (x_i ~ H x_0) is
+ * K R_i^T R_0 K^-1.
+ *
+ * Options: see usage().  Host code (allocates, does I/O).
+ */
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+#include "pgm.h"
+
+#define MAXPOSE 32
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
+typedef struct cfg {
+    const char *texture, *out;
+    int w, h;
+    double k[5];    /* fx fy skew cx cy */
+    double dist[2]; /* k1 k2 */
+    double pan_axis[3], tilt_axis[3];
+    double pose[MAXPOSE][2]; /* pan, tilt in degrees */
+    double gain[MAXPOSE], bias[MAXPOSE];
+    int nposes;
+    double noise, vignette, blur, tex_scale;
+    unsigned seed;
+} cfg;
+
+static void usage(FILE *f)
+{
+    fprintf(f,
+            "usage: ptcal-render --texture T.pgm --out DIR [options]\n"
+            "  --size WxH            frame size (default 320x240)\n"
+            "  --K fx,fy,skew,cx,cy  true intrinsics (default 300,300,0,(W-1)/2,(H-1)/2)\n"
+            "  --dist k1,k2          radial distortion (default 0,0)\n"
+            "  --pose PAN,TILT       a pose in degrees; repeat; the first is the reference\n"
+            "  --pan-axis x,y,z      rig pan axis in the camera frame (default 0.03,1,-0.02)\n"
+            "  --tilt-axis x,y,z     rig tilt axis (default 1,0.02,0.04)\n"
+            "  --photometric G,B     gain and bias of the last --pose (default 1,0)\n"
+            "  --noise SIGMA         Gaussian sensor noise, grey levels (default 1)\n"
+            "  --vignette V          brightness 1 - V r^2, r = 1 at the corners (default 0)\n"
+            "  --blur SIGMA          Gaussian blur in pixels (default 0)\n"
+            "  --tex-scale S         texture pixels per image pixel at the centre (default 1)\n"
+            "  --seed N              noise seed (default 1)\n");
+}
+
+static int parse_list(const char *s, double *v, int n)
+{
+    char *end;
+    for (int i = 0; i < n; i++) {
+        if (!s)
+            return 0;
+        v[i] = strtod(s, &end);
+        if (end == s || !isfinite(v[i]))
+            return 0;
+        if (i + 1 < n) {
+            if (*end != ',')
+                return 0;
+            s = end + 1;
+        } else if (*end) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static void rot(const double axis[3], double deg, double r[9])
+{
+    double n = sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]);
+    double x = axis[0] / n, y = axis[1] / n, z = axis[2] / n, t = deg * M_PI / 180, c = cos(t), s = sin(t), v = 1 - c;
+    double m[9] = {v * x * x + c,     v * x * y - s * z, v * x * z + s * y, v * x * y + s * z, v * y * y + c,
+                   v * y * z - s * x, v * x * z - s * y, v * y * z + s * x, v * z * z + c};
+    memcpy(r, m, sizeof m);
+}
+
+static void mul(const double a[9], const double b[9], double o[9])
+{
+    double t[9];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            t[3 * i + j] = a[3 * i] * b[j] + a[3 * i + 1] * b[3 + j] + a[3 * i + 2] * b[6 + j];
+    memcpy(o, t, sizeof t);
+}
+
+static void transpose(const double a[9], double o[9])
+{
+    double t[9];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            t[3 * j + i] = a[3 * i + j];
+    memcpy(o, t, sizeof t);
+}
+
+static void pose_rotation(const cfg *c, int i, double r[9])
+{
+    double rp[9], rt[9];
+    rot(c->pan_axis, c->pose[i][0], rp);
+    rot(c->tilt_axis, c->pose[i][1], rt);
+    mul(rp, rt, r);
+}
+
+/* mirrored bilinear texture sample */
+static double tex_sample(const pgm_image *t, double x, double y)
+{
+    const double pw = 2.0 * (t->width - 1), ph = 2.0 * (t->height - 1);
+    x = fmod(x, pw);
+    if (x < 0)
+        x += pw;
+    if (x > t->width - 1)
+        x = pw - x;
+    y = fmod(y, ph);
+    if (y < 0)
+        y += ph;
+    if (y > t->height - 1)
+        y = ph - y;
+    int ix = (int)x, iy = (int)y;
+    if (ix >= t->width - 1)
+        ix = t->width - 2;
+    if (iy >= t->height - 1)
+        iy = t->height - 2;
+    double fx = x - ix, fy = y - iy;
+    const unsigned char *p = t->gray8 + (size_t)iy * t->width + ix;
+    return (p[0] * (1 - fx) + p[1] * fx) * (1 - fy) + (p[t->width] * (1 - fx) + p[t->width + 1] * fx) * fy;
+}
+
+static double gauss(unsigned *s)
+{
+    *s = *s * 1664525u + 1013904223u;
+    double u1 = ((*s >> 8) + 1) / 16777217.0;
+    *s = *s * 1664525u + 1013904223u;
+    double u2 = ((*s >> 8) + 1) / 16777217.0;
+    return sqrt(-2 * log(u1)) * cos(2 * M_PI * u2);
+}
+
+static void blur(double *img, int w, int h, double sigma)
+{
+    int r = (int)ceil(3 * sigma);
+    double *k = malloc(sizeof(double) * (2 * r + 1)), *tmp = malloc(sizeof(double) * (size_t)w * h), sum = 0;
+    for (int i = -r; i <= r; i++)
+        sum += k[i + r] = exp(-0.5 * i * i / (sigma * sigma));
+    for (int i = 0; i <= 2 * r; i++)
+        k[i] /= sum;
+    for (int y = 0; y < h; y++)
+        for (int x = 0; x < w; x++) {
+            double v = 0;
+            for (int i = -r; i <= r; i++) {
+                int xx = x + i < 0 ? -(x + i) : (x + i >= w ? 2 * w - 2 - (x + i) : x + i);
+                v += k[i + r] * img[(size_t)y * w + xx];
+            }
+            tmp[(size_t)y * w + x] = v;
+        }
+    for (int y = 0; y < h; y++)
+        for (int x = 0; x < w; x++) {
+            double v = 0;
+            for (int i = -r; i <= r; i++) {
+                int yy = y + i < 0 ? -(y + i) : (y + i >= h ? 2 * h - 2 - (y + i) : y + i);
+                v += k[i + r] * tmp[(size_t)yy * w + x];
+            }
+            img[(size_t)y * w + x] = v;
+        }
+    free(k);
+    free(tmp);
+}
+
+static int render(const cfg *c, const pgm_image *tex)
+{
+    if (mkdir(c->out, 0777) != 0 && errno != EEXIST) {
+        fprintf(stderr, "ptcal-render: cannot create %s: %s\n", c->out, strerror(errno));
+        return 1;
+    }
+    char path[4096];
+    snprintf(path, sizeof path, "%s/manifest.txt", c->out);
+    FILE *m = fopen(path, "w");
+    if (!m) {
+        fprintf(stderr, "ptcal-render: cannot write %s: %s\n", path, strerror(errno));
+        return 1;
+    }
+    const double fx = c->k[0], fy = c->k[1], s = c->k[2], cx = c->k[3], cy = c->k[4];
+    double km[9] = {fx, s, cx, 0, fy, cy, 0, 0, 1};
+    double ki[9] = {1 / fx, -s / (fx * fy), (s * cy - cx * fy) / (fx * fy), 0, 1 / fy, -cy / fy, 0, 0, 1};
+    fprintf(m, "ptcal-sequence 1\n");
+    fprintf(m, "# rendered by ptcal-render from %s\n", c->texture);
+    fprintf(m, "size %d %d\n", c->w, c->h);
+    fprintf(m, "K %.9g %.9g %.9g %.9g %.9g\n", fx, fy, s, cx, cy);
+    fprintf(m, "distortion %.9g %.9g\n", c->dist[0], c->dist[1]);
+    fprintf(m, "pan_axis %.9g %.9g %.9g\n", c->pan_axis[0], c->pan_axis[1], c->pan_axis[2]);
+    fprintf(m, "tilt_axis %.9g %.9g %.9g\n", c->tilt_axis[0], c->tilt_axis[1], c->tilt_axis[2]);
+    double r0[9];
+    pose_rotation(c, 0, r0);
+    const double tex_f = fx * c->tex_scale, tcx = 0.5 * (tex->width - 1), tcy = 0.5 * (tex->height - 1);
+    double *img = malloc(sizeof(double) * (size_t)c->w * c->h);
+    unsigned char *out = malloc((size_t)c->w * c->h);
+    unsigned seed = c->seed;
+    const double rmax2 = cx * cx + cy * cy;
+    for (int i = 0; i < c->nposes; i++) {
+        double ri[9], r0t[9], rw[9];
+        pose_rotation(c, i, ri);
+        transpose(r0, r0t);
+        mul(r0t, ri, rw); /* camera i -> reference frame */
+        for (int y = 0; y < c->h; y++)
+            for (int x = 0; x < c->w; x++) {
+                double acc = 0;
+                for (int sy = 0; sy < 2; sy++)
+                    for (int sx = 0; sx < 2; sx++) {
+                        double px = x - 0.25 + 0.5 * sx, py = y - 0.25 + 0.5 * sy;
+                        /* distorted normalised coordinates, then undistort */
+                        double yd = (py - cy) / fy, xd = (px - cx - s * yd) / fx, xu = xd, yu = yd;
+                        for (int it = 0; it < 8; it++) {
+                            double r2 = xu * xu + yu * yu, f = 1 + c->dist[0] * r2 + c->dist[1] * r2 * r2;
+                            xu = xd / f;
+                            yu = yd / f;
+                        }
+                        double d[3] = {rw[0] * xu + rw[1] * yu + rw[2], rw[3] * xu + rw[4] * yu + rw[5],
+                                       rw[6] * xu + rw[7] * yu + rw[8]};
+                        acc += d[2] > 1e-6 ? tex_sample(tex, tcx + tex_f * d[0] / d[2], tcy + tex_f * d[1] / d[2]) : 0;
+                    }
+                double v = acc / 4;
+                if (c->vignette > 0) {
+                    double r2 = ((x - cx) * (x - cx) + (y - cy) * (y - cy)) / rmax2;
+                    v *= 1 - c->vignette * r2;
+                }
+                img[(size_t)y * c->w + x] = v;
+            }
+        if (c->blur > 0)
+            blur(img, c->w, c->h, c->blur);
+        for (size_t p = 0; p < (size_t)c->w * c->h; p++) {
+            double v = c->gain[i] * img[p] + c->bias[i] + (c->noise > 0 ? c->noise * gauss(&seed) : 0);
+            out[p] = (unsigned char)(v < 0 ? 0 : v > 255 ? 255 : v + 0.5);
+        }
+        char name[64];
+        snprintf(name, sizeof name, i == 0 ? "ref.pgm" : "frame%02d.pgm", i);
+        snprintf(path, sizeof path, "%s/%s", c->out, name);
+        if (pgm_write(path, out, c->w, c->h, c->w) != 0) {
+            fprintf(stderr, "ptcal-render: cannot write %s: %s\n", path, strerror(errno));
+            fclose(m);
+            return 1;
+        }
+        fprintf(m, "frame %s pan %.9g tilt %.9g gain %.9g bias %.9g\n", name, c->pose[i][0], c->pose[i][1],
+                c->gain[i], c->bias[i]);
+        if (c->dist[0] == 0 && c->dist[1] == 0) {
+            /* x_i ~ K R_i^T R_0 K^-1 x_0 */
+            double rit[9], t[9], hh[9];
+            transpose(ri, rit);
+            mul(rit, r0, t);
+            mul(km, t, hh);
+            mul(hh, ki, hh);
+            fprintf(m, "H %s", name);
+            for (int k = 0; k < 9; k++)
+                fprintf(m, " %.12g", hh[k] / hh[8]);
+            fprintf(m, "\n");
+        }
+    }
+    free(img);
+    free(out);
+    return fclose(m) == 0 ? 0 : 1;
+}
+
+int main(int argc, char **argv)
+{
+    cfg c;
+    memset(&c, 0, sizeof c);
+    c.w = 320;
+    c.h = 240;
+    c.k[0] = -1;
+    double pa[3] = {0.03, 1, -0.02}, ta[3] = {1, 0.02, 0.04};
+    memcpy(c.pan_axis, pa, sizeof pa);
+    memcpy(c.tilt_axis, ta, sizeof ta);
+    c.noise = 1;
+    c.tex_scale = 1;
+    c.seed = 1;
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
+        int ok = 1;
+        if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
+            usage(stdout);
+            return 0;
+        } else if (!strcmp(a, "--texture")) {
+            c.texture = v;
+            ok = v != NULL;
+        } else if (!strcmp(a, "--out")) {
+            c.out = v;
+            ok = v != NULL;
+        } else if (!strcmp(a, "--size")) {
+            ok = v && sscanf(v, "%dx%d", &c.w, &c.h) == 2 && c.w >= 16 && c.h >= 16 && c.w <= 8192 && c.h <= 8192;
+        } else if (!strcmp(a, "--K")) {
+            ok = parse_list(v, c.k, 5) && c.k[0] > 0 && c.k[1] > 0;
+        } else if (!strcmp(a, "--dist")) {
+            ok = parse_list(v, c.dist, 2);
+        } else if (!strcmp(a, "--pose")) {
+            ok = c.nposes < MAXPOSE && parse_list(v, c.pose[c.nposes], 2);
+            if (ok) {
+                c.gain[c.nposes] = 1;
+                c.bias[c.nposes] = 0;
+                c.nposes++;
+            }
+        } else if (!strcmp(a, "--photometric")) {
+            double gb[2];
+            ok = c.nposes > 0 && parse_list(v, gb, 2);
+            if (ok) {
+                c.gain[c.nposes - 1] = gb[0];
+                c.bias[c.nposes - 1] = gb[1];
+            }
+        } else if (!strcmp(a, "--pan-axis")) {
+            ok = parse_list(v, c.pan_axis, 3);
+        } else if (!strcmp(a, "--tilt-axis")) {
+            ok = parse_list(v, c.tilt_axis, 3);
+        } else if (!strcmp(a, "--noise")) {
+            ok = parse_list(v, &c.noise, 1) && c.noise >= 0;
+        } else if (!strcmp(a, "--vignette")) {
+            ok = parse_list(v, &c.vignette, 1) && c.vignette >= 0 && c.vignette < 1;
+        } else if (!strcmp(a, "--blur")) {
+            ok = parse_list(v, &c.blur, 1) && c.blur >= 0 && c.blur <= 20;
+        } else if (!strcmp(a, "--tex-scale")) {
+            ok = parse_list(v, &c.tex_scale, 1) && c.tex_scale > 0;
+        } else if (!strcmp(a, "--seed")) {
+            ok = v && sscanf(v, "%u", &c.seed) == 1;
+        } else {
+            fprintf(stderr, "ptcal-render: unknown option '%s'\n", a);
+            return 2;
+        }
+        if (!ok) {
+            fprintf(stderr, "ptcal-render: bad value for %s\n", a);
+            return 2;
+        }
+        i++;
+    }
+    if (!c.texture || !c.out || c.nposes < 2) {
+        usage(stderr);
+        return 2;
+    }
+    if (c.k[0] < 0) {
+        double d[5] = {300, 300, 0, 0.5 * (c.w - 1), 0.5 * (c.h - 1)};
+        memcpy(c.k, d, sizeof d);
+    }
+    pgm_image tex;
+    char err[256];
+    if (pgm_read(c.texture, &tex, err, sizeof err) != 0) {
+        fprintf(stderr, "ptcal-render: %s: %s\n", c.texture, err);
+        return 1;
+    }
+    int rc = render(&c, &tex);
+    pgm_free(&tex);
+    return rc;
+}
