@@ -164,7 +164,7 @@ uninstall:
 
 bench: lib
 	sh host/install-deps.sh --bench
-	$(MAKE) --no-print-directory -C host/bench ROOT=$(CURDIR) B=$(CURDIR)/$(B) TRIALS=$(TRIALS)
+	$(MAKE) --no-print-directory -C host/bench ROOT=$(CURDIR) B=$(CURDIR)/$(B) TRIALS=$(TRIALS) ATRIALS=$(ATRIALS)
 
 # The main job on bundled data: K from each bundled recorded sequence
 # (frames -> homographies -> K) and from each bundled homography set,

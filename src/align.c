@@ -16,6 +16,10 @@
 #include "ptcal/align.h"
 
 #define PT_STRIDE 12
+/* Template point records are stored as float whatever the real type: half
+ * the workspace of double, and ample precision for coordinates, grey
+ * values and gradients; all sums are accumulated in ptcal_real. */
+typedef float pt_t;
 #define HIST_BINS 64
 #define MIN_POINTS_L0 64
 #define MIN_POINTS_TOP 24
@@ -30,7 +34,7 @@ void ptcal_align_options_default(ptcal_align_options *opt)
     opt->tol = R_(0.002);
     opt->initial = 0;
     opt->search = 12;
-    opt->max_points = 3000;
+    opt->max_points = PTCAL_ALIGN_DEFAULT_POINTS;
     opt->photometric = 1;
 }
 
@@ -49,7 +53,7 @@ size_t ptcal_align_workspace_size(int width, int height, int max_points)
     if (width < 16 || height < 16 || max_points < 0 || width > 32768 || height > 32768)
         return 0;
     if (max_points == 0)
-        max_points = 3000;
+        max_points = PTCAL_ALIGN_DEFAULT_POINTS;
     size_t n = 0;
     int w = width, h = height;
     for (int l = 1; l < PTCAL_ALIGN_MAX_LEVELS; l++) {
@@ -57,7 +61,7 @@ size_t ptcal_align_workspace_size(int width, int height, int max_points)
         h /= 2;
         n += 2 * align8((size_t)w * (size_t)h);
     }
-    return n + align8((size_t)max_points * PT_STRIDE * sizeof(ptcal_real)) + 8;
+    return n + align8((size_t)max_points * PT_STRIDE * sizeof(pt_t)) + 8;
 }
 
 typedef struct level {
@@ -89,7 +93,7 @@ static void downsample(const unsigned char *src, int sstride, unsigned char *dst
 
 /* Select up to max textured pixels of lv->a (best gradients first, by a
  * 64-bin histogram of |dx| + |dy|) and fill their records. */
-static int select_points(const level *lv, int max, ptcal_real *pts)
+static int select_points(const level *lv, int max, pt_t *pts)
 {
     unsigned hist[HIST_BINS];
     for (int i = 0; i < HIST_BINS; i++)
@@ -123,22 +127,22 @@ static int select_points(const level *lv, int max, ptcal_real *pts)
                 /* pass 0: bins above the threshold; pass 1: the threshold bin */
                 if (pass == 0 ? bin <= t : bin != t)
                     continue;
-                ptcal_real *q = &pts[(size_t)n * PT_STRIDE];
+                pt_t *q = &pts[(size_t)n * PT_STRIDE];
                 const ptcal_real u = ((ptcal_real)x - lv->c[0]) / lv->s, v = ((ptcal_real)y - lv->c[1]) / lv->s;
                 /* gradient in normalised units: s * d/dx, central differences / 2 */
                 const ptcal_real dx = R_(0.5) * lv->s * (ptcal_real)gx, dy = R_(0.5) * lv->s * (ptcal_real)gy;
-                q[0] = u;
-                q[1] = v;
-                q[2] = (ptcal_real)p[0];
-                q[3] = dx * u;
-                q[4] = dx * v;
-                q[5] = dx;
-                q[6] = dy * u;
-                q[7] = dy * v;
-                q[8] = dy;
-                q[9] = -(dx * u + dy * v) * u;
-                q[10] = -(dx * u + dy * v) * v;
-                q[11] = 0;
+                q[0] = (pt_t)(u);
+                q[1] = (pt_t)(v);
+                q[2] = (pt_t)((ptcal_real)p[0]);
+                q[3] = (pt_t)(dx * u);
+                q[4] = (pt_t)(dx * v);
+                q[5] = (pt_t)(dx);
+                q[6] = (pt_t)(dy * u);
+                q[7] = (pt_t)(dy * v);
+                q[8] = (pt_t)(dy);
+                q[9] = (pt_t)(-(dx * u + dy * v) * u);
+                q[10] = (pt_t)(-(dx * u + dy * v) * v);
+                q[11] = (pt_t)(0);
                 n++;
             }
     return n;
@@ -203,14 +207,14 @@ static int spd_solve(ptcal_real *m, int n, ptcal_real *b)
 
 /* Robust scale: 1.4826 x the median |residual| of the inside points, from a
  * histogram of |r| in quarter grey levels (no sort, no buffer). */
-static ptcal_real robust_scale(const ptcal_real *pts, int n)
+static ptcal_real robust_scale(const pt_t *pts, int n)
 {
     unsigned hist[HIST_BINS * 2];
     unsigned total = 0;
     for (int i = 0; i < HIST_BINS * 2; i++)
         hist[i] = 0;
     for (int i = 0; i < n; i++) {
-        ptcal_real r = pts[(size_t)i * PT_STRIDE + 11];
+        ptcal_real r = (ptcal_real)pts[(size_t)i * PT_STRIDE + 11];
         if (!(r == r) || r >= R_(1e30))
             continue;
         int b = (int)(RFABS(r) * R_(4.0));
@@ -233,16 +237,17 @@ typedef struct gn_state {
 
 /* One sweep: residuals of every point under st (stored in the records; a
  * huge value marks a point outside B).  Returns the number inside. */
-static int residuals(const level *lv, const gn_state *st, ptcal_real *pts, int n)
+static int residuals(const level *lv, const gn_state *st, pt_t *pts, int n)
 {
     int inside = 0;
     for (int i = 0; i < n; i++) {
-        ptcal_real *q = &pts[(size_t)i * PT_STRIDE], x, y;
+        pt_t *q = &pts[(size_t)i * PT_STRIDE];
+        ptcal_real x, y;
         if (warp_point(lv, st->hn, q[0], q[1], &x, &y)) {
-            q[11] = sample(lv->b, lv->sb, x, y) - (st->gain * q[2] + st->bias);
+            q[11] = (pt_t)(sample(lv->b, lv->sb, x, y) - (st->gain * (ptcal_real)q[2] + st->bias));
             inside++;
         } else {
-            q[11] = R_(1e31);
+            q[11] = 1e31f;
         }
     }
     return inside;
@@ -264,7 +269,7 @@ static ptcal_real weight(ptcal_real r, ptcal_real scale, int tukey)
 
 /* Normal equations of the IC step over the inside points; returns the
  * weighted cost, fills m (10 x 10 or 8 x 8) and b. */
-static ptcal_real normal_equations(const gn_state *st, const ptcal_real *pts, int n, ptcal_real scale,
+static ptcal_real normal_equations(const gn_state *st, const pt_t *pts, int n, ptcal_real scale,
                                    int tukey, int np, ptcal_real *m, ptcal_real *b, ptcal_real *wsum)
 {
     for (int i = 0; i < np * np; i++)
@@ -273,8 +278,8 @@ static ptcal_real normal_equations(const gn_state *st, const ptcal_real *pts, in
         b[i] = 0;
     ptcal_real cost = 0, ws = 0;
     for (int i = 0; i < n; i++) {
-        const ptcal_real *q = &pts[(size_t)i * PT_STRIDE];
-        const ptcal_real r = q[11];
+        const pt_t *q = &pts[(size_t)i * PT_STRIDE];
+        const ptcal_real r = (ptcal_real)q[11];
         if (r >= R_(1e30))
             continue;
         const ptcal_real w = weight(r, scale, tukey);
@@ -282,8 +287,8 @@ static ptcal_real normal_equations(const gn_state *st, const ptcal_real *pts, in
             continue;
         ptcal_real phi[10];
         for (int j = 0; j < 8; j++)
-            phi[j] = st->gain * q[3 + j];
-        phi[8] = q[2];
+            phi[j] = st->gain * (ptcal_real)q[3 + j];
+        phi[8] = (ptcal_real)q[2];
         phi[9] = 1;
         for (int a = 0; a < np; a++) {
             const ptcal_real wa = w * phi[a];
@@ -327,7 +332,7 @@ static ptcal_real compose_inverse(const level *lv, ptcal_real hn[9], const ptcal
 /* Coarse translation search at the top level: the shift (top-level pixels,
  * applied after the start warp) maximising the normalised cross-correlation
  * of a subset of the points. */
-static void coarse_search(const level *lv, gn_state *st, const ptcal_real *pts, int n, int radius)
+static void coarse_search(const level *lv, gn_state *st, const pt_t *pts, int n, int radius)
 {
     const int step = n > 400 ? n / 400 : 1;
     ptcal_real best = -2, bdx = 0, bdy = 0;
@@ -336,7 +341,7 @@ static void coarse_search(const level *lv, gn_state *st, const ptcal_real *pts, 
             ptcal_real sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
             int cnt = 0;
             for (int i = 0; i < n; i += step) {
-                const ptcal_real *q = &pts[(size_t)i * PT_STRIDE];
+                const pt_t *q = &pts[(size_t)i * PT_STRIDE];
                 ptcal_real x, y;
                 if (!warp_point(lv, st->hn, q[0], q[1], &x, &y))
                     continue;
@@ -344,7 +349,7 @@ static void coarse_search(const level *lv, gn_state *st, const ptcal_real *pts, 
                 y += (ptcal_real)dy;
                 if (x < 0 || y < 0 || x >= (ptcal_real)(lv->w - 1) || y >= (ptcal_real)(lv->h - 1))
                     continue;
-                ptcal_real va = q[2], vb = sample(lv->b, lv->sb, x, y);
+                ptcal_real va = (ptcal_real)q[2], vb = sample(lv->b, lv->sb, x, y);
                 sa += va;
                 sb += vb;
                 saa += va * va;
@@ -438,7 +443,7 @@ int ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal_align_op
         return PTCAL_ERR_SIZE;
     if (((size_t)work & 7u) != 0)
         return PTCAL_ERR_ARG;
-    const int maxp = o.max_points ? o.max_points : 3000;
+    const int maxp = o.max_points ? o.max_points : PTCAL_ALIGN_DEFAULT_POINTS;
     const size_t need = ptcal_align_workspace_size(a->width, a->height, maxp);
     if (need == 0)
         return PTCAL_ERR_ARG;
@@ -472,7 +477,7 @@ int ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal_align_op
         lv[l].c[1] = R_(0.5) * (ptcal_real)(lv[l].h - 1);
         lv[l].s = R_(0.5) * (ptcal_real)(lv[l].w > lv[l].h ? lv[l].w : lv[l].h);
     }
-    ptcal_real *pts = (ptcal_real *)(void *)((unsigned char *)work + (size_t)(wp - (unsigned char *)work));
+    pt_t *pts = (pt_t *)(void *)((unsigned char *)work + (size_t)(wp - (unsigned char *)work));
 
     /* B must have texture too (aligning to a blank frame would let the
      * gain collapse to 0 and "explain" it) */
@@ -501,7 +506,9 @@ int ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal_align_op
         if (l < nl - 1)
             level_down(hp, 1);
         const level *cur = &lv[l];
-        n = select_points(cur, maxp, pts);
+        /* the finest level gets the full budget, each coarser one half */
+        const int budget = (maxp >> l) > 4 * MIN_POINTS_TOP ? (maxp >> l) : 4 * MIN_POINTS_TOP;
+        n = select_points(cur, budget < maxp ? budget : maxp, pts);
         if (n < (l == 0 ? MIN_POINTS_L0 : MIN_POINTS_TOP)) {
             if (l == 0)
                 return PTCAL_ERR_NO_TEXTURE;
@@ -605,7 +612,7 @@ int ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal_align_op
         ptcal_align_quality qq;
         int inl = 0;
         for (int i = 0; i < n; i++) {
-            ptcal_real r = pts[(size_t)i * PT_STRIDE + 11];
+            ptcal_real r = (ptcal_real)pts[(size_t)i * PT_STRIDE + 11];
             if (r < R_(1e30) && RFABS(r) <= R_(2.5) * scale)
                 inl++;
         }

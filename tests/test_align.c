@@ -7,7 +7,7 @@
 #define HH 480
 
 static unsigned char img_a[W * HH], img_b[W * HH];
-static unsigned char work[PTCAL_ALIGN_WORKSPACE_SIZE(W, HH, 3000)] __attribute__((aligned(8)));
+static unsigned char work[PTCAL_ALIGN_WORKSPACE_SIZE(W, HH, PTCAL_ALIGN_DEFAULT_POINTS)] __attribute__((aligned(8)));
 
 /* true H (A -> B) of a rotation about axis by deg for a VGA camera */
 static void rotation_h(double ax, double ay, double az, double deg, double h[9], double hinv[9])

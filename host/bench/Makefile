@@ -5,6 +5,8 @@ B    ?= $(ROOT)/build/double
 CXX  ?= g++
 CXXFLAGS := -std=c++17 -O2 -Wall -Wextra -I$(ROOT)/include $(shell pkg-config --cflags opencv4)
 LIBS := $(shell pkg-config --libs-only-L opencv4) -lopencv_stitching -lopencv_core -lm
+ALIBS := $(shell pkg-config --libs-only-L opencv4) -lopencv_video -lopencv_calib3d -lopencv_features2d \
+         -lopencv_imgcodecs -lopencv_imgproc -lopencv_flann -lopencv_core -lm
 
 .PHONY: all run
 all: run
@@ -12,5 +14,9 @@ all: run
 $(B)/bench_calib: bench_calib.cpp $(B)/libptcal.a
 	$(CXX) $(CXXFLAGS) -o $@ $< $(B)/libptcal.a $(LIBS)
 
-run: $(B)/bench_calib
+$(B)/bench_align: bench_align.cpp $(B)/libptcal.a
+	$(CXX) $(CXXFLAGS) -o $@ $< $(B)/libptcal.a $(ALIBS)
+
+run: $(B)/bench_calib $(B)/bench_align
 	$(B)/bench_calib $(TRIALS)
+	$(B)/bench_align $(ROOT)/host/data/textures/astronaut.pgm $(ATRIALS)

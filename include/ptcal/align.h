@@ -32,6 +32,8 @@ typedef struct ptcal_image {
 } ptcal_image;
 
 #define PTCAL_ALIGN_MAX_LEVELS 8
+/* Template points per level when ptcal_align_options.max_points is 0. */
+#define PTCAL_ALIGN_DEFAULT_POINTS 10000
 
 typedef struct ptcal_align_options {
     /* Pyramid levels; 0 = automatic (halve until the short side is below
@@ -47,8 +49,9 @@ typedef struct ptcal_align_options {
     /* Radius (top-level pixels) of the coarse translation search around
      * the start; default 12, 0 = no search. */
     int search;
-    /* Template pixels per level, the best-textured ones (default 3000).
-     * Bounds the workspace. */
+    /* Template pixels at the finest level, the best-textured ones (0 or
+     * default: PTCAL_ALIGN_DEFAULT_POINTS); each coarser level uses half as
+     * many.  Bounds the workspace (48 bytes a point). */
     int max_points;
     /* Estimate gain and bias (default 1). */
     int photometric;
@@ -82,7 +85,7 @@ size_t ptcal_align_workspace_size(int width, int height, int max_points);
 #define PTCAL_ALIGN_WORKSPACE_SIZE(width, height, max_points)                                   \
     (2u * ((size_t)(width) * (size_t)(height) / 3u + 2u * (size_t)(width) + 2u * (size_t)(height) + \
            16u * PTCAL_ALIGN_MAX_LEVELS) +                                                       \
-     (size_t)(max_points) * 12u * sizeof(ptcal_real) + 64u)
+     (size_t)(max_points) * 12u * sizeof(float) + 64u)
 
 /*
  * Estimate h (row-major 3x3, h[8] = 1) with x_B ~ h x_A.  opt may be NULL
