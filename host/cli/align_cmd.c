@@ -19,7 +19,7 @@ static void align_usage(FILE *f)
                "  --initial h0,...,h8   initial H (A -> B, row-major), e.g. from the commanded rotation\n"
                "  --overlay OUT.pgm     write A and the aligned B as a 32 px checkerboard\n"
                "  --levels N            pyramid levels (default automatic)\n"
-               "  --max-points N        template pixels per level (default 3000)\n"
+               "  --max-points N        template pixels at the finest level (default 10000)\n"
                "  --search R            coarse search radius, top-level pixels (default 12; 0 = none)\n"
                "  --no-photometric      do not estimate gain and bias\n");
 }
