@@ -126,12 +126,12 @@ $(XB)/libptcal.a: $(XOBJ)
 # image aligner): .text <= 16 KiB, worst stack of ptcal_calibrate <= 2 KiB.
 XLIMITS := $(if $(filter float,$(REAL)),--limit 2048,)
 XTEXT   := $(if $(filter float,$(REAL)),16384,0)
-XALIGN  := $(XB)/align.o
+XALIGN  := $(XB)/align.o $(XB)/features.o
 XCALIB  := $(filter-out $(XALIGN),$(XOBJ))
 cross: $(XB)/libptcal.a
 	@$(CROSS_COMPILE)size -t $(XCALIB) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): calibration core .text %d bytes (%.1f KiB), .data %d, .bss %d\n", $$1, $$1/1024, $$2, $$3; \
 	    if ($(XTEXT) > 0 && $$1 > $(XTEXT)) { print "cross: calibration .text exceeds $(XTEXT) bytes"; exit 1 } }'
-	@$(CROSS_COMPILE)size $(XALIGN) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): image aligner .text %d bytes (%.1f KiB)\n", $$1, $$1/1024}'
+	@$(CROSS_COMPILE)size -t $(XALIGN) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): image aligner .text %d bytes (%.1f KiB)\n", $$1, $$1/1024}'
 	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_calibrate --label "$(REAL)" $(XLIMITS)
 	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_align --label "$(REAL)" | head -1
 

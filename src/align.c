@@ -36,6 +36,8 @@ void ptcal_align_options_default(ptcal_align_options *opt)
     opt->search = 12;
     opt->max_points = PTCAL_ALIGN_DEFAULT_POINTS;
     opt->photometric = 1;
+    opt->fallback = 1;
+    opt->cross_check = 0;
 }
 
 static size_t align8(size_t n) { return (n + 7u) & ~(size_t)7u; }
@@ -61,7 +63,7 @@ size_t ptcal_align_workspace_size(int width, int height, int max_points)
         h /= 2;
         n += 2 * align8((size_t)w * (size_t)h);
     }
-    return n + align8((size_t)max_points * PT_STRIDE * sizeof(pt_t)) + 8;
+    return n + align8((size_t)max_points * PT_STRIDE * sizeof(pt_t)) + align8(ptcal__feature_bytes()) + 8;
 }
 
 typedef struct level {
@@ -427,6 +429,153 @@ static int options_ok(const ptcal_align_options *o)
     return 1;
 }
 
+/* Everything the direct path leaves for the quality report. */
+typedef struct direct_out {
+    gn_state st;
+    ptcal_real hp[9]; /* level-0 pixels */
+    int n, inside, total_it;
+    ptcal_real m[100], rhs[10], cost, wsum, scale;
+} direct_out;
+
+/* The direct coarse-to-fine alignment from h0 (level-0 pixels, NULL for
+ * identity) with a coarse search of the given radius at the first level. */
+static int direct_align(const level *lv, int nl, const ptcal_align_options *o, const ptcal_real *h0, int search,
+                        pt_t *pts, int maxp, direct_out *d)
+{
+    /* start: the caller's guess or identity, carried to the top level */
+    ptcal_real *hp = d->hp;
+    if (h0)
+        for (int i = 0; i < 9; i++)
+            hp[i] = h0[i] / h0[8];
+    else
+        ptcal_mat3_identity(hp);
+    if (!ptcal__finite9(hp))
+        return PTCAL_ERR_ARG;
+    for (int l = 1; l < nl; l++)
+        level_down(hp, 0);
+
+    gn_state st;
+    st.gain = 1;
+    st.bias = 0;
+    int total_it = 0, started = 0, n = 0, inside = 0;
+    ptcal_real *m = d->m, *rhs = d->rhs, cost = 0, wsum = 0, scale = 1;
+    const int np = o->photometric ? 10 : 8;
+    for (int l = nl - 1; l >= 0; l--) {
+        if (l < nl - 1)
+            level_down(hp, 1);
+        const level *cur = &lv[l];
+        /* the finest level gets the full budget, each coarser one half */
+        const int budget = (maxp >> l) > 4 * MIN_POINTS_TOP ? (maxp >> l) : 4 * MIN_POINTS_TOP;
+        n = select_points(cur, budget < maxp ? budget : maxp, pts);
+        if (n < (l == 0 ? MIN_POINTS_L0 : MIN_POINTS_TOP)) {
+            if (l == 0)
+                return PTCAL_ERR_NO_TEXTURE;
+            continue; /* too little texture this coarse: start finer */
+        }
+        to_normalised(cur, hp, st.hn);
+        if (!started && search > 0)
+            coarse_search(cur, &st, pts, n, search);
+        started = 1;
+        /* IRLS Gauss-Newton with a Levenberg-Marquardt safeguard: Huber
+         * weights for the first iterations, then Tukey's biweight */
+        ptcal_real lambda = 0, prev_cost = -1;
+        gn_state prev = st;
+        int converged = 0, tukey = 0;
+        for (int it = 0; it < o->max_iterations; it++) {
+            total_it++;
+            if (it == 3) {
+                tukey = 1;
+                prev_cost = -1; /* a new cost function */
+            }
+            inside = residuals(cur, &st, pts, n);
+            if (inside >= n / 4 && inside >= 16) {
+                scale = robust_scale(pts, n);
+                cost = normal_equations(&st, pts, n, scale, tukey, np, m, rhs, &wsum);
+            }
+            const int worse = inside < n / 4 || inside < 16 || !(wsum > 0) ||
+                              (prev_cost >= 0 && cost / wsum > R_(1.0001) * prev_cost);
+            if (worse) {
+                if (prev_cost < 0 && (inside < n / 4 || inside < 16 || !(wsum > 0)))
+                    return PTCAL_ERR_NO_OVERLAP;
+                if (prev_cost >= 0) {
+                    /* undo the last step and damp */
+                    st = prev;
+                    lambda = lambda > 0 ? lambda * 10 : R_(1e-2);
+                    if (lambda > R_(1e8))
+                        break;
+                    inside = residuals(cur, &st, pts, n);
+                    scale = robust_scale(pts, n);
+                    cost = normal_equations(&st, pts, n, scale, tukey, np, m, rhs, &wsum);
+                }
+            } else {
+                lambda *= R_(0.1);
+                prev_cost = cost / wsum;
+                prev = st;
+            }
+            ptcal_real mm[100], dp[10];
+            for (int i = 0; i < np * np; i++)
+                mm[i] = m[i];
+            for (int i = 0; i < np; i++) {
+                mm[i * np + i] *= R_(1.0) + lambda;
+                dp[i] = rhs[i];
+            }
+            if (!spd_solve(mm, np, dp))
+                return PTCAL_ERR_SINGULAR;
+            ptcal_real move = compose_inverse(cur, st.hn, dp);
+            if (np == 10) {
+                st.gain += dp[8];
+                st.bias += dp[9];
+            }
+            if (!ptcal__finite9(st.hn) || !(move < R_(1e6)))
+                return PTCAL_ERR_NO_CONVERGENCE;
+            if (move < o->tol && it >= 4) {
+                converged = 1;
+                break;
+            }
+        }
+        if (!converged && l == 0) {
+            /* the last step of level 0 must at least be small */
+            st = prev;
+        }
+        to_pixels(cur, st.hn, hp);
+    }
+    if (!started)
+        return PTCAL_ERR_NO_TEXTURE;
+    if (!ptcal__finite9(hp) || !ptcal_isfinite_r(st.gain) || !ptcal_isfinite_r(st.bias))
+        return PTCAL_ERR_NO_CONVERGENCE;
+    /* a gain far from 1 means B is explained by its bias, not by A */
+    if (!(st.gain > R_(0.25) && st.gain < R_(4.0)))
+        return PTCAL_ERR_NO_CONVERGENCE;
+
+    /* final residuals and normal equations under the result, level 0 */
+    inside = residuals(&lv[0], &st, pts, n);
+    if (inside < n / 4 || inside < 16)
+        return PTCAL_ERR_NO_OVERLAP;
+    scale = robust_scale(pts, n);
+    cost = normal_equations(&st, pts, n, scale, 1, np, m, rhs, &wsum);
+    {
+        /* converged means the next Gauss-Newton step is negligible */
+        ptcal_real mm[100], dp[10];
+        for (int i = 0; i < np * np; i++)
+            mm[i] = m[i];
+        for (int i = 0; i < np; i++)
+            dp[i] = rhs[i];
+        if (!spd_solve(mm, np, dp))
+            return PTCAL_ERR_SINGULAR;
+        gn_state t = st;
+        if (!(compose_inverse(&lv[0], t.hn, dp) <= R_(20.0) * o->tol + R_(0.01)))
+            return PTCAL_ERR_NO_CONVERGENCE;
+    }
+    d->st = st;
+    d->n = n;
+    d->inside = inside;
+    d->total_it = total_it;
+    d->cost = cost;
+    d->wsum = wsum;
+    d->scale = scale;
+    return PTCAL_OK;
+}
+
 int ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal_align_options *opt, void *work,
                 size_t work_size, ptcal_real h[9], ptcal_align_quality *q)
 {
@@ -484,130 +633,48 @@ int ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal_align_op
     if (count_textured(b->data, b->width, b->height, b->stride, MIN_POINTS_L0) < MIN_POINTS_L0)
         return PTCAL_ERR_NO_TEXTURE;
 
-    /* start: the caller's guess or identity, carried to the top level */
-    ptcal_real hp[9];
-    if (o.initial)
-        for (int i = 0; i < 9; i++)
-            hp[i] = o.initial[i] / o.initial[8];
-    else
-        ptcal_mat3_identity(hp);
-    if (!ptcal__finite9(hp))
-        return PTCAL_ERR_ARG;
-    for (int l = 1; l < nl; l++)
-        level_down(hp, 0);
-
-    gn_state st;
-    st.gain = 1;
-    st.bias = 0;
-    int total_it = 0, started = 0, n = 0, inside = 0;
-    ptcal_real m[100], rhs[10], cost = 0, wsum = 0, scale = 1;
+    /* the direct path; on failure, features for a start, then direct again */
+    direct_out d;
+    int path = 0, f_in = 0, f_match = 0;
+    ptcal_real agree = -1;
+    int st0 = direct_align(lv, nl, &o, o.initial, o.search, pts, maxp, &d);
+    const int lf = (nl >= 2 && lv[1].w >= 160) ? 1 : 0; /* level the features work on */
+    if ((st0 == PTCAL_ERR_NO_CONVERGENCE || st0 == PTCAL_ERR_NO_OVERLAP) && o.fallback) {
+        ptcal_real hf[9];
+        if (ptcal__feature_h(lv[lf].a, lv[lf].sa, lv[lf].b, lv[lf].sb, lv[lf].w, lv[lf].h, pts, hf, &f_in,
+                             &f_match) == PTCAL_OK) {
+            for (int l = lf; l > 0; l--)
+                level_down(hf, 1);
+            path = 1;
+            st0 = direct_align(lv, nl, &o, hf, 2, pts, maxp, &d);
+        }
+    } else if (st0 == PTCAL_OK && o.cross_check) {
+        ptcal_real hf[9];
+        /* the feature H must not disturb the direct result's points: the
+         * feature work area follows them */
+        if (ptcal__feature_h(lv[lf].a, lv[lf].sa, lv[lf].b, lv[lf].sb, lv[lf].w, lv[lf].h,
+                             pts + (size_t)maxp * PT_STRIDE, hf, &f_in, &f_match) == PTCAL_OK) {
+            for (int l = lf; l > 0; l--)
+                level_down(hf, 1);
+            agree = 0;
+            for (int k = 0; k < 4; k++) {
+                ptcal_real x = (k & 1) ? (ptcal_real)(lv[0].w - 1) : 0, y = (k & 2) ? (ptcal_real)(lv[0].h - 1) : 0;
+                ptcal_real z1 = d.hp[6] * x + d.hp[7] * y + d.hp[8], z2 = hf[6] * x + hf[7] * y + hf[8];
+                agree += RHYPOT((d.hp[0] * x + d.hp[1] * y + d.hp[2]) / z1 - (hf[0] * x + hf[1] * y + hf[2]) / z2,
+                                (d.hp[3] * x + d.hp[4] * y + d.hp[5]) / z1 - (hf[3] * x + hf[4] * y + hf[5]) / z2);
+            }
+            agree *= R_(0.25);
+            if (!ptcal_isfinite_r(agree))
+                agree = R_(1e9);
+        }
+    }
+    if (st0 != PTCAL_OK)
+        return st0;
+    const gn_state st = d.st;
+    const int n = d.n, inside = d.inside, total_it = d.total_it;
+    ptcal_real *m = d.m, cost = d.cost, wsum = d.wsum, scale = d.scale;
     const int np = o.photometric ? 10 : 8;
-    for (int l = nl - 1; l >= 0; l--) {
-        if (l < nl - 1)
-            level_down(hp, 1);
-        const level *cur = &lv[l];
-        /* the finest level gets the full budget, each coarser one half */
-        const int budget = (maxp >> l) > 4 * MIN_POINTS_TOP ? (maxp >> l) : 4 * MIN_POINTS_TOP;
-        n = select_points(cur, budget < maxp ? budget : maxp, pts);
-        if (n < (l == 0 ? MIN_POINTS_L0 : MIN_POINTS_TOP)) {
-            if (l == 0)
-                return PTCAL_ERR_NO_TEXTURE;
-            continue; /* too little texture this coarse: start finer */
-        }
-        to_normalised(cur, hp, st.hn);
-        if (!started && o.search > 0)
-            coarse_search(cur, &st, pts, n, o.search);
-        started = 1;
-        /* IRLS Gauss-Newton with a Levenberg-Marquardt safeguard: Huber
-         * weights for the first iterations, then Tukey's biweight */
-        ptcal_real lambda = 0, prev_cost = -1;
-        gn_state prev = st;
-        int converged = 0, tukey = 0;
-        for (int it = 0; it < o.max_iterations; it++) {
-            total_it++;
-            if (it == 3) {
-                tukey = 1;
-                prev_cost = -1; /* a new cost function */
-            }
-            inside = residuals(cur, &st, pts, n);
-            if (inside >= n / 4 && inside >= 16) {
-                scale = robust_scale(pts, n);
-                cost = normal_equations(&st, pts, n, scale, tukey, np, m, rhs, &wsum);
-            }
-            const int worse = inside < n / 4 || inside < 16 || !(wsum > 0) ||
-                              (prev_cost >= 0 && cost / wsum > R_(1.0001) * prev_cost);
-            if (worse) {
-                if (prev_cost < 0 && (inside < n / 4 || inside < 16 || !(wsum > 0)))
-                    return PTCAL_ERR_NO_OVERLAP;
-                if (prev_cost >= 0) {
-                    /* undo the last step and damp */
-                    st = prev;
-                    lambda = lambda > 0 ? lambda * 10 : R_(1e-2);
-                    if (lambda > R_(1e8))
-                        break;
-                    inside = residuals(cur, &st, pts, n);
-                    scale = robust_scale(pts, n);
-                    cost = normal_equations(&st, pts, n, scale, tukey, np, m, rhs, &wsum);
-                }
-            } else {
-                lambda *= R_(0.1);
-                prev_cost = cost / wsum;
-                prev = st;
-            }
-            ptcal_real mm[100], dp[10];
-            for (int i = 0; i < np * np; i++)
-                mm[i] = m[i];
-            for (int i = 0; i < np; i++) {
-                mm[i * np + i] *= R_(1.0) + lambda;
-                dp[i] = rhs[i];
-            }
-            if (!spd_solve(mm, np, dp))
-                return PTCAL_ERR_SINGULAR;
-            ptcal_real move = compose_inverse(cur, st.hn, dp);
-            if (np == 10) {
-                st.gain += dp[8];
-                st.bias += dp[9];
-            }
-            if (!ptcal__finite9(st.hn) || !(move < R_(1e6)))
-                return PTCAL_ERR_NO_CONVERGENCE;
-            if (move < o.tol && it >= 4) {
-                converged = 1;
-                break;
-            }
-        }
-        if (!converged && l == 0) {
-            /* the last step of level 0 must at least be small */
-            st = prev;
-        }
-        to_pixels(cur, st.hn, hp);
-    }
-    if (!started)
-        return PTCAL_ERR_NO_TEXTURE;
-    if (!ptcal__finite9(hp) || !ptcal_isfinite_r(st.gain) || !ptcal_isfinite_r(st.bias))
-        return PTCAL_ERR_NO_CONVERGENCE;
-    /* a gain far from 1 means B is explained by its bias, not by A */
-    if (!(st.gain > R_(0.25) && st.gain < R_(4.0)))
-        return PTCAL_ERR_NO_CONVERGENCE;
-
-    /* final residuals and normal equations under the result, level 0 */
-    inside = residuals(&lv[0], &st, pts, n);
-    if (inside < n / 4 || inside < 16)
-        return PTCAL_ERR_NO_OVERLAP;
-    scale = robust_scale(pts, n);
-    cost = normal_equations(&st, pts, n, scale, 1, np, m, rhs, &wsum);
-    {
-        /* converged means the next Gauss-Newton step is negligible */
-        ptcal_real mm[100], dp[10];
-        for (int i = 0; i < np * np; i++)
-            mm[i] = m[i];
-        for (int i = 0; i < np; i++)
-            dp[i] = rhs[i];
-        if (!spd_solve(mm, np, dp))
-            return PTCAL_ERR_SINGULAR;
-        gn_state t = st;
-        if (!(compose_inverse(&lv[0], t.hn, dp) <= R_(20.0) * o.tol + R_(0.01)))
-            return PTCAL_ERR_NO_CONVERGENCE;
-    }
+    const ptcal_real *hp = d.hp;
     if (q) {
         ptcal_align_quality qq;
         int inl = 0;
@@ -624,6 +691,10 @@ int ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal_align_op
         qq.levels = nl;
         qq.gain = st.gain;
         qq.bias = st.bias;
+        qq.path = path;
+        qq.feature_inliers = f_in;
+        qq.feature_matches = f_match;
+        qq.feature_agreement = agree;
         /* covariance: sigma^2 M^-1, sigma^2 = cost / (wsum - np) */
         ptcal_real s2 = wsum > (ptcal_real)np ? cost / (wsum - (ptcal_real)np) : 0;
         ptcal_real mm[100];

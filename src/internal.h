@@ -17,6 +17,7 @@
 #define RHYPOT hypotf
 #define RACOS acosf
 #define RTINY 1e-30f
+#define RLOG1P log1pf
 #else
 #define R_(x) (x)
 #define RSQRT sqrt
@@ -28,6 +29,7 @@
 #define RHYPOT hypot
 #define RACOS acos
 #define RTINY 1e-290
+#define RLOG1P log1p
 #endif
 
 #define RPI R_(3.14159265358979323846)
@@ -47,6 +49,16 @@ static inline int ptcal_isfinite_r(ptcal_real x)
 }
 
 static inline ptcal_real ptcal_sq(ptcal_real x) { return x * x; }
+
+/* Feature path (features.c): up to FEAT_MAX corners per image. */
+#define FEAT_MAX 512
+size_t ptcal__feature_bytes(void);
+/* H (x_b ~ H x_a, the given images' pixels) from features; *n_inliers and
+ * *n_matches report the support.  work: ptcal__feature_bytes(), 8-aligned.
+ * PTCAL_ERR_NO_TEXTURE (too few corners), PTCAL_ERR_NO_CONVERGENCE (too
+ * few matches or inliers). */
+int ptcal__feature_h(const unsigned char *a, int sa, const unsigned char *b, int sb, int w, int h, void *work,
+                     ptcal_real hout[9], int *n_inliers, int *n_matches);
 
 /* Product of the row norms: the largest |det| a matrix with these rows can
  * have (Hadamard), the scale a determinant is judged against. */

@@ -8,7 +8,7 @@
  */
 #include "internal.h"
 
-#define NMAX 6
+#define NMAX 9
 
 /* Cholesky of m + shift I into lower-triangular l (its diagonal holds the
  * pivots' reciprocals); 0 on a non-positive pivot. */

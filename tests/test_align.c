@@ -116,6 +116,41 @@ static void test_initial_guess_large_motion(void **state)
     assert_true(e < 0.1);
 }
 
+/* 20 deg without a guess: beyond the coarse search, recovered by the
+ * feature path; and the feature cross-check of a direct result. */
+static void test_feature_fallback(void **state)
+{
+    (void)state;
+    int st;
+    ptcal_align_quality q;
+    double e = align_pair(20, 1, 0, 1.0, 0, &st, &q, NULL);
+    print_message("pan 20 deg, no guess: corner error %.4f px, path %d, %d matches, %d inliers\n", e, q.path,
+                  q.feature_matches, q.feature_inliers);
+    assert_int_equal(st, PTCAL_OK);
+    assert_int_equal(q.path, 1);
+    assert_true(q.feature_inliers >= 12 && q.feature_inliers <= q.feature_matches);
+    assert_true(e < 0.05);
+    /* without the fallback the same pair is a reported failure, not a wrong H */
+    double h[9], hinv[9];
+    rotation_h(0.03, 1, 0.02, 20, h, hinv);
+    ptcal_image a = {W, HH, W, img_a}, b = {W, HH, W, img_b};
+    ptcal_align_options o;
+    ptcal_align_options_default(&o);
+    o.fallback = 0;
+    ptcal_real he[9];
+    assert_true(ptcal_align(&a, &b, &o, work, sizeof work, he, NULL) != PTCAL_OK);
+    /* cross-check on a 5 deg pair: the feature H agrees to within a pixel */
+    e = align_pair(5, 1, 0, 1.0, 0, &st, &q, NULL);
+    assert_int_equal(st, PTCAL_OK);
+    assert_true(q.feature_agreement == -1);
+    ptcal_align_options_default(&o);
+    o.cross_check = 1;
+    assert_int_equal(ptcal_align(&a, &b, &o, work, sizeof work, he, &q), PTCAL_OK);
+    print_message("cross-check at 5 deg: feature H within %.3f px of the direct one\n", (double)q.feature_agreement);
+    assert_int_equal(q.path, 0);
+    assert_true(q.feature_agreement >= 0 && q.feature_agreement < 1.0);
+}
+
 static void test_errors(void **state)
 {
     (void)state;
@@ -139,7 +174,16 @@ static void test_errors(void **state)
     ptcal_align_options o;
     ptcal_align_options_default(&o);
     o.initial = far;
+    o.fallback = 0;
     assert_int_equal(ptcal_align(&a, &b, &o, work, sizeof work, h, NULL), PTCAL_ERR_NO_OVERLAP);
+    /* ... which the feature fallback recovers from (the frames do overlap) */
+    o.fallback = 1;
+    ptcal_align_quality fq;
+    assert_int_equal(ptcal_align(&a, &b, &o, work, sizeof work, h, &fq), PTCAL_OK);
+    assert_int_equal(fq.path, 1);
+    assert_true(ti_corner_error(ID, h, W, HH) < 0.05);
+    o.fallback = 0;
+    memcpy(h, keep, sizeof h);
     /* workspace one byte short, and the exact size */
     size_t need = ptcal_align_workspace_size(W, HH, 0);
     assert_true(need > 0 && need <= sizeof work);
@@ -202,7 +246,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_pans),      cmocka_unit_test(test_gain_change),
         cmocka_unit_test(test_occluder),  cmocka_unit_test(test_initial_guess_large_motion),
-        cmocka_unit_test(test_errors),    cmocka_unit_test(test_qqvga),
+        cmocka_unit_test(test_feature_fallback), cmocka_unit_test(test_errors), cmocka_unit_test(test_qqvga),
     };
     return cmocka_run_group_tests_name(IS_FLOAT ? "align (float)" : "align (double)", tests, NULL, NULL);
 }

@@ -226,7 +226,7 @@ static void test_lsq(void **state)
         assert_int_equal(ptcal_psd_null(z, 3, x, &gap), PTCAL_ERR_DEGENERATE);
         m[4] = (ptcal_real)NAN;
         assert_int_equal(ptcal_psd_null(m, 3, x, &gap), PTCAL_ERR_NONFINITE);
-        assert_int_equal(ptcal_psd_null(m, 7, x, &gap), PTCAL_ERR_ARG);
+        assert_int_equal(ptcal_psd_null(m, 10, x, &gap), PTCAL_ERR_ARG);
     }
     /* bad arguments */
     assert_int_equal(ptcal_lsq_init(&ls, 0), PTCAL_ERR_ARG);

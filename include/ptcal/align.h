@@ -14,6 +14,10 @@
  * Memory: everything lives in a caller workspace whose size
  * ptcal_align_workspace_size() (or, for a static buffer,
  * PTCAL_ALIGN_WORKSPACE_SIZE) gives; nothing is allocated, nothing global.
+ *
+ * For large motion without a guess, a feature path (grid-spread corners,
+ * 256-bit BRIEF descriptors, mutual matching, RANSAC, normalised DLT) gives
+ * the direct path its start; it can also cross-check a direct result.
  */
 #ifndef PTCAL_ALIGN_H
 #define PTCAL_ALIGN_H
@@ -55,6 +59,13 @@ typedef struct ptcal_align_options {
     int max_points;
     /* Estimate gain and bias (default 1). */
     int photometric;
+    /* When the direct path fails (no convergence, no overlap: large motion
+     * without a guess), start it again from a feature-based H (corners,
+     * binary descriptors, RANSAC, DLT).  Default 1. */
+    int fallback;
+    /* Also compute the feature-based H after a direct success and report
+     * their disagreement (quality.feature_agreement).  Default 0. */
+    int cross_check;
 } ptcal_align_options;
 
 typedef struct ptcal_align_quality {
@@ -65,6 +76,12 @@ typedef struct ptcal_align_quality {
     int iterations;          /* Gauss-Newton iterations, all levels */
     int levels;              /* pyramid levels used */
     ptcal_real gain, bias;   /* B ~ gain * A + bias */
+    int path;                /* 0: direct from the start; 1: features, then direct */
+    int feature_matches;     /* feature path: mutual matches (0 if not run) */
+    int feature_inliers;     /* feature path: RANSAC inliers */
+    /* cross_check: mean corner distance (px) between the feature H and the
+     * result; -1 when not computed. */
+    ptcal_real feature_agreement;
     /* 1-sigma uncertainty (pixels) of the image corners' positions under H,
      * RMS over the four corners, from the Gauss-Newton covariance. */
     ptcal_real corner_sigma;
@@ -85,7 +102,7 @@ size_t ptcal_align_workspace_size(int width, int height, int max_points);
 #define PTCAL_ALIGN_WORKSPACE_SIZE(width, height, max_points)                                   \
     (2u * ((size_t)(width) * (size_t)(height) / 3u + 2u * (size_t)(width) + 2u * (size_t)(height) + \
            16u * PTCAL_ALIGN_MAX_LEVELS) +                                                       \
-     (size_t)(max_points) * 12u * sizeof(float) + 64u)
+     (size_t)(max_points) * 12u * sizeof(float) + 48u * 1024u + 64u)
 
 /*
  * Estimate h (row-major 3x3, h[8] = 1) with x_B ~ h x_A.  opt may be NULL

@@ -128,7 +128,7 @@ int ptcal_lsq_solve(const ptcal_lsq *ls, unsigned bounded, const ptcal_real *low
 
 /*
  * Homogeneous problem: the unit x minimising ||A x|| for a symmetric positive
- * semi-definite normal matrix m = A^T A (n x n, n <= PTCAL_LSQ_MAX, row-major,
+ * semi-definite normal matrix m = A^T A (n x n, n <= 9, row-major,
  * both triangles), by inverse iteration on a Cholesky factor.  gap (may be
  * NULL) receives an estimate of m's second-smallest eigenvalue divided by its
  * trace: near 0 when the null space is not one-dimensional.
