@@ -212,7 +212,7 @@ int main(int argc, char **argv)
                 W, H, argv[1], trials);
     std::printf("ptcal workspace: %zu bytes (%.2f x w*h); corner error and p90 over the pairs that succeeded\n\n",
                 work.size(), (double)work.size() / (W * H));
-    std::printf("| pan | method | median corner err px | p90 | median time | reported failures | wrong (err > 1 px) |\n"
+    std::printf("| pan | method | median corner err px | p90 | median time | reported failures | returned, but err > 1 px |\n"
                 "|---|---|---|---|---|---|---|\n");
     std::mt19937 rng(5);
     for (double deg : {2.0, 5.0, 10.0, 20.0}) {
