@@ -137,7 +137,7 @@ cross: $(XB)/libptcal.a
 
 # The float core on an emulated Cortex-M4F (qemu mps2-an386, semihosting).
 MCU_ELF := build/mcu/ptcal_mcu.elf
-$(MCU_ELF): tests/mcu/mcu_main.c tests/mcu/startup.c tests/mcu/mps2.ld build/cross-float/libptcal.a
+$(MCU_ELF): tests/mcu/mcu_main.c tests/mcu/startup.c tests/mcu/mps2.ld tests/testimg.h build/cross-float/libptcal.a
 	@mkdir -p build/mcu
 	$(CROSS_COMPILE)gcc $(MCU_FLAGS) -DPTCAL_REAL_FLOAT=1 -std=c99 $(WARN) -Iinclude --specs=rdimon.specs \
 	    -T tests/mcu/mps2.ld -o $@ tests/mcu/startup.c tests/mcu/mcu_main.c build/cross-float/libptcal.a -lm

@@ -99,6 +99,16 @@ static void test_file_round_trip(void **state)
         for (int x = 0; x < 3; x++)
             assert_int_equal(img.gray8[y * 3 + x], g[y * 4 + x]);
     pgm_free(&img);
+    /* 16-bit: 0, 2048, 4095 of maxval 4095 read back as 0, 128, 255 */
+    const unsigned short g16[3] = {0, 2048, 4095};
+    assert_int_equal(pgm_write16(path, g16, 3, 1, 3, 4095), 0);
+    assert_int_equal(pgm_read(path, &img, err, sizeof err), 0);
+    assert_int_equal(img.maxval, 4095);
+    assert_int_equal(img.gray8[0], 0);
+    assert_int_equal(img.gray8[1], 128);
+    assert_int_equal(img.gray8[2], 255);
+    pgm_free(&img);
+    assert_int_equal(pgm_write16(path, g16, 3, 1, 3, 0), -1);
     unlink(path);
     assert_int_equal(pgm_read("/nonexistent/x.pgm", &img, err, sizeof err), -1);
     assert_non_null(strstr(err, "cannot open"));

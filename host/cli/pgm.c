@@ -153,6 +153,26 @@ int pgm_write(const char *path, const unsigned char *gray, int width, int height
     return ok ? 0 : -1;
 }
 
+int pgm_write16(const char *path, const unsigned short *gray, int width, int height, int stride, int maxval)
+{
+    if (maxval < 1 || maxval > 65535)
+        return -1;
+    FILE *f = fopen(path, "wb");
+    if (!f)
+        return -1;
+    int ok = fprintf(f, "P5\n%d %d\n%d\n", width, height, maxval) > 0;
+    for (int y = 0; y < height && ok; y++)
+        for (int x = 0; x < width && ok; x++) {
+            unsigned v = gray[(size_t)y * (size_t)stride + x];
+            if (v > (unsigned)maxval)
+                v = (unsigned)maxval;
+            ok = fputc((int)(v >> 8), f) != EOF && fputc((int)(v & 0xff), f) != EOF;
+        }
+    if (fclose(f) != 0)
+        ok = 0;
+    return ok ? 0 : -1;
+}
+
 void pgm_free(pgm_image *img)
 {
     if (img) {

@@ -18,6 +18,9 @@ int pgm_read(const char *path, pgm_image *img, char *err, size_t errlen);
 int pgm_parse(const unsigned char *buf, size_t len, pgm_image *img, char *err, size_t errlen);
 /* Write 8-bit P5; returns 0 or -1 (errno set). */
 int pgm_write(const char *path, const unsigned char *gray, int width, int height, int stride);
+/* Write 16-bit P5 (big-endian samples, maxval 1..65535); stride in
+ * samples.  Returns 0 or -1. */
+int pgm_write16(const char *path, const unsigned short *gray, int width, int height, int stride, int maxval);
 void pgm_free(pgm_image *img);
 
 #endif

@@ -5,6 +5,7 @@
 #include <stdlib.h>
 
 #include "ptcal/ptcal.h"
+#include "../testimg.h"
 
 static int failures, checks;
 
@@ -103,6 +104,42 @@ int main(void)
     expect(ptcal_calibrate((const ptcal_real(*)[9])bad, 2, NULL, &res) == PTCAL_ERR_STATIONARY, "stationary");
     bad[1][4] = NAN;
     expect(ptcal_calibrate((const ptcal_real(*)[9])bad, 2, NULL, &res) == PTCAL_ERR_NONFINITE, "non-finite");
+    /* the aligner at 160 x 120 with a static workspace (Cortex-M7-sized) */
+    {
+        static unsigned char a8[160 * 120], b8[160 * 120];
+        static unsigned char w8[PTCAL_ALIGN_WORKSPACE_SIZE(160, 120, 1000)] __attribute__((aligned(8)));
+        const double k[5] = {150, 150, 0, 79.5, 59.5};
+        double rr[9], rt[9];
+        rot(0.02, 1, 0.03, 4.0, rr);
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++)
+                rt[3 * i + j] = rr[3 * j + i];
+        ptcal_real hf[9], hi[9];
+        homog(k, rr, hf); /* x_b ~ K R K^-1 x_a */
+        homog(k, rt, hi);
+        double s2[9] = {2, 0, 0, 0, 2, 0, 0, 0, 1}, hs[9], hinv[9];
+        for (int i = 0; i < 9; i++)
+            hinv[i] = hi[i];
+        for (int r = 0; r < 3; r++)
+            for (int c = 0; c < 3; c++)
+                hs[3 * r + c] = s2[3 * r] * hinv[c] + s2[3 * r + 1] * hinv[3 + c] + s2[3 * r + 2] * hinv[6 + c];
+        ti_render(a8, 160, 120, 160, s2, 1, 0, 0.5, 3, 7);
+        ti_render(b8, 160, 120, 160, hs, 1, 0, 0.5, 4, 7);
+        ptcal_image ia = {160, 120, 160, a8}, ib = {160, 120, 160, b8};
+        ptcal_align_options o;
+        ptcal_align_options_default(&o);
+        o.max_points = 1000;
+        ptcal_real he[9];
+        ptcal_align_quality q;
+        int st = ptcal_align(&ia, &ib, &o, w8, sizeof w8, he, &q);
+        double ht[9];
+        for (int i = 0; i < 9; i++)
+            ht[i] = hf[i];
+        double e = st == PTCAL_OK ? ti_corner_error(ht, he, 160, 120) : 1e9;
+        printf("mcu align 160x120: status %d, corner error %.4f px, %d iterations, workspace %u bytes\n", st, e,
+               q.iterations, (unsigned)sizeof w8);
+        expect(st == PTCAL_OK && e < 0.05, "align 160x120");
+    }
     printf("mcu: %d passed, %d failed\n", checks - failures, failures);
     return failures ? 1 : 0;
 }
