@@ -36,7 +36,7 @@ CLI_SRC  := $(wildcard host/cli/*.c)
 CLI_OBJ  := $(patsubst host/cli/%.c,$(B)/cli/%.o,$(CLI_SRC))
 HDRS     := $(wildcard include/ptcal/*.h) src/internal.h
 
-TESTS    := test_linalg test_calib test_align
+TESTS    := test_linalg test_calib test_align test_rig
 TEST_BIN := $(addprefix $(B)/tests/,$(TESTS))
 PY       := /usr/bin/python3
 
@@ -71,7 +71,7 @@ $(B)/cli/%.o: host/cli/%.c $(HDRS) $(wildcard host/cli/*.h)
 $(B)/ptcal: $(CLI_OBJ) $(B)/libptcal.a
 	$(CC) $(SAN) -o $@ $(CLI_OBJ) $(B)/libptcal.a $(LDLIBS)
 
-$(B)/tests/%: tests/%.c tests/testutil.h tests/testimg.h $(B)/libptcal.a
+$(B)/tests/%: tests/%.c tests/testutil.h tests/testimg.h tests/simrig.h $(B)/libptcal.a
 	@mkdir -p $(dir $@)
 	$(CC) $(HOST_CFLAGS) -Itests -o $@ $< $(B)/libptcal.a -lcmocka $(LDLIBS)
 
@@ -127,13 +127,16 @@ $(XB)/libptcal.a: $(XOBJ)
 XLIMITS := $(if $(filter float,$(REAL)),--limit 2048,)
 XTEXT   := $(if $(filter float,$(REAL)),16384,0)
 XALIGN  := $(XB)/align.o $(XB)/features.o
-XCALIB  := $(filter-out $(XALIGN),$(XOBJ))
+XRIG    := $(XB)/rig.o
+XCALIB  := $(filter-out $(XALIGN) $(XRIG),$(XOBJ))
 cross: $(XB)/libptcal.a
 	@$(CROSS_COMPILE)size -t $(XCALIB) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): calibration core .text %d bytes (%.1f KiB), .data %d, .bss %d\n", $$1, $$1/1024, $$2, $$3; \
 	    if ($(XTEXT) > 0 && $$1 > $(XTEXT)) { print "cross: calibration .text exceeds $(XTEXT) bytes"; exit 1 } }'
 	@$(CROSS_COMPILE)size -t $(XALIGN) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): image aligner .text %d bytes (%.1f KiB)\n", $$1, $$1/1024}'
+	@$(CROSS_COMPILE)size $(XRIG) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): startup routine .text %d bytes (%.1f KiB)\n", $$1, $$1/1024}'
 	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_calibrate --label "$(REAL)" $(XLIMITS)
 	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_align --label "$(REAL)" | head -1
+	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_rig_calibrate --label "$(REAL)" | head -1
 
 # The float core on an emulated Cortex-M4F (qemu mps2-an386, semihosting).
 MCU_ELF := build/mcu/ptcal_mcu.elf

@@ -20,6 +20,9 @@ const char *ptcal_strerror(int status)
     case PTCAL_ERR_NO_OVERLAP: return "the frames do not overlap";
     case PTCAL_ERR_SIZE: return "image sizes differ";
     case PTCAL_ERR_WORKSPACE: return "workspace too small";
+    case PTCAL_ERR_TIMEOUT: return "timed out";
+    case PTCAL_ERR_DEVICE: return "device error";
+    case PTCAL_ERR_NO_DEVICE: return "no such device (unplugged?)";
     default: return "unknown status";
     }
 }

@@ -239,7 +239,7 @@ static void test_lsq(void **state)
 static void test_strerror(void **state)
 {
     (void)state;
-    for (int s = 0; s >= PTCAL_ERR_WORKSPACE; s--) {
+    for (int s = 0; s >= PTCAL_ERR_NO_DEVICE; s--) {
         const char *m = ptcal_strerror(s);
         assert_non_null(m);
         assert_string_not_equal(m, "unknown status");

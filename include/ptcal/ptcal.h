@@ -12,5 +12,6 @@
 #include "ptcal/linalg.h"
 #include "ptcal/calib.h"
 #include "ptcal/align.h"
+#include "ptcal/rig.h"
 
 #endif /* PTCAL_PTCAL_H */

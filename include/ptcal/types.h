@@ -74,7 +74,13 @@ typedef enum ptcal_status {
     /* Image alignment: the two images differ in size. */
     PTCAL_ERR_SIZE = -14,
     /* The caller's workspace is smaller than the size query asked for. */
-    PTCAL_ERR_WORKSPACE = -15
+    PTCAL_ERR_WORKSPACE = -15,
+    /* A device did not answer in time, or the routine's deadline passed. */
+    PTCAL_ERR_TIMEOUT = -16,
+    /* A device reported an I/O error or answered garbage. */
+    PTCAL_ERR_DEVICE = -17,
+    /* The device is not there (unplugged, no such path). */
+    PTCAL_ERR_NO_DEVICE = -18
 } ptcal_status;
 
 /* A short English description of a status ("ok", "invalid argument", ...).

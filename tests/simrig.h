@@ -1,0 +1,176 @@
+/* A simulated pan-tilt rig behind the ptcal ops tables: the virtual servos
+ * drive a virtual camera that renders the procedural texture for the
+ * current pose, with a known K, rig axes a few degrees off the camera axes
+ * and servo gains that are not exactly nominal.  Faults on demand. */
+#ifndef PTCAL_SIMRIG_H
+#define PTCAL_SIMRIG_H
+
+#include <stdlib.h>
+#include <string.h>
+
+#include "testimg.h"
+
+typedef struct simrig {
+    int w, h;
+    double k[5];                    /* fx fy skew cx cy */
+    double pan_axis[3], tilt_axis[3];
+    double pan_gain, tilt_gain;     /* real degrees per commanded degree */
+    double pan_cmd, tilt_cmd;
+    double noise;
+    unsigned seed;
+    unsigned char *frame;
+    int started, stopped, locked, grabs;
+    /* faults */
+    int grab_fail_at;               /* grab number that fails (0 = never) */
+    int grab_fail_status;
+    int wait_fail;                  /* axis wait returns PTCAL_ERR_TIMEOUT */
+    long clock_ms, ms_per_sleep;
+} simrig;
+
+static inline void sim_rot(const double axis[3], double deg, double r[9])
+{
+    double n = sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]);
+    double x = axis[0] / n, y = axis[1] / n, z = axis[2] / n, t = deg * M_PI / 180, c = cos(t), s = sin(t), v = 1 - c;
+    double m[9] = {v * x * x + c,     v * x * y - s * z, v * x * z + s * y, v * x * y + s * z, v * y * y + c,
+                   v * y * z - s * x, v * x * z - s * y, v * y * z + s * x, v * z * z + c};
+    memcpy(r, m, sizeof m);
+}
+
+static inline void sim_mul(const double a[9], const double b[9], double o[9])
+{
+    double t[9];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            t[3 * i + j] = a[3 * i] * b[j] + a[3 * i + 1] * b[3 + j] + a[3 * i + 2] * b[6 + j];
+    memcpy(o, t, sizeof t);
+}
+
+static int sim_start(void *ctx, int *w, int *h)
+{
+    simrig *s = ctx;
+    s->started = 1;
+    s->frame = malloc((size_t)s->w * s->h);
+    *w = s->w;
+    *h = s->h;
+    return s->frame ? PTCAL_OK : PTCAL_ERR_DEVICE;
+}
+
+static int sim_lock(void *ctx)
+{
+    ((simrig *)ctx)->locked = 1;
+    return PTCAL_OK;
+}
+
+static int sim_grab(void *ctx, ptcal_image *f, int timeout_ms)
+{
+    (void)timeout_ms;
+    simrig *s = ctx;
+    s->grabs++;
+    if (s->grab_fail_at && s->grabs >= s->grab_fail_at)
+        return s->grab_fail_status;
+    /* camera rotation R = Rot(pan_axis, g_p pan) Rot(tilt_axis, g_t tilt);
+     * a pixel x sees reference pixel K R K^-1 x; the texture at 2x density */
+    double rp[9], rt[9], r[9], t[9], hinv[9];
+    sim_rot(s->pan_axis, s->pan_gain * s->pan_cmd, rp);
+    sim_rot(s->tilt_axis, s->tilt_gain * s->tilt_cmd, rt);
+    sim_mul(rp, rt, r);
+    const double fx = s->k[0], fy = s->k[1], sk = s->k[2], cx = s->k[3], cy = s->k[4];
+    const double km[9] = {fx, sk, cx, 0, fy, cy, 0, 0, 1};
+    const double ki[9] = {1 / fx, -sk / (fx * fy), (sk * cy - cx * fy) / (fx * fy), 0, 1 / fy, -cy / fy, 0, 0, 1};
+    const double s2[9] = {2, 0, 0, 0, 2, 0, 0, 0, 1};
+    sim_mul(km, r, t);
+    sim_mul(t, ki, t);
+    sim_mul(s2, t, hinv);
+    ti_render(s->frame, s->w, s->h, s->w, hinv, 1, 0, s->noise, s->seed + (unsigned)s->grabs * 7919u, 7);
+    f->width = s->w;
+    f->height = s->h;
+    f->stride = s->w;
+    f->data = s->frame;
+    return PTCAL_OK;
+}
+
+static int sim_stop(void *ctx)
+{
+    simrig *s = ctx;
+    s->stopped++;
+    free(s->frame);
+    s->frame = NULL;
+    return PTCAL_OK;
+}
+
+static int sim_pan_move(void *ctx, ptcal_real deg)
+{
+    ((simrig *)ctx)->pan_cmd = deg;
+    return PTCAL_OK;
+}
+
+static int sim_tilt_move(void *ctx, ptcal_real deg)
+{
+    ((simrig *)ctx)->tilt_cmd = deg;
+    return PTCAL_OK;
+}
+
+static int sim_wait(void *ctx, int timeout_ms)
+{
+    (void)timeout_ms;
+    return ((simrig *)ctx)->wait_fail ? PTCAL_ERR_TIMEOUT : PTCAL_OK;
+}
+
+static int sim_pan_home(void *ctx)
+{
+    ((simrig *)ctx)->pan_cmd = 0;
+    return PTCAL_OK;
+}
+
+static int sim_tilt_home(void *ctx)
+{
+    ((simrig *)ctx)->tilt_cmd = 0;
+    return PTCAL_OK;
+}
+
+static long sim_now(void *ctx) { return ((simrig *)ctx)->clock_ms; }
+
+static void sim_sleep(void *ctx, int ms)
+{
+    simrig *s = ctx;
+    s->clock_ms += ms + s->ms_per_sleep;
+}
+
+static inline void simrig_default(simrig *s)
+{
+    memset(s, 0, sizeof *s);
+    s->w = 320;
+    s->h = 240;
+    const double k[5] = {300, 305, 0.3, 165, 118};
+    memcpy(s->k, k, sizeof k);
+    const double pa[3] = {0.03, 1, -0.02}, ta[3] = {1, 0.02, 0.035};
+    memcpy(s->pan_axis, pa, sizeof pa);
+    memcpy(s->tilt_axis, ta, sizeof ta);
+    s->pan_gain = 1.07;
+    s->tilt_gain = 0.95;
+    s->noise = 1.0;
+    s->seed = 17;
+}
+
+static inline void simrig_ops(simrig *s, ptcal_camera_ops *cam, ptcal_axis_ops *pan, ptcal_axis_ops *tilt,
+                              ptcal_clock_ops *clock)
+{
+    cam->ctx = s;
+    cam->start = sim_start;
+    cam->lock_exposure = sim_lock;
+    cam->grab = sim_grab;
+    cam->stop = sim_stop;
+    pan->ctx = s;
+    pan->home = sim_pan_home;
+    pan->move = sim_pan_move;
+    pan->wait = sim_wait;
+    tilt->ctx = s;
+    tilt->home = sim_tilt_home;
+    tilt->move = sim_tilt_move;
+    tilt->wait = sim_wait;
+    clock->ctx = s;
+    clock->now_ms = sim_now;
+    clock->sleep_ms = sim_sleep;
+}
+
+#endif

@@ -1,0 +1,140 @@
+/* The startup routine against a simulated rig: it recovers the rig's K,
+ * servo gains and axes; faults give their statuses and leave the result
+ * untouched with the camera stopped. */
+#include "testutil.h"
+#include "simrig.h"
+
+static unsigned char work[8u << 20] __attribute__((aligned(8)));
+
+static int last_step, last_total, calls;
+static void progress(void *user, int step, int total, const char *what)
+{
+    (void)user;
+    assert_non_null(what);
+    assert_true(step == last_step + 1 && step <= total);
+    last_step = step;
+    last_total = total;
+    calls++;
+}
+
+static int run(simrig *s, const ptcal_rig_plan *plan, ptcal_rig_result *res, size_t wsize)
+{
+    ptcal_camera_ops cam;
+    ptcal_axis_ops pan, tilt;
+    ptcal_clock_ops clock;
+    simrig_ops(s, &cam, &pan, &tilt, &clock);
+    last_step = calls = 0;
+    return ptcal_rig_calibrate(&cam, &pan, &tilt, &clock, plan, progress, NULL, work, wsize, res);
+}
+
+static double angle_between(const double a[3], const ptcal_real b[3])
+{
+    double na = sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+    double d = (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) / na;
+    return acos(d > 1 ? 1 : d) * 180 / M_PI;
+}
+
+static void test_recovers_rig(void **state)
+{
+    (void)state;
+    simrig s;
+    simrig_default(&s);
+    ptcal_rig_result r;
+    int st = run(&s, NULL, &r, sizeof work);
+    if (st != PTCAL_OK)
+        fail_msg("status %d (%s)", st, ptcal_strerror(st));
+    print_message("K %.2f %.2f %.3f %.2f %.2f; gains %.4f %.4f; pass %d gate %u\n", (double)r.calib.fx,
+                  (double)r.calib.fy, (double)r.calib.skew, (double)r.calib.cx, (double)r.calib.cy,
+                  (double)r.pan_gain, (double)r.tilt_gain, r.pass, r.gate);
+    assert_true(r.pass && r.gate == 0);
+    assert_true(fabs(r.calib.fx - 300) < 1.5 && fabs(r.calib.fy - 305) < 1.5);
+    assert_true(fabs(r.calib.cx - 165) < 1.0 && fabs(r.calib.cy - 118) < 1.0);
+    assert_true(fabs(r.pan_gain - 1.07) < 0.01 && fabs(r.tilt_gain - 0.95) < 0.01);
+    assert_true(angle_between(s.pan_axis, r.pan_axis) < 0.3);
+    assert_true(angle_between(s.tilt_axis, r.tilt_axis) < 0.3);
+    assert_int_equal(r.n, 4);
+    for (int i = 0; i < r.n; i++) {
+        double g = r.commanded_deg[i] == 0 ? 0 : r.measured_deg[i] / r.commanded_deg[i];
+        assert_true(g > 0.9 && g < 1.1);
+    }
+    assert_true(s.locked && s.stopped == 1);
+    assert_true(s.pan_cmd == 0 && s.tilt_cmd == 0); /* left at home */
+    assert_int_equal(last_step, last_total);
+}
+
+static int untouched(const ptcal_rig_result *r)
+{
+    const unsigned char *p = (const unsigned char *)r;
+    for (size_t i = 0; i < sizeof *r; i++)
+        if (p[i] != 0x5A)
+            return 0;
+    return 1;
+}
+
+static void expect_fault(simrig *s, const ptcal_rig_plan *plan, size_t wsize, int want)
+{
+    ptcal_rig_result r;
+    memset(&r, 0x5A, sizeof r);
+    int st = run(s, plan, &r, wsize);
+    if (st != want)
+        fail_msg("expected %d (%s), got %d (%s)", want, ptcal_strerror(want), st, ptcal_strerror(st));
+    assert_true(untouched(&r));
+    assert_int_equal(s->stopped, 1); /* the camera is stopped on every failure */
+}
+
+static void test_faults(void **state)
+{
+    (void)state;
+    simrig s;
+    /* camera unplugged mid-run */
+    simrig_default(&s);
+    s.grab_fail_at = 5;
+    s.grab_fail_status = PTCAL_ERR_NO_DEVICE;
+    expect_fault(&s, NULL, sizeof work, PTCAL_ERR_NO_DEVICE);
+    /* a servo that never settles */
+    simrig_default(&s);
+    s.wait_fail = 1;
+    expect_fault(&s, NULL, sizeof work, PTCAL_ERR_TIMEOUT);
+    /* the overall deadline */
+    simrig_default(&s);
+    s.ms_per_sleep = 20000;
+    expect_fault(&s, NULL, sizeof work, PTCAL_ERR_TIMEOUT);
+    /* too small a workspace */
+    simrig_default(&s);
+    expect_fault(&s, NULL, ptcal_rig_workspace_size(320, 240) - 1, PTCAL_ERR_WORKSPACE);
+    /* a bad plan */
+    simrig_default(&s);
+    ptcal_rig_plan p;
+    ptcal_rig_plan_default(&p);
+    p.frames_per_pose = 0;
+    ptcal_rig_result r;
+    memset(&r, 0x5A, sizeof r);
+    assert_int_equal(run(&s, &p, &r, sizeof work), PTCAL_ERR_ARG);
+    assert_true(untouched(&r) && !s.started);
+}
+
+static void test_gate(void **state)
+{
+    (void)state;
+    /* a servo that turns half as far as commanded fails the gate, but the
+     * run itself succeeds and reports it */
+    simrig s;
+    simrig_default(&s);
+    s.pan_gain = 0.5;
+    ptcal_rig_result r;
+    assert_int_equal(run(&s, NULL, &r, sizeof work), PTCAL_OK);
+    print_message("servo at half gain: pan gain %.3f, pass %d, gate %u\n", (double)r.pan_gain, r.pass, r.gate);
+    assert_false(r.pass);
+    assert_true(r.gate & PTCAL_GATE_SERVO);
+    assert_true(fabs(r.pan_gain - 0.5) < 0.01);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_recovers_rig),
+        cmocka_unit_test(test_faults),
+        cmocka_unit_test(test_gate),
+    };
+    return cmocka_run_group_tests_name(IS_FLOAT ? "rig (float)" : "rig (double)", tests, NULL, NULL);
+}
