@@ -64,25 +64,25 @@ $(B)/libptcal.so.$(VERSION): $(CORE_OBJ)
 	ln -sf libptcal.so.$(VERSION) $(B)/libptcal.so.$(SOVER)
 	ln -sf libptcal.so.$(SOVER) $(B)/libptcal.so
 
-$(B)/cli/%.o: host/cli/%.c $(HDRS) $(wildcard host/cli/*.h)
+$(B)/cli/%.o: host/cli/%.c $(HDRS) $(wildcard host/cli/*.h) $(wildcard host/sim/*.h)
 	@mkdir -p $(dir $@)
-	$(CC) $(HOST_CFLAGS) -c $< -o $@
+	$(CC) $(HOST_CFLAGS) -Ihost/sim -c $< -o $@
 
 $(B)/ptcal: $(CLI_OBJ) $(B)/libptcal.a
 	$(CC) $(SAN) -o $@ $(CLI_OBJ) $(B)/libptcal.a $(LDLIBS)
 
-$(B)/tests/%: tests/%.c tests/testutil.h tests/testimg.h tests/simrig.h $(B)/libptcal.a
+$(B)/tests/%: tests/%.c tests/testutil.h host/sim/texture.h host/sim/simrig.h $(B)/libptcal.a
 	@mkdir -p $(dir $@)
-	$(CC) $(HOST_CFLAGS) -Itests -o $@ $< $(B)/libptcal.a -lcmocka $(LDLIBS)
+	$(CC) $(HOST_CFLAGS) -Itests -Ihost/sim -o $@ $< $(B)/libptcal.a -lcmocka $(LDLIBS)
 
 # One configuration's unit tests.
 test-one: $(TEST_BIN)
 	@set -e; for t in $(TEST_BIN); do echo "== $$t"; $$t; done
 
 # CLI tests against one configuration's binary.
-$(B)/tests/mkpair: tests/mkpair.c tests/testimg.h
+$(B)/tests/mkpair: tests/mkpair.c host/sim/texture.h
 	@mkdir -p $(dir $@)
-	$(CC) $(HOST_CFLAGS) -Itests -o $@ $< -lm
+	$(CC) $(HOST_CFLAGS) -Ihost/sim -o $@ $< -lm
 $(B)/tests/test_pgm: tests/test_pgm.c host/cli/pgm.c host/cli/pgm.h
 	@mkdir -p $(dir $@)
 	$(CC) $(HOST_CFLAGS) -Ihost/cli -o $@ tests/test_pgm.c host/cli/pgm.c -lcmocka
@@ -140,7 +140,7 @@ cross: $(XB)/libptcal.a
 
 # The float core on an emulated Cortex-M4F (qemu mps2-an386, semihosting).
 MCU_ELF := build/mcu/ptcal_mcu.elf
-$(MCU_ELF): tests/mcu/mcu_main.c tests/mcu/startup.c tests/mcu/mps2.ld tests/testimg.h build/cross-float/libptcal.a
+$(MCU_ELF): tests/mcu/mcu_main.c tests/mcu/startup.c tests/mcu/mps2.ld host/sim/texture.h build/cross-float/libptcal.a
 	@mkdir -p build/mcu
 	$(CROSS_COMPILE)gcc $(MCU_FLAGS) -DPTCAL_REAL_FLOAT=1 -std=c99 $(WARN) -Iinclude --specs=rdimon.specs \
 	    -T tests/mcu/mps2.ld -o $@ tests/mcu/startup.c tests/mcu/mcu_main.c build/cross-float/libptcal.a -lm

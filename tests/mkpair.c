@@ -6,7 +6,7 @@
 #include <math.h>
 
 #include "ptcal/ptcal.h"
-#include "testimg.h"
+#include "texture.h"
 
 static void mul(const double a[9], const double b[9], double o[9])
 {

@@ -1,7 +1,7 @@
 /* Alignment tests on rendered pairs against the true homography. */
 #include <string.h>
 #include "testutil.h"
-#include "testimg.h"
+#include "texture.h"
 
 #define W 640
 #define HH 480

@@ -313,6 +313,66 @@ def frames_errors():
         fails(["frames", os.path.join(d, "ref.pgm")], "", "expected a sequence directory", 2)
 
 
+def read_opencv_yaml(path):
+    import cv2  # Debian's python3-opencv
+    fs = cv2.FileStorage(path, cv2.FILE_STORAGE_READ)
+    assert fs.isOpened()
+    k = fs.getNode("camera_matrix").mat()
+    d = fs.getNode("distortion_coefficients").mat()
+    w, h = int(fs.getNode("image_width").real()), int(fs.getNode("image_height").real())
+    fs.release()
+    return k, d, w, h
+
+
+@test
+def rig_sim_writes_opencv_and_ros_yaml():
+    with tempfile.TemporaryDirectory() as t:
+        out, ros = os.path.join(t, "calib.yaml"), os.path.join(t, "camera_info.yaml")
+        r = run(["rig", "--camera", "sim", "--pan", "sim", "--tilt", "sim", "--out", out, "--ros", ros,
+                 "--settle", "0", "--quiet"])
+        assert r.returncode == 0, r.stderr
+        j = json.loads(r.stdout)
+        assert j["pass"] is True
+        # the simulated rig's truth: K (300, 305, 0.3, 165, 118), servo gains 1.07 / 0.95
+        assert abs(j["pan_gain"] - 1.07) < 0.01 and abs(j["tilt_gain"] - 0.95) < 0.01
+        k, d, w, h = read_opencv_yaml(out)
+        assert (w, h) == (320, 240) and d.shape == (1, 5) and not d.any()
+        assert abs(k[0][0] - 300) < 1.5 and abs(k[1][1] - 305) < 1.5
+        assert abs(k[0][2] - 165) < 1 and abs(k[1][2] - 118) < 1 and k[2][2] == 1
+        # the file holds what was printed
+        assert abs(k[0][0] - j["fx"]) < 1e-4 and abs(k[1][2] - j["cy"]) < 1e-4
+        import yaml
+        info = yaml.safe_load(open(ros))
+        assert info["image_width"] == 320 and info["distortion_model"] == "plumb_bob"
+        assert abs(info["camera_matrix"]["data"][0] - j["fx"]) < 1e-4
+        assert len(info["projection_matrix"]["data"]) == 12
+        assert not [n for n in os.listdir(t) if ".tmp." in n]
+
+
+@test
+def rig_failures_leave_the_previous_file():
+    with tempfile.TemporaryDirectory() as t:
+        out, ros = os.path.join(t, "calib.yaml"), os.path.join(t, "camera_info.yaml")
+        for p in (out, ros):
+            with open(p, "w") as f:
+                f.write("previous calibration\n")
+        base = ["rig", "--camera", "sim", "--pan", "sim", "--tilt", "sim", "--out", out, "--ros", ros,
+                "--settle", "0", "--quiet"]
+        for extra, needle in ((["--sim-fail", "grab:6"], "no such device"),
+                              (["--sim-fail", "wait"], "timed out"),
+                              (["--sim-gains", "0.5,0.95"], "failed the gate ( servo-gain)"),
+                              (["--deadline", "1", "--settle", "5"], "timed out")):
+            r = run(base + extra)
+            assert r.returncode == 1, (extra, r.returncode, r.stderr)
+            assert needle in r.stderr and "left as it was" in r.stderr, (extra, r.stderr)
+            for p in (out, ros):
+                assert open(p).read() == "previous calibration\n", (extra, p)
+        assert sorted(os.listdir(t)) == ["calib.yaml", "camera_info.yaml"]
+        fails(["rig", "--camera", "v4l2:/dev/video0", "--pan", "sim", "--tilt", "sim", "--out", out], "",
+              "unsupported backend", 2)
+        fails(["rig", "--camera", "sim"], "", "are required", 2)
+
+
 def main():
     passed = failed = 0
     for t in tests:

@@ -4,5 +4,6 @@
 
 int cmd_align(int argc, char **argv);
 int cmd_frames(int argc, char **argv);
+int cmd_rig(int argc, char **argv);
 
 #endif

@@ -1,8 +1,8 @@
 /* Test images: a procedural texture defined on the whole plane (multi-
  * octave value noise), rendered through a known homography, so alignment is
  * checked against the true H. */
-#ifndef PTCAL_TESTIMG_H
-#define PTCAL_TESTIMG_H
+#ifndef PTCAL_SIM_TEXTURE_H
+#define PTCAL_SIM_TEXTURE_H
 
 #include <math.h>
 #include <stdlib.h>

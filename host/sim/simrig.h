@@ -8,7 +8,11 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "testimg.h"
+#include "texture.h"
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
 
 typedef struct simrig {
     int w, h;

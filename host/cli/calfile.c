@@ -1,0 +1,89 @@
+/* Calibration files, written atomically. */
+#include "calfile.h"
+
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+/* Write text to path through a temporary file in the same directory. */
+static int atomic_write(const char *path, const char *text)
+{
+    size_t n = strlen(path);
+    char *tmp = malloc(n + 16);
+    if (!tmp)
+        return -1;
+    snprintf(tmp, n + 16, "%s.tmp.XXXXXX", path);
+    int fd = mkstemp(tmp);
+    if (fd < 0) {
+        free(tmp);
+        return -1;
+    }
+    size_t len = strlen(text), off = 0;
+    int ok = 1;
+    while (ok && off < len) {
+        ssize_t w = write(fd, text + off, len - off);
+        if (w < 0 && errno == EINTR)
+            continue;
+        if (w <= 0)
+            ok = 0;
+        else
+            off += (size_t)w;
+    }
+    if (ok && fsync(fd) != 0)
+        ok = 0;
+    if (close(fd) != 0)
+        ok = 0;
+    if (ok && rename(tmp, path) != 0)
+        ok = 0;
+    int saved = errno;
+    if (!ok)
+        unlink(tmp);
+    free(tmp);
+    errno = saved;
+    return ok ? 0 : -1;
+}
+
+int calfile_write_opencv(const char *path, const ptcal_rig_result *r, const char *method)
+{
+    char buf[4096];
+    const ptcal_result *c = &r->calib;
+    snprintf(buf, sizeof buf,
+             "%%YAML:1.0\n---\n"
+             "image_width: %d\n"
+             "image_height: %d\n"
+             "camera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n"
+             "   data: [ %.10g, %.10g, %.10g, 0., %.10g, %.10g, 0., 0., 1. ]\n"
+             "distortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 5\n   dt: d\n"
+             "   data: [ 0., 0., 0., 0., 0. ]\n"
+             "calibration_method: \"ptcal %s\"\n"
+             "rms_rotation_error: %.6g\n"
+             "pan_servo_gain: %.6g\n"
+             "tilt_servo_gain: %.6g\n"
+             "pan_axis: [ %.6g, %.6g, %.6g ]\n"
+             "tilt_axis: [ %.6g, %.6g, %.6g ]\n",
+             r->width, r->height, (double)c->fx, (double)c->skew, (double)c->cx, (double)c->fy, (double)c->cy,
+             method, (double)c->rms_rotation_error, (double)r->pan_gain, (double)r->tilt_gain, (double)r->pan_axis[0],
+             (double)r->pan_axis[1], (double)r->pan_axis[2], (double)r->tilt_axis[0], (double)r->tilt_axis[1],
+             (double)r->tilt_axis[2]);
+    return atomic_write(path, buf);
+}
+
+int calfile_write_ros(const char *path, const ptcal_rig_result *r, const char *camera_name)
+{
+    char buf[4096];
+    const ptcal_result *c = &r->calib;
+    snprintf(buf, sizeof buf,
+             "image_width: %d\n"
+             "image_height: %d\n"
+             "camera_name: %s\n"
+             "camera_matrix:\n  rows: 3\n  cols: 3\n  data: [%.10g, %.10g, %.10g, 0, %.10g, %.10g, 0, 0, 1]\n"
+             "distortion_model: plumb_bob\n"
+             "distortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [0, 0, 0, 0, 0]\n"
+             "rectification_matrix:\n  rows: 3\n  cols: 3\n  data: [1, 0, 0, 0, 1, 0, 0, 0, 1]\n"
+             "projection_matrix:\n  rows: 3\n  cols: 4\n  data: [%.10g, %.10g, %.10g, 0, 0, %.10g, %.10g, 0, 0, 0, 1, 0]\n",
+             r->width, r->height, camera_name, (double)c->fx, (double)c->skew, (double)c->cx, (double)c->fy,
+             (double)c->cy, (double)c->fx, (double)c->skew, (double)c->cx, (double)c->fy, (double)c->cy);
+    return atomic_write(path, buf);
+}
