@@ -45,6 +45,19 @@ PY       := /usr/bin/python3
 all: lib cli
 
 lib: $(B)/libptcal.a $(B)/libptcal.so.$(VERSION)
+
+# Drivers (host/Linux): serial servo controllers, ...
+DRV_SRC := $(wildcard drivers/*.c)
+DRV_OBJ := $(patsubst drivers/%.c,$(B)/drivers/%.o,$(DRV_SRC))
+$(B)/drivers/%.o: drivers/%.c $(wildcard drivers/*.h) $(HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(HOST_CFLAGS) -Idrivers -c $< -o $@
+$(B)/libptcal_drivers.a: $(DRV_OBJ)
+	rm -f $@
+	ar rcs $@ $^
+$(B)/tests/test_maestro: tests/test_maestro.c tests/testutil.h $(B)/libptcal_drivers.a $(B)/libptcal.a
+	@mkdir -p $(dir $@)
+	$(CC) $(HOST_CFLAGS) -Itests -Idrivers -o $@ $< $(B)/libptcal_drivers.a $(B)/libptcal.a -lcmocka $(LDLIBS)
 cli: $(B)/ptcal $(B)/ptcal-render
 
 $(B)/ptcal-render: host/tools/render.c host/cli/pgm.c host/cli/pgm.h
@@ -76,8 +89,8 @@ $(B)/tests/%: tests/%.c tests/testutil.h host/sim/texture.h host/sim/simrig.h $(
 	$(CC) $(HOST_CFLAGS) -Itests -Ihost/sim -o $@ $< $(B)/libptcal.a -lcmocka $(LDLIBS)
 
 # One configuration's unit tests.
-test-one: $(TEST_BIN)
-	@set -e; for t in $(TEST_BIN); do echo "== $$t"; $$t; done
+test-one: $(TEST_BIN) $(B)/tests/test_maestro
+	@set -e; for t in $(TEST_BIN) $(B)/tests/test_maestro; do echo "== $$t"; $$t; done
 
 # CLI tests against one configuration's binary.
 $(B)/tests/mkpair: tests/mkpair.c host/sim/texture.h

@@ -373,6 +373,31 @@ def rig_failures_leave_the_previous_file():
         fails(["rig", "--camera", "sim"], "", "are required", 2)
 
 
+@test
+def maestro_emulator_speaks_the_protocol():
+    # the emulator the driver tests use, checked independently with pyserial
+    import serial
+    emu = os.path.join(HERE, "..", "host", "harness", "maestro_emu.py")
+    p = subprocess.Popen(["/usr/bin/python3", emu], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        s = serial.Serial(p.stdout.readline().strip(), 9600, timeout=0.5)
+        s.write(bytes([0x84, 0x00, 0x70, 0x2E]))  # set target: 1500 us on channel 0
+        s.write(bytes([0x90, 0x00]))
+        assert s.read(2) == bytes([0x70, 0x17])  # 6000 quarter-us, little-endian
+        s.write(bytes([0x87, 0x01, 0x04, 0x00, 0x84, 0x01, 0x40, 0x3E, 0x93]))  # slow, then move ch 1
+        assert s.read(1) == b"\x01"  # moving
+        s.write(bytes([0xA1]))
+        assert s.read(2) == b"\x00\x00"
+        s.write(bytes([0x90, 0x30]))  # channel 48 does not exist: no reply, an error flag
+        assert s.read(2) == b""
+        s.write(bytes([0xA1]))
+        assert s.read(2) == bytes([0x40, 0x00])
+        s.close()
+    finally:
+        p.stdin.close()
+        p.wait(timeout=5)
+
+
 def main():
     passed = failed = 0
     for t in tests:

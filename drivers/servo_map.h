@@ -1,0 +1,23 @@
+/* Angle <-> pulse mapping of one servo axis: centre pulse, microseconds per
+ * degree, direction, and limits.  Angles outside the limits are refused
+ * (PTCAL_ERR_ARG) and never reach the hardware. */
+#ifndef PTCAL_SERVO_MAP_H
+#define PTCAL_SERVO_MAP_H
+
+#include "ptcal/types.h"
+
+typedef struct ptcal_servo_map {
+    double centre_us;  /* pulse at 0 degrees (1500) */
+    double us_per_deg; /* pulse change per degree (about 10 for hobby servos) */
+    int direction;     /* +1 or -1 */
+    double min_deg, max_deg;
+    double min_us, max_us; /* the servo's own pulse limits (e.g. 1000, 2000) */
+} ptcal_servo_map;
+
+void ptcal_servo_map_default(ptcal_servo_map *m);
+/* degrees -> microseconds; PTCAL_ERR_ARG outside either limit or for NaN. */
+int ptcal_servo_map_pulse(const ptcal_servo_map *m, double deg, double *us);
+/* microseconds -> degrees (no limit check). */
+double ptcal_servo_map_angle(const ptcal_servo_map *m, double us);
+
+#endif
