@@ -77,12 +77,12 @@ $(B)/libptcal.so.$(VERSION): $(CORE_OBJ)
 	ln -sf libptcal.so.$(VERSION) $(B)/libptcal.so.$(SOVER)
 	ln -sf libptcal.so.$(SOVER) $(B)/libptcal.so
 
-$(B)/cli/%.o: host/cli/%.c $(HDRS) $(wildcard host/cli/*.h) $(wildcard host/sim/*.h)
+$(B)/cli/%.o: host/cli/%.c $(HDRS) $(wildcard host/cli/*.h) $(wildcard host/sim/*.h) $(wildcard drivers/*.h)
 	@mkdir -p $(dir $@)
-	$(CC) $(HOST_CFLAGS) -Ihost/sim -c $< -o $@
+	$(CC) $(HOST_CFLAGS) -Ihost/sim -Idrivers -c $< -o $@
 
-$(B)/ptcal: $(CLI_OBJ) $(B)/libptcal.a
-	$(CC) $(SAN) -o $@ $(CLI_OBJ) $(B)/libptcal.a $(LDLIBS)
+$(B)/ptcal: $(CLI_OBJ) $(B)/libptcal_drivers.a $(B)/libptcal.a
+	$(CC) $(SAN) -o $@ $(CLI_OBJ) $(B)/libptcal_drivers.a $(B)/libptcal.a $(LDLIBS)
 
 $(B)/tests/%: tests/%.c tests/testutil.h host/sim/texture.h host/sim/simrig.h $(B)/libptcal.a
 	@mkdir -p $(dir $@)

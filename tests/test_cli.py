@@ -369,7 +369,7 @@ def rig_failures_leave_the_previous_file():
                 assert open(p).read() == "previous calibration\n", (extra, p)
         assert sorted(os.listdir(t)) == ["calib.yaml", "camera_info.yaml"]
         fails(["rig", "--camera", "v4l2:/dev/video0", "--pan", "sim", "--tilt", "sim", "--out", out], "",
-              "unsupported backend", 2)
+              "unsupported camera", 2)
         fails(["rig", "--camera", "sim"], "", "are required", 2)
 
 
@@ -396,6 +396,69 @@ def maestro_emulator_speaks_the_protocol():
     finally:
         p.stdin.close()
         p.wait(timeout=5)
+
+
+class RigEmulator:
+    """host/harness/rig_emu.py: a Maestro on a pty plus a camera socket."""
+
+    def __init__(self, tmp, *args):
+        self.truth_path = os.path.join(tmp, "truth.json")
+        emu = os.path.join(HERE, "..", "host", "harness", "rig_emu.py")
+        tex = os.path.join(DATA, "textures", "astronaut.pgm")
+        self.p = subprocess.Popen(["/usr/bin/python3", emu, "--texture", tex, "--truth", self.truth_path] + list(args),
+                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        self.pty = self.p.stdout.readline().strip()
+        self.sock = self.p.stdout.readline().strip()
+        self.truth = json.load(open(self.truth_path))
+
+    def rig_args(self, out):
+        return ["rig", "--camera", "harness:" + self.sock, "--pan", "maestro:%s:0" % self.pty,
+                "--tilt", "maestro:%s:1" % self.pty, "--out", out, "--settle", "0", "--quiet"]
+
+    def close(self):
+        self.p.stdin.close()
+        self.p.wait(timeout=10)
+
+
+@test
+def rig_end_to_end_serial_driver_and_rig_emulator():
+    with tempfile.TemporaryDirectory() as t:
+        emu = RigEmulator(t)
+        try:
+            out = os.path.join(t, "calib.yaml")
+            r = run(emu.rig_args(out))
+            assert r.returncode == 0, r.stderr
+        finally:
+            emu.close()
+        j, tr = json.loads(r.stdout), emu.truth
+        assert j["pass"] is True
+        for k in ("fx", "fy"):
+            assert abs(j[k] - tr[k]) < 0.005 * tr[k], (k, j[k], tr[k])
+        for k in ("cx", "cy"):
+            assert abs(j[k] - tr[k]) < 1.0, (k, j[k], tr[k])
+        assert abs(j["pan_gain"] - tr["pan_gain"]) < 0.005 and abs(j["tilt_gain"] - tr["tilt_gain"]) < 0.005
+        kk, _, w, h = read_opencv_yaml(out)
+        assert (w, h) == (320, 240)
+        assert abs(kk[0][0] - j["fx"]) < 1e-4 and abs(kk[1][1] - j["fy"]) < 1e-4 and abs(kk[0][2] - j["cx"]) < 1e-4
+
+
+@test
+def rig_end_to_end_failures_keep_the_file():
+    for args, needle in ((["--servo-mode", "silent"], "timed out"),
+                         (["--camera-fail-after", "5"], "no such device"),
+                         (["--gains", "0.5,0.96"], "failed the gate")):
+        with tempfile.TemporaryDirectory() as t:
+            out = os.path.join(t, "calib.yaml")
+            with open(out, "wb") as f:
+                f.write(b"%YAML:1.0\nprevious: 1\n")
+            emu = RigEmulator(t, *args)
+            try:
+                r = run(emu.rig_args(out))
+            finally:
+                emu.close()
+            assert r.returncode == 1 and needle in r.stderr, (args, r.returncode, r.stderr)
+            assert open(out, "rb").read() == b"%YAML:1.0\nprevious: 1\n", args
+            assert [n for n in os.listdir(t) if ".tmp." in n] == []
 
 
 def main():

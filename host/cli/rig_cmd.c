@@ -4,8 +4,11 @@
  * YAML with --ros) atomically.  When the gate fails, or anything fails, the
  * previous files stay as they were and the exit status is non-zero.
  *
- * Backends: "sim" (a simulated rig: a rendered camera driven by virtual
- * servos, see host/sim/simrig.h; --sim-* options set its truth).
+ * Backends: camera "sim" | "harness:SOCKET" (frames from a rig emulator,
+ * host/harness/rig_emu.py); axes "sim" | "maestro:PORT:CHANNEL[:US_PER_DEG]"
+ * (Pololu Maestro, compact protocol).  "sim" is a simulated rig (a rendered
+ * camera driven by virtual servos, host/sim/simrig.h; --sim-* set its truth)
+ * and must be used for all three or none.
  */
 #include <errno.h>
 #include <math.h>
@@ -16,14 +19,16 @@
 
 #include "calfile.h"
 #include "cmds.h"
+#include "harness_cam.h"
+#include "maestro.h"
 #include "ptcal/ptcal.h"
 #include "simrig.h"
 
 static void rig_usage(FILE *f)
 {
     fprintf(f, "usage: ptcal rig --camera SPEC --pan SPEC --tilt SPEC --out CALIB.yaml [options]\n"
-               "  --camera sim            the simulated rig's camera\n"
-               "  --pan sim, --tilt sim   the simulated rig's servos\n"
+               "  --camera sim | harness:SOCKET        simulated rig, or a rig emulator's camera\n"
+               "  --pan/--tilt sim | maestro:PORT:CH[:US_PER_DEG]   servo on a Pololu Maestro\n"
                "  --out FILE              OpenCV FileStorage YAML (camera_matrix, distortion_coefficients, ...)\n"
                "  --ros FILE              also a ROS camera_info YAML\n"
                "  --pan-deg D, --tilt-deg D   commanded rotations (default 8, 6)\n"
@@ -164,27 +169,74 @@ int cmd_rig(int argc, char **argv)
     ptcal_camera_ops cam;
     ptcal_axis_ops pan, tilt;
     ptcal_clock_ops clock;
-    if (strcmp(camera, "sim") || strcmp(pans, "sim") || strcmp(tilts, "sim")) {
-        fprintf(stderr, "ptcal: rig: unsupported backend (this build has: sim)\n");
-        return 2;
+    static harness_cam hcam;
+    static ptcal_maestro ports[2];
+    static char port_path[2][256];
+    static ptcal_maestro_axis maxes[2];
+    int nports = 0, rc = 1, wsz_w, wsz_h;
+    const int all_sim = !strcmp(camera, "sim") && !strcmp(pans, "sim") && !strcmp(tilts, "sim");
+    if (all_sim) {
+        simrig_ops(&sim, &cam, &pan, &tilt, &clock);
+        wsz_w = sim.w;
+        wsz_h = sim.h;
+    } else {
+        if (!strncmp(camera, "harness:", 8)) {
+            harness_cam_ops(&hcam, camera + 8, &cam);
+        } else {
+            fprintf(stderr, "ptcal: rig: unsupported camera '%s' (sim, harness:SOCKET)\n", camera);
+            return 2;
+        }
+        const char *specs[2] = {pans, tilts};
+        ptcal_axis_ops *ops[2] = {&pan, &tilt};
+        for (int k = 0; k < 2; k++) {
+            char path[256];
+            int ch = -1, n = 0;
+            double usd = 10;
+            if (strncmp(specs[k], "maestro:", 8) ||
+                sscanf(specs[k] + 8, "%255[^:]:%d%n", path, &ch, &n) != 2 || ch < 0 || ch > 23 ||
+                (specs[k][8 + n] == ':' && sscanf(specs[k] + 9 + n, "%lf", &usd) != 1) || !(usd > 0)) {
+                fprintf(stderr, "ptcal: rig: unsupported axis '%s' (sim, maestro:PORT:CHANNEL[:US_PER_DEG])\n",
+                        specs[k]);
+                return 2;
+            }
+            int p = -1;
+            for (int i = 0; i < nports; i++)
+                if (!strcmp(port_path[i], path))
+                    p = i;
+            if (p < 0) {
+                p = nports++;
+                snprintf(port_path[p], sizeof port_path[p], "%s", path);
+                int st = ptcal_maestro_open(&ports[p], path, 500);
+                if (st != PTCAL_OK) {
+                    fprintf(stderr, "ptcal: rig: %s: %s; %s left as it was\n", path, ptcal_strerror(st), out);
+                    goto close_ports;
+                }
+            }
+            memset(&maxes[k], 0, sizeof maxes[k]);
+            maxes[k].dev = &ports[p];
+            maxes[k].channel = ch;
+            ptcal_servo_map_default(&maxes[k].map);
+            maxes[k].map.us_per_deg = usd;
+            ptcal_maestro_axis_ops(&maxes[k], ops[k]);
+        }
+        wsz_w = wsz_h = 0; /* known once the camera has started: size for up to VGA */
     }
-    simrig_ops(&sim, &cam, &pan, &tilt, &clock);
     /* real time for the deadline and the settle delay */
     clock.ctx = NULL;
     clock.now_ms = mono_ms;
     clock.sleep_ms = sleep_ms;
-    size_t need = ptcal_rig_workspace_size(sim.w, sim.h);
+    size_t need = wsz_w ? ptcal_rig_workspace_size(wsz_w, wsz_h) : ptcal_rig_workspace_size(1280, 960);
     void *work = need ? aligned_alloc(8, (need + 7) & ~(size_t)7) : NULL;
     if (!work) {
         fprintf(stderr, "ptcal: rig: cannot allocate the workspace\n");
-        return 1;
+        goto close_ports;
     }
     ptcal_rig_result r;
     int st = ptcal_rig_calibrate(&cam, &pan, &tilt, &clock, &plan, progress, &quiet, work, need, &r);
     free(work);
     if (st != PTCAL_OK) {
         fprintf(stderr, "ptcal: rig: %s; %s left as it was\n", ptcal_strerror(st), out);
-        return 1;
+        goto close_ports;
     }
     printf("{\n  \"fx\": %.8g,\n  \"fy\": %.8g,\n  \"skew\": %.8g,\n  \"cx\": %.8g,\n  \"cy\": %.8g,\n", (double)r.calib.fx,
            (double)r.calib.fy, (double)r.calib.skew, (double)r.calib.cx, (double)r.calib.cy);
@@ -205,15 +257,19 @@ int cmd_rig(int argc, char **argv)
         fprintf(stderr, "ptcal: rig: the result failed the gate (%s%s%s%s); %s left as it was\n",
                 r.gate & PTCAL_GATE_ROTATION ? " rotation" : "", r.gate & PTCAL_GATE_ALIGN ? " alignment" : "",
                 r.gate & PTCAL_GATE_SERVO ? " servo-gain" : "", r.gate & PTCAL_GATE_ASPECT ? " aspect" : "", out);
-        return 1;
+        goto close_ports;
     }
     if (calfile_write_opencv(out, &r, ptcal_method_name(r.calib.method)) != 0) {
         fprintf(stderr, "ptcal: rig: cannot write %s: %s\n", out, strerror(errno));
-        return 1;
+        goto close_ports;
     }
     if (ros && calfile_write_ros(ros, &r, "ptcal") != 0) {
         fprintf(stderr, "ptcal: rig: cannot write %s: %s\n", ros, strerror(errno));
-        return 1;
+        goto close_ports;
     }
-    return 0;
+    rc = 0;
+close_ports:
+    for (int i = 0; i < nports; i++)
+        ptcal_maestro_close(&ports[i]);
+    return rc;
 }
