@@ -82,15 +82,21 @@ $(B)/cli/%.o: host/cli/%.c $(HDRS) $(wildcard host/cli/*.h) $(wildcard host/sim/
 	$(CC) $(HOST_CFLAGS) -Ihost/sim -Idrivers -c $< -o $@
 
 $(B)/ptcal: $(CLI_OBJ) $(B)/libptcal_drivers.a $(B)/libptcal.a
-	$(CC) $(SAN) -o $@ $(CLI_OBJ) $(B)/libptcal_drivers.a $(B)/libptcal.a $(LDLIBS)
+	$(CC) $(SAN) -o $@ $(CLI_OBJ) $(B)/libptcal_drivers.a $(B)/libptcal.a -lv4l2 $(LDLIBS)
 
 $(B)/tests/%: tests/%.c tests/testutil.h host/sim/texture.h host/sim/simrig.h $(B)/libptcal.a
 	@mkdir -p $(dir $@)
 	$(CC) $(HOST_CFLAGS) -Itests -Ihost/sim -o $@ $< $(B)/libptcal.a -lcmocka $(LDLIBS)
 
 # One configuration's unit tests.
-test-one: $(TEST_BIN) $(B)/tests/test_maestro
-	@set -e; for t in $(TEST_BIN) $(B)/tests/test_maestro; do echo "== $$t"; $$t; done
+V4L2_WRAP := -Wl,--wrap=v4l2_open,--wrap=v4l2_ioctl,--wrap=v4l2_mmap,--wrap=v4l2_munmap,--wrap=v4l2_close
+$(B)/tests/test_v4l2: tests/test_v4l2.c tests/testutil.h $(B)/drivers/v4l2cam.o $(B)/libptcal.a
+	@mkdir -p $(dir $@)
+	$(CC) $(HOST_CFLAGS) -Itests -Idrivers -o $@ $< $(B)/drivers/v4l2cam.o $(B)/libptcal.a $(V4L2_WRAP) -lcmocka $(LDLIBS)
+
+DRV_TESTS := $(B)/tests/test_maestro $(B)/tests/test_v4l2
+test-one: $(TEST_BIN) $(DRV_TESTS)
+	@set -e; for t in $(TEST_BIN) $(DRV_TESTS); do echo "== $$t"; $$t; done
 
 # CLI tests against one configuration's binary.
 $(B)/tests/mkpair: tests/mkpair.c host/sim/texture.h

@@ -368,8 +368,11 @@ def rig_failures_leave_the_previous_file():
             for p in (out, ros):
                 assert open(p).read() == "previous calibration\n", (extra, p)
         assert sorted(os.listdir(t)) == ["calib.yaml", "camera_info.yaml"]
-        fails(["rig", "--camera", "v4l2:/dev/video0", "--pan", "sim", "--tilt", "sim", "--out", out], "",
+        fails(["rig", "--camera", "usb:0", "--pan", "sim", "--tilt", "sim", "--out", out], "",
               "unsupported camera", 2)
+        # a V4L2 camera that is not there (no /dev/video* on this machine)
+        fails(["rig", "--camera", "v4l2:/dev/video-none", "--pan", "maestro:/dev/null:0", "--tilt",
+               "maestro:/dev/null:1", "--out", out], "", "/dev/null: device error")
         fails(["rig", "--camera", "sim"], "", "are required", 2)
 
 

@@ -5,7 +5,7 @@
  * previous files stay as they were and the exit status is non-zero.
  *
  * Backends: camera "sim" | "harness:SOCKET" (frames from a rig emulator,
- * host/harness/rig_emu.py); axes "sim" | "maestro:PORT:CHANNEL[:US_PER_DEG]"
+ * host/harness/rig_emu.py) | "v4l2:DEVICE[:WxH]" (libv4l2); axes "sim" | "maestro:PORT:CHANNEL[:US_PER_DEG]"
  * (Pololu Maestro, compact protocol).  "sim" is a simulated rig (a rendered
  * camera driven by virtual servos, host/sim/simrig.h; --sim-* set its truth)
  * and must be used for all three or none.
@@ -21,13 +21,14 @@
 #include "cmds.h"
 #include "harness_cam.h"
 #include "maestro.h"
+#include "v4l2cam.h"
 #include "ptcal/ptcal.h"
 #include "simrig.h"
 
 static void rig_usage(FILE *f)
 {
     fprintf(f, "usage: ptcal rig --camera SPEC --pan SPEC --tilt SPEC --out CALIB.yaml [options]\n"
-               "  --camera sim | harness:SOCKET        simulated rig, or a rig emulator's camera\n"
+               "  --camera sim | harness:SOCKET | v4l2:DEVICE[:WxH]   simulated rig, rig emulator, V4L2 camera\n"
                "  --pan/--tilt sim | maestro:PORT:CH[:US_PER_DEG]   servo on a Pololu Maestro\n"
                "  --out FILE              OpenCV FileStorage YAML (camera_matrix, distortion_coefficients, ...)\n"
                "  --ros FILE              also a ROS camera_info YAML\n"
@@ -180,10 +181,18 @@ int cmd_rig(int argc, char **argv)
         wsz_w = sim.w;
         wsz_h = sim.h;
     } else {
+        static ptcal_v4l2 vcam;
+        static char vpath[256];
+        int vw = 640, vh = 480;
         if (!strncmp(camera, "harness:", 8)) {
             harness_cam_ops(&hcam, camera + 8, &cam);
+        } else if (!strncmp(camera, "v4l2:", 5) && sscanf(camera + 5, "%255[^:]", vpath) == 1 &&
+                   (camera[5 + strlen(vpath)] == 0 ||
+                    (sscanf(camera + 6 + strlen(vpath), "%dx%d", &vw, &vh) == 2 && vw >= 16 && vh >= 16))) {
+            ptcal_v4l2_ops(&vcam, vpath, vw, vh, &cam);
         } else {
-            fprintf(stderr, "ptcal: rig: unsupported camera '%s' (sim, harness:SOCKET)\n", camera);
+            fprintf(stderr, "ptcal: rig: unsupported camera '%s' (sim, harness:SOCKET, v4l2:DEVICE[:WxH])\n",
+                    camera);
             return 2;
         }
         const char *specs[2] = {pans, tilts};

@@ -1,0 +1,282 @@
+/*
+ * V4L2 capture through libv4l2 behind ptcal_camera_ops: grey frames (the
+ * camera's GREY format when it lists one, otherwise libv4lconvert's YUV420
+ * and its Y plane), mmap streaming, poll with a timeout, DQBUF/QBUF, exposure
+ * / gain / white-balance lock and restore, dropped-frame counting.
+ */
+#define _DEFAULT_SOURCE
+#include "v4l2cam.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <libv4l2.h>
+#include <linux/videodev2.h>
+#include <poll.h>
+#include <string.h>
+#include <sys/mman.h>
+
+static int xioctl(int fd, unsigned long req, void *arg)
+{
+    int r;
+    do
+        r = v4l2_ioctl(fd, req, arg);
+    while (r < 0 && errno == EINTR);
+    return r;
+}
+
+static int errno_status(int e)
+{
+    switch (e) {
+    case ENODEV:
+    case ENOENT:
+    case ENXIO:
+        return PTCAL_ERR_NO_DEVICE;
+    case EAGAIN:
+    case ETIMEDOUT:
+        return PTCAL_ERR_TIMEOUT;
+    default:
+        return PTCAL_ERR_DEVICE;
+    }
+}
+
+static void unmap_all(ptcal_v4l2 *c)
+{
+    for (int i = 0; i < c->nbuf; i++)
+        if (c->buf[i].start && c->buf[i].start != MAP_FAILED)
+            v4l2_munmap(c->buf[i].start, c->buf[i].length);
+    c->nbuf = 0;
+}
+
+static int v_start(void *ctx, int *w, int *h)
+{
+    ptcal_v4l2 *c = ctx;
+    c->fd = v4l2_open(c->path, O_RDWR | O_NONBLOCK);
+    if (c->fd < 0)
+        return errno_status(errno);
+    struct v4l2_capability cap;
+    memset(&cap, 0, sizeof cap);
+    if (xioctl(c->fd, VIDIOC_QUERYCAP, &cap) != 0)
+        goto fail_errno;
+    unsigned caps = (cap.capabilities & V4L2_CAP_DEVICE_CAPS) ? cap.device_caps : cap.capabilities;
+    if (!(caps & V4L2_CAP_VIDEO_CAPTURE) || !(caps & V4L2_CAP_STREAMING)) {
+        v4l2_close(c->fd);
+        c->fd = -1;
+        return PTCAL_ERR_DEVICE;
+    }
+    /* GREY when the camera offers it, else YUV420 (libv4lconvert) */
+    unsigned fmt = V4L2_PIX_FMT_YUV420;
+    for (unsigned i = 0;; i++) {
+        struct v4l2_fmtdesc d;
+        memset(&d, 0, sizeof d);
+        d.index = i;
+        d.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+        if (xioctl(c->fd, VIDIOC_ENUM_FMT, &d) != 0)
+            break;
+        if (d.pixelformat == V4L2_PIX_FMT_GREY)
+            fmt = V4L2_PIX_FMT_GREY;
+    }
+    struct v4l2_format f;
+    memset(&f, 0, sizeof f);
+    f.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+    f.fmt.pix.width = (unsigned)c->want_width;
+    f.fmt.pix.height = (unsigned)c->want_height;
+    f.fmt.pix.pixelformat = fmt;
+    f.fmt.pix.field = V4L2_FIELD_NONE;
+    if (xioctl(c->fd, VIDIOC_S_FMT, &f) != 0)
+        goto fail_errno;
+    if (f.fmt.pix.pixelformat != fmt || f.fmt.pix.width < 16 || f.fmt.pix.height < 16) {
+        v4l2_close(c->fd);
+        c->fd = -1;
+        return PTCAL_ERR_DEVICE;
+    }
+    /* what the driver actually set */
+    c->width = (int)f.fmt.pix.width;
+    c->height = (int)f.fmt.pix.height;
+    c->stride = f.fmt.pix.bytesperline ? (int)f.fmt.pix.bytesperline : c->width;
+    struct v4l2_requestbuffers rb;
+    memset(&rb, 0, sizeof rb);
+    rb.count = PTCAL_V4L2_BUFFERS;
+    rb.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+    rb.memory = V4L2_MEMORY_MMAP;
+    if (xioctl(c->fd, VIDIOC_REQBUFS, &rb) != 0)
+        goto fail_errno;
+    if (rb.count < 2 || rb.count > PTCAL_V4L2_BUFFERS) {
+        v4l2_close(c->fd);
+        c->fd = -1;
+        return PTCAL_ERR_DEVICE;
+    }
+    c->nbuf = 0;
+    for (unsigned i = 0; i < rb.count; i++) {
+        struct v4l2_buffer b;
+        memset(&b, 0, sizeof b);
+        b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+        b.memory = V4L2_MEMORY_MMAP;
+        b.index = i;
+        if (xioctl(c->fd, VIDIOC_QUERYBUF, &b) != 0)
+            goto fail_unmap;
+        c->buf[i].length = b.length;
+        c->buf[i].start = v4l2_mmap(NULL, b.length, PROT_READ | PROT_WRITE, MAP_SHARED, c->fd, b.m.offset);
+        c->nbuf = (int)i + 1;
+        if (c->buf[i].start == MAP_FAILED)
+            goto fail_unmap;
+        if (xioctl(c->fd, VIDIOC_QBUF, &b) != 0)
+            goto fail_unmap;
+    }
+    enum v4l2_buf_type t = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+    if (xioctl(c->fd, VIDIOC_STREAMON, &t) != 0)
+        goto fail_unmap;
+    c->held = -1;
+    c->last_seq = -1;
+    c->dropped = 0;
+    *w = c->width;
+    *h = c->height;
+    return PTCAL_OK;
+fail_unmap : {
+    int e = errno;
+    unmap_all(c);
+    v4l2_close(c->fd);
+    c->fd = -1;
+    return errno_status(e);
+}
+fail_errno : {
+    int e = errno;
+    v4l2_close(c->fd);
+    c->fd = -1;
+    return errno_status(e);
+}
+}
+
+/* Set a control after checking it exists and is active; remember the old
+ * value for the restore.  Missing controls are skipped. */
+static int set_ctrl(ptcal_v4l2 *c, unsigned id, int value)
+{
+    struct v4l2_queryctrl q;
+    memset(&q, 0, sizeof q);
+    q.id = id;
+    if (xioctl(c->fd, VIDIOC_QUERYCTRL, &q) != 0 || (q.flags & (V4L2_CTRL_FLAG_DISABLED | V4L2_CTRL_FLAG_INACTIVE)))
+        return PTCAL_OK;
+    struct v4l2_control ctl = {id, 0};
+    if (xioctl(c->fd, VIDIOC_G_CTRL, &ctl) != 0)
+        return errno_status(errno);
+    if (c->nsaved < PTCAL_V4L2_SAVED) {
+        c->saved[c->nsaved].id = id;
+        c->saved[c->nsaved].value = ctl.value;
+        c->nsaved++;
+    }
+    ctl.value = value;
+    if (xioctl(c->fd, VIDIOC_S_CTRL, &ctl) != 0)
+        return errno_status(errno);
+    /* read back */
+    struct v4l2_control rb = {id, 0};
+    if (xioctl(c->fd, VIDIOC_G_CTRL, &rb) != 0 || rb.value != value)
+        return PTCAL_ERR_DEVICE;
+    return PTCAL_OK;
+}
+
+static int v_lock(void *ctx)
+{
+    ptcal_v4l2 *c = ctx;
+    int st = set_ctrl(c, V4L2_CID_EXPOSURE_AUTO, V4L2_EXPOSURE_MANUAL);
+    if (st == PTCAL_OK)
+        st = set_ctrl(c, V4L2_CID_EXPOSURE_AUTO_PRIORITY, 0);
+    if (st == PTCAL_OK)
+        st = set_ctrl(c, V4L2_CID_AUTOGAIN, 0);
+    if (st == PTCAL_OK)
+        st = set_ctrl(c, V4L2_CID_AUTO_WHITE_BALANCE, 0);
+    return st;
+}
+
+static int v_grab(void *ctx, ptcal_image *frame, int timeout_ms)
+{
+    ptcal_v4l2 *c = ctx;
+    if (c->fd < 0)
+        return PTCAL_ERR_NO_DEVICE;
+    if (c->held >= 0) {
+        struct v4l2_buffer b;
+        memset(&b, 0, sizeof b);
+        b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+        b.memory = V4L2_MEMORY_MMAP;
+        b.index = (unsigned)c->held;
+        if (xioctl(c->fd, VIDIOC_QBUF, &b) != 0)
+            return errno_status(errno);
+        c->held = -1;
+    }
+    int eio = 0;
+    for (;;) {
+        struct pollfd p = {c->fd, POLLIN, 0};
+        int r = poll(&p, 1, timeout_ms);
+        if (r < 0 && errno == EINTR)
+            continue;
+        if (r < 0)
+            return errno_status(errno);
+        if (r == 0)
+            return PTCAL_ERR_TIMEOUT;
+        struct v4l2_buffer b;
+        memset(&b, 0, sizeof b);
+        b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+        b.memory = V4L2_MEMORY_MMAP;
+        if (v4l2_ioctl(c->fd, VIDIOC_DQBUF, &b) != 0) {
+            int e = errno;
+            if (e == EAGAIN || e == EINTR)
+                continue; /* no frame yet */
+            if (e == EIO && ++eio < 3)
+                continue; /* a transient driver error */
+            return errno_status(e);
+        }
+        if (b.index >= (unsigned)c->nbuf)
+            return PTCAL_ERR_DEVICE;
+        if (b.flags & V4L2_BUF_FLAG_ERROR) {
+            /* a corrupted frame (delivered, not dropped): give it back and
+             * wait for the next */
+            c->last_seq = (long)b.sequence;
+            if (xioctl(c->fd, VIDIOC_QBUF, &b) != 0)
+                return errno_status(errno);
+            c->flagged++;
+            continue;
+        }
+        if (c->last_seq >= 0 && (long)b.sequence > c->last_seq + 1)
+            c->dropped += (long)b.sequence - c->last_seq - 1;
+        c->last_seq = (long)b.sequence;
+        if (b.bytesused && b.bytesused < (unsigned)(c->stride * (c->height - 1) + c->width))
+            return PTCAL_ERR_DEVICE;
+        c->held = (int)b.index;
+        frame->width = c->width;
+        frame->height = c->height;
+        frame->stride = c->stride;
+        frame->data = (const unsigned char *)c->buf[b.index].start;
+        return PTCAL_OK;
+    }
+}
+
+static int v_stop(void *ctx)
+{
+    ptcal_v4l2 *c = ctx;
+    if (c->fd < 0)
+        return PTCAL_OK;
+    enum v4l2_buf_type t = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+    xioctl(c->fd, VIDIOC_STREAMOFF, &t);
+    /* restore the controls in reverse order */
+    for (int i = c->nsaved - 1; i >= 0; i--) {
+        struct v4l2_control ctl = {c->saved[i].id, c->saved[i].value};
+        xioctl(c->fd, VIDIOC_S_CTRL, &ctl);
+    }
+    c->nsaved = 0;
+    unmap_all(c);
+    v4l2_close(c->fd);
+    c->fd = -1;
+    return PTCAL_OK;
+}
+
+void ptcal_v4l2_ops(ptcal_v4l2 *c, const char *path, int width, int height, ptcal_camera_ops *ops)
+{
+    memset(c, 0, sizeof *c);
+    c->fd = -1;
+    c->path = path;
+    c->want_width = width;
+    c->want_height = height;
+    ops->ctx = c;
+    ops->start = v_start;
+    ops->lock_exposure = v_lock;
+    ops->grab = v_grab;
+    ops->stop = v_stop;
+}

@@ -1,0 +1,40 @@
+/*
+ * V4L2 camera (libv4l2) behind ptcal_camera_ops.  Frames are grey: the
+ * camera's GREY format when it lists one, else libv4lconvert's YUV420 whose
+ * Y plane is the grey image.  grab() hands out the mmap'ed buffer in place
+ * (valid until the next grab or stop).  Statuses: PTCAL_ERR_NO_DEVICE (no
+ * such device, unplugged: ENODEV), PTCAL_ERR_TIMEOUT (no frame in time),
+ * PTCAL_ERR_DEVICE (not a capture/streaming device, format refused, EIO
+ * three times in a row, short buffers).  Buffers flagged V4L2_BUF_FLAG_ERROR
+ * are requeued and skipped; gaps in the sequence numbers count as dropped.
+ */
+#ifndef PTCAL_V4L2CAM_H
+#define PTCAL_V4L2CAM_H
+
+#include <stddef.h>
+
+#include "ptcal/rig.h"
+
+#define PTCAL_V4L2_BUFFERS 4
+#define PTCAL_V4L2_SAVED 8
+
+typedef struct ptcal_v4l2 {
+    const char *path;
+    int want_width, want_height;
+    int fd, width, height, stride;
+    struct {
+        void *start;
+        size_t length;
+    } buf[PTCAL_V4L2_BUFFERS];
+    int nbuf, held;
+    long last_seq, dropped, flagged;
+    struct {
+        unsigned id;
+        int value;
+    } saved[PTCAL_V4L2_SAVED];
+    int nsaved;
+} ptcal_v4l2;
+
+void ptcal_v4l2_ops(ptcal_v4l2 *c, const char *path, int width, int height, ptcal_camera_ops *ops);
+
+#endif
