@@ -94,7 +94,19 @@ $(B)/tests/test_v4l2: tests/test_v4l2.c tests/testutil.h $(B)/drivers/v4l2cam.o 
 	@mkdir -p $(dir $@)
 	$(CC) $(HOST_CFLAGS) -Itests -Idrivers -o $@ $< $(B)/drivers/v4l2cam.o $(B)/libptcal.a $(V4L2_WRAP) -lcmocka $(LDLIBS)
 
-DRV_TESTS := $(B)/tests/test_maestro $(B)/tests/test_v4l2
+GPIOD_WRAP := -Wl,--wrap=gpiod_line_find,--wrap=gpiod_line_request_output,--wrap=gpiod_line_set_value \
+              -Wl,--wrap=gpiod_line_get_value,--wrap=gpiod_line_request_falling_edge_events_flags \
+              -Wl,--wrap=gpiod_line_event_wait,--wrap=gpiod_line_event_read,--wrap=gpiod_line_release \
+              -Wl,--wrap=gpiod_line_close_chip
+$(B)/tests/test_stepper: tests/test_stepper.c tests/testutil.h $(B)/drivers/stepper.o $(B)/libptcal.a
+	@mkdir -p $(dir $@)
+	$(CC) $(HOST_CFLAGS) -Itests -Idrivers -o $@ $< $(B)/drivers/stepper.o $(B)/libptcal.a $(GPIOD_WRAP) -lcmocka $(LDLIBS)
+
+$(B)/tests/test_pca9685: tests/test_pca9685.c tests/testutil.h $(B)/libptcal_drivers.a $(B)/libptcal.a
+	@mkdir -p $(dir $@)
+	$(CC) $(HOST_CFLAGS) -Itests -Idrivers -o $@ $< $(B)/libptcal_drivers.a $(B)/libptcal.a -lcmocka $(LDLIBS)
+
+DRV_TESTS := $(B)/tests/test_maestro $(B)/tests/test_v4l2 $(B)/tests/test_stepper $(B)/tests/test_pca9685
 test-one: $(TEST_BIN) $(DRV_TESTS)
 	@set -e; for t in $(TEST_BIN) $(DRV_TESTS); do echo "== $$t"; $$t; done
 

@@ -1,0 +1,45 @@
+/*
+ * A step/dir stepper axis on GPIO lines through libgpiod 1.6 (API v1),
+ * behind ptcal_axis_ops: an enable line, a home switch (falling edge, pull-up,
+ * software debounce), a trapezoidal acceleration ramp, steps per degree and
+ * angle limits.  Lines are found by name (gpiod_line_find), never by number.
+ * The driver timing (STEP high/low, DIR set-up) covers A4988, DRV8825 and
+ * TMC2209 (2 us / 650 ns minimum).  Host code (Linux, user space).
+ */
+#ifndef PTCAL_STEPPER_H
+#define PTCAL_STEPPER_H
+
+#include "ptcal/rig.h"
+
+struct gpiod_line;
+
+typedef struct ptcal_stepper_config {
+    const char *step_line, *dir_line, *enable_line, *home_line; /* line names */
+    int enable_active_low;  /* A4988 / DRV8825 EN is active low (1) */
+    int dir_positive;       /* DIR level for positive angles (1) */
+    double steps_per_deg;   /* full steps x microsteps / 360 x gearing */
+    double min_deg, max_deg;
+    double max_speed;       /* steps per second (800) */
+    double accel;           /* steps per second^2 (2000) */
+    double home_offset_deg; /* angle of the home switch (min_deg) */
+    int debounce_ms;        /* a switch edge counts when stable this long (5) */
+    int home_max_steps;     /* give up homing after this many steps */
+} ptcal_stepper_config;
+
+typedef struct ptcal_stepper {
+    ptcal_stepper_config cfg;
+    struct gpiod_line *step, *dir, *enable, *home;
+    long position;          /* steps from home */
+    int homed;
+} ptcal_stepper;
+
+void ptcal_stepper_config_default(ptcal_stepper_config *c);
+/* Find and request the lines.  PTCAL_ERR_NO_DEVICE when a line name is not
+ * found, PTCAL_ERR_DEVICE when a request fails. */
+int ptcal_stepper_open(ptcal_stepper *s, const ptcal_stepper_config *cfg);
+void ptcal_stepper_close(ptcal_stepper *s);
+/* Move by n steps (signed) with the ramp. */
+int ptcal_stepper_steps(ptcal_stepper *s, long n);
+void ptcal_stepper_axis_ops(ptcal_stepper *s, ptcal_axis_ops *ops);
+
+#endif
