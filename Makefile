@@ -82,7 +82,7 @@ $(B)/cli/%.o: host/cli/%.c $(HDRS) $(wildcard host/cli/*.h) $(wildcard host/sim/
 	$(CC) $(HOST_CFLAGS) -Ihost/sim -Idrivers -c $< -o $@
 
 $(B)/ptcal: $(CLI_OBJ) $(B)/libptcal_drivers.a $(B)/libptcal.a
-	$(CC) $(SAN) -o $@ $(CLI_OBJ) $(B)/libptcal_drivers.a $(B)/libptcal.a -lv4l2 $(LDLIBS)
+	$(CC) $(SAN) -o $@ $(CLI_OBJ) $(B)/libptcal_drivers.a $(B)/libptcal.a -lv4l2 -lgpiod $(LDLIBS)
 
 $(B)/tests/%: tests/%.c tests/testutil.h host/sim/texture.h host/sim/simrig.h $(B)/libptcal.a
 	@mkdir -p $(dir $@)

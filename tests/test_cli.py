@@ -368,8 +368,10 @@ def rig_failures_leave_the_previous_file():
             for p in (out, ros):
                 assert open(p).read() == "previous calibration\n", (extra, p)
         assert sorted(os.listdir(t)) == ["calib.yaml", "camera_info.yaml"]
-        fails(["rig", "--camera", "usb:0", "--pan", "sim", "--tilt", "sim", "--out", out], "",
-              "unsupported camera", 2)
+        fails(["rig", "--camera", "usb:0", "--pan", "maestro:/dev/null:0", "--tilt", "maestro:/dev/null:1",
+               "--out", out], "", "unsupported camera", 2)
+        fails(["rig", "--camera", "sim", "--pan", "maestro:/dev/null:0", "--tilt", "sim", "--out", out], "",
+              "sim must be used for the camera and both axes", 2)
         # a V4L2 camera that is not there (no /dev/video* on this machine)
         fails(["rig", "--camera", "v4l2:/dev/video-none", "--pan", "maestro:/dev/null:0", "--tilt",
                "maestro:/dev/null:1", "--out", out], "", "/dev/null: device error")
@@ -462,6 +464,46 @@ def rig_end_to_end_failures_keep_the_file():
             assert r.returncode == 1 and needle in r.stderr, (args, r.returncode, r.stderr)
             assert open(out, "rb").read() == b"%YAML:1.0\nprevious: 1\n", args
             assert [n for n in os.listdir(t) if ".tmp." in n] == []
+
+
+@test
+def record_then_frames_and_replay_with_a_config_file():
+    with tempfile.TemporaryDirectory() as t:
+        emu = RigEmulator(t)
+        seq = os.path.join(t, "seq")
+        cfg = os.path.join(t, "rig.conf")
+        with open(cfg, "w") as f:
+            f.write("# a small rig config\ncamera harness:%s\npan maestro:%s:0\ntilt maestro:%s:1\n"
+                    "settle 0\nframes 2\nquiet\n" % (emu.sock, emu.pty, emu.pty))
+        try:
+            r = run(["record", "--config", cfg, "--out", seq])
+            assert r.returncode == 0, r.stderr
+        finally:
+            emu.close()
+        assert json.loads(r.stdout)["frames"] == 5
+        names = sorted(os.listdir(seq))
+        assert names == ["frame01.pgm", "frame02.pgm", "frame03.pgm", "frame04.pgm", "manifest.txt", "ref.pgm"]
+        tr = emu.truth
+        # the recorded sequence through ptcal frames ...
+        r = run(["frames", seq])
+        assert r.returncode == 0, r.stderr
+        j = json.loads(r.stdout)
+        assert abs(j["fx"] - tr["fx"]) < 0.005 * tr["fx"] and abs(j["cy"] - tr["cy"]) < 1.0
+        # ... and the startup routine itself, replayed
+        out = os.path.join(t, "calib.yaml")
+        r = run(["rig", "--camera", "replay:" + seq, "--pan", "replay", "--tilt", "replay", "--out", out,
+                 "--settle", "0", "--quiet"])
+        assert r.returncode == 0, r.stderr
+        j2 = json.loads(r.stdout)
+        assert j2["pass"] is True and abs(j2["fx"] - tr["fx"]) < 0.005 * tr["fx"]
+        assert abs(j2["pan_gain"] - tr["pan_gain"]) < 0.005
+        # a replay that lacks a pose the plan asks for is a clear failure
+        r = run(["rig", "--camera", "replay:" + seq, "--pan", "replay", "--tilt", "replay", "--out", out,
+                 "--settle", "0", "--quiet", "--pan-deg", "5"])
+        assert r.returncode == 1 and "device error" in r.stderr, r.stderr
+        with open(cfg, "w") as f:
+            f.write("bogus 1\n")
+        fails(["record", "--config", cfg, "--out", seq], "", "unknown option '--bogus'", 2)
 
 
 def main():

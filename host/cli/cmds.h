@@ -5,5 +5,6 @@
 int cmd_align(int argc, char **argv);
 int cmd_frames(int argc, char **argv);
 int cmd_rig(int argc, char **argv);
+int cmd_record(int argc, char **argv);
 
 #endif

@@ -27,6 +27,7 @@ static void usage(FILE *f)
             "       ptcal align [options] A.pgm B.pgm   (see ptcal align --help)\n"
             "       ptcal frames [options] REF.pgm F1.pgm ... | DIR   (see ptcal frames --help)\n"
             "       ptcal rig --camera SPEC --pan SPEC --tilt SPEC --out CALIB.yaml   (see ptcal rig --help)\n"
+            "       ptcal record --camera SPEC --pan SPEC --tilt SPEC --out DIR      (see ptcal record --help)\n"
             "       ptcal --version\n"
             "\n"
             "solve: intrinsics from homographies of a camera rotating about its centre.\n"
@@ -323,6 +324,8 @@ int main(int argc, char **argv)
         return cmd_frames(argc - 2, argv + 2);
     if (!strcmp(argv[1], "rig"))
         return cmd_rig(argc - 2, argv + 2);
+    if (!strcmp(argv[1], "record"))
+        return cmd_record(argc - 2, argv + 2);
     fprintf(stderr, "ptcal: unknown command '%s' (see ptcal --help)\n", argv[1]);
     return 2;
 }
