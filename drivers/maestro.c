@@ -218,10 +218,22 @@ static int ax_wait(void *ctx, int timeout_ms)
     }
 }
 
+/* the pulse the controller outputs, back through the map */
+static int ax_position(void *ctx, ptcal_real *deg)
+{
+    ptcal_maestro_axis *a = ctx;
+    unsigned q;
+    int st = ptcal_maestro_get_position(a->dev, a->channel, &q);
+    if (st == PTCAL_OK)
+        *deg = (ptcal_real)ptcal_servo_map_angle(&a->map, q / 4.0);
+    return st;
+}
+
 void ptcal_maestro_axis_ops(ptcal_maestro_axis *ax, ptcal_axis_ops *ops)
 {
     ops->ctx = ax;
     ops->home = ax_home;
     ops->move = ax_move;
     ops->wait = ax_wait;
+    ops->position = ax_position;
 }

@@ -119,4 +119,5 @@ void ptcal_pca9685_axis_ops(ptcal_pca9685_axis *ax, ptcal_axis_ops *ops)
     ops->home = ax_home;
     ops->move = ax_move;
     ops->wait = ax_wait;
+    ops->position = NULL; /* no feedback from a hobby servo */
 }

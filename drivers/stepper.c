@@ -192,9 +192,19 @@ static int st_home(void *ctx)
     return PTCAL_ERR_TIMEOUT; /* never reached the switch */
 }
 
+static int st_position(void *ctx, ptcal_real *deg)
+{
+    ptcal_stepper *s = ctx;
+    if (!s->homed)
+        return PTCAL_ERR_DEVICE;
+    *deg = (ptcal_real)((double)s->position / s->cfg.steps_per_deg + s->cfg.home_offset_deg);
+    return PTCAL_OK;
+}
+
 void ptcal_stepper_axis_ops(ptcal_stepper *s, ptcal_axis_ops *ops)
 {
     ops->ctx = s;
+    ops->position = st_position;
     ops->home = st_home;
     ops->move = st_move;
     ops->wait = st_wait;

@@ -274,6 +274,7 @@ void ptcal_v4l2_ops(ptcal_v4l2 *c, const char *path, int width, int height, ptca
     c->path = path;
     c->want_width = width;
     c->want_height = height;
+    memset(ops, 0, sizeof *ops);
     ops->ctx = c;
     ops->start = v_start;
     ops->lock_exposure = v_lock;

@@ -30,6 +30,7 @@ void ptcal_rig_plan_default(ptcal_rig_plan *p)
     p->min_servo_gain = R_(0.7);
     p->max_servo_gain = R_(1.3);
     p->max_aspect_error = R_(0.1);
+    p->max_position_error = R_(0.5);
 }
 
 static size_t al8(size_t n) { return (n + 7u) & ~(size_t)7u; }
@@ -63,6 +64,18 @@ static int tick(run *r, const char *what)
     return PTCAL_OK;
 }
 
+/* A settled axis must read back (when it can) what it was told. */
+static int check_position(const run *r, const ptcal_axis_ops *ax, ptcal_real want)
+{
+    if (!ax->position)
+        return PTCAL_OK;
+    ptcal_real got;
+    int st = ax->position(ax->ctx, &got);
+    if (st != PTCAL_OK)
+        return st;
+    return ptcal_isfinite_r(got) && RFABS(got - want) <= r->plan->max_position_error ? PTCAL_OK : PTCAL_ERR_DEVICE;
+}
+
 static int move_both(run *r, const ptcal_axis_ops *pan, const ptcal_axis_ops *tilt, ptcal_real p, ptcal_real t)
 {
     int st = pan->move(pan->ctx, p);
@@ -72,6 +85,10 @@ static int move_both(run *r, const ptcal_axis_ops *pan, const ptcal_axis_ops *ti
         st = pan->wait(pan->ctx, r->plan->move_timeout_ms);
     if (st == PTCAL_OK)
         st = tilt->wait(tilt->ctx, r->plan->move_timeout_ms);
+    if (st == PTCAL_OK)
+        st = check_position(r, pan, p);
+    if (st == PTCAL_OK)
+        st = check_position(r, tilt, t);
     if (st == PTCAL_OK && r->clock && r->clock->sleep_ms && r->plan->settle_ms > 0)
         r->clock->sleep_ms(r->clock->ctx, r->plan->settle_ms);
     return st;
@@ -132,7 +149,7 @@ static int plan_ok(const ptcal_rig_plan *p)
            p->frames_per_pose >= 1 && p->frames_per_pose <= 16 && p->settle_ms >= 0 && p->grab_timeout_ms > 0 &&
            p->move_timeout_ms > 0 && p->deadline_ms >= 0 && p->nominal_hfov_deg > 5 && p->nominal_hfov_deg < 170 &&
            p->max_rotation_error > 0 && p->max_corner_sigma > 0 && p->min_servo_gain > 0 &&
-           p->max_servo_gain > p->min_servo_gain && p->max_aspect_error > 0;
+           p->max_servo_gain > p->min_servo_gain && p->max_aspect_error > 0 && p->max_position_error > 0;
 }
 
 int ptcal_rig_calibrate(const ptcal_camera_ops *cam, const ptcal_axis_ops *pan, const ptcal_axis_ops *tilt,
@@ -152,9 +169,15 @@ int ptcal_rig_calibrate(const ptcal_camera_ops *cam, const ptcal_axis_ops *pan, 
     if (clock && clock->now_ms)
         r.t0 = clock->now_ms(clock->ctx);
     int w = 0, h = 0;
-    int st = cam->start(cam->ctx, &w, &h);
+    int st = cam->open ? cam->open(cam->ctx) : PTCAL_OK;
     if (st != PTCAL_OK)
         return st;
+    st = cam->start(cam->ctx, &w, &h);
+    if (st != PTCAL_OK) {
+        if (cam->close)
+            cam->close(cam->ctx);
+        return st;
+    }
     /* from here every failure stops the camera */
     const size_t px = (size_t)w * (size_t)h, need = ptcal_rig_workspace_size(w, h);
     ptcal_real hs[PTCAL_RIG_MAX_POSES][9];
@@ -218,6 +241,11 @@ int ptcal_rig_calibrate(const ptcal_camera_ops *cam, const ptcal_axis_ops *pan, 
     if ((st = ptcal_calibrate((const ptcal_real(*)[9])hs, nposes, &co, &cal)) != PTCAL_OK)
         goto fail;
     st = cam->stop(cam->ctx);
+    if (cam->close) {
+        int sc = cam->close(cam->ctx);
+        if (st == PTCAL_OK)
+            st = sc;
+    }
     if (st != PTCAL_OK)
         return st;
 
@@ -280,5 +308,7 @@ int ptcal_rig_calibrate(const ptcal_camera_ops *cam, const ptcal_axis_ops *pan, 
     return PTCAL_OK;
 fail:
     cam->stop(cam->ctx);
+    if (cam->close)
+        cam->close(cam->ctx);
     return st;
 }

@@ -88,6 +88,9 @@ static void test_protocol(void **state)
     assert_int_equal(ops.wait(ops.ctx, 1000), PTCAL_OK);
     assert_int_equal(ptcal_maestro_get_position(&m, 1, &q), PTCAL_OK);
     assert_int_equal(q, 6400);
+    ptcal_real deg;
+    assert_int_equal(ops.position(ops.ctx, &deg), PTCAL_OK);
+    assert_true(fabs(deg - 10) < 1e-9);
     /* outside the limits: refused, never sent */
     assert_int_equal(ops.move(ops.ctx, 60), PTCAL_ERR_ARG);
     /* with a speed limit the servo takes time, and wait follows it */

@@ -99,6 +99,10 @@ static void test_faults(void **state)
     simrig_default(&s);
     s.ms_per_sleep = 20000;
     expect_fault(&s, NULL, sizeof work, PTCAL_ERR_TIMEOUT);
+    /* a servo that does not go where it is told (read-back 2 deg off) */
+    simrig_default(&s);
+    s.stuck_deg = 2;
+    expect_fault(&s, NULL, sizeof work, PTCAL_ERR_DEVICE);
     /* too small a workspace */
     simrig_default(&s);
     expect_fault(&s, NULL, ptcal_rig_workspace_size(320, 240) - 1, PTCAL_ERR_WORKSPACE);

@@ -156,6 +156,9 @@ static void test_home_and_move(void **state)
     assert_int_equal(ops.move(ops.ctx, -7.5), PTCAL_OK);
     assert_int_equal(sim.pos - at_home, 225);
     assert_int_equal(ops.wait(ops.ctx, 100), PTCAL_OK);
+    ptcal_real pos;
+    assert_int_equal(ops.position(ops.ctx, &pos), PTCAL_OK);
+    assert_true(fabs(pos + 7.5) < 1e-9);
     /* outside the limits: refused, no step taken */
     long before = sim.steps_total;
     assert_int_equal(ops.move(ops.ctx, 31), PTCAL_ERR_ARG);

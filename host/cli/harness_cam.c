@@ -137,6 +137,7 @@ void harness_cam_ops(harness_cam *c, const char *socket_path, ptcal_camera_ops *
     memset(c, 0, sizeof *c);
     c->fd = -1;
     snprintf(c->path, sizeof c->path, "%s", socket_path);
+    memset(ops, 0, sizeof *ops);
     ops->ctx = c;
     ops->start = hc_start;
     ops->lock_exposure = NULL;

@@ -479,9 +479,9 @@ static int open_backends(backends *b, rig_cfg *c)
             close_backends(b);
             return 1;
         }
-        b->cam = (ptcal_camera_ops){&b->rp, rp_start, NULL, rp_grab, rp_stop};
-        b->axis[0] = (ptcal_axis_ops){&b->rp, rp_home_pan, rp_pan, rp_wait};
-        b->axis[1] = (ptcal_axis_ops){&b->rp, rp_home_tilt, rp_tilt, rp_wait};
+        b->cam = (ptcal_camera_ops){.ctx = &b->rp, .start = rp_start, .grab = rp_grab, .stop = rp_stop};
+        b->axis[0] = (ptcal_axis_ops){.ctx = &b->rp, .home = rp_home_pan, .move = rp_pan, .wait = rp_wait};
+        b->axis[1] = (ptcal_axis_ops){.ctx = &b->rp, .home = rp_home_tilt, .move = rp_tilt, .wait = rp_wait};
         b->width_hint = b->rp.img[0].width;
         b->height_hint = b->rp.img[0].height;
         return 0;

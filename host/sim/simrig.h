@@ -28,6 +28,7 @@ typedef struct simrig {
     int grab_fail_at;               /* grab number that fails (0 = never) */
     int grab_fail_status;
     int wait_fail;                  /* axis wait returns PTCAL_ERR_TIMEOUT */
+    double stuck_deg;               /* the pan servo reads back this far off */
     long clock_ms, ms_per_sleep;
 } simrig;
 
@@ -120,6 +121,19 @@ static int sim_wait(void *ctx, int timeout_ms)
     return ((simrig *)ctx)->wait_fail ? PTCAL_ERR_TIMEOUT : PTCAL_OK;
 }
 
+static int sim_pan_position(void *ctx, ptcal_real *deg)
+{
+    simrig *s = ctx;
+    *deg = (ptcal_real)(s->pan_cmd + s->stuck_deg);
+    return PTCAL_OK;
+}
+
+static int sim_tilt_position(void *ctx, ptcal_real *deg)
+{
+    *deg = (ptcal_real)((simrig *)ctx)->tilt_cmd;
+    return PTCAL_OK;
+}
+
 static int sim_pan_home(void *ctx)
 {
     ((simrig *)ctx)->pan_cmd = 0;
@@ -159,6 +173,9 @@ static inline void simrig_default(simrig *s)
 static inline void simrig_ops(simrig *s, ptcal_camera_ops *cam, ptcal_axis_ops *pan, ptcal_axis_ops *tilt,
                               ptcal_clock_ops *clock)
 {
+    memset(cam, 0, sizeof *cam);
+    memset(pan, 0, sizeof *pan);
+    memset(tilt, 0, sizeof *tilt);
     cam->ctx = s;
     cam->start = sim_start;
     cam->lock_exposure = sim_lock;
@@ -168,10 +185,12 @@ static inline void simrig_ops(simrig *s, ptcal_camera_ops *cam, ptcal_axis_ops *
     pan->home = sim_pan_home;
     pan->move = sim_pan_move;
     pan->wait = sim_wait;
+    pan->position = sim_pan_position;
     tilt->ctx = s;
     tilt->home = sim_tilt_home;
     tilt->move = sim_tilt_move;
     tilt->wait = sim_wait;
+    tilt->position = sim_tilt_position;
     clock->ctx = s;
     clock->now_ms = sim_now;
     clock->sleep_ms = sim_sleep;

@@ -24,14 +24,18 @@ extern "C" {
 
 typedef struct ptcal_camera_ops {
     void *ctx;
-    /* Open the device and start streaming; report the frame size. */
+    /* Open the device (may be NULL when start opens it). */
+    int (*open)(void *ctx);
+    /* Start streaming; report the frame size. */
     int (*start)(void *ctx, int *width, int *height);
     /* Fix exposure, gain and white balance for the run (may be NULL). */
     int (*lock_exposure)(void *ctx);
     /* The next grey frame; *frame stays valid until the next grab or stop. */
     int (*grab)(void *ctx, ptcal_image *frame, int timeout_ms);
-    /* Stop streaming, restore the exposure settings, close. */
+    /* Stop streaming and restore the exposure settings. */
     int (*stop)(void *ctx);
+    /* Close the device (may be NULL when stop closes it). */
+    int (*close)(void *ctx);
 } ptcal_camera_ops;
 
 typedef struct ptcal_axis_ops {
@@ -42,6 +46,9 @@ typedef struct ptcal_axis_ops {
     int (*move)(void *ctx, ptcal_real degrees);
     /* Until the axis has settled, or timeout. */
     int (*wait)(void *ctx, int timeout_ms);
+    /* Read back the axis's position in degrees (may be NULL: no feedback).
+     * After each settled move the routine checks it against the command. */
+    int (*position)(void *ctx, ptcal_real *degrees);
 } ptcal_axis_ops;
 
 /* Time for the deadline and the settle delay (may be NULL: no deadline, no
@@ -72,6 +79,7 @@ typedef struct ptcal_rig_plan {
     ptcal_real max_corner_sigma;   /* alignment uncertainty, px (0.25) */
     ptcal_real min_servo_gain, max_servo_gain; /* measured / commanded (0.7, 1.3) */
     ptcal_real max_aspect_error;   /* |fx / fy - 1| (0.1) */
+    ptcal_real max_position_error; /* read-back vs command, degrees (0.5) */
 } ptcal_rig_plan;
 
 /* Gate checks that failed (bits of ptcal_rig_result.gate). */
