@@ -198,13 +198,7 @@ static PTCAL_NOINLINE int alg2_many(ptcal_src *src, unsigned constraints, ptcal_
     for (int a = 0; a < m; a++)
         for (int b = 0; b < a; b++)
             nrm[a * m + b] = nrm[b * m + a];
-    ptcal_real x[6], gap;
-    int st = ptcal_psd_null(nrm, m, x, &gap);
-    if (st != PTCAL_OK)
-        return st;
-    if (m >= 2 && !(gap > ptcal__gap_tol()))
-        return PTCAL_ERR_DEGENERATE;
-    return ptcal__k_from_sym(&sb, x, constraints, k);
+    return ptcal__solve_sym(&sb, nrm, constraints, k);
 }
 
 int ptcal__alg2(ptcal_src *src, unsigned constraints, ptcal_real k[9])

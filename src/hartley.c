@@ -72,11 +72,5 @@ int ptcal__hartley(ptcal_src *src, unsigned constraints, ptcal_real k[9])
             }
             nrm[a * m + b] = nrm[b * m + a] = v;
         }
-    ptcal_real x[6], gap;
-    int st = ptcal_psd_null(nrm, m, x, &gap);
-    if (st != PTCAL_OK)
-        return st;
-    if (m >= 2 && !(gap > ptcal__gap_tol()))
-        return PTCAL_ERR_DEGENERATE;
-    return ptcal__k_from_sym(&sb, x, constraints, k);
+    return ptcal__solve_sym(&sb, nrm, constraints, k);
 }

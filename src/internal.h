@@ -182,6 +182,12 @@ void ptcal__scale_guess(const ptcal_real (*h)[9], int n, ptcal_norm *nm);
 void ptcal__symbasis(unsigned constraints, ptcal_symbasis *sb);
 int ptcal__k_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, unsigned constraints,
                       ptcal_real k[9]);
+/* The unit null vector of the normal matrix nrm (sb->m square), checked for
+ * a one-dimensional null space, then K from it. */
+int ptcal__solve_sym(const ptcal_symbasis *sb, const ptcal_real *nrm, unsigned constraints, ptcal_real k[9]);
+/* Prepare one raw homography with a scale guessed from it (the public
+ * single-homography functions). */
+int ptcal__prepare_single(const ptcal_real h[9], const ptcal_options *opt, ptcal_norm *nm, ptcal_prep *pp);
 int ptcal__hartley(ptcal_src *src, unsigned constraints, ptcal_real k[9]);
 int ptcal__alg2(ptcal_src *src, unsigned constraints, ptcal_real k[9]);
 int ptcal__known_axis(ptcal_src *src, int use_alg1, unsigned constraints, ptcal_real k[9]);

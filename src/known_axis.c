@@ -317,9 +317,8 @@ int ptcal_formula_family(const ptcal_real h[9], ptcal_axis axis, const ptcal_opt
         opt = &def;
     }
     ptcal_norm nm;
-    ptcal__scale_guess((const ptcal_real(*)[9])h, 1, &nm);
     ptcal_prep p;
-    int st = ptcal__prepare(h, &nm, opt, &p);
+    int st = ptcal__prepare_single(h, opt, &nm, &p);
     if (st != PTCAL_OK)
         return st;
     if (!axis_fits(&p, axis, opt->axis_tol))

@@ -113,20 +113,25 @@ void ptcal__scale_guess(const ptcal_real (*h)[9], int n, ptcal_norm *nm)
         nm->s = 1;
 }
 
-int ptcal_analyze(const ptcal_real h[9], const ptcal_options *opt, ptcal_real *angle,
-                  ptcal_real t3[3], ptcal_complex f[3])
+int ptcal__prepare_single(const ptcal_real h[9], const ptcal_options *opt, ptcal_norm *nm, ptcal_prep *pp)
 {
-    if (!h)
-        return PTCAL_ERR_ARG;
     ptcal_options def;
     if (!opt) {
         ptcal_options_default(&def);
         opt = &def;
     }
+    ptcal__scale_guess((const ptcal_real(*)[9])h, 1, nm);
+    return ptcal__prepare(h, nm, opt, pp);
+}
+
+int ptcal_analyze(const ptcal_real h[9], const ptcal_options *opt, ptcal_real *angle,
+                  ptcal_real t3[3], ptcal_complex f[3])
+{
+    if (!h)
+        return PTCAL_ERR_ARG;
     ptcal_norm nm;
-    ptcal__scale_guess((const ptcal_real(*)[9])h, 1, &nm);
     ptcal_prep pp;
-    int st = ptcal__prepare(h, &nm, opt, &pp);
+    int st = ptcal__prepare_single(h, opt, &nm, &pp);
     if (st != PTCAL_OK)
         return st;
     /* back to pixel coordinates: v = N^{-1} v' = diag(s, s, 1) v' */
@@ -200,6 +205,17 @@ void ptcal__symbasis(unsigned constraints, ptcal_symbasis *sb)
         }
         add_basis(sb, U22, UNONE);
     }
+}
+
+int ptcal__solve_sym(const ptcal_symbasis *sb, const ptcal_real *nrm, unsigned constraints, ptcal_real k[9])
+{
+    ptcal_real x[6], gap;
+    int st = ptcal_psd_null(nrm, sb->m, x, &gap);
+    if (st != PTCAL_OK)
+        return st;
+    if (sb->m >= 2 && !(gap > ptcal__gap_tol()))
+        return PTCAL_ERR_DEGENERATE;
+    return ptcal__k_from_sym(sb, x, constraints, k);
 }
 
 int ptcal__k_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, unsigned constraints,
