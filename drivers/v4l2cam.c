@@ -47,7 +47,9 @@ static void unmap_all(ptcal_v4l2 *c)
     c->nbuf = 0;
 }
 
-static int v_start(void *ctx, int *w, int *h)
+/* open: the device, its capabilities and the grey format (controls can be
+ * set from here on, before streaming starts) */
+static int v_open(void *ctx)
 {
     ptcal_v4l2 *c = ctx;
     c->fd = v4l2_open(c->path, O_RDWR | O_NONBLOCK);
@@ -93,18 +95,30 @@ static int v_start(void *ctx, int *w, int *h)
     c->width = (int)f.fmt.pix.width;
     c->height = (int)f.fmt.pix.height;
     c->stride = f.fmt.pix.bytesperline ? (int)f.fmt.pix.bytesperline : c->width;
+    return PTCAL_OK;
+fail_errno : {
+    int e = errno;
+    v4l2_close(c->fd);
+    c->fd = -1;
+    return errno_status(e);
+}
+}
+
+/* start: mmap buffers, queue them, stream */
+static int v_start(void *ctx, int *w, int *h)
+{
+    ptcal_v4l2 *c = ctx;
+    if (c->fd < 0)
+        return PTCAL_ERR_DEVICE;
     struct v4l2_requestbuffers rb;
     memset(&rb, 0, sizeof rb);
     rb.count = PTCAL_V4L2_BUFFERS;
     rb.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
     rb.memory = V4L2_MEMORY_MMAP;
     if (xioctl(c->fd, VIDIOC_REQBUFS, &rb) != 0)
-        goto fail_errno;
-    if (rb.count < 2 || rb.count > PTCAL_V4L2_BUFFERS) {
-        v4l2_close(c->fd);
-        c->fd = -1;
+        goto fail_unmap;
+    if (rb.count < 2 || rb.count > PTCAL_V4L2_BUFFERS)
         return PTCAL_ERR_DEVICE;
-    }
     c->nbuf = 0;
     for (unsigned i = 0; i < rb.count; i++) {
         struct v4l2_buffer b;
@@ -134,14 +148,6 @@ static int v_start(void *ctx, int *w, int *h)
 fail_unmap : {
     int e = errno;
     unmap_all(c);
-    v4l2_close(c->fd);
-    c->fd = -1;
-    return errno_status(e);
-}
-fail_errno : {
-    int e = errno;
-    v4l2_close(c->fd);
-    c->fd = -1;
     return errno_status(e);
 }
 }
@@ -262,8 +268,22 @@ static int v_stop(void *ctx)
     }
     c->nsaved = 0;
     unmap_all(c);
-    v4l2_close(c->fd);
-    c->fd = -1;
+    return PTCAL_OK;
+}
+
+static int v_close(void *ctx)
+{
+    ptcal_v4l2 *c = ctx;
+    if (c->fd >= 0) {
+        /* controls changed before streaming are restored here too */
+        for (int i = c->nsaved - 1; i >= 0; i--) {
+            struct v4l2_control ctl = {c->saved[i].id, c->saved[i].value};
+            xioctl(c->fd, VIDIOC_S_CTRL, &ctl);
+        }
+        c->nsaved = 0;
+        v4l2_close(c->fd);
+        c->fd = -1;
+    }
     return PTCAL_OK;
 }
 
@@ -276,8 +296,10 @@ void ptcal_v4l2_ops(ptcal_v4l2 *c, const char *path, int width, int height, ptca
     c->want_height = height;
     memset(ops, 0, sizeof *ops);
     ops->ctx = c;
+    ops->open = v_open;
     ops->start = v_start;
     ops->lock_exposure = v_lock;
     ops->grab = v_grab;
     ops->stop = v_stop;
+    ops->close = v_close;
 }

@@ -169,10 +169,13 @@ int ptcal_rig_calibrate(const ptcal_camera_ops *cam, const ptcal_axis_ops *pan, 
     if (clock && clock->now_ms)
         r.t0 = clock->now_ms(clock->ctx);
     int w = 0, h = 0;
+    /* with an open op, exposure is locked before streaming starts (V4L2
+     * wants the controls set before STREAMON); without one, after start */
     int st = cam->open ? cam->open(cam->ctx) : PTCAL_OK;
-    if (st != PTCAL_OK)
-        return st;
-    st = cam->start(cam->ctx, &w, &h);
+    if (st == PTCAL_OK && cam->open && cam->lock_exposure)
+        st = cam->lock_exposure(cam->ctx);
+    if (st == PTCAL_OK)
+        st = cam->start(cam->ctx, &w, &h);
     if (st != PTCAL_OK) {
         if (cam->close)
             cam->close(cam->ctx);
@@ -204,7 +207,7 @@ int ptcal_rig_calibrate(const ptcal_camera_ops *cam, const ptcal_axis_ops *pan, 
         goto fail;
     if ((st = tick(&r, "locking exposure")) != PTCAL_OK)
         goto fail;
-    if (cam->lock_exposure && (st = cam->lock_exposure(cam->ctx)) != PTCAL_OK)
+    if (!cam->open && cam->lock_exposure && (st = cam->lock_exposure(cam->ctx)) != PTCAL_OK)
         goto fail;
     if ((st = tick(&r, "capturing the reference")) != PTCAL_OK || (st = capture(&r, w, h, sum, ref)) != PTCAL_OK)
         goto fail;

@@ -203,9 +203,11 @@ static void test_stream(void **state)
     ptcal_camera_ops ops;
     ptcal_v4l2_ops(&c, "/dev/video-sim", 640, 480, &ops);
     int w, h;
+    assert_int_equal(ops.open(ops.ctx), PTCAL_OK);
+    assert_int_equal(ops.lock_exposure(ops.ctx), PTCAL_OK); /* before STREAMON */
+    assert_false(dev.streaming);
     assert_int_equal(ops.start(ops.ctx, &w, &h), PTCAL_OK);
     assert_true(w == 320 && h == 240 && dev.streaming); /* the size the driver chose */
-    assert_int_equal(ops.lock_exposure(ops.ctx), PTCAL_OK);
     assert_int_equal(dev.ctrl[0], V4L2_EXPOSURE_MANUAL);
     assert_true(dev.ctrl[1] == 0 && dev.ctrl[2] == 0 && dev.ctrl[3] == 0);
     ptcal_image f;
@@ -232,6 +234,7 @@ static void test_stream(void **state)
     assert_int_equal(f.data[0], 4);
     /* stop restores the controls and releases everything */
     assert_int_equal(ops.stop(ops.ctx), PTCAL_OK);
+    assert_int_equal(ops.close(ops.ctx), PTCAL_OK);
     assert_int_equal(dev.ctrl[0], V4L2_EXPOSURE_APERTURE_PRIORITY);
     assert_true(dev.ctrl[1] == 1 && dev.ctrl[2] == 1 && dev.ctrl[3] == 1);
     assert_true(!dev.streaming && dev.closed == 1 && dev.unmapped == NB);
@@ -247,19 +250,20 @@ static void test_failures(void **state)
     /* no such device */
     reset();
     ptcal_v4l2_ops(&c, "/dev/video9", 320, 240, &ops);
-    assert_int_equal(ops.start(ops.ctx, &w, &h), PTCAL_ERR_NO_DEVICE);
+    assert_int_equal(ops.open(ops.ctx), PTCAL_ERR_NO_DEVICE);
     /* not a streaming device; a format it will not give */
     reset();
     dev.no_streaming = 1;
     ptcal_v4l2_ops(&c, "/dev/video-sim", 320, 240, &ops);
-    assert_int_equal(ops.start(ops.ctx, &w, &h), PTCAL_ERR_DEVICE);
+    assert_int_equal(ops.open(ops.ctx), PTCAL_ERR_DEVICE);
     reset();
     dev.refuse_fmt = 1;
     ptcal_v4l2_ops(&c, "/dev/video-sim", 320, 240, &ops);
-    assert_int_equal(ops.start(ops.ctx, &w, &h), PTCAL_ERR_DEVICE);
+    assert_int_equal(ops.open(ops.ctx), PTCAL_ERR_DEVICE);
     /* unplugged mid-stream */
     reset();
     ptcal_v4l2_ops(&c, "/dev/video-sim", 320, 240, &ops);
+    assert_int_equal(ops.open(ops.ctx), PTCAL_OK);
     assert_int_equal(ops.start(ops.ctx, &w, &h), PTCAL_OK);
     frame_ready(1);
     assert_int_equal(ops.grab(ops.ctx, &f, 200), PTCAL_OK);
@@ -267,23 +271,28 @@ static void test_failures(void **state)
     frame_ready(2);
     assert_int_equal(ops.grab(ops.ctx, &f, 200), PTCAL_ERR_NO_DEVICE);
     assert_int_equal(ops.stop(ops.ctx), PTCAL_OK);
+    assert_int_equal(ops.close(ops.ctx), PTCAL_OK);
     /* EIO that persists */
     reset();
     ptcal_v4l2_ops(&c, "/dev/video-sim", 320, 240, &ops);
+    assert_int_equal(ops.open(ops.ctx), PTCAL_OK);
     assert_int_equal(ops.start(ops.ctx, &w, &h), PTCAL_OK);
     dev.eio = 10;
     frame_ready(1);
     assert_int_equal(ops.grab(ops.ctx, &f, 200), PTCAL_ERR_DEVICE);
     assert_int_equal(ops.stop(ops.ctx), PTCAL_OK);
+    assert_int_equal(ops.close(ops.ctx), PTCAL_OK);
     /* without GREY the driver asks for YUV420 and uses the Y plane */
     reset();
     dev.has_grey = 0;
     ptcal_v4l2_ops(&c, "/dev/video-sim", 320, 240, &ops);
+    assert_int_equal(ops.open(ops.ctx), PTCAL_OK);
     assert_int_equal(ops.start(ops.ctx, &w, &h), PTCAL_OK);
     frame_ready(9);
     assert_int_equal(ops.grab(ops.ctx, &f, 200), PTCAL_OK);
     assert_int_equal(f.data[0], 9);
     assert_int_equal(ops.stop(ops.ctx), PTCAL_OK);
+    assert_int_equal(ops.close(ops.ctx), PTCAL_OK);
 }
 
 int main(void)

@@ -609,7 +609,11 @@ int cmd_record(int argc, char **argv)
     if (rc)
         return rc;
     rc = 1;
-    int w = 0, h = 0, st = b.cam.start(b.cam.ctx, &w, &h);
+    int w = 0, h = 0, st = b.cam.open ? b.cam.open(b.cam.ctx) : PTCAL_OK;
+    if (st == PTCAL_OK && b.cam.open && b.cam.lock_exposure)
+        st = b.cam.lock_exposure(b.cam.ctx); /* before streaming, as in the routine */
+    if (st == PTCAL_OK)
+        st = b.cam.start(b.cam.ctx, &w, &h);
     unsigned short *sum = NULL;
     unsigned char *avg = NULL;
     FILE *m = NULL;
@@ -637,7 +641,7 @@ int cmd_record(int argc, char **argv)
     const int np = c.plan.both_directions ? 5 : 3;
     if ((st = b.axis[0].home(b.axis[0].ctx)) != PTCAL_OK || (st = b.axis[1].home(b.axis[1].ctx)) != PTCAL_OK)
         goto dev;
-    if (b.cam.lock_exposure && (st = b.cam.lock_exposure(b.cam.ctx)) != PTCAL_OK)
+    if (!b.cam.open && b.cam.lock_exposure && (st = b.cam.lock_exposure(b.cam.ctx)) != PTCAL_OK)
         goto dev;
     for (int i = 0; i < np; i++) {
         if (!c.quiet)
@@ -700,6 +704,8 @@ out:
     }
     b.cam.stop(b.cam.ctx);
 out_nocam:
+    if (b.cam.close)
+        b.cam.close(b.cam.ctx);
     free(sum);
     free(avg);
     close_backends(&b);
