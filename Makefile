@@ -60,9 +60,9 @@ $(B)/tests/test_maestro: tests/test_maestro.c tests/testutil.h $(B)/libptcal_dri
 	$(CC) $(HOST_CFLAGS) -Itests -Idrivers -o $@ $< $(B)/libptcal_drivers.a $(B)/libptcal.a -lcmocka $(LDLIBS)
 cli: $(B)/ptcal $(B)/ptcal-render
 
-$(B)/ptcal-render: host/tools/render.c host/cli/pgm.c host/cli/pgm.h
+$(B)/ptcal-render: host/tools/render.c host/cli/pgm.c host/cli/pgm.h host/cli/numlist.c host/cli/numlist.h
 	@mkdir -p $(dir $@)
-	$(CC) $(HOST_CFLAGS) -Ihost/cli -o $@ host/tools/render.c host/cli/pgm.c -lm
+	$(CC) $(HOST_CFLAGS) -Ihost/cli -o $@ host/tools/render.c host/cli/pgm.c host/cli/numlist.c -lm
 
 $(B)/core/%.o: src/%.c $(HDRS)
 	@mkdir -p $(dir $@)

@@ -29,6 +29,7 @@
 #include "cmds.h"
 #include "harness_cam.h"
 #include "maestro.h"
+#include "numlist.h"
 #include "pca9685.h"
 #include "pgm.h"
 #include "ptcal/ptcal.h"
@@ -66,26 +67,6 @@ static void rig_usage(FILE *f, int record)
             record ? "DIR                 the recorded sequence (manifest.txt and PGM frames)"
                    : "FILE                OpenCV FileStorage YAML (camera_matrix, distortion_coefficients, ...)",
             record ? "" : "  --ros FILE              also a ROS camera_info YAML\n");
-}
-
-static int parse_doubles(const char *s, double *v, int n)
-{
-    char *end;
-    for (int i = 0; i < n; i++) {
-        if (!s)
-            return 0;
-        v[i] = strtod(s, &end);
-        if (end == s || !isfinite(v[i]))
-            return 0;
-        if (i + 1 < n) {
-            if (*end != ',')
-                return 0;
-            s = end + 1;
-        } else if (*end) {
-            return 0;
-        }
-    }
-    return 1;
 }
 
 static int parse_args(int argc, char **argv, rig_cfg *c, int record, int depth);
@@ -364,6 +345,16 @@ static void close_backends(backends *b)
     b->rp.n = 0;
 }
 
+/* A hobby servo's map, with the spec's microseconds per degree if given. */
+static ptcal_servo_map servo_map(double us_per_deg)
+{
+    ptcal_servo_map m;
+    ptcal_servo_map_default(&m);
+    if (us_per_deg > 0)
+        m.us_per_deg = us_per_deg;
+    return m;
+}
+
 static int open_axis(backends *b, int k, const char *spec, const char *out)
 {
     char path[256];
@@ -390,9 +381,7 @@ static int open_axis(backends *b, int k, const char *spec, const char *out)
         memset(&b->max[k], 0, sizeof b->max[k]);
         b->max[k].dev = &b->ports[p];
         b->max[k].channel = ch;
-        ptcal_servo_map_default(&b->max[k].map);
-        if (scale > 0)
-            b->max[k].map.us_per_deg = scale;
+        b->max[k].map = servo_map(scale);
         ptcal_maestro_axis_ops(&b->max[k], &b->axis[k]);
         return 0;
     }
@@ -409,12 +398,9 @@ static int open_axis(backends *b, int k, const char *spec, const char *out)
             fprintf(stderr, "ptcal: %s: %s; %s left as it was\n", path, ptcal_strerror(st), out);
             return 1;
         }
-        memset(&b->pax[k], 0, sizeof b->pax[k]);
         b->pax[k].dev = &b->pca[k];
         b->pax[k].channel = ch;
-        ptcal_servo_map_default(&b->pax[k].map);
-        if (scale > 0)
-            b->pax[k].map.us_per_deg = scale;
+        b->pax[k].map = servo_map(scale);
         ptcal_pca9685_axis_ops(&b->pax[k], &b->axis[k]);
         return 0;
     }

@@ -20,6 +20,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include "numlist.h"
 #include "pgm.h"
 
 #define MAXPOSE 32
@@ -56,26 +57,6 @@ static void usage(FILE *f)
             "  --blur SIGMA          Gaussian blur in pixels (default 0)\n"
             "  --tex-scale S         texture pixels per image pixel at the centre (default 1)\n"
             "  --seed N              noise seed (default 1)\n");
-}
-
-static int parse_list(const char *s, double *v, int n)
-{
-    char *end;
-    for (int i = 0; i < n; i++) {
-        if (!s)
-            return 0;
-        v[i] = strtod(s, &end);
-        if (end == s || !isfinite(v[i]))
-            return 0;
-        if (i + 1 < n) {
-            if (*end != ',')
-                return 0;
-            s = end + 1;
-        } else if (*end) {
-            return 0;
-        }
-    }
-    return 1;
 }
 
 static void rot(const double axis[3], double deg, double r[9])
@@ -297,11 +278,11 @@ int main(int argc, char **argv)
         } else if (!strcmp(a, "--size")) {
             ok = v && sscanf(v, "%dx%d", &c.w, &c.h) == 2 && c.w >= 16 && c.h >= 16 && c.w <= 8192 && c.h <= 8192;
         } else if (!strcmp(a, "--K")) {
-            ok = parse_list(v, c.k, 5) && c.k[0] > 0 && c.k[1] > 0;
+            ok = parse_doubles(v, c.k, 5) && c.k[0] > 0 && c.k[1] > 0;
         } else if (!strcmp(a, "--dist")) {
-            ok = parse_list(v, c.dist, 2);
+            ok = parse_doubles(v, c.dist, 2);
         } else if (!strcmp(a, "--pose")) {
-            ok = c.nposes < MAXPOSE && parse_list(v, c.pose[c.nposes], 2);
+            ok = c.nposes < MAXPOSE && parse_doubles(v, c.pose[c.nposes], 2);
             if (ok) {
                 c.gain[c.nposes] = 1;
                 c.bias[c.nposes] = 0;
@@ -309,23 +290,23 @@ int main(int argc, char **argv)
             }
         } else if (!strcmp(a, "--photometric")) {
             double gb[2];
-            ok = c.nposes > 0 && parse_list(v, gb, 2);
+            ok = c.nposes > 0 && parse_doubles(v, gb, 2);
             if (ok) {
                 c.gain[c.nposes - 1] = gb[0];
                 c.bias[c.nposes - 1] = gb[1];
             }
         } else if (!strcmp(a, "--pan-axis")) {
-            ok = parse_list(v, c.pan_axis, 3);
+            ok = parse_doubles(v, c.pan_axis, 3);
         } else if (!strcmp(a, "--tilt-axis")) {
-            ok = parse_list(v, c.tilt_axis, 3);
+            ok = parse_doubles(v, c.tilt_axis, 3);
         } else if (!strcmp(a, "--noise")) {
-            ok = parse_list(v, &c.noise, 1) && c.noise >= 0;
+            ok = parse_doubles(v, &c.noise, 1) && c.noise >= 0;
         } else if (!strcmp(a, "--vignette")) {
-            ok = parse_list(v, &c.vignette, 1) && c.vignette >= 0 && c.vignette < 1;
+            ok = parse_doubles(v, &c.vignette, 1) && c.vignette >= 0 && c.vignette < 1;
         } else if (!strcmp(a, "--blur")) {
-            ok = parse_list(v, &c.blur, 1) && c.blur >= 0 && c.blur <= 20;
+            ok = parse_doubles(v, &c.blur, 1) && c.blur >= 0 && c.blur <= 20;
         } else if (!strcmp(a, "--tex-scale")) {
-            ok = parse_list(v, &c.tex_scale, 1) && c.tex_scale > 0;
+            ok = parse_doubles(v, &c.tex_scale, 1) && c.tex_scale > 0;
         } else if (!strcmp(a, "--seed")) {
             ok = v && sscanf(v, "%u", &c.seed) == 1;
         } else {
