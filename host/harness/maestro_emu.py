@@ -1,8 +1,11 @@
 #!/usr/bin/python3
 """Pololu Maestro emulator on a pseudo-terminal (compact protocol).
 
-Prints the slave device path on its first stdout line, then serves until
-killed or stdin closes.  Virtual servos move towards their targets at the
+Prints the device path for the driver on its first stdout line, then serves
+until killed or stdin closes.  The emulator talks through pyserial: it opens
+one pty's slave with serial.Serial, the driver opens a second pty's slave,
+and a small select loop bridges the two masters (pyserial cannot open a
+master side).  Virtual servos move towards their targets at the
 configured speed (quarter-microseconds per 10 ms, 0 = instantly), and can
 misbehave on demand:
 
@@ -23,6 +26,8 @@ import select
 import sys
 import time
 import tty
+
+import serial  # Debian's python3-serial
 
 
 class Maestro:
@@ -100,33 +105,42 @@ def main():
     ap.add_argument("--channels", type=int, default=6)
     ap.add_argument("--log")
     args = ap.parse_args()
-    master, slave = os.openpty()
-    tty.setraw(slave)
-    path = os.ttyname(slave)
-    print(path, flush=True)
+    # the emulator's side (pyserial) and the driver's side, bridged
+    emu_master, emu_slave = os.openpty()
+    drv_master, drv_slave = os.openpty()
+    tty.setraw(emu_slave)
+    tty.setraw(drv_slave)
+    port = serial.Serial(os.ttyname(emu_slave), 9600, timeout=0)
+    print(os.ttyname(drv_slave), flush=True)
     m = Maestro(args.channels, args.mode)
     pending = b""
     try:
         while True:
-            r, _, _ = select.select([master, sys.stdin], [], [], 0.005)
+            r, _, _ = select.select([drv_master, emu_master, port.fileno(), sys.stdin], [], [], 0.005)
             m.step()
             if sys.stdin in r and not sys.stdin.readline():
                 break  # the controlling process went away
-            if master in r:
+            if drv_master in r:  # driver -> emulator
                 try:
-                    data = os.read(master, 256)
+                    data = os.read(drv_master, 256)
                 except OSError:
                     break
+                os.write(emu_master, data)
+            if emu_master in r:  # emulator -> driver
+                os.write(drv_master, os.read(emu_master, 256))
+            if port.fileno() in r:
+                data = port.read(port.in_waiting or 1)
                 pending, reply = m.handle(pending + data)
                 if reply:
-                    os.write(master, reply)
+                    port.write(reply)
     finally:
         if args.log:
             with open(args.log, "w") as f:
                 for c in m.log:
                     f.write(c.hex() + "\n")
-        os.close(slave)
-        os.close(master)
+        port.close()
+        for fd in (emu_slave, drv_slave, emu_master, drv_master):
+            os.close(fd)
 
 
 if __name__ == "__main__":
