@@ -192,6 +192,26 @@ static int v_lock(void *ctx)
     return st;
 }
 
+/* After repeated EIO the driver has stopped: stream off, queue every
+ * buffer again, stream on. */
+static int restart(ptcal_v4l2 *c)
+{
+    enum v4l2_buf_type t = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+    xioctl(c->fd, VIDIOC_STREAMOFF, &t); /* returns every buffer to the application */
+    for (int i = 0; i < c->nbuf; i++) {
+        struct v4l2_buffer b;
+        memset(&b, 0, sizeof b);
+        b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+        b.memory = V4L2_MEMORY_MMAP;
+        b.index = (unsigned)i;
+        if (xioctl(c->fd, VIDIOC_QBUF, &b) != 0)
+            return errno_status(errno);
+    }
+    c->held = -1;
+    c->restarts++;
+    return xioctl(c->fd, VIDIOC_STREAMON, &t) == 0 ? PTCAL_OK : errno_status(errno);
+}
+
 static int v_grab(void *ctx, ptcal_image *frame, int timeout_ms)
 {
     ptcal_v4l2 *c = ctx;
@@ -207,7 +227,7 @@ static int v_grab(void *ctx, ptcal_image *frame, int timeout_ms)
             return errno_status(errno);
         c->held = -1;
     }
-    int eio = 0;
+    int eio = 0, restarted = 0;
     for (;;) {
         struct pollfd p = {c->fd, POLLIN, 0};
         int r = poll(&p, 1, timeout_ms);
@@ -227,6 +247,15 @@ static int v_grab(void *ctx, ptcal_image *frame, int timeout_ms)
                 continue; /* no frame yet */
             if (e == EIO && ++eio < 3)
                 continue; /* a transient driver error */
+            if (e == EIO && !restarted) {
+                /* the driver stopped: restart streaming once */
+                int st = restart(c);
+                if (st != PTCAL_OK)
+                    return st;
+                restarted = 1;
+                eio = 0;
+                continue;
+            }
             return errno_status(e);
         }
         if (b.index >= (unsigned)c->nbuf)

@@ -5,7 +5,8 @@
  * (valid until the next grab or stop).  Statuses: PTCAL_ERR_NO_DEVICE (no
  * such device, unplugged: ENODEV), PTCAL_ERR_TIMEOUT (no frame in time),
  * PTCAL_ERR_DEVICE (not a capture/streaming device, format refused, EIO
- * three times in a row, short buffers).  Buffers flagged V4L2_BUF_FLAG_ERROR
+ * that persists through a restart of streaming, short buffers).  Three EIO
+ * in a row restart streaming (STREAMOFF, requeue, STREAMON) once.  Buffers flagged V4L2_BUF_FLAG_ERROR
  * are requeued and skipped; gaps in the sequence numbers count as dropped.
  */
 #ifndef PTCAL_V4L2CAM_H
@@ -27,7 +28,7 @@ typedef struct ptcal_v4l2 {
         size_t length;
     } buf[PTCAL_V4L2_BUFFERS];
     int nbuf, held;
-    long last_seq, dropped, flagged;
+    long last_seq, dropped, flagged, restarts;
     struct {
         unsigned id;
         int value;

@@ -272,7 +272,20 @@ static void test_failures(void **state)
     assert_int_equal(ops.grab(ops.ctx, &f, 200), PTCAL_ERR_NO_DEVICE);
     assert_int_equal(ops.stop(ops.ctx), PTCAL_OK);
     assert_int_equal(ops.close(ops.ctx), PTCAL_OK);
-    /* EIO that persists */
+    /* three EIO in a row: streaming is restarted and the frame arrives */
+    reset();
+    ptcal_v4l2_ops(&c, "/dev/video-sim", 320, 240, &ops);
+    assert_int_equal(ops.open(ops.ctx), PTCAL_OK);
+    assert_int_equal(ops.start(ops.ctx, &w, &h), PTCAL_OK);
+    dev.eio = 3;
+    frame_ready(5);
+    assert_int_equal(ops.grab(ops.ctx, &f, 200), PTCAL_OK);
+    assert_int_equal(f.data[0], 5);
+    assert_int_equal(c.restarts, 1);
+    assert_true(dev.streaming);
+    assert_int_equal(ops.stop(ops.ctx), PTCAL_OK);
+    assert_int_equal(ops.close(ops.ctx), PTCAL_OK);
+    /* EIO that persists through the restart */
     reset();
     ptcal_v4l2_ops(&c, "/dev/video-sim", 320, 240, &ops);
     assert_int_equal(ops.open(ops.ctx), PTCAL_OK);
