@@ -188,13 +188,20 @@ install: all
 	install -m 755 $(B)/libptcal.so.$(VERSION) $(DESTDIR)$(PREFIX)/lib/
 	ln -sf libptcal.so.$(VERSION) $(DESTDIR)$(PREFIX)/lib/libptcal.so.$(SOVER)
 	ln -sf libptcal.so.$(SOVER) $(DESTDIR)$(PREFIX)/lib/libptcal.so
-	install -m 755 $(B)/ptcal $(DESTDIR)$(PREFIX)/bin/
+	install -m 755 $(B)/ptcal $(B)/ptcal-render $(DESTDIR)$(PREFIX)/bin/
+	install -d $(DESTDIR)$(PREFIX)/include/ptcal/drivers
+	install -m 644 drivers/*.h $(DESTDIR)$(PREFIX)/include/ptcal/drivers/
+	install -m 644 $(B)/libptcal_drivers.a $(DESTDIR)$(PREFIX)/lib/
+	sed -e 's|@PREFIX@|$(PREFIX)|g' -e 's|@VERSION@|$(VERSION)|g' \
+	    -e 's|@CFLAGS@|$(REALDEF)|g' host/ptcal-drivers.pc.in > $(DESTDIR)$(PREFIX)/lib/pkgconfig/ptcal-drivers.pc
 	sed -e 's|@PREFIX@|$(PREFIX)|g' -e 's|@VERSION@|$(VERSION)|g' \
 	    -e 's|@CFLAGS@|$(REALDEF)|g' host/ptcal.pc.in > $(DESTDIR)$(PREFIX)/lib/pkgconfig/ptcal.pc
 
 uninstall:
 	rm -rf $(DESTDIR)$(PREFIX)/include/ptcal
-	rm -f $(DESTDIR)$(PREFIX)/lib/libptcal.* $(DESTDIR)$(PREFIX)/lib/pkgconfig/ptcal.pc $(DESTDIR)$(PREFIX)/bin/ptcal
+	rm -f $(DESTDIR)$(PREFIX)/lib/libptcal.* $(DESTDIR)$(PREFIX)/lib/libptcal_drivers.a \
+	    $(DESTDIR)$(PREFIX)/lib/pkgconfig/ptcal.pc $(DESTDIR)$(PREFIX)/lib/pkgconfig/ptcal-drivers.pc \
+	    $(DESTDIR)$(PREFIX)/bin/ptcal $(DESTDIR)$(PREFIX)/bin/ptcal-render
 
 bench: lib
 	sh host/install-deps.sh --bench

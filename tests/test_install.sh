@@ -11,7 +11,9 @@ check() {
     if [ -e "$stage/usr/local/$1" ]; then pass=$((pass + 1)); else echo "[FAIL] install: missing $1"; fail=$((fail + 1)); fi
 }
 for f in include/ptcal/ptcal.h include/ptcal/types.h include/ptcal/linalg.h include/ptcal/calib.h \
-         lib/libptcal.a lib/libptcal.so lib/libptcal.so.0 lib/libptcal.so.0.1.0 lib/pkgconfig/ptcal.pc bin/ptcal; do
+         include/ptcal/align.h include/ptcal/rig.h include/ptcal/drivers/maestro.h include/ptcal/drivers/v4l2cam.h \
+         lib/libptcal.a lib/libptcal.so lib/libptcal.so.0 lib/libptcal.so.0.1.0 lib/libptcal_drivers.a \
+         lib/pkgconfig/ptcal.pc lib/pkgconfig/ptcal-drivers.pc bin/ptcal bin/ptcal-render; do
     check "$f"
 done
 cat > "$stage/use.c" <<'C'
@@ -43,6 +45,22 @@ if cc -o "$stage/use" "$stage/use.c" $(pkg-config --cflags ptcal) $(pkg-config -
     pass=$((pass + 1))
 else
     echo "[FAIL] install: program against the installed library"; fail=$((fail + 1))
+fi
+# a program using a driver, through ptcal-drivers.pc
+cat > "$stage/drv.c" <<'C'
+#include <maestro.h>
+int main(void)
+{
+    ptcal_maestro m;
+    /* no controller here: the driver must say so */
+    return ptcal_maestro_open(&m, "/dev/nonexistent-maestro", 100) == PTCAL_ERR_NO_DEVICE ? 0 : 1;
+}
+C
+if cc -o "$stage/drv" "$stage/drv.c" $(pkg-config --cflags ptcal-drivers) $(pkg-config --libs --static ptcal-drivers) \
+    && "$stage/drv"; then
+    pass=$((pass + 1))
+else
+    echo "[FAIL] install: program against the installed drivers"; fail=$((fail + 1))
 fi
 echo "install: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]
