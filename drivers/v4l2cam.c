@@ -39,6 +39,17 @@ static int errno_status(int e)
     }
 }
 
+/* An mmap capture buffer descriptor for index i. */
+static struct v4l2_buffer mmap_buffer(unsigned i)
+{
+    struct v4l2_buffer b;
+    memset(&b, 0, sizeof b);
+    b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+    b.memory = V4L2_MEMORY_MMAP;
+    b.index = i;
+    return b;
+}
+
 static void unmap_all(ptcal_v4l2 *c)
 {
     for (int i = 0; i < c->nbuf; i++)
@@ -121,11 +132,7 @@ static int v_start(void *ctx, int *w, int *h)
         return PTCAL_ERR_DEVICE;
     c->nbuf = 0;
     for (unsigned i = 0; i < rb.count; i++) {
-        struct v4l2_buffer b;
-        memset(&b, 0, sizeof b);
-        b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
-        b.memory = V4L2_MEMORY_MMAP;
-        b.index = i;
+        struct v4l2_buffer b = mmap_buffer(i);
         if (xioctl(c->fd, VIDIOC_QUERYBUF, &b) != 0)
             goto fail_unmap;
         c->buf[i].length = b.length;
@@ -199,11 +206,7 @@ static int restart(ptcal_v4l2 *c)
     enum v4l2_buf_type t = V4L2_BUF_TYPE_VIDEO_CAPTURE;
     xioctl(c->fd, VIDIOC_STREAMOFF, &t); /* returns every buffer to the application */
     for (int i = 0; i < c->nbuf; i++) {
-        struct v4l2_buffer b;
-        memset(&b, 0, sizeof b);
-        b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
-        b.memory = V4L2_MEMORY_MMAP;
-        b.index = (unsigned)i;
+        struct v4l2_buffer b = mmap_buffer((unsigned)i);
         if (xioctl(c->fd, VIDIOC_QBUF, &b) != 0)
             return errno_status(errno);
     }
@@ -218,11 +221,7 @@ static int v_grab(void *ctx, ptcal_image *frame, int timeout_ms)
     if (c->fd < 0)
         return PTCAL_ERR_NO_DEVICE;
     if (c->held >= 0) {
-        struct v4l2_buffer b;
-        memset(&b, 0, sizeof b);
-        b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
-        b.memory = V4L2_MEMORY_MMAP;
-        b.index = (unsigned)c->held;
+        struct v4l2_buffer b = mmap_buffer((unsigned)c->held);
         if (xioctl(c->fd, VIDIOC_QBUF, &b) != 0)
             return errno_status(errno);
         c->held = -1;
@@ -237,10 +236,7 @@ static int v_grab(void *ctx, ptcal_image *frame, int timeout_ms)
             return errno_status(errno);
         if (r == 0)
             return PTCAL_ERR_TIMEOUT;
-        struct v4l2_buffer b;
-        memset(&b, 0, sizeof b);
-        b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
-        b.memory = V4L2_MEMORY_MMAP;
+        struct v4l2_buffer b = mmap_buffer(0);
         if (v4l2_ioctl(c->fd, VIDIOC_DQBUF, &b) != 0) {
             int e = errno;
             if (e == EAGAIN || e == EINTR)

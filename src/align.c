@@ -378,27 +378,18 @@ static void coarse_search(const level *lv, gn_state *st, const pt_t *pts, int n,
     }
 }
 
-/* Normalised <-> pixel homographies at a level. */
-static void to_normalised(const level *lv, const ptcal_real hp[9], ptcal_real hn[9])
+/* Pixel -> normalised (N H N^-1) or normalised -> pixel (N^-1 H N)
+ * homography at a level, N = [[1/s, 0, -cx/s], [0, 1/s, -cy/s], [0, 0, 1]]. */
+static void renormalise(const level *lv, const ptcal_real in[9], ptcal_real out[9], int to_pixels)
 {
     const ptcal_real s = lv->s, cx = lv->c[0], cy = lv->c[1];
-    ptcal_real n[9] = {R_(1.0) / s, 0, -cx / s, 0, R_(1.0) / s, -cy / s, 0, 0, 1};
-    ptcal_real ni[9] = {s, 0, cx, 0, s, cy, 0, 0, 1}, t[9];
-    ptcal_mat3_mul(n, hp, t);
-    ptcal_mat3_mul(t, ni, hn);
+    const ptcal_real n[9] = {R_(1.0) / s, 0, -cx / s, 0, R_(1.0) / s, -cy / s, 0, 0, 1};
+    const ptcal_real ni[9] = {s, 0, cx, 0, s, cy, 0, 0, 1};
+    ptcal_real t[9];
+    ptcal_mat3_mul(to_pixels ? ni : n, in, t);
+    ptcal_mat3_mul(t, to_pixels ? n : ni, out);
     for (int i = 0; i < 9; i++)
-        hn[i] /= hn[8];
-}
-
-static void to_pixels(const level *lv, const ptcal_real hn[9], ptcal_real hp[9])
-{
-    const ptcal_real s = lv->s, cx = lv->c[0], cy = lv->c[1];
-    ptcal_real n[9] = {R_(1.0) / s, 0, -cx / s, 0, R_(1.0) / s, -cy / s, 0, 0, 1};
-    ptcal_real ni[9] = {s, 0, cx, 0, s, cy, 0, 0, 1}, t[9];
-    ptcal_mat3_mul(ni, hn, t);
-    ptcal_mat3_mul(t, n, hp);
-    for (int i = 0; i < 9; i++)
-        hp[i] /= hp[8];
+        out[i] /= out[8];
 }
 
 /* Pixel homography of level l from level l-1's (and back): with
@@ -472,7 +463,7 @@ static int direct_align(const level *lv, int nl, const ptcal_align_options *o, c
                 return PTCAL_ERR_NO_TEXTURE;
             continue; /* too little texture this coarse: start finer */
         }
-        to_normalised(cur, hp, st.hn);
+        renormalise(cur, hp, st.hn, 0);
         if (!started && search > 0)
             coarse_search(cur, &st, pts, n, search);
         started = 1;
@@ -537,7 +528,7 @@ static int direct_align(const level *lv, int nl, const ptcal_align_options *o, c
             /* the last step of level 0 must at least be small */
             st = prev;
         }
-        to_pixels(cur, st.hn, hp);
+        renormalise(cur, st.hn, hp, 1);
     }
     if (!started)
         return PTCAL_ERR_NO_TEXTURE;

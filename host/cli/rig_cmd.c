@@ -506,7 +506,9 @@ static void progress(void *user, int step, int total, const char *what)
         fprintf(stderr, "ptcal: [%d/%d] %s\n", step, total, what);
 }
 
-static int common_setup(int argc, char **argv, rig_cfg *c, int record)
+/* Parse the options and open the backends: 0; -1 after --help; 1 or 2
+ * after printing a device or usage error. */
+static int common_setup(int argc, char **argv, rig_cfg *c, backends *b, int record)
 {
     memset(c, 0, sizeof *c);
     ptcal_rig_plan_default(&c->plan);
@@ -519,19 +521,16 @@ static int common_setup(int argc, char **argv, rig_cfg *c, int record)
                 record ? "record" : "rig", record ? "record" : "rig");
         return 2;
     }
-    return 0;
+    return open_backends(b, c);
 }
 
 int cmd_rig(int argc, char **argv)
 {
     static rig_cfg c;
-    int rc = common_setup(argc, argv, &c, 0);
+    static backends b;
+    int rc = common_setup(argc, argv, &c, &b, 0);
     if (rc)
         return rc < 0 ? 0 : rc;
-    static backends b;
-    rc = open_backends(&b, &c);
-    if (rc)
-        return rc;
     rc = 1;
     size_t need = b.width_hint ? ptcal_rig_workspace_size(b.width_hint, b.height_hint)
                                : ptcal_rig_workspace_size(1280, 960);
@@ -587,13 +586,10 @@ out:
 int cmd_record(int argc, char **argv)
 {
     static rig_cfg c;
-    int rc = common_setup(argc, argv, &c, 1);
+    static backends b;
+    int rc = common_setup(argc, argv, &c, &b, 1);
     if (rc)
         return rc < 0 ? 0 : rc;
-    static backends b;
-    rc = open_backends(&b, &c);
-    if (rc)
-        return rc;
     rc = 1;
     int w = 0, h = 0, st = b.cam.open ? b.cam.open(b.cam.ctx) : PTCAL_OK;
     if (st == PTCAL_OK && b.cam.open && b.cam.lock_exposure)
