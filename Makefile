@@ -26,7 +26,7 @@ OPT     ?= -O2
 SAN     ?=
 B       ?= build/$(REAL)$(if $(SAN),-san)
 WARN    := -Wall -Wextra -Werror
-CORE_CFLAGS := -std=c99 $(WARN) $(OPT) $(REALDEF) -Iinclude -fPIC $(SAN)
+CORE_CFLAGS := -std=c99 $(WARN) $(OPT) -fno-math-errno $(REALDEF) -Iinclude -fPIC $(SAN)
 HOST_CFLAGS := -std=c11 $(WARN) $(OPT) $(REALDEF) -Iinclude -Ihost -D_POSIX_C_SOURCE=200809L $(SAN)
 LDLIBS  := -lm
 

@@ -104,7 +104,8 @@ static PTCAL_NOINLINE void diagnose(const ptcal_real h[9], const ptcal_real k[9]
         q[3 * r + 1] = tr[0] * k[1] + tr[1] * k[4];
         q[3 * r + 2] = tr[0] * k[2] + tr[1] * k[5] + tr[2];
     }
-    const ptcal_real d = R_(1.0) / RCBRT(ptcal_mat3_det(q));
+    const ptcal_real dq = ptcal_mat3_det(q);
+    const ptcal_real d = dq < 0 ? -ptcal__rcbrt(-dq) : ptcal__rcbrt(dq);
     for (int i = 0; i < 9; i++)
         q[i] *= d;
     /* || Q^T Q - I ||_F over the symmetric product */

@@ -153,7 +153,7 @@ int ptcal__eig3(const ptcal_real a[9], ptcal_eigen3 *out, int pair_vectors)
     if (disc > 0) {
         ptcal_real sq = RSQRT(disc);
         ptcal_real w = (h > 0) ? -h - sq : -h + sq; /* |w| = |h| + sq: no cancellation */
-        ptcal_real u = RCBRT(w);
+        ptcal_real u = ptcal__cbrt(w);
         ptcal_real r = (u != 0) ? u - t / u : 0;
         r = newton_cubic(r, p, q);
         ptcal_real c = p + r * r;

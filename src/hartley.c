@@ -12,8 +12,9 @@
 
 /* Rows of P E_u P^T - E_u over the unit symmetric matrices E_u, upper-
  * triangle order (00, 01, 02, 11, 12, 22), accumulated into n6 (upper). */
-static void accumulate(const ptcal_real g[9], ptcal_real n6[36])
+PTCAL_INLINE void accumulate(const ptcal_real g[9], ptcal_real n6[36])
 {
+    PTCAL_UNROLL
     for (int e = 0; e < 6; e++) {
         const int r = e < 3 ? 0 : (e < 5 ? 1 : 2);
         const int c = e < 3 ? e : (e < 5 ? e - 2 : 2);
@@ -26,9 +27,11 @@ static void accumulate(const ptcal_real g[9], ptcal_real n6[36])
                              gr[2] * gc[2]};
         row[e] -= 1;
         const ptcal_real w2 = (r == c) ? R_(1.0) : R_(2.0);
+        PTCAL_UNROLL
         for (int a = 0; a < 6; a++) {
             const ptcal_real wa = w2 * row[a];
             ptcal_real *na = &n6[6 * a];
+            PTCAL_UNROLL
             for (int b = a; b < 6; b++)
                 na[b] += wa * row[b];
         }
@@ -53,9 +56,18 @@ int ptcal__hartley(ptcal_src *src, unsigned constraints, ptcal_real k[9])
             accumulate(pp.p, n6);
         }
     }
-    /* reduce: N_m[a][b] = sum over the unit terms of B_a and B_b */
+    /* reduce: N_m[a][b] = sum over the unit terms of B_a and B_b (for
+     * the full basis, just the symmetric copy) */
     const int m = sb.m;
     ptcal_real nrm[36];
+#if PTCAL_SPEED
+    if (m == 6) {
+        for (int a = 0; a < 6; a++)
+            for (int b = a; b < 6; b++)
+                nrm[a * 6 + b] = nrm[b * 6 + a] = n6[6 * a + b];
+        return ptcal__solve_sym(&sb, nrm, constraints, k);
+    }
+#endif
     for (int a = 0; a < m; a++)
         for (int b = a; b < m; b++) {
             ptcal_real v = 0;

@@ -4,6 +4,7 @@
 #define PTCAL_INTERNAL_H
 
 #include <math.h>
+#include <stdint.h>
 #include "ptcal/ptcal.h"
 
 #if defined(PTCAL_REAL_FLOAT) && PTCAL_REAL_FLOAT
@@ -41,6 +42,19 @@
 #define PTCAL_NOINLINE
 #endif
 
+/* Speed-built cores (not -Os) fully unroll the small fixed-size loops of the
+ * hot path and specialise helpers for the common sizes; size-built ones
+ * (the Cortex-M build) keep one compact copy. */
+#if defined(__GNUC__) && !defined(__OPTIMIZE_SIZE__)
+#define PTCAL_SPEED 1
+#define PTCAL_UNROLL _Pragma("GCC unroll 9")
+#define PTCAL_INLINE static inline __attribute__((always_inline))
+#else
+#define PTCAL_SPEED 0
+#define PTCAL_UNROLL
+#define PTCAL_INLINE static
+#endif
+
 static inline int ptcal_isfinite_r(ptcal_real x)
 {
     /* x - x is NaN for inf and NaN; comparison with itself is false for NaN. */
@@ -49,6 +63,57 @@ static inline int ptcal_isfinite_r(ptcal_real x)
 }
 
 static inline ptcal_real ptcal_sq(ptcal_real x) { return x * x; }
+
+#if PTCAL_SPEED
+/* Speed builds: 1 / cbrt(x) for x > 0: an exponent-halving bit estimate (within ~3 %),
+ * then division-free Newton steps on y^-3 = x (error e -> 2 e^2), the last
+ * written as a correction so it keeps the final bits: 2.5 ulp worst over
+ * the double range, under 1 ulp in float.  Values outside the normal range
+ * (and non-finite ones) go to libm.  Size builds use libm's cbrt. */
+#if defined(PTCAL_REAL_FLOAT) && PTCAL_REAL_FLOAT
+#define PTCAL__RCBRT_MAGIC 0x54a2fa8cu
+#define PTCAL__RCBRT_STEPS 2
+#define PTCAL__REAL_MIN_NORMAL R_(1.17549435e-38)
+#define PTCAL__REAL_MAX R_(3.40282347e38)
+typedef uint32_t ptcal__rbits;
+#else
+#define PTCAL__RCBRT_MAGIC 0x553f09fc49d9b000ull
+#define PTCAL__RCBRT_STEPS 3
+#define PTCAL__REAL_MIN_NORMAL R_(2.2250738585072014e-308)
+#define PTCAL__REAL_MAX R_(1.7976931348623157e308)
+typedef uint64_t ptcal__rbits;
+#endif
+
+static inline ptcal_real ptcal__rcbrt(ptcal_real x)
+{
+    if (!(x >= PTCAL__REAL_MIN_NORMAL && x <= PTCAL__REAL_MAX))
+        return R_(1.0) / RCBRT(x);
+    union {
+        ptcal_real r;
+        ptcal__rbits u;
+    } v;
+    v.r = x;
+    v.u = (ptcal__rbits)(PTCAL__RCBRT_MAGIC - v.u / 3);
+    ptcal_real y = v.r;
+    for (int i = 0; i < PTCAL__RCBRT_STEPS; i++)
+        y = y * (R_(4.0) / R_(3.0) - (R_(1.0) / R_(3.0)) * x * (y * y * y));
+    const ptcal_real e = R_(1.0) - x * (y * y * y);
+    return y + y * e * (R_(1.0) / R_(3.0));
+}
+
+/* cbrt(x) for any finite x (odd; 0 -> 0). */
+static inline ptcal_real ptcal__cbrt(ptcal_real x)
+{
+    const ptcal_real a = RFABS(x);
+    if (!(a >= PTCAL__REAL_MIN_NORMAL && a <= PTCAL__REAL_MAX))
+        return RCBRT(x);
+    const ptcal_real y = ptcal__rcbrt(a), c = a * y * y;
+    return x < 0 ? -c : c;
+}
+#else
+static inline ptcal_real ptcal__rcbrt(ptcal_real x) { return R_(1.0) / RCBRT(x); }
+static inline ptcal_real ptcal__cbrt(ptcal_real x) { return RCBRT(x); }
+#endif
 
 /* Feature path (features.c): up to FEAT_MAX corners per image. */
 #define FEAT_MAX 512

@@ -35,6 +35,87 @@ int ptcal__prepare(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_opti
     return ptcal__prepare_ex(h, nm, opt, 1, out);
 }
 
+#if PTCAL_SPEED
+/* The common case of a linear method's preparation without ptcal__eig3 (a
+ * speed build's shortcut; size builds always take the full route).  With
+ * B = p - I the eigenvalues of p are 1 + those of B, roots of
+ * x^3 - t x^2 + m x - d (t, m, d: trace, principal minors, det of B; for a
+ * rotation d = 0 and the pair is e^{+-i theta} - 1).  The real root near 0
+ * comes from Newton steps started at 0, the pair from the deflated
+ * quadratic, the fixed axis from a column of B^2 + beta B + gamma I (zero on
+ * the pair's eigenspace).  B is O(theta), so small angles keep their
+ * relative accuracy as in eig3.  Returns 1 only when p is clearly a rotation
+ * (well within rotation_tol, a clearly complex pair, an angle clearly above
+ * min_angle, a well-defined axis), with co, si, t3 set; 0 leaves every other
+ * case, borderline ones included, to the full decomposition, so both routes
+ * classify alike. */
+static int clear_rotation(const ptcal_real p[9], const ptcal_options *opt, ptcal_prep *out)
+{
+    ptcal_real b[9];
+    for (int i = 0; i < 9; i++)
+        b[i] = p[i];
+    b[0] -= 1;
+    b[4] -= 1;
+    b[8] -= 1;
+    const ptcal_real t = b[0] + b[4] + b[8];
+    const ptcal_real m = (b[0] * b[4] - b[1] * b[3]) + (b[0] * b[8] - b[2] * b[6]) + (b[4] * b[8] - b[5] * b[7]);
+    const ptcal_real d = ptcal_mat3_det(b);
+    if (!(m > 0))
+        return 0;
+    ptcal_real x = d / m, dx = 0;
+    for (int it = 0; it < 2; it++) {
+        const ptcal_real f = ((x - t) * x + m) * x - d, df = (R_(3.0) * x - R_(2.0) * t) * x + m;
+        if (!(df > 0))
+            return 0;
+        dx = f / df;
+        x -= dx;
+    }
+    if (!(RFABS(dx) <= R_(1e-3) * m))
+        return 0;
+    const ptcal_real beta = x - t, gamma = m + x * beta;
+    const ptcal_real im2 = gamma - R_(0.25) * beta * beta, mod2 = R_(1.0) - beta + gamma;
+    const ptcal_real tol = R_(0.5) * opt->rotation_tol;
+    if (!(im2 > R_(1e-3) * gamma) || !(RFABS(x) < tol) || !(mod2 > 0))
+        return 0;
+    const ptcal_real mag = RSQRT(mod2), imag = RSQRT(im2);
+    if (!(RFABS(mag - R_(1.0)) < tol))
+        return 0;
+    const ptcal_real co = (R_(1.0) - R_(0.5) * beta) / mag, si = imag / mag;
+    if (co > 0 && !(si > R_(1.05) * opt->min_angle)) /* sin(min_angle) <= min_angle */
+        return 0;
+    ptcal_real q[9];
+    ptcal_mat3_mul(b, b, q);
+    for (int i = 0; i < 9; i++)
+        q[i] += beta * b[i];
+    q[0] += gamma;
+    q[4] += gamma;
+    q[8] += gamma;
+    int c = 0;
+    ptcal_real n2 = -1;
+    for (int j = 0; j < 3; j++) {
+        const ptcal_real v = q[j] * q[j] + q[3 + j] * q[3 + j] + q[6 + j] * q[6 + j];
+        if (v > n2) {
+            n2 = v;
+            c = j;
+        }
+    }
+    if (!(n2 > R_(1e-6) * m * m))
+        return 0;
+    int big = 0;
+    for (int i = 1; i < 3; i++)
+        if (RFABS(q[3 * i + c]) > RFABS(q[3 * big + c]))
+            big = i;
+    const ptcal_real f = (q[3 * big + c] < 0 ? R_(-1.0) : R_(1.0)) / RSQRT(n2);
+    for (int i = 0; i < 3; i++) {
+        out->t3[i] = f * q[3 * i + c];
+        out->f[i].re = out->f[i].im = 0;
+    }
+    out->co = co;
+    out->si = si;
+    return 1;
+}
+#endif
+
 int ptcal__prepare_ex(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_options *opt, int need_f,
                       ptcal_prep *out)
 {
@@ -58,9 +139,13 @@ int ptcal__prepare_ex(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_o
     ptcal_real det = ptcal_mat3_det(g);
     if (!(RFABS(det) > RTINY) || !(RFABS(det) > R_(1e3) * PTCAL_REAL_EPSILON * ptcal__hadamard(g)))
         return PTCAL_ERR_SINGULAR;
-    ptcal_real k = RCBRT(det);
+    const ptcal_real ik = det < 0 ? -ptcal__rcbrt(-det) : ptcal__rcbrt(det);
     for (int i = 0; i < 9; i++)
-        out->p[i] = g[i] / k;
+        out->p[i] = g[i] * ik;
+#if PTCAL_SPEED
+    if (!need_f && clear_rotation(out->p, opt, out))
+        return PTCAL_OK;
+#endif
     ptcal_eigen3 e;
     int st = ptcal__eig3(out->p, &e, need_f);
     if (st == PTCAL_ERR_DEGENERATE)
@@ -98,7 +183,7 @@ void ptcal__scale_guess(const ptcal_real (*h)[9], int n, ptcal_norm *nm)
     /* |h13|, |h23| ~ f theta and |h31|, |h32| ~ theta / f for a rotation */
     ptcal_real num = 0, den = 0;
     for (int i = 0; i < n; i++) {
-        ptcal_real d = RCBRT(ptcal_mat3_det(h[i]));
+        ptcal_real d = ptcal__cbrt(ptcal_mat3_det(h[i]));
         if (!(RFABS(d) > 0) || !ptcal_isfinite_r(d))
             continue;
         num += ptcal_sq(h[i][2] / d) + ptcal_sq(h[i][5] / d);

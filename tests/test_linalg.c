@@ -236,6 +236,118 @@ static void test_lsq(void **state)
     assert_int_equal(ptcal_lsq_add(&ls, bad, 0, 1), PTCAL_ERR_NONFINITE);
 }
 
+/* ---- internal fast paths (speed builds): checked against libm and the
+ * model, and against the full decomposition's classification ---- */
+#include "../src/internal.h"
+
+static void test_cbrt(void **state)
+{
+    (void)state;
+    const double lo = IS_FLOAT ? -37 : -307, hi = IS_FLOAT ? 38 : 308;
+    const double tol = 4 * (double)PTCAL_REAL_EPSILON;
+    double worst = 0;
+    for (double e = lo; e < hi; e += 0.0137) {
+        const ptcal_real x = (ptcal_real)pow(10, e);
+        const double want = cbrt((double)x);
+        const double c = (double)ptcal__cbrt(x), r = (double)ptcal__rcbrt(x);
+        const double ec = fabs(c - want) / want, er = fabs(r * want - 1);
+        worst = fmax(worst, fmax(ec, er));
+        if (!(ec <= tol && er <= tol))
+            fail_msg("cbrt(%g): %.17g / 1/%.17g, want %.17g", (double)x, c, 1 / r, want);
+        assert_true((double)ptcal__cbrt(-x) == -c);
+    }
+    /* zero, subnormal and non-finite values take libm's route */
+    assert_true(ptcal__cbrt(0) == 0);
+    const ptcal_real sub = IS_FLOAT ? (ptcal_real)1e-40 : (ptcal_real)1e-310;
+    assert_true(fabs((double)ptcal__cbrt(sub) / cbrt((double)sub) - 1) <= tol);
+    assert_true(isinf((double)ptcal__cbrt((ptcal_real)INFINITY)));
+    assert_true(isnan((double)ptcal__cbrt((ptcal_real)NAN)));
+    print_message("cbrt: worst relative error %.3g (%.2f eps)\n", worst, worst / (double)PTCAL_REAL_EPSILON);
+}
+
+/* The linear methods' preparation (need_f = 0, the speed build's shortcut
+ * around eig3) against the model: angle, and the fixed axis N K n. */
+static void test_prepare_against_model(void **state)
+{
+    (void)state;
+    const tcam cam = {820, 790, 3, 410, 260};
+    const ptcal_norm nm = {375.5, 290.5, 667};
+    ptcal_options o;
+    ptcal_options_default(&o);
+    const double angles[] = {0.5, 2, 10, 45, 90, 150, 170, 179};
+    const double axes[][3] = {{0.02, 1, 0.03}, {1, 0.05, -0.02}, {0.3, 0.4, 0.87}, {0.01, 0.02, 1}};
+    for (size_t a = 0; a < sizeof angles / sizeof angles[0]; a++)
+        for (size_t x = 0; x < sizeof axes / sizeof axes[0]; x++) {
+            ptcal_real h[9];
+            t_homog_axis(cam, axes[x][0], axes[x][1], axes[x][2], angles[a], h);
+            ptcal_prep p0, p1;
+            assert_int_equal(ptcal__prepare_ex(h, &nm, &o, 0, &p0), PTCAL_OK);
+            assert_int_equal(ptcal__prepare_ex(h, &nm, &o, 1, &p1), PTCAL_OK);
+            /* truth: t3 ~ N K n */
+            double k[9], n[3], kn[3], t[3];
+            t_kmat(cam, k);
+            double nn = sqrt(axes[x][0] * axes[x][0] + axes[x][1] * axes[x][1] + axes[x][2] * axes[x][2]);
+            for (int i = 0; i < 3; i++)
+                n[i] = axes[x][i] / nn;
+            for (int i = 0; i < 3; i++)
+                kn[i] = k[3 * i] * n[0] + k[3 * i + 1] * n[1] + k[3 * i + 2] * n[2];
+            t[0] = (kn[0] - nm.cx * kn[2]) / nm.s;
+            t[1] = (kn[1] - nm.cy * kn[2]) / nm.s;
+            t[2] = kn[2];
+            double tn = sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
+            const double th = angles[a] * DEG;
+            /* rounding in H is amplified ~1/theta^2 near 0 and 1/(pi - theta) near pi */
+            const double cond = 1 / (th * th) + 1 / (M_PI - th);
+            const double atol = (IS_FLOAT ? 20 : 200) * (double)PTCAL_REAL_EPSILON * cond;
+            const ptcal_prep *pp[2] = {&p0, &p1};
+            for (int v = 0; v < 2; v++) {
+                double ang = atan2((double)pp[v]->si, (double)pp[v]->co);
+                double d = fabs(t[0] * pp[v]->t3[0] + t[1] * pp[v]->t3[1] + t[2] * pp[v]->t3[2]) / tn;
+                if (!(fabs(ang - th) <= atol * th + 1e-12) || !(1 - d <= atol))
+                    fail_msg("%s at %g deg axis %zu: angle %.12g (want %.12g), |t3 . truth| = %.15g",
+                             v ? "eig3" : "prepare", angles[a], x, ang, th, d);
+            }
+        }
+}
+
+/* Both routes give one status on inputs around the tolerances. */
+static void test_prepare_classification(void **state)
+{
+    (void)state;
+    const tcam cam = {700, 720, 0, 380, 300};
+    const ptcal_norm nm = {375.5, 290.5, 667};
+    ptcal_options o;
+    ptcal_options_default(&o);
+    unsigned seed = 12345;
+    int counts[3] = {0, 0, 0};
+    for (int trial = 0; trial < 4000; trial++) {
+        seed = seed * 1103515245u + 12345u;
+        double u1 = (seed >> 8) / 16777216.0;
+        seed = seed * 1103515245u + 12345u;
+        double u2 = (seed >> 8) / 16777216.0;
+        seed = seed * 1103515245u + 12345u;
+        double u3 = (seed >> 8) / 16777216.0;
+        /* angles from 0 to 180 deg, denser near the min_angle threshold;
+         * an anisotropic stretch up to 3 x rotation_tol */
+        double deg = trial % 3 == 0 ? 0.3 * u1 : 180 * u1;
+        double r[9], st[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}, m[9];
+        t_rot(u2 - 0.5, 1, u3 - 0.5, deg * DEG, r);
+        double eps = (trial % 2) ? 3 * (double)o.rotation_tol * (u2 - 0.5) : 0;
+        st[0] = 1 + eps;
+        st[8] = 1 - eps * u3;
+        t_mul(r, st, m);
+        ptcal_real h[9];
+        t_homog(cam, m, 2.5, h);
+        ptcal_prep p0, p1;
+        int s0 = ptcal__prepare_ex(h, &nm, &o, 0, &p0), s1 = ptcal__prepare_ex(h, &nm, &o, 1, &p1);
+        if (s0 != s1)
+            fail_msg("trial %d (%g deg, stretch %g): prepare %d, eig3 %d", trial, deg, eps, s0, s1);
+        counts[s0 == PTCAL_OK ? 0 : s0 == PTCAL_ERR_STATIONARY ? 1 : 2]++;
+    }
+    /* the sample really crosses both thresholds */
+    assert_true(counts[0] > 100 && counts[1] > 100 && counts[2] > 100);
+}
+
 static void test_strerror(void **state)
 {
     (void)state;
@@ -255,6 +367,9 @@ int main(void)
         cmocka_unit_test(test_eig_bad_input),  cmocka_unit_test(test_rq_and_chol),
         cmocka_unit_test(test_lsq),
         cmocka_unit_test(test_strerror),
+        cmocka_unit_test(test_cbrt),
+        cmocka_unit_test(test_prepare_against_model),
+        cmocka_unit_test(test_prepare_classification),
     };
     return cmocka_run_group_tests_name(IS_FLOAT ? "linalg (float)" : "linalg (double)", tests, NULL, NULL);
 }
