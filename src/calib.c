@@ -45,7 +45,7 @@ static int options_valid(const ptcal_options *o)
     if ((o->constraints & PTCAL_KNOWN_PP) && (!ptcal_isfinite_r(o->cx) || !ptcal_isfinite_r(o->cy)))
         return 0;
     if (!(o->min_angle >= 0) || !(o->min_angle < R_(1.5)) || !(o->rotation_tol > 0) || !(o->min_axis_angle >= 0) ||
-        !(o->axis_tol > 0) || !ptcal_isfinite_r(o->min_angle) || !ptcal_isfinite_r(o->rotation_tol) ||
+        !(o->axis_tol > 0) || !ptcal_isfinite_r(o->rotation_tol) ||
         !ptcal_isfinite_r(o->min_axis_angle) || !ptcal_isfinite_r(o->axis_tol))
         return 0;
     return 1;

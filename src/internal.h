@@ -52,7 +52,11 @@
 #else
 #define PTCAL_SPEED 0
 #define PTCAL_UNROLL
+#if defined(__GNUC__)
+#define PTCAL_INLINE static __attribute__((noinline))
+#else
 #define PTCAL_INLINE static
+#endif
 #endif
 
 static inline int ptcal_isfinite_r(ptcal_real x)

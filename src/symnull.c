@@ -1,74 +1,104 @@
 /*
  * Null vector of a small symmetric positive semi-definite matrix (the normal
  * matrix A^T A of a homogeneous least-squares problem) by inverse iteration
- * on its Cholesky factor.  The linear methods accumulate A^T A directly --
+ * on its L D L^T factors.  The linear methods accumulate A^T A directly --
  * a few dozen multiply-adds per homography instead of Givens rotations and a
  * Jacobi SVD -- and this recovers the smallest eigenvector and an estimate of
  * the second-smallest eigenvalue (the uniqueness gap) in a few hundred flops.
+ * L D L^T rather than Cholesky: no square root on the pivot chain, and unit
+ * triangular sweeps.
  */
 #include "internal.h"
 
 #define NMAX 9
 
-/* Cholesky of m + shift I into lower-triangular l (its diagonal holds the
- * pivots' reciprocals); 0 on a non-positive pivot. */
-PTCAL_INLINE int cholesky(const ptcal_real *m, int n, ptcal_real shift, ptcal_real *l)
+/* m + shift I = L D L^T: l holds L's strict lower part (row-major, unit
+ * diagonal implied) and d the reciprocals of D; 0 on a non-positive pivot.
+ * Each sum ends with the newest pivot's term, so the dependency chain from
+ * one pivot to the next is one division and a few multiply-adds. */
+PTCAL_INLINE int ldlt(const ptcal_real *m, int n, ptcal_real shift, ptcal_real *l, ptcal_real *d)
 {
+    ptcal_real w[NMAX * NMAX]; /* w[i][k] = L[i][k] D[k] */
     PTCAL_UNROLL
-    for (int i = 0; i < n; i++) {
+    for (int j = 0; j < n; j++) {
         PTCAL_UNROLL
-        for (int j = 0; j <= i; j++) {
+        for (int i = j; i < n; i++) {
             ptcal_real s = m[i * n + j] + (i == j ? shift : 0);
             PTCAL_UNROLL
             for (int k = 0; k < j; k++)
-                s -= l[i * n + k] * l[j * n + k];
-            if (i == j) {
-                if (!(s > 0))
-                    return 0;
-                l[i * n + i] = R_(1.0) / RSQRT(s); /* the reciprocal of the pivot */
-            } else {
-                l[i * n + j] = s * l[j * n + j];
-            }
+                s -= w[i * n + k] * l[j * n + k];
+            w[i * n + j] = s;
         }
+        const ptcal_real piv = w[j * n + j];
+        if (!(piv > 0))
+            return 0;
+        const ptcal_real r = R_(1.0) / piv;
+        d[j] = r;
+        PTCAL_UNROLL
+        for (int i = j + 1; i < n; i++)
+            l[i * n + j] = w[i * n + j] * r;
     }
     return 1;
 }
 
-/* x <- (L L^T)^{-1} x and y <- (L L^T)^{-1} y together (two independent
+/* x <- (L D L^T)^{-1} x and y <- (L D L^T)^{-1} y together (two independent
  * chains: the second costs little extra latency). */
-PTCAL_INLINE void solve2(const ptcal_real *l, int n, ptcal_real *x, ptcal_real *y)
+PTCAL_INLINE void solve2(const ptcal_real *l, const ptcal_real *d, int n, ptcal_real *x, ptcal_real *y)
 {
     PTCAL_UNROLL
-    for (int i = 0; i < n; i++) {
+    for (int i = 1; i < n; i++) {
         ptcal_real s = x[i], t = y[i];
         PTCAL_UNROLL
         for (int k = 0; k < i; k++) {
             s -= l[i * n + k] * x[k];
             t -= l[i * n + k] * y[k];
         }
-        x[i] = s * l[i * n + i];
-        y[i] = t * l[i * n + i];
+        x[i] = s;
+        y[i] = t;
     }
     PTCAL_UNROLL
-    for (int i = n - 1; i >= 0; i--) {
+    for (int i = 0; i < n; i++) {
+        x[i] *= d[i];
+        y[i] *= d[i];
+    }
+    PTCAL_UNROLL
+    for (int i = n - 2; i >= 0; i--) {
         ptcal_real s = x[i], t = y[i];
         PTCAL_UNROLL
         for (int k = i + 1; k < n; k++) {
             s -= l[k * n + i] * x[k];
             t -= l[k * n + i] * y[k];
         }
-        x[i] = s * l[i * n + i];
-        y[i] = t * l[i * n + i];
+        x[i] = s;
+        y[i] = t;
     }
+}
+
+PTCAL_INLINE ptcal_real dot(const ptcal_real *a, const ptcal_real *b, int n)
+{
+#if !PTCAL_SPEED
+    ptcal_real s = 0;
+    for (int i = 0; i < n; i++)
+        s += a[i] * b[i];
+    return s;
+#else
+    /* two partial sums: half the dependent additions */
+    ptcal_real s0 = 0, s1 = 0;
+    PTCAL_UNROLL
+    for (int i = 0; i + 1 < n; i += 2) {
+        s0 += a[i] * b[i];
+        s1 += a[i + 1] * b[i + 1];
+    }
+    if (n & 1)
+        s0 += a[n - 1] * b[n - 1];
+    return s0 + s1;
+#endif
 }
 
 /* Scale v to unit length; 0 if it vanished or overflowed. */
 PTCAL_INLINE int unit(ptcal_real *v, int n)
 {
-    ptcal_real nn = 0;
-    PTCAL_UNROLL
-    for (int i = 0; i < n; i++)
-        nn += v[i] * v[i];
+    ptcal_real nn = dot(v, v, n);
     if (!(nn > 0) || !ptcal_isfinite_r(nn))
         return 0;
     nn = R_(1.0) / RSQRT(nn);
@@ -78,16 +108,13 @@ PTCAL_INLINE int unit(ptcal_real *v, int n)
     return 1;
 }
 
-/* y <- y - (y . x) x for unit x. */
-PTCAL_INLINE void deflate(ptcal_real *y, const ptcal_real *x, int n)
+/* y <- y - (y . x) x / xx, xx = x . x. */
+PTCAL_INLINE void deflate(ptcal_real *y, const ptcal_real *x, int n, ptcal_real xx)
 {
-    ptcal_real d = 0;
+    const ptcal_real c = dot(y, x, n) / xx;
     PTCAL_UNROLL
     for (int i = 0; i < n; i++)
-        d += y[i] * x[i];
-    PTCAL_UNROLL
-    for (int i = 0; i < n; i++)
-        y[i] -= d * x[i];
+        y[i] -= c * x[i];
 }
 
 #if defined(PTCAL_REAL_FLOAT) && PTCAL_REAL_FLOAT
@@ -108,7 +135,7 @@ PTCAL_INLINE int psd_null_n(const ptcal_real *m, int n, ptcal_real *x, ptcal_rea
     ptcal_real z = 0, tr = 0;
     PTCAL_UNROLL
     for (int i = 0; i < n * n; i++)
-        z += m[i] - m[i];
+        z += m[i] - m[i]; /* NaN if any entry is inf or NaN */
     if (z != z)
         return PTCAL_ERR_NONFINITE;
     PTCAL_UNROLL
@@ -117,17 +144,25 @@ PTCAL_INLINE int psd_null_n(const ptcal_real *m, int n, ptcal_real *x, ptcal_rea
     if (!(tr > 0))
         return PTCAL_ERR_DEGENERATE;
     /* factor m + shift I (a larger shift if rounding left m indefinite) */
-    ptcal_real l[NMAX * NMAX], shift = SHIFT * tr;
+    ptcal_real l[NMAX * NMAX], dr[NMAX], shift = SHIFT * tr;
+#if PTCAL_SPEED /* only to quiet -Wmaybe-uninitialized in the unrolled copies */
     PTCAL_UNROLL
     for (int i = 0; i < n * n; i++)
         l[i] = 0;
+    PTCAL_UNROLL
+    for (int i = 0; i < n; i++)
+        dr[i] = 0;
+#endif
     int ok = 0;
     for (int t = 0; t < 6 && !ok; t++, shift *= 100)
-        ok = cholesky(m, n, shift, l);
+        ok = ldlt(m, n, shift, l, dr);
     if (!ok)
         return PTCAL_ERR_DEGENERATE;
     /* start vectors with no special alignment; stop once a step no longer
-     * turns x (y gets at least two steps) */
+     * turns x (y gets at least two steps).  Each new iterate is scaled by
+     * the reciprocal norm of the one it came from, which is computed while
+     * the sweeps run, so no square root sits on the iteration's chain; the
+     * turn is tested on squares. */
     ptcal_real y[NMAX], prev[NMAX];
     PTCAL_UNROLL
     for (int i = 0; i < n; i++) {
@@ -135,38 +170,43 @@ PTCAL_INLINE int psd_null_n(const ptcal_real *m, int n, ptcal_real *x, ptcal_rea
         y[i] = (i & 1) ? R_(1.0) : R_(-0.6);
     }
     int ygood = n >= 2;
+    const ptcal_real keep = (R_(1.0) - CONVERGED) * (R_(1.0) - CONVERGED);
     for (int it = 0; it < 8; it++) {
         PTCAL_UNROLL
         for (int i = 0; i < n; i++)
             prev[i] = x[i];
-        solve2(l, n, x, y);
-        if (!unit(x, n))
+        const ptcal_real px = dot(prev, prev, n), py = dot(y, y, n);
+        if (!(px > 0) || !ptcal_isfinite_r(px))
             return PTCAL_ERR_DEGENERATE;
-        if (ygood) {
-            deflate(y, x, n);
-            ygood = unit(y, n);
-        }
-        ptcal_real d = 0;
+        const ptcal_real sx = R_(1.0) / RSQRT(px);
+        ygood = ygood && py > 0 && ptcal_isfinite_r(py);
+        const ptcal_real sy = ygood ? R_(1.0) / RSQRT(py) : 0;
+        solve2(l, dr, n, x, y);
         PTCAL_UNROLL
-        for (int i = 0; i < n; i++)
-            d += prev[i] * x[i];
-        if (it > 0 && RFABS(d) > R_(1.0) - CONVERGED)
+        for (int i = 0; i < n; i++) {
+            x[i] *= sx;
+            y[i] *= sy;
+        }
+        const ptcal_real xx = dot(x, x, n);
+        if (!(xx > 0) || !ptcal_isfinite_r(xx))
+            return PTCAL_ERR_DEGENERATE;
+        if (ygood)
+            deflate(y, x, n, xx);
+        const ptcal_real d = dot(prev, x, n);
+        if (it > 0 && d * d > keep * px * xx)
             break;
     }
+    if (!unit(x, n))
+        return PTCAL_ERR_DEGENERATE;
     if (ratio) {
         *ratio = 0;
         if (ygood) {
-            deflate(y, x, n);
-            ptcal_real r = 0, yy = 0;
+            deflate(y, x, n, R_(1.0));
+            ptcal_real r = 0;
             PTCAL_UNROLL
-            for (int i = 0; i < n; i++) {
-                ptcal_real s = 0;
-                PTCAL_UNROLL
-                for (int j = 0; j < n; j++)
-                    s += m[i * n + j] * y[j];
-                r += y[i] * s;
-                yy += y[i] * y[i];
-            }
+            for (int i = 0; i < n; i++)
+                r += y[i] * dot(&m[i * n], y, n);
+            const ptcal_real yy = dot(y, y, n);
             *ratio = yy > 0 ? r / (yy * tr) : 0;
         }
     }
