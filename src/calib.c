@@ -75,71 +75,115 @@ static int run_method(ptcal_method m, ptcal_src *src, unsigned constraints, ptca
     }
 }
 
-/* K in pixels from K' in normalised coordinates: K = N^{-1} K'. */
-static void denormalise(const ptcal_norm *nm, const ptcal_real kn[9], ptcal_real k[9])
+/* K in pixels from K' in normalised coordinates: K = N^{-1} K', with
+ * N^{-1} = [[s,0,cx],[0,s,cy],[0,0,1]]; every method returns an upper
+ * triangular K' (K'33 = 1, or the scale is divided out here).  Speed builds
+ * write the product out; size builds share the 3 x 3 product. */
+static PTCAL_NOINLINE void denormalise(const ptcal_norm *nm, const ptcal_real kn[9], ptcal_real k[9])
 {
+#if PTCAL_SPEED
+    const ptcal_real w = R_(1.0) / kn[8], s = nm->s * w;
+    k[0] = s * kn[0];
+    k[1] = s * kn[1];
+    k[2] = s * kn[2] + nm->cx;
+    k[4] = s * kn[4];
+    k[5] = s * kn[5] + nm->cy;
+    k[8] = 1;
+#else
     ptcal_real ni[9] = {nm->s, 0, nm->cx, 0, nm->s, nm->cy, 0, 0, 1};
     ptcal_mat3_mul(ni, kn, k);
     for (int i = 0; i < 9; i++)
         k[i] /= k[8];
+#endif
     k[3] = k[6] = k[7] = 0;
 }
 
-/* Diagnostics of one homography under K: Q = K^{-1} H K scaled to det 1;
- * angle and axis of Q (axis from the skew part, or near pi from the
- * symmetric part), and || Q^T Q - I ||. */
-static PTCAL_NOINLINE void diagnose(const ptcal_real h[9], const ptcal_real k[9], const ptcal_real ki[9],
-                                    ptcal_motion *mo)
+/* Diagnostics of nb <= PTCAL_LANES homographies under K: Q = K^{-1} H K
+ * scaled to det 1; angle and axis of Q (axis from the skew part, or near pi
+ * from the symmetric part), and || Q^T Q - I ||.  det Q = det H, so the
+ * scale comes from H alone, off the dependency chain through K.  Each step
+ * runs over the lanes before the next, so in a speed build (two lanes) the
+ * two homographies' latency chains overlap. */
+PTCAL_INLINE void diagnose(const ptcal_real (*h)[9], int nb, const ptcal_real *scale, const ptcal_real k[9],
+                           const ptcal_real ki[9], ptcal_motion *mo)
 {
-    /* Q = K^{-1} H K with both K factors upper triangular */
-    ptcal_real t[9], q[9];
-    for (int c = 0; c < 3; c++) {
-        t[c] = ki[0] * h[c] + ki[1] * h[3 + c] + ki[2] * h[6 + c];
-        t[3 + c] = ki[4] * h[3 + c] + ki[5] * h[6 + c];
-        t[6 + c] = h[6 + c];
-    }
-    for (int r = 0; r < 3; r++) {
-        const ptcal_real *tr = &t[3 * r];
-        q[3 * r] = tr[0] * k[0];
-        q[3 * r + 1] = tr[0] * k[1] + tr[1] * k[4];
-        q[3 * r + 2] = tr[0] * k[2] + tr[1] * k[5] + tr[2];
-    }
-    const ptcal_real dq = ptcal_mat3_det(q);
-    const ptcal_real d = dq < 0 ? -ptcal__rcbrt(-dq) : ptcal__rcbrt(dq);
-    for (int i = 0; i < 9; i++)
-        q[i] *= d;
-    /* || Q^T Q - I ||_F over the symmetric product */
-    ptcal_real err = 0;
-    for (int a = 0; a < 3; a++)
-        for (int b = a; b < 3; b++) {
-            ptcal_real v = q[a] * q[b] + q[3 + a] * q[3 + b] + q[6 + a] * q[6 + b] - (a == b);
-            err += (a == b ? R_(1.0) : R_(2.0)) * v * v;
+    ptcal_real d[PTCAL_LANES], q[PTCAL_LANES][9], ax[PTCAL_LANES][3], vn[PTCAL_LANES], cs[PTCAL_LANES];
+    PTCAL_UNROLL
+    for (int l = 0; l < nb; l++) {
+        if (scale && scale[l] != 0) {
+            d[l] = scale[l]; /* 1 / cbrt(det H), kept from the preparation */
+        } else {
+            const ptcal_real dh = ptcal_mat3_det(h[l]);
+            d[l] = dh < 0 ? -ptcal__rcbrt(-dh) : ptcal__rcbrt(dh);
         }
-    mo->rotation_error = RSQRT(err);
-    ptcal_real vee[3] = {q[7] - q[5], q[2] - q[6], q[3] - q[1]};
-    ptcal_real sn = R_(0.5) * ptcal_vec3_norm(vee), cs = R_(0.5) * (q[0] + q[4] + q[8] - 1);
-    mo->angle = RATAN2(sn, cs);
-    ptcal_real ax[3];
-    if (cs > R_(-0.5) && sn > 0) {
-        for (int i = 0; i < 3; i++)
-            ax[i] = vee[i];
-    } else {
-        /* Q + Q^T = 2 cos I + 2 (1 - cos) n n^T: the largest column of n n^T */
-        int j = 0;
-        for (int i = 1; i < 3; i++)
-            if (q[4 * i] > q[4 * j])
-                j = i;
-        for (int i = 0; i < 3; i++)
-            ax[i] = R_(0.5) * (q[3 * i + j] + q[3 * j + i]) - (i == j ? cs : 0);
-        if (ptcal_vec3_dot(ax, vee) < 0)
-            for (int i = 0; i < 3; i++)
-                ax[i] = -ax[i];
     }
-    ptcal_real an = ptcal_vec3_norm(ax);
-    for (int i = 0; i < 3; i++)
-        mo->axis[i] = ax[i] / an;
-    mo->camera_axis = ptcal__nearest_axis(mo->axis);
-    mo->status = PTCAL_OK;
+    PTCAL_UNROLL
+    for (int l = 0; l < nb; l++) {
+        /* Q = K^{-1} (d H) K with both K factors upper triangular */
+        const ptcal_real *g = h[l], dl = d[l];
+        const ptcal_real k0 = dl * ki[0], k1 = dl * ki[1], k2 = dl * ki[2], k4 = dl * ki[4], k5 = dl * ki[5];
+        ptcal_real t[9];
+        PTCAL_UNROLL
+        for (int c = 0; c < 3; c++) {
+            t[c] = k0 * g[c] + k1 * g[3 + c] + k2 * g[6 + c];
+            t[3 + c] = k4 * g[3 + c] + k5 * g[6 + c];
+            t[6 + c] = dl * g[6 + c];
+        }
+        ptcal_real *ql = q[l];
+        PTCAL_UNROLL
+        for (int r = 0; r < 3; r++) {
+            const ptcal_real *tr = &t[3 * r];
+            ql[3 * r] = tr[0] * k[0];
+            ql[3 * r + 1] = tr[0] * k[1] + tr[1] * k[4];
+            ql[3 * r + 2] = tr[0] * k[2] + tr[1] * k[5] + tr[2];
+        }
+    }
+    PTCAL_UNROLL
+    for (int l = 0; l < nb; l++) {
+        const ptcal_real *ql = q[l];
+        /* || Q^T Q - I ||_F over the symmetric product */
+        ptcal_real err = 0;
+        PTCAL_UNROLL
+        for (int a = 0; a < 3; a++)
+            PTCAL_UNROLL
+            for (int b = a; b < 3; b++) {
+                ptcal_real v = ql[a] * ql[b] + ql[3 + a] * ql[3 + b] + ql[6 + a] * ql[6 + b] - (a == b);
+                err += (a == b ? R_(1.0) : R_(2.0)) * v * v;
+            }
+        mo[l].rotation_error = RSQRT(err);
+        ax[l][0] = ql[7] - ql[5]; /* 2 sin(angle) n */
+        ax[l][1] = ql[2] - ql[6];
+        ax[l][2] = ql[3] - ql[1];
+        vn[l] = RSQRT(ax[l][0] * ax[l][0] + ax[l][1] * ax[l][1] + ax[l][2] * ax[l][2]);
+        cs[l] = R_(0.5) * (ql[0] + ql[4] + ql[8] - 1);
+    }
+    PTCAL_UNROLL
+    for (int l = 0; l < nb; l++)
+        mo[l].angle = RATAN2(R_(0.5) * vn[l], cs[l]);
+    PTCAL_UNROLL
+    for (int l = 0; l < nb; l++) {
+        const ptcal_real *ql = q[l];
+        ptcal_real *al = ax[l], an = vn[l];
+        if (!(cs[l] > R_(-0.5) && an > 0)) {
+            /* Q + Q^T = 2 cos I + 2 (1 - cos) n n^T: the largest column of n n^T */
+            const ptcal_real vee[3] = {al[0], al[1], al[2]};
+            int j = 0;
+            for (int i = 1; i < 3; i++)
+                if (ql[4 * i] > ql[4 * j])
+                    j = i;
+            for (int i = 0; i < 3; i++)
+                al[i] = R_(0.5) * (ql[3 * i + j] + ql[3 * j + i]) - (i == j ? cs[l] : 0);
+            if (ptcal_vec3_dot(al, vee) < 0)
+                for (int i = 0; i < 3; i++)
+                    al[i] = -al[i];
+            an = ptcal_vec3_norm(al);
+        }
+        const ptcal_real ia = R_(1.0) / an;
+        for (int i = 0; i < 3; i++)
+            mo[l].axis[i] = al[i] * ia;
+        mo[l].camera_axis = ptcal__nearest_axis(mo[l].axis);
+        mo[l].status = PTCAL_OK;
+    }
 }
 
 int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt, ptcal_result *res)
@@ -160,7 +204,13 @@ int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt, p
         cons |= PTCAL_ZERO_SKEW;
     ptcal_method method = o.method == PTCAL_METHOD_AUTO ? PTCAL_METHOD_HARTLEY : o.method;
 
-    ptcal_src src = {h, n, {0, 0, 1}, &o, {0}, 0, 1};
+    ptcal_src src; /* field by field: no zero fill of the speed build's array */
+    src.h = h;
+    src.n = n;
+    src.nm.cx = src.nm.cy = 0;
+    src.nm.s = 1;
+    src.opt = &o;
+    src.need_f = 1;
     ptcal_norm *nm = &src.nm;
     int st;
     if (o.width > 0) {
@@ -177,6 +227,7 @@ int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt, p
                 return PTCAL_ERR_SINGULAR;
         }
         ptcal__scale_guess(h, n, nm);
+        ptcal__src_reset(&src);
         ptcal_real k0[9];
         if (ptcal__hartley(&src, cons & ~PTCAL_KNOWN_PP, k0) == PTCAL_OK ||
             ptcal__alg2(&src, cons & ~PTCAL_KNOWN_PP, k0) == PTCAL_OK) {
@@ -225,9 +276,16 @@ int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt, p
      * finite by overflow.  When the magnitudes rule that out they are written
      * in one pass; otherwise a first pass checks them all before anything
      * is written to *res. */
+    /* K^{-1} of the upper-triangular K (k[0], k[4] > 0 and finite; an
+     * overflow here makes the bound below fail, so pass 0 catches it) */
+#if PTCAL_SPEED
+    const ptcal_real ia = R_(1.0) / k[0], ib = R_(1.0) / k[4];
+    const ptcal_real ki[9] = {ia, -k[1] * ia * ib, (k[1] * k[5] * ib - k[2]) * ia, 0, ib, -k[5] * ib, 0, 0, 1};
+#else
     ptcal_real ki[9];
     if (ptcal_mat3_inverse(k, ki) != PTCAL_OK)
         return PTCAL_ERR_NOT_POSDEF;
+#endif
 #if defined(PTCAL_REAL_FLOAT) && PTCAL_REAL_FLOAT
     const ptcal_real kbound = R_(1e4), hbound = R_(1e9);
 #else
@@ -247,16 +305,26 @@ int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt, p
     }
     for (int pass = safe ? 1 : 0; pass < 2; pass++) {
         ptcal_real acc = 0;
-        for (int i = 0; i < n; i++) {
-            ptcal_motion mo;
-            diagnose(h[i], k, ki, &mo);
-            if (!ptcal_isfinite_r(mo.rotation_error) || !ptcal_isfinite_r(mo.angle) ||
-                !ptcal_isfinite_r(mo.axis[0]) || !ptcal_isfinite_r(mo.axis[1]) ||
-                !ptcal_isfinite_r(mo.axis[2]))
-                return PTCAL_ERR_NOT_POSDEF; /* pass 0 (pass 1 only runs when the bounds hold) */
-            acc += ptcal_sq(mo.rotation_error);
-            if (pass == 1)
-                res->motion[i] = mo;
+        for (int i = 0; i < n; i += PTCAL_LANES) {
+            const int nb = n - i < PTCAL_LANES ? n - i : PTCAL_LANES;
+            ptcal_motion mo[PTCAL_LANES];
+#if PTCAL_SPEED
+            if (nb == PTCAL_LANES) /* constant lane counts: unrolled copies */
+                diagnose(&h[i], PTCAL_LANES, &src.ik[i], k, ki, mo);
+            else
+                diagnose(&h[i], 1, &src.ik[i], k, ki, mo);
+#else
+            diagnose(&h[i], 1, 0, k, ki, mo);
+#endif
+            for (int l = 0; l < nb; l++) {
+                if (!ptcal_isfinite_r(mo[l].rotation_error) || !ptcal_isfinite_r(mo[l].angle) ||
+                    !ptcal_isfinite_r(mo[l].axis[0]) || !ptcal_isfinite_r(mo[l].axis[1]) ||
+                    !ptcal_isfinite_r(mo[l].axis[2]))
+                    return PTCAL_ERR_NOT_POSDEF; /* pass 0 (pass 1 only runs when the bounds hold) */
+                acc += ptcal_sq(mo[l].rotation_error);
+                if (pass == 1)
+                    res->motion[i + l] = mo[l];
+            }
         }
         if (pass == 1)
             res->rms_rotation_error = RSQRT(acc / (ptcal_real)n);

@@ -43,18 +43,29 @@ int ptcal__hartley(ptcal_src *src, unsigned constraints, ptcal_real k[9])
     ptcal_symbasis sb;
     ptcal__symbasis(constraints, &sb);
     ptcal_real n6[36] = {0};
-    for (int i = 0; i < src->n; i++) {
-        ptcal_prep pp;
-        int st = ptcal__get(src, i, &pp);
-        if (st != PTCAL_OK)
-            return st;
-        if (sb.use_omega) {
-            ptcal_real g[9];
-            ptcal_mat3_transpose(pp.p, g);
-            accumulate(g, n6);
-        } else {
-            accumulate(pp.p, n6);
+    for (int i = 0; i < src->n;) {
+        ptcal_prep pp[PTCAL_LANES];
+        int nb = 1;
+#if PTCAL_SPEED
+        if (i + 1 < src->n && ptcal__get_pair(src, i, pp))
+            nb = 2;
+        else
+#endif
+        {
+            int st = ptcal__get(src, i, &pp[0]);
+            if (st != PTCAL_OK)
+                return st;
         }
+        for (int l = 0; l < nb; l++) {
+            if (sb.use_omega) {
+                ptcal_real g[9];
+                ptcal_mat3_transpose(pp[l].p, g);
+                accumulate(g, n6);
+            } else {
+                accumulate(pp[l].p, n6);
+            }
+        }
+        i += nb;
     }
     /* reduce: N_m[a][b] = sum over the unit terms of B_a and B_b (for
      * the full basis, just the symmetric copy) */

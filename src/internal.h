@@ -59,6 +59,10 @@
 #endif
 #endif
 
+/* Homographies a speed build processes side by side (their dependency
+ * chains interleave); size builds take them one at a time. */
+#define PTCAL_LANES (PTCAL_SPEED ? 2 : 1)
+
 static inline int ptcal_isfinite_r(ptcal_real x)
 {
     /* x - x is NaN for inf and NaN; comparison with itself is false for NaN. */
@@ -153,6 +157,7 @@ static inline int ptcal__finite9(const ptcal_real a[9])
  * det 1, with its eigen-structure. */
 typedef struct ptcal_prep {
     ptcal_real p[9];     /* N H N^{-1} / cbrt(det) */
+    ptcal_real ik;       /* 1 / cbrt(det H) */
     ptcal_real co, si;   /* cos and sin (>= 0) of the rotation angle */
     ptcal_real t3[3];    /* unit real eigenvector (fixed axis, image of K n) */
     ptcal_complex f[3];  /* unit eigenvector for e^{-i theta} */
@@ -224,6 +229,11 @@ typedef struct ptcal_src {
     ptcal_real scatter[9];
     int seen;
     int need_f; /* the solver uses the complex eigenvector f */
+#if PTCAL_SPEED
+    /* Speed builds keep each prepared homography's 1 / cbrt(det H) for the
+     * diagnostics (computed early, it leaves their dependency chain). */
+    ptcal_real ik[PTCAL_MAX_HOMOGRAPHIES];
+#endif
 } ptcal_src;
 
 static inline int ptcal__get(ptcal_src *src, int i, ptcal_prep *out)
@@ -235,15 +245,29 @@ static inline int ptcal__get(ptcal_src *src, int i, ptcal_prep *out)
                 src->scatter[3 * r + c] += out->t3[r] * out->t3[c];
         if (i + 1 > src->seen)
             src->seen = i + 1;
+#if PTCAL_SPEED
+        src->ik[i] = out->ik;
+#endif
     }
     return st;
 }
+
+#if PTCAL_SPEED
+/* Homographies i and i + 1 prepared side by side for a method that needs no
+ * complex eigenvector; 1 when both are clear rotations (recorded as
+ * ptcal__get does), 0 to take them one by one with ptcal__get instead. */
+int ptcal__get_pair(ptcal_src *src, int i, ptcal_prep out[2]);
+#endif
 
 static inline void ptcal__src_reset(ptcal_src *src)
 {
     for (int i = 0; i < 9; i++)
         src->scatter[i] = 0;
     src->seen = 0;
+#if PTCAL_SPEED
+    for (int i = 0; i < src->n; i++)
+        src->ik[i] = 0; /* 0: not prepared (the diagnostics then compute it) */
+#endif
 }
 
 /* Centre 0 and a scale ~ f from the homographies themselves. */

@@ -35,6 +35,49 @@ int ptcal__prepare(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_opti
     return ptcal__prepare_ex(h, nm, opt, 1, out);
 }
 
+/* Normalise nb homographies (lanes) and scale them to det 1: g = N h N^{-1},
+ * N = [[1/s,0,-cx/s],[0,1/s,-cy/s],[0,0,1]] (rows 0, 1 of N h are
+ * (h_r - c_r h_2) / s; then columns 0, 1 scale by s and column 2 becomes
+ * cx col0 + cy col1 + col2, before scaling); st[l] is lane l's status.
+ * Every lane is computed in full (non-finite values only propagate) and
+ * judged at the end. */
+PTCAL_INLINE void scale_n(const ptcal_real *const *h, int nb, const ptcal_norm *nm, ptcal_prep *out, int *st)
+{
+    const ptcal_real s = nm->s, cx = nm->cx, cy = nm->cy, is = R_(1.0) / s;
+    ptcal_real g[PTCAL_LANES][9], det[PTCAL_LANES];
+    PTCAL_UNROLL
+    for (int l = 0; l < nb; l++) {
+        const ptcal_real *hl = h[l];
+        ptcal_real t[9], *gl = g[l];
+        PTCAL_UNROLL
+        for (int c = 0; c < 3; c++) {
+            t[c] = (hl[c] - cx * hl[6 + c]) * is;
+            t[3 + c] = (hl[3 + c] - cy * hl[6 + c]) * is;
+            t[6 + c] = hl[6 + c];
+        }
+        PTCAL_UNROLL
+        for (int r = 0; r < 3; r++) {
+            gl[3 * r] = s * t[3 * r];
+            gl[3 * r + 1] = s * t[3 * r + 1];
+            gl[3 * r + 2] = cx * t[3 * r] + cy * t[3 * r + 1] + t[3 * r + 2];
+        }
+        det[l] = ptcal_mat3_det(gl);
+    }
+    PTCAL_UNROLL
+    for (int l = 0; l < nb; l++) {
+        const ptcal_real ad = RFABS(det[l]);
+        st[l] = !ptcal__finite9(h[l]) ? PTCAL_ERR_NONFINITE
+                : (!(ad > RTINY) || !(ad > R_(1e3) * PTCAL_REAL_EPSILON * ptcal__hadamard(g[l])))
+                    ? PTCAL_ERR_SINGULAR
+                    : PTCAL_OK;
+        const ptcal_real ik = det[l] < 0 ? -ptcal__rcbrt(-det[l]) : ptcal__rcbrt(ad);
+        out[l].ik = ik;
+        PTCAL_UNROLL
+        for (int i = 0; i < 9; i++)
+            out[l].p[i] = g[l][i] * ik;
+    }
+}
+
 #if PTCAL_SPEED
 /* The common case of a linear method's preparation without ptcal__eig3 (a
  * speed build's shortcut; size builds always take the full route).  With
@@ -44,74 +87,107 @@ int ptcal__prepare(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_opti
  * comes from Newton steps started at 0, the pair from the deflated
  * quadratic, the fixed axis from a column of B^2 + beta B + gamma I (zero on
  * the pair's eigenspace).  B is O(theta), so small angles keep their
- * relative accuracy as in eig3.  Returns 1 only when p is clearly a rotation
- * (well within rotation_tol, a clearly complex pair, an angle clearly above
- * min_angle, a well-defined axis), with co, si, t3 set; 0 leaves every other
- * case, borderline ones included, to the full decomposition, so both routes
- * classify alike. */
-static int clear_rotation(const ptcal_real p[9], const ptcal_options *opt, ptcal_prep *out)
+ * relative accuracy as in eig3.  ok[l] = 1 only when lane l is clearly a
+ * rotation (well within rotation_tol, a clearly complex pair, an angle
+ * clearly above min_angle, a well-defined axis), with co, si, t3 set; 0
+ * leaves every other case, borderline ones included, to the full
+ * decomposition, so both routes classify alike.  Lanes as in scale_n. */
+PTCAL_INLINE void clear_rotation_n(ptcal_prep *out, int nb, const ptcal_options *opt, int *ok)
 {
-    ptcal_real b[9];
-    for (int i = 0; i < 9; i++)
-        b[i] = p[i];
-    b[0] -= 1;
-    b[4] -= 1;
-    b[8] -= 1;
-    const ptcal_real t = b[0] + b[4] + b[8];
-    const ptcal_real m = (b[0] * b[4] - b[1] * b[3]) + (b[0] * b[8] - b[2] * b[6]) + (b[4] * b[8] - b[5] * b[7]);
-    const ptcal_real d = ptcal_mat3_det(b);
-    if (!(m > 0))
-        return 0;
-    ptcal_real x = d / m, dx = 0;
-    for (int it = 0; it < 2; it++) {
-        const ptcal_real f = ((x - t) * x + m) * x - d, df = (R_(3.0) * x - R_(2.0) * t) * x + m;
-        if (!(df > 0))
-            return 0;
-        dx = f / df;
-        x -= dx;
+    const ptcal_real tol = R_(0.5) * opt->rotation_tol, amin = R_(1.05) * opt->min_angle;
+    ptcal_real b[PTCAL_LANES][9], q[PTCAL_LANES][9], beta[PTCAL_LANES], gamma[PTCAL_LANES], mm[PTCAL_LANES];
+    PTCAL_UNROLL
+    for (int l = 0; l < nb; l++) {
+        ptcal_real *bl = b[l];
+        PTCAL_UNROLL
+        for (int i = 0; i < 9; i++)
+            bl[i] = out[l].p[i];
+        bl[0] -= 1;
+        bl[4] -= 1;
+        bl[8] -= 1;
+        const ptcal_real t = bl[0] + bl[4] + bl[8];
+        const ptcal_real m =
+            (bl[0] * bl[4] - bl[1] * bl[3]) + (bl[0] * bl[8] - bl[2] * bl[6]) + (bl[4] * bl[8] - bl[5] * bl[7]);
+        const ptcal_real d = ptcal_mat3_det(bl);
+        mm[l] = m;
+        ptcal_real x = d / m, dx = 0, dfmin = m;
+        PTCAL_UNROLL
+        for (int it = 0; it < 2; it++) {
+            const ptcal_real f = ((x - t) * x + m) * x - d, df = (R_(3.0) * x - R_(2.0) * t) * x + m;
+            dfmin = df < dfmin ? df : dfmin;
+            dx = f / df;
+            x -= dx;
+        }
+        beta[l] = x - t;
+        gamma[l] = m + x * beta[l];
+        const ptcal_real im2 = gamma[l] - R_(0.25) * beta[l] * beta[l], mod2 = R_(1.0) - beta[l] + gamma[l];
+        const ptcal_real mag = RSQRT(mod2), imag = RSQRT(im2);
+        const ptcal_real co = (R_(1.0) - R_(0.5) * beta[l]) / mag, si = imag / mag;
+        out[l].co = co;
+        out[l].si = si;
+        ok[l] = m > 0 && dfmin > 0 && RFABS(dx) <= R_(1e-3) * m && im2 > R_(1e-3) * gamma[l] &&
+                RFABS(x) < tol && mod2 > 0 && RFABS(mag - R_(1.0)) < tol &&
+                (co <= 0 || si > amin); /* sin(min_angle) <= min_angle */
     }
-    if (!(RFABS(dx) <= R_(1e-3) * m))
-        return 0;
-    const ptcal_real beta = x - t, gamma = m + x * beta;
-    const ptcal_real im2 = gamma - R_(0.25) * beta * beta, mod2 = R_(1.0) - beta + gamma;
-    const ptcal_real tol = R_(0.5) * opt->rotation_tol;
-    if (!(im2 > R_(1e-3) * gamma) || !(RFABS(x) < tol) || !(mod2 > 0))
-        return 0;
-    const ptcal_real mag = RSQRT(mod2), imag = RSQRT(im2);
-    if (!(RFABS(mag - R_(1.0)) < tol))
-        return 0;
-    const ptcal_real co = (R_(1.0) - R_(0.5) * beta) / mag, si = imag / mag;
-    if (co > 0 && !(si > R_(1.05) * opt->min_angle)) /* sin(min_angle) <= min_angle */
-        return 0;
-    ptcal_real q[9];
-    ptcal_mat3_mul(b, b, q);
-    for (int i = 0; i < 9; i++)
-        q[i] += beta * b[i];
-    q[0] += gamma;
-    q[4] += gamma;
-    q[8] += gamma;
-    int c = 0;
-    ptcal_real n2 = -1;
-    for (int j = 0; j < 3; j++) {
-        const ptcal_real v = q[j] * q[j] + q[3 + j] * q[3 + j] + q[6 + j] * q[6 + j];
-        if (v > n2) {
-            n2 = v;
-            c = j;
+    PTCAL_UNROLL
+    for (int l = 0; l < nb; l++) {
+        ptcal_real *ql = q[l];
+        ptcal_mat3_mul(b[l], b[l], ql);
+        PTCAL_UNROLL
+        for (int i = 0; i < 9; i++)
+            ql[i] += beta[l] * b[l][i];
+        ql[0] += gamma[l];
+        ql[4] += gamma[l];
+        ql[8] += gamma[l];
+    }
+    PTCAL_UNROLL
+    for (int l = 0; l < nb; l++) {
+        const ptcal_real *ql = q[l];
+        int c = 0;
+        ptcal_real n2 = -1;
+        PTCAL_UNROLL
+        for (int j = 0; j < 3; j++) {
+            const ptcal_real v = ql[j] * ql[j] + ql[3 + j] * ql[3 + j] + ql[6 + j] * ql[6 + j];
+            if (v > n2) {
+                n2 = v;
+                c = j;
+            }
+        }
+        ok[l] = ok[l] && n2 > R_(1e-6) * mm[l] * mm[l];
+        int big = 0;
+        PTCAL_UNROLL
+        for (int i = 1; i < 3; i++)
+            if (RFABS(ql[3 * i + c]) > RFABS(ql[3 * big + c]))
+                big = i;
+        const ptcal_real f = (ql[3 * big + c] < 0 ? R_(-1.0) : R_(1.0)) / RSQRT(n2);
+        PTCAL_UNROLL
+        for (int i = 0; i < 3; i++) {
+            out[l].t3[i] = f * ql[3 * i + c];
+            out[l].f[i].re = out[l].f[i].im = 0;
         }
     }
-    if (!(n2 > R_(1e-6) * m * m))
+}
+
+int ptcal__get_pair(ptcal_src *src, int i, ptcal_prep out[2])
+{
+    if (src->need_f)
         return 0;
-    int big = 0;
-    for (int i = 1; i < 3; i++)
-        if (RFABS(q[3 * i + c]) > RFABS(q[3 * big + c]))
-            big = i;
-    const ptcal_real f = (q[3 * big + c] < 0 ? R_(-1.0) : R_(1.0)) / RSQRT(n2);
-    for (int i = 0; i < 3; i++) {
-        out->t3[i] = f * q[3 * i + c];
-        out->f[i].re = out->f[i].im = 0;
+    const ptcal_real *h[2] = {src->h[i], src->h[i + 1]};
+    int st[2], ok[2];
+    scale_n(h, 2, &src->nm, out, st);
+    if (st[0] != PTCAL_OK || st[1] != PTCAL_OK)
+        return 0;
+    clear_rotation_n(out, 2, src->opt, ok);
+    if (!ok[0] || !ok[1])
+        return 0;
+    for (int l = 0; l < 2; l++) {
+        for (int r = 0; r < 3; r++)
+            for (int c = 0; c < 3; c++)
+                src->scatter[3 * r + c] += out[l].t3[r] * out[l].t3[c];
+        src->ik[i + l] = out[l].ik;
     }
-    out->co = co;
-    out->si = si;
+    if (i + 2 > src->seen)
+        src->seen = i + 2;
     return 1;
 }
 #endif
@@ -119,35 +195,20 @@ static int clear_rotation(const ptcal_real p[9], const ptcal_options *opt, ptcal
 int ptcal__prepare_ex(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_options *opt, int need_f,
                       ptcal_prep *out)
 {
-    if (!ptcal__finite9(h))
-        return PTCAL_ERR_NONFINITE;
-    /* g = N h N^{-1}, N = [[1/s,0,-cx/s],[0,1/s,-cy/s],[0,0,1]]:
-     * rows 0, 1 of N h are (h_r - c_r h_2) / s; then columns 0, 1 scale by s
-     * and column 2 becomes cx col0 + cy col1 + col2 (before scaling). */
-    const ptcal_real s = nm->s, cx = nm->cx, cy = nm->cy, is = R_(1.0) / s;
-    ptcal_real t[9], g[9];
-    for (int c = 0; c < 3; c++) {
-        t[c] = (h[c] - cx * h[6 + c]) * is;
-        t[3 + c] = (h[3 + c] - cy * h[6 + c]) * is;
-        t[6 + c] = h[6 + c];
-    }
-    for (int r = 0; r < 3; r++) {
-        g[3 * r] = s * t[3 * r];
-        g[3 * r + 1] = s * t[3 * r + 1];
-        g[3 * r + 2] = cx * t[3 * r] + cy * t[3 * r + 1] + t[3 * r + 2];
-    }
-    ptcal_real det = ptcal_mat3_det(g);
-    if (!(RFABS(det) > RTINY) || !(RFABS(det) > R_(1e3) * PTCAL_REAL_EPSILON * ptcal__hadamard(g)))
-        return PTCAL_ERR_SINGULAR;
-    const ptcal_real ik = det < 0 ? -ptcal__rcbrt(-det) : ptcal__rcbrt(det);
-    for (int i = 0; i < 9; i++)
-        out->p[i] = g[i] * ik;
+    int st;
+    scale_n(&h, 1, nm, out, &st);
+    if (st != PTCAL_OK)
+        return st;
 #if PTCAL_SPEED
-    if (!need_f && clear_rotation(out->p, opt, out))
-        return PTCAL_OK;
+    int ok;
+    if (!need_f) {
+        clear_rotation_n(out, 1, opt, &ok);
+        if (ok)
+            return PTCAL_OK;
+    }
 #endif
     ptcal_eigen3 e;
-    int st = ptcal__eig3(out->p, &e, need_f);
+    st = ptcal__eig3(out->p, &e, need_f);
     if (st == PTCAL_ERR_DEGENERATE)
         return PTCAL_ERR_STATIONARY; /* p = I: no motion at all */
     if (st != PTCAL_OK)

@@ -13,30 +13,32 @@
 #define NMAX 9
 
 /* m + shift I = L D L^T: l holds L's strict lower part (row-major, unit
- * diagonal implied) and d the reciprocals of D; 0 on a non-positive pivot.
- * Each sum ends with the newest pivot's term, so the dependency chain from
- * one pivot to the next is one division and a few multiply-adds. */
+ * diagonal implied) and, in its strict upper part, W = L D transposed
+ * (l[k][i] = L[i][k] D[k], k < i); d holds the reciprocals of D.  0 on a
+ * non-positive pivot.  Each sum ends with the newest pivot's term, so the
+ * dependency chain from one pivot to the next is one division and a few
+ * multiply-adds. */
 PTCAL_INLINE int ldlt(const ptcal_real *m, int n, ptcal_real shift, ptcal_real *l, ptcal_real *d)
 {
-    ptcal_real w[NMAX * NMAX]; /* w[i][k] = L[i][k] D[k] */
     PTCAL_UNROLL
     for (int j = 0; j < n; j++) {
+        ptcal_real piv = m[j * n + j] + shift;
         PTCAL_UNROLL
-        for (int i = j; i < n; i++) {
-            ptcal_real s = m[i * n + j] + (i == j ? shift : 0);
-            PTCAL_UNROLL
-            for (int k = 0; k < j; k++)
-                s -= w[i * n + k] * l[j * n + k];
-            w[i * n + j] = s;
-        }
-        const ptcal_real piv = w[j * n + j];
+        for (int k = 0; k < j; k++)
+            piv -= l[k * n + j] * l[j * n + k];
         if (!(piv > 0))
             return 0;
         const ptcal_real r = R_(1.0) / piv;
         d[j] = r;
         PTCAL_UNROLL
-        for (int i = j + 1; i < n; i++)
-            l[i * n + j] = w[i * n + j] * r;
+        for (int i = j + 1; i < n; i++) {
+            ptcal_real s = m[i * n + j];
+            PTCAL_UNROLL
+            for (int k = 0; k < j; k++)
+                s -= l[k * n + i] * l[j * n + k];
+            l[j * n + i] = s;
+            l[i * n + j] = s * r;
+        }
     }
     return 1;
 }
@@ -95,17 +97,21 @@ PTCAL_INLINE ptcal_real dot(const ptcal_real *a, const ptcal_real *b, int n)
 #endif
 }
 
+/* 1 / |v|, or 0 if v vanished or overflowed. */
+PTCAL_INLINE ptcal_real inv_norm(const ptcal_real *v, int n)
+{
+    const ptcal_real nn = dot(v, v, n);
+    return nn > 0 && ptcal_isfinite_r(nn) ? R_(1.0) / RSQRT(nn) : 0;
+}
+
 /* Scale v to unit length; 0 if it vanished or overflowed. */
 PTCAL_INLINE int unit(ptcal_real *v, int n)
 {
-    ptcal_real nn = dot(v, v, n);
-    if (!(nn > 0) || !ptcal_isfinite_r(nn))
-        return 0;
-    nn = R_(1.0) / RSQRT(nn);
+    const ptcal_real f = inv_norm(v, n);
     PTCAL_UNROLL
     for (int i = 0; i < n; i++)
-        v[i] *= nn;
-    return 1;
+        v[i] *= f;
+    return f > 0;
 }
 
 /* y <- y - (y . x) x / xx, xx = x . x. */
@@ -172,28 +178,23 @@ PTCAL_INLINE int psd_null_n(const ptcal_real *m, int n, ptcal_real *x, ptcal_rea
     int ygood = n >= 2;
     const ptcal_real keep = (R_(1.0) - CONVERGED) * (R_(1.0) - CONVERGED);
     for (int it = 0; it < 8; it++) {
+        const ptcal_real sx = inv_norm(x, n), sy = ygood ? inv_norm(y, n) : 0;
+        if (!(sx > 0))
+            return PTCAL_ERR_DEGENERATE;
+        ygood = sy > 0;
         PTCAL_UNROLL
         for (int i = 0; i < n; i++)
-            prev[i] = x[i];
-        const ptcal_real px = dot(prev, prev, n), py = dot(y, y, n);
-        if (!(px > 0) || !ptcal_isfinite_r(px))
-            return PTCAL_ERR_DEGENERATE;
-        const ptcal_real sx = R_(1.0) / RSQRT(px);
-        ygood = ygood && py > 0 && ptcal_isfinite_r(py);
-        const ptcal_real sy = ygood ? R_(1.0) / RSQRT(py) : 0;
+            prev[i] = x[i] * sx;
         solve2(l, dr, n, x, y);
         PTCAL_UNROLL
         for (int i = 0; i < n; i++) {
             x[i] *= sx;
             y[i] *= sy;
         }
-        const ptcal_real xx = dot(x, x, n);
-        if (!(xx > 0) || !ptcal_isfinite_r(xx))
-            return PTCAL_ERR_DEGENERATE;
+        const ptcal_real xx = dot(x, x, n), d = dot(prev, x, n);
         if (ygood)
             deflate(y, x, n, xx);
-        const ptcal_real d = dot(prev, x, n);
-        if (it > 0 && d * d > keep * px * xx)
+        if (it > 0 && d * d > keep * xx)
             break;
     }
     if (!unit(x, n))
