@@ -10,32 +10,52 @@
  */
 #include "internal.h"
 
-/* Rows of P E_u P^T - E_u over the unit symmetric matrices E_u, upper-
- * triangle order (00, 01, 02, 11, 12, 22), accumulated into n6 (upper). */
-PTCAL_INLINE void accumulate(const ptcal_real g[9], ptcal_real n6[36])
+/* Upper-triangle index 0..5 -> (row, column): 00 01 02 11 12 22 (as
+ * arithmetic where the loops unroll, so it folds to constants). */
+#if PTCAL_SPEED
+#define UT_R(u) ((u) < 3 ? 0 : ((u) < 5 ? 1 : 2))
+#define UT_C(u) ((u) < 3 ? (u) : ((u) < 5 ? (u) - 2 : 2))
+#else
+#define UT_R(u) ptcal__ut_r[u]
+#define UT_C(u) ptcal__ut_c[u]
+#endif
+
+/* The six rows of P E_u P^T - E_u over the unit symmetric matrices E_u,
+ * upper-triangle order (00, 01, 02, 11, 12, 22), the off-diagonal
+ * equations scaled by sqrt 2 (the Frobenius norm). */
+PTCAL_INLINE void rows(const ptcal_real g[9], ptcal_real (*row)[6])
 {
     PTCAL_UNROLL
     for (int e = 0; e < 6; e++) {
-        const int r = e < 3 ? 0 : (e < 5 ? 1 : 2);
-        const int c = e < 3 ? e : (e < 5 ? e - 2 : 2);
-        const ptcal_real *gr = &g[3 * r], *gc = &g[3 * c];
-        ptcal_real row[6] = {gr[0] * gc[0],
-                             gr[0] * gc[1] + gr[1] * gc[0],
-                             gr[0] * gc[2] + gr[2] * gc[0],
-                             gr[1] * gc[1],
-                             gr[1] * gc[2] + gr[2] * gc[1],
-                             gr[2] * gc[2]};
-        row[e] -= 1;
-        const ptcal_real w2 = (r == c) ? R_(1.0) : R_(2.0);
+        const int r = UT_R(e), c = UT_C(e);
+        const ptcal_real w = (r == c) ? R_(1.0) : R_(1.4142135623730951);
         PTCAL_UNROLL
-        for (int a = 0; a < 6; a++) {
-            const ptcal_real wa = w2 * row[a];
-            ptcal_real *na = &n6[6 * a];
-            PTCAL_UNROLL
-            for (int b = a; b < 6; b++)
-                na[b] += wa * row[b];
+        for (int u = 0; u < 6; u++) {
+            const int a = UT_R(u), b = UT_C(u);
+            ptcal_real v = g[3 * r + a] * g[3 * c + b];
+            if (a != b)
+                v += g[3 * r + b] * g[3 * c + a];
+            row[e][u] = w * (v - (u == e));
         }
     }
+}
+
+/* n6 += R^T R for the nr rows R (both triangles): each entry one sum over
+ * the rows, then stores (no read-modify-write chains through memory). */
+PTCAL_INLINE void accumulate(const ptcal_real (*row)[6], int nr, ptcal_real n6[36])
+{
+    PTCAL_UNROLL
+    for (int a = 0; a < 6; a++)
+        PTCAL_UNROLL
+        for (int b = a; b < 6; b++) {
+            ptcal_real v = 0;
+            PTCAL_UNROLL
+            for (int e = 0; e < nr; e++)
+                v += row[e][a] * row[e][b];
+            n6[6 * a + b] += v;
+            if (b != a)
+                n6[6 * b + a] += v;
+        }
 }
 
 int ptcal__hartley(ptcal_src *src, unsigned constraints, ptcal_real k[9])
@@ -56,44 +76,42 @@ int ptcal__hartley(ptcal_src *src, unsigned constraints, ptcal_real k[9])
             if (st != PTCAL_OK)
                 return st;
         }
+        ptcal_real rw[6 * PTCAL_LANES][6];
         for (int l = 0; l < nb; l++) {
             if (sb.use_omega) {
                 ptcal_real g[9];
                 ptcal_mat3_transpose(pp[l].p, g);
-                accumulate(g, n6);
+                rows(g, &rw[6 * l]);
             } else {
-                accumulate(pp[l].p, n6);
+                rows(pp[l].p, &rw[6 * l]);
             }
         }
+#if PTCAL_SPEED
+        if (nb == 2)
+            accumulate((const ptcal_real(*)[6])rw, 12, n6); /* constant row counts: unrolled copies */
+        else
+#endif
+            accumulate((const ptcal_real(*)[6])rw, 6, n6);
         i += nb;
     }
-    /* reduce: N_m[a][b] = sum over the unit terms of B_a and B_b (for
-     * the full basis, just the symmetric copy) */
+    /* reduce: N_m[a][b] = sum over the unit terms of B_a and B_b (the full
+     * basis is the identity) */
     const int m = sb.m;
+    if (m == 6)
+        return ptcal__solve_sym(&sb, n6, constraints, k);
     ptcal_real nrm[36];
-#if PTCAL_SPEED
-    if (m == 6) {
-        for (int a = 0; a < 6; a++)
-            for (int b = a; b < 6; b++)
-                nrm[a * 6 + b] = nrm[b * 6 + a] = n6[6 * a + b];
-        return ptcal__solve_sym(&sb, nrm, constraints, k);
-    }
-#endif
     for (int a = 0; a < m; a++)
-        for (int b = a; b < m; b++) {
+        for (int b = 0; b < m; b++) {
             ptcal_real v = 0;
             for (int ta = 0; ta < 2; ta++) {
-                unsigned char u = ta ? sb.term2[a] : sb.term1[a];
-                if (u > 5)
-                    continue;
-                for (int tb = 0; tb < 2; tb++) {
-                    unsigned char w = tb ? sb.term2[b] : sb.term1[b];
-                    if (w > 5)
-                        continue;
-                    v += u <= w ? n6[6 * u + w] : n6[6 * w + u];
+                const unsigned char u = ta ? sb.term2[a] : sb.term1[a];
+                for (int tb = 0; tb < 2 && u <= 5; tb++) {
+                    const unsigned char w = tb ? sb.term2[b] : sb.term1[b];
+                    if (w <= 5)
+                        v += n6[6 * u + w];
                 }
             }
-            nrm[a * m + b] = nrm[b * m + a] = v;
+            nrm[a * m + b] = v;
         }
     return ptcal__solve_sym(&sb, nrm, constraints, k);
 }

@@ -236,21 +236,8 @@ typedef struct ptcal_src {
 #endif
 } ptcal_src;
 
-static inline int ptcal__get(ptcal_src *src, int i, ptcal_prep *out)
-{
-    int st = ptcal__prepare_ex(src->h[i], &src->nm, src->opt, src->need_f, out);
-    if (st == PTCAL_OK) {
-        for (int r = 0; r < 3; r++)
-            for (int c = 0; c < 3; c++)
-                src->scatter[3 * r + c] += out->t3[r] * out->t3[c];
-        if (i + 1 > src->seen)
-            src->seen = i + 1;
-#if PTCAL_SPEED
-        src->ik[i] = out->ik;
-#endif
-    }
-    return st;
-}
+/* Prepare homography i and record it in src (scatter, seen, scale). */
+int ptcal__get(ptcal_src *src, int i, ptcal_prep *out);
 
 #if PTCAL_SPEED
 /* Homographies i and i + 1 prepared side by side for a method that needs no

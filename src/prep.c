@@ -239,6 +239,23 @@ int ptcal__prepare_ex(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_o
     return PTCAL_OK;
 }
 
+int ptcal__get(ptcal_src *src, int i, ptcal_prep *out)
+{
+    int st = ptcal__prepare_ex(src->h[i], &src->nm, src->opt, src->need_f, out);
+    if (st == PTCAL_OK) {
+        for (int r = 0; r < 3; r++)
+            for (int c = 0; c < 3; c++)
+                src->scatter[3 * r + c] += out->t3[r] * out->t3[c];
+        if (i + 1 > src->seen)
+            src->seen = i + 1;
+#if PTCAL_SPEED
+        src->ik[i] = out->ik;
+#endif
+    }
+    return st;
+}
+
+
 void ptcal__scale_guess(const ptcal_real (*h)[9], int n, ptcal_norm *nm)
 {
     /* |h13|, |h23| ~ f theta and |h31|, |h32| ~ theta / f for a rotation */
