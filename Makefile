@@ -23,10 +23,12 @@ DESTDIR ?=
 
 CC      ?= cc
 OPT     ?= -O2
+# The core's hot paths are small fixed-size loops: -O3 where the rest is -O2.
+CORE_OPT ?= $(patsubst -O2,-O3,$(OPT))
 SAN     ?=
 B       ?= build/$(REAL)$(if $(SAN),-san)
 WARN    := -Wall -Wextra -Werror
-CORE_CFLAGS := -std=c99 $(WARN) $(OPT) -fno-math-errno $(REALDEF) -Iinclude -fPIC $(SAN)
+CORE_CFLAGS := -std=c99 $(WARN) $(CORE_OPT) -fno-math-errno $(REALDEF) -Iinclude -fPIC $(SAN)
 HOST_CFLAGS := -std=c11 $(WARN) $(OPT) $(REALDEF) -Iinclude -Ihost -D_POSIX_C_SOURCE=200809L $(SAN)
 LDLIBS  := -lm
 

@@ -110,14 +110,12 @@ PTCAL_INLINE void clear_rotation_n(ptcal_prep *out, int nb, const ptcal_options 
             (bl[0] * bl[4] - bl[1] * bl[3]) + (bl[0] * bl[8] - bl[2] * bl[6]) + (bl[4] * bl[8] - bl[5] * bl[7]);
         const ptcal_real d = ptcal_mat3_det(bl);
         mm[l] = m;
-        ptcal_real x = d / m, dx = 0, dfmin = m;
-        PTCAL_UNROLL
-        for (int it = 0; it < 2; it++) {
-            const ptcal_real f = ((x - t) * x + m) * x - d, df = (R_(3.0) * x - R_(2.0) * t) * x + m;
-            dfmin = df < dfmin ? df : dfmin;
-            dx = f / df;
-            x -= dx;
-        }
+        /* Newton from 0 (x = d / m), then one more step; the rest of the
+         * error is O(dx^2 / m), far below what the thresholds resolve */
+        ptcal_real x = d / m;
+        const ptcal_real f = ((x - t) * x + m) * x - d, df = (R_(3.0) * x - R_(2.0) * t) * x + m;
+        const ptcal_real dx = f / df, dfmin = df < m ? df : m;
+        x -= dx;
         beta[l] = x - t;
         gamma[l] = m + x * beta[l];
         const ptcal_real im2 = gamma[l] - R_(0.25) * beta[l] * beta[l], mod2 = R_(1.0) - beta[l] + gamma[l];
