@@ -274,6 +274,9 @@ int ptcal__known_axis(ptcal_src *src, int use_alg1, unsigned constraints, ptcal_
 ptcal_axis ptcal__nearest_axis(const ptcal_real t3[3]);
 int ptcal__axis_family(const ptcal_real p[9], ptcal_real co, ptcal_real si, ptcal_axis axis, int use_alg1,
                        ptcal_real k1[9], ptcal_real *theta);
+/* ptcal_psd_null for a normal matrix the core accumulated itself as a sum
+ * of outer products (a finite trace then bounds every entry). */
+int ptcal__psd_null_ata(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio);
 /* Smallest (second-smallest eigenvalue / trace) of a normal matrix for a
  * null space accepted as one-dimensional. */
 ptcal_real ptcal__gap_tol(void);

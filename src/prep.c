@@ -371,7 +371,7 @@ void ptcal__symbasis(unsigned constraints, ptcal_symbasis *sb)
 int ptcal__solve_sym(const ptcal_symbasis *sb, const ptcal_real *nrm, unsigned constraints, ptcal_real k[9])
 {
     ptcal_real x[6], gap;
-    int st = ptcal_psd_null(nrm, sb->m, x, &gap);
+    int st = ptcal__psd_null_ata(nrm, sb->m, x, &gap);
     if (st != PTCAL_OK)
         return st;
     if (sb->m >= 2 && !(gap > ptcal__gap_tol()))

@@ -136,43 +136,50 @@ PTCAL_INLINE void deflate(ptcal_real *y, const ptcal_real *x, int n, ptcal_real 
  * Rayleigh quotient estimates the second-smallest eigenvalue (an upper
  * estimate that is tight when that eigenvalue is small, the case it
  * guards). */
-PTCAL_INLINE int psd_null_n(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio)
+#if PTCAL_SPEED
+/* every entry of the arrays below is written before it is read (the
+ * factorisation fills what the sweeps use); the unrolled copies hide that */
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+/* checked = 0: m is a sum of outer products A^T A computed by the caller, so
+ * a finite trace bounds every entry (Cauchy-Schwarz) and one test serves. */
+PTCAL_INLINE int psd_null_n(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio, int checked)
 {
     ptcal_real z = 0, tr = 0;
-    PTCAL_UNROLL
-    for (int i = 0; i < n * n; i++)
-        z += m[i] - m[i]; /* NaN if any entry is inf or NaN */
-    if (z != z)
-        return PTCAL_ERR_NONFINITE;
+    if (checked) {
+        PTCAL_UNROLL
+        for (int i = 0; i < n * n; i++)
+            z += m[i] - m[i]; /* NaN if any entry is inf or NaN */
+    }
     PTCAL_UNROLL
     for (int i = 0; i < n; i++)
         tr += m[i * n + i];
+    if (z != z || !ptcal_isfinite_r(tr))
+        return PTCAL_ERR_NONFINITE;
     if (!(tr > 0))
         return PTCAL_ERR_DEGENERATE;
     /* factor m + shift I (a larger shift if rounding left m indefinite) */
     ptcal_real l[NMAX * NMAX], dr[NMAX], shift = SHIFT * tr;
-#if PTCAL_SPEED /* only to quiet -Wmaybe-uninitialized in the unrolled copies */
-    PTCAL_UNROLL
-    for (int i = 0; i < n * n; i++)
-        l[i] = 0;
-    PTCAL_UNROLL
-    for (int i = 0; i < n; i++)
-        dr[i] = 0;
-#endif
-    int ok = 0;
-    for (int t = 0; t < 6 && !ok; t++, shift *= 100)
+    int ok = ldlt(m, n, shift, l, dr);
+    for (int t = 0; t < 5 && !ok; t++) {
+        shift *= 100;
         ok = ldlt(m, n, shift, l, dr);
+    }
     if (!ok)
         return PTCAL_ERR_DEGENERATE;
-    /* start vectors with no special alignment; stop once a step no longer
+    /* Start vectors with no special alignment; stop once a step no longer
      * turns x (y gets at least two steps).  Each new iterate is scaled by
      * the reciprocal norm of the one it came from, which is computed while
      * the sweeps run, so no square root sits on the iteration's chain; the
-     * turn is tested on squares. */
+     * turn is tested on squares.  y, unit and orthogonal to x before each
+     * sweep, comes out as (m + shift I)^{-1} y less its x part: 1 / |y| is
+     * then an upper estimate of the second-smallest eigenvalue plus the
+     * shift, tight when that eigenvalue is small (the case it guards). */
     ptcal_real y[NMAX], prev[NMAX];
     PTCAL_UNROLL
     for (int i = 0; i < n; i++) {
-        x[i] = prev[i] = R_(1.0) + R_(0.37) * (ptcal_real)i;
+        x[i] = R_(1.0) + R_(0.37) * (ptcal_real)i;
         y[i] = (i & 1) ? R_(1.0) : R_(-0.6);
     }
     int ygood = n >= 2;
@@ -200,32 +207,37 @@ PTCAL_INLINE int psd_null_n(const ptcal_real *m, int n, ptcal_real *x, ptcal_rea
     if (!unit(x, n))
         return PTCAL_ERR_DEGENERATE;
     if (ratio) {
-        *ratio = 0;
-        if (ygood) {
-            deflate(y, x, n, R_(1.0));
-            ptcal_real r = 0;
-            PTCAL_UNROLL
-            for (int i = 0; i < n; i++)
-                r += y[i] * dot(&m[i * n], y, n);
-            const ptcal_real yy = dot(y, y, n);
-            *ratio = yy > 0 ? r / (yy * tr) : 0;
-        }
+        const ptcal_real yy = ygood ? dot(y, y, n) : 0;
+        *ratio = yy > 0 && ptcal_isfinite_r(yy) ? (R_(1.0) / RSQRT(yy) - shift) / tr : 0;
     }
     return PTCAL_OK;
 }
+#if PTCAL_SPEED
+#pragma GCC diagnostic pop
+#endif
 
-int ptcal_psd_null(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio)
+static int psd_null(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio, int checked)
 {
     if (!m || !x || n < 1 || n > NMAX)
         return PTCAL_ERR_ARG;
 #if PTCAL_SPEED
     /* the sizes of the linear calibration methods, unrolled */
     switch (n) {
-    case 6: return psd_null_n(m, 6, x, ratio);
-    case 5: return psd_null_n(m, 5, x, ratio);
-    case 4: return psd_null_n(m, 4, x, ratio);
+    case 6: return psd_null_n(m, 6, x, ratio, checked);
+    case 5: return psd_null_n(m, 5, x, ratio, checked);
+    case 4: return psd_null_n(m, 4, x, ratio, checked);
     default: break;
     }
 #endif
-    return psd_null_n(m, n, x, ratio);
+    return psd_null_n(m, n, x, ratio, checked);
+}
+
+int ptcal_psd_null(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio)
+{
+    return psd_null(m, n, x, ratio, 1);
+}
+
+int ptcal__psd_null_ata(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio)
+{
+    return psd_null(m, n, x, ratio, 0);
 }

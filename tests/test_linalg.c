@@ -228,6 +228,45 @@ static void test_lsq(void **state)
         assert_int_equal(ptcal_psd_null(m, 3, x, &gap), PTCAL_ERR_NONFINITE);
         assert_int_equal(ptcal_psd_null(m, 10, x, &gap), PTCAL_ERR_ARG);
     }
+    /* 6 x 6 with known spectrum in a rotated basis (a Householder
+     * reflection of a fixed direction): the null vector, and the gap
+     * estimate bracketed by the true second eigenvalue over the trace */
+    {
+        const double lam[6] = {0, 2e-3, 0.4, 1, 2, 3.5};
+        double u[6] = {0.3, -0.5, 0.2, 0.6, -0.1, 0.5}, uu = 0, q[36];
+        for (int i = 0; i < 6; i++)
+            uu += u[i] * u[i];
+        for (int i = 0; i < 6; i++)
+            for (int j = 0; j < 6; j++)
+                q[6 * i + j] = (i == j) - 2 * u[i] * u[j] / uu; /* columns: eigenvectors */
+        for (int pass = 0; pass < 2; pass++) {
+            double l2 = pass ? 0 : lam[1], tr = 0; /* pass 1: a 2-D null space */
+            ptcal_real m[36];
+            for (int i = 0; i < 6; i++)
+                for (int j = 0; j < 6; j++) {
+                    double v = 0;
+                    for (int k = 0; k < 6; k++)
+                        v += q[6 * i + k] * (k == 1 ? l2 : lam[k]) * q[6 * j + k];
+                    m[6 * i + j] = (ptcal_real)v;
+                }
+            for (int k = 0; k < 6; k++)
+                tr += k == 1 ? l2 : lam[k];
+            ptcal_real x6[6], gap;
+            assert_int_equal(ptcal_psd_null(m, 6, x6, &gap), PTCAL_OK);
+            if (pass == 0) {
+                double d = 0;
+                for (int i = 0; i < 6; i++)
+                    d += x6[i] * q[6 * i];
+                if (!(fabs(fabs(d) - 1) < (IS_FLOAT ? 1e-4 : 1e-12)))
+                    fail_msg("6x6 null vector off: |x . v1| = %.15g", fabs(d));
+                const double want = l2 / tr;
+                if (!(gap >= want * (1 - (IS_FLOAT ? 1e-2 : 1e-6)) && gap <= 1.5 * want))
+                    fail_msg("6x6 gap %.6g, second eigenvalue / trace %.6g", (double)gap, want);
+            } else if (!(gap < (IS_FLOAT ? 1e-4 : 1e-10))) {
+                fail_msg("6x6 with a 2-D null space: gap %.3g", (double)gap);
+            }
+        }
+    }
     /* bad arguments */
     assert_int_equal(ptcal_lsq_init(&ls, 0), PTCAL_ERR_ARG);
     assert_int_equal(ptcal_lsq_init(&ls, PTCAL_LSQ_MAX + 1), PTCAL_ERR_ARG);

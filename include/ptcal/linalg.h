@@ -129,9 +129,9 @@ int ptcal_lsq_solve(const ptcal_lsq *ls, unsigned bounded, const ptcal_real *low
 /*
  * Homogeneous problem: the unit x minimising ||A x|| for a symmetric positive
  * semi-definite normal matrix m = A^T A (n x n, n <= 9, row-major,
- * both triangles), by inverse iteration on a Cholesky factor.  gap (may be
- * NULL) receives an estimate of m's second-smallest eigenvalue divided by its
- * trace: near 0 when the null space is not one-dimensional.
+ * both triangles), by inverse iteration on its L D L^T factors.  gap (may be
+ * NULL) receives an (upper) estimate of m's second-smallest eigenvalue
+ * divided by its trace: near 0 when the null space is not one-dimensional.
  * PTCAL_ERR_ARG, PTCAL_ERR_NONFINITE, PTCAL_ERR_DEGENERATE (m = 0).
  */
 int ptcal_psd_null(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *gap);
