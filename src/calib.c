@@ -159,7 +159,7 @@ PTCAL_INLINE void diagnose(const ptcal_real (*h)[9], int nb, const ptcal_real *s
     }
     PTCAL_UNROLL
     for (int l = 0; l < nb; l++)
-        mo[l].angle = RATAN2(R_(0.5) * vn[l], cs[l]);
+        mo[l].angle = ptcal__atan2_pos(R_(0.5) * vn[l], cs[l]);
     PTCAL_UNROLL
     for (int l = 0; l < nb; l++) {
         const ptcal_real *ql = q[l];

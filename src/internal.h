@@ -123,6 +123,51 @@ static inline ptcal_real ptcal__rcbrt(ptcal_real x) { return R_(1.0) / RCBRT(x);
 static inline ptcal_real ptcal__cbrt(ptcal_real x) { return RCBRT(x); }
 #endif
 
+#if PTCAL_SPEED
+/* Speed builds: atan2(y, x) for y >= 0 (the diagnostics' sine is a norm) in
+ * a few dozen instructions: reduce to z = min/max in [0, 1], then to
+ * w = (z - c) / (1 + z c) about the nearest c = k / 8 (|w| <= 1/16), and
+ * atan(c) from a table plus an odd series in w to w^13 (next term below
+ * 1e-18 relative).  Within 2 ulp of libm for finite input; NaN in (or
+ * both infinite), NaN out. */
+static inline ptcal_real ptcal__atan2_pos(ptcal_real y, ptcal_real x)
+{
+    static const ptcal_real atan_k8[9] = {
+        R_(0.0),
+        R_(0.12435499454676144),
+        R_(0.24497866312686414),
+        R_(0.35877067027057225),
+        R_(0.46364760900080609),
+        R_(0.55859931534356244),
+        R_(0.64350110879328437),
+        R_(0.71882999962162453),
+        R_(0.78539816339744828),
+    };
+    const ptcal_real ax = RFABS(x);
+    const int swap = y > ax;
+    const ptcal_real num = swap ? ax : y, den = swap ? y : ax;
+    if (!(den > 0))
+        return den == 0 ? (x < 0 ? RPI : R_(0.0)) : den; /* 0 / 0; NaN */
+    const ptcal_real z = num / den;
+    if (!(z <= R_(1.0)))
+        return z; /* NaN (a NaN input, or inf / inf) */
+    const int k = (int)(R_(8.0) * z + R_(0.5));
+    const ptcal_real c = R_(0.125) * (ptcal_real)k;
+    const ptcal_real w = (z - c) / (R_(1.0) + z * c), u = w * w;
+    const ptcal_real p =
+        R_(1.0) +
+        u * (R_(-1.0) / R_(3.0) +
+             u * (R_(0.2) + u * (R_(-1.0) / R_(7.0) +
+                                 u * (R_(1.0) / R_(9.0) + u * (R_(-1.0) / R_(11.0) + u * (R_(1.0) / R_(13.0)))))));
+    ptcal_real r = atan_k8[k] + w * p;
+    if (swap)
+        r = R_(1.5707963267948966) - r;
+    return x < 0 ? RPI - r : r;
+}
+#else
+#define ptcal__atan2_pos(y, x) RATAN2(y, x)
+#endif
+
 /* Feature path (features.c): up to FEAT_MAX corners per image. */
 #define FEAT_MAX 512
 size_t ptcal__feature_bytes(void);

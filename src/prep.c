@@ -404,11 +404,34 @@ int ptcal__k_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, unsigned co
         for (int i = 0; i < 9; i++)
             c[i] = -c[i];
     ptcal_real kk[9];
+#if PTCAL_SPEED
+    /* ptcal_chol_upper3 of c / c33 written out: the factor comes with
+     * K33 = 1, one division and two square roots on the chain (same tests) */
+    if (!ptcal__finite9(c) || !(c[8] > 0))
+        return ptcal__finite9(c) ? PTCAL_ERR_NOT_POSDEF : PTCAL_ERR_NONFINITE;
+    const ptcal_real r = R_(1.0) / c[8], tol = R_(16.0) * PTCAL_REAL_EPSILON;
+    const ptcal_real k23 = c[5] * r, k13 = c[2] * r, c4 = c[4] * r, c0 = c[0] * r;
+    const ptcal_real d22 = c4 - k23 * k23;
+    if (!(d22 > tol * RFABS(c4)))
+        return PTCAL_ERR_NOT_POSDEF;
+    const ptcal_real k22 = RSQRT(d22), k12 = (c[1] * r - k13 * k23) / k22;
+    const ptcal_real d11 = c0 - k12 * k12 - k13 * k13;
+    if (!(d11 > tol * RFABS(c0)))
+        return PTCAL_ERR_NOT_POSDEF;
+    kk[0] = RSQRT(d11);
+    kk[1] = k12;
+    kk[2] = k13;
+    kk[3] = kk[6] = kk[7] = 0;
+    kk[4] = k22;
+    kk[5] = k23;
+    kk[8] = 1;
+#else
     int st = ptcal_chol_upper3(c, kk);
     if (st != PTCAL_OK)
         return st;
     for (int i = 0; i < 9; i++)
         kk[i] /= kk[8];
+#endif
     /* The parametrisation already imposes the constraints; clear the
      * rounding residue so they hold exactly. */
     if (constraints & (PTCAL_ZERO_SKEW | PTCAL_SQUARE_PIXEL))

@@ -144,8 +144,9 @@ PTCAL_INLINE void deflate(ptcal_real *y, const ptcal_real *x, int n, ptcal_real 
 #endif
 /* checked = 0: m is a sum of outer products A^T A computed by the caller, so
  * a finite trace bounds every entry (Cauchy-Schwarz) and one test serves. */
-PTCAL_INLINE int psd_null_n(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio, int checked)
+PTCAL_INLINE int psd_null_n(const ptcal_real *m, int n, ptcal_real *xout, ptcal_real *ratio, int checked)
 {
+    ptcal_real x[NMAX]; /* local: the sweeps keep it in registers */
     ptcal_real z = 0, tr = 0;
     if (checked) {
         PTCAL_UNROLL
@@ -206,6 +207,9 @@ PTCAL_INLINE int psd_null_n(const ptcal_real *m, int n, ptcal_real *x, ptcal_rea
     }
     if (!unit(x, n))
         return PTCAL_ERR_DEGENERATE;
+    PTCAL_UNROLL
+    for (int i = 0; i < n; i++)
+        xout[i] = x[i];
     if (ratio) {
         const ptcal_real yy = ygood ? dot(y, y, n) : 0;
         *ratio = yy > 0 && ptcal_isfinite_r(yy) ? (R_(1.0) / RSQRT(yy) - shift) / tr : 0;

@@ -304,6 +304,34 @@ static void test_cbrt(void **state)
     print_message("cbrt: worst relative error %.3g (%.2f eps)\n", worst, worst / (double)PTCAL_REAL_EPSILON);
 }
 
+static void test_atan2(void **state)
+{
+    (void)state;
+    /* every octant of the upper half plane, magnitudes far apart, zeros */
+    double worst = 0;
+    for (int i = 0; i <= 20000; i++) {
+        const double t = M_PI * i / 20000.0;
+        for (int s = 0; s < 3; s++) {
+            const double r = s == 0 ? 1 : (s == 1 ? 3e-5 : 7e4);
+            const ptcal_real y = (ptcal_real)(r * sin(t)), x = (ptcal_real)(r * cos(t));
+            if (y < 0)
+                continue;
+            const double want = atan2((double)y, (double)x), got = (double)ptcal__atan2_pos(y, x);
+            const double e = fabs(got - want) / fmax(fabs(want), 1e-300);
+            worst = fmax(worst, fabs(got - want) / (double)PTCAL_REAL_EPSILON / fmax(fabs(want), 1));
+            if (!(e <= 4 * (double)PTCAL_REAL_EPSILON || fabs(got - want) <= 2 * (double)PTCAL_REAL_EPSILON))
+                fail_msg("atan2(%.17g, %.17g) = %.17g, want %.17g", (double)y, (double)x, got, want);
+        }
+    }
+    assert_true(ptcal__atan2_pos(0, 1) == 0);
+    assert_true(fabs((double)ptcal__atan2_pos(0, -1) - M_PI) < 1e-6);
+    assert_true(ptcal__atan2_pos(0, 0) == 0);
+    assert_true(isnan((double)ptcal__atan2_pos((ptcal_real)NAN, 1)));
+    assert_true(isnan((double)ptcal__atan2_pos(1, (ptcal_real)NAN)));
+    assert_true(fabs((double)ptcal__atan2_pos((ptcal_real)INFINITY, 1) - M_PI / 2) < 1e-6);
+    print_message("atan2: worst error %.2f eps (of max(|angle|, 1))\n", worst);
+}
+
 /* The linear methods' preparation (need_f = 0, the speed build's shortcut
  * around eig3) against the model: angle, and the fixed axis N K n. */
 static void test_prepare_against_model(void **state)
@@ -407,6 +435,7 @@ int main(void)
         cmocka_unit_test(test_lsq),
         cmocka_unit_test(test_strerror),
         cmocka_unit_test(test_cbrt),
+        cmocka_unit_test(test_atan2),
         cmocka_unit_test(test_prepare_against_model),
         cmocka_unit_test(test_prepare_classification),
     };
