@@ -119,23 +119,24 @@ PTCAL_INLINE void diagnose(const ptcal_real (*h)[9], int nb, const ptcal_real *s
     }
     PTCAL_UNROLL
     for (int l = 0; l < nb; l++) {
-        /* Q = K^{-1} (d H) K with both K factors upper triangular */
+        /* Q = (d K^{-1}) (H K) with both K factors upper triangular; H K
+         * first, so K^{-1} (a division) is ready by the time it is used */
         const ptcal_real *g = h[l], dl = d[l];
-        const ptcal_real k0 = dl * ki[0], k1 = dl * ki[1], k2 = dl * ki[2], k4 = dl * ki[4], k5 = dl * ki[5];
         ptcal_real t[9];
         PTCAL_UNROLL
-        for (int c = 0; c < 3; c++) {
-            t[c] = k0 * g[c] + k1 * g[3 + c] + k2 * g[6 + c];
-            t[3 + c] = k4 * g[3 + c] + k5 * g[6 + c];
-            t[6 + c] = dl * g[6 + c];
+        for (int r = 0; r < 3; r++) {
+            const ptcal_real *gr = &g[3 * r];
+            t[3 * r] = gr[0] * k[0];
+            t[3 * r + 1] = gr[0] * k[1] + gr[1] * k[4];
+            t[3 * r + 2] = gr[0] * k[2] + gr[1] * k[5] + gr[2];
         }
+        const ptcal_real k0 = dl * ki[0], k1 = dl * ki[1], k2 = dl * ki[2], k4 = dl * ki[4], k5 = dl * ki[5];
         ptcal_real *ql = q[l];
         PTCAL_UNROLL
-        for (int r = 0; r < 3; r++) {
-            const ptcal_real *tr = &t[3 * r];
-            ql[3 * r] = tr[0] * k[0];
-            ql[3 * r + 1] = tr[0] * k[1] + tr[1] * k[4];
-            ql[3 * r + 2] = tr[0] * k[2] + tr[1] * k[5] + tr[2];
+        for (int c = 0; c < 3; c++) {
+            ql[c] = k0 * t[c] + k1 * t[3 + c] + k2 * t[6 + c];
+            ql[3 + c] = k4 * t[3 + c] + k5 * t[6 + c];
+            ql[6 + c] = dl * t[6 + c];
         }
     }
     PTCAL_UNROLL
