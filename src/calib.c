@@ -82,7 +82,7 @@ static int run_method(ptcal_method m, ptcal_src *src, unsigned constraints, ptca
 static PTCAL_NOINLINE void denormalise(const ptcal_norm *nm, const ptcal_real kn[9], ptcal_real k[9])
 {
 #if PTCAL_SPEED
-    const ptcal_real w = R_(1.0) / kn[8], s = nm->s * w;
+    const ptcal_real s = kn[8] == 1 ? nm->s : nm->s / kn[8]; /* K'33 = 1 from every method */
     k[0] = s * kn[0];
     k[1] = s * kn[1];
     k[2] = s * kn[2] + nm->cx;

@@ -379,10 +379,23 @@ int ptcal__solve_sym(const ptcal_symbasis *sb, const ptcal_real *nrm, unsigned c
     return ptcal__k_from_sym(sb, x, constraints, k);
 }
 
-int ptcal__k_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, unsigned constraints,
-                      ptcal_real k[9])
+/* C = K K^T (up to scale) from the solved basis coefficients x, with
+ * C33 > 0; 0 when the IAC cannot be inverted. */
+static int diac_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, ptcal_real c[9])
 {
-    ptcal_real s[9] = {0}, c[9];
+#if PTCAL_SPEED
+    if (sb->m == 6) { /* the full DIAC basis: C is x's symmetric matrix */
+        const ptcal_real sg = x[5] < 0 ? R_(-1.0) : R_(1.0);
+        c[0] = sg * x[0];
+        c[1] = c[3] = sg * x[1];
+        c[2] = c[6] = sg * x[2];
+        c[4] = sg * x[3];
+        c[5] = c[7] = sg * x[4];
+        c[8] = sg * x[5];
+        return 1;
+    }
+#endif
+    ptcal_real s[9] = {0};
     for (int j = 0; j < sb->m; j++)
         for (int t = 0; t < 2; t++) {
             unsigned char u = t ? sb->term2[j] : sb->term1[j];
@@ -395,7 +408,7 @@ int ptcal__k_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, unsigned co
         }
     if (sb->use_omega) {
         if (ptcal_mat3_inverse(s, c) != PTCAL_OK)
-            return PTCAL_ERR_NOT_POSDEF;
+            return 0;
     } else {
         for (int i = 0; i < 9; i++)
             c[i] = s[i];
@@ -403,6 +416,15 @@ int ptcal__k_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, unsigned co
     if (c[8] < 0)
         for (int i = 0; i < 9; i++)
             c[i] = -c[i];
+    return 1;
+}
+
+int ptcal__k_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, unsigned constraints,
+                      ptcal_real k[9])
+{
+    ptcal_real c[9];
+    if (!diac_from_sym(sb, x, c))
+        return PTCAL_ERR_NOT_POSDEF;
     ptcal_real kk[9];
 #if PTCAL_SPEED
     /* ptcal_chol_upper3 of c / c33 written out: the factor comes with

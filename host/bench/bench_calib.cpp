@@ -159,19 +159,15 @@ Trial make_trial(std::mt19937_64 &rng, int w, int h, int npts, double sigma, int
     return t;
 }
 
-double time_solve(const Method &m, const std::vector<cv::Matx33d> &hs, int w, int h, const ptcal_axis *axes)
+// One batch: mean time per solve over reps calls.
+double time_batch(const Method &m, const std::vector<cv::Matx33d> &hs, int w, int h, const ptcal_axis *axes,
+                  int reps)
 {
-    // median over 7 batches of the mean time per solve
-    std::vector<double> per;
     Cam c;
-    int reps = m.ptcal_method < 0 ? 2000 : 20000;
-    for (int b = 0; b < 7; b++) {
-        auto t0 = std::chrono::steady_clock::now();
-        for (int i = 0; i < reps; i++) solve(m, hs, w, h, &c, axes);
-        auto t1 = std::chrono::steady_clock::now();
-        per.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count() / reps);
-    }
-    return pct(per, 0.5);
+    auto t0 = std::chrono::steady_clock::now();
+    for (int i = 0; i < reps; i++) solve(m, hs, w, h, &c, axes);
+    auto t1 = std::chrono::steady_clock::now();
+    return std::chrono::duration<double, std::micro>(t1 - t0).count() / reps;
 }
 
 } // namespace
@@ -196,20 +192,36 @@ int main(int argc, char **argv)
 
     // ---- 1. time per solve
     std::mt19937_64 rng(7);
-    std::printf("## Time per solve (exact homographies, single thread, median of 7 batches)\n\n");
+    // Rounds of short batches, every method (and both sizes) once per round,
+    // so a slow spell of a shared machine falls on all of them alike; per
+    // method the best batch (the usual microbenchmark figure: interference
+    // only ever adds time) and the median batch.
+    const int rounds = 200;
+    std::printf("## Time per solve (exact homographies, single thread; best of %d interleaved batches, median in "
+                "brackets)\n\n", rounds);
     std::printf("| method | 2 homographies | 10 homographies |\n|---|---|---|\n");
     Trial t2 = make_trial(rng, w, h, 0, 0, 2), t10 = make_trial(rng, w, h, 0, 0, 10);
     std::vector<ptcal_axis> ax10(10);
     for (int i = 0; i < 10; i++) ax10[i] = (i % 2 == 0) ? PTCAL_AXIS_Y : PTCAL_AXIS_X;
-    double opencv2 = 0;
-    std::vector<double> times2;
-    for (auto &m : methods) {
-        double a = time_solve(m, t2.hs, w, h, ax10.data()), b = time_solve(m, t10.hs, w, h, ax10.data());
-        if (m.ptcal_method == -1) opencv2 = a;
-        times2.push_back(a);
-        std::printf("| %s | %.2f µs | %.2f µs |\n", m.name.c_str(), a, b);
+    std::vector<std::vector<double>> b2(methods.size()), b10(methods.size());
+    for (int r = 0; r < rounds; r++)
+        for (size_t k = 0; k < methods.size(); k++) {
+            const Method &m = methods[k];
+            const int reps = m.ptcal_method < 0 ? 100 : 1000;
+            b2[k].push_back(time_batch(m, t2.hs, w, h, ax10.data(), reps));
+            b10[k].push_back(time_batch(m, t10.hs, w, h, ax10.data(), reps / 4));
+        }
+    double cv_best = 0, cv_med = 0;
+    for (size_t k = 0; k < methods.size(); k++) {
+        const double a = pct(b2[k], 0), am = pct(b2[k], 0.5), b = pct(b10[k], 0), bm = pct(b10[k], 0.5);
+        if (methods[k].ptcal_method == -1) {
+            cv_best = a;
+            cv_med = am;
+        }
+        std::printf("| %s | %.2f µs (%.2f) | %.2f µs (%.2f) |\n", methods[k].name.c_str(), a, am, b, bm);
     }
-    std::printf("\nOpenCV raw / ptcal default, 2 homographies: %.1fx\n\n", opencv2 / times2[0]);
+    std::printf("\nOpenCV raw / ptcal default, 2 homographies: %.1fx (medians: %.1fx)\n\n", cv_best / pct(b2[0], 0),
+                cv_med / pct(b2[0], 0.5));
 
     // ---- 2. accuracy
     std::printf("## Accuracy, seed §5.1 simulation (%d trials per row; pan + tilt; axes up to 3° off)\n\n", trials);
