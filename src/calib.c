@@ -60,6 +60,10 @@ static int one_axis(const ptcal_real s[9], ptcal_real min_axis_angle)
     const ptcal_real tr = s[0] + s[4] + s[8];
     const ptcal_real c2 = (s[0] * s[4] - s[1] * s[3]) + (s[0] * s[8] - s[2] * s[6]) +
                           (s[4] * s[8] - s[5] * s[7]);
+    /* sin(a) <= a: the sine is needed only when the angle itself does not
+     * already clear the test */
+    if (R_(4.0) * c2 > tr * tr * min_axis_angle * min_axis_angle)
+        return 0;
     const ptcal_real sm = min_axis_angle < R_(1.5707963) ? RSIN(min_axis_angle) : R_(1.0);
     return !(R_(4.0) * c2 > tr * tr * sm * sm);
 }
