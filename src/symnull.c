@@ -24,8 +24,8 @@ PTCAL_INLINE int ldlt(const ptcal_real *m, int n, ptcal_real shift, ptcal_real *
     for (int j = 0; j < n; j++) {
         ptcal_real piv = m[j * n + j] + shift;
         PTCAL_UNROLL
-        for (int k = 0; k < j; k++)
-            piv -= l[k * n + j] * l[j * n + k];
+        for (int k = 0; k < j; k++) /* W_jk L_jk = W_jk^2 / D_k: the square is ready before 1 / D_k */
+            piv -= (l[k * n + j] * l[k * n + j]) * d[k];
         if (!(piv > 0))
             return 0;
         const ptcal_real r = R_(1.0) / piv;
