@@ -110,21 +110,25 @@ PTCAL_INLINE void clear_rotation_n(ptcal_prep *out, int nb, const ptcal_options 
             (bl[0] * bl[4] - bl[1] * bl[3]) + (bl[0] * bl[8] - bl[2] * bl[6]) + (bl[4] * bl[8] - bl[5] * bl[7]);
         const ptcal_real d = ptcal_mat3_det(bl);
         mm[l] = m;
-        /* Newton from 0 (x = d / m), then one more step; the rest of the
-         * error is O(dx^2 / m), far below what the thresholds resolve */
-        ptcal_real x = d / m;
+        /* Newton from 0 (x = d / m), then one more step with the slope
+         * kept at m (the slope is m + O(x)); the rest of the error is
+         * O(dx^2 / m), far below what the thresholds resolve.  Few
+         * divisions and roots: they share one unit with the solve's. */
+        const ptcal_real im = R_(1.0) / m;
+        ptcal_real x = d * im;
         const ptcal_real f = ((x - t) * x + m) * x - d, df = (R_(3.0) * x - R_(2.0) * t) * x + m;
-        const ptcal_real dx = f / df, dfmin = df < m ? df : m;
+        const ptcal_real dx = f * im;
         x -= dx;
         beta[l] = x - t;
         gamma[l] = m + x * beta[l];
         const ptcal_real im2 = gamma[l] - R_(0.25) * beta[l] * beta[l], mod2 = R_(1.0) - beta[l] + gamma[l];
-        const ptcal_real mag = RSQRT(mod2), imag = RSQRT(im2);
-        const ptcal_real co = (R_(1.0) - R_(0.5) * beta[l]) / mag, si = imag / mag;
+        const ptcal_real rmag = R_(1.0) / RSQRT(mod2); /* 1 / |pair| */
+        const ptcal_real co = (R_(1.0) - R_(0.5) * beta[l]) * rmag, si = RSQRT(im2) * rmag;
         out[l].co = co;
         out[l].si = si;
-        ok[l] = m > 0 && dfmin > 0 && RFABS(dx) <= R_(1e-3) * m && im2 > R_(1e-3) * gamma[l] &&
-                RFABS(x) < tol && mod2 > 0 && RFABS(mag - R_(1.0)) < tol &&
+        /* |pair| - 1 within tol, on the square */
+        ok[l] = m > 0 && df > 0 && RFABS(dx) <= R_(1e-3) * m && im2 > R_(1e-3) * gamma[l] && RFABS(x) < tol &&
+                mod2 > (R_(1.0) - tol) * (R_(1.0) - tol) && mod2 < (R_(1.0) + tol) * (R_(1.0) + tol) &&
                 (co <= 0 || si > amin); /* sin(min_angle) <= min_angle */
     }
     PTCAL_UNROLL

@@ -136,9 +136,10 @@ PTCAL_INLINE void deflate(ptcal_real *y, const ptcal_real *x, int n, ptcal_real 
  * Rayleigh quotient estimates the second-smallest eigenvalue (an upper
  * estimate that is tight when that eigenvalue is small, the case it
  * guards). */
-#if PTCAL_SPEED
+#if PTCAL_SPEED && !defined(__clang__)
 /* every entry of the arrays below is written before it is read (the
- * factorisation fills what the sweeps use); the unrolled copies hide that */
+ * factorisation fills what the sweeps use); the unrolled copies hide that
+ * from GCC's -Wmaybe-uninitialized */
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #endif
@@ -216,7 +217,7 @@ PTCAL_INLINE int psd_null_n(const ptcal_real *m, int n, ptcal_real *xout, ptcal_
     }
     return PTCAL_OK;
 }
-#if PTCAL_SPEED
+#if PTCAL_SPEED && !defined(__clang__)
 #pragma GCC diagnostic pop
 #endif
 
