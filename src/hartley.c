@@ -58,27 +58,34 @@ PTCAL_INLINE void accumulate(const ptcal_real (*row)[6], int nr, ptcal_real n6[3
         }
 }
 
-int ptcal__hartley(ptcal_src *src, unsigned constraints, ptcal_real k[9])
+/* The normal matrix of homographies i0.. (its full basis, both triangles)
+ * added into n6.  pairs = 1 (speed builds) prepares two at a time and
+ * leaves *clear = 0 if one of them was not a clear rotation (the caller then
+ * starts over with pairs = 0). */
+static int normal_matrix(ptcal_src *src, const ptcal_symbasis *sb, int pairs, ptcal_real n6[36], int *clear)
 {
-    ptcal_symbasis sb;
-    ptcal__symbasis(constraints, &sb);
-    ptcal_real n6[36] = {0};
+    for (int i = 0; i < 36; i++)
+        n6[i] = 0;
+    *clear = 1;
     for (int i = 0; i < src->n;) {
         ptcal_prep pp[PTCAL_LANES];
         int nb = 1;
 #if PTCAL_SPEED
-        if (i + 1 < src->n && ptcal__get_pair(src, i, pp))
+        int cl = 1;
+        if (pairs && i + 1 < src->n && ptcal__get_pair(src, i, pp, &cl)) {
             nb = 2;
-        else
+            *clear &= cl;
+        } else
 #endif
         {
+            (void)pairs;
             int st = ptcal__get(src, i, &pp[0]);
             if (st != PTCAL_OK)
                 return st;
         }
         ptcal_real rw[6 * PTCAL_LANES][6];
         for (int l = 0; l < nb; l++) {
-            if (sb.use_omega) {
+            if (sb->use_omega) {
                 ptcal_real g[9];
                 ptcal_mat3_transpose(pp[l].p, g);
                 rows(g, &rw[6 * l]);
@@ -94,24 +101,51 @@ int ptcal__hartley(ptcal_src *src, unsigned constraints, ptcal_real k[9])
             accumulate((const ptcal_real(*)[6])rw, 6, n6);
         i += nb;
     }
+    return PTCAL_OK;
+}
+
+static int solve_reduced(const ptcal_symbasis *sb, const ptcal_real n6[36], unsigned constraints, ptcal_real k[9])
+{
     /* reduce: N_m[a][b] = sum over the unit terms of B_a and B_b (the full
      * basis is the identity) */
-    const int m = sb.m;
+    const int m = sb->m;
     if (m == 6)
-        return ptcal__solve_sym(&sb, n6, constraints, k);
+        return ptcal__solve_sym(sb, n6, constraints, k);
     ptcal_real nrm[36];
     for (int a = 0; a < m; a++)
         for (int b = 0; b < m; b++) {
             ptcal_real v = 0;
             for (int ta = 0; ta < 2; ta++) {
-                const unsigned char u = ta ? sb.term2[a] : sb.term1[a];
+                const unsigned char u = ta ? sb->term2[a] : sb->term1[a];
                 for (int tb = 0; tb < 2 && u <= 5; tb++) {
-                    const unsigned char w = tb ? sb.term2[b] : sb.term1[b];
+                    const unsigned char w = tb ? sb->term2[b] : sb->term1[b];
                     if (w <= 5)
                         v += n6[6 * u + w];
                 }
             }
             nrm[a * m + b] = v;
         }
-    return ptcal__solve_sym(&sb, nrm, constraints, k);
+    return ptcal__solve_sym(sb, nrm, constraints, k);
+}
+
+int ptcal__hartley(ptcal_src *src, unsigned constraints, ptcal_real k[9])
+{
+    ptcal_symbasis sb;
+    ptcal__symbasis(constraints, &sb);
+    ptcal_real n6[36];
+    int clear, st = normal_matrix(src, &sb, PTCAL_SPEED, n6, &clear);
+    if (st != PTCAL_OK)
+        return st;
+    st = solve_reduced(&sb, n6, constraints, k);
+#if PTCAL_SPEED
+    if (!clear) {
+        /* a pair was not clearly made of rotations: start over one by
+         * one, through the full decomposition's classification */
+        ptcal__src_reset(src);
+        st = normal_matrix(src, &sb, 0, n6, &clear);
+        if (st == PTCAL_OK)
+            st = solve_reduced(&sb, n6, constraints, k);
+    }
+#endif
+    return st;
 }

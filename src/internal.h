@@ -286,9 +286,12 @@ int ptcal__get(ptcal_src *src, int i, ptcal_prep *out);
 
 #if PTCAL_SPEED
 /* Homographies i and i + 1 prepared side by side for a method that needs no
- * complex eigenvector; 1 when both are clear rotations (recorded as
- * ptcal__get does), 0 to take them one by one with ptcal__get instead. */
-int ptcal__get_pair(ptcal_src *src, int i, ptcal_prep out[2]);
+ * complex eigenvector: 0 to take them one by one with ptcal__get instead;
+ * 1 with both normalised and scaled (out[].p, ik usable) and recorded as
+ * ptcal__get does, *clear = 1 when both are also clear rotations.  With
+ * *clear = 0 the rest of out and what was recorded are not to be trusted:
+ * the caller starts over with ptcal__get. */
+int ptcal__get_pair(ptcal_src *src, int i, ptcal_prep out[2], int *clear);
 #endif
 
 static inline void ptcal__src_reset(ptcal_src *src)

@@ -170,7 +170,7 @@ PTCAL_INLINE void clear_rotation_n(ptcal_prep *out, int nb, const ptcal_options 
     }
 }
 
-int ptcal__get_pair(ptcal_src *src, int i, ptcal_prep out[2])
+int ptcal__get_pair(ptcal_src *src, int i, ptcal_prep out[2], int *clear)
 {
     if (src->need_f)
         return 0;
@@ -180,8 +180,10 @@ int ptcal__get_pair(ptcal_src *src, int i, ptcal_prep out[2])
     if (st[0] != PTCAL_OK || st[1] != PTCAL_OK)
         return 0;
     clear_rotation_n(out, 2, src->opt, ok);
-    if (!ok[0] || !ok[1])
-        return 0;
+    /* recorded whatever ok says: the caller tests *clear only once its
+     * solve is under way (a branch on this long chain would hold up
+     * everything behind it), and starts over on the full route if not */
+    *clear = ok[0] & ok[1];
     for (int l = 0; l < 2; l++) {
         for (int r = 0; r < 3; r++)
             for (int c = 0; c < 3; c++)

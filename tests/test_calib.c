@@ -71,6 +71,44 @@ static void test_many_homographies(void **state)
     }
 }
 
+/* Homographies that are rotations but not clearly so for a speed build's
+ * shortcut (a rotation of nearly 180 degrees, one just above min_angle, a
+ * third that is a good rotation): the default solve still recovers K, by
+ * the full route, in pairs and alone; and one that is not a rotation in a
+ * pair gets its status. */
+static void test_borderline_rotations(void **state)
+{
+    (void)state;
+    ptcal_options o = opts(PTCAL_METHOD_HARTLEY, 0);
+    o.width = 752;
+    o.height = 582;
+    ptcal_real h[4][9];
+    t_homog_axis(CAM, 0.04, 1.0, -0.03, 179.5, h[0]);
+    t_homog_axis(CAM, 1.0, 0.05, 0.02, -12.0, h[1]);
+    const double min_deg = (double)o.min_angle * 180 / M_PI;
+    t_homog_axis(CAM, 0.02, 1.0, 0.01, 1.02 * min_deg, h[2]);
+    t_homog_axis(CAM, 0.9, 0.3, 0.05, 8.0, h[3]);
+    solve_ok((const ptcal_real(*)[9])h, 2, &o, CAM, TOL_K * 10);
+    solve_ok((const ptcal_real(*)[9])&h[1], 2, &o, CAM, IS_FLOAT ? 0.2 : TOL_K * 1e4); /* 0.2 deg: weak */
+    solve_ok((const ptcal_real(*)[9])h, 4, &o, CAM, TOL_K * 10);
+    solve_ok((const ptcal_real(*)[9])h, 3, &o, CAM, TOL_K * 10);
+    /* a stretch of 1.5 across the axis is not a rotation (eigenvalues
+     * 0.87 and 1.06 after det = 1 scaling): in a pair, its status, and the
+     * result untouched */
+    ptcal_real g[2][9];
+    double r[9], st[9] = {1.5, 0, 0, 0, 1, 0, 0, 0, 1}, m[9];
+    t_rot(0.04, 1.0, -0.03, 18.0 * DEG, r);
+    t_mul(r, st, m);
+    t_homog(CAM, m, 1.0, g[0]);
+    memcpy(g[1], h[1], sizeof g[1]);
+    ptcal_result res;
+    memset(&res, 0x5a, sizeof res);
+    assert_int_equal(ptcal_calibrate((const ptcal_real(*)[9])g, 2, &o, &res), PTCAL_ERR_NOT_ROTATION);
+    const unsigned char *b = (const unsigned char *)&res;
+    for (size_t i = 0; i < sizeof res; i++)
+        assert_int_equal(b[i], 0x5a);
+}
+
 /* Seed section 5.1, experiment 1: theoretical P1 (about X) and P2 (about
  * Y) give K exactly by the formula method, Algorithm I and Algorithm II. */
 static void test_seed_experiment1(void **state)
@@ -450,7 +488,7 @@ int main(void)
         cmocka_unit_test(test_corrected_formulas),    cmocka_unit_test(test_family),
         cmocka_unit_test(test_constraints),           cmocka_unit_test(test_diagnostics_and_scale),
         cmocka_unit_test(test_bad_input),             cmocka_unit_test(test_random_input_never_nan),
-        cmocka_unit_test(test_names),
+        cmocka_unit_test(test_names),                 cmocka_unit_test(test_borderline_rotations),
     };
     return cmocka_run_group_tests_name(IS_FLOAT ? "calib (float)" : "calib (double)", tests, NULL, NULL);
 }
