@@ -86,8 +86,8 @@ PTCAL_INLINE void scale_n(const ptcal_real *const *h, int nb, const ptcal_norm *
  * rotation d = 0 and the pair is e^{+-i theta} - 1).  The real root near 0
  * comes from Newton steps started at 0, the pair from the deflated
  * quadratic, the fixed axis from a column of B^2 + beta B + gamma I (zero on
- * the pair's eigenspace).  B is O(theta), so small angles keep their
- * relative accuracy as in eig3.  ok[l] = 1 only when lane l is clearly a
+ * the pair's eigenspace; computed as adj(B - x I)).  B is O(theta), so small
+ * angles keep their relative accuracy as in eig3.  ok[l] = 1 only when lane l is clearly a
  * rotation (well within rotation_tol, a clearly complex pair, an angle
  * clearly above min_angle, a well-defined axis), with co, si, t3 set; 0
  * leaves every other case, borderline ones included, to the full
@@ -95,7 +95,8 @@ PTCAL_INLINE void scale_n(const ptcal_real *const *h, int nb, const ptcal_norm *
 PTCAL_INLINE void clear_rotation_n(ptcal_prep *out, int nb, const ptcal_options *opt, int *ok)
 {
     const ptcal_real tol = R_(0.5) * opt->rotation_tol, amin = R_(1.05) * opt->min_angle;
-    ptcal_real b[PTCAL_LANES][9], q[PTCAL_LANES][9], beta[PTCAL_LANES], gamma[PTCAL_LANES], mm[PTCAL_LANES];
+    ptcal_real b[PTCAL_LANES][9], q[PTCAL_LANES][9], beta[PTCAL_LANES], gamma[PTCAL_LANES], mm[PTCAL_LANES],
+        xr[PTCAL_LANES];
     PTCAL_UNROLL
     for (int l = 0; l < nb; l++) {
         ptcal_real *bl = b[l];
@@ -119,6 +120,7 @@ PTCAL_INLINE void clear_rotation_n(ptcal_prep *out, int nb, const ptcal_options 
         const ptcal_real f = ((x - t) * x + m) * x - d, df = (R_(3.0) * x - R_(2.0) * t) * x + m;
         const ptcal_real dx = f * im;
         x -= dx;
+        xr[l] = x;
         beta[l] = x - t;
         gamma[l] = m + x * beta[l];
         const ptcal_real im2 = gamma[l] - R_(0.25) * beta[l] * beta[l], mod2 = R_(1.0) - beta[l] + gamma[l];
@@ -133,14 +135,23 @@ PTCAL_INLINE void clear_rotation_n(ptcal_prep *out, int nb, const ptcal_options 
     }
     PTCAL_UNROLL
     for (int l = 0; l < nb; l++) {
-        ptcal_real *ql = q[l];
-        ptcal_mat3_mul(b[l], b[l], ql);
+        /* B^2 + beta B + gamma I = adj(B - x I) (Cayley-Hamilton): its
+         * columns, cross products of the rows of B - x I, lie along the
+         * fixed axis */
+        ptcal_real a[9], *ql = q[l];
         PTCAL_UNROLL
         for (int i = 0; i < 9; i++)
-            ql[i] += beta[l] * b[l][i];
-        ql[0] += gamma[l];
-        ql[4] += gamma[l];
-        ql[8] += gamma[l];
+            a[i] = b[l][i];
+        a[0] -= xr[l];
+        a[4] -= xr[l];
+        a[8] -= xr[l];
+        PTCAL_UNROLL
+        for (int j = 0; j < 3; j++) {
+            const ptcal_real *u = &a[3 * ((j + 1) % 3)], *v = &a[3 * ((j + 2) % 3)];
+            ql[j] = u[1] * v[2] - u[2] * v[1];
+            ql[3 + j] = u[2] * v[0] - u[0] * v[2];
+            ql[6 + j] = u[0] * v[1] - u[1] * v[0];
+        }
     }
     PTCAL_UNROLL
     for (int l = 0; l < nb; l++) {
