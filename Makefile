@@ -42,7 +42,7 @@ TESTS    := test_linalg test_calib test_align test_rig
 TEST_BIN := $(addprefix $(B)/tests/,$(TESTS))
 PY       := /usr/bin/python3
 
-.PHONY: all lib cli test test-one test-cli test-mcu check cross install uninstall bench clean deps demo data
+.PHONY: all lib cli test test-one test-cli test-shapes test-mcu check cross install uninstall bench clean deps demo data
 
 all: lib cli
 
@@ -123,11 +123,23 @@ test-cli: $(B)/ptcal $(B)/tests/mkpair $(B)/tests/test_pgm
 	$(B)/tests/test_pgm
 	$(PY) tests/test_cli.py $(B)/ptcal $(B)/tests/mkpair
 
+# A speed build's and a size build's `ptcal solve` agree (tests/test_shapes.py).
+test-shapes:
+	$(MAKE) --no-print-directory REAL=$(REAL) OPT=-Os B=build/$(REAL)-os build/$(REAL)-os/ptcal
+	$(MAKE) --no-print-directory REAL=$(REAL) B=build/$(REAL) build/$(REAL)/ptcal
+	$(PY) tests/test_shapes.py build/$(REAL)/ptcal build/$(REAL)-os/ptcal
+
 test:
 	$(MAKE) --no-print-directory REAL=double test-one test-cli
 	$(MAKE) --no-print-directory REAL=float test-one test-cli
 	$(MAKE) --no-print-directory REAL=double OPT="-O1 -g" \
 	    SAN="-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer" test-one test-cli
+	@# the size-build shapes of the core (PTCAL_SPEED off, as on a Cortex-M) on the host
+	@# too, and the two shapes' answers compared
+	$(MAKE) --no-print-directory REAL=float OPT=-Os B=build/float-os test-one
+	$(MAKE) --no-print-directory REAL=double OPT=-Os B=build/double-os test-one
+	$(MAKE) --no-print-directory REAL=float test-shapes
+	$(MAKE) --no-print-directory REAL=double test-shapes
 	$(MAKE) --no-print-directory check
 	@if command -v qemu-system-arm >/dev/null && command -v arm-none-eabi-gcc >/dev/null; then \
 	    $(MAKE) --no-print-directory test-mcu; \

@@ -215,7 +215,7 @@ int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt, p
     src.nm.cx = src.nm.cy = 0;
     src.nm.s = 1;
     src.opt = &o;
-    src.need_f = 1;
+    src.need_f = PTCAL_NEED_F;
     ptcal_norm *nm = &src.nm;
     int st;
     if (o.width > 0) {
@@ -249,9 +249,11 @@ int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt, p
     }
     ptcal_real kn[9], k[9];
     ptcal__src_reset(&src);
-    src.need_f = method == PTCAL_METHOD_ALG2;
+    src.need_f = method == PTCAL_METHOD_ALG2                                     ? PTCAL_NEED_F
+                 : method == PTCAL_METHOD_FORMULA || method == PTCAL_METHOD_ALG1 ? PTCAL_NEED_ANGLE
+                                                                                 : PTCAL_NEED_CLASS;
     int mst = run_method(method, &src, cons, kn);
-    src.need_f = 1;
+    src.need_f = PTCAL_NEED_F;
     if (mst != PTCAL_OK || src.seen < n) {
         /* The method stopped early: check every homography, so that the
          * status names the real cause (a bad homography, or one axis). */

@@ -255,7 +255,13 @@ static inline ptcal_real ptcal__basis_congruent(const ptcal_symbasis *sb, int j,
 
 int ptcal__prepare(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_options *opt,
                    ptcal_prep *out);
-/* The same; need_f = 0 skips the complex eigenvector (out->f is zero). */
+/* What a solver needs of a prepared homography (need_f below): the
+ * classification, p and the fixed axis to the accuracy of the thresholds
+ * (speed builds may take a shortcut around eig3: Hartley), co / si / t3 to
+ * rounding (the known-axis methods), or the complex eigenvector as well. */
+enum { PTCAL_NEED_CLASS = 0, PTCAL_NEED_F = 1, PTCAL_NEED_ANGLE = 2 };
+/* The same; need_f (a PTCAL_NEED_*) other than PTCAL_NEED_F leaves out->f
+ * zero. */
 int ptcal__prepare_ex(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_options *opt, int need_f,
                       ptcal_prep *out);
 /* ptcal_eig3; pair_vectors = 0 leaves the complex pair's vectors zero. */
@@ -273,7 +279,7 @@ typedef struct ptcal_src {
      * the rotation axes) and a bitmask-free count of the ones seen. */
     ptcal_real scatter[9];
     int seen;
-    int need_f; /* the solver uses the complex eigenvector f */
+    int need_f; /* PTCAL_NEED_*: what the solver uses */
 #if PTCAL_SPEED
     /* Speed builds keep each prepared homography's 1 / cbrt(det H) for the
      * diagnostics (computed early, it leaves their dependency chain). */

@@ -32,7 +32,7 @@ ptcal_real ptcal__gap_tol(void)
 int ptcal__prepare(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_options *opt,
                    ptcal_prep *out)
 {
-    return ptcal__prepare_ex(h, nm, opt, 1, out);
+    return ptcal__prepare_ex(h, nm, opt, PTCAL_NEED_F, out);
 }
 
 /* Normalise nb homographies (lanes) and scale them to det 1: g = N h N^{-1},
@@ -183,7 +183,7 @@ PTCAL_INLINE void clear_rotation_n(ptcal_prep *out, int nb, const ptcal_options 
 
 int ptcal__get_pair(ptcal_src *src, int i, ptcal_prep out[2], int *clear)
 {
-    if (src->need_f)
+    if (src->need_f != PTCAL_NEED_CLASS)
         return 0;
     const ptcal_real *h[2] = {src->h[i], src->h[i + 1]};
     int st[2], ok[2];
@@ -216,14 +216,14 @@ int ptcal__prepare_ex(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_o
         return st;
 #if PTCAL_SPEED
     int ok;
-    if (!need_f) {
+    if (need_f == PTCAL_NEED_CLASS) {
         clear_rotation_n(out, 1, opt, &ok);
         if (ok)
             return PTCAL_OK;
     }
 #endif
     ptcal_eigen3 e;
-    st = ptcal__eig3(out->p, &e, need_f);
+    st = ptcal__eig3(out->p, &e, need_f == PTCAL_NEED_F);
     if (st == PTCAL_ERR_DEGENERATE)
         return PTCAL_ERR_STATIONARY; /* p = I: no motion at all */
     if (st != PTCAL_OK)
