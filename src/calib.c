@@ -308,6 +308,13 @@ int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt, p
         ptcal_real hm = 0;
         for (int j = 0; j < 9; j++)
             hm = RFABS(h[i][j]) > hm ? RFABS(h[i][j]) : hm;
+#if PTCAL_SPEED
+        if (src.ik[i] != 0) { /* |ik| = |det H|^(-1/3), kept from the preparation */
+            const ptcal_real hs = hm * RFABS(src.ik[i]);
+            safe = hs * hs * hs < hbound;
+            continue;
+        }
+#endif
         safe = hm * hm * hm < hbound * RFABS(ptcal_mat3_det(h[i]));
     }
     for (int pass = safe ? 1 : 0; pass < 2; pass++) {
