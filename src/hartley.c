@@ -58,12 +58,15 @@ PTCAL_INLINE void accumulate(const ptcal_real (*row)[6], int nr, ptcal_real n6[3
         }
 }
 
-/* The normal matrix of homographies i0.. (its full basis, both triangles)
- * added into n6.  pairs = 1 (speed builds) prepares two at a time and
+/* The normal matrix of all the homographies in the full basis (both
+ * triangles) into n6.  pairs = 1 (speed builds) prepares two at a time and
  * leaves *clear = 0 if one of them was not a clear rotation (the caller then
  * starts over with pairs = 0). */
 static int normal_matrix(ptcal_src *src, const ptcal_symbasis *sb, int pairs, ptcal_real n6[36], int *clear)
 {
+#if !PTCAL_SPEED
+    (void)pairs; /* one at a time only */
+#endif
     for (int i = 0; i < 36; i++)
         n6[i] = 0;
     *clear = 1;
@@ -78,7 +81,6 @@ static int normal_matrix(ptcal_src *src, const ptcal_symbasis *sb, int pairs, pt
         } else
 #endif
         {
-            (void)pairs;
             int st = ptcal__get(src, i, &pp[0]);
             if (st != PTCAL_OK)
                 return st;

@@ -132,8 +132,8 @@ PTCAL_INLINE void deflate(ptcal_real *y, const ptcal_real *x, int n, ptcal_real 
 #endif
 
 /* Inverse iteration for the null vector x, and alongside it (same
- * triangular sweeps) for the next eigenvector y kept orthogonal to x: its
- * Rayleigh quotient estimates the second-smallest eigenvalue (an upper
+ * triangular sweeps) for the next eigenvector y kept orthogonal to x, whose
+ * growth per sweep estimates the second-smallest eigenvalue (an upper
  * estimate that is tight when that eigenvalue is small, the case it
  * guards). */
 #if PTCAL_SPEED && !defined(__clang__)
