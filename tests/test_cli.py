@@ -10,38 +10,15 @@ import subprocess
 import sys
 import tempfile
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from geom import homog  # noqa: E402
+
 PTCAL = sys.argv[1] if len(sys.argv) > 1 else "build/double/ptcal"
 MKPAIR = sys.argv[2] if len(sys.argv) > 2 else "build/double/tests/mkpair"
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, "..", "host", "data")
 FLOAT = "float" in subprocess.run([PTCAL, "--version"], capture_output=True, text=True).stdout
 TOL = 2e-3 if FLOAT else 1e-7
-
-
-def mat(a, b):
-    return [[sum(a[i][k] * b[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
-
-
-def rot(axis, deg):
-    n = math.sqrt(sum(v * v for v in axis))
-    x, y, z = (v / n for v in axis)
-    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
-    t = 1 - c
-    return [[t * x * x + c, t * x * y - s * z, t * x * z + s * y],
-            [t * x * y + s * z, t * y * y + c, t * y * z - s * x],
-            [t * x * z - s * y, t * y * z + s * x, t * z * z + c]]
-
-
-def kmat(fx, fy, s, cx, cy):
-    return [[fx, s, cx], [0, fy, cy], [0, 0, 1]]
-
-
-def kinv(fx, fy, s, cx, cy):
-    return [[1 / fx, -s / (fx * fy), (s * cy - cx * fy) / (fx * fy)], [0, 1 / fy, -cy / fy], [0, 0, 1]]
-
-
-def homog(cam, axis, deg):
-    return mat(mat(kmat(*cam), rot(axis, deg)), kinv(*cam))
 
 
 def line(h):

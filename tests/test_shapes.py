@@ -12,12 +12,14 @@ compared (their conditioning, up to 1 / theta^2 ~ 1e5 near min_angle, turns
 float rounding into visible differences); the bundled sets, values too.
 Usage: test_shapes.py SPEED/ptcal SIZE/ptcal"""
 import json
-import math
 import os
 import random
 import subprocess
 import sys
 import tempfile
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from geom import conj, mat, rot  # noqa: E402
 
 FAST, SMALL = sys.argv[1], sys.argv[2]
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -25,27 +27,6 @@ DATA = os.path.join(HERE, "..", "host", "data")
 FLOAT = "float" in subprocess.run([FAST, "--version"], capture_output=True, text=True).stdout
 TOL = 2e-4 if FLOAT else 1e-8  # relative, on K and the angles (as printed)
 RE_ABS = 2e-6 if FLOAT else 1e-12  # absolute, on || Q^T Q - I || (printed to 6 digits)
-
-
-def mat(a, b):
-    return [[sum(a[i][k] * b[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
-
-
-def rot(axis, deg):
-    n = math.sqrt(sum(v * v for v in axis))
-    x, y, z = (v / n for v in axis)
-    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
-    t = 1 - c
-    return [[t * x * x + c, t * x * y - s * z, t * x * z + s * y],
-            [t * x * y + s * z, t * y * y + c, t * y * z - s * x],
-            [t * x * z - s * y, t * y * z + s * x, t * z * z + c]]
-
-
-def homography(cam, r):
-    fx, fy, s, cx, cy = cam
-    k = [[fx, s, cx], [0, fy, cy], [0, 0, 1]]
-    ki = [[1 / fx, -s / (fx * fy), (s * cy - cx * fy) / (fx * fy)], [0, 1 / fy, -cy / fy], [0, 0, 1]]
-    return mat(mat(k, r), ki)
 
 
 def solve(binary, text, args):
@@ -115,9 +96,9 @@ def main():
             if kind == 4:  # off the unit circle, around rotation_tol
                 e = rng.uniform(0.0, 0.2)
                 r = mat(r, [[1 + e, 0, 0], [0, 1, 0], [0, 0, 1 - 0.5 * e]])
-            hs.append(homography(cam, r))
+            hs.append(conj(cam, r))
         if i % 7 == 3:  # all about one axis
-            hs = [homography(cam, rot((0.02, 1, 0.01), d)) for d in (10, -15, 25)]
+            hs = [conj(cam, rot((0.02, 1, 0.01), d)) for d in (10, -15, 25)]
         sets.append(("generated %d" % i, text_of(hs)))
     argsets = [["--size", "752x582"], [], ["--method", "alg2", "--size", "752x582"],
                ["--method", "formula", "--size", "752x582"], ["--method", "alg1", "--size", "752x582"],
