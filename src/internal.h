@@ -235,24 +235,6 @@ static inline ptcal_real ptcal__basis_at(const ptcal_symbasis *sb, int j, int r,
     return v;
 }
 
-/* Entry (r, c) of G B_j G^T. */
-static inline ptcal_real ptcal__basis_congruent(const ptcal_symbasis *sb, int j, const ptcal_real g[9],
-                                                int r, int c)
-{
-    ptcal_real v = 0;
-    for (int t = 0; t < 2; t++) {
-        unsigned char u = t ? sb->term2[j] : sb->term1[j];
-        if (u > 5)
-            continue;
-        int a = ptcal__ut_r[u], b = ptcal__ut_c[u];
-        if (a == b)
-            v += g[3 * r + a] * g[3 * c + a];
-        else
-            v += g[3 * r + a] * g[3 * c + b] + g[3 * r + b] * g[3 * c + a];
-    }
-    return v;
-}
-
 int ptcal__prepare(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_options *opt,
                    ptcal_prep *out);
 /* What a solver needs of a prepared homography (need_f below): the
