@@ -2,6 +2,8 @@
 #
 #   make                 libptcal.a, libptcal.so (versioned) and the ptcal CLI (build/double)
 #   make REAL=float      the same with the float core (build/float)
+#   make SHAPE=size      the core's size shape on the host (default: speed,
+#                        or size when OPT has -Os; the Cortex-M build is size)
 #   make test            every test: double, float, ASan+UBSan, CLI, core checks
 #   make cross CROSS_COMPILE=arm-none-eabi-   the core alone for Cortex-M4F
 #   make install PREFIX=/usr/local DESTDIR=   headers, libraries, ptcal.pc, CLI
@@ -28,15 +30,26 @@ CORE_OPT ?= $(patsubst -O2,-O3,$(OPT))
 SAN     ?=
 B       ?= build/$(REAL)$(if $(SAN),-san)
 WARN    := -Wall -Wextra -Werror
-CORE_CFLAGS := -std=c99 $(WARN) $(CORE_OPT) -fno-math-errno $(REALDEF) -Iinclude -fPIC $(SAN)
+# The core's shape (src/base/real.h): speed unrolls and specialises the hot
+# path, size keeps one compact copy of each step.
+SHAPE   ?= $(if $(findstring -Os,$(OPT)),size,speed)
+ifeq ($(SHAPE),speed)
+  SHAPEDEF := -DPTCAL_SPEED=1
+else ifeq ($(SHAPE),size)
+  SHAPEDEF := -DPTCAL_SPEED=0
+else
+  $(error SHAPE must be speed or size)
+endif
+CORE_CFLAGS := -std=c99 $(WARN) $(CORE_OPT) -fno-math-errno $(REALDEF) $(SHAPEDEF) -Iinclude -Isrc -fPIC $(SAN)
 HOST_CFLAGS := -std=c11 $(WARN) $(OPT) $(REALDEF) -Iinclude -Ihost -D_POSIX_C_SOURCE=200809L $(SAN)
 LDLIBS  := -lm
 
-CORE_SRC := $(wildcard src/*.c)
+# The core, one folder a layer: base <- linalg <- calib, align <- rig.
+CORE_SRC := $(wildcard src/*/*.c)
 CORE_OBJ := $(patsubst src/%.c,$(B)/core/%.o,$(CORE_SRC))
 CLI_SRC  := $(wildcard host/cli/*.c)
 CLI_OBJ  := $(patsubst host/cli/%.c,$(B)/cli/%.o,$(CLI_SRC))
-HDRS     := $(wildcard include/ptcal/*.h) src/internal.h
+HDRS     := $(wildcard include/ptcal/*.h) $(wildcard src/*/*.h)
 
 TESTS    := test_linalg test_calib test_align test_rig
 TEST_BIN := $(addprefix $(B)/tests/,$(TESTS))
@@ -88,7 +101,7 @@ $(B)/ptcal: $(CLI_OBJ) $(B)/libptcal_drivers.a $(B)/libptcal.a
 
 $(B)/tests/%: tests/%.c tests/testutil.h host/sim/texture.h host/sim/simrig.h $(B)/libptcal.a
 	@mkdir -p $(dir $@)
-	$(CC) $(HOST_CFLAGS) -Itests -Ihost/sim -o $@ $< $(B)/libptcal.a -lcmocka $(LDLIBS)
+	$(CC) $(HOST_CFLAGS) $(SHAPEDEF) -Isrc -Itests -Ihost/sim -o $@ $< $(B)/libptcal.a -lcmocka $(LDLIBS)
 
 # One configuration's unit tests.
 V4L2_WRAP := -Wl,--wrap=v4l2_open,--wrap=v4l2_ioctl,--wrap=v4l2_mmap,--wrap=v4l2_munmap,--wrap=v4l2_close
@@ -158,12 +171,14 @@ check: lib
 CROSS_COMPILE ?= arm-none-eabi-
 XB := build/cross-$(REAL)
 MCU_FLAGS := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -Os
-XCFLAGS := -std=c99 $(WARN) $(MCU_FLAGS) $(REALDEF) -Iinclude -ffunction-sections -fdata-sections -fno-math-errno \
+XSHAPE  ?= size
+XCFLAGS := -std=c99 $(WARN) $(MCU_FLAGS) $(REALDEF) -DPTCAL_SPEED=$(if $(filter speed,$(XSHAPE)),1,0) \
+           -I$(CURDIR)/include -I$(CURDIR)/src -ffunction-sections -fdata-sections -fno-math-errno \
            -fstack-usage -fcallgraph-info=su
 XOBJ := $(patsubst src/%.c,$(XB)/%.o,$(CORE_SRC))
 $(XB)/%.o: src/%.c $(HDRS)
-	@mkdir -p $(XB)
-	cd $(XB) && $(CROSS_COMPILE)gcc $(patsubst -Iinclude,-I$(CURDIR)/include,$(XCFLAGS)) -c $(CURDIR)/$< -o $(notdir $@)
+	@mkdir -p $(dir $@)
+	cd $(dir $@) && $(CROSS_COMPILE)gcc $(XCFLAGS) -c $(CURDIR)/$< -o $(notdir $@)
 $(XB)/libptcal.a: $(XOBJ)
 	rm -f $@
 	$(CROSS_COMPILE)ar rcs $@ $^
@@ -171,14 +186,14 @@ $(XB)/libptcal.a: $(XOBJ)
 # image aligner): .text <= 16 KiB, worst stack of ptcal_calibrate <= 2 KiB.
 XLIMITS := $(if $(filter float,$(REAL)),--limit 2048,)
 XTEXT   := $(if $(filter float,$(REAL)),16384,0)
-XALIGN  := $(XB)/align.o $(XB)/features.o
-XRIG    := $(XB)/rig.o
-XCALIB  := $(filter-out $(XALIGN) $(XRIG),$(XOBJ))
+XALIGN  := $(filter $(XB)/align/%,$(XOBJ))
+XRIG    := $(filter $(XB)/rig/%,$(XOBJ))
+XCALIB  := $(filter $(XB)/base/% $(XB)/linalg/% $(XB)/calib/%,$(XOBJ))
 cross: $(XB)/libptcal.a
 	@$(CROSS_COMPILE)size -t $(XCALIB) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): calibration core .text %d bytes (%.1f KiB), .data %d, .bss %d\n", $$1, $$1/1024, $$2, $$3; \
 	    if ($(XTEXT) > 0 && $$1 > $(XTEXT)) { print "cross: calibration .text exceeds $(XTEXT) bytes"; exit 1 } }'
 	@$(CROSS_COMPILE)size -t $(XALIGN) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): image aligner .text %d bytes (%.1f KiB)\n", $$1, $$1/1024}'
-	@$(CROSS_COMPILE)size $(XRIG) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): startup routine .text %d bytes (%.1f KiB)\n", $$1, $$1/1024}'
+	@$(CROSS_COMPILE)size -t $(XRIG) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): startup routine .text %d bytes (%.1f KiB)\n", $$1, $$1/1024}'
 	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_calibrate --label "$(REAL)" $(XLIMITS)
 	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_align --label "$(REAL)" | head -1
 	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_rig_calibrate --label "$(REAL)" | head -1

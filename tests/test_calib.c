@@ -18,7 +18,7 @@ static ptcal_options opts(ptcal_method m, unsigned cons)
     return o;
 }
 
-static void solve_ok(const ptcal_real (*h)[9], int n, const ptcal_options *o, tcam cam, double tol)
+static void solve_ok(const ptcal_real *h, int n, const ptcal_options *o, tcam cam, double tol)
 {
     ptcal_result r;
     int st = ptcal_calibrate(h, n, o, &r);
@@ -43,14 +43,14 @@ static void test_linear_methods_exact(void **state)
     const ptcal_method ms[] = {PTCAL_METHOD_HARTLEY, PTCAL_METHOD_ALG2, PTCAL_METHOD_AUTO};
     for (size_t i = 0; i < 3; i++) {
         ptcal_options o = opts(ms[i], 0);
-        solve_ok((const ptcal_real(*)[9])h, 2, &o, CAM, TOL_K); /* size unknown: bootstrap */
+        solve_ok(h[0], 2, &o, CAM, TOL_K); /* size unknown: bootstrap */
         o.width = 752;
         o.height = 582;
-        solve_ok((const ptcal_real(*)[9])h, 2, &o, CAM, TOL_K);
+        solve_ok(h[0], 2, &o, CAM, TOL_K);
     }
     ptcal_result r;
     ptcal_options o = opts(PTCAL_METHOD_AUTO, 0);
-    assert_int_equal(ptcal_calibrate((const ptcal_real(*)[9])h, 2, &o, &r), PTCAL_OK);
+    assert_int_equal(ptcal_calibrate(h[0], 2, &o, &r), PTCAL_OK);
     assert_int_equal(r.method, PTCAL_METHOD_HARTLEY);
 }
 
@@ -67,7 +67,7 @@ static void test_many_homographies(void **state)
         ptcal_options o = opts(ms[i], 0);
         o.width = 752;
         o.height = 582;
-        solve_ok((const ptcal_real(*)[9])h, 10, &o, CAM, TOL_K * 10);
+        solve_ok(h[0], 10, &o, CAM, TOL_K * 10);
     }
 }
 
@@ -88,10 +88,10 @@ static void test_borderline_rotations(void **state)
     const double min_deg = (double)o.min_angle * 180 / M_PI;
     t_homog_axis(CAM, 0.02, 1.0, 0.01, 1.02 * min_deg, h[2]);
     t_homog_axis(CAM, 0.9, 0.3, 0.05, 8.0, h[3]);
-    solve_ok((const ptcal_real(*)[9])h, 2, &o, CAM, TOL_K * 10);
-    solve_ok((const ptcal_real(*)[9])&h[1], 2, &o, CAM, IS_FLOAT ? 0.2 : TOL_K * 1e4); /* 0.2 deg: weak */
-    solve_ok((const ptcal_real(*)[9])h, 4, &o, CAM, TOL_K * 10);
-    solve_ok((const ptcal_real(*)[9])h, 3, &o, CAM, TOL_K * 10);
+    solve_ok(h[0], 2, &o, CAM, TOL_K * 10);
+    solve_ok(h[1], 2, &o, CAM, IS_FLOAT ? 0.2 : TOL_K * 1e4); /* 0.2 deg: weak */
+    solve_ok(h[0], 4, &o, CAM, TOL_K * 10);
+    solve_ok(h[0], 3, &o, CAM, TOL_K * 10);
     /* a stretch of 1.5 across the axis is not a rotation (eigenvalues
      * 0.87 and 1.06 after det = 1 scaling): in a pair, its status, and the
      * result untouched */
@@ -103,7 +103,7 @@ static void test_borderline_rotations(void **state)
     memcpy(g[1], h[1], sizeof g[1]);
     ptcal_result res;
     memset(&res, 0x5a, sizeof res);
-    assert_int_equal(ptcal_calibrate((const ptcal_real(*)[9])g, 2, &o, &res), PTCAL_ERR_NOT_ROTATION);
+    assert_int_equal(ptcal_calibrate(g[0], 2, &o, &res), PTCAL_ERR_NOT_ROTATION);
     const unsigned char *b = (const unsigned char *)&res;
     for (size_t i = 0; i < sizeof res; i++)
         assert_int_equal(b[i], 0x5a);
@@ -123,7 +123,7 @@ static void test_seed_experiment1(void **state)
         ptcal_options o = opts(ms[i], 0);
         o.width = 752;
         o.height = 582;
-        solve_ok((const ptcal_real(*)[9])h, 2, &o, SEED, TOL_K);
+        solve_ok(h[0], 2, &o, SEED, TOL_K);
     }
 }
 
@@ -148,9 +148,9 @@ static void test_known_axis_pairs(void **state)
                 o.width = 752;
                 o.height = 582;
                 o.axes = axes;
-                solve_ok((const ptcal_real(*)[9])h, 2, &o, CAM, TOL_K);
+                solve_ok(h[0], 2, &o, CAM, TOL_K);
                 o.axes = NULL; /* AUTO */
-                solve_ok((const ptcal_real(*)[9])h, 2, &o, CAM, TOL_K);
+                solve_ok(h[0], 2, &o, CAM, TOL_K);
             }
         }
     ptcal_real h3[3][9];
@@ -160,7 +160,7 @@ static void test_known_axis_pairs(void **state)
         ptcal_options o = opts(m ? PTCAL_METHOD_ALG1 : PTCAL_METHOD_FORMULA, 0);
         o.width = 752;
         o.height = 582;
-        solve_ok((const ptcal_real(*)[9])h3, 3, &o, CAM, TOL_K);
+        solve_ok(h3[0], 3, &o, CAM, TOL_K);
     }
 }
 
@@ -278,13 +278,13 @@ static void test_constraints(void **state)
     const ptcal_method ms[] = {PTCAL_METHOD_HARTLEY, PTCAL_METHOD_ALG2};
     for (int i = 0; i < 2; i++) {
         ptcal_options o = opts(ms[i], PTCAL_ZERO_SKEW);
-        solve_ok((const ptcal_real(*)[9])h, 2, &o, zs, TOL_K);
+        solve_ok(h[0], 2, &o, zs, TOL_K);
         o.constraints = PTCAL_ZERO_SKEW | PTCAL_KNOWN_PP;
         o.cx = (ptcal_real)zs.cx;
         o.cy = (ptcal_real)zs.cy;
-        solve_ok((const ptcal_real(*)[9])h, 2, &o, zs, TOL_K);
+        solve_ok(h[0], 2, &o, zs, TOL_K);
         o.constraints = PTCAL_KNOWN_PP;
-        solve_ok((const ptcal_real(*)[9])h, 2, &o, zs, TOL_K);
+        solve_ok(h[0], 2, &o, zs, TOL_K);
     }
     /* square pixels make a single pan enough (fy is otherwise free) */
     ptcal_real pan[1][9];
@@ -292,11 +292,11 @@ static void test_constraints(void **state)
     for (int i = 0; i < 2; i++) {
         ptcal_options o = opts(ms[i], 0);
         ptcal_result r;
-        assert_int_equal(ptcal_calibrate((const ptcal_real(*)[9])pan, 1, &o, &r), PTCAL_ERR_ONE_AXIS);
+        assert_int_equal(ptcal_calibrate(pan[0], 1, &o, &r), PTCAL_ERR_ONE_AXIS);
         o.constraints = PTCAL_SQUARE_PIXEL;
         o.width = 640;
         o.height = 480;
-        solve_ok((const ptcal_real(*)[9])pan, 1, &o, sq, TOL_K * 10);
+        solve_ok(pan[0], 1, &o, sq, TOL_K * 10);
     }
     /* and for the known-axis methods through the stacked combination */
     ptcal_real pan_exact[1][9];
@@ -305,7 +305,7 @@ static void test_constraints(void **state)
         ptcal_options o = opts(m ? PTCAL_METHOD_ALG1 : PTCAL_METHOD_FORMULA, PTCAL_SQUARE_PIXEL);
         o.width = 640;
         o.height = 480;
-        solve_ok((const ptcal_real(*)[9])pan_exact, 1, &o, sq, TOL_K * 10);
+        solve_ok(pan_exact[0], 1, &o, sq, TOL_K * 10);
     }
     /* a roll leaves the focal scale free whatever the constraints */
     ptcal_real roll[1][9];
@@ -314,7 +314,7 @@ static void test_constraints(void **state)
     o.width = 640;
     o.height = 480;
     ptcal_result r;
-    assert_int_equal(ptcal_calibrate((const ptcal_real(*)[9])roll, 1, &o, &r), PTCAL_ERR_DEGENERATE);
+    assert_int_equal(ptcal_calibrate(roll[0], 1, &o, &r), PTCAL_ERR_DEGENERATE);
 }
 
 static void test_diagnostics_and_scale(void **state)
@@ -328,7 +328,7 @@ static void test_diagnostics_and_scale(void **state)
     o.width = 752;
     o.height = 582;
     ptcal_result r;
-    assert_int_equal(ptcal_calibrate((const ptcal_real(*)[9])h, 2, &o, &r), PTCAL_OK);
+    assert_int_equal(ptcal_calibrate(h[0], 2, &o, &r), PTCAL_OK);
     ASSERT_K(r, CAM, TOL_K);
     assert_int_equal(r.n, 2);
     const double tol = IS_FLOAT ? 1e-3 : 1e-9;
@@ -355,7 +355,7 @@ static int untouched(const ptcal_result *r)
     return 1;
 }
 
-static void expect(const ptcal_real (*h)[9], int n, const ptcal_options *o, int want)
+static void expect(const ptcal_real *h, int n, const ptcal_options *o, int want)
 {
     ptcal_result r;
     memset(&r, 0xA5, sizeof r);
@@ -373,42 +373,42 @@ static void test_bad_input(void **state)
     ptcal_options o = opts(PTCAL_METHOD_AUTO, 0);
     ptcal_result r;
     assert_int_equal(ptcal_calibrate(NULL, 2, &o, &r), PTCAL_ERR_ARG);
-    assert_int_equal(ptcal_calibrate((const ptcal_real(*)[9])h, 2, &o, NULL), PTCAL_ERR_ARG);
-    expect((const ptcal_real(*)[9])h, 0, &o, PTCAL_ERR_ARG);
-    expect((const ptcal_real(*)[9])h, PTCAL_MAX_HOMOGRAPHIES + 1, &o, PTCAL_ERR_CAPACITY);
+    assert_int_equal(ptcal_calibrate(h[0], 2, &o, NULL), PTCAL_ERR_ARG);
+    expect(h[0], 0, &o, PTCAL_ERR_ARG);
+    expect(h[0], PTCAL_MAX_HOMOGRAPHIES + 1, &o, PTCAL_ERR_CAPACITY);
     ptcal_options bad = o;
     bad.method = (ptcal_method)42;
-    expect((const ptcal_real(*)[9])h, 2, &bad, PTCAL_ERR_ARG);
+    expect(h[0], 2, &bad, PTCAL_ERR_ARG);
     bad = o;
     bad.constraints = 64;
-    expect((const ptcal_real(*)[9])h, 2, &bad, PTCAL_ERR_ARG);
+    expect(h[0], 2, &bad, PTCAL_ERR_ARG);
     bad = o;
     bad.width = 640; /* height missing */
-    expect((const ptcal_real(*)[9])h, 2, &bad, PTCAL_ERR_ARG);
+    expect(h[0], 2, &bad, PTCAL_ERR_ARG);
     bad = o;
     bad.constraints = PTCAL_KNOWN_PP;
     bad.cx = (ptcal_real)NAN;
-    expect((const ptcal_real(*)[9])h, 2, &bad, PTCAL_ERR_ARG);
+    expect(h[0], 2, &bad, PTCAL_ERR_ARG);
 
     ptcal_real g[2][9];
     memcpy(g, h, sizeof g);
     g[1][4] = (ptcal_real)NAN;
-    expect((const ptcal_real(*)[9])g, 2, &o, PTCAL_ERR_NONFINITE);
+    expect(g[0], 2, &o, PTCAL_ERR_NONFINITE);
     g[1][4] = (ptcal_real)INFINITY;
-    expect((const ptcal_real(*)[9])g, 2, &o, PTCAL_ERR_NONFINITE);
+    expect(g[0], 2, &o, PTCAL_ERR_NONFINITE);
     memcpy(g, h, sizeof g);
     for (int i = 0; i < 3; i++)
         g[1][6 + i] = g[1][3 + i]; /* rank 2 */
-    expect((const ptcal_real(*)[9])g, 2, &o, PTCAL_ERR_SINGULAR);
+    expect(g[0], 2, &o, PTCAL_ERR_SINGULAR);
     memcpy(g, h, sizeof g);
     ptcal_mat3_identity(g[1]);
-    expect((const ptcal_real(*)[9])g, 2, &o, PTCAL_ERR_STATIONARY);
+    expect(g[0], 2, &o, PTCAL_ERR_STATIONARY);
     t_homog_axis(CAM, 1, 0, 0, 0.05, g[1]); /* 0.05 deg < min_angle */
-    expect((const ptcal_real(*)[9])g, 2, &o, PTCAL_ERR_STATIONARY);
+    expect(g[0], 2, &o, PTCAL_ERR_STATIONARY);
     /* an affine stretch: real eigenvalues 1.3, 1, 0.77 */
     ptcal_real st[9] = {1.3f, 0.1f, 5, 0, 1, 2, 0, 0, (ptcal_real)(1 / 1.3)};
     memcpy(g[1], st, sizeof st);
-    expect((const ptcal_real(*)[9])g, 2, &o, PTCAL_ERR_NOT_ROTATION);
+    expect(g[0], 2, &o, PTCAL_ERR_NOT_ROTATION);
     /* a rotation-like homography with a zoom: |e^{i theta}| != 1 */
     double rr[9];
     t_rot(0, 1, 0, 20 * DEG, rr);
@@ -422,20 +422,20 @@ static void test_bad_input(void **state)
     t_mul(t, ki, m);
     for (int i = 0; i < 9; i++)
         g[1][i] = (ptcal_real)m[i];
-    expect((const ptcal_real(*)[9])g, 2, &o, PTCAL_ERR_NOT_ROTATION);
+    expect(g[0], 2, &o, PTCAL_ERR_NOT_ROTATION);
     /* both rotations about one axis */
     t_homog_axis(CAM, 0.04, 1.0, -0.03, 18.0, g[0]);
     t_homog_axis(CAM, 0.04, 1.0, -0.03, -25.0, g[1]);
-    expect((const ptcal_real(*)[9])g, 2, &o, PTCAL_ERR_ONE_AXIS);
+    expect(g[0], 2, &o, PTCAL_ERR_ONE_AXIS);
     ptcal_options f = opts(PTCAL_METHOD_FORMULA, 0);
     t_homog_axis(CAM, 0, 1, 0, 18.0, g[0]);
     t_homog_axis(CAM, 0, 1, 0, -25.0, g[1]);
-    expect((const ptcal_real(*)[9])g, 2, &f, PTCAL_ERR_ONE_AXIS);
+    expect(g[0], 2, &f, PTCAL_ERR_ONE_AXIS);
     /* known-axis method told the wrong axis */
     t_homog_axis(CAM, 1, 0, 0, 18.0, g[1]);
     ptcal_axis wrong[2] = {PTCAL_AXIS_X, PTCAL_AXIS_Y};
     f.axes = wrong;
-    expect((const ptcal_real(*)[9])g, 2, &f, PTCAL_ERR_AXIS);
+    expect(g[0], 2, &f, PTCAL_ERR_AXIS);
 }
 
 /* Garbage in never comes out as a NaN success. */
@@ -456,7 +456,7 @@ static void test_random_input_never_nan(void **state)
             }
         ptcal_options o = opts((ptcal_method)(trial % 5), 0);
         ptcal_result r;
-        int st = ptcal_calibrate((const ptcal_real(*)[9])h, 2, &o, &r);
+        int st = ptcal_calibrate(h[0], 2, &o, &r);
         if (st == PTCAL_OK) {
             ok++;
             for (int i = 0; i < 9; i++)

@@ -276,12 +276,23 @@ static void test_lsq(void **state)
 }
 
 /* ---- internal fast paths (speed builds): checked against libm and the
- * model, and against the full decomposition's classification ---- */
-#include "../src/internal.h"
+ * model, and against the full decomposition's classification.  The size
+ * shape has no fast path (these helpers are libm's there, and both
+ * preparation routes are eig3), so those tests skip. ---- */
+#include "calib/calib_int.h"
+
+#define SPEED_ONLY()                                                                                   \
+    do {                                                                                               \
+        if (!PTCAL_SPEED) {                                                                            \
+            print_message("size shape: no fast path to test\n");                                       \
+            skip();                                                                                    \
+        }                                                                                              \
+    } while (0)
 
 static void test_cbrt(void **state)
 {
     (void)state;
+    SPEED_ONLY();
     const double lo = IS_FLOAT ? -37 : -307, hi = IS_FLOAT ? 38 : 308;
     const double tol = 4 * (double)PTCAL_REAL_EPSILON;
     double worst = 0;
@@ -307,6 +318,7 @@ static void test_cbrt(void **state)
 static void test_atan2(void **state)
 {
     (void)state;
+    SPEED_ONLY();
     /* every octant of the upper half plane, magnitudes far apart, zeros */
     double worst = 0;
     for (int i = 0; i <= 20000; i++) {
@@ -381,6 +393,7 @@ static void test_prepare_against_model(void **state)
 static void test_prepare_classification(void **state)
 {
     (void)state;
+    SPEED_ONLY();
     const tcam cam = {700, 720, 0, 380, 300};
     const ptcal_norm nm = {375.5, 290.5, 667};
     ptcal_options o;

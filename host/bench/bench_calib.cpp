@@ -106,7 +106,7 @@ bool solve(const Method &m, const std::vector<cv::Matx33d> &hs, int w, int h, Ca
     o.height = (ptcal_real)h;
     o.axes = axes;
     ptcal_result r;
-    if (ptcal_calibrate(hr, (int)hs.size(), &o, &r) != PTCAL_OK) return false;
+    if (ptcal_calibrate(hr[0], (int)hs.size(), &o, &r) != PTCAL_OK) return false;
     *out = {r.fx, r.fy, r.skew, r.cx, r.cy};
     return true;
 }

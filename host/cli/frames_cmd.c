@@ -243,7 +243,7 @@ int cmd_frames(int argc, char **argv)
     co.width = (ptcal_real)ref.width;
     co.height = (ptcal_real)ref.height;
     static ptcal_result r;
-    int st = ptcal_calibrate((const ptcal_real(*)[9])hs, s.n - 1, &co, &r);
+    int st = ptcal_calibrate(hs[0], s.n - 1, &co, &r);
     if (st != PTCAL_OK) {
         fprintf(stderr, "ptcal: calibrating from %d homographies: %s\n", s.n - 1, ptcal_strerror(st));
         goto out;

@@ -278,7 +278,7 @@ static int cmd_solve(int argc, char **argv)
         o.axes = axes;
     }
     static ptcal_result r;
-    int st = ptcal_calibrate((const ptcal_real(*)[9])hr, n, &o, &r);
+    int st = ptcal_calibrate(hr[0], n, &o, &r);
     if (st != PTCAL_OK) {
         /* name the homography at fault when it is one homography's own error */
         if (st == PTCAL_ERR_NONFINITE || st == PTCAL_ERR_SINGULAR || st == PTCAL_ERR_NOT_ROTATION ||

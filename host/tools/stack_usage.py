@@ -38,7 +38,7 @@ def main(argv):
         else:
             sys.exit("stack_usage: unknown argument %s" % argv[i])
     frame, kind, calls = {}, {}, {}
-    for f in glob.glob(os.path.join(d, "*.ci")):
+    for f in glob.glob(os.path.join(d, "**", "*.ci"), recursive=True):
         for line in open(f):
             m = NODE.search(line)
             if m:

@@ -119,7 +119,7 @@ size_t ptcal_align_workspace_size(int width, int height, int max_points);
  *   PTCAL_ERR_SINGULAR    the normal equations are singular.
  * On error h and q are left untouched.
  */
-int ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal_align_options *opt, void *work,
+ptcal_status ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal_align_options *opt, void *work,
                 size_t work_size, ptcal_real h[9], ptcal_align_quality *q);
 
 #ifdef __cplusplus

@@ -109,7 +109,8 @@ typedef struct ptcal_result {
 void ptcal_options_default(ptcal_options *opt);
 
 /*
- * Calibrate from n homographies h[i] (row-major 3x3 each).
+ * Calibrate from n homographies: h holds n x 9 reals, homography i row-major
+ * at h + 9 i.
  * opt may be NULL (defaults).  On PTCAL_OK, *res holds K and diagnostics.
  * On error *res is left untouched, and the return says why:
  *   PTCAL_ERR_ARG        h or res NULL, n < 1, a bad option value, a known
@@ -127,7 +128,7 @@ void ptcal_options_default(ptcal_options *opt);
  *   PTCAL_ERR_NOT_POSDEF the solution is not a camera (noise too large);
  *   PTCAL_ERR_NO_CONVERGENCE an iteration did not converge.
  */
-int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt,
+ptcal_status ptcal_calibrate(const ptcal_real *h, int n, const ptcal_options *opt,
                     ptcal_result *res);
 
 /*
@@ -138,7 +139,7 @@ int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt,
  * (NONFINITE, SINGULAR, NOT_ROTATION, STATIONARY) with the same tolerances
  * as ptcal_calibrate.  Outputs may be NULL.
  */
-int ptcal_analyze(const ptcal_real h[9], const ptcal_options *opt, ptcal_real *angle,
+ptcal_status ptcal_analyze(const ptcal_real h[9], const ptcal_options *opt, ptcal_real *angle,
                   ptcal_real t3[3], ptcal_complex f[3]);
 
 /*
@@ -147,7 +148,7 @@ int ptcal_analyze(const ptcal_real h[9], const ptcal_options *opt, ptcal_real *a
  * normalised to K33 = 1.  Writes K(a) for the given a > 0.
  * PTCAL_ERR_ARG for a <= 0; the errors of ptcal_analyze; PTCAL_ERR_NOT_POSDEF.
  */
-int ptcal_family_k(const ptcal_real h[9], ptcal_real a, ptcal_real k[9]);
+ptcal_status ptcal_family_k(const ptcal_real h[9], ptcal_real a, ptcal_real k[9]);
 
 /*
  * Closed forms for a rotation about a known camera axis (Props 1-3 as
@@ -157,7 +158,7 @@ int ptcal_family_k(const ptcal_real h[9], ptcal_real a, ptcal_real k[9]);
  * (the consistency conditions fail by more than opt->rotation_tol),
  * plus the errors of ptcal_analyze.
  */
-int ptcal_formula_family(const ptcal_real h[9], ptcal_axis axis, const ptcal_options *opt,
+ptcal_status ptcal_formula_family(const ptcal_real h[9], ptcal_axis axis, const ptcal_options *opt,
                          ptcal_real k1[9], ptcal_real *theta);
 
 /* Name <-> method ("auto", "hartley", "formula", "alg1", "alg2").

@@ -28,7 +28,7 @@ ptcal_real ptcal_mat3_norm(const ptcal_real a[9]);
 /* out = a^{-1}.  PTCAL_ERR_SINGULAR when |det a| <= 1e-300 (double) /
  * 1e-37 (float) or relative to the entries' scale cubed below epsilon^2;
  * PTCAL_ERR_ARG for NULL. out untouched on error. */
-int ptcal_mat3_inverse(const ptcal_real a[9], ptcal_real out[9]);
+ptcal_status ptcal_mat3_inverse(const ptcal_real a[9], ptcal_real out[9]);
 /* 1 when all 9 entries are finite, else 0. */
 int ptcal_mat3_isfinite(const ptcal_real a[9]);
 
@@ -69,7 +69,7 @@ typedef struct ptcal_eigen3 {
  * PTCAL_ERR_DEGENERATE (a repeated eigenvalue whose eigenvectors are not
  * unique, e.g. a multiple of the identity).  out untouched on error.
  */
-int ptcal_eig3(const ptcal_real a[9], ptcal_eigen3 *out);
+ptcal_status ptcal_eig3(const ptcal_real a[9], ptcal_eigen3 *out);
 
 /* ---- decompositions ---- */
 
@@ -78,7 +78,7 @@ int ptcal_eig3(const ptcal_real a[9], ptcal_eigen3 *out);
  * q orthogonal (det q = sign(det a)).  r and/or q may be NULL.
  * PTCAL_ERR_SINGULAR when a is singular; PTCAL_ERR_NONFINITE; PTCAL_ERR_ARG.
  */
-int ptcal_rq3(const ptcal_real a[9], ptcal_real r[9], ptcal_real q[9]);
+ptcal_status ptcal_rq3(const ptcal_real a[9], ptcal_real r[9], ptcal_real q[9]);
 
 /*
  * "Reverse" Cholesky factor: the upper-triangular k with positive diagonal
@@ -87,7 +87,7 @@ int ptcal_rq3(const ptcal_real a[9], ptcal_real r[9], ptcal_real q[9]);
  * L L^T gives a lower-triangular L, whose transpose is not K).
  * PTCAL_ERR_NOT_POSDEF when c is not positive definite.
  */
-int ptcal_chol_upper3(const ptcal_real c[9], ptcal_real k[9]);
+ptcal_status ptcal_chol_upper3(const ptcal_real c[9], ptcal_real k[9]);
 
 /* ---- small least squares ---- */
 
@@ -107,10 +107,10 @@ typedef struct ptcal_lsq {
 } ptcal_lsq;
 
 /* PTCAL_ERR_ARG unless 1 <= n <= PTCAL_LSQ_MAX. */
-int ptcal_lsq_init(ptcal_lsq *ls, int n);
+ptcal_status ptcal_lsq_init(ptcal_lsq *ls, int n);
 /* Add the row  a . x = b  with weight w (the row is multiplied by w).
  * PTCAL_ERR_NONFINITE for a non-finite entry (the problem is unchanged). */
-int ptcal_lsq_add(ptcal_lsq *ls, const ptcal_real *a, ptcal_real b, ptcal_real w);
+ptcal_status ptcal_lsq_add(ptcal_lsq *ls, const ptcal_real *a, ptcal_real b, ptcal_real w);
 
 /*
  * Solve min ||A x - b|| subject to x[j] >= lower[j] for every j whose bit is
@@ -123,7 +123,7 @@ int ptcal_lsq_add(ptcal_lsq *ls, const ptcal_real *a, ptcal_real b, ptcal_real w
  * 1e-4 for float).  PTCAL_ERR_NOT_POSDEF... is not returned here: a solution
  * on a bound is reported through *active.  PTCAL_ERR_ARG for bad arguments.
  */
-int ptcal_lsq_solve(const ptcal_lsq *ls, unsigned bounded, const ptcal_real *lower,
+ptcal_status ptcal_lsq_solve(const ptcal_lsq *ls, unsigned bounded, const ptcal_real *lower,
                     ptcal_real rcond, ptcal_real *x, ptcal_real *resid, unsigned *active);
 
 /*
@@ -134,7 +134,7 @@ int ptcal_lsq_solve(const ptcal_lsq *ls, unsigned bounded, const ptcal_real *low
  * divided by its trace: near 0 when the null space is not one-dimensional.
  * PTCAL_ERR_ARG, PTCAL_ERR_NONFINITE, PTCAL_ERR_DEGENERATE (m = 0).
  */
-int ptcal_psd_null(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *gap);
+ptcal_status ptcal_psd_null(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *gap);
 
 #ifdef __cplusplus
 }

@@ -114,7 +114,7 @@ size_t ptcal_rig_workspace_size(int width, int height);
  * status, PTCAL_ERR_TIMEOUT (deadline), PTCAL_ERR_WORKSPACE, PTCAL_ERR_ARG,
  * or the aligner's or calibration's status for the step that failed.
  */
-int ptcal_rig_calibrate(const ptcal_camera_ops *cam, const ptcal_axis_ops *pan, const ptcal_axis_ops *tilt,
+ptcal_status ptcal_rig_calibrate(const ptcal_camera_ops *cam, const ptcal_axis_ops *pan, const ptcal_axis_ops *tilt,
                         const ptcal_clock_ops *clock, const ptcal_rig_plan *plan, ptcal_progress_fn progress,
                         void *user, void *work, size_t work_size, ptcal_rig_result *res);
 

@@ -85,7 +85,7 @@ typedef enum ptcal_status {
 
 /* A short English description of a status ("ok", "invalid argument", ...).
  * Never NULL; unknown codes give "unknown status". */
-const char *ptcal_strerror(int status);
+const char *ptcal_strerror(ptcal_status status);
 
 /* sizeof(ptcal_real) the library was built with (4 or 8). */
 size_t ptcal_real_size(void);

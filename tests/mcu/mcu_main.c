@@ -67,7 +67,7 @@ int main(void)
         o.width = 752;
         o.height = 582;
         ptcal_result res;
-        int st = ptcal_calibrate((const ptcal_real(*)[9])h, 2, &o, &res);
+        int st = ptcal_calibrate(h[0], 2, &o, &res);
         expect(st == PTCAL_OK, "calibrate status");
         if (st == PTCAL_OK) {
             double e = fabs(res.fx - cam[0]) + fabs(res.fy - cam[1]) + fabs(res.skew - cam[2]) +
@@ -91,7 +91,7 @@ int main(void)
         o.width = 752;
         o.height = 582;
         ptcal_result res;
-        int st = ptcal_calibrate((const ptcal_real(*)[9])g, 2, &o, &res);
+        int st = ptcal_calibrate(g[0], 2, &o, &res);
         expect(st == PTCAL_OK && fabs(res.fx - cam[0]) < 2.0 && fabs(res.cx - cam[3]) < 2.0, "known-axis method");
     }
     /* error paths */
@@ -101,9 +101,9 @@ int main(void)
         bad[1][i] = (i % 4 == 0) ? 1 : 0;
     }
     ptcal_result res;
-    expect(ptcal_calibrate((const ptcal_real(*)[9])bad, 2, NULL, &res) == PTCAL_ERR_STATIONARY, "stationary");
+    expect(ptcal_calibrate(bad[0], 2, NULL, &res) == PTCAL_ERR_STATIONARY, "stationary");
     bad[1][4] = NAN;
-    expect(ptcal_calibrate((const ptcal_real(*)[9])bad, 2, NULL, &res) == PTCAL_ERR_NONFINITE, "non-finite");
+    expect(ptcal_calibrate(bad[0], 2, NULL, &res) == PTCAL_ERR_NONFINITE, "non-finite");
     /* the aligner at 160 x 120 with a static workspace (Cortex-M7-sized) */
     {
         static unsigned char a8[160 * 120], b8[160 * 120];

@@ -16,7 +16,7 @@
  * principal angles between the two families; equal weights).  K is the reverse Cholesky
  * factor of C, the same K as the RQ step of the seed's step 5.
  */
-#include "internal.h"
+#include "calib/calib_int.h"
 
 /* Frobenius-isometric coordinates of a symmetric matrix. */
 static void sym_vec(const ptcal_real s[9], ptcal_real v[6])
@@ -208,14 +208,14 @@ int ptcal__alg2(ptcal_src *src, unsigned constraints, ptcal_real k[9])
     return alg2_many(src, constraints, k);
 }
 
-int ptcal_family_k(const ptcal_real h[9], ptcal_real a, ptcal_real k[9])
+ptcal_status ptcal_family_k(const ptcal_real h[9], ptcal_real a, ptcal_real k[9])
 {
     if (!h || !k || !(a > 0) || !ptcal_isfinite_r(a))
         return PTCAL_ERR_ARG;
     ptcal_options opt;
     ptcal_options_default(&opt);
     ptcal_norm nm;
-    ptcal__scale_guess((const ptcal_real(*)[9])h, 1, &nm);
+    ptcal__scale_guess(h, 1, &nm);
     ptcal_prep pp;
     int st = ptcal__prepare(h, &nm, &opt, &pp);
     if (st != PTCAL_OK)

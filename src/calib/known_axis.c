@@ -10,7 +10,7 @@
  * The sign of theta is the one that makes the family's focal positive:
  * sign(p21) for Z, -sign(p31) for Y, sign(p32) for X.
  */
-#include "internal.h"
+#include "calib/calib_int.h"
 
 static void axis_rotation(ptcal_axis axis, ptcal_real co, ptcal_real si, ptcal_real r[9])
 {
@@ -306,7 +306,7 @@ int ptcal__known_axis(ptcal_src *src, int use_alg1, unsigned constraints, ptcal_
     return combine_many(src, use_alg1, constraints, k);
 }
 
-int ptcal_formula_family(const ptcal_real h[9], ptcal_axis axis, const ptcal_options *opt,
+ptcal_status ptcal_formula_family(const ptcal_real h[9], ptcal_axis axis, const ptcal_options *opt,
                          ptcal_real k1[9], ptcal_real *theta)
 {
     if (!h || !k1 || (axis != PTCAL_AXIS_X && axis != PTCAL_AXIS_Y && axis != PTCAL_AXIS_Z))

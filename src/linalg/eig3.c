@@ -11,7 +11,7 @@
  * Newton's method, and each eigenvector is the best-conditioned column of a
  * product of shifted matrices (Cayley-Hamilton): real arithmetic only.
  */
-#include "internal.h"
+#include "linalg/linalg_int.h"
 
 static ptcal_complex cplx(ptcal_real re, ptcal_real im)
 {
@@ -119,7 +119,7 @@ static ptcal_real newton_cubic(ptcal_real x, ptcal_real p, ptcal_real q)
     return x;
 }
 
-int ptcal_eig3(const ptcal_real a[9], ptcal_eigen3 *out) { return ptcal__eig3(a, out, 1); }
+ptcal_status ptcal_eig3(const ptcal_real a[9], ptcal_eigen3 *out) { return ptcal__eig3(a, out, 1); }
 
 int ptcal__eig3(const ptcal_real a[9], ptcal_eigen3 *out, int pair_vectors)
 {

@@ -3,7 +3,7 @@
  * eigen-structure (rotation angle, fixed axis, complex eigenvector), and the
  * symmetric-matrix parametrisations the linear methods solve in.
  */
-#include "internal.h"
+#include "calib/calib_int.h"
 
 void ptcal_options_default(ptcal_options *opt)
 {
@@ -41,7 +41,7 @@ int ptcal__prepare(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_opti
  * cx col0 + cy col1 + col2, before scaling); st[l] is lane l's status.
  * Every lane is computed in full (non-finite values only propagate) and
  * judged at the end. */
-PTCAL_INLINE void scale_n(const ptcal_real *const *h, int nb, const ptcal_norm *nm, ptcal_prep *out, int *st)
+PTCAL_SHAPED_FN void scale_n(const ptcal_real *const *h, int nb, const ptcal_norm *nm, ptcal_prep *out, int *st)
 {
     const ptcal_real s = nm->s, cx = nm->cx, cy = nm->cy, is = R_(1.0) / s;
     ptcal_real g[PTCAL_LANES][9], det[PTCAL_LANES];
@@ -92,7 +92,7 @@ PTCAL_INLINE void scale_n(const ptcal_real *const *h, int nb, const ptcal_norm *
  * clearly above min_angle, a well-defined axis), with co, si, t3 set; 0
  * leaves every other case, borderline ones included, to the full
  * decomposition, so both routes classify alike.  Lanes as in scale_n. */
-PTCAL_INLINE void clear_rotation_n(ptcal_prep *out, int nb, const ptcal_options *opt, int *ok)
+PTCAL_SHAPED_FN void clear_rotation_n(ptcal_prep *out, int nb, const ptcal_options *opt, int *ok)
 {
     const ptcal_real tol = R_(0.5) * opt->rotation_tol, amin = R_(1.05) * opt->min_angle;
     ptcal_real b[PTCAL_LANES][9], q[PTCAL_LANES][9], beta[PTCAL_LANES], gamma[PTCAL_LANES], mm[PTCAL_LANES],
@@ -185,7 +185,7 @@ int ptcal__get_pair(ptcal_src *src, int i, ptcal_prep out[2], int *clear)
 {
     if (src->need_f != PTCAL_NEED_CLASS)
         return 0;
-    const ptcal_real *h[2] = {src->h[i], src->h[i + 1]};
+    const ptcal_real *h[2] = {src->h + 9 * i, src->h + 9 * (i + 1)};
     int st[2], ok[2];
     scale_n(h, 2, &src->nm, out, st);
     if (st[0] != PTCAL_OK || st[1] != PTCAL_OK)
@@ -256,31 +256,31 @@ int ptcal__prepare_ex(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_o
 
 int ptcal__get(ptcal_src *src, int i, ptcal_prep *out)
 {
-    int st = ptcal__prepare_ex(src->h[i], &src->nm, src->opt, src->need_f, out);
+    int st = ptcal__prepare_ex(src->h + 9 * i, &src->nm, src->opt, src->need_f, out);
     if (st == PTCAL_OK) {
         for (int r = 0; r < 3; r++)
             for (int c = 0; c < 3; c++)
                 src->scatter[3 * r + c] += out->t3[r] * out->t3[c];
         if (i + 1 > src->seen)
             src->seen = i + 1;
-#if PTCAL_SPEED
-        src->ik[i] = out->ik;
-#endif
+        if (PTCAL_SPEED && src->ik)
+            src->ik[i] = out->ik;
     }
     return st;
 }
 
 
-void ptcal__scale_guess(const ptcal_real (*h)[9], int n, ptcal_norm *nm)
+void ptcal__scale_guess(const ptcal_real *h, int n, ptcal_norm *nm)
 {
     /* |h13|, |h23| ~ f theta and |h31|, |h32| ~ theta / f for a rotation */
     ptcal_real num = 0, den = 0;
     for (int i = 0; i < n; i++) {
-        ptcal_real d = ptcal__cbrt(ptcal_mat3_det(h[i]));
+        const ptcal_real *hi = h + 9 * i;
+        ptcal_real d = ptcal__cbrt(ptcal_mat3_det(hi));
         if (!(RFABS(d) > 0) || !ptcal_isfinite_r(d))
             continue;
-        num += ptcal_sq(h[i][2] / d) + ptcal_sq(h[i][5] / d);
-        den += ptcal_sq(h[i][6] / d) + ptcal_sq(h[i][7] / d);
+        num += ptcal_sq(hi[2] / d) + ptcal_sq(hi[5] / d);
+        den += ptcal_sq(hi[6] / d) + ptcal_sq(hi[7] / d);
     }
     nm->cx = nm->cy = 0;
     if (den > 0 && num > 0)
@@ -298,11 +298,11 @@ int ptcal__prepare_single(const ptcal_real h[9], const ptcal_options *opt, ptcal
         ptcal_options_default(&def);
         opt = &def;
     }
-    ptcal__scale_guess((const ptcal_real(*)[9])h, 1, nm);
+    ptcal__scale_guess(h, 1, nm);
     return ptcal__prepare(h, nm, opt, pp);
 }
 
-int ptcal_analyze(const ptcal_real h[9], const ptcal_options *opt, ptcal_real *angle,
+ptcal_status ptcal_analyze(const ptcal_real h[9], const ptcal_options *opt, ptcal_real *angle,
                   ptcal_real t3[3], ptcal_complex f[3])
 {
     if (!h)

@@ -2,11 +2,11 @@
  * Small dense least squares: a streaming Givens QR of [A | b] and an exact
  * bound-constrained solve by enumeration of active sets.
  */
-#include "internal.h"
+#include "linalg/linalg_int.h"
 
 #define LS_STRIDE (PTCAL_LSQ_MAX + 1)
 
-int ptcal_lsq_init(ptcal_lsq *ls, int n)
+ptcal_status ptcal_lsq_init(ptcal_lsq *ls, int n)
 {
     if (!ls || n < 1 || n > PTCAL_LSQ_MAX)
         return PTCAL_ERR_ARG;
@@ -17,7 +17,7 @@ int ptcal_lsq_init(ptcal_lsq *ls, int n)
     return PTCAL_OK;
 }
 
-int ptcal_lsq_add(ptcal_lsq *ls, const ptcal_real *a, ptcal_real b, ptcal_real w)
+ptcal_status ptcal_lsq_add(ptcal_lsq *ls, const ptcal_real *a, ptcal_real b, ptcal_real w)
 {
     if (!ls || !a || ls->n < 1 || ls->n > PTCAL_LSQ_MAX)
         return PTCAL_ERR_ARG;
@@ -116,7 +116,7 @@ static PTCAL_NOINLINE int solve_face(const ptcal_lsq *ls, unsigned fixed, const 
     return 1;
 }
 
-int ptcal_lsq_solve(const ptcal_lsq *ls, unsigned bounded, const ptcal_real *lower,
+ptcal_status ptcal_lsq_solve(const ptcal_lsq *ls, unsigned bounded, const ptcal_real *lower,
                     ptcal_real rcond, ptcal_real *x, ptcal_real *resid, unsigned *active)
 {
     if (!ls || !x || ls->n < 1 || ls->n > PTCAL_LSQ_MAX)

@@ -8,7 +8,7 @@
  * L D L^T rather than Cholesky: no square root on the pivot chain, and unit
  * triangular sweeps.
  */
-#include "internal.h"
+#include "linalg/linalg_int.h"
 
 #define NMAX 9
 
@@ -18,7 +18,7 @@
  * non-positive pivot.  Each sum ends with the newest pivot's term, so the
  * dependency chain from one pivot to the next is one division and a few
  * multiply-adds. */
-PTCAL_INLINE int ldlt(const ptcal_real *m, int n, ptcal_real shift, ptcal_real *l, ptcal_real *d)
+PTCAL_SHAPED_FN int ldlt(const ptcal_real *m, int n, ptcal_real shift, ptcal_real *l, ptcal_real *d)
 {
     PTCAL_UNROLL
     for (int j = 0; j < n; j++) {
@@ -45,7 +45,7 @@ PTCAL_INLINE int ldlt(const ptcal_real *m, int n, ptcal_real shift, ptcal_real *
 
 /* x <- (L D L^T)^{-1} x and y <- (L D L^T)^{-1} y together (two independent
  * chains: the second costs little extra latency). */
-PTCAL_INLINE void solve2(const ptcal_real *l, const ptcal_real *d, int n, ptcal_real *x, ptcal_real *y)
+PTCAL_SHAPED_FN void solve2(const ptcal_real *l, const ptcal_real *d, int n, ptcal_real *x, ptcal_real *y)
 {
     PTCAL_UNROLL
     for (int i = 1; i < n; i++) {
@@ -76,7 +76,7 @@ PTCAL_INLINE void solve2(const ptcal_real *l, const ptcal_real *d, int n, ptcal_
     }
 }
 
-PTCAL_INLINE ptcal_real dot(const ptcal_real *a, const ptcal_real *b, int n)
+PTCAL_SHAPED_FN ptcal_real dot(const ptcal_real *a, const ptcal_real *b, int n)
 {
 #if !PTCAL_SPEED
     ptcal_real s = 0;
@@ -98,14 +98,14 @@ PTCAL_INLINE ptcal_real dot(const ptcal_real *a, const ptcal_real *b, int n)
 }
 
 /* 1 / |v|, or 0 if v vanished or overflowed. */
-PTCAL_INLINE ptcal_real inv_norm(const ptcal_real *v, int n)
+PTCAL_SHAPED_FN ptcal_real inv_norm(const ptcal_real *v, int n)
 {
     const ptcal_real nn = dot(v, v, n);
     return nn > 0 && ptcal_isfinite_r(nn) ? R_(1.0) / RSQRT(nn) : 0;
 }
 
 /* Scale v to unit length; 0 if it vanished or overflowed. */
-PTCAL_INLINE int unit(ptcal_real *v, int n)
+PTCAL_SHAPED_FN int unit(ptcal_real *v, int n)
 {
     const ptcal_real f = inv_norm(v, n);
     PTCAL_UNROLL
@@ -115,7 +115,7 @@ PTCAL_INLINE int unit(ptcal_real *v, int n)
 }
 
 /* y <- y - (y . x) x / xx, xx = x . x. */
-PTCAL_INLINE void deflate(ptcal_real *y, const ptcal_real *x, int n, ptcal_real xx)
+PTCAL_SHAPED_FN void deflate(ptcal_real *y, const ptcal_real *x, int n, ptcal_real xx)
 {
     const ptcal_real c = dot(y, x, n) / xx;
     PTCAL_UNROLL
@@ -145,7 +145,7 @@ PTCAL_INLINE void deflate(ptcal_real *y, const ptcal_real *x, int n, ptcal_real 
 #endif
 /* checked = 0: m is a sum of outer products A^T A computed by the caller, so
  * a finite trace bounds every entry (Cauchy-Schwarz) and one test serves. */
-PTCAL_INLINE int psd_null_n(const ptcal_real *m, int n, ptcal_real *xout, ptcal_real *ratio, int checked)
+PTCAL_SHAPED_FN int psd_null_n(const ptcal_real *m, int n, ptcal_real *xout, ptcal_real *ratio, int checked)
 {
     ptcal_real x[NMAX]; /* local: the sweeps keep it in registers */
     ptcal_real z = 0, tr = 0;
@@ -237,7 +237,7 @@ static int psd_null(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio
     return psd_null_n(m, n, x, ratio, checked);
 }
 
-int ptcal_psd_null(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio)
+ptcal_status ptcal_psd_null(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio)
 {
     return psd_null(m, n, x, ratio, 1);
 }

@@ -2,7 +2,7 @@
  * ptcal_calibrate: validation, normalisation, method dispatch, and the
  * per-homography diagnostics.
  */
-#include "internal.h"
+#include "calib/calib_int.h"
 
 static const char *const method_names[] = {"auto", "hartley", "formula", "alg1", "alg2"};
 
@@ -102,13 +102,23 @@ static PTCAL_NOINLINE void denormalise(const ptcal_norm *nm, const ptcal_real kn
     k[3] = k[6] = k[7] = 0;
 }
 
+/* Bounds under which the diagnostics cannot overflow: max|K| max|K^-1|,
+ * and (max|H| / |det H|^(1/3))^3. */
+#if defined(PTCAL_REAL_FLOAT) && PTCAL_REAL_FLOAT
+#define DIAG_K_BOUND R_(1e4)
+#define DIAG_H_BOUND R_(1e9)
+#else
+#define DIAG_K_BOUND R_(1e9)
+#define DIAG_H_BOUND R_(1e30)
+#endif
+
 /* Diagnostics of nb <= PTCAL_LANES homographies under K: Q = K^{-1} H K
  * scaled to det 1; angle and axis of Q (axis from the skew part, or near pi
  * from the symmetric part), and || Q^T Q - I ||.  det Q = det H, so the
  * scale comes from H alone, off the dependency chain through K.  Each step
  * runs over the lanes before the next, so in a speed build (two lanes) the
  * two homographies' latency chains overlap. */
-PTCAL_INLINE void diagnose(const ptcal_real (*h)[9], int nb, const ptcal_real *scale, const ptcal_real k[9],
+PTCAL_SHAPED_FN void diagnose(const ptcal_real *h, int nb, const ptcal_real *scale, const ptcal_real k[9],
                            const ptcal_real ki[9], ptcal_motion *mo)
 {
     ptcal_real d[PTCAL_LANES], q[PTCAL_LANES][9], ax[PTCAL_LANES][3], vn[PTCAL_LANES], cs[PTCAL_LANES];
@@ -117,7 +127,7 @@ PTCAL_INLINE void diagnose(const ptcal_real (*h)[9], int nb, const ptcal_real *s
         if (scale && scale[l] != 0) {
             d[l] = scale[l]; /* 1 / cbrt(det H), kept from the preparation */
         } else {
-            const ptcal_real dh = ptcal_mat3_det(h[l]);
+            const ptcal_real dh = ptcal_mat3_det(h + 9 * l);
             d[l] = dh < 0 ? -ptcal__rcbrt(-dh) : ptcal__rcbrt(dh);
         }
     }
@@ -125,7 +135,7 @@ PTCAL_INLINE void diagnose(const ptcal_real (*h)[9], int nb, const ptcal_real *s
     for (int l = 0; l < nb; l++) {
         /* Q = (d K^{-1}) (H K) with both K factors upper triangular; H K
          * first, so K^{-1} (a division) is ready by the time it is used */
-        const ptcal_real *g = h[l], dl = d[l];
+        const ptcal_real *g = h + 9 * l, dl = d[l];
         ptcal_real t[9];
         PTCAL_UNROLL
         for (int r = 0; r < 3; r++) {
@@ -191,51 +201,51 @@ PTCAL_INLINE void diagnose(const ptcal_real (*h)[9], int nb, const ptcal_real *s
     }
 }
 
-int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt, ptcal_result *res)
+/* Step 1: arguments and options; o receives the options in force. */
+static ptcal_status calib_validate(const ptcal_real *h, int n, const ptcal_options *opt, ptcal_result *res,
+                                   ptcal_options *o)
 {
     if (!h || !res || n < 1)
         return PTCAL_ERR_ARG;
     if (n > PTCAL_MAX_HOMOGRAPHIES)
         return PTCAL_ERR_CAPACITY;
-    ptcal_options o;
     if (opt)
-        o = *opt;
+        *o = *opt;
     else
-        ptcal_options_default(&o);
-    if (!options_valid(&o))
+        ptcal_options_default(o);
+    if (!options_valid(o))
         return PTCAL_ERR_ARG;
-    unsigned cons = o.constraints;
-    if (cons & PTCAL_SQUARE_PIXEL)
-        cons |= PTCAL_ZERO_SKEW;
-    ptcal_method method = o.method == PTCAL_METHOD_AUTO ? PTCAL_METHOD_HARTLEY : o.method;
+    if (o->constraints & PTCAL_SQUARE_PIXEL)
+        o->constraints |= PTCAL_ZERO_SKEW;
+    return PTCAL_OK;
+}
 
-    ptcal_src src; /* field by field: no zero fill of the speed build's array */
-    src.h = h;
-    src.n = n;
-    src.nm.cx = src.nm.cy = 0;
-    src.nm.s = 1;
-    src.opt = &o;
-    src.need_f = PTCAL_NEED_F;
-    ptcal_norm *nm = &src.nm;
-    int st;
-    if (o.width > 0) {
-        nm->cx = R_(0.5) * (o.width - 1);
-        nm->cy = R_(0.5) * (o.height - 1);
-        nm->s = R_(0.5) * (o.width + o.height);
+/* The normalisation: from the image size, or bootstrapped (a scale from the
+ * homographies, then centre and scale from a first solve). */
+static ptcal_status calib_normalise(ptcal_src *src, const ptcal_options *o)
+{
+    ptcal_norm *nm = &src->nm;
+    const ptcal_real *h = src->h;
+    const int n = src->n;
+    const unsigned cons = o->constraints;
+    nm->cx = nm->cy = 0;
+    nm->s = 1;
+    if (o->width > 0) {
+        nm->cx = R_(0.5) * (o->width - 1);
+        nm->cy = R_(0.5) * (o->height - 1);
+        nm->s = R_(0.5) * (o->width + o->height);
     } else {
-        /* Bootstrap: a scale from the homographies, then centre and scale
-         * from a first solve. */
         for (int i = 0; i < n; i++) {
-            if (!ptcal__finite9(h[i]))
+            if (!ptcal__finite9(h + 9 * i))
                 return PTCAL_ERR_NONFINITE;
-            if (!(RFABS(ptcal_mat3_det(h[i])) > 0))
+            if (!(RFABS(ptcal_mat3_det(h + 9 * i)) > 0))
                 return PTCAL_ERR_SINGULAR;
         }
         ptcal__scale_guess(h, n, nm);
-        ptcal__src_reset(&src);
+        ptcal__src_reset(src);
         ptcal_real k0[9];
-        if (ptcal__hartley(&src, cons & ~PTCAL_KNOWN_PP, k0) == PTCAL_OK ||
-            ptcal__alg2(&src, cons & ~PTCAL_KNOWN_PP, k0) == PTCAL_OK) {
+        if (ptcal__hartley(src, cons & ~PTCAL_KNOWN_PP, k0) == PTCAL_OK ||
+            ptcal__alg2(src, cons & ~PTCAL_KNOWN_PP, k0) == PTCAL_OK) {
             ptcal_real kp[9];
             denormalise(nm, k0, kp);
             nm->cx = kp[2];
@@ -244,45 +254,63 @@ int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt, p
         }
     }
     if (cons & PTCAL_KNOWN_PP) {
-        nm->cx = o.cx;
-        nm->cy = o.cy;
+        nm->cx = o->cx;
+        nm->cy = o->cy;
     }
-    ptcal_real kn[9], k[9];
-    ptcal__src_reset(&src);
-    src.need_f = method == PTCAL_METHOD_ALG2                                     ? PTCAL_NEED_F
-                 : method == PTCAL_METHOD_FORMULA || method == PTCAL_METHOD_ALG1 ? PTCAL_NEED_ANGLE
-                                                                                 : PTCAL_NEED_CLASS;
-    int mst = run_method(method, &src, cons, kn);
-    src.need_f = PTCAL_NEED_F;
-    if (mst != PTCAL_OK || src.seen < n) {
-        /* The method stopped early: check every homography, so that the
-         * status names the real cause (a bad homography, or one axis). */
-        ptcal__src_reset(&src);
-        for (int i = 0; i < n; i++) {
+    return PTCAL_OK;
+}
+
+/* Step 2: the method, in pixels.  When it fails, or stops before it has
+ * seen every homography, every homography is checked so that the status
+ * names the real cause (a bad homography, or one axis). */
+static ptcal_status calib_run(ptcal_src *src, const ptcal_options *o, ptcal_method method, ptcal_real k[9])
+{
+    const unsigned cons = o->constraints;
+    ptcal_status st = calib_normalise(src, o);
+    if (st != PTCAL_OK)
+        return st;
+    ptcal_real kn[9];
+    ptcal__src_reset(src);
+    src->need_f = method == PTCAL_METHOD_ALG2                                     ? PTCAL_NEED_F
+                  : method == PTCAL_METHOD_FORMULA || method == PTCAL_METHOD_ALG1 ? PTCAL_NEED_ANGLE
+                                                                                  : PTCAL_NEED_CLASS;
+    const int mst = run_method(method, src, cons, kn);
+    src->need_f = PTCAL_NEED_F;
+    if (mst != PTCAL_OK || src->seen < src->n) {
+        ptcal__src_reset(src);
+        for (int i = 0; i < src->n; i++) {
             ptcal_prep p;
-            st = ptcal__get(&src, i, &p);
+            st = (ptcal_status)ptcal__get(src, i, &p);
             if (st != PTCAL_OK)
                 return st;
         }
     }
-    if (one_axis(src.scatter, o.min_axis_angle) && !(cons & PTCAL_SQUARE_PIXEL))
+    if (one_axis(src->scatter, o->min_axis_angle) && !(cons & PTCAL_SQUARE_PIXEL))
         return PTCAL_ERR_ONE_AXIS;
     if (mst != PTCAL_OK)
-        return mst;
-    denormalise(nm, kn, k);
+        return (ptcal_status)mst;
+    denormalise(&src->nm, kn, k);
     if (cons & PTCAL_KNOWN_PP) {
-        k[2] = o.cx;
-        k[5] = o.cy;
+        k[2] = o->cx;
+        k[5] = o->cy;
     }
     if (!ptcal_mat3_isfinite(k) || !(k[0] > 0) || !(k[4] > 0))
         return PTCAL_ERR_NOT_POSDEF;
-    /* Diagnostics.  Every division in diagnose() has a non-zero divisor
-     * once the homographies passed ptcal__prepare (det H != 0; Q has a
-     * complex pair, so its skew part is non-zero; the symmetric-branch
-     * column has a diagonal >= (1 - cos)/3 > 0), so they can only fail to be
-     * finite by overflow.  When the magnitudes rule that out they are written
-     * in one pass; otherwise a first pass checks them all before anything
-     * is written to *res. */
+    return PTCAL_OK;
+}
+
+/* Step 3: the per-homography diagnostics under K, and the result.  Every
+ * division in diagnose() has a non-zero divisor once the homographies
+ * passed ptcal__prepare (det H != 0; Q has a complex pair, so its skew part
+ * is non-zero; the symmetric-branch column has a diagonal >= (1 - cos)/3 >
+ * 0), so they can only fail to be finite by overflow.  When the magnitudes
+ * rule that out they are written in one pass; otherwise a first pass checks
+ * them all before anything is written to *res. */
+static ptcal_status calib_report(const ptcal_src *src, const ptcal_real k[9], ptcal_method method,
+                                 ptcal_result *res)
+{
+    const ptcal_real *h = src->h;
+    const int n = src->n;
     /* K^{-1} of the upper-triangular K (k[0], k[4] > 0 and finite; an
      * overflow here makes the bound below fail, so pass 0 catches it) */
 #if PTCAL_SPEED
@@ -293,43 +321,33 @@ int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt, p
     if (ptcal_mat3_inverse(k, ki) != PTCAL_OK)
         return PTCAL_ERR_NOT_POSDEF;
 #endif
-#if defined(PTCAL_REAL_FLOAT) && PTCAL_REAL_FLOAT
-    const ptcal_real kbound = R_(1e4), hbound = R_(1e9);
-#else
-    const ptcal_real kbound = R_(1e9), hbound = R_(1e30);
-#endif
     ptcal_real km = 0, kim = 0;
     for (int i = 0; i < 9; i++) {
         km = RFABS(k[i]) > km ? RFABS(k[i]) : km;
         kim = RFABS(ki[i]) > kim ? RFABS(ki[i]) : kim;
     }
-    int safe = km * kim < kbound;
+    int safe = km * kim < DIAG_K_BOUND;
     for (int i = 0; i < n && safe; i++) {
         ptcal_real hm = 0;
         for (int j = 0; j < 9; j++)
-            hm = RFABS(h[i][j]) > hm ? RFABS(h[i][j]) : hm;
-#if PTCAL_SPEED
-        if (src.ik[i] != 0) { /* |ik| = |det H|^(-1/3), kept from the preparation */
-            const ptcal_real hs = hm * RFABS(src.ik[i]);
-            safe = hs * hs * hs < hbound;
+            hm = RFABS(h[9 * i + j]) > hm ? RFABS(h[9 * i + j]) : hm;
+        if (PTCAL_SPEED && src->ik && src->ik[i] != 0) { /* |ik| = |det H|^(-1/3), kept from the preparation */
+            const ptcal_real hs = hm * RFABS(src->ik[i]);
+            safe = hs * hs * hs < DIAG_H_BOUND;
             continue;
         }
-#endif
-        safe = hm * hm * hm < hbound * RFABS(ptcal_mat3_det(h[i]));
+        safe = hm * hm * hm < DIAG_H_BOUND * RFABS(ptcal_mat3_det(h + 9 * i));
     }
     for (int pass = safe ? 1 : 0; pass < 2; pass++) {
         ptcal_real acc = 0;
         for (int i = 0; i < n; i += PTCAL_LANES) {
             const int nb = n - i < PTCAL_LANES ? n - i : PTCAL_LANES;
             ptcal_motion mo[PTCAL_LANES];
-#if PTCAL_SPEED
-            if (nb == PTCAL_LANES) /* constant lane counts: unrolled copies */
-                diagnose(&h[i], PTCAL_LANES, &src.ik[i], k, ki, mo);
+            const ptcal_real *sc = PTCAL_SPEED && src->ik ? &src->ik[i] : 0;
+            if (PTCAL_LANES > 1 && nb == PTCAL_LANES) /* constant lane counts: unrolled copies */
+                diagnose(h + 9 * i, PTCAL_LANES, sc, k, ki, mo);
             else
-                diagnose(&h[i], 1, &src.ik[i], k, ki, mo);
-#else
-            diagnose(&h[i], 1, 0, k, ki, mo);
-#endif
+                diagnose(h + 9 * i, 1, sc, k, ki, mo);
             for (int l = 0; l < nb; l++) {
                 if (!ptcal_isfinite_r(mo[l].rotation_error) || !ptcal_isfinite_r(mo[l].angle) ||
                     !ptcal_isfinite_r(mo[l].axis[0]) || !ptcal_isfinite_r(mo[l].axis[1]) ||
@@ -353,4 +371,29 @@ int ptcal_calibrate(const ptcal_real (*h)[9], int n, const ptcal_options *opt, p
     res->method = method;
     res->n = n;
     return PTCAL_OK;
+}
+
+ptcal_status ptcal_calibrate(const ptcal_real *h, int n, const ptcal_options *opt, ptcal_result *res)
+{
+    ptcal_options o;
+    ptcal_status st = calib_validate(h, n, opt, res, &o);
+    if (st != PTCAL_OK)
+        return st;
+    const ptcal_method method = o.method == PTCAL_METHOD_AUTO ? PTCAL_METHOD_HARTLEY : o.method;
+    ptcal_src src; /* field by field: no zero fill of the scale array */
+#if PTCAL_SPEED
+    ptcal_real ik[PTCAL_MAX_HOMOGRAPHIES];
+    src.ik = ik;
+#else
+    src.ik = 0;
+#endif
+    src.h = h;
+    src.n = n;
+    src.opt = &o;
+    src.need_f = PTCAL_NEED_F;
+    ptcal_real k[9];
+    st = calib_run(&src, &o, method, k);
+    if (st != PTCAL_OK)
+        return st;
+    return calib_report(&src, k, method, res);
 }

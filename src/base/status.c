@@ -1,7 +1,7 @@
 /* Status strings, version and build facts. */
-#include "internal.h"
+#include "base/real.h"
 
-const char *ptcal_strerror(int status)
+const char *ptcal_strerror(ptcal_status status)
 {
     switch (status) {
     case PTCAL_OK: return "ok";

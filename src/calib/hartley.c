@@ -8,7 +8,7 @@
  * each B_j a sum of unit entries) reduces to m x m at the end.  x is the
  * smallest eigenvector of the reduced matrix.
  */
-#include "internal.h"
+#include "calib/calib_int.h"
 
 /* Upper-triangle index 0..5 -> (row, column): 00 01 02 11 12 22 (as
  * arithmetic where the loops unroll, so it folds to constants). */
@@ -23,7 +23,7 @@
 /* The six rows of P E_u P^T - E_u over the unit symmetric matrices E_u,
  * upper-triangle order (00, 01, 02, 11, 12, 22), the off-diagonal
  * equations scaled by sqrt 2 (the Frobenius norm). */
-PTCAL_INLINE void rows(const ptcal_real g[9], ptcal_real (*row)[6])
+PTCAL_SHAPED_FN void rows(const ptcal_real g[9], ptcal_real (*row)[6])
 {
     PTCAL_UNROLL
     for (int e = 0; e < 6; e++) {
@@ -42,7 +42,7 @@ PTCAL_INLINE void rows(const ptcal_real g[9], ptcal_real (*row)[6])
 
 /* n6 += R^T R for the nr rows R (both triangles): each entry one sum over
  * the rows, then stores (no read-modify-write chains through memory). */
-PTCAL_INLINE void accumulate(const ptcal_real (*row)[6], int nr, ptcal_real n6[36])
+PTCAL_SHAPED_FN void accumulate(const ptcal_real (*row)[6], int nr, ptcal_real n6[36])
 {
     PTCAL_UNROLL
     for (int a = 0; a < 6; a++)

@@ -8,7 +8,7 @@
  * camera rotated by R the reference maps to the new frame by
  * H = K R^T K^{-1} (x_new ~ H x_ref), which is what the seed uses.
  */
-#include "internal.h"
+#include "base/real.h"
 #include "ptcal/rig.h"
 
 void ptcal_rig_plan_default(ptcal_rig_plan *p)
@@ -152,7 +152,7 @@ static int plan_ok(const ptcal_rig_plan *p)
            p->max_servo_gain > p->min_servo_gain && p->max_aspect_error > 0 && p->max_position_error > 0;
 }
 
-int ptcal_rig_calibrate(const ptcal_camera_ops *cam, const ptcal_axis_ops *pan, const ptcal_axis_ops *tilt,
+ptcal_status ptcal_rig_calibrate(const ptcal_camera_ops *cam, const ptcal_axis_ops *pan, const ptcal_axis_ops *tilt,
                         const ptcal_clock_ops *clock, const ptcal_rig_plan *plan_in, ptcal_progress_fn progress,
                         void *user, void *work, size_t work_size, ptcal_rig_result *res)
 {
@@ -241,7 +241,7 @@ int ptcal_rig_calibrate(const ptcal_camera_ops *cam, const ptcal_axis_ops *pan, 
     co.width = (ptcal_real)w;
     co.height = (ptcal_real)h;
     co.constraints = plan.constraints;
-    if ((st = ptcal_calibrate((const ptcal_real(*)[9])hs, nposes, &co, &cal)) != PTCAL_OK)
+    if ((st = ptcal_calibrate(&hs[0][0], nposes, &co, &cal)) != PTCAL_OK)
         goto fail;
     st = cam->stop(cam->ctx);
     if (cam->close) {

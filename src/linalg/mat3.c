@@ -1,5 +1,5 @@
 /* 3x3 real matrices and 3-vectors, complex scalars and 3-vectors. */
-#include "internal.h"
+#include "linalg/linalg_int.h"
 
 void ptcal_mat3_identity(ptcal_real out[9])
 {
@@ -47,7 +47,7 @@ ptcal_real ptcal__hadamard(const ptcal_real a[9])
 
 int ptcal_mat3_isfinite(const ptcal_real a[9]) { return ptcal__finite9(a); }
 
-int ptcal_mat3_inverse(const ptcal_real a[9], ptcal_real out[9])
+ptcal_status ptcal_mat3_inverse(const ptcal_real a[9], ptcal_real out[9])
 {
     if (!a || !out)
         return PTCAL_ERR_ARG;

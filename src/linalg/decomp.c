@@ -1,7 +1,7 @@
 /* RQ decomposition and the reverse (upper) Cholesky factor of 3x3 matrices. */
-#include "internal.h"
+#include "linalg/linalg_int.h"
 
-int ptcal_rq3(const ptcal_real a[9], ptcal_real r[9], ptcal_real q[9])
+ptcal_status ptcal_rq3(const ptcal_real a[9], ptcal_real r[9], ptcal_real q[9])
 {
     if (!a)
         return PTCAL_ERR_ARG;
@@ -52,7 +52,7 @@ int ptcal_rq3(const ptcal_real a[9], ptcal_real r[9], ptcal_real q[9])
     return PTCAL_OK;
 }
 
-int ptcal_chol_upper3(const ptcal_real c[9], ptcal_real k[9])
+ptcal_status ptcal_chol_upper3(const ptcal_real c[9], ptcal_real k[9])
 {
     if (!c || !k)
         return PTCAL_ERR_ARG;

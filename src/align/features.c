@@ -5,7 +5,7 @@
  * 4-point homographies, then a normalised DLT over the inliers, twice.
  * Everything lives in the caller's workspace (see ptcal__feature_bytes).
  */
-#include "internal.h"
+#include "align/align_int.h"
 
 #define CELL 16
 #define PATCH 12      /* descriptor pairs within +-PATCH pixels */
@@ -18,8 +18,8 @@ typedef struct corner {
 
 size_t ptcal__feature_bytes(void)
 {
-    return 2 * FEAT_MAX * sizeof(corner) + 2 * FEAT_MAX * DESC_WORDS * sizeof(unsigned) +
-           FEAT_MAX * 2 * sizeof(short) + FEAT_MAX + 64;
+    return 2 * PTCAL_FEAT_MAX * sizeof(corner) + 2 * PTCAL_FEAT_MAX * DESC_WORDS * sizeof(unsigned) +
+           PTCAL_FEAT_MAX * 2 * sizeof(short) + PTCAL_FEAT_MAX + 64;
 }
 
 /* Shi-Tomasi response (smaller eigenvalue of the 5x5 structure tensor). */
@@ -42,8 +42,8 @@ static float min_eig(const unsigned char *img, int st, int x, int y)
 static int detect(const unsigned char *img, int w, int h, int st, corner *c)
 {
     int n = 0;
-    for (int cy = BORDER; cy + CELL <= h - BORDER && n < FEAT_MAX; cy += CELL)
-        for (int cx = BORDER; cx + CELL <= w - BORDER && n < FEAT_MAX; cx += CELL) {
+    for (int cy = BORDER; cy + CELL <= h - BORDER && n < PTCAL_FEAT_MAX; cy += CELL)
+        for (int cx = BORDER; cx + CELL <= w - BORDER && n < PTCAL_FEAT_MAX; cx += CELL) {
             float best = 0;
             int bx = 0, by = 0;
             for (int y = cy; y < cy + CELL; y += 2)
@@ -242,12 +242,12 @@ int ptcal__feature_h(const unsigned char *a, int sa, const unsigned char *b, int
 {
     unsigned char *wp = (unsigned char *)work;
     corner *ca = (corner *)(void *)wp;
-    corner *cb = ca + FEAT_MAX;
-    unsigned *da = (unsigned *)(void *)(cb + FEAT_MAX);
-    unsigned *db = da + FEAT_MAX * DESC_WORDS;
+    corner *cb = ca + PTCAL_FEAT_MAX;
+    unsigned *da = (unsigned *)(void *)(cb + PTCAL_FEAT_MAX);
+    unsigned *db = da + PTCAL_FEAT_MAX * DESC_WORDS;
     float(*pm)[4] = (float(*)[4])(void *)ca; /* matches reuse the corner storage of a */
-    short *mi = (short *)(void *)(db + FEAT_MAX * DESC_WORDS);
-    unsigned char *use = (unsigned char *)(mi + 2 * FEAT_MAX);
+    short *mi = (short *)(void *)(db + PTCAL_FEAT_MAX * DESC_WORDS);
+    unsigned char *use = (unsigned char *)(mi + 2 * PTCAL_FEAT_MAX);
     const int na = detect(a, w, h, sa, ca), nb = detect(b, w, h, sb, cb);
     if (na < 12 || nb < 12)
         return PTCAL_ERR_NO_TEXTURE;

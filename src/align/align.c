@@ -12,7 +12,7 @@
  * Workspace layout: A's and B's pyramid levels 1.. (level 0 is the caller's
  * images), then the template points, 12 reals each: u, v, A, J[8], residual.
  */
-#include "internal.h"
+#include "align/align_int.h"
 #include "ptcal/align.h"
 
 #define PT_STRIDE 12
@@ -567,7 +567,7 @@ static int direct_align(const level *lv, int nl, const ptcal_align_options *o, c
     return PTCAL_OK;
 }
 
-int ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal_align_options *opt, void *work,
+ptcal_status ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal_align_options *opt, void *work,
                 size_t work_size, ptcal_real h[9], ptcal_align_quality *q)
 {
     ptcal_align_options o;

@@ -1,0 +1,19 @@
+/* Internals of the linear-algebra layer shared with the layers above.  Not
+ * installed. */
+#ifndef PTCAL_LINALG_INT_H
+#define PTCAL_LINALG_INT_H
+
+#include "base/real.h"
+
+/* Product of the row norms: the largest |det| a matrix with these rows can
+ * have (Hadamard), the scale a determinant is judged against. */
+ptcal_real ptcal__hadamard(const ptcal_real a[9]);
+
+/* ptcal_eig3; pair_vectors = 0 leaves the complex pair's vectors zero. */
+int ptcal__eig3(const ptcal_real a[9], ptcal_eigen3 *out, int pair_vectors);
+
+/* ptcal_psd_null for a normal matrix the core accumulated itself as a sum
+ * of outer products (a finite trace then bounds every entry). */
+int ptcal__psd_null_ata(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio);
+
+#endif
