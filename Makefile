@@ -49,6 +49,10 @@ CORE_SRC := $(wildcard src/*/*.c)
 CORE_OBJ := $(patsubst src/%.c,$(B)/core/%.o,$(CORE_SRC))
 CLI_SRC  := $(wildcard host/cli/*.c)
 CLI_OBJ  := $(patsubst host/cli/%.c,$(B)/cli/%.o,$(CLI_SRC))
+# The non-hardware ports (replay, the rig emulator's camera; the simulated
+# rig is header-only), beside drivers/.
+PORT_SRC := $(wildcard ports/*.c)
+PORT_OBJ := $(patsubst ports/%.c,$(B)/ports/%.o,$(PORT_SRC))
 HDRS     := $(wildcard include/ptcal/*.h) $(wildcard src/*/*.h)
 
 TESTS    := test_linalg test_calib test_align test_rig
@@ -92,30 +96,33 @@ $(B)/libptcal.so.$(VERSION): $(CORE_OBJ)
 	ln -sf libptcal.so.$(VERSION) $(B)/libptcal.so.$(SOVER)
 	ln -sf libptcal.so.$(SOVER) $(B)/libptcal.so
 
-$(B)/cli/%.o: host/cli/%.c $(HDRS) $(wildcard host/cli/*.h) $(wildcard host/sim/*.h) $(wildcard drivers/*.h)
+$(B)/cli/%.o: host/cli/%.c $(HDRS) $(wildcard host/cli/*.h) $(wildcard ports/*.h ports/sim/*.h) $(wildcard drivers/*.h)
 	@mkdir -p $(dir $@)
-	$(CC) $(HOST_CFLAGS) -Ihost/sim -Idrivers -c $< -o $@
-
-$(B)/ptcal: $(CLI_OBJ) $(B)/libptcal_drivers.a $(B)/libptcal.a
-	$(CC) $(SAN) -o $@ $(CLI_OBJ) $(B)/libptcal_drivers.a $(B)/libptcal.a -lv4l2 -lgpiod $(LDLIBS)
-
-$(B)/tests/%: tests/%.c tests/testutil.h host/sim/texture.h host/sim/simrig.h $(B)/libptcal.a
+	$(CC) $(HOST_CFLAGS) -Iports -Iports/sim -Idrivers -Ihost/cli -c $< -o $@
+$(B)/ports/%.o: ports/%.c $(HDRS) $(wildcard ports/*.h) host/cli/pgm.h
 	@mkdir -p $(dir $@)
-	$(CC) $(HOST_CFLAGS) $(SHAPEDEF) -Isrc -Itests -Ihost/sim -o $@ $< $(B)/libptcal.a -lcmocka $(LDLIBS)
+	$(CC) $(HOST_CFLAGS) -Iports -Ihost/cli -c $< -o $@
+
+$(B)/ptcal: $(CLI_OBJ) $(PORT_OBJ) $(B)/libptcal_drivers.a $(B)/libptcal.a
+	$(CC) $(SAN) -o $@ $(CLI_OBJ) $(PORT_OBJ) $(B)/libptcal_drivers.a $(B)/libptcal.a -lv4l2 -lgpiod $(LDLIBS)
+
+$(B)/tests/%: tests/%.c tests/testutil.h ports/sim/texture.h ports/sim/simrig.h $(B)/libptcal.a
+	@mkdir -p $(dir $@)
+	$(CC) $(HOST_CFLAGS) $(SHAPEDEF) -Isrc -Itests -Iports/sim -o $@ $< $(B)/libptcal.a -lcmocka $(LDLIBS)
 
 # One configuration's unit tests.
 V4L2_WRAP := -Wl,--wrap=v4l2_open,--wrap=v4l2_ioctl,--wrap=v4l2_mmap,--wrap=v4l2_munmap,--wrap=v4l2_close
-$(B)/tests/test_v4l2: tests/test_v4l2.c tests/testutil.h $(B)/drivers/v4l2cam.o $(B)/libptcal.a
+$(B)/tests/test_v4l2: tests/test_v4l2.c tests/testutil.h $(B)/drivers/v4l2cam.o $(B)/drivers/errmap.o $(B)/libptcal.a
 	@mkdir -p $(dir $@)
-	$(CC) $(HOST_CFLAGS) -Itests -Idrivers -o $@ $< $(B)/drivers/v4l2cam.o $(B)/libptcal.a $(V4L2_WRAP) -lcmocka $(LDLIBS)
+	$(CC) $(HOST_CFLAGS) -Itests -Idrivers -o $@ $< $(B)/drivers/v4l2cam.o $(B)/drivers/errmap.o $(B)/libptcal.a $(V4L2_WRAP) -lcmocka $(LDLIBS)
 
 GPIOD_WRAP := -Wl,--wrap=gpiod_line_find,--wrap=gpiod_line_request_output,--wrap=gpiod_line_set_value \
               -Wl,--wrap=gpiod_line_get_value,--wrap=gpiod_line_request_falling_edge_events_flags \
               -Wl,--wrap=gpiod_line_event_wait,--wrap=gpiod_line_event_read,--wrap=gpiod_line_release \
               -Wl,--wrap=gpiod_line_close_chip
-$(B)/tests/test_stepper: tests/test_stepper.c tests/testutil.h $(B)/drivers/stepper.o $(B)/libptcal.a
+$(B)/tests/test_stepper: tests/test_stepper.c tests/testutil.h $(B)/drivers/stepper.o $(B)/drivers/errmap.o $(B)/libptcal.a
 	@mkdir -p $(dir $@)
-	$(CC) $(HOST_CFLAGS) -Itests -Idrivers -o $@ $< $(B)/drivers/stepper.o $(B)/libptcal.a $(GPIOD_WRAP) -lcmocka $(LDLIBS)
+	$(CC) $(HOST_CFLAGS) -Itests -Idrivers -o $@ $< $(B)/drivers/stepper.o $(B)/drivers/errmap.o $(B)/libptcal.a $(GPIOD_WRAP) -lcmocka $(LDLIBS)
 
 $(B)/tests/test_pca9685: tests/test_pca9685.c tests/testutil.h $(B)/libptcal_drivers.a $(B)/libptcal.a
 	@mkdir -p $(dir $@)
@@ -126,9 +133,9 @@ test-one: $(TEST_BIN) $(DRV_TESTS)
 	@set -e; for t in $(TEST_BIN) $(DRV_TESTS); do echo "== $$t"; $$t; done
 
 # CLI tests against one configuration's binary.
-$(B)/tests/mkpair: tests/mkpair.c host/sim/texture.h
+$(B)/tests/mkpair: tests/mkpair.c ports/sim/texture.h
 	@mkdir -p $(dir $@)
-	$(CC) $(HOST_CFLAGS) -Ihost/sim -o $@ $< -lm
+	$(CC) $(HOST_CFLAGS) -Iports/sim -o $@ $< -lm
 $(B)/tests/test_pgm: tests/test_pgm.c host/cli/pgm.c host/cli/pgm.h
 	@mkdir -p $(dir $@)
 	$(CC) $(HOST_CFLAGS) -Ihost/cli -o $@ tests/test_pgm.c host/cli/pgm.c -lcmocka
@@ -200,7 +207,7 @@ cross: $(XB)/libptcal.a
 
 # The float core on an emulated Cortex-M4F (qemu mps2-an386, semihosting).
 MCU_ELF := build/mcu/ptcal_mcu.elf
-$(MCU_ELF): tests/mcu/mcu_main.c tests/mcu/startup.c tests/mcu/mps2.ld host/sim/texture.h build/cross-float/libptcal.a
+$(MCU_ELF): tests/mcu/mcu_main.c tests/mcu/startup.c tests/mcu/mps2.ld ports/sim/texture.h build/cross-float/libptcal.a
 	@mkdir -p build/mcu
 	$(CROSS_COMPILE)gcc $(MCU_FLAGS) -DPTCAL_REAL_FLOAT=1 -std=c99 $(WARN) -Iinclude --specs=rdimon.specs \
 	    -T tests/mcu/mps2.ld -o $@ tests/mcu/startup.c tests/mcu/mcu_main.c build/cross-float/libptcal.a -lm

@@ -2,6 +2,8 @@
 #define _DEFAULT_SOURCE
 #include "maestro.h"
 
+#include "errmap.h"
+
 #include <errno.h>
 #include <fcntl.h>
 #include <poll.h>
@@ -9,15 +11,31 @@
 #include <time.h>
 #include <unistd.h>
 
-static int errno_status(int e)
+/* A port's I/O error: a hung-up tty (the USB adapter was unplugged, the
+ * emulator's pty closed) is the device gone; anything else is errmap's. */
+static ptcal_status io_status(int fd, int err)
 {
-    return (e == ENOENT || e == ENODEV || e == ENXIO || e == EIO) ? PTCAL_ERR_NO_DEVICE : PTCAL_ERR_DEVICE;
+    struct pollfd p = {fd, POLLOUT, 0};
+    if (err == EIO && poll(&p, 1, 0) >= 0 && (p.revents & POLLHUP))
+        return PTCAL_ERR_NO_DEVICE;
+    return ptcal_status_from_errno(err);
+}
+#define errno_status ptcal_status_from_errno
+
+void ptcal_maestro_config_default(ptcal_maestro_config *cfg)
+{
+    if (!cfg)
+        return;
+    cfg->path = 0;
+    cfg->timeout_ms = 500;
 }
 
-int ptcal_maestro_open(ptcal_maestro *m, const char *path, int timeout_ms)
+ptcal_status ptcal_maestro_open(const ptcal_maestro_config *cfg, ptcal_maestro *m)
 {
-    if (!m || !path || timeout_ms <= 0)
+    if (!m || !cfg || !cfg->path || cfg->timeout_ms <= 0)
         return PTCAL_ERR_ARG;
+    const char *path = cfg->path;
+    const int timeout_ms = cfg->timeout_ms;
     int fd = open(path, O_RDWR | O_NOCTTY | O_NONBLOCK);
     if (fd < 0)
         return errno_status(errno);
@@ -51,7 +69,7 @@ void ptcal_maestro_close(ptcal_maestro *m)
     }
 }
 
-static int send_all(ptcal_maestro *m, const unsigned char *b, size_t n)
+static ptcal_status send_all(ptcal_maestro *m, const unsigned char *b, size_t n)
 {
     size_t off = 0;
     while (off < n) {
@@ -63,7 +81,7 @@ static int send_all(ptcal_maestro *m, const unsigned char *b, size_t n)
             continue;
         }
         if (w < 0)
-            return errno_status(errno);
+            return io_status(m->fd, errno);
         off += (size_t)w;
     }
     return PTCAL_OK;
@@ -77,7 +95,7 @@ static long now_ms(void)
 }
 
 /* Read exactly n bytes within the timeout. */
-static int recv_all(ptcal_maestro *m, unsigned char *b, size_t n)
+static ptcal_status recv_all(ptcal_maestro *m, unsigned char *b, size_t n)
 {
     size_t off = 0;
     const long end = now_ms() + m->timeout_ms;
@@ -99,7 +117,7 @@ static int recv_all(ptcal_maestro *m, unsigned char *b, size_t n)
         if (got < 0 && (errno == EINTR || errno == EAGAIN))
             continue;
         if (got < 0)
-            return errno_status(errno);
+            return io_status(m->fd, errno);
         if (got == 0)
             return PTCAL_ERR_NO_DEVICE;
         off += (size_t)got;
@@ -107,7 +125,7 @@ static int recv_all(ptcal_maestro *m, unsigned char *b, size_t n)
     return PTCAL_OK;
 }
 
-static int cmd3(ptcal_maestro *m, unsigned char op, int channel, unsigned v)
+static ptcal_status cmd3(ptcal_maestro *m, unsigned char op, int channel, unsigned v)
 {
     if (!m || channel < 0 || channel > 23 || v > 0x3FFF)
         return PTCAL_ERR_ARG;
@@ -115,25 +133,25 @@ static int cmd3(ptcal_maestro *m, unsigned char op, int channel, unsigned v)
     return send_all(m, b, 4);
 }
 
-int ptcal_maestro_set_target(ptcal_maestro *m, int channel, unsigned target_qus)
+ptcal_status ptcal_maestro_set_target(ptcal_maestro *m, int channel, unsigned target_qus)
 {
     return cmd3(m, 0x84, channel, target_qus);
 }
 
-int ptcal_maestro_set_speed(ptcal_maestro *m, int channel, unsigned speed) { return cmd3(m, 0x87, channel, speed); }
+ptcal_status ptcal_maestro_set_speed(ptcal_maestro *m, int channel, unsigned speed) { return cmd3(m, 0x87, channel, speed); }
 
-int ptcal_maestro_set_acceleration(ptcal_maestro *m, int channel, unsigned accel)
+ptcal_status ptcal_maestro_set_acceleration(ptcal_maestro *m, int channel, unsigned accel)
 {
     return cmd3(m, 0x89, channel, accel > 255 ? 0x4000 : accel);
 }
 
-int ptcal_maestro_get_position(ptcal_maestro *m, int channel, unsigned *qus)
+ptcal_status ptcal_maestro_get_position(ptcal_maestro *m, int channel, unsigned *qus)
 {
     if (!m || !qus || channel < 0 || channel > 23)
         return PTCAL_ERR_ARG;
     const unsigned char b[2] = {0x90, (unsigned char)channel};
     unsigned char r[2];
-    int st = send_all(m, b, 2);
+    ptcal_status st = send_all(m, b, 2);
     if (st == PTCAL_OK)
         st = recv_all(m, r, 2);
     if (st != PTCAL_OK)
@@ -145,13 +163,13 @@ int ptcal_maestro_get_position(ptcal_maestro *m, int channel, unsigned *qus)
     return PTCAL_OK;
 }
 
-int ptcal_maestro_get_moving(ptcal_maestro *m, int *moving)
+ptcal_status ptcal_maestro_get_moving(ptcal_maestro *m, int *moving)
 {
     if (!m || !moving)
         return PTCAL_ERR_ARG;
     const unsigned char b = 0x93;
     unsigned char r;
-    int st = send_all(m, &b, 1);
+    ptcal_status st = send_all(m, &b, 1);
     if (st == PTCAL_OK)
         st = recv_all(m, &r, 1);
     if (st != PTCAL_OK)
@@ -162,13 +180,13 @@ int ptcal_maestro_get_moving(ptcal_maestro *m, int *moving)
     return PTCAL_OK;
 }
 
-int ptcal_maestro_get_errors(ptcal_maestro *m, unsigned *errors)
+ptcal_status ptcal_maestro_get_errors(ptcal_maestro *m, unsigned *errors)
 {
     if (!m || !errors)
         return PTCAL_ERR_ARG;
     const unsigned char b = 0xA1;
     unsigned char r[2];
-    int st = send_all(m, &b, 1);
+    ptcal_status st = send_all(m, &b, 1);
     if (st == PTCAL_OK)
         st = recv_all(m, r, 2);
     if (st != PTCAL_OK)
@@ -179,34 +197,34 @@ int ptcal_maestro_get_errors(ptcal_maestro *m, unsigned *errors)
 
 /* ---- the axis ops ---- */
 
-static int ax_move(void *ctx, ptcal_real deg)
+static ptcal_status ax_move(void *ctx, ptcal_real deg)
 {
     ptcal_maestro_axis *a = ctx;
-    double us;
-    int st = ptcal_servo_map_pulse(&a->map, (double)deg, &us);
+    ptcal_real us;
+    ptcal_status st = ptcal_servo_map_pulse(&a->cfg.map, deg, &us);
     if (st != PTCAL_OK)
         return st; /* refused, never sent */
-    unsigned q = (unsigned)(us * 4 + 0.5);
-    st = ptcal_maestro_set_target(a->dev, a->channel, q);
+    unsigned q = (unsigned)(us * 4 + (ptcal_real)0.5);
+    st = ptcal_maestro_set_target(a->cfg.dev, a->cfg.channel, q);
     if (st == PTCAL_OK)
         a->target_qus = q;
     return st;
 }
 
-static int ax_home(void *ctx) { return ax_move(ctx, 0); }
+static ptcal_status ax_home(void *ctx) { return ax_move(ctx, 0); }
 
 /* Settled when the controller reports no motion and this channel's output
  * pulse equals the target. */
-static int ax_wait(void *ctx, int timeout_ms)
+static ptcal_status ax_wait(void *ctx, int timeout_ms)
 {
     ptcal_maestro_axis *a = ctx;
     const long end = now_ms() + timeout_ms;
     for (;;) {
         int moving = 0;
         unsigned pos = 0;
-        int st = ptcal_maestro_get_moving(a->dev, &moving);
+        ptcal_status st = ptcal_maestro_get_moving(a->cfg.dev, &moving);
         if (st == PTCAL_OK)
-            st = ptcal_maestro_get_position(a->dev, a->channel, &pos);
+            st = ptcal_maestro_get_position(a->cfg.dev, a->cfg.channel, &pos);
         if (st != PTCAL_OK)
             return st;
         if (!moving && pos == a->target_qus)
@@ -219,21 +237,24 @@ static int ax_wait(void *ctx, int timeout_ms)
 }
 
 /* the pulse the controller outputs, back through the map */
-static int ax_position(void *ctx, ptcal_real *deg)
+static ptcal_status ax_position(void *ctx, ptcal_real *deg)
 {
     ptcal_maestro_axis *a = ctx;
     unsigned q;
-    int st = ptcal_maestro_get_position(a->dev, a->channel, &q);
+    ptcal_status st = ptcal_maestro_get_position(a->cfg.dev, a->cfg.channel, &q);
     if (st == PTCAL_OK)
-        *deg = (ptcal_real)ptcal_servo_map_angle(&a->map, q / 4.0);
+        *deg = ptcal_servo_map_angle(&a->cfg.map, (ptcal_real)q / 4);
     return st;
 }
 
-void ptcal_maestro_axis_ops(ptcal_maestro_axis *ax, ptcal_axis_ops *ops)
+ptcal_status ptcal_maestro_axis_open(const ptcal_maestro_axis_config *cfg, ptcal_maestro_axis *ax)
 {
-    ops->ctx = ax;
-    ops->home = ax_home;
-    ops->move = ax_move;
-    ops->wait = ax_wait;
-    ops->position = ax_position;
+    if (!cfg || !ax || !cfg->dev || cfg->channel < 0 || cfg->channel > 23)
+        return PTCAL_ERR_ARG;
+    ax->cfg = *cfg;
+    ax->target_qus = 0;
+    return PTCAL_OK;
 }
+
+const ptcal_axis_ops ptcal_maestro_axis_ops = {
+    .home = ax_home, .move = ax_move, .wait = ax_wait, .position = ax_position};

@@ -13,31 +13,48 @@
 #include "ptcal/rig.h"
 #include "servo_map.h"
 
+typedef struct ptcal_maestro_config {
+    const char *path; /* the serial port, e.g. /dev/ttyACM0 */
+    int timeout_ms;   /* per reply (500) */
+} ptcal_maestro_config;
+
 typedef struct ptcal_maestro {
     int fd;
-    int timeout_ms; /* per reply */
+    int timeout_ms;
 } ptcal_maestro;
 
-int ptcal_maestro_open(ptcal_maestro *m, const char *path, int timeout_ms);
+void ptcal_maestro_config_default(ptcal_maestro_config *cfg);
+/* Open and configure the port (raw, 9600 8N1 is ignored by USB CDC ACM).
+ * PTCAL_ERR_ARG for a NULL path or a timeout <= 0. */
+ptcal_status ptcal_maestro_open(const ptcal_maestro_config *cfg, ptcal_maestro *m);
 void ptcal_maestro_close(ptcal_maestro *m);
 /* target in quarter-microseconds (0 = stop pulses), channel 0..23 */
-int ptcal_maestro_set_target(ptcal_maestro *m, int channel, unsigned target_qus);
-int ptcal_maestro_set_speed(ptcal_maestro *m, int channel, unsigned speed);
-int ptcal_maestro_set_acceleration(ptcal_maestro *m, int channel, unsigned accel);
+ptcal_status ptcal_maestro_set_target(ptcal_maestro *m, int channel, unsigned target_qus);
+ptcal_status ptcal_maestro_set_speed(ptcal_maestro *m, int channel, unsigned speed);
+ptcal_status ptcal_maestro_set_acceleration(ptcal_maestro *m, int channel, unsigned accel);
 /* the commanded pulse the controller is outputting now (quarter-us) */
-int ptcal_maestro_get_position(ptcal_maestro *m, int channel, unsigned *qus);
+ptcal_status ptcal_maestro_get_position(ptcal_maestro *m, int channel, unsigned *qus);
 /* 1 while any servo is still moving (needs a speed or acceleration limit) */
-int ptcal_maestro_get_moving(ptcal_maestro *m, int *moving);
-int ptcal_maestro_get_errors(ptcal_maestro *m, unsigned *errors);
+ptcal_status ptcal_maestro_get_moving(ptcal_maestro *m, int *moving);
+ptcal_status ptcal_maestro_get_errors(ptcal_maestro *m, unsigned *errors);
 
-/* An axis on one channel; fill and pass to ptcal_maestro_axis_ops. */
-typedef struct ptcal_maestro_axis {
+/* An axis on one channel of an open controller. */
+typedef struct ptcal_maestro_axis_config {
     ptcal_maestro *dev;
-    int channel;
-    ptcal_servo_map map;
+    int channel;         /* 0..23 */
+    ptcal_servo_map map; /* angle <-> pulse */
+} ptcal_maestro_axis_config;
+
+typedef struct ptcal_maestro_axis {
+    ptcal_maestro_axis_config cfg;
     unsigned target_qus; /* last commanded */
 } ptcal_maestro_axis;
 
-void ptcal_maestro_axis_ops(ptcal_maestro_axis *ax, ptcal_axis_ops *ops);
+/* PTCAL_ERR_ARG for a NULL device or a channel outside 0..23. */
+ptcal_status ptcal_maestro_axis_open(const ptcal_maestro_axis_config *cfg, ptcal_maestro_axis *ax);
+
+/* The axis ops; the context is a ptcal_maestro_axis:
+ *   ptcal_rig_axis pan = {&ptcal_maestro_axis_ops, &ax}; */
+extern const ptcal_axis_ops ptcal_maestro_axis_ops;
 
 #endif

@@ -14,18 +14,18 @@ void ptcal_servo_map_default(ptcal_servo_map *m)
     m->max_us = 2000;
 }
 
-int ptcal_servo_map_pulse(const ptcal_servo_map *m, double deg, double *us)
+ptcal_status ptcal_servo_map_pulse(const ptcal_servo_map *m, ptcal_real deg, ptcal_real *us)
 {
     if (!m || !us || !isfinite(deg) || deg < m->min_deg || deg > m->max_deg)
         return PTCAL_ERR_ARG;
-    double p = m->centre_us + (m->direction < 0 ? -1 : 1) * m->us_per_deg * deg;
+    ptcal_real p = m->centre_us + (m->direction < 0 ? -1 : 1) * m->us_per_deg * deg;
     if (!(p >= m->min_us && p <= m->max_us))
         return PTCAL_ERR_ARG;
     *us = p;
     return PTCAL_OK;
 }
 
-double ptcal_servo_map_angle(const ptcal_servo_map *m, double us)
+ptcal_real ptcal_servo_map_angle(const ptcal_servo_map *m, ptcal_real us)
 {
     return (us - m->centre_us) / ((m->direction < 0 ? -1 : 1) * m->us_per_deg);
 }

@@ -7,17 +7,17 @@
 #include "ptcal/types.h"
 
 typedef struct ptcal_servo_map {
-    double centre_us;  /* pulse at 0 degrees (1500) */
-    double us_per_deg; /* pulse change per degree (about 10 for hobby servos) */
+    ptcal_real centre_us;  /* pulse at 0 degrees (1500) */
+    ptcal_real us_per_deg; /* pulse change per degree (about 10 for hobby servos) */
     int direction;     /* +1 or -1 */
-    double min_deg, max_deg;
-    double min_us, max_us; /* the servo's own pulse limits (e.g. 1000, 2000) */
+    ptcal_real min_deg, max_deg;
+    ptcal_real min_us, max_us; /* the servo's own pulse limits (e.g. 1000, 2000) */
 } ptcal_servo_map;
 
 void ptcal_servo_map_default(ptcal_servo_map *m);
 /* degrees -> microseconds; PTCAL_ERR_ARG outside either limit or for NaN. */
-int ptcal_servo_map_pulse(const ptcal_servo_map *m, double deg, double *us);
+ptcal_status ptcal_servo_map_pulse(const ptcal_servo_map *m, ptcal_real deg, ptcal_real *us);
 /* microseconds -> degrees (no limit check). */
-double ptcal_servo_map_angle(const ptcal_servo_map *m, double us);
+ptcal_real ptcal_servo_map_angle(const ptcal_servo_map *m, ptcal_real us);
 
 #endif

@@ -32,7 +32,7 @@ static void sleep_ns(long ns)
     }
 }
 
-static int request_out(struct gpiod_line **l, const char *name, int value)
+static ptcal_status request_out(struct gpiod_line **l, const char *name, int value)
 {
     *l = gpiod_line_find(name);
     if (!*l)
@@ -40,14 +40,14 @@ static int request_out(struct gpiod_line **l, const char *name, int value)
     return gpiod_line_request_output(*l, CONSUMER, value) == 0 ? PTCAL_OK : PTCAL_ERR_DEVICE;
 }
 
-int ptcal_stepper_open(ptcal_stepper *s, const ptcal_stepper_config *cfg)
+ptcal_status ptcal_stepper_open(const ptcal_stepper_config *cfg, ptcal_stepper *s)
 {
     if (!s || !cfg || !cfg->step_line || !cfg->dir_line || !(cfg->steps_per_deg > 0) || !(cfg->max_speed > 0) ||
         !(cfg->accel > 0) || cfg->min_deg >= cfg->max_deg)
         return PTCAL_ERR_ARG;
     memset(s, 0, sizeof *s);
     s->cfg = *cfg;
-    int st = request_out(&s->step, cfg->step_line, 0);
+    ptcal_status st = request_out(&s->step, cfg->step_line, 0);
     if (st == PTCAL_OK)
         st = request_out(&s->dir, cfg->dir_line, 0);
     if (st == PTCAL_OK && cfg->enable_line)
@@ -77,7 +77,7 @@ void ptcal_stepper_close(ptcal_stepper *s)
         }
 }
 
-static int set_enable(ptcal_stepper *s, int on)
+static ptcal_status set_enable(ptcal_stepper *s, int on)
 {
     if (!s->enable)
         return PTCAL_OK;
@@ -85,7 +85,7 @@ static int set_enable(ptcal_stepper *s, int on)
     return gpiod_line_set_value(s->enable, v) == 0 ? PTCAL_OK : PTCAL_ERR_DEVICE;
 }
 
-static int pulse(ptcal_stepper *s, long period_ns)
+static ptcal_status pulse(ptcal_stepper *s, long period_ns)
 {
     if (gpiod_line_set_value(s->step, 1) != 0)
         return PTCAL_ERR_DEVICE;
@@ -106,7 +106,7 @@ static long period_ns(const ptcal_stepper_config *c, long i, long n)
     return (long)(1e9 / v);
 }
 
-int ptcal_stepper_steps(ptcal_stepper *s, long n)
+ptcal_status ptcal_stepper_steps(ptcal_stepper *s, long n)
 {
     if (n == 0)
         return PTCAL_OK;
@@ -116,7 +116,7 @@ int ptcal_stepper_steps(ptcal_stepper *s, long n)
     sleep_ns(1000); /* DIR set-up before the edge: 650 ns on a DRV8825 */
     long m = n < 0 ? -n : n;
     for (long i = 0; i < m; i++) {
-        int st = pulse(s, period_ns(&s->cfg, i, m));
+        ptcal_status st = pulse(s, period_ns(&s->cfg, i, m));
         if (st != PTCAL_OK)
             return st;
         s->position += up ? 1 : -1;
@@ -124,21 +124,21 @@ int ptcal_stepper_steps(ptcal_stepper *s, long n)
     return PTCAL_OK;
 }
 
-static int st_move(void *ctx, ptcal_real deg)
+static ptcal_status st_move(void *ctx, ptcal_real deg)
 {
     ptcal_stepper *s = ctx;
     if (!isfinite((double)deg) || deg < s->cfg.min_deg || deg > s->cfg.max_deg)
         return PTCAL_ERR_ARG; /* refused, never stepped */
     if (!s->homed)
         return PTCAL_ERR_DEVICE;
-    long target = lround(((double)deg - s->cfg.home_offset_deg) * s->cfg.steps_per_deg);
-    int st = set_enable(s, 1);
+    long target = lround(((double)deg - (double)s->cfg.home_offset_deg) * (double)s->cfg.steps_per_deg);
+    ptcal_status st = set_enable(s, 1);
     if (st == PTCAL_OK)
         st = ptcal_stepper_steps(s, target - s->position);
     return st;
 }
 
-static int st_wait(void *ctx, int timeout_ms)
+static ptcal_status st_wait(void *ctx, int timeout_ms)
 {
     (void)ctx;
     (void)timeout_ms;
@@ -146,7 +146,7 @@ static int st_wait(void *ctx, int timeout_ms)
 }
 
 /* Step towards the switch until a debounced falling edge. */
-static int st_home(void *ctx)
+static ptcal_status st_home(void *ctx)
 {
     ptcal_stepper *s = ctx;
     if (!s->home) {
@@ -154,12 +154,12 @@ static int st_home(void *ctx)
         s->homed = 1;
         return PTCAL_OK;
     }
-    int st = set_enable(s, 1);
+    ptcal_status st = set_enable(s, 1);
     if (st != PTCAL_OK)
         return st;
     if (gpiod_line_set_value(s->dir, s->cfg.dir_positive ? 0 : 1) != 0)
         return PTCAL_ERR_DEVICE;
-    const long slow = (long)(1e9 / (s->cfg.max_speed / 4));
+    const long slow = (long)(1e9 / ((double)s->cfg.max_speed / 4));
     int contact = 0; /* an edge was seen: confirm the level after each step */
     for (int i = 0; i < s->cfg.home_max_steps; i++) {
         st = pulse(s, slow);
@@ -192,20 +192,14 @@ static int st_home(void *ctx)
     return PTCAL_ERR_TIMEOUT; /* never reached the switch */
 }
 
-static int st_position(void *ctx, ptcal_real *deg)
+static ptcal_status st_position(void *ctx, ptcal_real *deg)
 {
     ptcal_stepper *s = ctx;
     if (!s->homed)
         return PTCAL_ERR_DEVICE;
-    *deg = (ptcal_real)((double)s->position / s->cfg.steps_per_deg + s->cfg.home_offset_deg);
+    *deg = (ptcal_real)((double)s->position / (double)s->cfg.steps_per_deg + (double)s->cfg.home_offset_deg);
     return PTCAL_OK;
 }
 
-void ptcal_stepper_axis_ops(ptcal_stepper *s, ptcal_axis_ops *ops)
-{
-    ops->ctx = s;
-    ops->position = st_position;
-    ops->home = st_home;
-    ops->move = st_move;
-    ops->wait = st_wait;
-}
+const ptcal_axis_ops ptcal_stepper_axis_ops = {
+    .home = st_home, .move = st_move, .wait = st_wait, .position = st_position};

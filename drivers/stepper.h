@@ -17,11 +17,11 @@ typedef struct ptcal_stepper_config {
     const char *step_line, *dir_line, *enable_line, *home_line; /* line names */
     int enable_active_low;  /* A4988 / DRV8825 EN is active low (1) */
     int dir_positive;       /* DIR level for positive angles (1) */
-    double steps_per_deg;   /* full steps x microsteps / 360 x gearing */
-    double min_deg, max_deg;
-    double max_speed;       /* steps per second (800) */
-    double accel;           /* steps per second^2 (2000) */
-    double home_offset_deg; /* angle of the home switch (min_deg) */
+    ptcal_real steps_per_deg;   /* full steps x microsteps / 360 x gearing */
+    ptcal_real min_deg, max_deg;
+    ptcal_real max_speed;       /* steps per second (800) */
+    ptcal_real accel;           /* steps per second^2 (2000) */
+    ptcal_real home_offset_deg; /* angle of the home switch (min_deg) */
     int debounce_ms;        /* a switch edge counts when stable this long (5) */
     int home_max_steps;     /* give up homing after this many steps */
 } ptcal_stepper_config;
@@ -36,10 +36,11 @@ typedef struct ptcal_stepper {
 void ptcal_stepper_config_default(ptcal_stepper_config *c);
 /* Find and request the lines.  PTCAL_ERR_NO_DEVICE when a line name is not
  * found, PTCAL_ERR_DEVICE when a request fails. */
-int ptcal_stepper_open(ptcal_stepper *s, const ptcal_stepper_config *cfg);
+ptcal_status ptcal_stepper_open(const ptcal_stepper_config *cfg, ptcal_stepper *s);
 void ptcal_stepper_close(ptcal_stepper *s);
 /* Move by n steps (signed) with the ramp. */
-int ptcal_stepper_steps(ptcal_stepper *s, long n);
-void ptcal_stepper_axis_ops(ptcal_stepper *s, ptcal_axis_ops *ops);
+ptcal_status ptcal_stepper_steps(ptcal_stepper *s, long n);
+/* The axis ops; the context is an open ptcal_stepper. */
+extern const ptcal_axis_ops ptcal_stepper_axis_ops;
 
 #endif

@@ -7,6 +7,8 @@
 #define _DEFAULT_SOURCE
 #include "v4l2cam.h"
 
+#include "errmap.h"
+
 #include <errno.h>
 #include <fcntl.h>
 #include <libv4l2.h>
@@ -24,20 +26,8 @@ static int xioctl(int fd, unsigned long req, void *arg)
     return r;
 }
 
-static int errno_status(int e)
-{
-    switch (e) {
-    case ENODEV:
-    case ENOENT:
-    case ENXIO:
-        return PTCAL_ERR_NO_DEVICE;
-    case EAGAIN:
-    case ETIMEDOUT:
-        return PTCAL_ERR_TIMEOUT;
-    default:
-        return PTCAL_ERR_DEVICE;
-    }
-}
+/* EAGAIN from a non-blocking dequeue is "no frame yet": a timeout */
+static ptcal_status errno_status(int e) { return e == EAGAIN ? PTCAL_ERR_TIMEOUT : ptcal_status_from_errno(e); }
 
 /* An mmap capture buffer descriptor for index i. */
 static struct v4l2_buffer mmap_buffer(unsigned i)
@@ -60,9 +50,14 @@ static void unmap_all(ptcal_v4l2 *c)
 
 /* open: the device, its capabilities and the grey format (controls can be
  * set from here on, before streaming starts) */
-static int v_open(void *ctx)
+ptcal_status ptcal_v4l2_open(const ptcal_v4l2_config *cfg, ptcal_v4l2 *c)
 {
-    ptcal_v4l2 *c = ctx;
+    if (!cfg || !c || !cfg->path || cfg->width < 16 || cfg->height < 16)
+        return PTCAL_ERR_ARG;
+    memset(c, 0, sizeof *c);
+    c->path = cfg->path;
+    c->want_width = cfg->width;
+    c->want_height = cfg->height;
     c->fd = v4l2_open(c->path, O_RDWR | O_NONBLOCK);
     if (c->fd < 0)
         return errno_status(errno);
@@ -116,7 +111,7 @@ fail_errno : {
 }
 
 /* start: mmap buffers, queue them, stream */
-static int v_start(void *ctx, int *w, int *h)
+static ptcal_status v_start(void *ctx, int *w, int *h)
 {
     ptcal_v4l2 *c = ctx;
     if (c->fd < 0)
@@ -186,10 +181,10 @@ static int set_ctrl(ptcal_v4l2 *c, unsigned id, int value)
     return PTCAL_OK;
 }
 
-static int v_lock(void *ctx)
+static ptcal_status v_lock(void *ctx)
 {
     ptcal_v4l2 *c = ctx;
-    int st = set_ctrl(c, V4L2_CID_EXPOSURE_AUTO, V4L2_EXPOSURE_MANUAL);
+    ptcal_status st = set_ctrl(c, V4L2_CID_EXPOSURE_AUTO, V4L2_EXPOSURE_MANUAL);
     if (st == PTCAL_OK)
         st = set_ctrl(c, V4L2_CID_EXPOSURE_AUTO_PRIORITY, 0);
     if (st == PTCAL_OK)
@@ -215,7 +210,7 @@ static int restart(ptcal_v4l2 *c)
     return xioctl(c->fd, VIDIOC_STREAMON, &t) == 0 ? PTCAL_OK : errno_status(errno);
 }
 
-static int v_grab(void *ctx, ptcal_image *frame, int timeout_ms)
+static ptcal_status v_grab(void *ctx, ptcal_image *frame, int timeout_ms)
 {
     ptcal_v4l2 *c = ctx;
     if (c->fd < 0)
@@ -245,7 +240,7 @@ static int v_grab(void *ctx, ptcal_image *frame, int timeout_ms)
                 continue; /* a transient driver error */
             if (e == EIO && !restarted) {
                 /* the driver stopped: restart streaming once */
-                int st = restart(c);
+                ptcal_status st = restart(c);
                 if (st != PTCAL_OK)
                     return st;
                 restarted = 1;
@@ -279,7 +274,7 @@ static int v_grab(void *ctx, ptcal_image *frame, int timeout_ms)
     }
 }
 
-static int v_stop(void *ctx)
+static ptcal_status v_stop(void *ctx)
 {
     ptcal_v4l2 *c = ctx;
     if (c->fd < 0)
@@ -296,9 +291,10 @@ static int v_stop(void *ctx)
     return PTCAL_OK;
 }
 
-static int v_close(void *ctx)
+ptcal_status ptcal_v4l2_close(ptcal_v4l2 *c)
 {
-    ptcal_v4l2 *c = ctx;
+    if (!c)
+        return PTCAL_ERR_ARG;
     if (c->fd >= 0) {
         /* controls changed before streaming are restored here too */
         for (int i = c->nsaved - 1; i >= 0; i--) {
@@ -312,19 +308,5 @@ static int v_close(void *ctx)
     return PTCAL_OK;
 }
 
-void ptcal_v4l2_ops(ptcal_v4l2 *c, const char *path, int width, int height, ptcal_camera_ops *ops)
-{
-    memset(c, 0, sizeof *c);
-    c->fd = -1;
-    c->path = path;
-    c->want_width = width;
-    c->want_height = height;
-    memset(ops, 0, sizeof *ops);
-    ops->ctx = c;
-    ops->open = v_open;
-    ops->start = v_start;
-    ops->lock_exposure = v_lock;
-    ops->grab = v_grab;
-    ops->stop = v_stop;
-    ops->close = v_close;
-}
+const ptcal_camera_ops ptcal_v4l2_camera_ops = {
+    .lock_exposure = v_lock, .start = v_start, .grab = v_grab, .stop = v_stop};

@@ -36,6 +36,21 @@ typedef struct ptcal_v4l2 {
     int nsaved;
 } ptcal_v4l2;
 
-void ptcal_v4l2_ops(ptcal_v4l2 *c, const char *path, int width, int height, ptcal_camera_ops *ops);
+typedef struct ptcal_v4l2_config {
+    const char *path;  /* /dev/videoN; kept, not copied */
+    int width, height; /* wanted; the driver may choose another size */
+} ptcal_v4l2_config;
+
+/* Open the device, check it captures and streams, and set the grey format
+ * (controls can be set from here on, before streaming starts).  The size
+ * the driver chose is in c->width, c->height.  PTCAL_ERR_ARG for a NULL
+ * path or a size below 16 x 16. */
+ptcal_status ptcal_v4l2_open(const ptcal_v4l2_config *cfg, ptcal_v4l2 *c);
+/* Restore any control still changed, and close. */
+ptcal_status ptcal_v4l2_close(ptcal_v4l2 *c);
+
+/* The camera ops (lock_exposure, start, grab, stop; the device's open and
+ * close are the two functions above); the context is an open ptcal_v4l2. */
+extern const ptcal_camera_ops ptcal_v4l2_camera_ops;
 
 #endif

@@ -349,8 +349,12 @@ def rig_failures_leave_the_previous_file():
                "--out", out], "", "unsupported camera", 2)
         fails(["rig", "--camera", "sim", "--pan", "maestro:/dev/null:0", "--tilt", "sim", "--out", out], "",
               "sim must be used for the camera and both axes", 2)
-        # a V4L2 camera that is not there (no /dev/video* on this machine)
+        # a V4L2 camera that is not there (no /dev/video* on this machine):
+        # the camera is opened first (its size is known before streaming)
         fails(["rig", "--camera", "v4l2:/dev/video-none", "--pan", "maestro:/dev/null:0", "--tilt",
+               "maestro:/dev/null:1", "--out", out], "", "/dev/video-none: no such device")
+        # a Maestro port that is not a tty
+        fails(["rig", "--camera", "harness:/nonexistent.sock", "--pan", "maestro:/dev/null:0", "--tilt",
                "maestro:/dev/null:1", "--out", out], "", "/dev/null: device error")
         fails(["rig", "--camera", "sim"], "", "are required", 2)
 

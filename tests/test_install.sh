@@ -52,8 +52,11 @@ cat > "$stage/drv.c" <<'C'
 int main(void)
 {
     ptcal_maestro m;
+    ptcal_maestro_config cfg;
+    ptcal_maestro_config_default(&cfg);
+    cfg.path = "/dev/nonexistent-maestro";
     /* no controller here: the driver must say so */
-    return ptcal_maestro_open(&m, "/dev/nonexistent-maestro", 100) == PTCAL_ERR_NO_DEVICE ? 0 : 1;
+    return ptcal_maestro_open(&cfg, &m) == PTCAL_ERR_NO_DEVICE ? 0 : 1;
 }
 C
 if cc -o "$stage/drv" "$stage/drv.c" $(pkg-config --cflags ptcal-drivers) $(pkg-config --libs --static ptcal-drivers) \

@@ -71,35 +71,39 @@ static void test_protocol(void **state)
     emu e;
     emu_start(&e, "normal");
     ptcal_maestro m;
-    assert_int_equal(ptcal_maestro_open(&m, e.path, 500), PTCAL_OK);
+    assert_int_equal(ptcal_maestro_open(&(ptcal_maestro_config){e.path, 500}, &m), PTCAL_OK);
     /* 1500 us on channel 0 is 84 00 70 2e */
     assert_int_equal(ptcal_maestro_set_target(&m, 0, 6000), PTCAL_OK);
     unsigned q = 0;
     assert_int_equal(ptcal_maestro_get_position(&m, 0, &q), PTCAL_OK);
     assert_int_equal(q, 6000);
     ptcal_maestro_axis ax;
-    memset(&ax, 0, sizeof ax);
-    ax.dev = &m;
-    ax.channel = 1;
-    ptcal_servo_map_default(&ax.map);
-    ptcal_axis_ops ops;
-    ptcal_maestro_axis_ops(&ax, &ops);
-    assert_int_equal(ops.move(ops.ctx, 10), PTCAL_OK); /* 1600 us = 6400 qus */
-    assert_int_equal(ops.wait(ops.ctx, 1000), PTCAL_OK);
+    ptcal_maestro_axis_config ac;
+    ac.dev = &m;
+    ac.channel = 1;
+    ptcal_servo_map_default(&ac.map);
+    assert_int_equal(ptcal_maestro_axis_open(&ac, &ax), PTCAL_OK);
+    const ptcal_axis_ops *ops = &ptcal_maestro_axis_ops;
+    ac.channel = 24;
+    assert_int_equal(ptcal_maestro_axis_open(&ac, &ax), PTCAL_ERR_ARG);
+    ac.channel = 1;
+    assert_int_equal(ptcal_maestro_axis_open(&ac, &ax), PTCAL_OK);
+    assert_int_equal(ops->move(&ax, 10), PTCAL_OK); /* 1600 us = 6400 qus */
+    assert_int_equal(ops->wait(&ax, 1000), PTCAL_OK);
     assert_int_equal(ptcal_maestro_get_position(&m, 1, &q), PTCAL_OK);
     assert_int_equal(q, 6400);
     ptcal_real deg;
-    assert_int_equal(ops.position(ops.ctx, &deg), PTCAL_OK);
+    assert_int_equal(ops->position(&ax, &deg), PTCAL_OK);
     assert_true(fabs(deg - 10) < 1e-9);
     /* outside the limits: refused, never sent */
-    assert_int_equal(ops.move(ops.ctx, 60), PTCAL_ERR_ARG);
+    assert_int_equal(ops->move(&ax, 60), PTCAL_ERR_ARG);
     /* with a speed limit the servo takes time, and wait follows it */
     assert_int_equal(ptcal_maestro_set_speed(&m, 1, 40), PTCAL_OK); /* 10 us per 10 ms */
-    assert_int_equal(ops.move(ops.ctx, -10), PTCAL_OK);            /* 200 us away: ~200 ms */
+    assert_int_equal(ops->move(&ax, -10), PTCAL_OK);            /* 200 us away: ~200 ms */
     int moving = 0;
     assert_int_equal(ptcal_maestro_get_moving(&m, &moving), PTCAL_OK);
     assert_int_equal(moving, 1);
-    assert_int_equal(ops.wait(ops.ctx, 3000), PTCAL_OK);
+    assert_int_equal(ops->wait(&ax, 3000), PTCAL_OK);
     assert_int_equal(ptcal_maestro_get_position(&m, 1, &q), PTCAL_OK);
     assert_int_equal(q, 5600);
     unsigned err = 1;
@@ -124,30 +128,31 @@ static void test_misbehaviour(void **state)
     int moving;
     /* a controller that never answers */
     emu_start(&e, "silent");
-    assert_int_equal(ptcal_maestro_open(&m, e.path, 150), PTCAL_OK);
+    assert_int_equal(ptcal_maestro_open(&(ptcal_maestro_config){e.path, 150}, &m), PTCAL_OK);
     assert_int_equal(ptcal_maestro_get_position(&m, 0, &q), PTCAL_ERR_TIMEOUT);
     assert_int_equal(ptcal_maestro_get_moving(&m, &moving), PTCAL_ERR_TIMEOUT);
     ptcal_maestro_close(&m);
     emu_stop(&e);
     /* one that answers garbage */
     emu_start(&e, "garbage");
-    assert_int_equal(ptcal_maestro_open(&m, e.path, 150), PTCAL_OK);
+    assert_int_equal(ptcal_maestro_open(&(ptcal_maestro_config){e.path, 150}, &m), PTCAL_OK);
     assert_int_equal(ptcal_maestro_get_moving(&m, &moving), PTCAL_ERR_DEVICE);
     assert_int_equal(ptcal_maestro_get_position(&m, 0, &q), PTCAL_ERR_TIMEOUT); /* a short reply */
     ptcal_maestro_close(&m);
     emu_stop(&e);
     /* one whose servos crawl: wait times out */
     emu_start(&e, "slow");
-    assert_int_equal(ptcal_maestro_open(&m, e.path, 300), PTCAL_OK);
+    assert_int_equal(ptcal_maestro_open(&(ptcal_maestro_config){e.path, 300}, &m), PTCAL_OK);
     ptcal_maestro_axis ax;
-    memset(&ax, 0, sizeof ax);
-    ax.dev = &m;
-    ptcal_servo_map_default(&ax.map);
-    ptcal_axis_ops ops;
-    ptcal_maestro_axis_ops(&ax, &ops);
+    ptcal_maestro_axis_config ac;
+    ac.dev = &m;
+    ac.channel = 0;
+    ptcal_servo_map_default(&ac.map);
+    assert_int_equal(ptcal_maestro_axis_open(&ac, &ax), PTCAL_OK);
+    const ptcal_axis_ops *ops = &ptcal_maestro_axis_ops;
     assert_int_equal(ptcal_maestro_set_speed(&m, 0, 20), PTCAL_OK);
-    assert_int_equal(ops.move(ops.ctx, 20), PTCAL_OK);
-    assert_int_equal(ops.wait(ops.ctx, 200), PTCAL_ERR_TIMEOUT);
+    assert_int_equal(ops->move(&ax, 20), PTCAL_OK);
+    assert_int_equal(ops->wait(&ax, 200), PTCAL_ERR_TIMEOUT);
     /* and unplugged: the emulator goes away */
     emu_stop(&e);
     assert_int_equal(ptcal_maestro_get_position(&m, 0, &q), PTCAL_ERR_NO_DEVICE);
@@ -159,12 +164,12 @@ static void test_open_errors(void **state)
 {
     (void)state;
     ptcal_maestro m;
-    assert_int_equal(ptcal_maestro_open(&m, "/dev/nonexistent-maestro", 100), PTCAL_ERR_NO_DEVICE);
-    assert_int_equal(ptcal_maestro_open(&m, "/dev/null", 100), PTCAL_ERR_DEVICE); /* not a tty */
-    assert_int_equal(ptcal_maestro_open(&m, NULL, 100), PTCAL_ERR_ARG);
+    assert_int_equal(ptcal_maestro_open(&(ptcal_maestro_config){"/dev/nonexistent-maestro", 100}, &m), PTCAL_ERR_NO_DEVICE);
+    assert_int_equal(ptcal_maestro_open(&(ptcal_maestro_config){"/dev/null", 100}, &m), PTCAL_ERR_DEVICE); /* not a tty */
+    assert_int_equal(ptcal_maestro_open(&(ptcal_maestro_config){NULL, 100}, &m), PTCAL_ERR_ARG);
     ptcal_servo_map sm;
     ptcal_servo_map_default(&sm);
-    double us;
+    ptcal_real us;
     assert_int_equal(ptcal_servo_map_pulse(&sm, 12.5, &us), PTCAL_OK);
     assert_true(fabs(us - 1625) < 1e-9);
     assert_true(fabs(ptcal_servo_map_angle(&sm, us) - 12.5) < 1e-9);

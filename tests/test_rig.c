@@ -19,12 +19,10 @@ static void progress(void *user, int step, int total, const char *what)
 
 static int run(simrig *s, const ptcal_rig_plan *plan, ptcal_rig_result *res, size_t wsize)
 {
-    ptcal_camera_ops cam;
-    ptcal_axis_ops pan, tilt;
-    ptcal_clock_ops clock;
-    simrig_ops(s, &cam, &pan, &tilt, &clock);
+    ptcal_rig rig;
+    simrig_rig(s, &rig);
     last_step = calls = 0;
-    return ptcal_rig_calibrate(&cam, &pan, &tilt, &clock, plan, progress, NULL, work, wsize, res);
+    return ptcal_rig_calibrate(&rig, plan, progress, NULL, work, wsize, res);
 }
 
 static double angle_between(const double a[3], const ptcal_real b[3])

@@ -139,30 +139,29 @@ static void test_home_and_move(void **state)
     ptcal_stepper_config c;
     config(&c);
     ptcal_stepper s;
-    assert_int_equal(ptcal_stepper_open(&s, &c), PTCAL_OK);
+    assert_int_equal(ptcal_stepper_open(&c, &s), PTCAL_OK);
     assert_int_equal(sim.en_level, 1); /* requested disabled (active low) */
-    ptcal_axis_ops ops;
-    ptcal_stepper_axis_ops(&s, &ops);
-    assert_int_equal(ops.move(ops.ctx, 5), PTCAL_ERR_DEVICE); /* not homed yet */
-    assert_int_equal(ops.home(ops.ctx), PTCAL_OK);
+    const ptcal_axis_ops *ops = &ptcal_stepper_axis_ops;
+    assert_int_equal(ops->move(&s, 5), PTCAL_ERR_DEVICE); /* not homed yet */
+    assert_int_equal(ops->home(&s), PTCAL_OK);
     /* homed on the switch despite the bounce: one step past the first contact */
     assert_true(sim.pos <= sim.switch_at && sim.pos >= sim.switch_at - 2);
     const long at_home = sim.pos;
     /* 0 deg is 30 deg from the switch: 300 steps */
-    assert_int_equal(ops.move(ops.ctx, 0), PTCAL_OK);
+    assert_int_equal(ops->move(&s, 0), PTCAL_OK);
     assert_int_equal(sim.pos - at_home, 300);
-    assert_int_equal(ops.move(ops.ctx, 12.5), PTCAL_OK);
+    assert_int_equal(ops->move(&s, 12.5), PTCAL_OK);
     assert_int_equal(sim.pos - at_home, 425);
-    assert_int_equal(ops.move(ops.ctx, -7.5), PTCAL_OK);
+    assert_int_equal(ops->move(&s, -7.5), PTCAL_OK);
     assert_int_equal(sim.pos - at_home, 225);
-    assert_int_equal(ops.wait(ops.ctx, 100), PTCAL_OK);
+    assert_int_equal(ops->wait(&s, 100), PTCAL_OK);
     ptcal_real pos;
-    assert_int_equal(ops.position(ops.ctx, &pos), PTCAL_OK);
+    assert_int_equal(ops->position(&s, &pos), PTCAL_OK);
     assert_true(fabs(pos + 7.5) < 1e-9);
     /* outside the limits: refused, no step taken */
     long before = sim.steps_total;
-    assert_int_equal(ops.move(ops.ctx, 31), PTCAL_ERR_ARG);
-    assert_int_equal(ops.move(ops.ctx, (ptcal_real)NAN), PTCAL_ERR_ARG);
+    assert_int_equal(ops->move(&s, 31), PTCAL_ERR_ARG);
+    assert_int_equal(ops->move(&s, (ptcal_real)NAN), PTCAL_ERR_ARG);
     assert_int_equal(sim.steps_total, before);
     ptcal_stepper_close(&s);
     assert_int_equal(sim.released, 4);
@@ -178,18 +177,17 @@ static void test_failures(void **state)
     /* a line that is not there */
     memset(&sim, 0, sizeof sim);
     sim.missing_line = 1;
-    assert_int_equal(ptcal_stepper_open(&s, &c), PTCAL_ERR_NO_DEVICE);
+    assert_int_equal(ptcal_stepper_open(&c, &s), PTCAL_ERR_NO_DEVICE);
     /* a switch that never closes: homing gives up */
     memset(&sim, 0, sizeof sim);
     sim.switch_at = -100000;
-    assert_int_equal(ptcal_stepper_open(&s, &c), PTCAL_OK);
-    ptcal_axis_ops ops;
-    ptcal_stepper_axis_ops(&s, &ops);
-    assert_int_equal(ops.home(ops.ctx), PTCAL_ERR_TIMEOUT);
+    assert_int_equal(ptcal_stepper_open(&c, &s), PTCAL_OK);
+    const ptcal_axis_ops *ops = &ptcal_stepper_axis_ops;
+    assert_int_equal(ops->home(&s), PTCAL_ERR_TIMEOUT);
     assert_int_equal(sim.steps_total, c.home_max_steps);
     ptcal_stepper_close(&s);
     c.steps_per_deg = 0;
-    assert_int_equal(ptcal_stepper_open(&s, &c), PTCAL_ERR_ARG);
+    assert_int_equal(ptcal_stepper_open(&c, &s), PTCAL_ERR_ARG);
 }
 
 int main(void)

@@ -200,41 +200,40 @@ static void test_stream(void **state)
     (void)state;
     reset();
     ptcal_v4l2 c;
-    ptcal_camera_ops ops;
-    ptcal_v4l2_ops(&c, "/dev/video-sim", 640, 480, &ops);
+    const ptcal_camera_ops *ops = &ptcal_v4l2_camera_ops;
     int w, h;
-    assert_int_equal(ops.open(ops.ctx), PTCAL_OK);
-    assert_int_equal(ops.lock_exposure(ops.ctx), PTCAL_OK); /* before STREAMON */
+    assert_int_equal(ptcal_v4l2_open(&(ptcal_v4l2_config){"/dev/video-sim", 640, 480}, &c), PTCAL_OK);
+    assert_int_equal(ops->lock_exposure(&c), PTCAL_OK); /* before STREAMON */
     assert_false(dev.streaming);
-    assert_int_equal(ops.start(ops.ctx, &w, &h), PTCAL_OK);
+    assert_int_equal(ops->start(&c, &w, &h), PTCAL_OK);
     assert_true(w == 320 && h == 240 && dev.streaming); /* the size the driver chose */
     assert_int_equal(dev.ctrl[0], V4L2_EXPOSURE_MANUAL);
     assert_true(dev.ctrl[1] == 0 && dev.ctrl[2] == 0 && dev.ctrl[3] == 0);
     ptcal_image f;
     frame_ready(7);
-    assert_int_equal(ops.grab(ops.ctx, &f, 200), PTCAL_OK);
+    assert_int_equal(ops->grab(&c, &f, 200), PTCAL_OK);
     assert_true(f.width == 320 && f.height == 240 && f.stride == 320 && f.data[0] == 7 && f.data[320 * 240 - 1] == 7);
     /* no frame: the real poll times out */
-    assert_int_equal(ops.grab(ops.ctx, &f, 50), PTCAL_ERR_TIMEOUT);
+    assert_int_equal(ops->grab(&c, &f, 50), PTCAL_ERR_TIMEOUT);
     /* a flagged buffer is skipped, a sequence gap counted */
     dev.flag_next = 1;
     frame_ready(1);
     frame_ready(2);
-    assert_int_equal(ops.grab(ops.ctx, &f, 200), PTCAL_OK);
+    assert_int_equal(ops->grab(&c, &f, 200), PTCAL_OK);
     assert_int_equal(f.data[0], 2);
     assert_int_equal(c.flagged, 1);
     dev.skip_seq = 3;
     frame_ready(3);
-    assert_int_equal(ops.grab(ops.ctx, &f, 200), PTCAL_OK);
+    assert_int_equal(ops->grab(&c, &f, 200), PTCAL_OK);
     assert_int_equal(c.dropped, 3);
     /* one EIO is retried */
     dev.eio = 1;
     frame_ready(4);
-    assert_int_equal(ops.grab(ops.ctx, &f, 200), PTCAL_OK);
+    assert_int_equal(ops->grab(&c, &f, 200), PTCAL_OK);
     assert_int_equal(f.data[0], 4);
     /* stop restores the controls and releases everything */
-    assert_int_equal(ops.stop(ops.ctx), PTCAL_OK);
-    assert_int_equal(ops.close(ops.ctx), PTCAL_OK);
+    assert_int_equal(ops->stop(&c), PTCAL_OK);
+    assert_int_equal(ptcal_v4l2_close(&c), PTCAL_OK);
     assert_int_equal(dev.ctrl[0], V4L2_EXPOSURE_APERTURE_PRIORITY);
     assert_true(dev.ctrl[1] == 1 && dev.ctrl[2] == 1 && dev.ctrl[3] == 1);
     assert_true(!dev.streaming && dev.closed == 1 && dev.unmapped == NB);
@@ -244,68 +243,61 @@ static void test_failures(void **state)
 {
     (void)state;
     ptcal_v4l2 c;
-    ptcal_camera_ops ops;
+    const ptcal_camera_ops *ops = &ptcal_v4l2_camera_ops;
     int w, h;
     ptcal_image f;
     /* no such device */
     reset();
-    ptcal_v4l2_ops(&c, "/dev/video9", 320, 240, &ops);
-    assert_int_equal(ops.open(ops.ctx), PTCAL_ERR_NO_DEVICE);
+    assert_int_equal(ptcal_v4l2_open(&(ptcal_v4l2_config){"/dev/video9", 320, 240}, &c), PTCAL_ERR_NO_DEVICE);
     /* not a streaming device; a format it will not give */
     reset();
     dev.no_streaming = 1;
-    ptcal_v4l2_ops(&c, "/dev/video-sim", 320, 240, &ops);
-    assert_int_equal(ops.open(ops.ctx), PTCAL_ERR_DEVICE);
+    assert_int_equal(ptcal_v4l2_open(&(ptcal_v4l2_config){"/dev/video-sim", 320, 240}, &c), PTCAL_ERR_DEVICE);
     reset();
     dev.refuse_fmt = 1;
-    ptcal_v4l2_ops(&c, "/dev/video-sim", 320, 240, &ops);
-    assert_int_equal(ops.open(ops.ctx), PTCAL_ERR_DEVICE);
+    assert_int_equal(ptcal_v4l2_open(&(ptcal_v4l2_config){"/dev/video-sim", 320, 240}, &c), PTCAL_ERR_DEVICE);
     /* unplugged mid-stream */
     reset();
-    ptcal_v4l2_ops(&c, "/dev/video-sim", 320, 240, &ops);
-    assert_int_equal(ops.open(ops.ctx), PTCAL_OK);
-    assert_int_equal(ops.start(ops.ctx, &w, &h), PTCAL_OK);
+    assert_int_equal(ptcal_v4l2_open(&(ptcal_v4l2_config){"/dev/video-sim", 320, 240}, &c), PTCAL_OK);
+    assert_int_equal(ops->start(&c, &w, &h), PTCAL_OK);
     frame_ready(1);
-    assert_int_equal(ops.grab(ops.ctx, &f, 200), PTCAL_OK);
+    assert_int_equal(ops->grab(&c, &f, 200), PTCAL_OK);
     dev.enodev_at = dev.dq + 1;
     frame_ready(2);
-    assert_int_equal(ops.grab(ops.ctx, &f, 200), PTCAL_ERR_NO_DEVICE);
-    assert_int_equal(ops.stop(ops.ctx), PTCAL_OK);
-    assert_int_equal(ops.close(ops.ctx), PTCAL_OK);
+    assert_int_equal(ops->grab(&c, &f, 200), PTCAL_ERR_NO_DEVICE);
+    assert_int_equal(ops->stop(&c), PTCAL_OK);
+    assert_int_equal(ptcal_v4l2_close(&c), PTCAL_OK);
     /* three EIO in a row: streaming is restarted and the frame arrives */
     reset();
-    ptcal_v4l2_ops(&c, "/dev/video-sim", 320, 240, &ops);
-    assert_int_equal(ops.open(ops.ctx), PTCAL_OK);
-    assert_int_equal(ops.start(ops.ctx, &w, &h), PTCAL_OK);
+    assert_int_equal(ptcal_v4l2_open(&(ptcal_v4l2_config){"/dev/video-sim", 320, 240}, &c), PTCAL_OK);
+    assert_int_equal(ops->start(&c, &w, &h), PTCAL_OK);
     dev.eio = 3;
     frame_ready(5);
-    assert_int_equal(ops.grab(ops.ctx, &f, 200), PTCAL_OK);
+    assert_int_equal(ops->grab(&c, &f, 200), PTCAL_OK);
     assert_int_equal(f.data[0], 5);
     assert_int_equal(c.restarts, 1);
     assert_true(dev.streaming);
-    assert_int_equal(ops.stop(ops.ctx), PTCAL_OK);
-    assert_int_equal(ops.close(ops.ctx), PTCAL_OK);
+    assert_int_equal(ops->stop(&c), PTCAL_OK);
+    assert_int_equal(ptcal_v4l2_close(&c), PTCAL_OK);
     /* EIO that persists through the restart */
     reset();
-    ptcal_v4l2_ops(&c, "/dev/video-sim", 320, 240, &ops);
-    assert_int_equal(ops.open(ops.ctx), PTCAL_OK);
-    assert_int_equal(ops.start(ops.ctx, &w, &h), PTCAL_OK);
+    assert_int_equal(ptcal_v4l2_open(&(ptcal_v4l2_config){"/dev/video-sim", 320, 240}, &c), PTCAL_OK);
+    assert_int_equal(ops->start(&c, &w, &h), PTCAL_OK);
     dev.eio = 10;
     frame_ready(1);
-    assert_int_equal(ops.grab(ops.ctx, &f, 200), PTCAL_ERR_DEVICE);
-    assert_int_equal(ops.stop(ops.ctx), PTCAL_OK);
-    assert_int_equal(ops.close(ops.ctx), PTCAL_OK);
+    assert_int_equal(ops->grab(&c, &f, 200), PTCAL_ERR_DEVICE);
+    assert_int_equal(ops->stop(&c), PTCAL_OK);
+    assert_int_equal(ptcal_v4l2_close(&c), PTCAL_OK);
     /* without GREY the driver asks for YUV420 and uses the Y plane */
     reset();
     dev.has_grey = 0;
-    ptcal_v4l2_ops(&c, "/dev/video-sim", 320, 240, &ops);
-    assert_int_equal(ops.open(ops.ctx), PTCAL_OK);
-    assert_int_equal(ops.start(ops.ctx, &w, &h), PTCAL_OK);
+    assert_int_equal(ptcal_v4l2_open(&(ptcal_v4l2_config){"/dev/video-sim", 320, 240}, &c), PTCAL_OK);
+    assert_int_equal(ops->start(&c, &w, &h), PTCAL_OK);
     frame_ready(9);
-    assert_int_equal(ops.grab(ops.ctx, &f, 200), PTCAL_OK);
+    assert_int_equal(ops->grab(&c, &f, 200), PTCAL_OK);
     assert_int_equal(f.data[0], 9);
-    assert_int_equal(ops.stop(ops.ctx), PTCAL_OK);
-    assert_int_equal(ops.close(ops.ctx), PTCAL_OK);
+    assert_int_equal(ops->stop(&c), PTCAL_OK);
+    assert_int_equal(ptcal_v4l2_close(&c), PTCAL_OK);
 }
 
 int main(void)

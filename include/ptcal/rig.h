@@ -7,9 +7,20 @@
  * the aligner seeded by the commanded rotation, calibrate, validate.
  *
  * The core knows the hardware only through these small ops tables; drivers
- * (V4L2, serial servo controllers, GPIO steppers) and simulators implement
- * them.  Every op returns 0 or a negative ptcal status (PTCAL_ERR_DEVICE,
- * PTCAL_ERR_TIMEOUT, PTCAL_ERR_NO_DEVICE, ...), which the routine returns.
+ * (V4L2, serial servo controllers, GPIO steppers) and ports (a simulated
+ * rig, a recorded sequence) implement them.  Every op returns PTCAL_OK or a
+ * negative status (PTCAL_ERR_DEVICE, PTCAL_ERR_TIMEOUT,
+ * PTCAL_ERR_NO_DEVICE, ...), which the routine returns.
+ *
+ * The capture sequence has one owner, the session below, which
+ * ptcal_rig_calibrate and any recorder (ptcal record) share:
+ *   ptcal_rig_begin    open, lock the exposure, start streaming (in that
+ *                      order: exposure is locked before streaming starts);
+ *   ptcal_rig_home     home both axes and settle at (0, 0);
+ *   ptcal_rig_capture  move to a pose, wait, check the read-back position,
+ *                      settle, flush one frame, average frames_per_pose;
+ *   ptcal_rig_end      stop streaming and close.
+ * Each step checks the plan's deadline.
  */
 #ifndef PTCAL_RIG_H
 #define PTCAL_RIG_H
@@ -22,42 +33,67 @@
 extern "C" {
 #endif
 
+/*
+ * Ports.  Each device is a const ops table (it can sit in flash, shared by
+ * every instance) and the instance's own context, passed to every op.  An op
+ * returns PTCAL_OK or a negative status, which the routine passes on.
+ */
 typedef struct ptcal_camera_ops {
-    void *ctx;
-    /* Open the device (may be NULL when start opens it). */
-    int (*open)(void *ctx);
+    /* Open the device (may be NULL: the driver's own open did it). */
+    ptcal_status (*open)(void *ctx);
+    /* Fix exposure, gain and white balance for the run (may be NULL).
+     * Always called before start: V4L2 and most UVC cameras take these
+     * controls only while not streaming. */
+    ptcal_status (*lock_exposure)(void *ctx);
     /* Start streaming; report the frame size. */
-    int (*start)(void *ctx, int *width, int *height);
-    /* Fix exposure, gain and white balance for the run (may be NULL). */
-    int (*lock_exposure)(void *ctx);
+    ptcal_status (*start)(void *ctx, int *width, int *height);
     /* The next grey frame; *frame stays valid until the next grab or stop. */
-    int (*grab)(void *ctx, ptcal_image *frame, int timeout_ms);
+    ptcal_status (*grab)(void *ctx, ptcal_image *frame, int timeout_ms);
     /* Stop streaming and restore the exposure settings. */
-    int (*stop)(void *ctx);
-    /* Close the device (may be NULL when stop closes it). */
-    int (*close)(void *ctx);
+    ptcal_status (*stop)(void *ctx);
+    /* Close the device (may be NULL: the driver's own close does it). */
+    ptcal_status (*close)(void *ctx);
 } ptcal_camera_ops;
 
 typedef struct ptcal_axis_ops {
-    void *ctx;
-    int (*home)(void *ctx);
+    ptcal_status (*home)(void *ctx);
     /* Command an angle in degrees (the axis's own mapping to pulses or
      * steps refuses angles outside its limits with PTCAL_ERR_ARG). */
-    int (*move)(void *ctx, ptcal_real degrees);
+    ptcal_status (*move)(void *ctx, ptcal_real degrees);
     /* Until the axis has settled, or timeout. */
-    int (*wait)(void *ctx, int timeout_ms);
+    ptcal_status (*wait)(void *ctx, int timeout_ms);
     /* Read back the axis's position in degrees (may be NULL: no feedback).
      * After each settled move the routine checks it against the command. */
-    int (*position)(void *ctx, ptcal_real *degrees);
+    ptcal_status (*position)(void *ctx, ptcal_real *degrees);
 } ptcal_axis_ops;
 
-/* Time for the deadline and the settle delay (may be NULL: no deadline, no
- * delay). */
+/* Time for the deadline and the settle delay. */
 typedef struct ptcal_clock_ops {
-    void *ctx;
     long (*now_ms)(void *ctx);
     void (*sleep_ms)(void *ctx, int ms);
 } ptcal_clock_ops;
+
+typedef struct ptcal_rig_camera {
+    const ptcal_camera_ops *ops;
+    void *ctx;
+} ptcal_rig_camera;
+
+typedef struct ptcal_rig_axis {
+    const ptcal_axis_ops *ops;
+    void *ctx;
+} ptcal_rig_axis;
+
+typedef struct ptcal_rig_clock {
+    const ptcal_clock_ops *ops; /* NULL: no deadline, no settle delay */
+    void *ctx;
+} ptcal_rig_clock;
+
+/* The rig: a camera, a pan and a tilt axis, and a clock. */
+typedef struct ptcal_rig {
+    ptcal_rig_camera camera;
+    ptcal_rig_axis pan, tilt;
+    ptcal_rig_clock clock;
+} ptcal_rig;
 
 /* Progress: step k of n, and what is being done. */
 typedef void (*ptcal_progress_fn)(void *user, int step, int total, const char *what);
@@ -79,13 +115,17 @@ typedef struct ptcal_rig_plan {
     ptcal_real max_corner_sigma;   /* alignment uncertainty, px (0.25) */
     ptcal_real min_servo_gain, max_servo_gain; /* measured / commanded (0.7, 1.3) */
     ptcal_real max_aspect_error;   /* |fx / fy - 1| (0.1) */
-    ptcal_real max_position_error; /* read-back vs command, degrees (0.5) */
+    /* Not a gate but a hard check: an axis whose read-back position is
+     * farther than this from its command (degrees) stops the routine with
+     * PTCAL_ERR_DEVICE (0.5). */
+    ptcal_real max_position_error;
 } ptcal_rig_plan;
 
 /* Gate checks that failed (bits of ptcal_rig_result.gate). */
 #define PTCAL_GATE_ROTATION 1u /* a homography is not a rotation under K */
 #define PTCAL_GATE_ALIGN    2u /* an alignment is too uncertain */
-#define PTCAL_GATE_SERVO    4u /* a servo moved far from its commanded angle */
+#define PTCAL_GATE_SERVO    4u /* a servo gain (measured / commanded angle) is outside
+                                  [min_servo_gain, max_servo_gain] */
 #define PTCAL_GATE_ASPECT   8u /* fx / fy implausible */
 
 typedef struct ptcal_rig_result {
@@ -104,19 +144,64 @@ typedef struct ptcal_rig_result {
 void ptcal_rig_plan_default(ptcal_rig_plan *plan);
 
 /* Workspace bytes for width x height frames (reference, current frame,
- * averaging sums, the aligner's workspace). */
+ * averaging sums, the aligner's workspace); 0 for an invalid size. */
 size_t ptcal_rig_workspace_size(int width, int height);
 
 /*
- * Run the routine.  plan, clock, progress may be NULL.  On PTCAL_OK *res is
- * filled, including res->pass; the axes are left at home.  On error *res is
- * untouched, the camera is stopped, and the return says why: an op's own
- * status, PTCAL_ERR_TIMEOUT (deadline), PTCAL_ERR_WORKSPACE, PTCAL_ERR_ARG,
- * or the aligner's or calibration's status for the step that failed.
+ * Run the routine on rig (its clock.ops may be NULL).  plan, progress may
+ * be NULL.  On PTCAL_OK *res is filled, including res->pass; the axes are
+ * left at home.  On error *res is untouched, the camera is stopped, and the
+ * return says why: an op's own status, PTCAL_ERR_TIMEOUT (deadline),
+ * PTCAL_ERR_WORKSPACE, PTCAL_ERR_ARG, PTCAL_ERR_DEVICE (a frame of the wrong
+ * size, an axis that does not reach its command), or the aligner's or
+ * calibration's status for the step that failed.
  */
-ptcal_status ptcal_rig_calibrate(const ptcal_camera_ops *cam, const ptcal_axis_ops *pan, const ptcal_axis_ops *tilt,
-                        const ptcal_clock_ops *clock, const ptcal_rig_plan *plan, ptcal_progress_fn progress,
-                        void *user, void *work, size_t work_size, ptcal_rig_result *res);
+ptcal_status ptcal_rig_calibrate(const ptcal_rig *rig, const ptcal_rig_plan *plan, ptcal_progress_fn progress,
+                                 void *user, void *work, size_t work_size, ptcal_rig_result *res);
+
+/* ---- the capture session (the routine's own steps, for recorders) ---- */
+
+typedef struct ptcal_rig_session {
+    const ptcal_rig *rig;
+    ptcal_rig_plan plan;
+    long t0;           /* clock at begin */
+    int width, height; /* the camera's frame size, from start */
+    int open;          /* 1 between a successful begin and end */
+} ptcal_rig_session;
+
+/* Open (when the camera has an open op), lock the exposure, start.  plan
+ * may be NULL (defaults).  PTCAL_ERR_ARG for a rig without the mandatory
+ * ops or a bad plan; PTCAL_ERR_DEVICE when the camera reports a size below
+ * 16 x 16; an op's status.  On error the camera is closed again. */
+ptcal_status ptcal_rig_begin(ptcal_rig_session *s, const ptcal_rig *rig, const ptcal_rig_plan *plan);
+
+/* Home both axes, then move to (0, 0), wait, check and settle. */
+ptcal_status ptcal_rig_home(ptcal_rig_session *s);
+
+/* Scratch bytes ptcal_rig_capture needs (the averaging sums); 0 for an
+ * invalid size. */
+size_t ptcal_rig_capture_size(int width, int height);
+
+/* Move to (pan_deg, tilt_deg), wait for both axes, check their read-back
+ * positions, settle, grab one frame to flush what was buffered during the
+ * move, and average the next frames_per_pose frames into out (width x
+ * height bytes, stride width).  scratch: ptcal_rig_capture_size() bytes,
+ * 2-byte aligned.  PTCAL_ERR_DEVICE for a frame whose size differs from
+ * the session's, PTCAL_ERR_TIMEOUT past the deadline, PTCAL_ERR_WORKSPACE,
+ * an op's status. */
+ptcal_status ptcal_rig_capture(ptcal_rig_session *s, ptcal_real pan_deg, ptcal_real tilt_deg, void *scratch,
+                               size_t scratch_size, unsigned char *out);
+
+/* Stop streaming and close; the first error of the two.  Safe to call
+ * after a failed begin (does nothing). */
+ptcal_status ptcal_rig_end(ptcal_rig_session *s);
+
+/* H = K0 R^T K0^-1 (x_new ~ H x_ref) for a camera with focal f and the
+ * principal point at the image centre, rotated by R = Ry(pan) Rx(tilt)
+ * (degrees): what a commanded rotation should look like, the aligner's
+ * seed. */
+void ptcal_rig_commanded_h(ptcal_real f, int width, int height, ptcal_real pan_deg, ptcal_real tilt_deg,
+                           ptcal_real h[9]);
 
 #ifdef __cplusplus
 }

@@ -1,55 +1,8 @@
 /*
  * ptcal_calibrate: validation, normalisation, method dispatch, and the
- * per-homography diagnostics.
+ * per-homography diagnostics.  Options and names are in options.c.
  */
 #include "calib/calib_int.h"
-
-static const char *const method_names[] = {"auto", "hartley", "formula", "alg1", "alg2"};
-
-const char *ptcal_method_name(ptcal_method m)
-{
-    if ((unsigned)m >= sizeof method_names / sizeof method_names[0])
-        return "unknown";
-    return method_names[m];
-}
-
-static int str_eq(const char *a, const char *b)
-{
-    while (*a && *a == *b) {
-        a++;
-        b++;
-    }
-    return *a == *b;
-}
-
-int ptcal_method_from_name(const char *name)
-{
-    if (!name)
-        return -1;
-    for (int i = 0; i < (int)(sizeof method_names / sizeof method_names[0]); i++)
-        if (str_eq(name, method_names[i]))
-            return i;
-    return -1;
-}
-
-static int options_valid(const ptcal_options *o)
-{
-    if ((unsigned)o->method > (unsigned)PTCAL_METHOD_ALG2)
-        return 0;
-    if (o->constraints & ~(PTCAL_ZERO_SKEW | PTCAL_SQUARE_PIXEL | PTCAL_KNOWN_PP))
-        return 0;
-    if (!ptcal_isfinite_r(o->width) || !ptcal_isfinite_r(o->height) || o->width < 0 || o->height < 0)
-        return 0;
-    if ((o->width > 0) != (o->height > 0))
-        return 0;
-    if ((o->constraints & PTCAL_KNOWN_PP) && (!ptcal_isfinite_r(o->cx) || !ptcal_isfinite_r(o->cy)))
-        return 0;
-    if (!(o->min_angle >= 0) || !(o->min_angle < R_(1.5)) || !(o->rotation_tol > 0) || !(o->min_axis_angle >= 0) ||
-        !(o->axis_tol > 0) || !ptcal_isfinite_r(o->rotation_tol) ||
-        !ptcal_isfinite_r(o->min_axis_angle) || !ptcal_isfinite_r(o->axis_tol))
-        return 0;
-    return 1;
-}
 
 /* Do the fixed axes spread less than min_axis_angle?  From their scatter
  * S = sum t3 t3^T (signs do not matter): with c2 the sum of S's principal
@@ -213,7 +166,7 @@ static ptcal_status calib_validate(const ptcal_real *h, int n, const ptcal_optio
         *o = *opt;
     else
         ptcal_options_default(o);
-    if (!options_valid(o))
+    if (!ptcal__options_valid(o))
         return PTCAL_ERR_ARG;
     if (o->constraints & PTCAL_SQUARE_PIXEL)
         o->constraints |= PTCAL_ZERO_SKEW;

@@ -101,6 +101,8 @@ static inline void ptcal__src_reset(ptcal_src *src)
             src->ik[i] = 0; /* 0: not prepared (the diagnostics then compute it) */
 }
 
+/* 1 when every option is in range (options.c). */
+int ptcal__options_valid(const ptcal_options *o);
 /* Centre 0 and a scale ~ f from the homographies themselves. */
 void ptcal__scale_guess(const ptcal_real *h, int n, ptcal_norm *nm);
 void ptcal__symbasis(unsigned constraints, ptcal_symbasis *sb);

@@ -5,7 +5,7 @@
 #include <stdlib.h>
 
 #include "ptcal/ptcal.h"
-#include "../../host/sim/texture.h"
+#include "../../ports/sim/texture.h"
 
 static int failures, checks;
 

@@ -22,7 +22,7 @@ static long now_ms(void)
 }
 
 /* read at least want bytes into c->buf (grows), within the deadline */
-static int fill(harness_cam *c, size_t *len, size_t want, long end)
+static ptcal_status fill(harness_cam *c, size_t *len, size_t want, long end)
 {
     while (*len < want) {
         if (want > c->cap) {
@@ -52,9 +52,9 @@ static int fill(harness_cam *c, size_t *len, size_t want, long end)
     return PTCAL_OK;
 }
 
-int harness_cam_grab(void *ctx, ptcal_image *frame, int timeout_ms);
+static ptcal_status harness_cam_grab(void *ctx, ptcal_image *frame, int timeout_ms);
 
-static int hc_start(void *ctx, int *w, int *h)
+static ptcal_status hc_start(void *ctx, int *w, int *h)
 {
     harness_cam *c = ctx;
     c->fd = socket(AF_UNIX, SOCK_STREAM, 0);
@@ -71,7 +71,7 @@ static int hc_start(void *ctx, int *w, int *h)
     }
     /* one frame tells the size */
     ptcal_image f;
-    int st = harness_cam_grab(c, &f, 2000);
+    ptcal_status st = harness_cam_grab(c, &f, 2000);
     if (st != PTCAL_OK)
         return st;
     *w = c->width;
@@ -79,7 +79,7 @@ static int hc_start(void *ctx, int *w, int *h)
     return PTCAL_OK;
 }
 
-int harness_cam_grab(void *ctx, ptcal_image *frame, int timeout_ms)
+static ptcal_status harness_cam_grab(void *ctx, ptcal_image *frame, int timeout_ms)
 {
     harness_cam *c = ctx;
     if (c->fd < 0)
@@ -89,7 +89,7 @@ int harness_cam_grab(void *ctx, ptcal_image *frame, int timeout_ms)
     const long end = now_ms() + timeout_ms;
     size_t len = 0;
     /* header: "P5\nW H\n255\n" */
-    int st = fill(c, &len, 16, end);
+    ptcal_status st = fill(c, &len, 16, end);
     if (st != PTCAL_OK)
         return st;
     int w, h, mv, hl = 0;
@@ -119,7 +119,7 @@ int harness_cam_grab(void *ctx, ptcal_image *frame, int timeout_ms)
     return PTCAL_OK;
 }
 
-static int hc_stop(void *ctx)
+static ptcal_status hc_stop(void *ctx)
 {
     harness_cam *c = ctx;
     if (c->fd >= 0)
@@ -132,15 +132,17 @@ static int hc_stop(void *ctx)
     return PTCAL_OK;
 }
 
-void harness_cam_ops(harness_cam *c, const char *socket_path, ptcal_camera_ops *ops)
+ptcal_status harness_cam_open(const char *socket_path, harness_cam *c)
 {
+    if (!socket_path || !c)
+        return PTCAL_ERR_ARG;
     memset(c, 0, sizeof *c);
     c->fd = -1;
-    snprintf(c->path, sizeof c->path, "%s", socket_path);
-    memset(ops, 0, sizeof *ops);
-    ops->ctx = c;
-    ops->start = hc_start;
-    ops->lock_exposure = NULL;
-    ops->grab = harness_cam_grab;
-    ops->stop = hc_stop;
+    /* a path the socket address cannot hold would connect elsewhere */
+    if (strlen(socket_path) >= sizeof c->path)
+        return PTCAL_ERR_ARG;
+    memcpy(c->path, socket_path, strlen(socket_path) + 1);
+    return PTCAL_OK;
 }
+
+const ptcal_camera_ops harness_cam_ops = {.start = hc_start, .grab = harness_cam_grab, .stop = hc_stop};

@@ -50,7 +50,7 @@ static inline void sim_mul(const double a[9], const double b[9], double o[9])
     memcpy(o, t, sizeof t);
 }
 
-static int sim_start(void *ctx, int *w, int *h)
+static ptcal_status sim_start(void *ctx, int *w, int *h)
 {
     simrig *s = ctx;
     s->started = 1;
@@ -60,13 +60,13 @@ static int sim_start(void *ctx, int *w, int *h)
     return s->frame ? PTCAL_OK : PTCAL_ERR_DEVICE;
 }
 
-static int sim_lock(void *ctx)
+static ptcal_status sim_lock(void *ctx)
 {
     ((simrig *)ctx)->locked = 1;
     return PTCAL_OK;
 }
 
-static int sim_grab(void *ctx, ptcal_image *f, int timeout_ms)
+static ptcal_status sim_grab(void *ctx, ptcal_image *f, int timeout_ms)
 {
     (void)timeout_ms;
     simrig *s = ctx;
@@ -94,7 +94,7 @@ static int sim_grab(void *ctx, ptcal_image *f, int timeout_ms)
     return PTCAL_OK;
 }
 
-static int sim_stop(void *ctx)
+static ptcal_status sim_stop(void *ctx)
 {
     simrig *s = ctx;
     s->stopped++;
@@ -103,44 +103,44 @@ static int sim_stop(void *ctx)
     return PTCAL_OK;
 }
 
-static int sim_pan_move(void *ctx, ptcal_real deg)
+static ptcal_status sim_pan_move(void *ctx, ptcal_real deg)
 {
     ((simrig *)ctx)->pan_cmd = deg;
     return PTCAL_OK;
 }
 
-static int sim_tilt_move(void *ctx, ptcal_real deg)
+static ptcal_status sim_tilt_move(void *ctx, ptcal_real deg)
 {
     ((simrig *)ctx)->tilt_cmd = deg;
     return PTCAL_OK;
 }
 
-static int sim_wait(void *ctx, int timeout_ms)
+static ptcal_status sim_wait(void *ctx, int timeout_ms)
 {
     (void)timeout_ms;
     return ((simrig *)ctx)->wait_fail ? PTCAL_ERR_TIMEOUT : PTCAL_OK;
 }
 
-static int sim_pan_position(void *ctx, ptcal_real *deg)
+static ptcal_status sim_pan_position(void *ctx, ptcal_real *deg)
 {
     simrig *s = ctx;
     *deg = (ptcal_real)(s->pan_cmd + s->stuck_deg);
     return PTCAL_OK;
 }
 
-static int sim_tilt_position(void *ctx, ptcal_real *deg)
+static ptcal_status sim_tilt_position(void *ctx, ptcal_real *deg)
 {
     *deg = (ptcal_real)((simrig *)ctx)->tilt_cmd;
     return PTCAL_OK;
 }
 
-static int sim_pan_home(void *ctx)
+static ptcal_status sim_pan_home(void *ctx)
 {
     ((simrig *)ctx)->pan_cmd = 0;
     return PTCAL_OK;
 }
 
-static int sim_tilt_home(void *ctx)
+static ptcal_status sim_tilt_home(void *ctx)
 {
     ((simrig *)ctx)->tilt_cmd = 0;
     return PTCAL_OK;
@@ -170,30 +170,21 @@ static inline void simrig_default(simrig *s)
     s->seed = 17;
 }
 
-static inline void simrig_ops(simrig *s, ptcal_camera_ops *cam, ptcal_axis_ops *pan, ptcal_axis_ops *tilt,
-                              ptcal_clock_ops *clock)
+static const ptcal_camera_ops simrig_camera_ops = {
+    .lock_exposure = sim_lock, .start = sim_start, .grab = sim_grab, .stop = sim_stop};
+static const ptcal_axis_ops simrig_pan_ops = {
+    .home = sim_pan_home, .move = sim_pan_move, .wait = sim_wait, .position = sim_pan_position};
+static const ptcal_axis_ops simrig_tilt_ops = {
+    .home = sim_tilt_home, .move = sim_tilt_move, .wait = sim_wait, .position = sim_tilt_position};
+static const ptcal_clock_ops simrig_clock_ops = {.now_ms = sim_now, .sleep_ms = sim_sleep};
+
+/* The whole simulated rig, its virtual clock included. */
+static inline void simrig_rig(simrig *s, ptcal_rig *rig)
 {
-    memset(cam, 0, sizeof *cam);
-    memset(pan, 0, sizeof *pan);
-    memset(tilt, 0, sizeof *tilt);
-    cam->ctx = s;
-    cam->start = sim_start;
-    cam->lock_exposure = sim_lock;
-    cam->grab = sim_grab;
-    cam->stop = sim_stop;
-    pan->ctx = s;
-    pan->home = sim_pan_home;
-    pan->move = sim_pan_move;
-    pan->wait = sim_wait;
-    pan->position = sim_pan_position;
-    tilt->ctx = s;
-    tilt->home = sim_tilt_home;
-    tilt->move = sim_tilt_move;
-    tilt->wait = sim_wait;
-    tilt->position = sim_tilt_position;
-    clock->ctx = s;
-    clock->now_ms = sim_now;
-    clock->sleep_ms = sim_sleep;
+    rig->camera = (ptcal_rig_camera){&simrig_camera_ops, s};
+    rig->pan = (ptcal_rig_axis){&simrig_pan_ops, s};
+    rig->tilt = (ptcal_rig_axis){&simrig_tilt_ops, s};
+    rig->clock = (ptcal_rig_clock){&simrig_clock_ops, s};
 }
 
 #endif

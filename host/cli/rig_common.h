@@ -1,0 +1,53 @@
+/* Shared by ptcal rig and ptcal record: their options (command line and
+ * --config files) and the backends behind the rig's ports.  Host code. */
+#ifndef PTCAL_HOST_RIG_COMMON_H
+#define PTCAL_HOST_RIG_COMMON_H
+
+#include <stdio.h>
+
+#include "harness_cam.h"
+#include "maestro.h"
+#include "pca9685.h"
+#include "ptcal/ptcal.h"
+#include "replay.h"
+#include "simrig.h"
+#include "stepper.h"
+#include "v4l2cam.h"
+
+typedef struct rig_cfg {
+    const char *camera, *pan, *tilt, *out, *ros;
+    ptcal_rig_plan plan;
+    int quiet;
+    simrig sim;
+} rig_cfg;
+
+typedef struct backends {
+    ptcal_rig rig;
+    int width_hint, height_hint; /* 0: unknown until the camera starts */
+    harness_cam hcam;
+    ptcal_v4l2 vcam;
+    int vcam_open;
+    char vpath[256];
+    replay rp;
+    ptcal_maestro ports[2];
+    char port_path[2][256];
+    int nports;
+    ptcal_maestro_axis max[2];
+    ptcal_i2c i2c[2];
+    ptcal_pca9685 pca[2];
+    ptcal_pca9685_axis pax[2];
+    ptcal_stepper stp[2];
+    int nstp;
+    char gpio_names[2][4][64];
+} backends;
+
+/* rig_opts.c: parse the options and open the backends: 0; -1 after
+ * --help; 1 or 2 after printing a device or usage error. */
+int rig_setup(int argc, char **argv, rig_cfg *c, backends *b, int record);
+/* rig_backends.c */
+int open_backends(backends *b, rig_cfg *c);
+void close_backends(backends *b);
+/* progress on stderr unless *(int *)user (quiet) */
+void rig_progress(void *user, int step, int total, const char *what);
+
+#endif

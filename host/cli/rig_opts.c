@@ -1,0 +1,186 @@
+/* Options of ptcal rig and ptcal record: the command line, and --config
+ * FILE with one "key value" per line (the long option names without the
+ * dashes, '#' comments). */
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "numlist.h"
+#include "rig_common.h"
+
+static void rig_usage(FILE *f, int record)
+{
+    fprintf(f,
+            "usage: ptcal %s --camera SPEC --pan SPEC --tilt SPEC --out %s [options]\n"
+            "  --camera sim | harness:SOCKET | v4l2:DEVICE[:WxH] | replay:DIR\n"
+            "  --pan/--tilt sim | maestro:PORT:CH[:US_PER_DEG] | pca9685:I2CDEV:ADDR:CH[:US_PER_DEG]\n"
+            "               | gpiod:STEP,DIR[,EN[,HOME]][:STEPS_PER_DEG] | replay\n"
+            "  --out %s\n"
+            "%s"
+            "  --pan-deg D, --tilt-deg D   commanded rotations (default 8, 6)\n"
+            "  --frames N              frames averaged per pose (default 2)\n"
+            "  --settle MS             settle time after a move (default 300)\n"
+            "  --deadline MS           the whole routine (default 60000)\n"
+            "  --hfov DEG              nominal horizontal field of view for the seed (default 60)\n"
+            "  --one-direction         only +pan and +tilt\n"
+            "  --config FILE           options from a file, one 'key value' per line\n"
+            "  --quiet                 no progress on stderr\n"
+            "  simulation truth: --sim-size WxH --sim-K fx,fy,skew,cx,cy --sim-gains pan,tilt\n"
+            "                    --sim-fail grab:N | wait   (inject a fault)\n",
+            record ? "record" : "rig", record ? "DIR" : "CALIB.yaml",
+            record ? "DIR                 the recorded sequence (manifest.txt and PGM frames)"
+                   : "FILE                OpenCV FileStorage YAML (camera_matrix, distortion_coefficients, ...)",
+            record ? "" : "  --ros FILE              also a ROS camera_info YAML\n");
+}
+
+static int parse_args(int argc, char **argv, rig_cfg *c, int record, int depth);
+
+/* "FILE:LINE: " while parsing a config file, for the error messages */
+static char where[320];
+
+/* --config FILE: "key value" lines become "--key value" */
+static int parse_config(const char *path, rig_cfg *c, int record, int depth)
+{
+    FILE *f = fopen(path, "r");
+    if (!f) {
+        fprintf(stderr, "ptcal: --config %s: %s\n", path, strerror(errno));
+        return 2;
+    }
+    static char store[64][2][256];
+    static int used = 0;
+    char line[600];
+    int lineno = 0, rc = 0;
+    while (!rc && fgets(line, sizeof line, f)) {
+        lineno++;
+        char *h = strchr(line, '#');
+        if (h)
+            *h = 0;
+        char key[200], val[256];
+        int n = sscanf(line, "%199s %255s", key, val);
+        if (n < 1)
+            continue;
+        if (used == 64) {
+            fprintf(stderr, "ptcal: %s:%d: too many settings\n", path, lineno);
+            rc = 2;
+            break;
+        }
+        snprintf(store[used][0], sizeof store[used][0], "--%s", key);
+        snprintf(store[used][1], sizeof store[used][1], "%s", n == 2 ? val : "");
+        char *args[2] = {store[used][0], store[used][1]};
+        used++;
+        snprintf(where, sizeof where, "%s:%d: ", path, lineno);
+        rc = parse_args(n == 2 ? 2 : 1, args, c, record, depth + 1);
+        where[0] = 0;
+    }
+    fclose(f);
+    return rc;
+}
+
+/* 0, or 2 after printing a usage error; -1 for --help (printed) */
+static int parse_args(int argc, char **argv, rig_cfg *c, int record, int depth)
+{
+    for (int i = 0; i < argc; i++) {
+        const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
+        double d[5] = {0, 0, 0, 0, 0};
+        int ok = 1, takes = 1;
+        if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
+            rig_usage(stdout, record);
+            return -1;
+        } else if (!strcmp(a, "--camera")) {
+            c->camera = v;
+        } else if (!strcmp(a, "--pan")) {
+            c->pan = v;
+        } else if (!strcmp(a, "--tilt")) {
+            c->tilt = v;
+        } else if (!strcmp(a, "--out")) {
+            c->out = v;
+        } else if (!strcmp(a, "--ros") && !record) {
+            c->ros = v;
+        } else if (!strcmp(a, "--config")) {
+            if (!v || depth > 0) {
+                fprintf(stderr, "ptcal: --config: expected a file (and no nesting)\n");
+                return 2;
+            }
+            int rc = parse_config(v, c, record, depth);
+            if (rc)
+                return rc;
+        } else if (!strcmp(a, "--pan-deg")) {
+            ok = parse_doubles(v, d, 1);
+            c->plan.pan_deg = (ptcal_real)d[0];
+        } else if (!strcmp(a, "--tilt-deg")) {
+            ok = parse_doubles(v, d, 1);
+            c->plan.tilt_deg = (ptcal_real)d[0];
+        } else if (!strcmp(a, "--frames")) {
+            ok = parse_doubles(v, d, 1) && d[0] >= 1 && d[0] <= 16;
+            c->plan.frames_per_pose = (int)d[0];
+        } else if (!strcmp(a, "--settle")) {
+            ok = parse_doubles(v, d, 1) && d[0] >= 0 && d[0] <= 60000;
+            c->plan.settle_ms = (int)d[0];
+        } else if (!strcmp(a, "--deadline")) {
+            ok = parse_doubles(v, d, 1) && d[0] >= 0;
+            c->plan.deadline_ms = (long)d[0];
+        } else if (!strcmp(a, "--hfov")) {
+            ok = parse_doubles(v, d, 1);
+            c->plan.nominal_hfov_deg = (ptcal_real)d[0];
+        } else if (!strcmp(a, "--one-direction")) {
+            c->plan.both_directions = 0;
+            takes = 0;
+        } else if (!strcmp(a, "--quiet")) {
+            c->quiet = 1;
+            takes = 0;
+        } else if (!strcmp(a, "--sim-size")) {
+            ok = v && sscanf(v, "%dx%d", &c->sim.w, &c->sim.h) == 2 && c->sim.w >= 32 && c->sim.h >= 32 &&
+                 c->sim.w <= 4096 && c->sim.h <= 4096;
+        } else if (!strcmp(a, "--sim-K")) {
+            ok = parse_doubles(v, c->sim.k, 5) && c->sim.k[0] > 0 && c->sim.k[1] > 0;
+        } else if (!strcmp(a, "--sim-gains")) {
+            ok = parse_doubles(v, d, 2);
+            c->sim.pan_gain = d[0];
+            c->sim.tilt_gain = d[1];
+        } else if (!strcmp(a, "--sim-fail")) {
+            if (v && !strcmp(v, "wait")) {
+                c->sim.wait_fail = 1;
+            } else if (v && sscanf(v, "grab:%d", &c->sim.grab_fail_at) == 1 && c->sim.grab_fail_at > 0) {
+                c->sim.grab_fail_status = PTCAL_ERR_NO_DEVICE;
+            } else {
+                ok = 0;
+            }
+        } else {
+            fprintf(stderr, "ptcal: %s%s: unknown option '%s' (see ptcal %s --help)\n", where,
+                    record ? "record" : "rig", a, record ? "record" : "rig");
+            return 2;
+        }
+        if (takes && (!v || !*v))
+            ok = 0;
+        if (!ok) {
+            fprintf(stderr, "ptcal: %s%s: bad value for %s\n", where, record ? "record" : "rig", a);
+            return 2;
+        }
+        i += takes;
+    }
+    return 0;
+}
+
+void rig_progress(void *user, int step, int total, const char *what)
+{
+    if (!*(int *)user)
+        fprintf(stderr, "ptcal: [%d/%d] %s\n", step, total, what);
+}
+
+int rig_setup(int argc, char **argv, rig_cfg *c, backends *b, int record)
+{
+    memset(c, 0, sizeof *c);
+    ptcal_rig_plan_default(&c->plan);
+    simrig_default(&c->sim);
+    int rc = parse_args(argc, argv, c, record, 0);
+    if (rc)
+        return rc < 0 ? -1 : rc;
+    if (!c->camera || !c->pan || !c->tilt || !c->out) {
+        fprintf(stderr, "ptcal: %s: --camera, --pan, --tilt and --out are required (see ptcal %s --help)\n",
+                record ? "record" : "rig", record ? "record" : "rig");
+        return 2;
+    }
+    return open_backends(b, c);
+}

@@ -1,0 +1,113 @@
+/* A recorded sequence as a rig: frames served by the commanded pose. */
+#include "replay.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+void replay_close(replay *r)
+{
+    for (int i = 0; i < r->n; i++)
+        pgm_free(&r->img[i]);
+    r->n = 0;
+}
+
+ptcal_status replay_open(const char *dir, replay *r)
+{
+    char mp[4096], line[1024];
+    memset(r, 0, sizeof *r);
+    if (snprintf(mp, sizeof mp, "%s/manifest.txt", dir) >= (int)sizeof mp)
+        return PTCAL_ERR_ARG;
+    FILE *f = fopen(mp, "r");
+    if (!f)
+        return PTCAL_ERR_NO_DEVICE;
+    ptcal_status st = PTCAL_OK;
+    while (st == PTCAL_OK && fgets(line, sizeof line, f)) {
+        char name[256];
+        double p, t;
+        if (sscanf(line, "frame %255s pan %lf tilt %lf", name, &p, &t) != 3)
+            continue;
+        if (r->n == REPLAY_MAX || strchr(name, '/') || !isfinite(p) || !isfinite(t)) {
+            st = PTCAL_ERR_DEVICE;
+            break;
+        }
+        char path[4400], err[200];
+        snprintf(path, sizeof path, "%s/%s", dir, name);
+        if (pgm_read(path, &r->img[r->n], err, sizeof err) != 0) {
+            st = PTCAL_ERR_DEVICE;
+            break;
+        }
+        r->pan[r->n] = p;
+        r->tilt[r->n] = t;
+        r->n++;
+    }
+    fclose(f);
+    if (st == PTCAL_OK && r->n == 0)
+        st = PTCAL_ERR_DEVICE;
+    if (st != PTCAL_OK)
+        replay_close(r);
+    return st;
+}
+
+static ptcal_status rp_start(void *ctx, int *w, int *h)
+{
+    replay *r = ctx;
+    *w = r->img[0].width;
+    *h = r->img[0].height;
+    return PTCAL_OK;
+}
+
+static ptcal_status rp_grab(void *ctx, ptcal_image *f, int timeout_ms)
+{
+    (void)timeout_ms;
+    replay *r = ctx;
+    for (int i = 0; i < r->n; i++)
+        if (fabs(r->pan[i] - r->pan_cmd) < 1e-6 && fabs(r->tilt[i] - r->tilt_cmd) < 1e-6) {
+            f->width = r->img[i].width;
+            f->height = r->img[i].height;
+            f->stride = r->img[i].width;
+            f->data = r->img[i].gray8;
+            return PTCAL_OK;
+        }
+    return PTCAL_ERR_DEVICE; /* no frame recorded at this pose */
+}
+
+static ptcal_status rp_stop(void *ctx)
+{
+    (void)ctx;
+    return PTCAL_OK;
+}
+
+static ptcal_status rp_pan(void *ctx, ptcal_real d)
+{
+    ((replay *)ctx)->pan_cmd = (double)d;
+    return PTCAL_OK;
+}
+
+static ptcal_status rp_tilt(void *ctx, ptcal_real d)
+{
+    ((replay *)ctx)->tilt_cmd = (double)d;
+    return PTCAL_OK;
+}
+
+static ptcal_status rp_home_pan(void *ctx) { return rp_pan(ctx, 0); }
+static ptcal_status rp_home_tilt(void *ctx) { return rp_tilt(ctx, 0); }
+
+static ptcal_status rp_wait(void *ctx, int ms)
+{
+    (void)ctx;
+    (void)ms;
+    return PTCAL_OK;
+}
+
+static const ptcal_camera_ops replay_camera_ops = {.start = rp_start, .grab = rp_grab, .stop = rp_stop};
+static const ptcal_axis_ops replay_pan_ops = {.home = rp_home_pan, .move = rp_pan, .wait = rp_wait};
+static const ptcal_axis_ops replay_tilt_ops = {.home = rp_home_tilt, .move = rp_tilt, .wait = rp_wait};
+
+void replay_rig(replay *r, ptcal_rig *rig)
+{
+    rig->camera = (ptcal_rig_camera){&replay_camera_ops, r};
+    rig->pan = (ptcal_rig_axis){&replay_pan_ops, r};
+    rig->tilt = (ptcal_rig_axis){&replay_tilt_ops, r};
+    rig->clock = (ptcal_rig_clock){0, 0};
+}
