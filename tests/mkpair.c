@@ -7,13 +7,8 @@
 
 #include "ptcal/ptcal.h"
 #include "texture.h"
+#include "util/m3.h"
 
-static void mul(const double a[9], const double b[9], double o[9])
-{
-    for (int r = 0; r < 3; r++)
-        for (int c = 0; c < 3; c++)
-            o[3 * r + c] = a[3 * r] * b[c] + a[3 * r + 1] * b[3 + c] + a[3 * r + 2] * b[6 + c];
-}
 
 static int save(const char *path, const unsigned char *g, int w, int h)
 {
@@ -34,10 +29,10 @@ int main(int argc, char **argv)
     double t = deg * 3.14159265358979323846 / 180, c = cos(t), s = sin(t);
     double k[9] = {600, 0, 319.5, 0, 600, 239.5, 0, 0, 1}, ki[9] = {1 / 600.0, 0, -319.5 / 600, 0, 1 / 600.0, -239.5 / 600, 0, 0, 1};
     double r[9] = {c, 0, s, 0, 1, 0, -s, 0, c}, rt[9] = {c, 0, -s, 0, 1, 0, s, 0, c}, tmp[9], hh[9], hinv[9];
-    mul(k, r, tmp);
-    mul(tmp, ki, hh);
-    mul(k, rt, tmp);
-    mul(tmp, ki, hinv);
+    m3_mul(k, r, tmp);
+    m3_mul(tmp, ki, hh);
+    m3_mul(k, rt, tmp);
+    m3_mul(tmp, ki, hinv);
     static unsigned char a[640 * 480], b[640 * 480];
     const double id[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
     ti_render(a, w, h, w, id, 1, 0, 1.0, 5, 5);

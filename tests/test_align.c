@@ -203,6 +203,35 @@ static void test_errors(void **state)
     assert_int_equal(ptcal_align_workspace_size(8, 8, 0), 0);
 }
 
+/* The iteration's own failures: B is A's negative (the best fit is a gain of
+ * -1, which no camera has: B does not show A), and texture in one direction
+ * only (vertical stripes: the vertical motion is not observable, the normal
+ * equations are singular).  h stays untouched. */
+static void test_no_convergence_and_singular(void **state)
+{
+    (void)state;
+    ptcal_real h[9] = {7, 7, 7, 7, 7, 7, 7, 7, 7}, keep[9];
+    memcpy(keep, h, sizeof h);
+    ptcal_image a = {W, HH, W, img_a}, b = {W, HH, W, img_b};
+    ptcal_align_options o;
+    ptcal_align_options_default(&o);
+    o.fallback = 0;
+    ti_render(img_a, W, HH, W, ID, 1, 0, 1, 1, 5);
+    for (int i = 0; i < W * HH; i++)
+        img_b[i] = (unsigned char)(255 - img_a[i]);
+    int st = ptcal_align(&a, &b, &o, work, sizeof work, h, NULL);
+    assert_int_equal(st, PTCAL_ERR_NO_CONVERGENCE);
+    assert_memory_equal(h, keep, sizeof h);
+    for (int y = 0; y < HH; y++)
+        for (int x = 0; x < W; x++) {
+            img_a[y * W + x] = (unsigned char)(128 + 100 * sin(x * 0.31) * cos(x * 0.07));
+            img_b[y * W + x] = (unsigned char)(128 + 100 * sin((x - 1.5) * 0.31) * cos((x - 1.5) * 0.07));
+        }
+    st = ptcal_align(&a, &b, &o, work, sizeof work, h, NULL);
+    assert_int_equal(st, PTCAL_ERR_SINGULAR);
+    assert_memory_equal(h, keep, sizeof h);
+}
+
 static void test_qqvga(void **state)
 {
     (void)state;
@@ -247,6 +276,7 @@ int main(void)
         cmocka_unit_test(test_pans),      cmocka_unit_test(test_gain_change),
         cmocka_unit_test(test_occluder),  cmocka_unit_test(test_initial_guess_large_motion),
         cmocka_unit_test(test_feature_fallback), cmocka_unit_test(test_errors), cmocka_unit_test(test_qqvga),
+        cmocka_unit_test(test_no_convergence_and_singular),
     };
     return cmocka_run_group_tests_name(IS_FLOAT ? "align (float)" : "align (double)", tests, NULL, NULL);
 }

@@ -436,6 +436,22 @@ static void test_bad_input(void **state)
     ptcal_axis wrong[2] = {PTCAL_AXIS_X, PTCAL_AXIS_Y};
     f.axes = wrong;
     expect(g[0], 2, &f, PTCAL_ERR_AXIS);
+    /* a stated principal point the homographies contradict (1.7 kpx off):
+     * the constrained DIAC is not positive definite, not a camera */
+    const tcam c1 = {800, 800, 0, 400, 300};
+    t_homog_axis(c1, 0.02, 1, 0.01, 12, g[0]);
+    t_homog_axis(c1, 1, 0.03, 0.02, 9, g[1]);
+    ptcal_options pp = opts(PTCAL_METHOD_AUTO, PTCAL_KNOWN_PP);
+    pp.width = 800;
+    pp.height = 600;
+    pp.cx = 2117;
+    pp.cy = 2054;
+    expect(g[0], 2, &pp, PTCAL_ERR_NOT_POSDEF);
+    pp.cx = 400; /* the true one: a camera */
+    pp.cy = 300;
+    ptcal_result rp;
+    assert_int_equal(ptcal_calibrate(g[0], 2, &pp, &rp), PTCAL_OK);
+    assert_true(fabs(rp.fx - 800) < 0.01 * 800);
 }
 
 /* Garbage in never comes out as a NaN success. */

@@ -438,6 +438,15 @@ static void test_strerror(void **state)
     }
     assert_string_equal(ptcal_strerror(-999), "unknown status");
     assert_int_equal(ptcal_real_size(), sizeof(ptcal_real));
+    /* the library's build record agrees with what this program was built as */
+    const ptcal_build *b = ptcal_build_info();
+    assert_non_null(b);
+    assert_int_equal(b->real_size, sizeof(ptcal_real));
+    assert_string_equal(b->real_type, IS_FLOAT ? "float" : "double");
+    assert_string_equal(b->shape, PTCAL_SPEED ? "speed" : "size");
+    assert_int_equal(b->max_homographies, PTCAL_MAX_HOMOGRAPHIES);
+    assert_int_equal(b->max_poses, PTCAL_RIG_MAX_POSES);
+    assert_string_equal(b->version, ptcal_version());
 }
 
 int main(void)

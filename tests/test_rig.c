@@ -131,12 +131,85 @@ static void test_gate(void **state)
     assert_true(fabs(r.pan_gain - 0.5) < 0.01);
 }
 
+/* Each gate check produces its own bit, with the run itself a success:
+ * a lens with fx / fy = 0.75 (ASPECT); homographies judged against a
+ * rotation tolerance the noise cannot meet (ROTATION); alignments judged
+ * against an uncertainty no frame pair has (ALIGN). */
+static void test_gate_checks(void **state)
+{
+    (void)state;
+    simrig s;
+    ptcal_rig_result r;
+    simrig_default(&s);
+    s.k[0] = 240; /* fy stays 305 */
+    assert_int_equal(run(&s, NULL, &r, sizeof work), PTCAL_OK);
+    assert_true(fabs(r.calib.fx / r.calib.fy - 240.0 / 305.0) < 0.01);
+    assert_int_equal(r.gate, PTCAL_GATE_ASPECT);
+    assert_false(r.pass);
+    ptcal_rig_plan p;
+    ptcal_rig_plan_default(&p);
+    p.max_rotation_error = (ptcal_real)1e-7;
+    simrig_default(&s);
+    assert_int_equal(run(&s, &p, &r, sizeof work), PTCAL_OK);
+    assert_int_equal(r.gate, PTCAL_GATE_ROTATION);
+    ptcal_rig_plan_default(&p);
+    p.max_corner_sigma = (ptcal_real)1e-5;
+    simrig_default(&s);
+    assert_int_equal(run(&s, &p, &r, sizeof work), PTCAL_OK);
+    assert_int_equal(r.gate, PTCAL_GATE_ALIGN);
+    for (int i = 0; i < r.n; i++)
+        assert_true(r.align[i].corner_sigma > (ptcal_real)1e-5 && r.align[i].corner_sigma < (ptcal_real)0.25);
+}
+
+/* The capture session on its own, as a recorder uses it: exposure locked
+ * before streaming, the frame at a pose is the rendered view (the reference
+ * again at (0, 0)), a camera that changes its frame size mid-run is a
+ * device error, and end is safe twice. */
+static void test_session(void **state)
+{
+    (void)state;
+    simrig s;
+    simrig_default(&s);
+    s.noise = 0;
+    ptcal_rig rig;
+    simrig_rig(&s, &rig);
+    ptcal_rig_session ses;
+    assert_int_equal(ptcal_rig_begin(&ses, &rig, NULL), PTCAL_OK);
+    assert_true(s.locked && s.started && ses.width == 320 && ses.height == 240);
+    static unsigned char a[320 * 240], b[320 * 240];
+    static unsigned short sum[320 * 240];
+    const size_t ss = ptcal_rig_capture_size(320, 240);
+    assert_int_equal(ss, sizeof sum);
+    assert_int_equal(ptcal_rig_home(&ses), PTCAL_OK);
+    assert_int_equal(ptcal_rig_capture(&ses, 0, 0, sum, ss, a), PTCAL_OK);
+    assert_int_equal(ptcal_rig_capture(&ses, 0, 0, sum, ss - 1, b), PTCAL_ERR_WORKSPACE);
+    assert_int_equal(ptcal_rig_capture(&ses, 5, 0, sum, ss, b), PTCAL_OK);
+    assert_true(s.pan_cmd == 5);
+    assert_true(memcmp(a, b, sizeof a) != 0);
+    assert_int_equal(ptcal_rig_capture(&ses, 0, 0, sum, ss, b), PTCAL_OK);
+    assert_memory_equal(a, b, sizeof a); /* noise-free: the same view */
+    s.w = 160; /* the camera now delivers another size */
+    assert_int_equal(ptcal_rig_capture(&ses, 0, 0, sum, ss, b), PTCAL_ERR_DEVICE);
+    assert_int_equal(ptcal_rig_end(&ses), PTCAL_OK);
+    assert_int_equal(s.stopped, 1);
+    assert_int_equal(ptcal_rig_end(&ses), PTCAL_OK);
+    assert_int_equal(s.stopped, 1);
+    assert_int_equal(ptcal_rig_capture(&ses, 0, 0, sum, ss, b), PTCAL_ERR_ARG); /* not open */
+    /* commanded H: a pan by a turns the image centre's ray by a */
+    ptcal_real h[9];
+    ptcal_rig_commanded_h(300, 320, 240, 10, 0, h);
+    const double x = (h[0] * 159.5 + h[1] * 119.5 + h[2]) / (h[6] * 159.5 + h[7] * 119.5 + h[8]);
+    assert_true(fabs(x - (159.5 - 300 * tan(10 * M_PI / 180))) < 1e-3);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_recovers_rig),
         cmocka_unit_test(test_faults),
         cmocka_unit_test(test_gate),
+        cmocka_unit_test(test_gate_checks),
+        cmocka_unit_test(test_session),
     };
     return cmocka_run_group_tests_name(IS_FLOAT ? "rig (float)" : "rig (double)", tests, NULL, NULL);
 }

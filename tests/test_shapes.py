@@ -24,7 +24,11 @@ from geom import conj, mat, rot  # noqa: E402
 FAST, SMALL = sys.argv[1], sys.argv[2]
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, "..", "host", "data")
-FLOAT = "float" in subprocess.run([FAST, "--version"], capture_output=True, text=True).stdout
+VERSION = [subprocess.run([b, "--version"], capture_output=True, text=True, check=True).stdout for b in (FAST, SMALL)]
+FLOAT = "float" in VERSION[0]
+# the two builds must really be the two shapes, or the comparison proves nothing
+if "speed shape" not in VERSION[0] or "size shape" not in VERSION[1]:
+    sys.exit("shapes: %s is not a speed build or %s not a size build: %s" % (FAST, SMALL, VERSION))
 TOL = 2e-4 if FLOAT else 1e-8  # relative, on K and the angles (as printed)
 RE_ABS = 2e-6 if FLOAT else 1e-12  # absolute, on || Q^T Q - I || (printed to 6 digits)
 

@@ -13,6 +13,7 @@
 #include <cmocka.h>
 
 #include "ptcal/ptcal.h"
+#include "util/m3.h"
 
 #ifndef M_PI
 #define M_PI 3.14159265358979323846
@@ -49,26 +50,13 @@ static inline void t_kinv(tcam c, double ki[9])
         ki[i] = m[i];
 }
 
-static inline void t_mul(const double a[9], const double b[9], double o[9])
-{
-    for (int r = 0; r < 3; r++)
-        for (int c = 0; c < 3; c++)
-            o[3 * r + c] = a[3 * r] * b[c] + a[3 * r + 1] * b[3 + c] + a[3 * r + 2] * b[6 + c];
-}
+static inline void t_mul(const double a[9], const double b[9], double o[9]) { m3_mul(a, b, o); }
 
 /* Rodrigues: rotation by angle (radians) about the unit-normalised axis. */
 static inline void t_rot(double ax, double ay, double az, double angle, double r[9])
 {
-    double n = sqrt(ax * ax + ay * ay + az * az);
-    ax /= n;
-    ay /= n;
-    az /= n;
-    double c = cos(angle), s = sin(angle), t = 1 - c;
-    double m[9] = {t * ax * ax + c,      t * ax * ay - s * az, t * ax * az + s * ay,
-                   t * ax * ay + s * az, t * ay * ay + c,      t * ay * az - s * ax,
-                   t * ax * az - s * ay, t * ay * az + s * ax, t * az * az + c};
-    for (int i = 0; i < 9; i++)
-        r[i] = m[i];
+    const double axis[3] = {ax, ay, az};
+    m3_rot(axis, angle, r);
 }
 
 /* h = scale * K R K^{-1}, rounded to ptcal_real. */

@@ -114,32 +114,6 @@ static int read_manifest(const char *dir, seq *s)
     return 0;
 }
 
-/* K0 R K0^-1 for a commanded pan (about y) then tilt (about x), degrees. */
-static void commanded_h(double f, int w, int h, double pan, double tilt, ptcal_real out[9])
-{
-    const double a = pan * M_PI / 180, b = tilt * M_PI / 180;
-    const double ry[9] = {cos(a), 0, sin(a), 0, 1, 0, -sin(a), 0, cos(a)};
-    const double rx[9] = {1, 0, 0, 0, cos(b), -sin(b), 0, sin(b), cos(b)};
-    double r[9], rt[9];
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++)
-            r[3 * i + j] = ry[3 * i] * rx[j] + ry[3 * i + 1] * rx[3 + j] + ry[3 * i + 2] * rx[6 + j];
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++)
-            rt[3 * i + j] = r[3 * j + i]; /* x_i ~ K R^T K^-1 x_0 */
-    const double cx = 0.5 * (w - 1), cy = 0.5 * (h - 1);
-    const double k[9] = {f, 0, cx, 0, f, cy, 0, 0, 1}, ki[9] = {1 / f, 0, -cx / f, 0, 1 / f, -cy / f, 0, 0, 1};
-    double t[9], o[9];
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++)
-            t[3 * i + j] = k[3 * i] * rt[j] + k[3 * i + 1] * rt[3 + j] + k[3 * i + 2] * rt[6 + j];
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++)
-            o[3 * i + j] = t[3 * i] * ki[j] + t[3 * i + 1] * ki[3 + j] + t[3 * i + 2] * ki[6 + j];
-    for (int i = 0; i < 9; i++)
-        out[i] = (ptcal_real)(o[i] / o[8]);
-}
-
 int cmd_frames(int argc, char **argv)
 {
     static seq s;
@@ -231,7 +205,8 @@ int cmd_frames(int argc, char **argv)
         ptcal_real init[9];
         ao.initial = NULL;
         if (nominal_f > 0) {
-            commanded_h(nominal_f, ref.width, ref.height, s.pan[i] - s.pan[0], s.tilt[i] - s.tilt[0], init);
+            ptcal_rig_commanded_h((ptcal_real)nominal_f, ref.width, ref.height, (ptcal_real)(s.pan[i] - s.pan[0]),
+                                  (ptcal_real)(s.tilt[i] - s.tilt[0]), init);
             ao.initial = init;
         }
         int st = ptcal_align(&ref, &fi, &ao, work, need, hs[i - 1], &qs[i - 1]);

@@ -309,7 +309,9 @@ int main(int argc, char **argv)
         return 2;
     }
     if (!strcmp(argv[1], "--version")) {
-        printf("ptcal %s (%s)\n", ptcal_version(), ptcal_real_size() == 4 ? "float" : "double");
+        const ptcal_build *b = ptcal_build_info();
+        printf("ptcal %s (%s, %s shape; up to %d homographies, %d rig poses, %d pyramid levels)\n", b->version,
+               b->real_type, b->shape, b->max_homographies, b->max_poses, b->align_max_levels);
         return 0;
     }
     if (!strcmp(argv[1], "-h") || !strcmp(argv[1], "--help")) {

@@ -9,7 +9,9 @@ nm -u "$lib" | awk 'NF {print $NF}' | grep -v ':$' | sort -u > "$tmp/undef"
 nm --defined-only "$lib" | awk 'NF == 3 {print $3}' | sort -u > "$tmp/def"
 comm -23 "$tmp/undef" "$tmp/def" > "$tmp/ext"
 forbidden='^(malloc|calloc|realloc|free|printf|fprintf|sprintf|snprintf|vprintf|vfprintf|puts|putchar|fputs|fgets|fopen|fclose|fread|fwrite|stdout|stderr|exit|abort|open|read|write|close|ioctl|mmap)$'
-allowed='^(sqrtf?|fabsf?|atan2f?|cosf?|sinf?|sincosf?|cbrtf?|hypotf?|acosf?|log1pf?|memcpy|memmove|memset|_GLOBAL_OFFSET_TABLE_|__stack_chk_fail|__[a-z_]+)$'
+# an allow-list, names spelled out: a fortified libc call (__printf_chk,
+# __memcpy_chk) must not slip through a pattern
+allowed='^(sqrtf?|fabsf?|atan2f?|cosf?|sinf?|sincosf?|cbrtf?|hypotf?|acosf?|log1pf?|memcpy|memmove|memset|_GLOBAL_OFFSET_TABLE_|__stack_chk_fail)$'
 bad=$(grep -E "$forbidden" "$tmp/ext" | tr '\n' ' ')
 if [ -n "$bad" ]; then
     echo "check: core references heap/stdio/OS symbols: $bad"

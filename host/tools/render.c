@@ -22,6 +22,7 @@
 
 #include "numlist.h"
 #include "pgm.h"
+#include "util/m3.h"
 
 #define MAXPOSE 32
 #ifndef M_PI
@@ -59,39 +60,14 @@ static void usage(FILE *f)
             "  --seed N              noise seed (default 1)\n");
 }
 
-static void rot(const double axis[3], double deg, double r[9])
-{
-    double n = sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]);
-    double x = axis[0] / n, y = axis[1] / n, z = axis[2] / n, t = deg * M_PI / 180, c = cos(t), s = sin(t), v = 1 - c;
-    double m[9] = {v * x * x + c,     v * x * y - s * z, v * x * z + s * y, v * x * y + s * z, v * y * y + c,
-                   v * y * z - s * x, v * x * z - s * y, v * y * z + s * x, v * z * z + c};
-    memcpy(r, m, sizeof m);
-}
-
-static void mul(const double a[9], const double b[9], double o[9])
-{
-    double t[9];
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++)
-            t[3 * i + j] = a[3 * i] * b[j] + a[3 * i + 1] * b[3 + j] + a[3 * i + 2] * b[6 + j];
-    memcpy(o, t, sizeof t);
-}
-
-static void transpose(const double a[9], double o[9])
-{
-    double t[9];
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++)
-            t[3 * j + i] = a[3 * i + j];
-    memcpy(o, t, sizeof t);
-}
+static void rot(const double axis[3], double deg, double r[9]) { m3_rot(axis, deg * M_PI / 180, r); }
 
 static void pose_rotation(const cfg *c, int i, double r[9])
 {
     double rp[9], rt[9];
     rot(c->pan_axis, c->pose[i][0], rp);
     rot(c->tilt_axis, c->pose[i][1], rt);
-    mul(rp, rt, r);
+    m3_mul(rp, rt, r);
 }
 
 /* mirrored bilinear texture sample */
@@ -190,8 +166,8 @@ static int render(const cfg *c, const pgm_image *tex)
     for (int i = 0; i < c->nposes; i++) {
         double ri[9], r0t[9], rw[9];
         pose_rotation(c, i, ri);
-        transpose(r0, r0t);
-        mul(r0t, ri, rw); /* camera i -> reference frame */
+        m3_transpose(r0, r0t);
+        m3_mul(r0t, ri, rw); /* camera i -> reference frame */
         for (int y = 0; y < c->h; y++)
             for (int x = 0; x < c->w; x++) {
                 double acc = 0;
@@ -235,10 +211,10 @@ static int render(const cfg *c, const pgm_image *tex)
         if (c->dist[0] == 0 && c->dist[1] == 0) {
             /* x_i ~ K R_i^T R_0 K^-1 x_0 */
             double rit[9], t[9], hh[9];
-            transpose(ri, rit);
-            mul(rit, r0, t);
-            mul(km, t, hh);
-            mul(hh, ki, hh);
+            m3_transpose(ri, rit);
+            m3_mul(rit, r0, t);
+            m3_mul(km, t, hh);
+            m3_mul(hh, ki, hh);
             fprintf(m, "H %s", name);
             for (int k = 0; k < 9; k++)
                 fprintf(m, " %.12g", hh[k] / hh[8]);

@@ -63,8 +63,9 @@ typedef struct ptcal_options {
     ptcal_method method;
     unsigned constraints;       /* PTCAL_ZERO_SKEW | ... */
     ptcal_real cx, cy;          /* the known principal point (PTCAL_KNOWN_PP) */
-    /* Image size in pixels for the normalisation.  0 x 0: the library
-     * estimates centre and scale from the homographies (a first solve). */
+    /* Image size in pixels for the normalisation, each 2 .. 1e6.  0 x 0:
+     * the library estimates centre and scale from the homographies (a
+     * first solve). */
     ptcal_real width, height;
     /* Known-axis methods: the axis of homography i (NULL: all AUTO). */
     const ptcal_axis *axes;
@@ -125,8 +126,7 @@ void ptcal_options_default(ptcal_options *opt);
  *                        do not make K observable;
  *   PTCAL_ERR_AXIS       known-axis method: homography not about that axis;
  *   PTCAL_ERR_DEGENERATE the equations have no unique solution;
- *   PTCAL_ERR_NOT_POSDEF the solution is not a camera (noise too large);
- *   PTCAL_ERR_NO_CONVERGENCE an iteration did not converge.
+ *   PTCAL_ERR_NOT_POSDEF the solution is not a camera (noise too large).
  */
 ptcal_status ptcal_calibrate(const ptcal_real *h, int n, const ptcal_options *opt,
                     ptcal_result *res);

@@ -9,6 +9,7 @@
 #include <string.h>
 
 #include "texture.h"
+#include "util/m3.h"
 
 #ifndef M_PI
 #define M_PI 3.14159265358979323846
@@ -31,24 +32,6 @@ typedef struct simrig {
     double stuck_deg;               /* the pan servo reads back this far off */
     long clock_ms, ms_per_sleep;
 } simrig;
-
-static inline void sim_rot(const double axis[3], double deg, double r[9])
-{
-    double n = sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]);
-    double x = axis[0] / n, y = axis[1] / n, z = axis[2] / n, t = deg * M_PI / 180, c = cos(t), s = sin(t), v = 1 - c;
-    double m[9] = {v * x * x + c,     v * x * y - s * z, v * x * z + s * y, v * x * y + s * z, v * y * y + c,
-                   v * y * z - s * x, v * x * z - s * y, v * y * z + s * x, v * z * z + c};
-    memcpy(r, m, sizeof m);
-}
-
-static inline void sim_mul(const double a[9], const double b[9], double o[9])
-{
-    double t[9];
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++)
-            t[3 * i + j] = a[3 * i] * b[j] + a[3 * i + 1] * b[3 + j] + a[3 * i + 2] * b[6 + j];
-    memcpy(o, t, sizeof t);
-}
 
 static ptcal_status sim_start(void *ctx, int *w, int *h)
 {
@@ -76,16 +59,12 @@ static ptcal_status sim_grab(void *ctx, ptcal_image *f, int timeout_ms)
     /* camera rotation R = Rot(pan_axis, g_p pan) Rot(tilt_axis, g_t tilt);
      * a pixel x sees reference pixel K R K^-1 x; the texture at 2x density */
     double rp[9], rt[9], r[9], t[9], hinv[9];
-    sim_rot(s->pan_axis, s->pan_gain * s->pan_cmd, rp);
-    sim_rot(s->tilt_axis, s->tilt_gain * s->tilt_cmd, rt);
-    sim_mul(rp, rt, r);
-    const double fx = s->k[0], fy = s->k[1], sk = s->k[2], cx = s->k[3], cy = s->k[4];
-    const double km[9] = {fx, sk, cx, 0, fy, cy, 0, 0, 1};
-    const double ki[9] = {1 / fx, -sk / (fx * fy), (sk * cy - cx * fy) / (fx * fy), 0, 1 / fy, -cy / fy, 0, 0, 1};
+    m3_rot(s->pan_axis, s->pan_gain * s->pan_cmd * M_PI / 180, rp);
+    m3_rot(s->tilt_axis, s->tilt_gain * s->tilt_cmd * M_PI / 180, rt);
+    m3_mul(rp, rt, r);
     const double s2[9] = {2, 0, 0, 0, 2, 0, 0, 0, 1};
-    sim_mul(km, r, t);
-    sim_mul(t, ki, t);
-    sim_mul(s2, t, hinv);
+    m3_conj(s->k, r, t);
+    m3_mul(s2, t, hinv);
     ti_render(s->frame, s->w, s->h, s->w, hinv, 1, 0, s->noise, s->seed + (unsigned)s->grabs * 7919u, 7);
     f->width = s->w;
     f->height = s->h;

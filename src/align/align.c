@@ -24,6 +24,25 @@ typedef float pt_t;
 #define MIN_POINTS_L0 64
 #define MIN_POINTS_TOP 24
 #define MIN_GRADIENT 12 /* |dx| + |dy| of the central differences, grey levels x 2 */
+/* Robust weights: Tukey's biweight and Huber's function at their usual
+ * tuning constants (95 % efficiency on Gaussian residuals), in robust sigmas. */
+#define TUKEY_C R_(4.685)
+#define HUBER_K R_(1.345)
+/* A point whose warp leaves B carries this residual instead of a sample. */
+#define OUTSIDE_RESIDUAL 1e31f
+#define IS_OUTSIDE(r) ((r) >= R_(1e30))
+/* Quality report: an inlier's residual is within this many robust sigmas. */
+#define INLIER_SIGMAS R_(2.5)
+/* The converged result's next Gauss-Newton step may move a corner by at
+ * most this many tolerances (plus a hundredth of a pixel). */
+#define SETTLED_STEPS R_(20.0)
+
+/* |dx| + |dy| of the central differences at p (stride st). */
+static int grad_l1(const unsigned char *p, int st)
+{
+    const int gx = p[1] - p[-1], gy = p[st] - p[-st];
+    return (gx < 0 ? -gx : gx) + (gy < 0 ? -gy : gy);
+}
 
 void ptcal_align_options_default(ptcal_align_options *opt)
 {
@@ -104,8 +123,7 @@ static int select_points(const level *lv, int max, pt_t *pts)
     const int st = lv->sa;
     for (int y = 2; y < lv->h - 2; y++)
         for (int x = 2; x < lv->w - 2; x++) {
-            const unsigned char *p = a + (size_t)y * (size_t)st + x;
-            int g = (p[1] > p[-1] ? p[1] - p[-1] : p[-1] - p[1]) + (p[st] > p[-st] ? p[st] - p[-st] : p[-st] - p[st]);
+            const int g = grad_l1(a + (size_t)y * (size_t)st + x, st);
             if (g >= MIN_GRADIENT)
                 hist[g >> 3 < HIST_BINS ? g >> 3 : HIST_BINS - 1]++;
         }
@@ -121,10 +139,10 @@ static int select_points(const level *lv, int max, pt_t *pts)
         for (int y = 2; y < lv->h - 2 && n < max; y++)
             for (int x = 2; x < lv->w - 2 && n < max; x++) {
                 const unsigned char *p = a + (size_t)y * (size_t)st + x;
-                int gx = p[1] - p[-1], gy = p[st] - p[-st];
-                int g = (gx < 0 ? -gx : gx) + (gy < 0 ? -gy : gy);
+                const int g = grad_l1(p, st);
                 if (g < MIN_GRADIENT)
                     continue;
+                const int gx = p[1] - p[-1], gy = p[st] - p[-st];
                 int bin = g >> 3 < HIST_BINS ? g >> 3 : HIST_BINS - 1;
                 /* pass 0: bins above the threshold; pass 1: the threshold bin */
                 if (pass == 0 ? bin <= t : bin != t)
@@ -156,9 +174,7 @@ static int count_textured(const unsigned char *img, int w, int h, int st, int ca
     int n = 0;
     for (int y = 2; y < h - 2 && n < cap; y++)
         for (int x = 2; x < w - 2; x++) {
-            const unsigned char *p = img + (size_t)y * (size_t)st + x;
-            int g = (p[1] > p[-1] ? p[1] - p[-1] : p[-1] - p[1]) + (p[st] > p[-st] ? p[st] - p[-st] : p[-st] - p[st]);
-            n += g >= MIN_GRADIENT;
+            n += grad_l1(img + (size_t)y * (size_t)st + x, st) >= MIN_GRADIENT;
         }
     return n;
 }
@@ -207,6 +223,20 @@ static int spd_solve(ptcal_real *m, int n, ptcal_real *b)
     return 1;
 }
 
+/* dp = (M + lambda diag M)^-1 rhs for the np x np normal matrix m (left
+ * as it is); 0 when the damped matrix is not positive definite. */
+static int solve_damped(const ptcal_real *m, const ptcal_real *rhs, int np, ptcal_real lambda, ptcal_real *dp)
+{
+    ptcal_real mm[100];
+    for (int i = 0; i < np * np; i++)
+        mm[i] = m[i];
+    for (int i = 0; i < np; i++) {
+        mm[i * np + i] *= R_(1.0) + lambda;
+        dp[i] = rhs[i];
+    }
+    return spd_solve(mm, np, dp);
+}
+
 /* Robust scale: 1.4826 x the median |residual| of the inside points, from a
  * histogram of |r| in quarter grey levels (no sort, no buffer). */
 static ptcal_real robust_scale(const pt_t *pts, int n)
@@ -217,7 +247,7 @@ static ptcal_real robust_scale(const pt_t *pts, int n)
         hist[i] = 0;
     for (int i = 0; i < n; i++) {
         ptcal_real r = (ptcal_real)pts[(size_t)i * PT_STRIDE + 11];
-        if (!(r == r) || r >= R_(1e30))
+        if (!(r == r) || IS_OUTSIDE(r))
             continue;
         int b = (int)(RFABS(r) * R_(4.0));
         hist[b < HIST_BINS * 2 ? b : HIST_BINS * 2 - 1]++;
@@ -249,7 +279,7 @@ static int residuals(const level *lv, const gn_state *st, pt_t *pts, int n)
             q[11] = (pt_t)(sample(lv->b, lv->sb, x, y) - (st->gain * (ptcal_real)q[2] + st->bias));
             inside++;
         } else {
-            q[11] = 1e31f;
+            q[11] = OUTSIDE_RESIDUAL;
         }
     }
     return inside;
@@ -259,13 +289,13 @@ static ptcal_real weight(ptcal_real r, ptcal_real scale, int tukey)
 {
     ptcal_real a = RFABS(r);
     if (tukey) {
-        ptcal_real c = R_(4.685) * scale;
+        ptcal_real c = TUKEY_C * scale;
         if (a >= c)
             return 0;
         ptcal_real t = 1 - (a / c) * (a / c);
         return t * t;
     }
-    ptcal_real k = R_(1.345) * scale;
+    ptcal_real k = HUBER_K * scale;
     return a <= k ? R_(1.0) : k / a;
 }
 
@@ -282,7 +312,7 @@ static ptcal_real normal_equations(const gn_state *st, const pt_t *pts, int n, p
     for (int i = 0; i < n; i++) {
         const pt_t *q = &pts[(size_t)i * PT_STRIDE];
         const ptcal_real r = (ptcal_real)q[11];
-        if (r >= R_(1e30))
+        if (IS_OUTSIDE(r))
             continue;
         const ptcal_real w = weight(r, scale, tukey);
         if (w == 0)
@@ -503,14 +533,8 @@ static int direct_align(const level *lv, int nl, const ptcal_align_options *o, c
                 prev_cost = cost / wsum;
                 prev = st;
             }
-            ptcal_real mm[100], dp[10];
-            for (int i = 0; i < np * np; i++)
-                mm[i] = m[i];
-            for (int i = 0; i < np; i++) {
-                mm[i * np + i] *= R_(1.0) + lambda;
-                dp[i] = rhs[i];
-            }
-            if (!spd_solve(mm, np, dp))
+            ptcal_real dp[10];
+            if (!solve_damped(m, rhs, np, lambda, dp))
                 return PTCAL_ERR_SINGULAR;
             ptcal_real move = compose_inverse(cur, st.hn, dp);
             if (np == 10) {
@@ -546,15 +570,11 @@ static int direct_align(const level *lv, int nl, const ptcal_align_options *o, c
     cost = normal_equations(&st, pts, n, scale, 1, np, m, rhs, &wsum);
     {
         /* converged means the next Gauss-Newton step is negligible */
-        ptcal_real mm[100], dp[10];
-        for (int i = 0; i < np * np; i++)
-            mm[i] = m[i];
-        for (int i = 0; i < np; i++)
-            dp[i] = rhs[i];
-        if (!spd_solve(mm, np, dp))
+        ptcal_real dp[10];
+        if (!solve_damped(m, rhs, np, 0, dp))
             return PTCAL_ERR_SINGULAR;
         gn_state t = st;
-        if (!(compose_inverse(&lv[0], t.hn, dp) <= R_(20.0) * o->tol + R_(0.01)))
+        if (!(compose_inverse(&lv[0], t.hn, dp) <= SETTLED_STEPS * o->tol + R_(0.01)))
             return PTCAL_ERR_NO_CONVERGENCE;
     }
     d->st = st;
@@ -567,15 +587,16 @@ static int direct_align(const level *lv, int nl, const ptcal_align_options *o, c
     return PTCAL_OK;
 }
 
-ptcal_status ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal_align_options *opt, void *work,
-                size_t work_size, ptcal_real h[9], ptcal_align_quality *q)
+/* Step 1: arguments, options and workspace. */
+static ptcal_status align_validate(const ptcal_image *a, const ptcal_image *b, const ptcal_align_options *opt,
+                                   const void *work, size_t work_size, const ptcal_real *h,
+                                   ptcal_align_options *o, int *maxp)
 {
-    ptcal_align_options o;
     if (opt)
-        o = *opt;
+        *o = *opt;
     else
-        ptcal_align_options_default(&o);
-    if (!a || !b || !h || !work || !a->data || !b->data || !options_ok(&o))
+        ptcal_align_options_default(o);
+    if (!a || !b || !h || !work || !a->data || !b->data || !options_ok(o))
         return PTCAL_ERR_ARG;
     if (a->width < 16 || a->height < 16 || a->stride < a->width || b->stride < b->width)
         return PTCAL_ERR_ARG;
@@ -583,16 +604,19 @@ ptcal_status ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal
         return PTCAL_ERR_SIZE;
     if (((size_t)work & 7u) != 0)
         return PTCAL_ERR_ARG;
-    const int maxp = o.max_points ? o.max_points : PTCAL_ALIGN_DEFAULT_POINTS;
-    const size_t need = ptcal_align_workspace_size(a->width, a->height, maxp);
+    *maxp = o->max_points ? o->max_points : PTCAL_ALIGN_DEFAULT_POINTS;
+    const size_t need = ptcal_align_workspace_size(a->width, a->height, *maxp);
     if (need == 0)
         return PTCAL_ERR_ARG;
     if (work_size < need)
         return PTCAL_ERR_WORKSPACE;
-    const int nl = o.levels ? o.levels : auto_levels(a->width, a->height);
+    return PTCAL_OK;
+}
 
-    /* pyramids */
-    level lv[PTCAL_ALIGN_MAX_LEVELS];
+/* Both pyramids in the workspace (level 0 is the caller's images);
+ * returns where the template points go. */
+static pt_t *build_pyramids(const ptcal_image *a, const ptcal_image *b, int nl, void *work, level *lv)
+{
     unsigned char *wp = (unsigned char *)work;
     lv[0].w = a->width;
     lv[0].h = a->height;
@@ -617,103 +641,136 @@ ptcal_status ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal
         lv[l].c[1] = R_(0.5) * (ptcal_real)(lv[l].h - 1);
         lv[l].s = R_(0.5) * (ptcal_real)(lv[l].w > lv[l].h ? lv[l].w : lv[l].h);
     }
-    pt_t *pts = (pt_t *)(void *)((unsigned char *)work + (size_t)(wp - (unsigned char *)work));
+    return (pt_t *)(void *)wp;
+}
 
-    /* B must have texture too (aligning to a blank frame would let the
-     * gain collapse to 0 and "explain" it) */
-    if (count_textured(b->data, b->width, b->height, b->stride, MIN_POINTS_L0) < MIN_POINTS_L0)
-        return PTCAL_ERR_NO_TEXTURE;
+/* How the result was reached, for the quality report. */
+typedef struct align_path {
+    int path, f_in, f_match;
+    ptcal_real agree;
+} align_path;
 
-    /* the direct path; on failure, features for a start, then direct again */
-    direct_out d;
-    int path = 0, f_in = 0, f_match = 0;
-    ptcal_real agree = -1;
-    int st0 = direct_align(lv, nl, &o, o.initial, o.search, pts, maxp, &d);
+/* Mean corner distance (level-0 px) between two homographies. */
+static ptcal_real corner_distance(const level *l0, const ptcal_real *h1, const ptcal_real *h2)
+{
+    ptcal_real agree = 0;
+    for (int k = 0; k < 4; k++) {
+        ptcal_real x = (k & 1) ? (ptcal_real)(l0->w - 1) : 0, y = (k & 2) ? (ptcal_real)(l0->h - 1) : 0;
+        ptcal_real z1 = h1[6] * x + h1[7] * y + h1[8], z2 = h2[6] * x + h2[7] * y + h2[8];
+        agree += RHYPOT((h1[0] * x + h1[1] * y + h1[2]) / z1 - (h2[0] * x + h2[1] * y + h2[2]) / z2,
+                        (h1[3] * x + h1[4] * y + h1[5]) / z1 - (h2[3] * x + h2[4] * y + h2[5]) / z2);
+    }
+    agree *= R_(0.25);
+    return ptcal_isfinite_r(agree) ? agree : R_(1e9);
+}
+
+/* Step 2: the direct path; on failure, features for a start, then direct
+ * again; or a feature cross-check of a direct success. */
+static ptcal_status align_run(const level *lv, int nl, const ptcal_align_options *o, pt_t *pts, int maxp,
+                              direct_out *d, align_path *ap)
+{
+    ap->path = ap->f_in = ap->f_match = 0;
+    ap->agree = -1;
+    ptcal_status st = (ptcal_status)direct_align(lv, nl, o, o->initial, o->search, pts, maxp, d);
     const int lf = (nl >= 2 && lv[1].w >= 160) ? 1 : 0; /* level the features work on */
-    if ((st0 == PTCAL_ERR_NO_CONVERGENCE || st0 == PTCAL_ERR_NO_OVERLAP) && o.fallback) {
+    if ((st == PTCAL_ERR_NO_CONVERGENCE || st == PTCAL_ERR_NO_OVERLAP) && o->fallback) {
         ptcal_real hf[9];
-        if (ptcal__feature_h(lv[lf].a, lv[lf].sa, lv[lf].b, lv[lf].sb, lv[lf].w, lv[lf].h, pts, hf, &f_in,
-                             &f_match) == PTCAL_OK) {
+        if (ptcal__feature_h(lv[lf].a, lv[lf].sa, lv[lf].b, lv[lf].sb, lv[lf].w, lv[lf].h, pts, hf, &ap->f_in,
+                             &ap->f_match) == PTCAL_OK) {
             for (int l = lf; l > 0; l--)
                 level_down(hf, 1);
-            path = 1;
-            st0 = direct_align(lv, nl, &o, hf, 2, pts, maxp, &d);
+            ap->path = 1;
+            st = (ptcal_status)direct_align(lv, nl, o, hf, 2, pts, maxp, d);
         }
-    } else if (st0 == PTCAL_OK && o.cross_check) {
+    } else if (st == PTCAL_OK && o->cross_check) {
         ptcal_real hf[9];
         /* the feature H must not disturb the direct result's points: the
          * feature work area follows them */
         if (ptcal__feature_h(lv[lf].a, lv[lf].sa, lv[lf].b, lv[lf].sb, lv[lf].w, lv[lf].h,
-                             pts + (size_t)maxp * PT_STRIDE, hf, &f_in, &f_match) == PTCAL_OK) {
+                             pts + (size_t)maxp * PT_STRIDE, hf, &ap->f_in, &ap->f_match) == PTCAL_OK) {
             for (int l = lf; l > 0; l--)
                 level_down(hf, 1);
-            agree = 0;
-            for (int k = 0; k < 4; k++) {
-                ptcal_real x = (k & 1) ? (ptcal_real)(lv[0].w - 1) : 0, y = (k & 2) ? (ptcal_real)(lv[0].h - 1) : 0;
-                ptcal_real z1 = d.hp[6] * x + d.hp[7] * y + d.hp[8], z2 = hf[6] * x + hf[7] * y + hf[8];
-                agree += RHYPOT((d.hp[0] * x + d.hp[1] * y + d.hp[2]) / z1 - (hf[0] * x + hf[1] * y + hf[2]) / z2,
-                                (d.hp[3] * x + d.hp[4] * y + d.hp[5]) / z1 - (hf[3] * x + hf[4] * y + hf[5]) / z2);
-            }
-            agree *= R_(0.25);
-            if (!ptcal_isfinite_r(agree))
-                agree = R_(1e9);
+            ap->agree = corner_distance(&lv[0], d->hp, hf);
         }
     }
-    if (st0 != PTCAL_OK)
-        return st0;
-    const gn_state st = d.st;
-    const int n = d.n, inside = d.inside, total_it = d.total_it;
-    ptcal_real *m = d.m, cost = d.cost, wsum = d.wsum, scale = d.scale;
-    const int np = o.photometric ? 10 : 8;
-    const ptcal_real *hp = d.hp;
+    return st;
+}
+
+/* Step 3: the quality report: inliers, photometric RMS, covariance sigma^2
+ * M^-1 with sigma^2 = cost / (wsum - np), and the corners' uncertainty. */
+static ptcal_status align_report(const level *lv, int nl, const ptcal_align_options *o, const pt_t *pts,
+                                 const direct_out *d, const align_path *ap, ptcal_align_quality *qq)
+{
+    const int n = d->n, np = o->photometric ? 10 : 8;
+    const ptcal_real cost = d->cost, wsum = d->wsum, scale = d->scale;
+    int inl = 0;
+    for (int i = 0; i < n; i++) {
+        ptcal_real r = (ptcal_real)pts[(size_t)i * PT_STRIDE + 11];
+        if (!IS_OUTSIDE(r) && RFABS(r) <= INLIER_SIGMAS * scale)
+            inl++;
+    }
+    qq->rms = wsum > 0 ? RSQRT(cost / wsum) : 0;
+    qq->overlap = (ptcal_real)d->inside / (ptcal_real)n;
+    qq->points = n;
+    qq->inliers = inl;
+    qq->iterations = d->total_it;
+    qq->levels = nl;
+    qq->gain = d->st.gain;
+    qq->bias = d->st.bias;
+    qq->path = ap->path;
+    qq->feature_inliers = ap->f_in;
+    qq->feature_matches = ap->f_match;
+    qq->feature_agreement = ap->agree;
+    const ptcal_real s2 = wsum > (ptcal_real)np ? cost / (wsum - (ptcal_real)np) : 0;
+    for (int c = 0; c < 8; c++) {
+        ptcal_real e[10] = {0}, col[10];
+        e[c] = 1;
+        if (!solve_damped(d->m, e, np, 0, col))
+            return PTCAL_ERR_SINGULAR;
+        for (int r = 0; r < 8; r++)
+            qq->cov[8 * r + c] = s2 * col[r];
+    }
+    /* corners: variance of W(x; p) at the image corners, template side */
+    ptcal_real acc = 0;
+    const level *l0 = &lv[0];
+    const ptcal_real cu = l0->c[0] / l0->s, cv = l0->c[1] / l0->s;
+    for (int k = 0; k < 4; k++) {
+        ptcal_real u = (k & 1) ? cu : -cu, v = (k & 2) ? cv : -cv;
+        ptcal_real ju[8] = {u, v, 1, 0, 0, 0, -u * u, -u * v}, jv[8] = {0, 0, 0, u, v, 1, -u * v, -v * v};
+        for (int r = 0; r < 8; r++)
+            for (int c = 0; c < 8; c++)
+                acc += (ju[r] * ju[c] + jv[r] * jv[c]) * qq->cov[8 * r + c];
+    }
+    qq->corner_sigma = RSQRT(acc / 4) * l0->s;
+    return PTCAL_OK;
+}
+
+ptcal_status ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal_align_options *opt, void *work,
+                         size_t work_size, ptcal_real h[9], ptcal_align_quality *q)
+{
+    ptcal_align_options o;
+    int maxp;
+    ptcal_status st = align_validate(a, b, opt, work, work_size, h, &o, &maxp);
+    if (st != PTCAL_OK)
+        return st;
+    const int nl = o.levels ? o.levels : auto_levels(a->width, a->height);
+    level lv[PTCAL_ALIGN_MAX_LEVELS];
+    pt_t *pts = build_pyramids(a, b, nl, work, lv);
+    /* B must have texture too (aligning to a blank frame would let the
+     * gain collapse to 0 and "explain" it) */
+    if (count_textured(b->data, b->width, b->height, b->stride, MIN_POINTS_L0) < MIN_POINTS_L0)
+        return PTCAL_ERR_NO_TEXTURE;
+    direct_out d;
+    align_path ap;
+    if ((st = align_run(lv, nl, &o, pts, maxp, &d, &ap)) != PTCAL_OK)
+        return st;
     if (q) {
         ptcal_align_quality qq;
-        int inl = 0;
-        for (int i = 0; i < n; i++) {
-            ptcal_real r = (ptcal_real)pts[(size_t)i * PT_STRIDE + 11];
-            if (r < R_(1e30) && RFABS(r) <= R_(2.5) * scale)
-                inl++;
-        }
-        qq.rms = wsum > 0 ? RSQRT(cost / wsum) : 0;
-        qq.overlap = (ptcal_real)inside / (ptcal_real)n;
-        qq.points = n;
-        qq.inliers = inl;
-        qq.iterations = total_it;
-        qq.levels = nl;
-        qq.gain = st.gain;
-        qq.bias = st.bias;
-        qq.path = path;
-        qq.feature_inliers = f_in;
-        qq.feature_matches = f_match;
-        qq.feature_agreement = agree;
-        /* covariance: sigma^2 M^-1, sigma^2 = cost / (wsum - np) */
-        ptcal_real s2 = wsum > (ptcal_real)np ? cost / (wsum - (ptcal_real)np) : 0;
-        ptcal_real mm[100];
-        for (int c = 0; c < 8; c++) {
-            ptcal_real e[10] = {0};
-            e[c] = 1;
-            for (int i = 0; i < np * np; i++)
-                mm[i] = m[i];
-            if (!spd_solve(mm, np, e))
-                return PTCAL_ERR_SINGULAR;
-            for (int r = 0; r < 8; r++)
-                qq.cov[8 * r + c] = s2 * e[r];
-        }
-        /* corners: variance of W(x; p) at the image corners, template side */
-        ptcal_real acc = 0;
-        const level *l0 = &lv[0];
-        const ptcal_real cu = l0->c[0] / l0->s, cv = l0->c[1] / l0->s;
-        for (int k = 0; k < 4; k++) {
-            ptcal_real u = (k & 1) ? cu : -cu, v = (k & 2) ? cv : -cv;
-            ptcal_real ju[8] = {u, v, 1, 0, 0, 0, -u * u, -u * v}, jv[8] = {0, 0, 0, u, v, 1, -u * v, -v * v};
-            for (int r = 0; r < 8; r++)
-                for (int c = 0; c < 8; c++)
-                    acc += (ju[r] * ju[c] + jv[r] * jv[c]) * qq.cov[8 * r + c];
-        }
-        qq.corner_sigma = RSQRT(acc / 4) * l0->s;
+        if ((st = align_report(lv, nl, &o, pts, &d, &ap, &qq)) != PTCAL_OK)
+            return st;
         *q = qq;
     }
     for (int i = 0; i < 9; i++)
-        h[i] = hp[i];
+        h[i] = d.hp[i];
     return PTCAL_OK;
 }

@@ -36,3 +36,17 @@ const char *ptcal_version(void)
     return PTCAL_STR(PTCAL_VERSION_MAJOR) "." PTCAL_STR(PTCAL_VERSION_MINOR) "." PTCAL_STR(
         PTCAL_VERSION_PATCH);
 }
+
+const ptcal_build *ptcal_build_info(void)
+{
+    static const ptcal_build info = {
+        PTCAL_STR(PTCAL_VERSION_MAJOR) "." PTCAL_STR(PTCAL_VERSION_MINOR) "." PTCAL_STR(PTCAL_VERSION_PATCH),
+        sizeof(ptcal_real) == 4 ? "float" : "double",
+        sizeof(ptcal_real),
+        PTCAL_SPEED ? "speed" : "size",
+        PTCAL_MAX_HOMOGRAPHIES,
+        PTCAL_RIG_MAX_POSES,
+        PTCAL_ALIGN_MAX_LEVELS,
+    };
+    return &info;
+}

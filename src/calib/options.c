@@ -54,21 +54,26 @@ int ptcal_method_from_name(const char *name)
     return -1;
 }
 
+/* lo <= x <= hi (false for NaN; with finite bounds, for infinities too). */
+static PTCAL_NOINLINE int in(ptcal_real x, ptcal_real lo, ptcal_real hi) { return x >= lo && x <= hi; }
+
+/* Image sizes beyond this are not a camera (and would make the
+ * normalisation's scale meaningless). */
+#define MAX_SIDE R_(1e6)
+/* Finite-tolerance bound (below float's largest). */
+#define BIG R_(1e30)
+
 int ptcal__options_valid(const ptcal_options *o)
 {
     if ((unsigned)o->method > (unsigned)PTCAL_METHOD_ALG2)
         return 0;
     if (o->constraints & ~(PTCAL_ZERO_SKEW | PTCAL_SQUARE_PIXEL | PTCAL_KNOWN_PP))
         return 0;
-    if (!ptcal_isfinite_r(o->width) || !ptcal_isfinite_r(o->height) || o->width < 0 || o->height < 0)
+    /* both 0 (unknown), or both a real image size */
+    if (!(o->width == 0 && o->height == 0) && !(in(o->width, 2, MAX_SIDE) && in(o->height, 2, MAX_SIDE)))
         return 0;
-    if ((o->width > 0) != (o->height > 0))
+    if ((o->constraints & PTCAL_KNOWN_PP) && !(in(o->cx, -BIG, BIG) && in(o->cy, -BIG, BIG)))
         return 0;
-    if ((o->constraints & PTCAL_KNOWN_PP) && (!ptcal_isfinite_r(o->cx) || !ptcal_isfinite_r(o->cy)))
-        return 0;
-    if (!(o->min_angle >= 0) || !(o->min_angle < R_(1.5)) || !(o->rotation_tol > 0) || !(o->min_axis_angle >= 0) ||
-        !(o->axis_tol > 0) || !ptcal_isfinite_r(o->rotation_tol) ||
-        !ptcal_isfinite_r(o->min_axis_angle) || !ptcal_isfinite_r(o->axis_tol))
-        return 0;
-    return 1;
+    return in(o->min_angle, 0, R_(1.5)) && o->min_angle < R_(1.5) && in(o->rotation_tol, RTINY, BIG) &&
+           in(o->min_axis_angle, 0, BIG) && in(o->axis_tol, RTINY, BIG);
 }

@@ -6,37 +6,21 @@
 
 #include "ptcal/ptcal.h"
 #include "../../ports/sim/texture.h"
+#include "../../host/util/m3.h"
 
 static int failures, checks;
 
 static void rot(double ax, double ay, double az, double deg, double r[9])
 {
-    double n = sqrt(ax * ax + ay * ay + az * az), t = deg * 3.14159265358979323846 / 180.0;
-    ax /= n;
-    ay /= n;
-    az /= n;
-    double c = cos(t), s = sin(t), v = 1 - c;
-    double m[9] = {v * ax * ax + c,      v * ax * ay - s * az, v * ax * az + s * ay,
-                   v * ax * ay + s * az, v * ay * ay + c,      v * ay * az - s * ax,
-                   v * ax * az - s * ay, v * ay * az + s * ax, v * az * az + c};
-    for (int i = 0; i < 9; i++)
-        r[i] = m[i];
+    const double axis[3] = {ax, ay, az};
+    m3_rot(axis, deg * M_PI / 180.0, r);
 }
 
 /* h = K R K^{-1} for K = [[fx, s, cx], [0, fy, cy], [0, 0, 1]] */
 static void homog(const double k[5], const double r[9], ptcal_real h[9])
 {
-    const double fx = k[0], fy = k[1], s = k[2], cx = k[3], cy = k[4];
-    const double km[9] = {fx, s, cx, 0, fy, cy, 0, 0, 1};
-    const double ki[9] = {1 / fx, -s / (fx * fy), (s * cy - cx * fy) / (fx * fy), 0, 1 / fy, -cy / fy, 0, 0, 1};
-    double t[9], o[9];
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++) {
-            t[3 * i + j] = km[3 * i] * r[j] + km[3 * i + 1] * r[3 + j] + km[3 * i + 2] * r[6 + j];
-        }
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++)
-            o[3 * i + j] = t[3 * i] * ki[j] + t[3 * i + 1] * ki[3 + j] + t[3 * i + 2] * ki[6 + j];
+    double o[9];
+    m3_conj(k, r, o);
     for (int i = 0; i < 9; i++)
         h[i] = (ptcal_real)o[i];
 }
