@@ -174,6 +174,11 @@ static void test_session(void **state)
     ptcal_rig rig;
     simrig_rig(&s, &rig);
     ptcal_rig_session ses;
+    s.w = 8; /* a camera that reports a frame too small to align */
+    assert_int_equal(ptcal_rig_begin(&ses, &rig, NULL), PTCAL_ERR_DEVICE);
+    assert_int_equal(s.stopped, 1);
+    s.w = 320;
+    s.stopped = 0;
     assert_int_equal(ptcal_rig_begin(&ses, &rig, NULL), PTCAL_OK);
     assert_true(s.locked && s.started && ses.width == 320 && ses.height == 240);
     static unsigned char a[320 * 240], b[320 * 240];
