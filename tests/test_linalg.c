@@ -431,7 +431,7 @@ static void test_prepare_classification(void **state)
 static void test_strerror(void **state)
 {
     (void)state;
-    for (int s = 0; s >= PTCAL_ERR_NO_DEVICE; s--) {
+    for (int s = 0; s >= PTCAL_STATUS_LAST; s--) {
         const char *m = ptcal_strerror(s);
         assert_non_null(m);
         assert_string_not_equal(m, "unknown status");

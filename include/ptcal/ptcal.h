@@ -12,6 +12,7 @@
 #include "ptcal/linalg.h"
 #include "ptcal/calib.h"
 #include "ptcal/align.h"
+#include "ptcal/refine.h"
 #include "ptcal/rig.h"
 
 #endif /* PTCAL_PTCAL_H */

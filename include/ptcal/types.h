@@ -80,8 +80,19 @@ typedef enum ptcal_status {
     /* A device reported an I/O error or answered garbage. */
     PTCAL_ERR_DEVICE = -17,
     /* The device is not there (unplugged, no such path). */
-    PTCAL_ERR_NO_DEVICE = -18
+    PTCAL_ERR_NO_DEVICE = -18,
+    /* Refinement: too few frames (the reference and one frame: two
+     * rotations about different axes are needed). */
+    PTCAL_ERR_FRAMES = -19,
+    /* Refinement: too few correspondences for the unknowns, or on a frame. */
+    PTCAL_ERR_TOO_FEW_POINTS = -20,
+    /* Refinement: the points do not reach far enough from the image centre
+     * to observe the distortion model asked for. */
+    PTCAL_ERR_DISTORTION = -21
 } ptcal_status;
+
+/* The last status, for tables and tests. */
+#define PTCAL_STATUS_LAST PTCAL_ERR_DISTORTION
 
 /* A short English description of a status ("ok", "invalid argument", ...).
  * Never NULL; unknown codes give "unknown status". */

@@ -8,7 +8,7 @@
  * S = sum t3 t3^T (signs do not matter): with c2 the sum of S's principal
  * 2x2 minors, asin(2 sqrt(c2) / tr S) is exactly the angle between the
  * axes for two homographies (up to 90 deg), 0 when all share one axis. */
-static int one_axis(const ptcal_real s[9], ptcal_real min_axis_angle)
+int ptcal__one_axis(const ptcal_real s[9], ptcal_real min_axis_angle)
 {
     const ptcal_real tr = s[0] + s[4] + s[8];
     const ptcal_real c2 = (s[0] * s[4] - s[1] * s[3]) + (s[0] * s[8] - s[2] * s[6]) +
@@ -238,7 +238,7 @@ static ptcal_status calib_run(ptcal_src *src, const ptcal_options *o, ptcal_meth
                 return st;
         }
     }
-    if (one_axis(src->scatter, o->min_axis_angle) && !(cons & PTCAL_SQUARE_PIXEL))
+    if (ptcal__one_axis(src->scatter, o->min_axis_angle) && !(cons & PTCAL_SQUARE_PIXEL))
         return PTCAL_ERR_ONE_AXIS;
     if (mst != PTCAL_OK)
         return (ptcal_status)mst;

@@ -101,6 +101,9 @@ static inline void ptcal__src_reset(ptcal_src *src)
             src->ik[i] = 0; /* 0: not prepared (the diagnostics then compute it) */
 }
 
+/* Do the unit axes whose scatter S = sum t t^T is s spread less than
+ * min_axis_angle (calib.c; the refinement's test too)? */
+int ptcal__one_axis(const ptcal_real s[9], ptcal_real min_axis_angle);
 /* 1 when every option is in range (options.c). */
 int ptcal__options_valid(const ptcal_options *o);
 /* Centre 0 and a scale ~ f from the homographies themselves. */

@@ -53,16 +53,15 @@ ptcal_status ptcal_mat3_inverse(const ptcal_real a[9], ptcal_real out[9])
         return PTCAL_ERR_ARG;
     if (!ptcal_mat3_isfinite(a))
         return PTCAL_ERR_NONFINITE;
+    /* column j of the adjugate: the cofactors of row j, the cross product
+     * of the other two rows */
     ptcal_real adj[9];
-    adj[0] = a[4] * a[8] - a[5] * a[7];
-    adj[1] = a[2] * a[7] - a[1] * a[8];
-    adj[2] = a[1] * a[5] - a[2] * a[4];
-    adj[3] = a[5] * a[6] - a[3] * a[8];
-    adj[4] = a[0] * a[8] - a[2] * a[6];
-    adj[5] = a[2] * a[3] - a[0] * a[5];
-    adj[6] = a[3] * a[7] - a[4] * a[6];
-    adj[7] = a[1] * a[6] - a[0] * a[7];
-    adj[8] = a[0] * a[4] - a[1] * a[3];
+    for (int j = 0; j < 3; j++) {
+        const ptcal_real *u = &a[3 * ((j + 1) % 3)], *v = &a[3 * ((j + 2) % 3)];
+        adj[j] = u[1] * v[2] - u[2] * v[1];
+        adj[3 + j] = u[2] * v[0] - u[0] * v[2];
+        adj[6 + j] = u[0] * v[1] - u[1] * v[0];
+    }
     ptcal_real det = a[0] * adj[0] + a[1] * adj[3] + a[2] * adj[6];
     if (!(RFABS(det) > RTINY) || !(RFABS(det) > R_(16.0) * PTCAL_REAL_EPSILON * ptcal__hadamard(a)))
         return PTCAL_ERR_SINGULAR;

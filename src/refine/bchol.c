@@ -1,0 +1,99 @@
+/* Block Cholesky of the refinement's reduced system: dense storage, but
+ * structurally zero blocks are skipped, so that a block-arrow system (every
+ * frame linked to the reference only) factors in time linear in the
+ * frames, and links between frames cost only their own fill. */
+#include "refine/refine_int.h"
+
+#define NZ(s, i, j) ((s)->nz[(i) * (s)->nb + (j)])
+
+int ptcal__bchol(ptcal__bsys *s)
+{
+    const int nb = s->nb, n = s->n;
+    ptcal_real *a = s->a;
+    /* symbolic: block (i, j), i > j, fills when some k < j links both */
+    for (int j = 0; j < nb; j++)
+        for (int i = j + 1; i < nb; i++)
+            if (!NZ(s, i, j))
+                for (int k = 0; k < j; k++)
+                    if (NZ(s, i, k) && NZ(s, j, k)) {
+                        NZ(s, i, j) = 1;
+                        break;
+                    }
+    /* numeric, left-looking by block column */
+    for (int bj = 0; bj < nb; bj++)
+        for (int j = s->off[bj]; j < s->off[bj] + s->sz[bj]; j++)
+            for (int bi = bj; bi < nb; bi++) {
+                if (!NZ(s, bi, bj))
+                    continue;
+                for (int i = bi == bj ? j : s->off[bi]; i < s->off[bi] + s->sz[bi]; i++) {
+                    ptcal_real v = a[(size_t)i * (size_t)n + (size_t)j];
+                    for (int bk = 0; bk <= bj; bk++) {
+                        if (!NZ(s, bi, bk) || !NZ(s, bj, bk))
+                            continue;
+                        const int k1 = bk == bj ? j : s->off[bk] + s->sz[bk];
+                        const ptcal_real *li = &a[(size_t)i * (size_t)n], *lj = &a[(size_t)j * (size_t)n];
+                        for (int k = s->off[bk]; k < k1; k++)
+                            v -= li[k] * lj[k];
+                    }
+                    if (i == j) {
+                        if (!(v > 0) || !ptcal_isfinite_r(v))
+                            return 0;
+                        a[(size_t)j * (size_t)n + (size_t)j] = RSQRT(v);
+                    } else {
+                        a[(size_t)i * (size_t)n + (size_t)j] = v / a[(size_t)j * (size_t)n + (size_t)j];
+                    }
+                }
+            }
+    return 1;
+}
+
+void ptcal__bsolve(const ptcal__bsys *s, ptcal_real *x)
+{
+    const int nb = s->nb, n = s->n;
+    const ptcal_real *a = s->a;
+    /* L y = x */
+    for (int bi = 0; bi < nb; bi++)
+        for (int i = s->off[bi]; i < s->off[bi] + s->sz[bi]; i++) {
+            ptcal_real v = x[i];
+            for (int bk = 0; bk <= bi; bk++) {
+                if (!NZ(s, bi, bk))
+                    continue;
+                const int k1 = bk == bi ? i : s->off[bk] + s->sz[bk];
+                for (int k = s->off[bk]; k < k1; k++)
+                    v -= a[(size_t)i * (size_t)n + (size_t)k] * x[k];
+            }
+            x[i] = v / a[(size_t)i * (size_t)n + (size_t)i];
+        }
+    /* L^T z = y */
+    for (int bi = nb - 1; bi >= 0; bi--)
+        for (int i = s->off[bi] + s->sz[bi] - 1; i >= s->off[bi]; i--) {
+            ptcal_real v = x[i];
+            for (int bk = bi; bk < nb; bk++) {
+                if (!NZ(s, bk, bi))
+                    continue;
+                for (int k = bk == bi ? i + 1 : s->off[bk]; k < s->off[bk] + s->sz[bk]; k++)
+                    v -= a[(size_t)k * (size_t)n + (size_t)i] * x[k];
+            }
+            x[i] = v / a[(size_t)i * (size_t)n + (size_t)i];
+        }
+}
+
+void ptcal__blast_inverse_diag(const ptcal__bsys *s, ptcal_real *diag)
+{
+    const int o = s->off[s->nb - 1], m = s->sz[s->nb - 1], n = s->n;
+    const ptcal_real *a = s->a;
+    /* column c of L_kk^-1 by forward substitution; diag_i = sum_r (L^-1)_ri^2 */
+    for (int i = 0; i < m; i++)
+        diag[i] = 0;
+    for (int c = 0; c < m; c++) {
+        ptcal_real y[PTCAL_P_COUNT];
+        for (int i = 0; i < m; i++) {
+            ptcal_real v = i == c ? R_(1.0) : 0;
+            for (int k = c; k < i; k++)
+                v -= a[(size_t)(o + i) * (size_t)n + (size_t)(o + k)] * y[k];
+            y[i] = i < c ? 0 : v / a[(size_t)(o + i) * (size_t)n + (size_t)(o + i)];
+        }
+        for (int i = c; i < m; i++)
+            diag[c] += y[i] * y[i];
+    }
+}

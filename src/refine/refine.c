@@ -1,0 +1,742 @@
+/*
+ * ptcal_refine: maximum-likelihood refinement of K, distortion, the
+ * rotations and the rays by Levenberg-Marquardt with the rays eliminated
+ * (Schur complement) and the reduced system solved by a block Cholesky.
+ *
+ * Units.  Pixels are normalised, u~ = (u - c0) / s0 with c0 the image
+ * centre and s0 = (width + height) / 2, so the intrinsics and residuals are
+ * O(1) in both real types.  The unknowns of the reduced system are ordered
+ * [w_1 .. w_{F-1} | c]: three rotation parameters a frame, then the active
+ * intrinsics c (a map from the raw seven under the constraints and model).
+ *
+ * Workspace: per match the ray, the trial ray, the weight and the error
+ * (8 reals); the reduced matrix; its block mask; per frame the rotations,
+ * the trial rotations, the right-hand side and the step.
+ */
+#include "refine/refine_int.h"
+#ifdef PTCAL_DEBUG_REFINE
+#include <stdio.h>
+#define DBG(...) fprintf(stderr, __VA_ARGS__)
+#else
+#define DBG(...) ((void)0)
+#endif
+
+#define MAXF PTCAL_REFINE_MAX_FRAMES
+/* Huber's threshold (robust sigmas) of the first stage. */
+#define HUBER_K R_(1.5)
+/* median |e| / sigma of a match's error after its ray is fitted (chi with
+ * two degrees of freedom, scaled by 1/sqrt 2): sqrt(ln 2) */
+#define MEDIAN_TO_SIGMA R_(0.8325546)
+/* A point must lie this far from the centre (of the half-diagonal) for the
+ * distortion to be observable. */
+#define MIN_DISTORTION_RADIUS R_(0.3)
+/* The robust scale never goes below this (normalised units): exact data
+ * leaves only rounding, which is no scale to judge outliers by. */
+#define SIGMA_FLOOR (R_(1000.0) * PTCAL_REAL_EPSILON)
+/* Matches a frame needs, and how many outer (reweighting) rounds each
+ * stage may take. */
+#define MIN_FRAME_MATCHES 4
+#define ROUNDS 6
+
+void ptcal_refine_options_default(ptcal_refine_options *opt)
+{
+    if (!opt)
+        return;
+    opt->distortion = PTCAL_DISTORTION_K1K2;
+    opt->constraints = 0;
+    opt->cx = opt->cy = 0;
+    opt->width = opt->height = 0;
+    opt->max_iterations = 100;
+    opt->outlier_sigmas = R_(3.0);
+    opt->min_axis_angle = R_(1.0) * RPI / R_(180.0);
+}
+
+static size_t al8(size_t n) { return (n + 7u) & ~(size_t)7u; }
+
+size_t ptcal_refine_workspace_size(int frames, int n)
+{
+    if (frames < 2 || frames > MAXF || n < 1 || n > PTCAL_REFINE_MAX_MATCHES)
+        return 0;
+    const size_t nt = (size_t)(frames - 1) * 3u + PTCAL_P_COUNT;
+    return al8((size_t)n * 8u * sizeof(ptcal_real)) + al8(nt * nt * sizeof(ptcal_real)) +
+           al8((size_t)frames * (size_t)frames) + al8((size_t)frames * 40u * sizeof(ptcal_real)) + 8u;
+}
+
+/* Everything one run works on. */
+typedef struct state {
+    const ptcal_match *m;
+    int n, nf, na;           /* matches, frames, active intrinsics */
+    int act[PTCAL_P_COUNT];  /* raw -> active index, -1 fixed */
+    ptcal_real c0x, c0y, s0; /* normalisation */
+    ptcal__cam cam, tcam;    /* current and trial intrinsics */
+    ptcal_real *rot, *trot;  /* nf x 9 (frame 0 unused) */
+    ptcal_real *ray, *tray;  /* n x 3 */
+    ptcal_real *w, *err;     /* n: weight, |e|^2 of the match (both frames) */
+    ptcal__bsys sys;
+    int sz[MAXF], off[MAXF];
+    ptcal_real *rhs;         /* nt */
+    ptcal_real lambda;
+    int iterations, max_iterations;
+} state;
+
+static ptcal_real nu(const state *s, ptcal_real x) { return (x - s->c0x) / s->s0; }
+static ptcal_real nv(const state *s, ptcal_real y) { return (y - s->c0y) / s->s0; }
+
+/* Residuals of match i under (cam, rot, ray); 0 when a ray is behind a
+ * camera.  With j (4 x (2 + 6 + na)): the Jacobian, columns [ray 2 | w_a 3
+ * | w_b 3 | c na], w_a left zero for the reference. */
+static int match_eval(const state *s, const ptcal__cam *cam, const ptcal_real *rot, const ptcal_real *d, int i,
+                      ptcal_real e[4], ptcal_real *j)
+{
+    const ptcal_match *mm = &s->m[i];
+    const int fr[2] = {mm->a, mm->b};
+    const ptcal_real uv[4] = {nu(s, mm->xa), nv(s, mm->ya), nu(s, mm->xb), nv(s, mm->yb)};
+    ptcal_real t[6] = {0, 0, 0, 0, 0, 0};
+    if (j)
+        ptcal__tangent(d, t);
+    const int nc = 8 + s->na;
+    for (int o = 0; o < 2; o++) {
+        const ptcal_real *r = fr[o] ? rot + 9 * fr[o] : 0;
+        ptcal_real jd[4], jw[6], jq[14];
+        if (!ptcal__observe(cam, r, d, t, uv[2 * o], uv[2 * o + 1], e + 2 * o, j ? jd : 0, jw, jq))
+            return 0;
+        if (!j)
+            continue;
+        for (int row = 0; row < 2; row++) {
+            ptcal_real *jr = j + (size_t)(2 * o + row) * (size_t)nc;
+            for (int c = 0; c < nc; c++)
+                jr[c] = 0;
+            jr[0] = jd[2 * row];
+            jr[1] = jd[2 * row + 1];
+            if (r)
+                for (int c = 0; c < 3; c++)
+                    jr[2 + 3 * o + c] = jw[3 * row + c];
+            for (int p = 0; p < PTCAL_P_COUNT; p++)
+                if (s->act[p] >= 0)
+                    jr[8 + s->act[p]] += jq[7 * row + p];
+        }
+    }
+    return 1;
+}
+
+/* Global index of local column c (>= 2) of match i, or -1 (the reference). */
+static int global_col(const state *s, int i, int c)
+{
+    if (c >= 8)
+        return 3 * (s->nf - 1) + (c - 8);
+    const int f = c < 5 ? s->m[i].a : s->m[i].b;
+    return f ? 3 * (f - 1) + (c - 2) % 3 : -1;
+}
+
+/* Per match: U = J_d^T J_d (2 x 2, damped), its inverse, E = J_t^T J_d and
+ * the gradients, from the Jacobian j (weight w). */
+typedef struct local {
+    ptcal_real ui[3];         /* U^-1: [0 1; 1 2] */
+    ptcal_real ed[8 + PTCAL_P_COUNT][2];
+    ptcal_real gd[2];
+    ptcal_real gt[8 + PTCAL_P_COUNT];
+} local;
+
+static int local_blocks(const state *s, const ptcal_real *j, const ptcal_real e[4], ptcal_real w, local *lc)
+{
+    const int nc = 8 + s->na;
+    ptcal_real u00 = 0, u01 = 0, u11 = 0;
+    lc->gd[0] = lc->gd[1] = 0;
+    for (int c = 0; c < nc; c++)
+        lc->ed[c][0] = lc->ed[c][1] = lc->gt[c] = 0;
+    for (int r = 0; r < 4; r++) {
+        const ptcal_real *jr = j + (size_t)r * (size_t)nc;
+        u00 += w * jr[0] * jr[0];
+        u01 += w * jr[0] * jr[1];
+        u11 += w * jr[1] * jr[1];
+        lc->gd[0] += w * jr[0] * e[r];
+        lc->gd[1] += w * jr[1] * e[r];
+        for (int c = 2; c < nc; c++) {
+            lc->ed[c][0] += w * jr[c] * jr[0];
+            lc->ed[c][1] += w * jr[c] * jr[1];
+            lc->gt[c] += w * jr[c] * e[r];
+        }
+    }
+    u00 *= R_(1.0) + s->lambda;
+    u11 *= R_(1.0) + s->lambda;
+    const ptcal_real det = u00 * u11 - u01 * u01;
+    if (!(det > RTINY))
+        return 0;
+    lc->ui[0] = u11 / det;
+    lc->ui[1] = -u01 / det;
+    lc->ui[2] = u00 / det;
+    return 1;
+}
+
+/* The reduced system at the current parameters: S = J_t^T W J_t - E U^-1
+ * E^T, rhs = -(g_t - E U^-1 g_d); returns the weighted cost, or -1 when a
+ * point's block is singular. */
+static ptcal_real build(state *s)
+{
+    const int nt = s->sys.n, nb = s->sys.nb, nc = 8 + s->na;
+    ptcal_real *a = s->sys.a;
+    for (size_t i = 0; i < (size_t)nt * (size_t)nt; i++)
+        a[i] = 0;
+    for (int i = 0; i < nb * nb; i++)
+        s->sys.nz[i] = 0;
+    for (int b = 0; b < nb; b++) {
+        s->sys.nz[b * nb + b] = 1;
+        s->sys.nz[(nb - 1) * nb + b] = 1; /* every frame couples to the intrinsics */
+    }
+    for (int i = 0; i < nt; i++)
+        s->rhs[i] = 0;
+    ptcal_real cost = 0, j[4 * (8 + PTCAL_P_COUNT)], e[4];
+    for (int i = 0; i < s->n; i++) {
+        const ptcal_real w = s->w[i];
+        if (w == 0)
+            continue;
+        if (!match_eval(s, &s->cam, s->rot, s->ray + 3 * i, i, e, j)) {
+            DBG("match %d behind (w %g)\n", i, (double)w);
+            return -1;
+        }
+        local lc;
+        if (!local_blocks(s, j, e, w, &lc)) {
+            DBG("match %d singular (w %g)\n", i, (double)w);
+            return -1;
+        }
+        cost += w * (e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e[3] * e[3]);
+        const int fa = s->m[i].a, fb = s->m[i].b;
+        if (fa)
+            s->sys.nz[(fb - 1) * nb + (fa - 1)] = 1;
+        /* E U^-1 for this match */
+        ptcal_real eu[8 + PTCAL_P_COUNT][2];
+        for (int c = 2; c < nc; c++) {
+            eu[c][0] = lc.ed[c][0] * lc.ui[0] + lc.ed[c][1] * lc.ui[1];
+            eu[c][1] = lc.ed[c][0] * lc.ui[1] + lc.ed[c][1] * lc.ui[2];
+        }
+        for (int p = 2; p < nc; p++) {
+            const int gp = global_col(s, i, p);
+            if (gp < 0)
+                continue;
+            s->rhs[gp] -= lc.gt[p] - (eu[p][0] * lc.gd[0] + eu[p][1] * lc.gd[1]);
+            for (int q = 2; q < nc; q++) {
+                const int gq = global_col(s, i, q);
+                if (gq < 0 || gq > gp)
+                    continue;
+                ptcal_real v = 0;
+                for (int r = 0; r < 4; r++)
+                    v += j[(size_t)r * (size_t)nc + p] * j[(size_t)r * (size_t)nc + q];
+                a[(size_t)gp * (size_t)nt + (size_t)gq] += w * v - (eu[p][0] * lc.ed[q][0] + eu[p][1] * lc.ed[q][1]);
+            }
+        }
+    }
+    for (int i = 0; i < nt; i++)
+        a[(size_t)i * (size_t)nt + (size_t)i] *= R_(1.0) + s->lambda;
+    return cost;
+}
+
+/* Trial parameters from the step dt of the reduced system (rays by back
+ * substitution); returns the trial's weighted cost (-1: a ray went behind
+ * a camera or a block is singular). */
+static ptcal_real trial(state *s, const ptcal_real *dt)
+{
+    const int nc = 8 + s->na, nf = s->nf, oc = 3 * (nf - 1);
+    s->tcam = s->cam;
+    for (int p = 0; p < PTCAL_P_COUNT; p++)
+        if (s->act[p] >= 0)
+            s->tcam.q[p] += dt[oc + s->act[p]];
+    for (int f = 1; f < nf; f++) {
+        for (int k = 0; k < 9; k++)
+            s->trot[9 * f + k] = s->rot[9 * f + k];
+        ptcal__rotate(dt + 3 * (f - 1), s->trot + 9 * f);
+    }
+    ptcal_real cost = 0, j[4 * (8 + PTCAL_P_COUNT)], e[4];
+    for (int i = 0; i < s->n; i++) {
+        const ptcal_real *d = s->ray + 3 * i;
+        ptcal_real *td = s->tray + 3 * i;
+        const ptcal_real w = s->w[i];
+        if (w == 0) {
+            td[0] = d[0];
+            td[1] = d[1];
+            td[2] = d[2];
+            continue;
+        }
+        local lc;
+        if (!match_eval(s, &s->cam, s->rot, d, i, e, j) || !local_blocks(s, j, e, w, &lc))
+            return -1;
+        /* dd = U^-1 (-g_d - E^T dt) */
+        ptcal_real b0 = -lc.gd[0], b1 = -lc.gd[1];
+        for (int c = 2; c < nc; c++) {
+            const int g = global_col(s, i, c);
+            if (g >= 0) {
+                b0 -= lc.ed[c][0] * dt[g];
+                b1 -= lc.ed[c][1] * dt[g];
+            }
+        }
+        const ptcal_real d0 = lc.ui[0] * b0 + lc.ui[1] * b1, d1 = lc.ui[1] * b0 + lc.ui[2] * b1;
+        ptcal_real t[6];
+        ptcal__tangent(d, t);
+        for (int k = 0; k < 3; k++)
+            td[k] = d[k] + d0 * t[k] + d1 * t[3 + k];
+        const ptcal_real in = R_(1.0) / ptcal_vec3_norm(td);
+        for (int k = 0; k < 3; k++)
+            td[k] *= in;
+        if (!match_eval(s, &s->tcam, s->trot, td, i, e, 0))
+            return -1;
+        cost += w * (e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e[3] * e[3]);
+    }
+    return cost;
+}
+
+/* |e|^2 of every match under the current parameters (a huge value for a
+ * ray behind a camera). */
+static void errors(state *s)
+{
+    for (int i = 0; i < s->n; i++) {
+        ptcal_real e[4];
+        s->err[i] = match_eval(s, &s->cam, s->rot, s->ray + 3 * i, i, e, 0)
+                        ? e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e[3] * e[3]
+                        : R_(1e30);
+    }
+}
+
+/* Levenberg-Marquardt with the weights fixed, until the cost settles.
+ * PTCAL_ERR_NOT_POSDEF when no step can be taken at all. */
+static ptcal_status lm(state *s)
+{
+    const int nt = s->sys.n;
+    int fails = 0;
+    while (s->iterations < s->max_iterations) {
+        const ptcal_real cost = build(s);
+        if (!(cost >= 0)) {
+            DBG("build failed\n");
+            return PTCAL_ERR_NOT_POSDEF;
+        }
+        ptcal_real *dt = s->rhs;
+        if (!ptcal__bchol(&s->sys)) {
+            s->lambda = s->lambda * 10 + R_(1e-6);
+            if (++fails > 12)
+                return PTCAL_ERR_NOT_POSDEF;
+            continue;
+        }
+        ptcal__bsolve(&s->sys, dt);
+        s->iterations++;
+        DBG("it %d cost %.6e lambda %.2e q %.6f %.6f %.6f %.6f %.6f %.6f %.6f\n", s->iterations, (double)cost,
+            (double)s->lambda, (double)s->cam.q[0], (double)s->cam.q[1], (double)s->cam.q[2], (double)s->cam.q[3],
+            (double)s->cam.q[4], (double)s->cam.q[5], (double)s->cam.q[6]);
+        ptcal_real step = 0;
+        for (int i = 0; i < nt; i++)
+            step = RFABS(dt[i]) > step ? RFABS(dt[i]) : step;
+        const ptcal_real tc = trial(s, dt);
+        if (tc >= 0 && tc <= cost) {
+            /* accept */
+            s->cam = s->tcam;
+            ptcal_real *t = s->rot;
+            s->rot = s->trot;
+            s->trot = t;
+            t = s->ray;
+            s->ray = s->tray;
+            s->tray = t;
+            s->lambda *= R_(0.2);
+            fails = 0;
+            const ptcal_real tiny = R_(64.0) * PTCAL_REAL_EPSILON;
+            if (cost - tc <= tiny * cost || step <= tiny)
+                return PTCAL_OK;
+        } else {
+            s->lambda = s->lambda * 10 + R_(1e-6);
+            if (++fails > 12 || step <= R_(64.0) * PTCAL_REAL_EPSILON)
+                return PTCAL_OK; /* no descent left: a minimum to working precision */
+        }
+    }
+    return PTCAL_OK;
+}
+
+/* Robust scale: the median of sqrt(err / 2) over matches with nonzero
+ * weight or, when all is set, over all. */
+static ptcal_real robust_sigma(const state *s, ptcal_real *scratch, int all)
+{
+    int k = 0;
+    for (int i = 0; i < s->n; i++)
+        if ((all || s->w[i] > 0) && s->err[i] < R_(1e29))
+            scratch[k++] = RSQRT(R_(0.5) * s->err[i]);
+    if (k == 0)
+        return 0;
+    /* quickselect of the median */
+    int lo = 0, hi = k - 1, want = k / 2;
+    while (lo < hi) {
+        const ptcal_real piv = scratch[(lo + hi) / 2];
+        int i = lo, j = hi;
+        while (i <= j) {
+            while (scratch[i] < piv)
+                i++;
+            while (scratch[j] > piv)
+                j--;
+            if (i <= j) {
+                const ptcal_real t = scratch[i];
+                scratch[i++] = scratch[j];
+                scratch[j--] = t;
+            }
+        }
+        if (want <= j)
+            hi = j;
+        else if (want >= i)
+            lo = i;
+        else
+            break;
+    }
+    const ptcal_real sig = scratch[want] / MEDIAN_TO_SIGMA;
+    return sig > SIGMA_FLOOR ? sig : SIGMA_FLOOR;
+}
+
+/* lo <= x <= hi (false for NaN). */
+static PTCAL_NOINLINE int in(ptcal_real x, ptcal_real lo, ptcal_real hi) { return x >= lo && x <= hi; }
+
+/* Checks of the input that need no iteration. */
+static ptcal_status check_input(const ptcal_match *m, int n, int frames, const ptcal_real k0[9], const ptcal_real *h0,
+                                const ptcal_refine_options *o)
+{
+    if ((unsigned)o->distortion > (unsigned)PTCAL_DISTORTION_K1K2 ||
+        (o->constraints & ~(PTCAL_ZERO_SKEW | PTCAL_SQUARE_PIXEL | PTCAL_KNOWN_PP)) || !in(o->width, 16, R_(1e6)) ||
+        !in(o->height, 16, R_(1e6)) || o->max_iterations < 1 || o->max_iterations > 100000 ||
+        !in(o->outlier_sigmas, 2, 100) || !in(o->min_axis_angle, 0, R_(0.99)))
+        return PTCAL_ERR_ARG;
+    ptcal_real z = k0[0] - k0[0];
+    if (o->constraints & PTCAL_KNOWN_PP)
+        z += (o->cx - o->cx) + (o->cy - o->cy);
+    for (int k = 0; k < 9; k++)
+        z += k0[k] - k0[k];
+    for (int f = 0; f + 1 < frames; f++)
+        for (int k = 0; k < 9; k++)
+            z += h0[9 * f + k] - h0[9 * f + k];
+    for (int i = 0; i < n; i++) {
+        if (m[i].a < 0 || m[i].b <= m[i].a || m[i].b >= frames)
+            return PTCAL_ERR_ARG;
+        z += (m[i].xa - m[i].xa) + (m[i].ya - m[i].ya) + (m[i].xb - m[i].xb) + (m[i].yb - m[i].yb);
+    }
+    if (z != z) /* x - x is NaN for NaN and inf */
+        return PTCAL_ERR_NONFINITE;
+    if (!(k0[0] > 0) || !(k0[4] > 0) || k0[3] != 0 || k0[6] != 0 || k0[7] != 0 || !(k0[8] > 0))
+        return PTCAL_ERR_SINGULAR;
+    return PTCAL_OK;
+}
+
+/* Matches (with nonzero weight) per frame, and whether there are enough. */
+static int enough_points(const state *s)
+{
+    int cnt[MAXF], used = 0;
+    for (int f = 0; f < s->nf; f++)
+        cnt[f] = 0;
+    for (int i = 0; i < s->n; i++)
+        if (s->w[i] > 0) {
+            cnt[s->m[i].a]++;
+            cnt[s->m[i].b]++;
+            used++;
+        }
+    for (int f = 1; f < s->nf; f++)
+        if (cnt[f] < MIN_FRAME_MATCHES)
+            return 0;
+    /* 4 observations a match, 2 of them for its ray */
+    return 2 * used >= 3 * (s->nf - 1) + s->na + 1;
+}
+
+/* Are all rotation axes within min_axis_angle of one axis?  (The test of
+ * ptcal_calibrate, on the rotations' own axes.) */
+static int one_axis(const state *s, ptcal_real min_axis_angle)
+{
+    ptcal_real sc[9] = {0};
+    for (int f = 1; f < s->nf; f++) {
+        const ptcal_real *r = s->rot + 9 * f;
+        const ptcal_real ax[3] = {r[7] - r[5], r[2] - r[6], r[3] - r[1]};
+        const ptcal_real l2 = ptcal_vec3_dot(ax, ax);
+        for (int k = 0; l2 > 0 && k < 9; k++)
+            sc[k] += ax[k / 3] * ax[k % 3] / l2;
+    }
+    return ptcal__one_axis(sc, min_axis_angle);
+}
+
+/* Set up: the active map, the normalisation, the start. */
+static ptcal_status setup(state *s, const ptcal_real k0[9], const ptcal_real *h0, const ptcal_refine_options *o)
+{
+    const unsigned cons = o->constraints;
+    const int sq = (cons & PTCAL_SQUARE_PIXEL) != 0, zs = sq || (cons & PTCAL_ZERO_SKEW) != 0;
+    const int pp = (cons & PTCAL_KNOWN_PP) != 0;
+    int na = 0;
+    s->act[PTCAL_P_FX] = na++;
+    s->act[PTCAL_P_FY] = sq ? s->act[PTCAL_P_FX] : na++;
+    s->act[PTCAL_P_SKEW] = zs ? -1 : na++;
+    s->act[PTCAL_P_CX] = pp ? -1 : na++;
+    s->act[PTCAL_P_CY] = pp ? -1 : na++;
+    s->act[PTCAL_P_K1] = o->distortion >= PTCAL_DISTORTION_K1 ? na++ : -1;
+    s->act[PTCAL_P_K2] = o->distortion >= PTCAL_DISTORTION_K1K2 ? na++ : -1;
+    s->na = na;
+    s->c0x = R_(0.5) * (o->width - 1);
+    s->c0y = R_(0.5) * (o->height - 1);
+    s->s0 = R_(0.5) * (o->width + o->height);
+    ptcal_real *q = s->cam.q;
+    const ptcal_real kk = R_(1.0) / k0[8];
+    q[PTCAL_P_FX] = k0[0] * kk / s->s0;
+    q[PTCAL_P_FY] = k0[4] * kk / s->s0;
+    if (sq)
+        q[PTCAL_P_FX] = q[PTCAL_P_FY] = R_(0.5) * (q[PTCAL_P_FX] + q[PTCAL_P_FY]);
+    q[PTCAL_P_SKEW] = zs ? 0 : k0[1] * kk / s->s0;
+    q[PTCAL_P_CX] = ((pp ? o->cx : k0[2] * kk) - s->c0x) / s->s0;
+    q[PTCAL_P_CY] = ((pp ? o->cy : k0[5] * kk) - s->c0y) / s->s0;
+    q[PTCAL_P_K1] = q[PTCAL_P_K2] = 0;
+    /* rotations: the nearest rotation to K0^-1 H K0 */
+    ptcal_real ki[9];
+    if (ptcal_mat3_inverse(k0, ki) != PTCAL_OK)
+        return PTCAL_ERR_SINGULAR;
+    ptcal_mat3_identity(s->rot);
+    for (int f = 1; f < s->nf; f++) {
+        ptcal_real t[9], a[9];
+        ptcal_mat3_mul(ki, h0 + 9 * (f - 1), t);
+        ptcal_mat3_mul(t, k0, a);
+        if (!ptcal__nearest_rotation(a, s->rot + 9 * f))
+            return PTCAL_ERR_SINGULAR;
+    }
+    /* rays: the mean of the two back-projections */
+    for (int i = 0; i < s->n; i++) {
+        const ptcal_match *mm = &s->m[i];
+        const ptcal_real x[2][2] = {{mm->xa, mm->ya}, {mm->xb, mm->yb}};
+        const int fr[2] = {mm->a, mm->b};
+        ptcal_real *d = s->ray + 3 * i;
+        d[0] = d[1] = d[2] = 0;
+        for (int o2 = 0; o2 < 2; o2++) {
+            const ptcal_real p[3] = {x[o2][0], x[o2][1], 1};
+            ptcal_real nrm[3];
+            for (int k = 0; k < 3; k++)
+                nrm[k] = ki[3 * k] * p[0] + ki[3 * k + 1] * p[1] + ki[3 * k + 2] * p[2];
+            const ptcal_real in = R_(1.0) / ptcal_vec3_norm(nrm);
+            const ptcal_real *r = s->rot + 9 * fr[o2];
+            for (int k = 0; k < 3; k++) /* R^T n */
+                d[k] += in * (r[k] * nrm[0] + r[3 + k] * nrm[1] + r[6 + k] * nrm[2]);
+        }
+        const ptcal_real l = ptcal_vec3_norm(d);
+        if (!(l > 0))
+            return PTCAL_ERR_SINGULAR;
+        for (int k = 0; k < 3; k++)
+            d[k] /= l;
+        s->w[i] = 1;
+    }
+    return PTCAL_OK;
+}
+
+/* The farthest point from the image centre, as a fraction of the
+ * half-diagonal. */
+static ptcal_real reach(const state *s, const ptcal_refine_options *o)
+{
+    ptcal_real best = 0;
+    for (int i = 0; i < s->n; i++) {
+        const ptcal_real pa = ptcal_sq(s->m[i].xa - s->c0x) + ptcal_sq(s->m[i].ya - s->c0y);
+        const ptcal_real pb = ptcal_sq(s->m[i].xb - s->c0x) + ptcal_sq(s->m[i].yb - s->c0y);
+        best = pa > best ? pa : best;
+        best = pb > best ? pb : best;
+    }
+    return RSQRT(best / (R_(0.25) * (o->width * o->width + o->height * o->height)));
+}
+
+/* Does 1 + 3 k1 t + 5 k2 t^2 (the radius function's slope, t = r^2) stay
+ * positive up to t_max?  A lens model that folds back is not a lens.  (The
+ * slope's minimum is at an end or at the vertex -3 k1 / (10 k2).) */
+static int monotonic(ptcal_real k1, ptcal_real k2, ptcal_real tmax)
+{
+    const ptcal_real tv = k2 > 0 ? -3 * k1 / (10 * k2) : 0;
+    const ptcal_real ts[2] = {tmax, tv > 0 && tv < tmax ? tv : 0};
+    for (int i = 0; i < 2; i++)
+        if (!(1 + ts[i] * (3 * k1 + 5 * k2 * ts[i]) > 0))
+            return 0;
+    return 1;
+}
+
+/* The farthest image edge from c along an axis of length len, over f. */
+static ptcal_real edge(ptcal_real c, ptcal_real len, ptcal_real f)
+{
+    const ptcal_real a = RFABS(c), b = RFABS(len - 1 - c);
+    return (a > b ? a : b) / f;
+}
+
+/* Workspace carving; the sizes follow ptcal_refine_workspace_size. */
+static void carve(state *s, void *work)
+{
+    unsigned char *p = (unsigned char *)work;
+    const size_t nt = (size_t)(s->nf - 1) * 3u + PTCAL_P_COUNT;
+    ptcal_real *pm = (ptcal_real *)(void *)p;
+    s->ray = pm;
+    s->tray = pm + 3 * (size_t)s->n;
+    s->w = pm + 6 * (size_t)s->n;
+    s->err = pm + 7 * (size_t)s->n;
+    p += al8((size_t)s->n * 8u * sizeof(ptcal_real));
+    s->sys.a = (ptcal_real *)(void *)p;
+    p += al8(nt * nt * sizeof(ptcal_real));
+    s->sys.nz = p;
+    p += al8((size_t)s->nf * (size_t)s->nf);
+    ptcal_real *pf = (ptcal_real *)(void *)p;
+    s->rot = pf;
+    s->trot = pf + 9 * (size_t)s->nf;
+    s->rhs = pf + 18 * (size_t)s->nf;
+}
+
+/* Stage 1: Huber-weighted rounds; stage 2: inliers only, until the inlier
+ * set is stable. */
+static ptcal_status robust_fit(state *s, ptcal_real tau)
+{
+    ptcal_status st;
+    for (int round = 0; round < ROUNDS; round++) {
+        errors(s);
+        /* the trial rays are free between iterations (n of their 3 n reals;
+         * lm swaps the buffers, so ask for them each time) */
+        const ptcal_real sig = robust_sigma(s, s->tray, 1);
+        if (!(sig > 0))
+            break; /* every ray behind a camera: the next stage says so */
+        for (int i = 0; i < s->n; i++) {
+            const ptcal_real rho = RSQRT(R_(0.5) * s->err[i]);
+            s->w[i] = s->err[i] >= R_(1e29) ? 0 : rho <= HUBER_K * sig ? R_(1.0) : HUBER_K * sig / rho;
+        }
+        const int it0 = s->iterations;
+        s->lambda = R_(1e-3);
+        if ((st = lm(s)) != PTCAL_OK)
+            return st;
+        if (s->iterations - it0 <= 1)
+            break;
+    }
+    for (int round = 0; round < ROUNDS; round++) {
+        errors(s);
+        const ptcal_real sig = robust_sigma(s, s->tray, 1);
+        int changed = 0;
+        for (int i = 0; i < s->n; i++) {
+            const ptcal_real w = s->err[i] < R_(1e29) && R_(0.5) * s->err[i] <= tau * tau * sig * sig ? 1 : 0;
+            changed |= w != s->w[i];
+            s->w[i] = w;
+        }
+        if (!enough_points(s))
+            return PTCAL_ERR_TOO_FEW_POINTS;
+        if (round > 0 && !changed)
+            break;
+        s->lambda = R_(1e-3);
+        if ((st = lm(s)) != PTCAL_OK)
+            return st;
+    }
+    return PTCAL_OK;
+}
+
+/* The result: K in pixels, the covariance of the intrinsics, the RMS
+ * errors.  PTCAL_ERR_NOT_POSDEF when the result is not a camera. */
+static ptcal_status report(state *s, const ptcal_refine_options *o, unsigned char *inlier, ptcal_refine_result *res)
+{
+    const ptcal_real *q = s->cam.q, s0 = s->s0;
+    ptcal_refine_result r;
+    /* fx fy skew in s0 units, cx cy also offset by the centre */
+    ptcal_real p[PTCAL_P_COUNT];
+    for (int k = 0; k < PTCAL_P_COUNT; k++)
+        p[k] = k < PTCAL_P_K1 ? q[k] * s0 : q[k];
+    p[PTCAL_P_CX] += s->c0x;
+    p[PTCAL_P_CY] += s->c0y;
+    r.fx = p[PTCAL_P_FX];
+    r.fy = p[PTCAL_P_FY];
+    r.skew = p[PTCAL_P_SKEW];
+    r.cx = p[PTCAL_P_CX];
+    r.cy = p[PTCAL_P_CY];
+    r.k1 = p[PTCAL_P_K1];
+    r.k2 = p[PTCAL_P_K2];
+    const ptcal_real ex = edge(r.cx, o->width, r.fx), ey = edge(r.cy, o->height, r.fy);
+    if (!(r.fx > 0) || !(r.fy > 0) || !monotonic(r.k1, r.k2, ex * ex + ey * ey))
+        return PTCAL_ERR_NOT_POSDEF;
+    const ptcal_real kk[9] = {r.fx, r.skew, r.cx, 0, r.fy, r.cy, 0, 0, 1};
+    /* the undamped reduced system at the solution: its last block's inverse
+     * is the intrinsics' covariance (rays and rotations marginalised) */
+    s->lambda = 0;
+    const ptcal_real cost = build(s);
+    if (!(cost >= 0) || !ptcal__bchol(&s->sys))
+        return PTCAL_ERR_NOT_POSDEF;
+    int nin = 0;
+    for (int i = 0; i < s->n; i++)
+        nin += s->w[i] > 0;
+    const int dof = 2 * nin - 3 * (s->nf - 1) - s->na;
+    const ptcal_real s2 = dof > 0 ? cost / (ptcal_real)dof : 0;
+    ptcal_real dg[PTCAL_P_COUNT], z = cost - cost;
+    ptcal__blast_inverse_diag(&s->sys, dg);
+    for (int k = 0; k < PTCAL_P_COUNT; k++) {
+        const int a = s->act[k];
+        r.sigma[k] = a >= 0 ? RSQRT(s2 * dg[a]) * (k < PTCAL_P_K1 ? s0 : R_(1.0)) : 0;
+        z += (r.sigma[k] - r.sigma[k]) + (p[k] - p[k]);
+    }
+    /* RMS per frame and overall (2-D errors, pixels) */
+    ptcal_real fsum[MAXF], all = 0;
+    for (int f = 0; f < MAXF; f++) {
+        fsum[f] = 0;
+        r.frame_points[f] = 0;
+        for (int k = 0; k < 9; k++)
+            r.R[f][k] = f < s->nf ? s->rot[9 * f + k] : (k % 4 == 0 ? R_(1.0) : 0);
+    }
+    for (int i = 0; i < s->n; i++) {
+        if (!(s->w[i] > 0))
+            continue;
+        ptcal_real e[4];
+        match_eval(s, &s->cam, s->rot, s->ray + 3 * i, i, e, 0);
+        const int fr[2] = {s->m[i].a, s->m[i].b};
+        for (int o2 = 0; o2 < 2; o2++) {
+            const ptcal_real e2 = e[2 * o2] * e[2 * o2] + e[2 * o2 + 1] * e[2 * o2 + 1];
+            fsum[fr[o2]] += e2;
+            r.frame_points[fr[o2]]++;
+            all += e2;
+        }
+    }
+    r.rms_px = RSQRT(all / (ptcal_real)(2 * nin)) * s0;
+    for (int f = 0; f < MAXF; f++)
+        r.frame_rms_px[f] = r.frame_points[f] > 0 ? RSQRT(fsum[f] / (ptcal_real)r.frame_points[f]) * s0 : 0;
+    if ((z + r.rms_px - r.rms_px) != 0) /* a non-finite value: not a result */
+        return PTCAL_ERR_NOT_POSDEF;
+    for (int k = 0; k < 9; k++)
+        r.K[k] = kk[k];
+    r.frames = s->nf;
+    r.n = s->n;
+    r.inliers = nin;
+    r.iterations = s->iterations;
+    if (inlier)
+        for (int i = 0; i < s->n; i++)
+            inlier[i] = s->w[i] > 0;
+    *res = r;
+    return PTCAL_OK;
+}
+
+ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_real k0[9], const ptcal_real *h0,
+                          const ptcal_refine_options *opt, void *work, size_t work_size, unsigned char *inlier,
+                          ptcal_refine_result *res)
+{
+    if (!m || !k0 || !h0 || !opt || !work || !res || ((size_t)work & 7u) || n < 1 || frames < 2)
+        return PTCAL_ERR_ARG;
+    if (frames > MAXF || n > PTCAL_REFINE_MAX_MATCHES)
+        return PTCAL_ERR_CAPACITY;
+    ptcal_status st = check_input(m, n, frames, k0, h0, opt);
+    if (st != PTCAL_OK)
+        return st;
+    if (work_size < ptcal_refine_workspace_size(frames, n))
+        return PTCAL_ERR_WORKSPACE;
+    const int sq = (opt->constraints & PTCAL_SQUARE_PIXEL) != 0;
+    if (frames == 2 && !sq)
+        return PTCAL_ERR_FRAMES;
+    state s;
+    s.m = m;
+    s.n = n;
+    s.nf = frames;
+    s.iterations = 0;
+    s.max_iterations = opt->max_iterations;
+    carve(&s, work);
+    if ((st = setup(&s, k0, h0, opt)) != PTCAL_OK)
+        return st;
+    const int nb = frames; /* frames - 1 rotation blocks and the intrinsics */
+    for (int b = 0; b + 1 < nb; b++) {
+        s.sz[b] = 3;
+        s.off[b] = 3 * b;
+    }
+    s.sz[nb - 1] = s.na;
+    s.off[nb - 1] = 3 * (frames - 1);
+    s.sys.n = 3 * (frames - 1) + s.na;
+    s.sys.nb = nb;
+    s.sys.sz = s.sz;
+    s.sys.off = s.off;
+    if (!sq && one_axis(&s, opt->min_axis_angle))
+        return PTCAL_ERR_ONE_AXIS;
+    if (!enough_points(&s))
+        return PTCAL_ERR_TOO_FEW_POINTS;
+    if (opt->distortion != PTCAL_DISTORTION_NONE && reach(&s, opt) < MIN_DISTORTION_RADIUS)
+        return PTCAL_ERR_DISTORTION;
+    if ((st = robust_fit(&s, opt->outlier_sigmas)) != PTCAL_OK)
+        return st;
+    return report(&s, opt, inlier, res);
+}
