@@ -202,16 +202,19 @@ XRIG    := $(filter $(XB)/rig/%,$(XOBJ))
 XBASE   := $(filter $(XB)/base/%,$(XOBJ))
 XCALIB  := $(filter $(XB)/linalg/% $(XB)/calib/%,$(XOBJ))
 XREFINE := $(filter $(XB)/refine/%,$(XOBJ))
-# the refinement: .text (target 8 KiB, enforced 10 KiB until met), stack of
-# ptcal_refine <= 2 KiB (float)
-XRTEXT  := $(if $(filter float,$(REAL)),10240,0)
+XLENS   := $(filter $(XB)/lens/%,$(XOBJ))
+# the refinement (src/refine; the lens helpers of src/lens apart): .text
+# <= 8 KiB, stack of ptcal_refine <= 2 KiB (float)
+XRTEXT  := $(if $(filter float,$(REAL)),8192,0)
 cross: $(XB)/libptcal.a
 	@$(CROSS_COMPILE)size -t $(XCALIB) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): calibration core .text %d bytes (%.1f KiB), .data %d, .bss %d\n", $$1, $$1/1024, $$2, $$3; \
 	    if ($(XTEXT) > 0 && $$1 > $(XTEXT)) { print "cross: calibration .text exceeds $(XTEXT) bytes"; exit 1 } }'
 	@$(CROSS_COMPILE)size -t $(XBASE) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): base (statuses, build record) .text %d bytes\n", $$1}'
+	@$(CROSS_COMPILE)size -t $(XLENS) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): lens model (distort, undistort) .text %d bytes\n", $$1}'
 	@$(CROSS_COMPILE)size -t $(XREFINE) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): refinement .text %d bytes (%.1f KiB)\n", $$1, $$1/1024; \
 	    if ($(XRTEXT) > 0 && $$1 > $(XRTEXT)) { print "cross: refinement .text exceeds $(XRTEXT) bytes"; exit 1 } }'
-	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_refine --label "$(REAL)" $(XLIMITS) | head -1
+	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_refine --label "$(REAL)" $(XLIMITS) > $(XB)/refine-stack.txt; \
+	    rc=$$?; head -1 $(XB)/refine-stack.txt; exit $$rc
 	@$(CROSS_COMPILE)size -t $(XALIGN) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): image aligner .text %d bytes (%.1f KiB)\n", $$1, $$1/1024}'
 	@$(CROSS_COMPILE)size -t $(XRIG) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): startup routine .text %d bytes (%.1f KiB)\n", $$1, $$1/1024}'
 	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_calibrate --label "$(REAL)" $(XLIMITS)

@@ -85,7 +85,7 @@ typedef struct ptcal_refine_result {
     ptcal_real rms_px;   /* RMS reprojection error of the inliers, pixels */
     int frames;          /* the reference included */
     /* Per frame: rotation (row-major, R[0] = I), RMS error and number of
-     * inlier observations. */
+     * inlier observations; zero past the last frame. */
     ptcal_real R[PTCAL_REFINE_MAX_FRAMES][9];
     ptcal_real frame_rms_px[PTCAL_REFINE_MAX_FRAMES];
     int frame_points[PTCAL_REFINE_MAX_FRAMES];
@@ -117,7 +117,8 @@ size_t ptcal_refine_workspace_size(int frames, int n);
  *                        frames are out of range or not a < b;
  *   PTCAL_ERR_CAPACITY   frames > PTCAL_REFINE_MAX_FRAMES or
  *                        n > PTCAL_REFINE_MAX_MATCHES;
- *   PTCAL_ERR_NONFINITE  a non-finite coordinate, K0 or h0 entry;
+ *   PTCAL_ERR_NONFINITE  a non-finite coordinate, K0 or h0 entry, or
+ *                        options cx, cy (read whatever the constraints);
  *   PTCAL_ERR_WORKSPACE  work_size too small;
  *   PTCAL_ERR_FRAMES     only the reference and one frame (two rotations
  *                        about different axes are needed; one will do with
@@ -139,7 +140,8 @@ ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_r
                           const ptcal_refine_options *opt, void *work, size_t work_size, unsigned char *inlier,
                           ptcal_refine_result *res);
 
-/* OpenCV's radial model in normalised coordinates: p_d = p (1 + k1 r^2 +
+/* The lens model on its own (src/lens): OpenCV's radial model in
+ * normalised coordinates: p_d = p (1 + k1 r^2 +
  * k2 r^4).  Cannot fail. */
 void ptcal_distort(ptcal_real k1, ptcal_real k2, const ptcal_real p[2], ptcal_real pd[2]);
 /* Its inverse by Newton's method.  PTCAL_ERR_NO_CONVERGENCE when pd lies

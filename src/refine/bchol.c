@@ -5,6 +5,8 @@
 #include "refine/refine_int.h"
 
 #define NZ(s, i, j) ((s)->nz[(i) * (s)->nb + (j)])
+#define OFF(b) (3 * (b))
+#define END(s, b) ((b) + 1 < (s)->nb ? 3 * (b) + 3 : (s)->n)
 
 int ptcal__bchol(ptcal__bsys *s)
 {
@@ -21,18 +23,18 @@ int ptcal__bchol(ptcal__bsys *s)
                     }
     /* numeric, left-looking by block column */
     for (int bj = 0; bj < nb; bj++)
-        for (int j = s->off[bj]; j < s->off[bj] + s->sz[bj]; j++)
+        for (int j = OFF(bj); j < END(s, bj); j++)
             for (int bi = bj; bi < nb; bi++) {
                 if (!NZ(s, bi, bj))
                     continue;
-                for (int i = bi == bj ? j : s->off[bi]; i < s->off[bi] + s->sz[bi]; i++) {
+                for (int i = bi == bj ? j : OFF(bi); i < END(s, bi); i++) {
                     ptcal_real v = a[(size_t)i * (size_t)n + (size_t)j];
                     for (int bk = 0; bk <= bj; bk++) {
                         if (!NZ(s, bi, bk) || !NZ(s, bj, bk))
                             continue;
-                        const int k1 = bk == bj ? j : s->off[bk] + s->sz[bk];
+                        const int k1 = bk == bj ? j : END(s, bk);
                         const ptcal_real *li = &a[(size_t)i * (size_t)n], *lj = &a[(size_t)j * (size_t)n];
-                        for (int k = s->off[bk]; k < k1; k++)
+                        for (int k = OFF(bk); k < k1; k++)
                             v -= li[k] * lj[k];
                     }
                     if (i == j) {
@@ -49,38 +51,27 @@ int ptcal__bchol(ptcal__bsys *s)
 
 void ptcal__bsolve(const ptcal__bsys *s, ptcal_real *x)
 {
-    const int nb = s->nb, n = s->n;
+    /* L y = x, then L^T z = y: dense (O(n^2), small next to the matches'
+     * passes); the factor is zero outside the mask */
+    const int n = s->n;
     const ptcal_real *a = s->a;
-    /* L y = x */
-    for (int bi = 0; bi < nb; bi++)
-        for (int i = s->off[bi]; i < s->off[bi] + s->sz[bi]; i++) {
-            ptcal_real v = x[i];
-            for (int bk = 0; bk <= bi; bk++) {
-                if (!NZ(s, bi, bk))
-                    continue;
-                const int k1 = bk == bi ? i : s->off[bk] + s->sz[bk];
-                for (int k = s->off[bk]; k < k1; k++)
-                    v -= a[(size_t)i * (size_t)n + (size_t)k] * x[k];
-            }
-            x[i] = v / a[(size_t)i * (size_t)n + (size_t)i];
-        }
-    /* L^T z = y */
-    for (int bi = nb - 1; bi >= 0; bi--)
-        for (int i = s->off[bi] + s->sz[bi] - 1; i >= s->off[bi]; i--) {
-            ptcal_real v = x[i];
-            for (int bk = bi; bk < nb; bk++) {
-                if (!NZ(s, bk, bi))
-                    continue;
-                for (int k = bk == bi ? i + 1 : s->off[bk]; k < s->off[bk] + s->sz[bk]; k++)
-                    v -= a[(size_t)k * (size_t)n + (size_t)i] * x[k];
-            }
-            x[i] = v / a[(size_t)i * (size_t)n + (size_t)i];
-        }
+    for (int i = 0; i < n; i++) {
+        ptcal_real v = x[i];
+        for (int k = 0; k < i; k++)
+            v -= a[(size_t)i * (size_t)n + (size_t)k] * x[k];
+        x[i] = v / a[(size_t)i * (size_t)n + (size_t)i];
+    }
+    for (int i = n - 1; i >= 0; i--) {
+        ptcal_real v = x[i];
+        for (int k = i + 1; k < n; k++)
+            v -= a[(size_t)k * (size_t)n + (size_t)i] * x[k];
+        x[i] = v / a[(size_t)i * (size_t)n + (size_t)i];
+    }
 }
 
 void ptcal__blast_inverse_diag(const ptcal__bsys *s, ptcal_real *diag)
 {
-    const int o = s->off[s->nb - 1], m = s->sz[s->nb - 1], n = s->n;
+    const int o = OFF(s->nb - 1), n = s->n, m = n - o;
     const ptcal_real *a = s->a;
     /* column c of L_kk^-1 by forward substitution; diag_i = sum_r (L^-1)_ri^2 */
     for (int i = 0; i < m; i++)

@@ -1,37 +1,6 @@
 /* The camera model of the refinement (OpenCV's radial distortion) with its
- * Jacobians, rotations, and the public distort / undistort. */
+ * Jacobians, and the rotation helpers. */
 #include "refine/refine_int.h"
-
-void ptcal_distort(ptcal_real k1, ptcal_real k2, const ptcal_real p[2], ptcal_real pd[2])
-{
-    const ptcal_real r2 = p[0] * p[0] + p[1] * p[1], g = 1 + r2 * (k1 + k2 * r2);
-    pd[0] = p[0] * g;
-    pd[1] = p[1] * g;
-}
-
-ptcal_status ptcal_undistort(ptcal_real k1, ptcal_real k2, const ptcal_real pd[2], ptcal_real p[2])
-{
-    /* Newton on the radius: rd = r (1 + k1 r^2 + k2 r^4), started at rd */
-    const ptcal_real rd = RSQRT(pd[0] * pd[0] + pd[1] * pd[1]);
-    if (!ptcal_isfinite_r(rd) || !ptcal_isfinite_r(k1) || !ptcal_isfinite_r(k2))
-        return PTCAL_ERR_NONFINITE;
-    ptcal_real r = rd;
-    for (int it = 0; it < 30; it++) {
-        const ptcal_real r2 = r * r, f = r * (1 + r2 * (k1 + k2 * r2)) - rd;
-        const ptcal_real df = 1 + r2 * (3 * k1 + 5 * k2 * r2);
-        if (!(df > R_(0.05)))
-            return PTCAL_ERR_NO_CONVERGENCE; /* past the fold */
-        const ptcal_real step = f / df;
-        r -= step;
-        if (RFABS(step) <= R_(4.0) * PTCAL_REAL_EPSILON * (r + PTCAL_REAL_EPSILON)) {
-            const ptcal_real s = rd > 0 ? r / rd : 1;
-            p[0] = pd[0] * s;
-            p[1] = pd[1] * s;
-            return PTCAL_OK;
-        }
-    }
-    return PTCAL_ERR_NO_CONVERGENCE;
-}
 
 /* c = a x b */
 static PTCAL_NOINLINE void cross(const ptcal_real a[3], const ptcal_real b[3], ptcal_real c[3])
@@ -75,30 +44,32 @@ void ptcal__rotate(const ptcal_real w[3], ptcal_real r[9])
 int ptcal__nearest_rotation(const ptcal_real a[9], ptcal_real r[9])
 {
     const ptcal_real det = ptcal_mat3_det(a);
-    if (!(RFABS(det) > RTINY) || !ptcal__finite9(a))
+    if (!(det > RTINY) || !ptcal__finite9(a))
         return 0;
-    const ptcal_real s = (det < 0 ? R_(-1.0) : R_(1.0)) / RCBRT(RFABS(det));
+    const ptcal_real sc = R_(1.0) / RCBRT(det);
     ptcal_real x[9];
     for (int i = 0; i < 9; i++)
-        x[i] = a[i] * s;
-    /* X <- (X + X^-T) / 2 converges quadratically to the polar factor */
-    for (int it = 0; it < 30; it++) {
-        ptcal_real inv[9];
-        if (ptcal_mat3_inverse(x, inv) != PTCAL_OK)
-            return 0;
-        ptcal_real change = 0;
-        for (int i = 0; i < 3; i++)
-            for (int j = 0; j < 3; j++) {
-                const ptcal_real nv = R_(0.5) * (x[3 * i + j] + inv[3 * j + i]);
-                change += RFABS(nv - x[3 * i + j]);
-                x[3 * i + j] = nv;
-            }
+        x[i] = a[i] * sc;
+    /* Bjorck's iteration X <- X (3 I - X^T X) / 2 converges to the polar
+     * factor while X is near orthogonal, as rotations up to tens of degrees
+     * seen through a K off by tens of percent are */
+    for (int it = 0; it < 40; it++) {
+        ptcal_real xt[9], xtx[9], y[9], change = 0;
+        ptcal_mat3_transpose(x, xt);
+        ptcal_mat3_mul(xt, x, xtx);
+        for (int i = 0; i < 9; i++)
+            xtx[i] = R_(0.5) * ((i % 4 == 0 ? R_(3.0) : 0) - xtx[i]);
+        ptcal_mat3_mul(x, xtx, y);
+        for (int i = 0; i < 9; i++) {
+            change += RFABS(y[i] - x[i]);
+            x[i] = y[i];
+        }
+        if (!(change < R_(10.0)))
+            return 0; /* diverging: too far from a rotation */
         if (change < R_(16.0) * PTCAL_REAL_EPSILON) {
-            if (!(ptcal_mat3_det(x) > 0))
-                return 0;
             for (int i = 0; i < 9; i++)
                 r[i] = x[i];
-            return 1;
+            return ptcal_mat3_det(x) > 0;
         }
     }
     return 0;

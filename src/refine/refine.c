@@ -73,7 +73,6 @@ typedef struct state {
     ptcal_real *ray, *tray;  /* n x 3 */
     ptcal_real *w, *err;     /* n: weight, |e|^2 of the match (both frames) */
     ptcal__bsys sys;
-    int sz[MAXF], off[MAXF];
     ptcal_real *rhs;         /* nt */
     ptcal_real lambda;
     int iterations, max_iterations;
@@ -168,98 +167,70 @@ static int local_blocks(const state *s, const ptcal_real *j, const ptcal_real e[
     return 1;
 }
 
-/* The reduced system at the current parameters: S = J_t^T W J_t - E U^-1
- * E^T, rhs = -(g_t - E U^-1 g_d); returns the weighted cost, or -1 when a
- * point's block is singular. */
-static ptcal_real build(state *s)
+/* One pass over the matches at the current parameters.  Without dt: the
+ * reduced system S = J_t^T W J_t - E U^-1 E^T, rhs = -(g_t - E U^-1 g_d)
+ * (S damped by lambda); returns the weighted cost.  With dt (the step of
+ * the reduced system): the trial parameters, each ray by back substitution
+ * dd = U^-1 (-g_d - E^T dt); returns the trial's weighted cost.  -1 when a
+ * ray is behind a camera or a point's block is singular. */
+static ptcal_real pass(state *s, const ptcal_real *dt)
 {
-    const int nt = s->sys.n, nb = s->sys.nb, nc = 8 + s->na;
+    const int nt = s->sys.n, nb = s->sys.nb, nc = 8 + s->na, oc = 3 * (s->nf - 1);
     ptcal_real *a = s->sys.a;
-    for (size_t i = 0; i < (size_t)nt * (size_t)nt; i++)
-        a[i] = 0;
-    for (int i = 0; i < nb * nb; i++)
-        s->sys.nz[i] = 0;
-    for (int b = 0; b < nb; b++) {
-        s->sys.nz[b * nb + b] = 1;
-        s->sys.nz[(nb - 1) * nb + b] = 1; /* every frame couples to the intrinsics */
+    if (!dt) {
+        for (size_t i = 0; i < (size_t)nt * (size_t)nt; i++)
+            a[i] = 0;
+        for (int i = 0; i < nb * nb; i++) /* diagonal and the intrinsics' row */
+            s->sys.nz[i] = i % (nb + 1) == 0 || i >= (nb - 1) * nb;
+        for (int i = 0; i < nt; i++)
+            s->rhs[i] = 0;
+    } else {
+        s->tcam = s->cam;
+        for (int p = 0; p < PTCAL_P_COUNT; p++)
+            if (s->act[p] >= 0)
+                s->tcam.q[p] += dt[oc + s->act[p]];
+        for (int f = 1; f < s->nf; f++) {
+            for (int k = 0; k < 9; k++)
+                s->trot[9 * f + k] = s->rot[9 * f + k];
+            ptcal__rotate(dt + 3 * (f - 1), s->trot + 9 * f);
+        }
     }
-    for (int i = 0; i < nt; i++)
-        s->rhs[i] = 0;
     ptcal_real cost = 0, j[4 * (8 + PTCAL_P_COUNT)], e[4];
     for (int i = 0; i < s->n; i++) {
-        const ptcal_real w = s->w[i];
+        const ptcal_real w = s->w[i], *d = s->ray + 3 * i;
+        ptcal_real *td = s->tray + 3 * i;
+        for (int k = 0; k < 3; k++)
+            td[k] = d[k];
         if (w == 0)
             continue;
-        if (!match_eval(s, &s->cam, s->rot, s->ray + 3 * i, i, e, j)) {
-            DBG("match %d behind (w %g)\n", i, (double)w);
-            return -1;
-        }
-        local lc;
-        if (!local_blocks(s, j, e, w, &lc)) {
-            DBG("match %d singular (w %g)\n", i, (double)w);
-            return -1;
-        }
-        cost += w * (e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e[3] * e[3]);
-        const int fa = s->m[i].a, fb = s->m[i].b;
-        if (fa)
-            s->sys.nz[(fb - 1) * nb + (fa - 1)] = 1;
-        /* E U^-1 for this match */
-        ptcal_real eu[8 + PTCAL_P_COUNT][2];
-        for (int c = 2; c < nc; c++) {
-            eu[c][0] = lc.ed[c][0] * lc.ui[0] + lc.ed[c][1] * lc.ui[1];
-            eu[c][1] = lc.ed[c][0] * lc.ui[1] + lc.ed[c][1] * lc.ui[2];
-        }
-        for (int p = 2; p < nc; p++) {
-            const int gp = global_col(s, i, p);
-            if (gp < 0)
-                continue;
-            s->rhs[gp] -= lc.gt[p] - (eu[p][0] * lc.gd[0] + eu[p][1] * lc.gd[1]);
-            for (int q = 2; q < nc; q++) {
-                const int gq = global_col(s, i, q);
-                if (gq < 0 || gq > gp)
-                    continue;
-                ptcal_real v = 0;
-                for (int r = 0; r < 4; r++)
-                    v += j[(size_t)r * (size_t)nc + p] * j[(size_t)r * (size_t)nc + q];
-                a[(size_t)gp * (size_t)nt + (size_t)gq] += w * v - (eu[p][0] * lc.ed[q][0] + eu[p][1] * lc.ed[q][1]);
-            }
-        }
-    }
-    for (int i = 0; i < nt; i++)
-        a[(size_t)i * (size_t)nt + (size_t)i] *= R_(1.0) + s->lambda;
-    return cost;
-}
-
-/* Trial parameters from the step dt of the reduced system (rays by back
- * substitution); returns the trial's weighted cost (-1: a ray went behind
- * a camera or a block is singular). */
-static ptcal_real trial(state *s, const ptcal_real *dt)
-{
-    const int nc = 8 + s->na, nf = s->nf, oc = 3 * (nf - 1);
-    s->tcam = s->cam;
-    for (int p = 0; p < PTCAL_P_COUNT; p++)
-        if (s->act[p] >= 0)
-            s->tcam.q[p] += dt[oc + s->act[p]];
-    for (int f = 1; f < nf; f++) {
-        for (int k = 0; k < 9; k++)
-            s->trot[9 * f + k] = s->rot[9 * f + k];
-        ptcal__rotate(dt + 3 * (f - 1), s->trot + 9 * f);
-    }
-    ptcal_real cost = 0, j[4 * (8 + PTCAL_P_COUNT)], e[4];
-    for (int i = 0; i < s->n; i++) {
-        const ptcal_real *d = s->ray + 3 * i;
-        ptcal_real *td = s->tray + 3 * i;
-        const ptcal_real w = s->w[i];
-        if (w == 0) {
-            td[0] = d[0];
-            td[1] = d[1];
-            td[2] = d[2];
-            continue;
-        }
         local lc;
         if (!match_eval(s, &s->cam, s->rot, d, i, e, j) || !local_blocks(s, j, e, w, &lc))
             return -1;
-        /* dd = U^-1 (-g_d - E^T dt) */
+        if (!dt) {
+            cost += w * (e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e[3] * e[3]);
+            const int fa = s->m[i].a, fb = s->m[i].b;
+            if (fa)
+                s->sys.nz[(fb - 1) * nb + (fa - 1)] = 1;
+            for (int p = 2; p < nc; p++) {
+                const int gp = global_col(s, i, p);
+                if (gp < 0)
+                    continue;
+                /* (E U^-1) row p */
+                const ptcal_real eu0 = lc.ed[p][0] * lc.ui[0] + lc.ed[p][1] * lc.ui[1];
+                const ptcal_real eu1 = lc.ed[p][0] * lc.ui[1] + lc.ed[p][1] * lc.ui[2];
+                s->rhs[gp] -= lc.gt[p] - (eu0 * lc.gd[0] + eu1 * lc.gd[1]);
+                for (int q = 2; q < nc; q++) {
+                    const int gq = global_col(s, i, q);
+                    if (gq < 0 || gq > gp)
+                        continue;
+                    ptcal_real v = 0;
+                    for (int r = 0; r < 4; r++)
+                        v += j[(size_t)r * (size_t)nc + p] * j[(size_t)r * (size_t)nc + q];
+                    a[(size_t)gp * (size_t)nt + (size_t)gq] += w * v - (eu0 * lc.ed[q][0] + eu1 * lc.ed[q][1]);
+                }
+            }
+            continue;
+        }
         ptcal_real b0 = -lc.gd[0], b1 = -lc.gd[1];
         for (int c = 2; c < nc; c++) {
             const int g = global_col(s, i, c);
@@ -280,6 +251,9 @@ static ptcal_real trial(state *s, const ptcal_real *dt)
             return -1;
         cost += w * (e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e[3] * e[3]);
     }
+    if (!dt)
+        for (int i = 0; i < nt; i++)
+            a[(size_t)i * (size_t)nt + (size_t)i] *= R_(1.0) + s->lambda;
     return cost;
 }
 
@@ -302,7 +276,7 @@ static ptcal_status lm(state *s)
     const int nt = s->sys.n;
     int fails = 0;
     while (s->iterations < s->max_iterations) {
-        const ptcal_real cost = build(s);
+        const ptcal_real cost = pass(s, 0);
         if (!(cost >= 0)) {
             DBG("build failed\n");
             return PTCAL_ERR_NOT_POSDEF;
@@ -322,7 +296,7 @@ static ptcal_status lm(state *s)
         ptcal_real step = 0;
         for (int i = 0; i < nt; i++)
             step = RFABS(dt[i]) > step ? RFABS(dt[i]) : step;
-        const ptcal_real tc = trial(s, dt);
+        const ptcal_real tc = pass(s, dt);
         if (tc >= 0 && tc <= cost) {
             /* accept */
             s->cam = s->tcam;
@@ -386,6 +360,15 @@ static ptcal_real robust_sigma(const state *s, ptcal_real *scratch, int all)
 /* lo <= x <= hi (false for NaN). */
 static PTCAL_NOINLINE int in(ptcal_real x, ptcal_real lo, ptcal_real hi) { return x >= lo && x <= hi; }
 
+/* 0 unless all n values are finite (x - x is NaN for NaN and inf). */
+static PTCAL_NOINLINE ptcal_real nonfinite(const ptcal_real *v, int n)
+{
+    ptcal_real z = 0;
+    for (int k = 0; k < n; k++)
+        z += v[k] - v[k];
+    return z;
+}
+
 /* Checks of the input that need no iteration. */
 static ptcal_status check_input(const ptcal_match *m, int n, int frames, const ptcal_real k0[9], const ptcal_real *h0,
                                 const ptcal_refine_options *o)
@@ -395,22 +378,15 @@ static ptcal_status check_input(const ptcal_match *m, int n, int frames, const p
         !in(o->height, 16, R_(1e6)) || o->max_iterations < 1 || o->max_iterations > 100000 ||
         !in(o->outlier_sigmas, 2, 100) || !in(o->min_axis_angle, 0, R_(0.99)))
         return PTCAL_ERR_ARG;
-    ptcal_real z = k0[0] - k0[0];
-    if (o->constraints & PTCAL_KNOWN_PP)
-        z += (o->cx - o->cx) + (o->cy - o->cy);
-    for (int k = 0; k < 9; k++)
-        z += k0[k] - k0[k];
-    for (int f = 0; f + 1 < frames; f++)
-        for (int k = 0; k < 9; k++)
-            z += h0[9 * f + k] - h0[9 * f + k];
+    ptcal_real z = nonfinite(k0, 9) + nonfinite(h0, 9 * (frames - 1)) + nonfinite(&o->cx, 2);
     for (int i = 0; i < n; i++) {
         if (m[i].a < 0 || m[i].b <= m[i].a || m[i].b >= frames)
             return PTCAL_ERR_ARG;
-        z += (m[i].xa - m[i].xa) + (m[i].ya - m[i].ya) + (m[i].xb - m[i].xb) + (m[i].yb - m[i].yb);
+        z += nonfinite(&m[i].xa, 4); /* xa ya xb yb */
     }
-    if (z != z) /* x - x is NaN for NaN and inf */
+    if (z != 0)
         return PTCAL_ERR_NONFINITE;
-    if (!(k0[0] > 0) || !(k0[4] > 0) || k0[3] != 0 || k0[6] != 0 || k0[7] != 0 || !(k0[8] > 0))
+    if (!(k0[0] > 0) || !(k0[4] > 0) || !(k0[8] > 0))
         return PTCAL_ERR_SINGULAR;
     return PTCAL_OK;
 }
@@ -455,27 +431,27 @@ static ptcal_status setup(state *s, const ptcal_real k0[9], const ptcal_real *h0
     const unsigned cons = o->constraints;
     const int sq = (cons & PTCAL_SQUARE_PIXEL) != 0, zs = sq || (cons & PTCAL_ZERO_SKEW) != 0;
     const int pp = (cons & PTCAL_KNOWN_PP) != 0;
+    /* which raw parameters are free (fy shares fx's under square pixels) */
+    const int free_[PTCAL_P_COUNT] = {1, !sq, !zs, !pp, !pp, o->distortion >= PTCAL_DISTORTION_K1,
+                                      o->distortion >= PTCAL_DISTORTION_K1K2};
     int na = 0;
-    s->act[PTCAL_P_FX] = na++;
-    s->act[PTCAL_P_FY] = sq ? s->act[PTCAL_P_FX] : na++;
-    s->act[PTCAL_P_SKEW] = zs ? -1 : na++;
-    s->act[PTCAL_P_CX] = pp ? -1 : na++;
-    s->act[PTCAL_P_CY] = pp ? -1 : na++;
-    s->act[PTCAL_P_K1] = o->distortion >= PTCAL_DISTORTION_K1 ? na++ : -1;
-    s->act[PTCAL_P_K2] = o->distortion >= PTCAL_DISTORTION_K1K2 ? na++ : -1;
+    for (int k = 0; k < PTCAL_P_COUNT; k++)
+        s->act[k] = free_[k] ? na++ : -1;
+    if (sq)
+        s->act[PTCAL_P_FY] = 0;
     s->na = na;
     s->c0x = R_(0.5) * (o->width - 1);
     s->c0y = R_(0.5) * (o->height - 1);
     s->s0 = R_(0.5) * (o->width + o->height);
     ptcal_real *q = s->cam.q;
-    const ptcal_real kk = R_(1.0) / k0[8];
-    q[PTCAL_P_FX] = k0[0] * kk / s->s0;
-    q[PTCAL_P_FY] = k0[4] * kk / s->s0;
+    const ptcal_real kk = R_(1.0) / (k0[8] * s->s0);
+    const ptcal_real raw[5] = {k0[0], k0[4], zs ? 0 : k0[1], pp ? o->cx * k0[8] : k0[2], pp ? o->cy * k0[8] : k0[5]};
+    for (int k = 0; k < 5; k++)
+        q[k] = raw[k] * kk;
+    q[PTCAL_P_CX] -= s->c0x / s->s0;
+    q[PTCAL_P_CY] -= s->c0y / s->s0;
     if (sq)
         q[PTCAL_P_FX] = q[PTCAL_P_FY] = R_(0.5) * (q[PTCAL_P_FX] + q[PTCAL_P_FY]);
-    q[PTCAL_P_SKEW] = zs ? 0 : k0[1] * kk / s->s0;
-    q[PTCAL_P_CX] = ((pp ? o->cx : k0[2] * kk) - s->c0x) / s->s0;
-    q[PTCAL_P_CY] = ((pp ? o->cy : k0[5] * kk) - s->c0y) / s->s0;
     q[PTCAL_P_K1] = q[PTCAL_P_K2] = 0;
     /* rotations: the nearest rotation to K0^-1 H K0 */
     ptcal_real ki[9];
@@ -489,22 +465,21 @@ static ptcal_status setup(state *s, const ptcal_real k0[9], const ptcal_real *h0
         if (!ptcal__nearest_rotation(a, s->rot + 9 * f))
             return PTCAL_ERR_SINGULAR;
     }
-    /* rays: the mean of the two back-projections */
+    /* rays: the mean of the two back-projections R^T K0^-1 x */
     for (int i = 0; i < s->n; i++) {
         const ptcal_match *mm = &s->m[i];
-        const ptcal_real x[2][2] = {{mm->xa, mm->ya}, {mm->xb, mm->yb}};
-        const int fr[2] = {mm->a, mm->b};
         ptcal_real *d = s->ray + 3 * i;
         d[0] = d[1] = d[2] = 0;
         for (int o2 = 0; o2 < 2; o2++) {
-            const ptcal_real p[3] = {x[o2][0], x[o2][1], 1};
-            ptcal_real nrm[3];
+            const ptcal_real p[3] = {o2 ? mm->xb : mm->xa, o2 ? mm->yb : mm->ya, 1};
+            const ptcal_real *r = s->rot + 9 * (o2 ? mm->b : mm->a);
+            ptcal_real nr[3], rt[9];
             for (int k = 0; k < 3; k++)
-                nrm[k] = ki[3 * k] * p[0] + ki[3 * k + 1] * p[1] + ki[3 * k + 2] * p[2];
-            const ptcal_real in = R_(1.0) / ptcal_vec3_norm(nrm);
-            const ptcal_real *r = s->rot + 9 * fr[o2];
-            for (int k = 0; k < 3; k++) /* R^T n */
-                d[k] += in * (r[k] * nrm[0] + r[3 + k] * nrm[1] + r[6 + k] * nrm[2]);
+                nr[k] = ptcal_vec3_dot(ki + 3 * k, p);
+            ptcal_mat3_transpose(r, rt);
+            const ptcal_real in = R_(1.0) / ptcal_vec3_norm(nr);
+            for (int k = 0; k < 3; k++)
+                d[k] += in * ptcal_vec3_dot(rt + 3 * k, nr);
         }
         const ptcal_real l = ptcal_vec3_norm(d);
         if (!(l > 0))
@@ -571,45 +546,37 @@ static void carve(state *s, void *work)
     s->rhs = pf + 18 * (size_t)s->nf;
 }
 
-/* Stage 1: Huber-weighted rounds; stage 2: inliers only, until the inlier
- * set is stable. */
+/* Stage 1: Huber-weighted rounds until a round takes no step; stage 2
+ * (hard): inliers only, until the inlier set is stable.  The trial rays are
+ * free between iterations (n of their 3 n reals; lm swaps the buffers, so
+ * they are asked for each time) and hold the median's scratch. */
 static ptcal_status robust_fit(state *s, ptcal_real tau)
 {
-    ptcal_status st;
-    for (int round = 0; round < ROUNDS; round++) {
-        errors(s);
-        /* the trial rays are free between iterations (n of their 3 n reals;
-         * lm swaps the buffers, so ask for them each time) */
-        const ptcal_real sig = robust_sigma(s, s->tray, 1);
-        if (!(sig > 0))
-            break; /* every ray behind a camera: the next stage says so */
-        for (int i = 0; i < s->n; i++) {
-            const ptcal_real rho = RSQRT(R_(0.5) * s->err[i]);
-            s->w[i] = s->err[i] >= R_(1e29) ? 0 : rho <= HUBER_K * sig ? R_(1.0) : HUBER_K * sig / rho;
-        }
-        const int it0 = s->iterations;
-        s->lambda = R_(1e-3);
-        if ((st = lm(s)) != PTCAL_OK)
-            return st;
-        if (s->iterations - it0 <= 1)
-            break;
-    }
-    for (int round = 0; round < ROUNDS; round++) {
+    int hard = 0;
+    for (int round = 0; round < 2 * ROUNDS; round++) {
         errors(s);
         const ptcal_real sig = robust_sigma(s, s->tray, 1);
         int changed = 0;
         for (int i = 0; i < s->n; i++) {
-            const ptcal_real w = s->err[i] < R_(1e29) && R_(0.5) * s->err[i] <= tau * tau * sig * sig ? 1 : 0;
+            const ptcal_real rho = RSQRT(R_(0.5) * s->err[i]);
+            const ptcal_real w = !(s->err[i] < R_(1e29)) ? 0
+                                 : hard                  ? (rho <= tau * sig ? R_(1.0) : 0)
+                                 : rho <= HUBER_K * sig  ? R_(1.0)
+                                                         : HUBER_K * sig / rho;
             changed |= w != s->w[i];
             s->w[i] = w;
         }
-        if (!enough_points(s))
+        if (hard && !enough_points(s))
             return PTCAL_ERR_TOO_FEW_POINTS;
-        if (round > 0 && !changed)
+        if (hard > 1 && !changed)
             break;
+        const int it0 = s->iterations;
         s->lambda = R_(1e-3);
-        if ((st = lm(s)) != PTCAL_OK)
+        const ptcal_status st = lm(s);
+        if (st != PTCAL_OK)
             return st;
+        if (hard || s->iterations - it0 <= 1 || round + 1 == ROUNDS)
+            hard++;
     }
     return PTCAL_OK;
 }
@@ -619,28 +586,20 @@ static ptcal_status robust_fit(state *s, ptcal_real tau)
 static ptcal_status report(state *s, const ptcal_refine_options *o, unsigned char *inlier, ptcal_refine_result *res)
 {
     const ptcal_real *q = s->cam.q, s0 = s->s0;
-    ptcal_refine_result r;
-    /* fx fy skew in s0 units, cx cy also offset by the centre */
-    ptcal_real p[PTCAL_P_COUNT];
+    /* fx fy skew cx cy k1 k2 in pixels (cx, cy offset by the centre) */
+    ptcal_real p[PTCAL_P_COUNT], sg[PTCAL_P_COUNT];
     for (int k = 0; k < PTCAL_P_COUNT; k++)
         p[k] = k < PTCAL_P_K1 ? q[k] * s0 : q[k];
     p[PTCAL_P_CX] += s->c0x;
     p[PTCAL_P_CY] += s->c0y;
-    r.fx = p[PTCAL_P_FX];
-    r.fy = p[PTCAL_P_FY];
-    r.skew = p[PTCAL_P_SKEW];
-    r.cx = p[PTCAL_P_CX];
-    r.cy = p[PTCAL_P_CY];
-    r.k1 = p[PTCAL_P_K1];
-    r.k2 = p[PTCAL_P_K2];
-    const ptcal_real ex = edge(r.cx, o->width, r.fx), ey = edge(r.cy, o->height, r.fy);
-    if (!(r.fx > 0) || !(r.fy > 0) || !monotonic(r.k1, r.k2, ex * ex + ey * ey))
+    const ptcal_real ex = edge(p[PTCAL_P_CX], o->width, p[PTCAL_P_FX]);
+    const ptcal_real ey = edge(p[PTCAL_P_CY], o->height, p[PTCAL_P_FY]);
+    if (!(p[PTCAL_P_FX] > 0) || !(p[PTCAL_P_FY] > 0) || !monotonic(p[PTCAL_P_K1], p[PTCAL_P_K2], ex * ex + ey * ey))
         return PTCAL_ERR_NOT_POSDEF;
-    const ptcal_real kk[9] = {r.fx, r.skew, r.cx, 0, r.fy, r.cy, 0, 0, 1};
     /* the undamped reduced system at the solution: its last block's inverse
      * is the intrinsics' covariance (rays and rotations marginalised) */
     s->lambda = 0;
-    const ptcal_real cost = build(s);
+    const ptcal_real cost = pass(s, 0);
     if (!(cost >= 0) || !ptcal__bchol(&s->sys))
         return PTCAL_ERR_NOT_POSDEF;
     int nin = 0;
@@ -652,18 +611,36 @@ static ptcal_status report(state *s, const ptcal_refine_options *o, unsigned cha
     ptcal__blast_inverse_diag(&s->sys, dg);
     for (int k = 0; k < PTCAL_P_COUNT; k++) {
         const int a = s->act[k];
-        r.sigma[k] = a >= 0 ? RSQRT(s2 * dg[a]) * (k < PTCAL_P_K1 ? s0 : R_(1.0)) : 0;
-        z += (r.sigma[k] - r.sigma[k]) + (p[k] - p[k]);
+        sg[k] = a >= 0 ? RSQRT(s2 * dg[a]) * (k < PTCAL_P_K1 ? s0 : R_(1.0)) : 0;
+        z += (sg[k] - sg[k]) + (p[k] - p[k]);
     }
-    /* RMS per frame and overall (2-D errors, pixels) */
-    ptcal_real fsum[MAXF], all = 0;
+    if (z != 0) /* a non-finite value: not a result */
+        return PTCAL_ERR_NOT_POSDEF;
+    /* nothing fails from here: fill the caller's result */
+    res->fx = p[PTCAL_P_FX];
+    res->fy = p[PTCAL_P_FY];
+    res->skew = p[PTCAL_P_SKEW];
+    res->cx = p[PTCAL_P_CX];
+    res->cy = p[PTCAL_P_CY];
+    res->k1 = p[PTCAL_P_K1];
+    res->k2 = p[PTCAL_P_K2];
+    const ptcal_real kk[9] = {res->fx, res->skew, res->cx, 0, res->fy, res->cy, 0, 0, 1};
+    for (int k = 0; k < PTCAL_P_COUNT; k++)
+        res->sigma[k] = sg[k];
+    for (int k = 0; k < 9; k++)
+        res->K[k] = kk[k];
+    /* RMS per frame and overall (2-D errors, pixels); the sums go in
+     * frame_rms_px first */
+    ptcal_real all = 0;
     for (int f = 0; f < MAXF; f++) {
-        fsum[f] = 0;
-        r.frame_points[f] = 0;
-        for (int k = 0; k < 9; k++)
-            r.R[f][k] = f < s->nf ? s->rot[9 * f + k] : (k % 4 == 0 ? R_(1.0) : 0);
+        res->frame_rms_px[f] = 0;
+        res->frame_points[f] = 0;
+        for (int k = 0; k < 9; k++) /* frames past the last: zero */
+            res->R[f][k] = f < s->nf ? s->rot[9 * f + k] : 0;
     }
     for (int i = 0; i < s->n; i++) {
+        if (inlier)
+            inlier[i] = s->w[i] > 0;
         if (!(s->w[i] > 0))
             continue;
         ptcal_real e[4];
@@ -671,26 +648,19 @@ static ptcal_status report(state *s, const ptcal_refine_options *o, unsigned cha
         const int fr[2] = {s->m[i].a, s->m[i].b};
         for (int o2 = 0; o2 < 2; o2++) {
             const ptcal_real e2 = e[2 * o2] * e[2 * o2] + e[2 * o2 + 1] * e[2 * o2 + 1];
-            fsum[fr[o2]] += e2;
-            r.frame_points[fr[o2]]++;
+            res->frame_rms_px[fr[o2]] += e2;
+            res->frame_points[fr[o2]]++;
             all += e2;
         }
     }
-    r.rms_px = RSQRT(all / (ptcal_real)(2 * nin)) * s0;
+    res->rms_px = RSQRT(all / (ptcal_real)(2 * nin)) * s0;
     for (int f = 0; f < MAXF; f++)
-        r.frame_rms_px[f] = r.frame_points[f] > 0 ? RSQRT(fsum[f] / (ptcal_real)r.frame_points[f]) * s0 : 0;
-    if ((z + r.rms_px - r.rms_px) != 0) /* a non-finite value: not a result */
-        return PTCAL_ERR_NOT_POSDEF;
-    for (int k = 0; k < 9; k++)
-        r.K[k] = kk[k];
-    r.frames = s->nf;
-    r.n = s->n;
-    r.inliers = nin;
-    r.iterations = s->iterations;
-    if (inlier)
-        for (int i = 0; i < s->n; i++)
-            inlier[i] = s->w[i] > 0;
-    *res = r;
+        if (res->frame_points[f] > 0)
+            res->frame_rms_px[f] = RSQRT(res->frame_rms_px[f] / (ptcal_real)res->frame_points[f]) * s0;
+    res->frames = s->nf;
+    res->n = s->n;
+    res->inliers = nin;
+    res->iterations = s->iterations;
     return PTCAL_OK;
 }
 
@@ -719,17 +689,9 @@ ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_r
     carve(&s, work);
     if ((st = setup(&s, k0, h0, opt)) != PTCAL_OK)
         return st;
-    const int nb = frames; /* frames - 1 rotation blocks and the intrinsics */
-    for (int b = 0; b + 1 < nb; b++) {
-        s.sz[b] = 3;
-        s.off[b] = 3 * b;
-    }
-    s.sz[nb - 1] = s.na;
-    s.off[nb - 1] = 3 * (frames - 1);
+    /* frames - 1 rotation blocks and the intrinsics */
     s.sys.n = 3 * (frames - 1) + s.na;
-    s.sys.nb = nb;
-    s.sys.sz = s.sz;
-    s.sys.off = s.off;
+    s.sys.nb = frames;
     if (!sq && one_axis(&s, opt->min_axis_angle))
         return PTCAL_ERR_ONE_AXIS;
     if (!enough_points(&s))

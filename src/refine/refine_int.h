@@ -30,11 +30,11 @@ void ptcal__rotate(const ptcal_real w[3], ptcal_real r[9]);
  * iteration; 0 when a is singular or the iteration fails. */
 int ptcal__nearest_rotation(const ptcal_real a[9], ptcal_real r[9]);
 
-/* The reduced system: nb blocks (sizes sz, offsets off), stored dense
- * (n x n lower triangle, row-major) with a block mask nz (nb x nb, lower). */
+/* The reduced system: nb blocks, every one of size 3 but the last (of
+ * size n - 3 (nb - 1)), stored dense (n x n lower triangle, row-major) with
+ * a block mask nz (nb x nb, lower). */
 typedef struct ptcal__bsys {
     int n, nb;
-    const int *sz, *off;
     ptcal_real *a;
     unsigned char *nz;
 } ptcal__bsys;
