@@ -122,6 +122,43 @@ size_t ptcal_align_workspace_size(int width, int height, int max_points);
 ptcal_status ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal_align_options *opt, void *work,
                 size_t work_size, ptcal_real h[9], ptcal_align_quality *q);
 
+/* ---- point correspondences: patches tracked from A into B ----
+ *
+ * ptcal_track picks well-textured patches of A, spread over a grid, and
+ * finds each in B sub-pixel, started from an aligned H: Lucas-Kanade on the
+ * patch's translation with a gain and bias (inverse compositional), the
+ * patch warped by H's local affine map, coarse to fine on a two-level
+ * pyramid.  Where one homography is not exact (lens distortion, a little
+ * parallax) the patches still are, which is what the refinement needs.  A
+ * patch is kept only when it converged, stayed inside B, moved at most
+ * max_shift pixels from H's prediction, and correlates with A (NCC >=
+ * min_ncc).  Memory: a caller workspace (ptcal_track_workspace_size). */
+
+typedef struct ptcal_track_options {
+    int max_points;       /* patches at most (300); the grid cell follows */
+    int radius;           /* patch half size, pixels (7: 15 x 15) */
+    int max_iterations;   /* per level (30) */
+    ptcal_real max_shift; /* from H's prediction, level-0 pixels (12) */
+    ptcal_real min_ncc;   /* normalised cross-correlation to keep a patch (0.95) */
+} ptcal_track_options;
+
+void ptcal_track_options_default(ptcal_track_options *opt);
+/* Workspace bytes for width x height frames and radius (0: the default);
+ * 0 for an invalid size. */
+size_t ptcal_track_workspace_size(int width, int height, int radius);
+
+/*
+ * Track from a into b under h (x_b ~ h x_a, pixels).  pts receives up to
+ * cap points, 4 reals each (xa, ya, xb, yb); *n their number.  opt may be
+ * NULL.  Returns PTCAL_OK (n may be 0 for a textureless A), or
+ * PTCAL_ERR_ARG (NULL, bad sizes or options, non-finite or singular h),
+ * PTCAL_ERR_SIZE (a and b differ), PTCAL_ERR_WORKSPACE.  pts and n are
+ * untouched on error.
+ */
+ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal_real h[9],
+                         const ptcal_track_options *opt, void *work, size_t work_size, ptcal_real *pts, int cap,
+                         int *n);
+
 #ifdef __cplusplus
 }
 #endif

@@ -1,0 +1,268 @@
+/*
+ * Patch tracking for the refinement's correspondences: grid-spread
+ * Shi-Tomasi patches of A, each found in B by inverse-compositional
+ * Lucas-Kanade on its translation, gain and bias, warped by the aligned H's
+ * local affine map, on level 1 then level 0 of a box pyramid.
+ *
+ * Level 1 is the 2 x 2 box average, with pixel centres x_1 = x_0 / 2 - 1/4
+ * (as in the aligner).  Workspace: A's and B's level 1, then the patch
+ * template, its gradients and the warped offsets, (2r + 1)^2 floats each.
+ */
+#include "align/align_int.h"
+
+#define MIN_EIG_GREY 6.0f /* the texture a patch needs: gradients of ~6 grey levels both ways */
+#define MIN_RADIUS 2
+#define MAX_RADIUS 15
+
+void ptcal_track_options_default(ptcal_track_options *o)
+{
+    if (!o)
+        return;
+    o->max_points = 300;
+    o->radius = 7;
+    o->max_iterations = 30;
+    o->max_shift = R_(12.0);
+    o->min_ncc = R_(0.95);
+}
+
+static size_t al8(size_t n) { return (n + 7u) & ~(size_t)7u; }
+
+size_t ptcal_track_workspace_size(int width, int height, int radius)
+{
+    if (radius == 0)
+        radius = 7;
+    if (width < 16 || height < 16 || width > 32768 || height > 32768 || radius < MIN_RADIUS || radius > MAX_RADIUS)
+        return 0;
+    const size_t side = 2u * (size_t)radius + 1u;
+    return 2u * al8((size_t)(width / 2) * (size_t)(height / 2)) + al8(3u * side * side * sizeof(float)) + 8u;
+}
+
+typedef struct img {
+    const unsigned char *p;
+    int w, h, st;
+} img;
+
+/* Bilinear sample; the caller keeps (x, y) within [0, w - 1) x [0, h - 1). */
+static ptcal_real at(const img *m, ptcal_real x, ptcal_real y)
+{
+    const int ix = (int)x, iy = (int)y;
+    const ptcal_real fx = x - (ptcal_real)ix, fy = y - (ptcal_real)iy;
+    const unsigned char *q = m->p + (size_t)iy * (size_t)m->st + ix;
+    const ptcal_real t = (ptcal_real)q[0] + fx * ((ptcal_real)q[1] - (ptcal_real)q[0]);
+    const ptcal_real u = (ptcal_real)q[m->st] + fx * ((ptcal_real)q[m->st + 1] - (ptcal_real)q[m->st]);
+    return t + fy * (u - t);
+}
+
+static int inside(const img *m, ptcal_real x, ptcal_real y, ptcal_real margin)
+{
+    return x >= margin && y >= margin && x < (ptcal_real)(m->w - 1) - margin && y < (ptcal_real)(m->h - 1) - margin;
+}
+
+/* Smaller eigenvalue of the structure tensor over the patch at (x, y),
+ * every second pixel, per sample. */
+static float min_eig(const img *m, int x, int y, int r)
+{
+    float sxx = 0, syy = 0, sxy = 0;
+    int k = 0;
+    for (int dy = -r; dy <= r; dy += 2)
+        for (int dx = -r; dx <= r; dx += 2, k++) {
+            const unsigned char *q = m->p + (size_t)(y + dy) * (size_t)m->st + (x + dx);
+            const float gx = 0.5f * (float)(q[1] - q[-1]), gy = 0.5f * (float)(q[m->st] - q[-m->st]);
+            sxx += gx * gx;
+            syy += gy * gy;
+            sxy += gx * gy;
+        }
+    const float t = 0.5f * (sxx + syy), d = 0.5f * (sxx - syy);
+    return (t - sqrtf(d * d + sxy * sxy)) / (float)k;
+}
+
+/* H and its local affine map (d x_b / d x_a) at (x, y); 0 when the point
+ * maps to infinity. */
+static int map(const ptcal_real h[9], ptcal_real x, ptcal_real y, ptcal_real *u, ptcal_real *v, ptcal_real m[4])
+{
+    const ptcal_real z = h[6] * x + h[7] * y + h[8];
+    if (!(RFABS(z) > R_(1e-9)))
+        return 0;
+    const ptcal_real iz = R_(1.0) / z;
+    *u = (h[0] * x + h[1] * y + h[2]) * iz;
+    *v = (h[3] * x + h[4] * y + h[5]) * iz;
+    m[0] = (h[0] - *u * h[6]) * iz;
+    m[1] = (h[1] - *u * h[7]) * iz;
+    m[2] = (h[3] - *v * h[6]) * iz;
+    m[3] = (h[4] - *v * h[7]) * iz;
+    return 1;
+}
+
+/* The patch of A at (ca, cb: level coordinates) found in B starting at
+ * (*u, *v), warped by m; the template and its gradients go in t, gx, gy.
+ * 1 when it converged inside B. */
+static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const ptcal_real m[4], int r, int iters,
+              float *t, float *gx, float *gy, ptcal_real *u, ptcal_real *v, ptcal_real *ncc)
+{
+    const int side = 2 * r + 1, np = side * side;
+    /* the template (bilinear at the level's non-integer centre) */
+    if (!inside(a, ca - (ptcal_real)r - 1, cb - (ptcal_real)r - 1, 0) ||
+        !inside(a, ca + (ptcal_real)r + 1, cb + (ptcal_real)r + 1, 0))
+        return 0;
+    for (int k = 0; k < np; k++) {
+        const ptcal_real x = ca + (ptcal_real)(k % side - r), y = cb + (ptcal_real)(k / side - r);
+        t[k] = (float)at(a, x, y);
+        gx[k] = (float)(R_(0.5) * (at(a, x + 1, y) - at(a, x - 1, y)));
+        gy[k] = (float)(R_(0.5) * (at(a, x, y + 1) - at(a, x, y - 1)));
+    }
+    ptcal_real g = 1, o = 0;
+    /* the warp's reach from the centre, for the inside test */
+    const ptcal_real reach = (RFABS(m[0]) + RFABS(m[1]) + RFABS(m[2]) + RFABS(m[3])) * (ptcal_real)r + 1;
+    for (int it = 0; it < iters; it++) {
+        if (!inside(b, *u, *v, reach))
+            return 0;
+        ptcal_real hh[16] = {0}, rhs[4] = {0};
+        for (int k = 0; k < np; k++) {
+            const ptcal_real dx = (ptcal_real)(k % side - r), dy = (ptcal_real)(k / side - r);
+            const ptcal_real bv = at(b, *u + m[0] * dx + m[1] * dy, *v + m[2] * dx + m[3] * dy);
+            const ptcal_real res = bv - (g * (ptcal_real)t[k] + o);
+            const ptcal_real j[4] = {g * (ptcal_real)gx[k], g * (ptcal_real)gy[k], (ptcal_real)t[k], 1};
+            for (int p = 0; p < 4; p++) {
+                rhs[p] += j[p] * res;
+                for (int q = 0; q <= p; q++)
+                    hh[4 * p + q] += j[p] * j[q];
+            }
+        }
+        /* 4 x 4 Cholesky solve (the lower triangle) */
+        for (int p = 0; p < 4; p++)
+            for (int q = 0; q <= p; q++) {
+                ptcal_real sum = hh[4 * p + q];
+                for (int k = 0; k < q; k++)
+                    sum -= hh[4 * p + k] * hh[4 * q + k];
+                if (p == q) {
+                    if (!(sum > R_(1e-9) * (hh[0] + hh[5] + 1)))
+                        return 0;
+                    hh[4 * p + p] = RSQRT(sum);
+                } else {
+                    hh[4 * p + q] = sum / hh[4 * q + q];
+                }
+            }
+        for (int p = 0; p < 4; p++) {
+            for (int k = 0; k < p; k++)
+                rhs[p] -= hh[4 * p + k] * rhs[k];
+            rhs[p] /= hh[4 * p + p];
+        }
+        for (int p = 3; p >= 0; p--) {
+            for (int k = p + 1; k < 4; k++)
+                rhs[p] -= hh[4 * k + p] * rhs[k];
+            rhs[p] /= hh[4 * p + p];
+        }
+        /* inverse compositional: the template moved by d, the warp by -m d */
+        const ptcal_real du = m[0] * rhs[0] + m[1] * rhs[1], dv = m[2] * rhs[0] + m[3] * rhs[1];
+        *u -= du;
+        *v -= dv;
+        g += rhs[2];
+        o += rhs[3];
+        if (!ptcal_isfinite_r(*u + *v + g + o) || !(g > R_(0.2) && g < R_(5.0)))
+            return 0;
+        if (du * du + dv * dv < R_(1e-6)) {
+            if (!inside(b, *u, *v, reach))
+                return 0;
+            /* correlation of the warped patch with the template */
+            ptcal_real sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
+            for (int k = 0; k < np; k++) {
+                const ptcal_real dx = (ptcal_real)(k % side - r), dy = (ptcal_real)(k / side - r);
+                const ptcal_real bv = at(b, *u + m[0] * dx + m[1] * dy, *v + m[2] * dx + m[3] * dy), av = t[k];
+                sa += av;
+                sb += bv;
+                saa += av * av;
+                sbb += bv * bv;
+                sab += av * bv;
+            }
+            const ptcal_real n = (ptcal_real)np, va = saa - sa * sa / n, vb = sbb - sb * sb / n;
+            *ncc = va > 0 && vb > 0 ? (sab - sa * sb / n) / RSQRT(va * vb) : 0;
+            return 1;
+        }
+    }
+    return 0;
+}
+
+static void half(const unsigned char *src, int sst, unsigned char *dst, int dw, int dh)
+{
+    for (int y = 0; y < dh; y++) {
+        const unsigned char *r0 = src + (size_t)(2 * y) * (size_t)sst, *r1 = r0 + sst;
+        for (int x = 0; x < dw; x++)
+            dst[(size_t)y * (size_t)dw + x] =
+                (unsigned char)((r0[2 * x] + r0[2 * x + 1] + r1[2 * x] + r1[2 * x + 1] + 2) >> 2);
+    }
+}
+
+ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal_real h[9],
+                         const ptcal_track_options *opt, void *work, size_t work_size, ptcal_real *pts, int cap,
+                         int *n)
+{
+    ptcal_track_options o;
+    if (opt)
+        o = *opt;
+    else
+        ptcal_track_options_default(&o);
+    if (!a || !b || !h || !work || !pts || !n || cap < 0 || !a->data || !b->data || ((size_t)work & 7u) ||
+        o.max_points < 1 || o.max_points > 100000 || o.radius < MIN_RADIUS || o.radius > MAX_RADIUS ||
+        o.max_iterations < 1 || o.max_iterations > 1000 || !(o.max_shift > 0 && o.max_shift < 1000) ||
+        !(o.min_ncc >= -1 && o.min_ncc <= 1) || !ptcal__finite9(h) || a->stride < a->width || b->stride < b->width)
+        return PTCAL_ERR_ARG;
+    if (a->width != b->width || a->height != b->height)
+        return PTCAL_ERR_SIZE;
+    const size_t need = ptcal_track_workspace_size(a->width, a->height, o.radius);
+    if (need == 0)
+        return PTCAL_ERR_ARG;
+    if (work_size < need)
+        return PTCAL_ERR_WORKSPACE;
+    const int w = a->width, hh = a->height, r = o.radius, side = 2 * r + 1;
+    /* the levels */
+    const int w1 = w / 2, h1 = hh / 2;
+    unsigned char *pa = (unsigned char *)work, *pb = pa + al8((size_t)w1 * (size_t)h1);
+    float *t = (float *)(void *)(pb + al8((size_t)w1 * (size_t)h1));
+    float *gx = t + side * side, *gy = gx + side * side;
+    half(a->data, a->stride, pa, w1, h1);
+    half(b->data, b->stride, pb, w1, h1);
+    const img a0 = {a->data, w, hh, a->stride}, b0 = {b->data, w, hh, b->stride};
+    const img a1 = {pa, w1, h1, w1}, b1 = {pb, w1, h1, w1};
+    /* grid cells: about max_points of them, no smaller than a patch */
+    int cell = (int)RSQRT((ptcal_real)w * (ptcal_real)hh / (ptcal_real)o.max_points);
+    if (cell < side + 2)
+        cell = side + 2;
+    const int border = 2 * r + 4; /* level 1 needs r + 2 of its own pixels */
+    int found = 0;
+    for (int cy = border; cy + cell <= hh - border && found < cap; cy += cell)
+        for (int cx = border; cx + cell <= w - border && found < cap; cx += cell) {
+            float best = 0;
+            int bx = 0, by = 0;
+            for (int y = cy; y < cy + cell; y += 2)
+                for (int x = cx; x < cx + cell; x += 2) {
+                    const float e = min_eig(&a0, x, y, r);
+                    if (e > best) {
+                        best = e;
+                        bx = x;
+                        by = y;
+                    }
+                }
+            if (!(best > MIN_EIG_GREY * MIN_EIG_GREY))
+                continue;
+            ptcal_real u0, v0, m[4];
+            if (!map(h, (ptcal_real)bx, (ptcal_real)by, &u0, &v0, m))
+                continue;
+            /* level 1, then level 0 from its result */
+            ptcal_real u = R_(0.5) * u0 - R_(0.25), v = R_(0.5) * v0 - R_(0.25), c;
+            if (!lk(&a1, &b1, R_(0.5) * (ptcal_real)bx - R_(0.25), R_(0.5) * (ptcal_real)by - R_(0.25), m, r,
+                    o.max_iterations, t, gx, gy, &u, &v, &c))
+                continue;
+            u = 2 * u + R_(0.5);
+            v = 2 * v + R_(0.5);
+            if (!lk(&a0, &b0, (ptcal_real)bx, (ptcal_real)by, m, r, o.max_iterations, t, gx, gy, &u, &v, &c) ||
+                !(c >= o.min_ncc) || !((u - u0) * (u - u0) + (v - v0) * (v - v0) <= o.max_shift * o.max_shift))
+                continue;
+            pts[4 * found] = (ptcal_real)bx;
+            pts[4 * found + 1] = (ptcal_real)by;
+            pts[4 * found + 2] = u;
+            pts[4 * found + 3] = v;
+            found++;
+        }
+    *n = found;
+    return PTCAL_OK;
+}

@@ -1,0 +1,139 @@
+/* Patch tracking through a distorting lens: frames rendered here ray by ray
+ * (K, k1 k2, a rotation), aligned, tracked, and the tracked points compared
+ * with the true correspondences. */
+#include <stdlib.h>
+#include <string.h>
+
+#include "testutil.h"
+#include "texture.h"
+
+#define W 640
+#define HH 480
+
+static unsigned char img_a[W * HH], img_b[W * HH];
+static unsigned char awork[PTCAL_ALIGN_WORKSPACE_SIZE(W, HH, PTCAL_ALIGN_DEFAULT_POINTS)] __attribute__((aligned(8)));
+static unsigned char twork[1 << 20] __attribute__((aligned(8)));
+static ptcal_real pts[4 * 2000];
+
+typedef struct lens {
+    double k[5], k1, k2;
+} lens;
+
+static void undistort(const lens *l, double xd, double yd, double *x, double *y)
+{
+    double px = xd, py = yd;
+    for (int i = 0; i < 20; i++) {
+        const double r2 = px * px + py * py, g = 1 + l->k1 * r2 + l->k2 * r2 * r2;
+        px = xd / g;
+        py = yd / g;
+    }
+    *x = px;
+    *y = py;
+}
+
+/* ray (reference camera) of pixel (u, v) of a camera rotated by r */
+static void ray(const lens *l, const double r[9], double u, double v, double d[3])
+{
+    const double yd = (v - l->k[4]) / l->k[1], xd = (u - l->k[3] - l->k[2] * yd) / l->k[0];
+    double x, y;
+    undistort(l, xd, yd, &x, &y);
+    const double c[3] = {x, y, 1};
+    for (int i = 0; i < 3; i++) /* R^T c */
+        d[i] = r[i] * c[0] + r[3 + i] * c[1] + r[6 + i] * c[2];
+}
+
+static int pixel(const lens *l, const double r[9], const double d[3], double *u, double *v)
+{
+    double X[3];
+    for (int i = 0; i < 3; i++)
+        X[i] = r[3 * i] * d[0] + r[3 * i + 1] * d[1] + r[3 * i + 2] * d[2];
+    if (X[2] <= 0)
+        return 0;
+    const double px = X[0] / X[2], py = X[1] / X[2], r2 = px * px + py * py, g = 1 + l->k1 * r2 + l->k2 * r2 * r2;
+    *u = l->k[0] * px * g + l->k[2] * py * g + l->k[3];
+    *v = l->k[1] * py * g + l->k[4];
+    return 1;
+}
+
+/* the texture lies on the reference's undistorted image plane, 2x dense */
+static void render(const lens *l, const double r[9], unsigned char *img, unsigned seed)
+{
+    unsigned s = seed;
+    for (int y = 0; y < HH; y++)
+        for (int x = 0; x < W; x++) {
+            double acc = 0;
+            for (int k = 0; k < 4; k++) {
+                double d[3];
+                ray(l, r, x - 0.25 + 0.5 * (k & 1), y - 0.25 + 0.5 * (k >> 1), d);
+                acc += ti_texture(2 * (l->k[0] * d[0] / d[2] + l->k[3]), 2 * (l->k[1] * d[1] / d[2] + l->k[4]), 5);
+            }
+            const double val = acc / 4 + 0.7 * ti_gauss(&s);
+            img[(size_t)y * W + x] = (unsigned char)(val < 0 ? 0 : val > 255 ? 255 : val + 0.5);
+        }
+}
+
+static void test_distorted_pair(void **state)
+{
+    (void)state;
+    const lens l = {{520, 515, 0, 322, 236}, -0.25, 0.08};
+    const double id[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+    double r[9];
+    m3_rot((double[3]){0.03, 1, -0.02}, 8 * M_PI / 180, r);
+    render(&l, id, img_a, 1);
+    render(&l, r, img_b, 2);
+    const ptcal_image a = {W, HH, W, img_a}, b = {W, HH, W, img_b};
+    /* the aligner's H: the best single homography for a distorted pair */
+    double h0[9];
+    m3_conj(l.k, r, h0);
+    ptcal_real init[9], h[9];
+    for (int i = 0; i < 9; i++)
+        init[i] = (ptcal_real)h0[i];
+    ptcal_align_options ao;
+    ptcal_align_options_default(&ao);
+    ao.initial = init;
+    assert_int_equal(ptcal_align(&a, &b, &ao, awork, sizeof awork, h, NULL), PTCAL_OK);
+    const size_t need = ptcal_track_workspace_size(W, HH, 0);
+    assert_true(need > 0 && need <= sizeof twork);
+    int n = -1;
+    assert_int_equal(ptcal_track(&a, &b, h, NULL, twork, need - 1, pts, 2000, &n), PTCAL_ERR_WORKSPACE);
+    assert_int_equal(n, -1);
+    assert_int_equal(ptcal_track(&a, &b, h, NULL, twork, need, pts, 2000, &n), PTCAL_OK);
+    /* the true correspondences, and how far H alone is from them */
+    double errs[2000], herr = 0, worst = 0;
+    for (int i = 0; i < n; i++) {
+        double d[3], u = 0, v = 0;
+        ray(&l, id, pts[4 * i], pts[4 * i + 1], d);
+        assert_true(pixel(&l, r, d, &u, &v));
+        errs[i] = hypot(pts[4 * i + 2] - u, pts[4 * i + 3] - v);
+        worst = fmax(worst, errs[i]);
+        const double x = pts[4 * i], y = pts[4 * i + 1], z = h[6] * x + h[7] * y + h[8];
+        herr = fmax(herr, hypot((h[0] * x + h[1] * y + h[2]) / z - u, (h[3] * x + h[4] * y + h[5]) / z - v));
+    }
+    for (int i = 1; i < n; i++) /* insertion sort for the median */
+        for (int j = i; j > 0 && errs[j] < errs[j - 1]; j--) {
+            const double t = errs[j];
+            errs[j] = errs[j - 1];
+            errs[j - 1] = t;
+        }
+    print_message("tracked %d patches: median error %.4f px, worst %.3f px; H alone up to %.2f px off\n", n, errs[n / 2],
+                  worst, herr);
+    assert_true(n >= 150);
+    assert_true(errs[n / 2] < 0.05);
+    assert_true(errs[(int)(0.95 * n)] < 0.2);
+    assert_true(herr > 1.0); /* the lens really bends: one H is not enough */
+    /* bad arguments, and a blank frame has nothing to track */
+    assert_int_equal(ptcal_track(&a, &b, h, NULL, twork, need, NULL, 2000, &n), PTCAL_ERR_ARG);
+    const ptcal_image small = {W / 2, HH, W, img_b};
+    assert_int_equal(ptcal_track(&a, &small, h, NULL, twork, need, pts, 2000, &n), PTCAL_ERR_SIZE);
+    ptcal_real bad[9] = {1, 0, 0, 0, 1, 0, 0, 0, (ptcal_real)NAN};
+    assert_int_equal(ptcal_track(&a, &b, bad, NULL, twork, need, pts, 2000, &n), PTCAL_ERR_ARG);
+    memset(img_a, 100, sizeof img_a);
+    assert_int_equal(ptcal_track(&a, &b, h, NULL, twork, need, pts, 2000, &n), PTCAL_OK);
+    assert_int_equal(n, 0);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {cmocka_unit_test(test_distorted_pair)};
+    return cmocka_run_group_tests_name("track", tests, NULL, NULL);
+}
