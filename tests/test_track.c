@@ -132,8 +132,48 @@ static void test_distorted_pair(void **state)
     assert_int_equal(n, 0);
 }
 
+/* A homography from correspondences, 20 % of them mismatched. */
+static void test_fit_homography(void **state)
+{
+    (void)state;
+    double r[9], ht[9];
+    const double k[5] = {600, 600, 0, 320, 240};
+    m3_rot((double[3]){0.1, 1, 0.05}, 12 * M_PI / 180, r);
+    m3_conj(k, r, ht);
+    unsigned s = 3;
+    const int n = 300;
+    for (int i = 0; i < n; i++) {
+        s = s * 1664525u + 1013904223u;
+        const double x = (s >> 8) % 640;
+        s = s * 1664525u + 1013904223u;
+        const double y = (s >> 8) % 480, z = ht[6] * x + ht[7] * y + ht[8];
+        double u = (ht[0] * x + ht[1] * y + ht[2]) / z, v = (ht[3] * x + ht[4] * y + ht[5]) / z;
+        if (i % 5 == 0) {
+            u += 30 + i % 17;
+            v -= 25;
+        }
+        pts[4 * i] = (ptcal_real)x;
+        pts[4 * i + 1] = (ptcal_real)y;
+        pts[4 * i + 2] = (ptcal_real)u;
+        pts[4 * i + 3] = (ptcal_real)v;
+    }
+    ptcal_real h[9];
+    unsigned char in[300];
+    int ni = 0;
+    const size_t need = ptcal_fit_homography_workspace_size(n);
+    assert_int_equal(ptcal_fit_homography(pts, n, 2, twork, need - 1, h, in, &ni), PTCAL_ERR_WORKSPACE);
+    assert_int_equal(ptcal_fit_homography(pts, n, 2, twork, need, h, in, &ni), PTCAL_OK);
+    assert_int_equal(ni, n - n / 5);
+    for (int i = 0; i < n; i++)
+        assert_int_equal(in[i], i % 5 != 0);
+    assert_true(ti_corner_error(ht, h, 640, 480) < (IS_FLOAT ? 0.05 : 1e-4));
+    assert_int_equal(ptcal_fit_homography(pts, 8, 2, twork, need, h, in, &ni), PTCAL_ERR_TOO_FEW_POINTS);
+    pts[5] = (ptcal_real)INFINITY;
+    assert_int_equal(ptcal_fit_homography(pts, n, 2, twork, need, h, in, &ni), PTCAL_ERR_NONFINITE);
+}
+
 int main(void)
 {
-    const struct CMUnitTest tests[] = {cmocka_unit_test(test_distorted_pair)};
+    const struct CMUnitTest tests[] = {cmocka_unit_test(test_distorted_pair), cmocka_unit_test(test_fit_homography)};
     return cmocka_run_group_tests_name("track", tests, NULL, NULL);
 }

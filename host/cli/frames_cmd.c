@@ -1,9 +1,13 @@
 /*
  * ptcal frames REF.pgm F1.pgm [F2.pgm ...]   or   ptcal frames DIR
  *
- * Aligns the reference frame to every other frame (direct alignment), then
- * calibrates from the homographies with the library's default method, and
- * prints K, the homographies and their quality as JSON.  DIR is a recorded
+ * Aligns the reference frame to every other frame (direct alignment),
+ * calibrates from the homographies with the library's linear method, then
+ * tracks patches (reference -> every frame, each frame -> the next) and
+ * refines K, the lens distortion and the rotations from them (by default
+ * zero skew and k1 k2, as OpenCV and Kalibr do), and prints K, the
+ * distortion, their 1-sigma, the reprojection error, the homographies and
+ * their quality as JSON.  DIR is a recorded
  * sequence: DIR/manifest.txt names the frames (the first is the reference)
  * and may carry the commanded pan/tilt and, for rendered sequences, the true
  * K, which is then reported next to the estimate.
@@ -16,6 +20,7 @@
 #include <sys/stat.h>
 
 #include "cmds.h"
+#include "refine_host.h"
 #include "pgm.h"
 #include "ptcal/ptcal.h"
 
@@ -32,15 +37,20 @@ typedef struct seq {
     int has_cmd;
     int has_truth;
     double truth[5];
+    int has_dist;
+    double dist[2];
 } seq;
 
 static void frames_usage(FILE *f)
 {
     fprintf(f, "usage: ptcal frames [options] REF.pgm F1.pgm [F2.pgm ...]\n"
                "       ptcal frames [options] DIR      (a recorded sequence: DIR/manifest.txt)\n"
-               "  --method M       calibration method (default auto)\n"
-               "  --zero-skew      constrain skew = 0\n"
+               "  --method M       linear method that starts the refinement (default auto)\n"
+               "  --distortion D   none | k1 | k1k2 (default k1k2)\n"
+               "  --free-skew      estimate the skew too (default: skew = 0)\n"
+               "  --zero-skew      skew = 0 (the default)\n"
                "  --square         constrain fx = fy, skew = 0\n"
+               "  --linear         the linear method's K only: no tracking, no refinement\n"
                "  --nominal-f F    start each alignment from K0 R_commanded K0^-1, K0 with focal F\n"
                "                   (needs the manifest's commanded pan/tilt)\n");
 }
@@ -92,6 +102,13 @@ static int read_manifest(const char *dir, seq *s)
             if (got < 3)
                 s->has_cmd = 0;
             s->n++;
+        } else if (!strcmp(key, "distortion")) {
+            if (sscanf(line, "%*s %lf %lf", &s->dist[0], &s->dist[1]) != 2) {
+                fprintf(stderr, "ptcal: %s:%d: expected: distortion k1 k2\n", mp, lineno);
+                fclose(f);
+                return -1;
+            }
+            s->has_dist = 1;
         } else if (!strcmp(key, "K")) {
             if (sscanf(line, "%*s %lf %lf %lf %lf %lf", &s->truth[0], &s->truth[1], &s->truth[2], &s->truth[3],
                        &s->truth[4]) != 5) {
@@ -120,6 +137,10 @@ int cmd_frames(int argc, char **argv)
     memset(&s, 0, sizeof s);
     ptcal_options co;
     ptcal_options_default(&co);
+    co.constraints = PTCAL_ZERO_SKEW;
+    ptcal_refine_options ro;
+    ptcal_refine_options_default(&ro);
+    int linear = 0;
     double nominal_f = 0;
     int nargs = 0;
     const char *args[MAXF];
@@ -137,6 +158,16 @@ int cmd_frames(int argc, char **argv)
             i++;
         } else if (!strcmp(a, "--zero-skew")) {
             co.constraints |= PTCAL_ZERO_SKEW;
+        } else if (!strcmp(a, "--free-skew")) {
+            co.constraints &= ~PTCAL_ZERO_SKEW;
+        } else if (!strcmp(a, "--linear")) {
+            linear = 1;
+        } else if (!strcmp(a, "--distortion")) {
+            if (!v || parse_distortion(v, &ro.distortion) != 0) {
+                fprintf(stderr, "ptcal: --distortion: expected none, k1 or k1k2\n");
+                return 2;
+            }
+            i++;
         } else if (!strcmp(a, "--square")) {
             co.constraints |= PTCAL_SQUARE_PIXEL | PTCAL_ZERO_SKEW;
         } else if (!strcmp(a, "--nominal-f")) {
@@ -223,15 +254,49 @@ int cmd_frames(int argc, char **argv)
         fprintf(stderr, "ptcal: calibrating from %d homographies: %s\n", s.n - 1, ptcal_strerror(st));
         goto out;
     }
-    printf("{\n  \"fx\": %.8g,\n  \"fy\": %.8g,\n  \"skew\": %.8g,\n  \"cx\": %.8g,\n  \"cy\": %.8g,\n", (double)r.fx,
-           (double)r.fy, (double)r.skew, (double)r.cx, (double)r.cy);
-    printf("  \"K\": [[%.8g, %.8g, %.8g], [0, %.8g, %.8g], [0, 0, 1]],\n", (double)r.K[0], (double)r.K[1],
-           (double)r.K[2], (double)r.K[4], (double)r.K[5]);
+    static ptcal_refine_result rr;
+    int nmatch = 0;
+    if (!linear) {
+        if (s.n < 3 && !(co.constraints & PTCAL_SQUARE_PIXEL)) {
+            fprintf(stderr, "ptcal: refining: %s (use --linear or --square with one frame)\n",
+                    ptcal_strerror(PTCAL_ERR_FRAMES));
+            goto out;
+        }
+        frame_view fv[MAXF];
+        for (int i = 0; i < s.n; i++)
+            fv[i] = (frame_view){img[i].width, img[i].height, img[i].width, img[i].gray8};
+        ro.constraints = co.constraints;
+        ro.width = co.width;
+        ro.height = co.height;
+        st = track_and_refine(fv, s.n, hs[0], r.K, &ro, &rr, &nmatch, s.name);
+        if (st != PTCAL_OK)
+            goto out;
+    }
+    const ptcal_real *K = linear ? r.K : rr.K;
+    printf("{\n  \"fx\": %.8g,\n  \"fy\": %.8g,\n  \"skew\": %.8g,\n  \"cx\": %.8g,\n  \"cy\": %.8g,\n", (double)K[0],
+           (double)K[4], (double)K[1], (double)K[2], (double)K[5]);
+    printf("  \"K\": [[%.8g, %.8g, %.8g], [0, %.8g, %.8g], [0, 0, 1]],\n", (double)K[0], (double)K[1], (double)K[2],
+           (double)K[4], (double)K[5]);
+    printf("  \"distortion\": [%.8g, %.8g, 0, 0, 0],\n", linear ? 0.0 : (double)rr.k1, linear ? 0.0 : (double)rr.k2);
+    if (!linear) {
+        static const char *const pn[PTCAL_P_COUNT] = {"fx", "fy", "skew", "cx", "cy", "k1", "k2"};
+        printf("  \"sigma\": {");
+        for (int p = 0; p < PTCAL_P_COUNT; p++)
+            printf("\"%s\": %.4g%s", pn[p], (double)rr.sigma[p], p + 1 < PTCAL_P_COUNT ? ", " : "},\n");
+        printf("  \"rms_px\": %.5g,\n  \"matches\": %d,\n  \"inliers\": %d,\n  \"iterations\": %d,\n", (double)rr.rms_px,
+               nmatch, rr.inliers, rr.iterations);
+        printf("  \"linear\": {\"fx\": %.8g, \"fy\": %.8g, \"skew\": %.8g, \"cx\": %.8g, \"cy\": %.8g},\n", (double)r.fx,
+               (double)r.fy, (double)r.skew, (double)r.cx, (double)r.cy);
+    }
+    printf("  \"refined\": %s,\n  \"distortion_model\": \"%s\",\n", linear ? "false" : "true",
+           linear ? "none" : distortion_name(ro.distortion));
     printf("  \"method\": \"%s\",\n  \"width\": %d,\n  \"height\": %d,\n  \"reference\": \"%s\",\n",
            ptcal_method_name(r.method), ref.width, ref.height, s.name[0]);
     if (s.has_truth)
-        printf("  \"truth\": {\"fx\": %.8g, \"fy\": %.8g, \"skew\": %.8g, \"cx\": %.8g, \"cy\": %.8g},\n", s.truth[0],
-               s.truth[1], s.truth[2], s.truth[3], s.truth[4]);
+        printf("  \"truth\": {\"fx\": %.8g, \"fy\": %.8g, \"skew\": %.8g, \"cx\": %.8g, \"cy\": %.8g, "
+               "\"distortion\": [%.8g, %.8g, 0, 0, 0]},\n",
+               s.truth[0], s.truth[1], s.truth[2], s.truth[3], s.truth[4], s.has_dist ? s.dist[0] : 0.0,
+               s.has_dist ? s.dist[1] : 0.0);
     printf("  \"homographies\": [\n");
     for (int i = 0; i < s.n - 1; i++) {
         const ptcal_real *h = hs[i];
@@ -244,6 +309,9 @@ int cmd_frames(int argc, char **argv)
                "\"iterations\": %d, \"gain\": %.5g, \"bias\": %.5g, \"corner_sigma\": %.4g},\n",
                (double)q->rms, (double)q->overlap, q->points, q->inliers, q->iterations, (double)q->gain,
                (double)q->bias, (double)q->corner_sigma);
+        if (!linear)
+            printf("     \"rms_px\": %.4g, \"observations\": %d,\n", (double)rr.frame_rms_px[i + 1],
+                   rr.frame_points[i + 1]);
         printf("     \"angle_deg\": %.6g, \"axis\": [%.6g, %.6g, %.6g], \"rotation_error\": %.4g}%s\n",
                (double)m->angle * 180 / M_PI, (double)m->axis[0], (double)m->axis[1], (double)m->axis[2],
                (double)m->rotation_error, i + 2 < s.n ? "," : "");

@@ -159,6 +159,25 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
                          const ptcal_track_options *opt, void *work, size_t work_size, ptcal_real *pts, int cap,
                          int *n);
 
+/* ---- a homography from point correspondences ---- */
+
+#define PTCAL_FIT_MAX_POINTS 100000
+
+/* Workspace bytes for n correspondences; 0 out of range. */
+size_t ptcal_fit_homography_workspace_size(int n);
+
+/*
+ * h (x_b ~ h x_a, h[8] = 1) from n correspondences pts (xa, ya, xb, yb
+ * each) by RANSAC on 4-point homographies with a transfer tolerance of tol
+ * pixels, then a normalised DLT over the inliers.  inlier (may be NULL)
+ * receives n flags, *n_inliers (may be NULL) their count.  Returns PTCAL_OK,
+ * PTCAL_ERR_ARG, PTCAL_ERR_NONFINITE, PTCAL_ERR_WORKSPACE,
+ * PTCAL_ERR_TOO_FEW_POINTS (n < 12), PTCAL_ERR_NO_CONVERGENCE (fewer than
+ * 12, or a quarter, agree).  Outputs untouched on error.
+ */
+ptcal_status ptcal_fit_homography(const ptcal_real *pts, int n, ptcal_real tol, void *work, size_t work_size,
+                                  ptcal_real h[9], unsigned char *inlier, int *n_inliers);
+
 #ifdef __cplusplus
 }
 #endif

@@ -65,7 +65,7 @@ typedef struct ptcal_refine_options {
      * it, and it decides whether the points reach far enough from the
      * centre to observe the distortion). */
     ptcal_real width, height;
-    int max_iterations;        /* Levenberg-Marquardt iterations, all stages (100) */
+    int max_iterations;        /* Levenberg-Marquardt iterations, all stages (300) */
     ptcal_real outlier_sigmas; /* a match beyond this many robust sigmas is an outlier (3) */
     /* Rotations whose axes are all within this angle (radians) of each
      * other count as one axis (1 degree), as in ptcal_options. */

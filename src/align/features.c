@@ -237,6 +237,110 @@ static int dlt(const float (*pm)[4], const unsigned char *use, int n, ptcal_real
     return ptcal__finite9(h);
 }
 
+/* RANSAC over nm correspondences (xa, ya, xb, yb) with the squared
+ * transfer tolerance thr2, adaptive stopping at 99.9 % confidence, then a
+ * normalised DLT over the inliers, re-selected, twice.  use receives the
+ * inlier flags.  PTCAL_ERR_NO_CONVERGENCE when fewer than 12 (or a quarter)
+ * agree. */
+static int ransac(const float (*pm)[4], int nm, ptcal_real thr2, unsigned char *use, ptcal_real bh[9],
+                  int *n_inliers)
+{
+    unsigned s = 12345u;
+    int best = 0, iters = 1000;
+    for (int it = 0; it < iters; it++) {
+        int idx[4];
+        for (int i = 0; i < 4; i++) {
+            int again;
+            do {
+                s = s * 1664525u + 1013904223u;
+                idx[i] = (int)((s >> 8) % (unsigned)nm);
+                again = 0;
+                for (int j = 0; j < i; j++)
+                    again |= idx[j] == idx[i];
+            } while (again);
+        }
+        float q[4][4];
+        for (int i = 0; i < 4; i++)
+            for (int j = 0; j < 4; j++)
+                q[i][j] = pm[idx[i]][j];
+        ptcal_real hh[9];
+        if (!h4((const float(*)[4])q, hh))
+            continue;
+        int cnt = 0;
+        for (int k = 0; k < nm; k++)
+            cnt += transfer2(hh, pm[k]) < thr2;
+        if (cnt > best) {
+            best = cnt;
+            for (int i = 0; i < 9; i++)
+                bh[i] = hh[i];
+            const ptcal_real wr = (ptcal_real)cnt / (ptcal_real)nm, w4 = wr * wr * wr * wr;
+            if (w4 > R_(0.999999))
+                iters = it + 1;
+            else {
+                ptcal_real need = R_(-6.9077553) / RLOG1P(-w4); /* log(1 - 0.999) / log(1 - w^4) */
+                if (need < (ptcal_real)iters)
+                    iters = (int)need + 1;
+            }
+        }
+    }
+    if (best < 12 || best * 4 < nm)
+        return PTCAL_ERR_NO_CONVERGENCE;
+    *n_inliers = best;
+    for (int round = 0; round < 2; round++) {
+        int cnt = 0;
+        for (int k = 0; k < nm; k++)
+            cnt += use[k] = transfer2(bh, pm[k]) < thr2;
+        ptcal_real hr[9];
+        if (cnt < 12 || !dlt(pm, use, nm, hr))
+            break;
+        for (int i = 0; i < 9; i++)
+            bh[i] = hr[i];
+        *n_inliers = cnt;
+    }
+    for (int k = 0; k < nm; k++)
+        use[k] = transfer2(bh, pm[k]) < thr2;
+    return PTCAL_OK;
+}
+
+size_t ptcal_fit_homography_workspace_size(int n)
+{
+    return n >= 1 && n <= PTCAL_FIT_MAX_POINTS ? (size_t)n * (4u * sizeof(float) + 1u) + 16u : 0;
+}
+
+ptcal_status ptcal_fit_homography(const ptcal_real *pts, int n, ptcal_real tol, void *work, size_t work_size,
+                                  ptcal_real h[9], unsigned char *inlier, int *n_inliers)
+{
+    if (!pts || !work || !h || n < 1 || n > PTCAL_FIT_MAX_POINTS || ((size_t)work & 7u) || !(tol > 0) ||
+        !ptcal_isfinite_r(tol))
+        return PTCAL_ERR_ARG;
+    if (work_size < ptcal_fit_homography_workspace_size(n))
+        return PTCAL_ERR_WORKSPACE;
+    if (n < 12)
+        return PTCAL_ERR_TOO_FEW_POINTS;
+    float(*pm)[4] = (float(*)[4])work;
+    unsigned char *use = (unsigned char *)(pm + n);
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < 4; j++) {
+            const ptcal_real v = pts[4 * i + j];
+            if (!(RFABS(v) < R_(1e7)))
+                return v == v && v - v == v - v ? PTCAL_ERR_ARG : PTCAL_ERR_NONFINITE;
+            pm[i][j] = (float)v;
+        }
+    ptcal_real hh[9];
+    int ni = 0;
+    const int st = ransac((const float(*)[4])pm, n, tol * tol, use, hh, &ni);
+    if (st != PTCAL_OK)
+        return (ptcal_status)st;
+    for (int i = 0; i < 9; i++)
+        h[i] = hh[i];
+    if (inlier)
+        for (int i = 0; i < n; i++)
+            inlier[i] = use[i];
+    if (n_inliers)
+        *n_inliers = ni;
+    return PTCAL_OK;
+}
+
 int ptcal__feature_h(const unsigned char *a, int sa, const unsigned char *b, int sb, int w, int h, void *work,
                      ptcal_real hout[9], int *n_inliers, int *n_matches)
 {
@@ -281,62 +385,11 @@ int ptcal__feature_h(const unsigned char *a, int sa, const unsigned char *b, int
     for (int k = 0; k < nm; k++)
         for (int j = 0; j < 4; j++)
             pm[k][j] = tmp[k][j];
-    /* RANSAC, 3 px at this level, adaptive stopping at 99.9 % confidence */
-    const ptcal_real thr2 = R_(9.0);
-    unsigned s = 12345u;
-    int best = 0, iters = 1000;
+    /* RANSAC, 3 px at this level */
     ptcal_real bh[9];
-    for (int it = 0; it < iters; it++) {
-        int idx[4];
-        for (int i = 0; i < 4; i++) {
-            int again;
-            do {
-                s = s * 1664525u + 1013904223u;
-                idx[i] = (int)((s >> 8) % (unsigned)nm);
-                again = 0;
-                for (int j = 0; j < i; j++)
-                    again |= idx[j] == idx[i];
-            } while (again);
-        }
-        float q[4][4];
-        for (int i = 0; i < 4; i++)
-            for (int j = 0; j < 4; j++)
-                q[i][j] = pm[idx[i]][j];
-        ptcal_real hh[9];
-        if (!h4((const float(*)[4])q, hh))
-            continue;
-        int cnt = 0;
-        for (int k = 0; k < nm; k++)
-            cnt += transfer2(hh, pm[k]) < thr2;
-        if (cnt > best) {
-            best = cnt;
-            for (int i = 0; i < 9; i++)
-                bh[i] = hh[i];
-            const ptcal_real wr = (ptcal_real)cnt / (ptcal_real)nm, w4 = wr * wr * wr * wr;
-            if (w4 > R_(0.999999))
-                iters = it + 1;
-            else {
-                ptcal_real need = R_(-6.9077553) / RLOG1P(-w4); /* log(1 - 0.999) / log(1 - w^4) */
-                if (need < (ptcal_real)iters)
-                    iters = (int)need + 1;
-            }
-        }
-    }
-    if (best < 12 || best * 4 < nm)
-        return PTCAL_ERR_NO_CONVERGENCE;
-    *n_inliers = best;
-    /* refine: DLT on the inliers, re-select, once more */
-    for (int round = 0; round < 2; round++) {
-        int cnt = 0;
-        for (int k = 0; k < nm; k++)
-            cnt += use[k] = transfer2(bh, pm[k]) < thr2;
-        ptcal_real hr[9];
-        if (cnt < 12 || !dlt((const float(*)[4])pm, use, nm, hr))
-            break;
-        for (int i = 0; i < 9; i++)
-            bh[i] = hr[i];
-        *n_inliers = cnt;
-    }
+    const int st = ransac((const float(*)[4])pm, nm, R_(9.0), use, bh, n_inliers);
+    if (st != PTCAL_OK)
+        return st;
     for (int i = 0; i < 9; i++)
         hout[i] = bh[i];
     return PTCAL_OK;

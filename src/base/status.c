@@ -16,7 +16,7 @@ const char *ptcal_strerror(ptcal_status status)
     case PTCAL_ERR_NO_CONVERGENCE: return "iteration did not converge";
     case PTCAL_ERR_AXIS: return "not about the stated camera axis";
     case PTCAL_ERR_CAPACITY: return "over capacity";
-    case PTCAL_ERR_NO_TEXTURE: return "too little texture";
+    case PTCAL_ERR_NO_TEXTURE: return "no texture";
     case PTCAL_ERR_NO_OVERLAP: return "frames do not overlap";
     case PTCAL_ERR_SIZE: return "image sizes differ";
     case PTCAL_ERR_WORKSPACE: return "workspace too small";

@@ -36,6 +36,8 @@
 /* Matches a frame needs, and how many outer (reweighting) rounds each
  * stage may take. */
 #define MIN_FRAME_MATCHES 4
+/* Iterations of a probe from one start. */
+#define PROBE_ITERATIONS 15
 #define ROUNDS 6
 
 void ptcal_refine_options_default(ptcal_refine_options *opt)
@@ -46,7 +48,7 @@ void ptcal_refine_options_default(ptcal_refine_options *opt)
     opt->constraints = 0;
     opt->cx = opt->cy = 0;
     opt->width = opt->height = 0;
-    opt->max_iterations = 100;
+    opt->max_iterations = 300;
     opt->outlier_sigmas = R_(3.0);
     opt->min_axis_angle = R_(1.0) * RPI / R_(180.0);
 }
@@ -69,6 +71,7 @@ typedef struct state {
     int act[PTCAL_P_COUNT];  /* raw -> active index, -1 fixed */
     ptcal_real c0x, c0y, s0; /* normalisation */
     ptcal__cam cam, tcam;    /* current and trial intrinsics */
+    ptcal_real reach;        /* the farthest point from the centre, over the half-diagonal */
     ptcal_real *rot, *trot;  /* nf x 9 (frame 0 unused) */
     ptcal_real *ray, *tray;  /* n x 3 */
     ptcal_real *w, *err;     /* n: weight, |e|^2 of the match (both frames) */
@@ -257,18 +260,6 @@ static ptcal_real pass(state *s, const ptcal_real *dt)
     return cost;
 }
 
-/* |e|^2 of every match under the current parameters (a huge value for a
- * ray behind a camera). */
-static void errors(state *s)
-{
-    for (int i = 0; i < s->n; i++) {
-        ptcal_real e[4];
-        s->err[i] = match_eval(s, &s->cam, s->rot, s->ray + 3 * i, i, e, 0)
-                        ? e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e[3] * e[3]
-                        : R_(1e30);
-    }
-}
-
 /* Levenberg-Marquardt with the weights fixed, until the cost settles.
  * PTCAL_ERR_NOT_POSDEF when no step can be taken at all. */
 static ptcal_status lm(state *s)
@@ -320,40 +311,35 @@ static ptcal_status lm(state *s)
     return PTCAL_OK;
 }
 
-/* Robust scale: the median of sqrt(err / 2) over matches with nonzero
- * weight or, when all is set, over all. */
-static ptcal_real robust_sigma(const state *s, ptcal_real *scratch, int all)
+/* |e|^2 of every match under the current parameters (a huge value for a
+ * ray behind a camera), and the robust scale: the median of sqrt(err / 2)
+ * over the rest, by bisection on the value (no sort, no buffer; 60 halvings
+ * reach the real type's precision from any range). */
+static ptcal_real errors(state *s)
 {
+    ptcal_real lo = 0, hi = 0;
     int k = 0;
-    for (int i = 0; i < s->n; i++)
-        if ((all || s->w[i] > 0) && s->err[i] < R_(1e29))
-            scratch[k++] = RSQRT(R_(0.5) * s->err[i]);
-    if (k == 0)
-        return 0;
-    /* quickselect of the median */
-    int lo = 0, hi = k - 1, want = k / 2;
-    while (lo < hi) {
-        const ptcal_real piv = scratch[(lo + hi) / 2];
-        int i = lo, j = hi;
-        while (i <= j) {
-            while (scratch[i] < piv)
-                i++;
-            while (scratch[j] > piv)
-                j--;
-            if (i <= j) {
-                const ptcal_real t = scratch[i];
-                scratch[i++] = scratch[j];
-                scratch[j--] = t;
-            }
+    for (int i = 0; i < s->n; i++) {
+        ptcal_real e[4];
+        s->err[i] = match_eval(s, &s->cam, s->rot, s->ray + 3 * i, i, e, 0)
+                        ? e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e[3] * e[3]
+                        : R_(1e30);
+        if (s->err[i] < R_(1e29)) {
+            hi = s->err[i] > hi ? s->err[i] : hi;
+            k++;
         }
-        if (want <= j)
-            hi = j;
-        else if (want >= i)
-            lo = i;
-        else
-            break;
     }
-    const ptcal_real sig = scratch[want] / MEDIAN_TO_SIGMA;
+    for (int it = 0; it < 60 && k > 0; it++) {
+        const ptcal_real mid = R_(0.5) * (lo + hi);
+        int below = 0;
+        for (int i = 0; i < s->n; i++)
+            below += s->err[i] <= mid;
+        if (2 * below >= k)
+            hi = mid;
+        else
+            lo = mid;
+    }
+    const ptcal_real sig = RSQRT(R_(0.5) * hi) / MEDIAN_TO_SIGMA;
     return sig > SIGMA_FLOOR ? sig : SIGMA_FLOOR;
 }
 
@@ -426,7 +412,8 @@ static int one_axis(const state *s, ptcal_real min_axis_angle)
 }
 
 /* Set up: the active map, the normalisation, the start. */
-static ptcal_status setup(state *s, const ptcal_real k0[9], const ptcal_real *h0, const ptcal_refine_options *o)
+static ptcal_status setup(state *s, const ptcal_real k0[9], const ptcal_real *h0, const ptcal_refine_options *o,
+                          ptcal_real fscale)
 {
     const unsigned cons = o->constraints;
     const int sq = (cons & PTCAL_SQUARE_PIXEL) != 0, zs = sq || (cons & PTCAL_ZERO_SKEW) != 0;
@@ -445,6 +432,10 @@ static ptcal_status setup(state *s, const ptcal_real k0[9], const ptcal_real *h0
     s->s0 = R_(0.5) * (o->width + o->height);
     ptcal_real *q = s->cam.q;
     const ptcal_real kk = R_(1.0) / (k0[8] * s->s0);
+    ptcal_real k0s[9]; /* K0 with its focal lengths (and skew) scaled */
+    for (int k = 0; k < 9; k++)
+        k0s[k] = k0[k] * (k == 0 || k == 1 || k == 4 ? fscale : R_(1.0));
+    k0 = k0s;
     const ptcal_real raw[5] = {k0[0], k0[4], zs ? 0 : k0[1], pp ? o->cx * k0[8] : k0[2], pp ? o->cy * k0[8] : k0[5]};
     for (int k = 0; k < 5; k++)
         q[k] = raw[k] * kk;
@@ -466,12 +457,15 @@ static ptcal_status setup(state *s, const ptcal_real k0[9], const ptcal_real *h0
             return PTCAL_ERR_SINGULAR;
     }
     /* rays: the mean of the two back-projections R^T K0^-1 x */
+    ptcal_real far = 0;
     for (int i = 0; i < s->n; i++) {
         const ptcal_match *mm = &s->m[i];
         ptcal_real *d = s->ray + 3 * i;
         d[0] = d[1] = d[2] = 0;
         for (int o2 = 0; o2 < 2; o2++) {
             const ptcal_real p[3] = {o2 ? mm->xb : mm->xa, o2 ? mm->yb : mm->ya, 1};
+            const ptcal_real r2 = ptcal_sq(p[0] - s->c0x) + ptcal_sq(p[1] - s->c0y);
+            far = r2 > far ? r2 : far;
             const ptcal_real *r = s->rot + 9 * (o2 ? mm->b : mm->a);
             ptcal_real nr[3], rt[9];
             for (int k = 0; k < 3; k++)
@@ -488,41 +482,22 @@ static ptcal_status setup(state *s, const ptcal_real k0[9], const ptcal_real *h0
             d[k] /= l;
         s->w[i] = 1;
     }
+    s->reach = RSQRT(far / (R_(0.25) * (o->width * o->width + o->height * o->height)));
     return PTCAL_OK;
 }
 
-/* The farthest point from the image centre, as a fraction of the
- * half-diagonal. */
-static ptcal_real reach(const state *s, const ptcal_refine_options *o)
-{
-    ptcal_real best = 0;
-    for (int i = 0; i < s->n; i++) {
-        const ptcal_real pa = ptcal_sq(s->m[i].xa - s->c0x) + ptcal_sq(s->m[i].ya - s->c0y);
-        const ptcal_real pb = ptcal_sq(s->m[i].xb - s->c0x) + ptcal_sq(s->m[i].yb - s->c0y);
-        best = pa > best ? pa : best;
-        best = pb > best ? pb : best;
-    }
-    return RSQRT(best / (R_(0.25) * (o->width * o->width + o->height * o->height)));
-}
-
 /* Does 1 + 3 k1 t + 5 k2 t^2 (the radius function's slope, t = r^2) stay
- * positive up to t_max?  A lens model that folds back is not a lens.  (The
- * slope's minimum is at an end or at the vertex -3 k1 / (10 k2).) */
+ * positive up to t_max?  A lens model that folds back is not a lens.  (A
+ * convex slope is least at its vertex -3 k1 / (10 k2) clamped to the range,
+ * any other at an end; t = 0 gives 1.) */
 static int monotonic(ptcal_real k1, ptcal_real k2, ptcal_real tmax)
 {
-    const ptcal_real tv = k2 > 0 ? -3 * k1 / (10 * k2) : 0;
-    const ptcal_real ts[2] = {tmax, tv > 0 && tv < tmax ? tv : 0};
-    for (int i = 0; i < 2; i++)
-        if (!(1 + ts[i] * (3 * k1 + 5 * k2 * ts[i]) > 0))
-            return 0;
-    return 1;
-}
-
-/* The farthest image edge from c along an axis of length len, over f. */
-static ptcal_real edge(ptcal_real c, ptcal_real len, ptcal_real f)
-{
-    const ptcal_real a = RFABS(c), b = RFABS(len - 1 - c);
-    return (a > b ? a : b) / f;
+    ptcal_real t = tmax;
+    if (k2 > 0) {
+        const ptcal_real tv = -3 * k1 / (10 * k2);
+        t = tv < 0 ? 0 : tv < tmax ? tv : tmax;
+    }
+    return 1 + t * (3 * k1 + 5 * k2 * t) > 0;
 }
 
 /* Workspace carving; the sizes follow ptcal_refine_workspace_size. */
@@ -547,15 +522,12 @@ static void carve(state *s, void *work)
 }
 
 /* Stage 1: Huber-weighted rounds until a round takes no step; stage 2
- * (hard): inliers only, until the inlier set is stable.  The trial rays are
- * free between iterations (n of their 3 n reals; lm swaps the buffers, so
- * they are asked for each time) and hold the median's scratch. */
+ * (hard): inliers only, until the inlier set is stable. */
 static ptcal_status robust_fit(state *s, ptcal_real tau)
 {
     int hard = 0;
     for (int round = 0; round < 2 * ROUNDS; round++) {
-        errors(s);
-        const ptcal_real sig = robust_sigma(s, s->tray, 1);
+        const ptcal_real sig = errors(s);
         int changed = 0;
         for (int i = 0; i < s->n; i++) {
             const ptcal_real rho = RSQRT(R_(0.5) * s->err[i]);
@@ -592,8 +564,9 @@ static ptcal_status report(state *s, const ptcal_refine_options *o, unsigned cha
         p[k] = k < PTCAL_P_K1 ? q[k] * s0 : q[k];
     p[PTCAL_P_CX] += s->c0x;
     p[PTCAL_P_CY] += s->c0y;
-    const ptcal_real ex = edge(p[PTCAL_P_CX], o->width, p[PTCAL_P_FX]);
-    const ptcal_real ey = edge(p[PTCAL_P_CY], o->height, p[PTCAL_P_FY]);
+    /* the image corners' radius (at most), normalised */
+    const ptcal_real ex = (R_(0.5) * o->width + RFABS(p[PTCAL_P_CX] - s->c0x)) / p[PTCAL_P_FX];
+    const ptcal_real ey = (R_(0.5) * o->height + RFABS(p[PTCAL_P_CY] - s->c0y)) / p[PTCAL_P_FY];
     if (!(p[PTCAL_P_FX] > 0) || !(p[PTCAL_P_FY] > 0) || !monotonic(p[PTCAL_P_K1], p[PTCAL_P_K2], ex * ex + ey * ey))
         return PTCAL_ERR_NOT_POSDEF;
     /* the undamped reduced system at the solution: its last block's inverse
@@ -684,20 +657,47 @@ ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_r
     s.m = m;
     s.n = n;
     s.nf = frames;
-    s.iterations = 0;
-    s.max_iterations = opt->max_iterations;
     carve(&s, work);
-    if ((st = setup(&s, k0, h0, opt)) != PTCAL_OK)
-        return st;
     /* frames - 1 rotation blocks and the intrinsics */
-    s.sys.n = 3 * (frames - 1) + s.na;
     s.sys.nb = frames;
-    if (!sq && one_axis(&s, opt->min_axis_angle))
-        return PTCAL_ERR_ONE_AXIS;
-    if (!enough_points(&s))
-        return PTCAL_ERR_TOO_FEW_POINTS;
-    if (opt->distortion != PTCAL_DISTORTION_NONE && reach(&s, opt) < MIN_DISTORTION_RADIUS)
-        return PTCAL_ERR_DISTORTION;
+    /* Distortion biases the linear methods' focal length (+20 % at k1 =
+     * -0.1, several times at -0.3), and from too long a focal length the
+     * iteration can settle in a false minimum.  With a distortion model,
+     * probe starts at shorter focal lengths and keep the one whose errors
+     * are smallest (robust scale), then fit from it in full. */
+    static const ptcal_real scales[] = {1, R_(0.7), R_(0.5), R_(0.35), R_(0.25)};
+    const int nstart = opt->distortion != PTCAL_DISTORTION_NONE ? 5 : 1;
+    ptcal_real best = R_(1e30);
+    int pick = 0;
+    for (int k = 0; k <= nstart; k++) {
+        const int last = k == nstart;
+        s.iterations = 0;
+        s.max_iterations = last ? opt->max_iterations : PROBE_ITERATIONS;
+        if ((st = setup(&s, k0, h0, opt, scales[last ? pick : k])) != PTCAL_OK)
+            return st;
+        s.sys.n = 3 * (frames - 1) + s.na;
+        if (last)
+            break;
+        if (k == 0) {
+            if (!sq && one_axis(&s, opt->min_axis_angle))
+                return PTCAL_ERR_ONE_AXIS;
+            if (!enough_points(&s))
+                return PTCAL_ERR_TOO_FEW_POINTS;
+            if (opt->distortion != PTCAL_DISTORTION_NONE && s.reach < MIN_DISTORTION_RADIUS)
+                return PTCAL_ERR_DISTORTION;
+            if (nstart == 1)
+                continue;
+        }
+        s.lambda = R_(1e-3);
+        if (lm(&s) != PTCAL_OK)
+            continue;
+        const ptcal_real sig = errors(&s);
+        if (sig < best) {
+            best = sig;
+            pick = k;
+        }
+    }
+    s.iterations = 0;
     if ((st = robust_fit(&s, opt->outlier_sigmas)) != PTCAL_OK)
         return st;
     return report(&s, opt, inlier, res);
