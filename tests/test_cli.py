@@ -313,7 +313,8 @@ def rig_sim_writes_opencv_and_ros_yaml():
         # the simulated rig's truth: K (300, 305, 0.3, 165, 118), servo gains 1.07 / 0.95
         assert abs(j["pan_gain"] - 1.07) < 0.01 and abs(j["tilt_gain"] - 0.95) < 0.01
         k, d, w, h = read_opencv_yaml(out)
-        assert (w, h) == (320, 240) and d.shape == (1, 5) and not d.any()
+        # no lens distortion: the estimate is near zero (k1, k2 within 0.01)
+        assert (w, h) == (320, 240) and d.shape == (1, 5) and abs(d).max() < 0.01 and not d[0][2:].any()
         assert abs(k[0][0] - 300) < 1.5 and abs(k[1][1] - 305) < 1.5
         assert abs(k[0][2] - 165) < 1 and abs(k[1][2] - 118) < 1 and k[2][2] == 1
         # the file holds what was printed
@@ -324,6 +325,33 @@ def rig_sim_writes_opencv_and_ros_yaml():
         assert abs(info["camera_matrix"]["data"][0] - j["fx"]) < 1e-4
         assert len(info["projection_matrix"]["data"]) == 12
         assert not [n for n in os.listdir(t) if ".tmp." in n]
+
+
+@test
+def rig_sim_distorting_lens():
+    # a webcam-like lens: K and distortion recovered and written; without the
+    # distortion model the gate fails and the previous file stays
+    with tempfile.TemporaryDirectory() as t:
+        out, ros = os.path.join(t, "calib.yaml"), os.path.join(t, "camera_info.yaml")
+        base = ["rig", "--camera", "sim", "--pan", "sim", "--tilt", "sim", "--out", out, "--ros", ros,
+                "--settle", "0", "--quiet", "--sim-K", "300,305,0,165,118"]
+        r = run(base + ["--sim-dist", "-0.25,0.08"])
+        assert r.returncode == 0, r.stderr
+        j = json.loads(r.stdout)
+        assert j["pass"] and j["refined"]
+        assert abs(j["fx"] - 300) < 1.5 and abs(j["fy"] - 305) < 1.5, j
+        assert abs(j["distortion"][0] + 0.25) < 0.01 and abs(j["distortion"][1] - 0.08) < 0.02, j
+        assert abs(j["pan_gain"] - 1.07) < 0.01 and abs(j["tilt_gain"] - 0.95) < 0.01
+        assert j["rms_px"] < 0.1 and 0 < j["sigma"]["fx"] < 1.5
+        k, d, w, h = read_opencv_yaml(out)
+        assert abs(d[0][0] - j["distortion"][0]) < 1e-8 and abs(d[0][1] - j["distortion"][1]) < 1e-8
+        import yaml
+        info = yaml.safe_load(open(ros))
+        assert abs(info["distortion_coefficients"]["data"][0] - j["distortion"][0]) < 1e-8
+        before = open(out).read()
+        r = run(base + ["--sim-dist", "-0.1,0.03", "--distortion", "none"])
+        assert r.returncode == 1 and "unmodelled-distortion" in r.stderr, (r.returncode, r.stderr)
+        assert open(out).read() == before
 
 
 @test

@@ -103,7 +103,7 @@ static void test_faults(void **state)
     expect_fault(&s, NULL, sizeof work, PTCAL_ERR_DEVICE);
     /* too small a workspace */
     simrig_default(&s);
-    expect_fault(&s, NULL, ptcal_rig_workspace_size(320, 240) - 1, PTCAL_ERR_WORKSPACE);
+    expect_fault(&s, NULL, ptcal_rig_workspace_size(NULL, 320, 240) - 1, PTCAL_ERR_WORKSPACE);
     /* a bad plan */
     simrig_default(&s);
     ptcal_rig_plan p;
@@ -149,9 +149,21 @@ static void test_gate_checks(void **state)
     ptcal_rig_plan p;
     ptcal_rig_plan_default(&p);
     p.max_rotation_error = (ptcal_real)1e-7;
+    p.track_points = 0; /* the linear K alone: the homographies judge */
     simrig_default(&s);
     assert_int_equal(run(&s, &p, &r, sizeof work), PTCAL_OK);
     assert_int_equal(r.gate, PTCAL_GATE_ROTATION);
+    assert_false(r.refined);
+    ptcal_rig_plan_default(&p);
+    p.max_rms_px = (ptcal_real)1e-4;
+    simrig_default(&s);
+    assert_int_equal(run(&s, &p, &r, sizeof work), PTCAL_OK);
+    assert_int_equal(r.gate, PTCAL_GATE_RMS);
+    ptcal_rig_plan_default(&p);
+    p.max_focal_sigma = (ptcal_real)1e-6;
+    simrig_default(&s);
+    assert_int_equal(run(&s, &p, &r, sizeof work), PTCAL_OK);
+    assert_int_equal(r.gate, PTCAL_GATE_SIGMA);
     ptcal_rig_plan_default(&p);
     p.max_corner_sigma = (ptcal_real)1e-5;
     simrig_default(&s);
@@ -159,6 +171,55 @@ static void test_gate_checks(void **state)
     assert_int_equal(r.gate, PTCAL_GATE_ALIGN);
     for (int i = 0; i < r.n; i++)
         assert_true(r.align[i].corner_sigma > (ptcal_real)1e-5 && r.align[i].corner_sigma < (ptcal_real)0.25);
+}
+
+/* A webcam-like lens (k1 = -0.25, k2 = 0.08): the routine recovers K, the
+ * distortion and the servo gains; with the distortion model switched off,
+ * it must fail the gate (the reprojection error shows the unmodelled
+ * lens), never write a wrong K as a pass; and a mild lens (k1 = -0.1)
+ * without a model fails it too. */
+static void test_distorting_lens(void **state)
+{
+    (void)state;
+    simrig s;
+    ptcal_rig_result r;
+    simrig_default(&s);
+    s.k[2] = 0;
+    s.k1 = -0.25;
+    s.k2 = 0.08;
+    assert_int_equal(run(&s, NULL, &r, sizeof work), PTCAL_OK);
+    print_message("lens k1 -0.25: K %.2f %.2f %.2f %.2f, k1 %.4f k2 %.4f (sigma f %.3f), rms %.3f px, gains %.4f %.4f, "
+                  "linear fx %.1f, %d of %d matches kept, gate %u\n",
+                  (double)r.fx, (double)r.fy, (double)r.cx, (double)r.cy, (double)r.k1, (double)r.k2,
+                  (double)r.refine.sigma[PTCAL_P_FX], (double)r.refine.rms_px, (double)r.pan_gain,
+                  (double)r.tilt_gain, (double)r.calib.fx, r.refine.inliers, r.refine.n, r.gate);
+    assert_true(r.pass && r.refined);
+    assert_true(fabs(r.fx - 300) < 0.005 * 300 && fabs(r.fy - 305) < 0.005 * 305);
+    assert_true(fabs(r.cx - 165) < 1.5 && fabs(r.cy - 118) < 1.5);
+    assert_true(fabs(r.k1 + 0.25) < 0.01 && fabs(r.k2 - 0.08) < 0.02);
+    assert_true(fabs(r.pan_gain - 1.07) < 0.01 && fabs(r.tilt_gain - 0.95) < 0.01);
+    ptcal_rig_plan p;
+    ptcal_rig_plan_default(&p);
+    p.distortion = PTCAL_DISTORTION_NONE;
+    const double ks[2] = {-0.25, -0.1};
+    for (int i = 0; i < 2; i++) {
+        simrig_default(&s);
+        s.k[2] = 0;
+        s.k1 = ks[i];
+        assert_int_equal(run(&s, &p, &r, sizeof work), PTCAL_OK);
+        print_message("lens k1 %.2f, no distortion model: fx %.1f, rms %.3f px, %d of %d matches kept, gate %u\n",
+                      ks[i], (double)r.fx, (double)r.refine.rms_px, r.refine.inliers, r.refine.n, r.gate);
+        assert_false(r.pass);
+        assert_true(r.gate & PTCAL_GATE_MODEL);
+    }
+    /* an undistorted lens without the model passes */
+    simrig_default(&s);
+    s.k[2] = 0;
+    assert_int_equal(run(&s, &p, &r, sizeof work), PTCAL_OK);
+    print_message("no lens distortion, no model: fx %.2f, rms %.3f px, gate %u\n", (double)r.fx,
+                  (double)r.refine.rms_px, r.gate);
+    assert_true(r.pass);
+    assert_true(fabs(r.fx - 300) < 0.005 * 300);
 }
 
 /* The capture session on its own, as a recorder uses it: exposure locked
@@ -215,6 +276,7 @@ int main(void)
         cmocka_unit_test(test_gate),
         cmocka_unit_test(test_gate_checks),
         cmocka_unit_test(test_session),
+        cmocka_unit_test(test_distorting_lens),
     };
     return cmocka_run_group_tests_name(IS_FLOAT ? "rig (float)" : "rig (double)", tests, NULL, NULL);
 }

@@ -8,6 +8,7 @@
 #include <string.h>
 
 #include "numlist.h"
+#include "refine_host.h"
 #include "rig_common.h"
 
 static void rig_usage(FILE *f, int record)
@@ -25,9 +26,13 @@ static void rig_usage(FILE *f, int record)
             "  --deadline MS           the whole routine (default 60000)\n"
             "  --hfov DEG              nominal horizontal field of view for the seed (default 60)\n"
             "  --one-direction         only +pan and +tilt\n"
+            "  --distortion D          lens model of the refinement: none | k1 | k1k2 (default k1k2)\n"
+            "  --free-skew             estimate the skew too (default: skew = 0)\n"
+            "  --track N               patches tracked per pose for the refinement (default 200; 0: linear K only)\n"
+            "  --max-rms PX            gate: largest reprojection RMS (default 0.5)\n"
             "  --config FILE           options from a file, one 'key value' per line\n"
             "  --quiet                 no progress on stderr\n"
-            "  simulation truth: --sim-size WxH --sim-K fx,fy,skew,cx,cy --sim-gains pan,tilt\n"
+            "  simulation truth: --sim-size WxH --sim-K fx,fy,skew,cx,cy --sim-dist k1,k2 --sim-gains pan,tilt\n"
             "                    --sim-fail grab:N | wait   (inject a fault)\n",
             record ? "record" : "rig", record ? "DIR" : "CALIB.yaml",
             record ? "DIR                 the recorded sequence (manifest.txt and PGM frames)"
@@ -124,6 +129,21 @@ static int parse_args(int argc, char **argv, rig_cfg *c, int record, int depth)
         } else if (!strcmp(a, "--hfov")) {
             ok = parse_doubles(v, d, 1);
             c->plan.nominal_hfov_deg = (ptcal_real)d[0];
+        } else if (!strcmp(a, "--distortion")) {
+            ok = v && parse_distortion(v, &c->plan.distortion) == 0;
+        } else if (!strcmp(a, "--free-skew")) {
+            c->plan.constraints &= ~PTCAL_ZERO_SKEW;
+            takes = 0;
+        } else if (!strcmp(a, "--track")) {
+            ok = parse_doubles(v, d, 1) && d[0] >= 0 && d[0] <= PTCAL_RIG_MAX_TRACK;
+            c->plan.track_points = ok ? (int)d[0] : 0;
+        } else if (!strcmp(a, "--max-rms")) {
+            ok = parse_doubles(v, d, 1) && d[0] > 0 && d[0] < 1000;
+            c->plan.max_rms_px = (ptcal_real)d[0];
+        } else if (!strcmp(a, "--sim-dist")) {
+            ok = parse_doubles(v, d, 2) && d[0] > -1 && d[0] < 1 && d[1] > -1 && d[1] < 1;
+            c->sim.k1 = d[0];
+            c->sim.k2 = d[1];
         } else if (!strcmp(a, "--one-direction")) {
             c->plan.both_directions = 0;
             takes = 0;

@@ -27,6 +27,7 @@
 
 #include "ptcal/align.h"
 #include "ptcal/calib.h"
+#include "ptcal/refine.h"
 #include "ptcal/types.h"
 
 #ifdef __cplusplus
@@ -109,12 +110,23 @@ typedef struct ptcal_rig_plan {
     int move_timeout_ms;          /* (3000) */
     long deadline_ms;             /* whole routine, 0 = none (60000) */
     ptcal_real nominal_hfov_deg;  /* lens guess for the alignment seed (60) */
-    unsigned constraints;         /* calibration constraints (0) */
+    /* calibration constraints (PTCAL_ZERO_SKEW: what OpenCV and ROS users
+     * expect, and what OpenCV's projectPoints can represent) */
+    unsigned constraints;
+    /* The refinement: patches tracked from the reference into each pose
+     * (0: no tracking and no refinement, the linear K alone), and the lens
+     * model (PTCAL_DISTORTION_K1K2). */
+    int track_points;             /* per pose (200) */
+    ptcal_distortion distortion;
     /* gate */
     ptcal_real max_rotation_error; /* per homography, ||Q^T Q - I|| (0.02) */
     ptcal_real max_corner_sigma;   /* alignment uncertainty, px (0.25) */
     ptcal_real min_servo_gain, max_servo_gain; /* measured / commanded (0.7, 1.3) */
     ptcal_real max_aspect_error;   /* |fx / fy - 1| (0.1) */
+    /* refined results: the reprojection RMS (unmodelled distortion,
+     * parallax, a moving scene) and the focal length's relative 1-sigma */
+    ptcal_real max_rms_px;         /* (0.5) */
+    ptcal_real max_focal_sigma;    /* sigma(fx) / fx and sigma(fy) / fy (0.01) */
     /* Not a gate but a hard check: an axis whose read-back position is
      * farther than this from its command (degrees) stops the routine with
      * PTCAL_ERR_DEVICE (0.5). */
@@ -122,14 +134,26 @@ typedef struct ptcal_rig_plan {
 } ptcal_rig_plan;
 
 /* Gate checks that failed (bits of ptcal_rig_result.gate). */
-#define PTCAL_GATE_ROTATION 1u /* a homography is not a rotation under K */
+#define PTCAL_GATE_ROTATION 1u /* a homography is not a rotation under K (linear K only) */
 #define PTCAL_GATE_ALIGN    2u /* an alignment is too uncertain */
 #define PTCAL_GATE_SERVO    4u /* a servo gain (measured / commanded angle) is outside
                                   [min_servo_gain, max_servo_gain] */
 #define PTCAL_GATE_ASPECT   8u /* fx / fy implausible */
+#define PTCAL_GATE_RMS      16u /* refined: reprojection RMS above max_rms_px */
+#define PTCAL_GATE_SIGMA    32u /* refined: focal length too uncertain (max_focal_sigma) */
+/* refined without a distortion model: a k1 k2 model fits the same matches
+ * significantly better (likelihood ratio), so the lens does distort */
+#define PTCAL_GATE_MODEL    64u
 
 typedef struct ptcal_rig_result {
-    ptcal_result calib;                         /* K and per-rotation motion */
+    /* The calibration: the refined K and distortion when the plan tracks
+     * points (refined = 1), else the linear K with zero distortion. */
+    ptcal_real fx, fy, skew, cx, cy;
+    ptcal_real K[9];
+    ptcal_real k1, k2;
+    int refined;
+    ptcal_refine_result refine;                 /* when refined: sigma, RMS, rotations */
+    ptcal_result calib;                         /* the linear start: K and per-rotation motion */
     int n;                                      /* rotations measured */
     ptcal_real commanded_deg[PTCAL_RIG_MAX_POSES];
     ptcal_real measured_deg[PTCAL_RIG_MAX_POSES];  /* signed, from the camera */
@@ -143,9 +167,14 @@ typedef struct ptcal_rig_result {
 
 void ptcal_rig_plan_default(ptcal_rig_plan *plan);
 
-/* Workspace bytes for width x height frames (reference, current frame,
- * averaging sums, the aligner's workspace); 0 for an invalid size. */
-size_t ptcal_rig_workspace_size(int width, int height);
+/* Patches a plan may track per pose. */
+#define PTCAL_RIG_MAX_TRACK 2000
+
+/* Workspace bytes the routine needs under plan (NULL: the defaults) for
+ * width x height frames: reference, current frame, averaging sums, the
+ * routine's records, the matches, and the largest of the aligner's, the
+ * tracker's and the refinement's workspaces; 0 for an invalid size. */
+size_t ptcal_rig_workspace_size(const ptcal_rig_plan *plan, int width, int height);
 
 /*
  * Run the routine on rig (its clock.ops may be NULL).  plan, progress may

@@ -18,6 +18,7 @@
 typedef struct simrig {
     int w, h;
     double k[5];                    /* fx fy skew cx cy */
+    double k1, k2;                  /* radial distortion (OpenCV's model) */
     double pan_axis[3], tilt_axis[3];
     double pan_gain, tilt_gain;     /* real degrees per commanded degree */
     double pan_cmd, tilt_cmd;
@@ -65,7 +66,34 @@ static ptcal_status sim_grab(void *ctx, ptcal_image *f, int timeout_ms)
     const double s2[9] = {2, 0, 0, 0, 2, 0, 0, 0, 1};
     m3_conj(s->k, r, t);
     m3_mul(s2, t, hinv);
-    ti_render(s->frame, s->w, s->h, s->w, hinv, 1, 0, s->noise, s->seed + (unsigned)s->grabs * 7919u, 7);
+    if (s->k1 == 0 && s->k2 == 0) {
+        ti_render(s->frame, s->w, s->h, s->w, hinv, 1, 0, s->noise, s->seed + (unsigned)s->grabs * 7919u, 7);
+    } else {
+        /* through the lens: pixel -> undistorted -> the ideal pixel that
+         * K R K^-1 maps into the reference, 2x2 samples a pixel */
+        unsigned sd = s->seed + (unsigned)s->grabs * 7919u;
+        const double fx = s->k[0], fy = s->k[1], sk = s->k[2], cx = s->k[3], cy = s->k[4];
+        for (int y = 0; y < s->h; y++)
+            for (int x = 0; x < s->w; x++) {
+                double acc = 0;
+                for (int q = 0; q < 4; q++) {
+                    const double u = x - 0.25 + 0.5 * (q & 1), v = y - 0.25 + 0.5 * (q >> 1);
+                    const double yd = (v - cy) / fy, xd = (u - cx - sk * yd) / fx;
+                    double px = xd, py = yd;
+                    for (int it = 0; it < 12; it++) {
+                        const double r2 = px * px + py * py, g = 1 + s->k1 * r2 + s->k2 * r2 * r2;
+                        px = xd / g;
+                        py = yd / g;
+                    }
+                    const double iu = fx * px + sk * py + cx, iv = fy * py + cy;
+                    const double z = hinv[6] * iu + hinv[7] * iv + hinv[8];
+                    acc += ti_texture((hinv[0] * iu + hinv[1] * iv + hinv[2]) / z, (hinv[3] * iu + hinv[4] * iv + hinv[5]) / z,
+                                      7);
+                }
+                const double val = acc / 4 + (s->noise > 0 ? s->noise * ti_gauss(&sd) : 0);
+                s->frame[(size_t)y * s->w + x] = (unsigned char)(val < 0 ? 0 : val > 255 ? 255 : val + 0.5);
+            }
+    }
     f->width = s->w;
     f->height = s->h;
     f->stride = s->w;

@@ -450,6 +450,44 @@ static int options_ok(const ptcal_align_options *o)
     return 1;
 }
 
+/* Covariance of the 8 warp parameters, sigma^2 M^-1 with sigma^2 = cost /
+ * (wsum - np), into cov (8 x 8); 0 when M is singular. */
+static int warp_cov(const ptcal_real *m, int np, ptcal_real cost, ptcal_real wsum, ptcal_real *cov)
+{
+    const ptcal_real s2 = wsum > (ptcal_real)np ? cost / (wsum - (ptcal_real)np) : 0;
+    for (int c = 0; c < 8; c++) {
+        ptcal_real e[10] = {0}, col[10];
+        e[c] = 1;
+        if (!solve_damped(m, e, np, 0, col))
+            return 0;
+        for (int r = 0; r < 8; r++)
+            cov[8 * r + c] = s2 * col[r];
+    }
+    return 1;
+}
+
+/* RMS over the four image corners of their 1-sigma (pixels) under cov:
+ * the variance of W(x; p) at the corners, template side. */
+static ptcal_real corners_sigma(const level *l0, const ptcal_real *cov)
+{
+    ptcal_real acc = 0;
+    const ptcal_real cu = l0->c[0] / l0->s, cv = l0->c[1] / l0->s;
+    for (int k = 0; k < 4; k++) {
+        ptcal_real u = (k & 1) ? cu : -cu, v = (k & 2) ? cv : -cv;
+        ptcal_real ju[8] = {u, v, 1, 0, 0, 0, -u * u, -u * v}, jv[8] = {0, 0, 0, u, v, 1, -u * v, -v * v};
+        for (int r = 0; r < 8; r++)
+            for (int c = 0; c < 8; c++)
+                acc += (ju[r] * ju[c] + jv[r] * jv[c]) * cov[8 * r + c];
+    }
+    return RSQRT(acc / 4) * l0->s;
+}
+
+static ptcal_real corner_sigma(const level *l0, const ptcal_real *m, int np, ptcal_real cost, ptcal_real wsum)
+{
+    ptcal_real cov[64];
+    return warp_cov(m, np, cost, wsum, cov) ? corners_sigma(l0, cov) : 0;
+}
+
 /* Everything the direct path leaves for the quality report. */
 typedef struct direct_out {
     gn_state st;
@@ -574,7 +612,11 @@ static int direct_align(const level *lv, int nl, const ptcal_align_options *o, c
         if (!solve_damped(m, rhs, np, 0, dp))
             return PTCAL_ERR_SINGULAR;
         gn_state t = st;
-        if (!(compose_inverse(&lv[0], t.hn, dp) <= SETTLED_STEPS * o->tol + R_(0.01)))
+        const ptcal_real fin = compose_inverse(&lv[0], t.hn, dp), lim = SETTLED_STEPS * o->tol + R_(0.01);
+        /* negligible: within the tolerance, or within the estimate's own
+         * uncertainty (a lens the homography cannot follow leaves a misfit
+         * whose reweighting moves the optimum by about that much) */
+        if (!(fin <= lim) && !(fin <= lim + R_(3.0) * corner_sigma(&lv[0], m, np, cost, wsum)))
             return PTCAL_ERR_NO_CONVERGENCE;
     }
     d->st = st;
@@ -721,27 +763,9 @@ static ptcal_status align_report(const level *lv, int nl, const ptcal_align_opti
     qq->feature_inliers = ap->f_in;
     qq->feature_matches = ap->f_match;
     qq->feature_agreement = ap->agree;
-    const ptcal_real s2 = wsum > (ptcal_real)np ? cost / (wsum - (ptcal_real)np) : 0;
-    for (int c = 0; c < 8; c++) {
-        ptcal_real e[10] = {0}, col[10];
-        e[c] = 1;
-        if (!solve_damped(d->m, e, np, 0, col))
-            return PTCAL_ERR_SINGULAR;
-        for (int r = 0; r < 8; r++)
-            qq->cov[8 * r + c] = s2 * col[r];
-    }
-    /* corners: variance of W(x; p) at the image corners, template side */
-    ptcal_real acc = 0;
-    const level *l0 = &lv[0];
-    const ptcal_real cu = l0->c[0] / l0->s, cv = l0->c[1] / l0->s;
-    for (int k = 0; k < 4; k++) {
-        ptcal_real u = (k & 1) ? cu : -cu, v = (k & 2) ? cv : -cv;
-        ptcal_real ju[8] = {u, v, 1, 0, 0, 0, -u * u, -u * v}, jv[8] = {0, 0, 0, u, v, 1, -u * v, -v * v};
-        for (int r = 0; r < 8; r++)
-            for (int c = 0; c < 8; c++)
-                acc += (ju[r] * ju[c] + jv[r] * jv[c]) * qq->cov[8 * r + c];
-    }
-    qq->corner_sigma = RSQRT(acc / 4) * l0->s;
+    if (!warp_cov(d->m, np, cost, wsum, qq->cov))
+        return PTCAL_ERR_SINGULAR;
+    qq->corner_sigma = corners_sigma(&lv[0], qq->cov);
     return PTCAL_OK;
 }
 

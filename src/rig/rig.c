@@ -24,7 +24,11 @@ void ptcal_rig_plan_default(ptcal_rig_plan *p)
     p->move_timeout_ms = 3000;
     p->deadline_ms = 60000;
     p->nominal_hfov_deg = 60;
-    p->constraints = 0;
+    p->constraints = PTCAL_ZERO_SKEW;
+    p->track_points = 200;
+    p->distortion = PTCAL_DISTORTION_K1K2;
+    p->max_rms_px = R_(0.5);
+    p->max_focal_sigma = R_(0.01);
     p->max_rotation_error = R_(0.02);
     p->max_corner_sigma = R_(0.25);
     p->min_servo_gain = R_(0.7);
@@ -43,13 +47,46 @@ size_t ptcal_rig_capture_size(int width, int height)
     return size_ok(width, height) ? 2 * (size_t)width * (size_t)height : 0;
 }
 
-size_t ptcal_rig_workspace_size(int width, int height)
+/* The routine's scratch that does not fit a small stack: the homographies,
+ * alignment reports, the linear and refined results, and the matches. */
+typedef struct scratch {
+    ptcal_real cmd[PTCAL_RIG_MAX_POSES][2];
+    ptcal_real hs[PTCAL_RIG_MAX_POSES][9];
+    ptcal_align_quality aq[PTCAL_RIG_MAX_POSES];
+    ptcal_result cal;
+    ptcal_refine_result rr;
+    /* with the distortion model switched off: the likelihood-ratio
+     * statistic of a k1 k2 model against none, on the same matches */
+    ptcal_refine_result check;
+    ptcal_real model_lr;
+} scratch;
+
+/* The largest of what runs in the shared area one after the other:
+ * alignment, tracking, refinement. */
+static size_t shared_size(const ptcal_rig_plan *p, int w, int h)
 {
-    if (!size_ok(width, height))
+    const int np = p->both_directions ? 4 : 2, nm = np * p->track_points;
+    const size_t a = ptcal_align_workspace_size(w, h, 0);
+    const size_t t = p->track_points ? ptcal_track_workspace_size(w, h, 0) : 0;
+    const size_t r = p->track_points ? ptcal_refine_workspace_size(np + 1, nm) : 0;
+    const size_t m = a > t ? a : t;
+    return m > r ? m : r;
+}
+
+size_t ptcal_rig_workspace_size(const ptcal_rig_plan *plan, int width, int height)
+{
+    ptcal_rig_plan def;
+    if (!plan) {
+        ptcal_rig_plan_default(&def);
+        plan = &def;
+    }
+    if (!size_ok(width, height) || plan->track_points < 0 || plan->track_points > PTCAL_RIG_MAX_TRACK)
         return 0;
     const size_t px = (size_t)width * (size_t)height;
-    return 2 * al8(px) + al8(ptcal_rig_capture_size(width, height)) + ptcal_align_workspace_size(width, height, 0) +
-           8;
+    const int np = plan->both_directions ? 4 : 2;
+    return 2 * al8(px) + al8(ptcal_rig_capture_size(width, height)) + al8(sizeof(scratch)) +
+           al8((size_t)np * (size_t)plan->track_points * sizeof(ptcal_match)) +
+           al8((size_t)plan->track_points * 4u * sizeof(ptcal_real)) + shared_size(plan, width, height) + 8;
 }
 
 static int plan_ok(const ptcal_rig_plan *p)
@@ -59,7 +96,9 @@ static int plan_ok(const ptcal_rig_plan *p)
            p->frames_per_pose >= 1 && p->frames_per_pose <= 16 && p->settle_ms >= 0 && p->grab_timeout_ms > 0 &&
            p->move_timeout_ms > 0 && p->deadline_ms >= 0 && p->nominal_hfov_deg > 5 && p->nominal_hfov_deg < 170 &&
            p->max_rotation_error > 0 && p->max_corner_sigma > 0 && p->min_servo_gain > 0 &&
-           p->max_servo_gain > p->min_servo_gain && p->max_aspect_error > 0 && p->max_position_error > 0;
+           p->max_servo_gain > p->min_servo_gain && p->max_aspect_error > 0 && p->max_position_error > 0 &&
+           p->track_points >= 0 && p->track_points <= PTCAL_RIG_MAX_TRACK &&
+           (unsigned)p->distortion <= (unsigned)PTCAL_DISTORTION_K1K2 && p->max_rms_px > 0 && p->max_focal_sigma > 0;
 }
 
 static int rig_ok(const ptcal_rig *rig)
@@ -235,14 +274,19 @@ void ptcal_rig_commanded_h(ptcal_real f, int w, int h, ptcal_real pan_deg, ptcal
 
 /* ---- the routine ---- */
 
+/* The likelihood-ratio statistic above which the model the plan switched
+ * off fits significantly better (chi-square, 2 degrees of freedom: p ~ 5e-5). */
+#define MODEL_LR_LIMIT R_(20.0)
+
 typedef struct run {
     ptcal_rig_session s;
     ptcal_progress_fn progress;
     void *user;
-    int step, total, nposes;
-    ptcal_real cmd[PTCAL_RIG_MAX_POSES][2];
-    ptcal_real hs[PTCAL_RIG_MAX_POSES][9];
-    ptcal_align_quality aq[PTCAL_RIG_MAX_POSES];
+    int step, total, nposes, nmatch;
+    scratch *x;
+    ptcal_match *m;
+    ptcal_real *pts;
+    void *shared;
 } run;
 
 static ptcal_status tick(run *r, const char *what)
@@ -252,33 +296,31 @@ static ptcal_status tick(run *r, const char *what)
     return deadline(&r->s);
 }
 
-/* Step 2: reference, poses, alignment seeded by the command, calibration. */
-static ptcal_status rig_run(run *r, void *work, ptcal_result *cal)
+/* Step 2: reference, poses, alignment seeded by the command, tracking,
+ * the linear calibration, the refinement. */
+static ptcal_status rig_run(run *r, unsigned char *ref, unsigned char *cur, void *sum)
 {
     ptcal_rig_session *s = &r->s;
+    const ptcal_rig_plan *pl = &s->plan;
+    scratch *x = r->x;
     const int w = s->width, h = s->height;
-    const size_t px = (size_t)w * (size_t)h;
-    unsigned char *ref = (unsigned char *)work, *cur = ref + al8(px);
-    void *sum = cur + al8(px);
-    const size_t ssize = ptcal_rig_capture_size(w, h);
-    void *awork = (unsigned char *)sum + al8(ssize);
-    const size_t asize = ptcal_align_workspace_size(w, h, 0);
+    const size_t ssize = ptcal_rig_capture_size(w, h), shared = shared_size(pl, w, h);
     ptcal_status st;
     if ((st = tick(r, "homing the axes")) != PTCAL_OK || (st = ptcal_rig_home(s)) != PTCAL_OK)
         return st;
     if ((st = tick(r, "capturing the reference")) != PTCAL_OK ||
         (st = ptcal_rig_capture(s, 0, 0, sum, ssize, ref)) != PTCAL_OK)
         return st;
-    const ptcal_real half = s->plan.nominal_hfov_deg * RPI / R_(360.0);
+    const ptcal_real half = pl->nominal_hfov_deg * RPI / R_(360.0);
     const ptcal_real f0 = R_(0.5) * (ptcal_real)w / RSIN(half) * RCOS(half);
-    const ptcal_real poses[4][2] = {
-        {s->plan.pan_deg, 0}, {0, s->plan.tilt_deg}, {-s->plan.pan_deg, 0}, {0, -s->plan.tilt_deg}};
+    const ptcal_real poses[4][2] = {{pl->pan_deg, 0}, {0, pl->tilt_deg}, {-pl->pan_deg, 0}, {0, -pl->tilt_deg}};
+    r->nmatch = 0;
     for (int i = 0; i < r->nposes; i++) {
         if ((st = tick(r, poses[i][0] != 0 ? "panning" : "tilting")) != PTCAL_OK)
             return st;
         if ((st = ptcal_rig_capture(s, poses[i][0], poses[i][1], sum, ssize, cur)) != PTCAL_OK)
             return st;
-        if ((st = tick(r, "aligning")) != PTCAL_OK)
+        if ((st = tick(r, "aligning and tracking")) != PTCAL_OK)
             return st;
         ptcal_real g[9];
         ptcal_rig_commanded_h(f0, w, h, poses[i][0], poses[i][1], g);
@@ -286,10 +328,23 @@ static ptcal_status rig_run(run *r, void *work, ptcal_result *cal)
         ptcal_align_options_default(&ao);
         ao.initial = g;
         const ptcal_image ia = {w, h, w, ref}, ib = {w, h, w, cur};
-        if ((st = ptcal_align(&ia, &ib, &ao, awork, asize, r->hs[i], &r->aq[i])) != PTCAL_OK)
+        if ((st = ptcal_align(&ia, &ib, &ao, r->shared, shared, x->hs[i], &x->aq[i])) != PTCAL_OK)
             return st;
-        r->cmd[i][0] = poses[i][0];
-        r->cmd[i][1] = poses[i][1];
+        x->cmd[i][0] = poses[i][0];
+        x->cmd[i][1] = poses[i][1];
+        if (pl->track_points > 0) {
+            ptcal_track_options to;
+            ptcal_track_options_default(&to);
+            to.max_points = pl->track_points;
+            int n = 0;
+            if ((st = ptcal_track(&ia, &ib, x->hs[i], &to, r->shared, shared, r->pts, pl->track_points, &n)) !=
+                PTCAL_OK)
+                return st;
+            for (int k = 0; k < n; k++) {
+                const ptcal_real *p = r->pts + 4 * k;
+                r->m[r->nmatch++] = (ptcal_match){0, i + 1, p[0], p[1], p[2], p[3]};
+            }
+        }
     }
     if ((st = tick(r, "returning home")) != PTCAL_OK || (st = move_both(s, 0, 0)) != PTCAL_OK)
         return st;
@@ -299,16 +354,63 @@ static ptcal_status rig_run(run *r, void *work, ptcal_result *cal)
     ptcal_options_default(&co);
     co.width = (ptcal_real)w;
     co.height = (ptcal_real)h;
-    co.constraints = s->plan.constraints;
-    return ptcal_calibrate(r->hs[0], r->nposes, &co, cal);
+    co.constraints = pl->constraints;
+    if ((st = ptcal_calibrate(x->hs[0], r->nposes, &co, &x->cal)) != PTCAL_OK || pl->track_points == 0)
+        return st;
+    ptcal_refine_options ro;
+    ptcal_refine_options_default(&ro);
+    ro.distortion = pl->distortion;
+    ro.constraints = pl->constraints;
+    ro.width = co.width;
+    ro.height = co.height;
+    if ((st = ptcal_refine(r->m, r->nmatch, r->nposes + 1, x->cal.K, x->hs[0], &ro, r->shared, shared, 0, &x->rr)) !=
+        PTCAL_OK)
+        return st;
+    x->model_lr = 0;
+    if (pl->distortion == PTCAL_DISTORTION_NONE) {
+        /* would a lens model fit significantly better?  Then the plan's
+         * "no distortion" is wrong, and so is the K it gives */
+        ro.distortion = PTCAL_DISTORTION_K1K2;
+        if (ptcal_refine(r->m, r->nmatch, r->nposes + 1, x->cal.K, x->hs[0], &ro, r->shared, shared, 0, &x->check) ==
+                PTCAL_OK &&
+            x->check.rms_px > 0)
+            x->model_lr = (ptcal_real)(2 * x->check.inliers) * R_(2.0) * RLOG1P(x->rr.rms_px / x->check.rms_px - 1);
+    }
+    return PTCAL_OK;
 }
 
-/* Step 3: measured angles, servo gains, rig axes and the gate.  Q = K^-1 H K
- * = R^T, so the camera turned by the motion's angle about minus its axis.
- * Nothing can fail here: it fills the caller's result directly. */
-static void rig_report(const run *r, const ptcal_result *cal, ptcal_rig_result *out)
+/* Angle and unit axis of Q (Q = K^-1 H K, or a refined rotation). */
+static void angle_axis(const ptcal_real q[9], ptcal_real *angle, ptcal_real axis[3])
+{
+    const ptcal_real v[3] = {q[7] - q[5], q[2] - q[6], q[3] - q[1]}, l = ptcal_vec3_norm(v);
+    *angle = RATAN2(R_(0.5) * l, R_(0.5) * (q[0] + q[4] + q[8] - 1));
+    for (int k = 0; k < 3; k++)
+        axis[k] = l > 0 ? v[k] / l : 0;
+}
+
+/* Step 3: measured angles, servo gains, rig axes and the gate.  Q = K^-1 H
+ * K = R^T (the refinement's rotation of the pose), so the camera turned by
+ * the motion's angle about minus its axis.  Nothing can fail here: it
+ * fills the caller's result directly. */
+static void rig_report(const run *r, ptcal_rig_result *out)
 {
     const ptcal_rig_plan *plan = &r->s.plan;
+    const scratch *x = r->x;
+    const ptcal_result *cal = &x->cal;
+    const int refined = plan->track_points > 0;
+    const ptcal_real *k = refined ? x->rr.K : cal->K;
+    for (int i = 0; i < 9; i++)
+        out->K[i] = k[i];
+    out->fx = k[0];
+    out->fy = k[4];
+    out->skew = k[1];
+    out->cx = k[2];
+    out->cy = k[5];
+    out->k1 = refined ? x->rr.k1 : 0;
+    out->k2 = refined ? x->rr.k2 : 0;
+    out->refined = refined;
+    if (refined)
+        out->refine = x->rr;
     out->calib = *cal;
     out->n = r->nposes;
     out->width = r->s.width;
@@ -316,20 +418,28 @@ static void rig_report(const run *r, const ptcal_result *cal, ptcal_rig_result *
     ptcal_real pa[3] = {0, 0, 0}, ta[3] = {0, 0, 0}, pn = 0, pd = 0, tn = 0, td = 0;
     int worst_rot = 0, worst_sigma = 0;
     for (int i = 0; i < r->nposes; i++) {
-        const ptcal_motion *m = &cal->motion[i];
-        const int is_pan = r->cmd[i][0] != 0;
-        const ptcal_real c = is_pan ? r->cmd[i][0] : r->cmd[i][1];
+        const int is_pan = x->cmd[i][0] != 0;
+        const ptcal_real c = is_pan ? x->cmd[i][0] : x->cmd[i][1];
+        ptcal_real ang, ax[3];
+        if (refined) {
+            angle_axis(x->rr.R[i + 1], &ang, ax);
+        } else {
+            ang = cal->motion[i].angle;
+            for (int j = 0; j < 3; j++)
+                ax[j] = cal->motion[i].axis[j];
+        }
         /* orient the axis like the commanded one (+y for pan, +x for tilt)
          * and sign the angle */
-        const ptcal_real ax[3] = {-m->axis[0], -m->axis[1], -m->axis[2]};
+        for (int j = 0; j < 3; j++)
+            ax[j] = -ax[j];
         const ptcal_real sgn = (is_pan ? ax[1] : ax[0]) >= 0 ? R_(1.0) : R_(-1.0);
-        const ptcal_real meas = sgn * m->angle * R_(180.0) / RPI;
+        const ptcal_real meas = sgn * ang * R_(180.0) / RPI;
         out->commanded_deg[i] = c;
         out->measured_deg[i] = meas;
-        out->align[i] = r->aq[i];
+        out->align[i] = x->aq[i];
         ptcal_real *acc = is_pan ? pa : ta;
-        for (int k = 0; k < 3; k++)
-            acc[k] += sgn * ax[k];
+        for (int j = 0; j < 3; j++)
+            acc[j] += sgn * ax[j];
         if (is_pan) {
             pn += meas * c;
             pd += c * c;
@@ -337,26 +447,35 @@ static void rig_report(const run *r, const ptcal_result *cal, ptcal_rig_result *
             tn += meas * c;
             td += c * c;
         }
-        worst_rot |= m->rotation_error > plan->max_rotation_error;
-        worst_sigma |= r->aq[i].corner_sigma > plan->max_corner_sigma;
+        worst_rot |= cal->motion[i].rotation_error > plan->max_rotation_error;
+        worst_sigma |= x->aq[i].corner_sigma > plan->max_corner_sigma;
     }
     out->pan_gain = pd > 0 ? pn / pd : 0;
     out->tilt_gain = td > 0 ? tn / td : 0;
     const ptcal_real pl = ptcal_vec3_norm(pa), tl = ptcal_vec3_norm(ta);
-    for (int k = 0; k < 3; k++) {
-        out->pan_axis[k] = pl > 0 ? pa[k] / pl : 0;
-        out->tilt_axis[k] = tl > 0 ? ta[k] / tl : 0;
+    for (int j = 0; j < 3; j++) {
+        out->pan_axis[j] = pl > 0 ? pa[j] / pl : 0;
+        out->tilt_axis[j] = tl > 0 ? ta[j] / tl : 0;
     }
     out->gate = 0;
-    if (worst_rot)
+    /* a homography bent by distortion is no rotation under the linear K:
+     * with a refinement the reprojection error judges instead */
+    if (worst_rot && !refined)
         out->gate |= PTCAL_GATE_ROTATION;
     if (worst_sigma)
         out->gate |= PTCAL_GATE_ALIGN;
     if (!(out->pan_gain >= plan->min_servo_gain && out->pan_gain <= plan->max_servo_gain &&
           out->tilt_gain >= plan->min_servo_gain && out->tilt_gain <= plan->max_servo_gain))
         out->gate |= PTCAL_GATE_SERVO;
-    if (!(RFABS(cal->fx / cal->fy - 1) <= plan->max_aspect_error))
+    if (!(RFABS(out->fx / out->fy - 1) <= plan->max_aspect_error))
         out->gate |= PTCAL_GATE_ASPECT;
+    if (refined && !(x->rr.rms_px <= plan->max_rms_px))
+        out->gate |= PTCAL_GATE_RMS;
+    if (refined && x->model_lr > MODEL_LR_LIMIT)
+        out->gate |= PTCAL_GATE_MODEL;
+    if (refined && !(x->rr.sigma[PTCAL_P_FX] <= plan->max_focal_sigma * out->fx &&
+                     x->rr.sigma[PTCAL_P_FY] <= plan->max_focal_sigma * out->fy))
+        out->gate |= PTCAL_GATE_SIGMA;
     out->pass = out->gate == 0;
 }
 
@@ -375,18 +494,31 @@ ptcal_status ptcal_rig_calibrate(const ptcal_rig *rig, const ptcal_rig_plan *pla
         return st;
     r.nposes = r.s.plan.both_directions ? 4 : 2;
     r.total = 4 + 2 * r.nposes;
-    ptcal_result cal;
-    if (work_size < ptcal_rig_workspace_size(r.s.width, r.s.height)) {
+    const int w = r.s.width, h = r.s.height;
+    if (work_size < ptcal_rig_workspace_size(&r.s.plan, w, h)) {
         ptcal_rig_end(&r.s);
         return PTCAL_ERR_WORKSPACE;
     }
-    st = rig_run(&r, work, &cal);
+    /* the workspace: ref, cur, sums, scratch, matches, track points, shared */
+    const size_t px = (size_t)w * (size_t)h;
+    unsigned char *p = (unsigned char *)work, *ref = p, *cur = p + al8(px);
+    p = cur + al8(px);
+    void *sum = p;
+    p += al8(ptcal_rig_capture_size(w, h));
+    r.x = (scratch *)(void *)p;
+    p += al8(sizeof(scratch));
+    r.m = (ptcal_match *)(void *)p;
+    p += al8((size_t)r.nposes * (size_t)r.s.plan.track_points * sizeof(ptcal_match));
+    r.pts = (ptcal_real *)(void *)p;
+    p += al8((size_t)r.s.plan.track_points * 4u * sizeof(ptcal_real));
+    r.shared = p;
+    st = rig_run(&r, ref, cur, sum);
     if (st != PTCAL_OK) {
         ptcal_rig_end(&r.s);
         return st;
     }
     if ((st = ptcal_rig_end(&r.s)) != PTCAL_OK)
         return st;
-    rig_report(&r, &cal, res);
+    rig_report(&r, res);
     return PTCAL_OK;
 }
