@@ -258,6 +258,88 @@ def frames_bundled_sequences():
     check_seq(json.loads(r.stdout), 0.01, 2.0)
 
 
+def project(cam, k1, k2, r, d):
+    """Pixel of ray d in a camera rotated by r, through OpenCV's radial model."""
+    x = [sum(r[i][j] * d[j] for j in range(3)) for i in range(3)]
+    px, py = x[0] / x[2], x[1] / x[2]
+    r2 = px * px + py * py
+    g = 1 + k1 * r2 + k2 * r2 * r2
+    fx, fy, sk, cx, cy = cam
+    return fx * px * g + sk * py * g + cx, fy * py * g + cy
+
+
+@test
+def solve_matches():
+    # matches of a known camera (pan, tilt, roll-ish axes, 1 px noise, a few
+    # mismatches): the refined K and its sigma; with a lens, k1 k2 too
+    import random
+    from geom import rot
+    rnd = random.Random(4)
+    cam, w, h = (760.0, 752.0, 0.0, 371.0, 296.0), 752, 582
+    rots = [rot((0.05, 1, 0.03), 9), rot((1, 0.04, -0.05), 7), rot((0.1, -1, 0.08), 6)]
+    for k1, k2, dist in ((0, 0, "none"), (-0.2, 0.05, "k1k2")):
+        lines = ["# frame x0 y0 xi yi"]
+        for f, r in enumerate(rots, 1):
+            for k in range(100):
+                u, v = rnd.uniform(0, w - 1), rnd.uniform(0, h - 1)
+                d = [(u - cam[3]) / cam[0], (v - cam[4]) / cam[1], 1]
+                x0 = project(cam, k1, k2, rot((0, 1, 0), 0), d)
+                xi = project(cam, k1, k2, r, d)
+                if not (0 <= xi[0] < w and 0 <= xi[1] < h and 0 <= x0[0] < w and 0 <= x0[1] < h):
+                    continue
+                n = [rnd.gauss(0, 1) for _ in range(4)]
+                if k % 25 == 0:
+                    n[2] += 40  # a mismatch
+                lines.append("%d %.6f %.6f %.6f %.6f" % (f, x0[0] + n[0], x0[1] + n[1], xi[0] + n[2], xi[1] + n[3]))
+        r = run(["solve", "--matches", "--size", "%dx%d" % (w, h), "--zero-skew", "--distortion", dist],
+                "\n".join(lines) + "\n")
+        assert r.returncode == 0, r.stderr
+        j = json.loads(r.stdout)
+        for key, t in (("fx", cam[0]), ("fy", cam[1]), ("cx", cam[3]), ("cy", cam[4])):
+            assert abs(j[key] - t) < 4 * j["sigma"][key] + 0.5, (dist, key, j[key], t, j["sigma"])
+        assert j["skew"] == 0 and 0.8 < j["rms_px"] < 1.2 and j["inliers"] < j["matches"]
+        assert abs(j["distortion"][0] - k1) < 0.02 and len(j["frames"]) == 3
+    fails(["solve", "--matches", "--size", "752x582"], "1 10 20 30\n", "<stdin>:1: expected: FRAME X0 Y0 XI YI")
+    fails(["solve", "--matches", "--size", "752x582"], "1 10 20 30 40 junk\n", "<stdin>:1: expected")
+    fails(["solve", "--matches", "--size", "752x582"], "# c\n0 10 20 30 40\n", "<stdin>:2: expected")
+    fails(["solve", "--matches", "--size", "752x582"], "1 10 nan 30 40\n", "<stdin>:1: expected")
+    fails(["solve", "--matches", "--size", "752x582"], "1 10 20 30 40\n", "frame 1: a homography from 1 matches")
+    fails(["solve", "--matches"], "1 10 20 30 40\n", "needs the image size", 2)
+    fails(["solve", "--distortion", "k1"], "", "--distortion needs --matches", 2)
+
+
+@test
+def frames_distorted_sequences():
+    # a webcam-like lens rendered by ptcal-render: K within 0.5 %, the
+    # radial displacement within 0.5 px over the image
+    render = os.path.join(os.path.dirname(PTCAL), "ptcal-render")
+    with tempfile.TemporaryDirectory() as t:
+        for k1, k2, f in ((-0.25, 0.08, 520), (-0.1, 0.03, 600)):
+            d = os.path.join(t, "seq%g" % k1)
+            p = subprocess.run([render, "--texture", os.path.join(DATA, "textures", "astronaut.pgm"), "--out", d,
+                                "--size", "640x480", "--K", "%g,%g,0,322,236" % (f, f - 2), "--dist", "%g,%g" % (k1, k2),
+                                "--noise", "1", "--seed", "5", "--pose", "0,0", "--pose", "10,0",
+                                "--photometric", "1.04,-2", "--pose", "0,8", "--pose", "-10,0", "--pose", "0,-8"],
+                               capture_output=True, text=True)
+            assert p.returncode == 0, p.stderr
+            r = run(["frames", d])
+            assert r.returncode == 0, r.stderr
+            j = json.loads(r.stdout)
+            assert abs(j["fx"] / f - 1) < 0.005 and abs(j["fy"] / (f - 2) - 1) < 0.005, j
+            # radial displacement f r (k1 r^2 + k2 r^4) over the half-diagonal
+            worst = 0
+            for i in range(51):
+                rr = (400.0 / f) * i / 50
+                disp = lambda a, b: f * rr * (a * rr ** 2 + b * rr ** 4)
+                worst = max(worst, abs(disp(*j["distortion"][:2]) - disp(k1, k2)))
+            assert worst < 0.5, (k1, worst, j["distortion"])
+            assert j["rms_px"] < 0.2 and j["truth"]["distortion"][0] == k1
+            # switched off, the lens shows in the error and the focal length
+            r = run(["frames", "--distortion", "none", d])
+            assert r.returncode == 0, r.stderr
+            assert json.loads(r.stdout)["rms_px"] > 2 * j["rms_px"]
+
+
 @test
 def frames_file_list_and_guess():
     d = os.path.join(DATA, "seq_astronaut")

@@ -6,5 +6,9 @@ int cmd_align(int argc, char **argv);
 int cmd_frames(int argc, char **argv);
 int cmd_rig(int argc, char **argv);
 int cmd_record(int argc, char **argv);
+/* ptcal solve --matches (matches.c): 0, 1 after an error, 2 for a usage error. */
+#include <stdio.h>
+#include "ptcal/ptcal.h"
+int solve_matches(FILE *in, const char *name, const ptcal_options *o, ptcal_distortion dist);
 
 #endif

@@ -16,6 +16,7 @@
 #include <string.h>
 
 #include "cmds.h"
+#include "refine_host.h"
 #include "ptcal/ptcal.h"
 
 #define RAD2DEG (180.0 / 3.14159265358979323846)
@@ -38,7 +39,11 @@ static void usage(FILE *f)
             "  --square        constrain fx = fy and skew = 0\n"
             "  --pp CX,CY      known principal point\n"
             "  --axes A,B,...  camera axis of each rotation for formula/alg1: x, y, z or auto\n"
-            "  --min-angle D   smallest rotation accepted, degrees (default 0.2)\n");
+            "  --min-angle D   smallest rotation accepted, degrees (default 0.2)\n"
+            "  --matches       FILE holds point matches instead, \"i x0 y0 xi yi\" a line (frame i >= 1;\n"
+            "                  (x0, y0) in the reference, (xi, yi) in frame i): K refined to the\n"
+            "                  maximum-likelihood estimate, with 1-sigma and RMS; needs --size\n"
+            "  --distortion D  with --matches: none (default), k1 or k1k2\n");
 }
 
 static int die(const char *fmt, const char *arg)
@@ -185,7 +190,8 @@ static int cmd_solve(int argc, char **argv)
     ptcal_options o;
     ptcal_options_default(&o);
     static ptcal_axis axes[PTCAL_MAX_HOMOGRAPHIES];
-    int naxes = 0;
+    int naxes = 0, matches = 0, dist_set = 0;
+    ptcal_distortion dist = PTCAL_DISTORTION_NONE;
     const char *file = NULL;
     for (int i = 0; i < argc; i++) {
         const char *a = argv[i];
@@ -215,6 +221,15 @@ static int cmd_solve(int argc, char **argv)
             o.constraints |= PTCAL_ZERO_SKEW;
         } else if (!strcmp(a, "--square")) {
             o.constraints |= PTCAL_SQUARE_PIXEL | PTCAL_ZERO_SKEW;
+        } else if (!strcmp(a, "--matches")) {
+            matches = 1;
+        } else if (!strcmp(a, "--distortion")) {
+            if (!val || parse_distortion(val, &dist) != 0) {
+                fprintf(stderr, "ptcal: --distortion: expected none, k1 or k1k2\n");
+                return 2;
+            }
+            dist_set = 1;
+            i++;
         } else if (!strcmp(a, "--pp")) {
             double cx, cy;
             char c;
@@ -259,6 +274,22 @@ static int cmd_solve(int argc, char **argv)
         if (!in)
             return die("cannot open %s", file);
         name = file;
+    }
+    if (dist_set && !matches) {
+        if (in != stdin)
+            fclose(in);
+        fprintf(stderr, "ptcal: --distortion needs --matches (homographies cannot show the lens)\n");
+        return 2;
+    }
+    if (matches) {
+        const int rc = solve_matches(in, name, &o, dist);
+        if (in != stdin)
+            fclose(in);
+        if (rc == 0 && (fflush(stdout) != 0 || ferror(stdout))) {
+            fprintf(stderr, "ptcal: write error\n");
+            return 1;
+        }
+        return rc;
     }
     static double hd[PTCAL_MAX_HOMOGRAPHIES][9];
     static ptcal_real hr[PTCAL_MAX_HOMOGRAPHIES][9];

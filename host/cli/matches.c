@@ -1,0 +1,172 @@
+/*
+ * ptcal solve --matches: K (and, on request, the lens distortion) from
+ * point correspondences between the reference and rotated frames, one a
+ * line: "i x0 y0 xi yi" (frame i >= 1; (x0, y0) in the reference and (xi,
+ * yi) the same point in frame i, OpenCV pixel coordinates; '#' comments).
+ * Each frame's homography (RANSAC) starts the linear method, whose K starts
+ * the refinement.
+ */
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cmds.h"
+#include "refine_host.h"
+
+#define MAX_MATCHES PTCAL_REFINE_MAX_MATCHES
+
+/* Parse the match lines; returns the count, or -1 after printing an error
+ * that names the line. */
+static int read_matches(FILE *in, const char *name, ptcal_match *m, int cap, int *frames)
+{
+    char line[1024];
+    int n = 0, lineno = 0;
+    *frames = 0;
+    while (fgets(line, sizeof line, in)) {
+        lineno++;
+        const size_t len = strlen(line);
+        if (len == sizeof line - 1 && line[len - 1] != '\n') {
+            fprintf(stderr, "ptcal: %s:%d: line too long\n", name, lineno);
+            return -1;
+        }
+        if (memchr(line, 0, len) != NULL && strlen(line) != len) {
+            fprintf(stderr, "ptcal: %s:%d: NUL byte\n", name, lineno);
+            return -1;
+        }
+        char *hash = strchr(line, '#');
+        if (hash)
+            *hash = 0;
+        char *p = line, *end;
+        while (*p == ' ' || *p == '\t' || *p == '\r' || *p == '\n')
+            p++;
+        if (!*p)
+            continue;
+        const long fi = strtol(p, &end, 10);
+        double v[4];
+        int ok = end != p && fi >= 1 && fi < PTCAL_REFINE_MAX_FRAMES;
+        p = end;
+        for (int k = 0; ok && k < 4; k++) {
+            v[k] = strtod(p, &end);
+            ok = end != p && isfinite(v[k]) && fabs(v[k]) < 1e7;
+            p = end;
+        }
+        while (ok && (*p == ' ' || *p == '\t' || *p == '\r' || *p == '\n'))
+            p++;
+        if (!ok || *p) {
+            fprintf(stderr, "ptcal: %s:%d: expected: FRAME X0 Y0 XI YI (frame 1..%d, finite pixel coordinates)\n",
+                    name, lineno, PTCAL_REFINE_MAX_FRAMES - 1);
+            return -1;
+        }
+        if (n == cap) {
+            fprintf(stderr, "ptcal: %s:%d: more than %d matches\n", name, lineno, cap);
+            return -1;
+        }
+        m[n++] = (ptcal_match){0, (int)fi, (ptcal_real)v[0], (ptcal_real)v[1], (ptcal_real)v[2], (ptcal_real)v[3]};
+        if ((int)fi + 1 > *frames)
+            *frames = (int)fi + 1;
+    }
+    if (ferror(in)) {
+        fprintf(stderr, "ptcal: %s: %s\n", name, strerror(errno));
+        return -1;
+    }
+    return n;
+}
+
+int solve_matches(FILE *in, const char *name, const ptcal_options *o, ptcal_distortion dist)
+{
+    if (!(o->width > 0)) {
+        fprintf(stderr, "ptcal: --matches needs the image size (--size WxH)\n");
+        return 2;
+    }
+    int rc = 1, frames = 0;
+    ptcal_match *m = malloc(sizeof *m * MAX_MATCHES);
+    ptcal_real *pts = malloc(sizeof *pts * 4 * MAX_MATCHES);
+    void *fw = malloc(ptcal_fit_homography_workspace_size(MAX_MATCHES)), *rw = NULL;
+    static ptcal_real hs[PTCAL_REFINE_MAX_FRAMES][9];
+    static int count[PTCAL_REFINE_MAX_FRAMES];
+    if (!m || !pts || !fw) {
+        fprintf(stderr, "ptcal: cannot allocate for the matches\n");
+        goto out;
+    }
+    const int n = read_matches(in, name, m, MAX_MATCHES, &frames);
+    if (n < 0)
+        goto out;
+    if (frames < 2) {
+        fprintf(stderr, "ptcal: %s: no matches\n", name);
+        goto out;
+    }
+    /* every frame's homography from its own matches */
+    for (int f = 1; f < frames; f++) {
+        int k = 0;
+        for (int i = 0; i < n; i++)
+            if (m[i].b == f) {
+                pts[4 * k] = m[i].xa;
+                pts[4 * k + 1] = m[i].ya;
+                pts[4 * k + 2] = m[i].xb;
+                pts[4 * k + 3] = m[i].yb;
+                k++;
+            }
+        count[f] = k;
+        const ptcal_real tol = (ptcal_real)(0.01 * 0.5 * (o->width + o->height));
+        const ptcal_status st = ptcal_fit_homography(pts, k, tol, fw, ptcal_fit_homography_workspace_size(k > 0 ? k : 1),
+                                                     hs[f - 1], NULL, NULL);
+        if (st != PTCAL_OK) {
+            fprintf(stderr, "ptcal: frame %d: a homography from %d matches: %s\n", f, k,
+                    k == 0 ? "no matches" : ptcal_strerror(st));
+            goto out;
+        }
+    }
+    static ptcal_result lin;
+    ptcal_status st = ptcal_calibrate(hs[0], frames - 1, o, &lin);
+    if (st != PTCAL_OK) {
+        fprintf(stderr, "ptcal: the linear start from %d homographies: %s\n", frames - 1, ptcal_strerror(st));
+        goto out;
+    }
+    ptcal_refine_options ro;
+    ptcal_refine_options_default(&ro);
+    ro.distortion = dist;
+    ro.constraints = o->constraints;
+    ro.cx = o->cx;
+    ro.cy = o->cy;
+    ro.width = o->width;
+    ro.height = o->height;
+    const size_t rsize = ptcal_refine_workspace_size(frames, n);
+    static ptcal_refine_result r;
+    if (!rsize || !(rw = malloc(rsize))) {
+        fprintf(stderr, "ptcal: cannot allocate the refinement's workspace\n");
+        goto out;
+    }
+    st = ptcal_refine(m, n, frames, lin.K, hs[0], &ro, rw, rsize, NULL, &r);
+    if (st != PTCAL_OK) {
+        fprintf(stderr, "ptcal: refining from %d matches in %d frames: %s\n", n, frames, ptcal_strerror(st));
+        goto out;
+    }
+    static const char *const pn[PTCAL_P_COUNT] = {"fx", "fy", "skew", "cx", "cy", "k1", "k2"};
+    printf("{\n  \"fx\": %.8g,\n  \"fy\": %.8g,\n  \"skew\": %.8g,\n  \"cx\": %.8g,\n  \"cy\": %.8g,\n", (double)r.fx,
+           (double)r.fy, (double)r.skew, (double)r.cx, (double)r.cy);
+    printf("  \"K\": [[%.8g, %.8g, %.8g], [0, %.8g, %.8g], [0, 0, 1]],\n", (double)r.K[0], (double)r.K[1],
+           (double)r.K[2], (double)r.K[4], (double)r.K[5]);
+    printf("  \"distortion\": [%.8g, %.8g, 0, 0, 0],\n  \"distortion_model\": \"%s\",\n  \"sigma\": {", (double)r.k1,
+           (double)r.k2, distortion_name(dist));
+    for (int p = 0; p < PTCAL_P_COUNT; p++)
+        printf("\"%s\": %.4g%s", pn[p], (double)r.sigma[p], p + 1 < PTCAL_P_COUNT ? ", " : "},\n");
+    printf("  \"rms_px\": %.5g,\n  \"matches\": %d,\n  \"inliers\": %d,\n  \"iterations\": %d,\n", (double)r.rms_px, n,
+           r.inliers, r.iterations);
+    printf("  \"linear\": {\"method\": \"%s\", \"fx\": %.8g, \"fy\": %.8g, \"skew\": %.8g, \"cx\": %.8g, \"cy\": %.8g},\n",
+           ptcal_method_name(lin.method), (double)lin.fx, (double)lin.fy, (double)lin.skew, (double)lin.cx,
+           (double)lin.cy);
+    printf("  \"width\": %d,\n  \"height\": %d,\n  \"frames\": [\n", (int)o->width, (int)o->height);
+    for (int f = 1; f < frames; f++)
+        printf("    {\"frame\": %d, \"matches\": %d, \"observations\": %d, \"rms_px\": %.4g}%s\n", f, count[f],
+               r.frame_points[f], (double)r.frame_rms_px[f], f + 1 < frames ? "," : "");
+    printf("  ]\n}\n");
+    rc = 0;
+out:
+    free(rw);
+    free(fw);
+    free(pts);
+    free(m);
+    return rc;
+}
