@@ -334,6 +334,18 @@ def frames_distorted_sequences():
                 worst = max(worst, abs(disp(*j["distortion"][:2]) - disp(k1, k2)))
             assert worst < 0.5, (k1, worst, j["distortion"])
             assert j["rms_px"] < 0.2 and j["truth"]["distortion"][0] == k1
+            # the report is well-formed SVG with the residuals, the curve, K +- sigma
+            if k1 == -0.25:
+                import xml.etree.ElementTree as ET
+                svg = os.path.join(t, "report.svg")
+                r = run(["frames", "--report", svg, d])
+                assert r.returncode == 0, r.stderr
+                root = ET.parse(svg).getroot()
+                ns = "{http://www.w3.org/2000/svg}"
+                assert root.tag == ns + "svg"
+                assert len(root.findall(".//" + ns + "line")) > 100 and root.findall(".//" + ns + "polyline")
+                txt = " ".join(e.text or "" for e in root.iter(ns + "text"))
+                assert "fx = " in txt and "RMS reprojection error" in txt and "k1 = " in txt
             # switched off, the lens shows in the error and the focal length
             r = run(["frames", "--distortion", "none", d])
             assert r.returncode == 0, r.stderr
@@ -430,6 +442,13 @@ def rig_sim_distorting_lens():
         import yaml
         info = yaml.safe_load(open(ros))
         assert abs(info["distortion_coefficients"]["data"][0] - j["distortion"][0]) < 1e-8
+        before = open(out).read()
+        import xml.etree.ElementTree as ET
+        svg = os.path.join(t, "rig.svg")
+        r = run(base + ["--sim-dist", "-0.25,0.08", "--report", svg])
+        assert r.returncode == 0, r.stderr
+        root = ET.parse(svg).getroot()
+        assert root.tag.endswith("svg") and "fx = " in ET.tostring(root, encoding="unicode")
         before = open(out).read()
         r = run(base + ["--sim-dist", "-0.1,0.03", "--distortion", "none"])
         assert r.returncode == 1 and "unmodelled-distortion" in r.stderr, (r.returncode, r.stderr)

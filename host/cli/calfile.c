@@ -8,7 +8,7 @@
 #include <unistd.h>
 
 /* Write text to path through a temporary file in the same directory. */
-static int atomic_write(const char *path, const char *text)
+int calfile_write_text(const char *path, const char *text)
 {
     size_t n = strlen(path);
     char *tmp = malloc(n + 16);
@@ -80,7 +80,7 @@ int calfile_write_opencv(const char *path, const ptcal_rig_result *r, const char
              (double)c->rms_rotation_error, (double)r->pan_gain, (double)r->tilt_gain, (double)r->pan_axis[0],
              (double)r->pan_axis[1], (double)r->pan_axis[2], (double)r->tilt_axis[0], (double)r->tilt_axis[1],
              (double)r->tilt_axis[2]);
-    return atomic_write(path, buf);
+    return calfile_write_text(path, buf);
 }
 
 int calfile_write_ros(const char *path, const ptcal_rig_result *r, const char *camera_name)
@@ -98,5 +98,5 @@ int calfile_write_ros(const char *path, const ptcal_rig_result *r, const char *c
              r->width, r->height, camera_name, (double)r->fx, (double)r->skew, (double)r->cx, (double)r->fy,
              (double)r->cy, (double)r->k1, (double)r->k2, (double)r->fx, (double)r->skew, (double)r->cx,
              (double)r->fy, (double)r->cy);
-    return atomic_write(path, buf);
+    return calfile_write_text(path, buf);
 }

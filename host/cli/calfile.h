@@ -10,4 +10,7 @@
 int calfile_write_opencv(const char *path, const ptcal_rig_result *r, const char *method);
 int calfile_write_ros(const char *path, const ptcal_rig_result *r, const char *camera_name);
 
+/* Any text, written atomically: 0, or -1 with errno set. */
+int calfile_write_text(const char *path, const char *text);
+
 #endif

@@ -51,6 +51,7 @@ static void frames_usage(FILE *f)
                "  --zero-skew      skew = 0 (the default)\n"
                "  --square         constrain fx = fy, skew = 0\n"
                "  --linear         the linear method's K only: no tracking, no refinement\n"
+               "  --report F.svg   write a calibration report (residuals, coverage, distortion curve)\n"
                "  --nominal-f F    start each alignment from K0 R_commanded K0^-1, K0 with focal F\n"
                "                   (needs the manifest's commanded pan/tilt)\n");
 }
@@ -141,6 +142,7 @@ int cmd_frames(int argc, char **argv)
     ptcal_refine_options ro;
     ptcal_refine_options_default(&ro);
     int linear = 0;
+    const char *report = NULL;
     double nominal_f = 0;
     int nargs = 0;
     const char *args[MAXF];
@@ -162,6 +164,13 @@ int cmd_frames(int argc, char **argv)
             co.constraints &= ~PTCAL_ZERO_SKEW;
         } else if (!strcmp(a, "--linear")) {
             linear = 1;
+        } else if (!strcmp(a, "--report")) {
+            if (!v || !*v) {
+                fprintf(stderr, "ptcal: --report: expected a file name\n");
+                return 2;
+            }
+            report = v;
+            i++;
         } else if (!strcmp(a, "--distortion")) {
             if (!v || parse_distortion(v, &ro.distortion) != 0) {
                 fprintf(stderr, "ptcal: --distortion: expected none, k1 or k1k2\n");
@@ -200,6 +209,10 @@ int cmd_frames(int argc, char **argv)
         s.n = nargs;
     } else {
         fprintf(stderr, "ptcal: frames: expected a sequence directory or a reference and at least one frame\n");
+        return 2;
+    }
+    if (report && linear) {
+        fprintf(stderr, "ptcal: --report needs the refinement (not --linear)\n");
         return 2;
     }
     if (nominal_f > 0 && !s.has_cmd) {
@@ -268,7 +281,7 @@ int cmd_frames(int argc, char **argv)
         ro.constraints = co.constraints;
         ro.width = co.width;
         ro.height = co.height;
-        st = track_and_refine(fv, s.n, hs[0], r.K, &ro, &rr, &nmatch, s.name);
+        st = track_and_refine(fv, s.n, hs[0], r.K, &ro, &rr, &nmatch, s.name, report);
         if (st != PTCAL_OK)
             goto out;
     }

@@ -1,6 +1,8 @@
 /* Correspondences from frames and the refinement, for ptcal frames. */
 #include "refine_host.h"
+#include "report.h"
 
+#include <errno.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -39,7 +41,7 @@ static ptcal_status track_pair(const frame_view *a, const frame_view *b, const p
 
 ptcal_status track_and_refine(const frame_view *f, int n, const ptcal_real *hs, const ptcal_real k0[9],
                               const ptcal_refine_options *ro, ptcal_refine_result *rr, int *nmatch,
-                              const char (*names)[256])
+                              const char (*names)[256], const char *report)
 {
     const size_t tsize = ptcal_track_workspace_size(f[0].width, f[0].height, 0);
     const int cap = 2 * (n - 1) * TRACK_PER_PAIR;
@@ -79,8 +81,18 @@ ptcal_status track_and_refine(const frame_view *f, int n, const ptcal_real *hs, 
         goto out;
     }
     st = ptcal_refine(m, nm, n, k0, hs, ro, rwork, rsize, NULL, rr);
-    if (st != PTCAL_OK)
+    if (st != PTCAL_OK) {
         fprintf(stderr, "ptcal: refining from %d correspondences in %d frames: %s\n", nm, n, ptcal_strerror(st));
+        goto out;
+    }
+    if (report) {
+        char title[400];
+        snprintf(title, sizeof title, "ptcal frames: %d frames from %s", n, names[0]);
+        if (report_svg(report, title, &f[0], rr, m, nm) != 0) {
+            fprintf(stderr, "ptcal: cannot write %s: %s\n", report, strerror(errno));
+            st = PTCAL_ERR_DEVICE;
+        }
+    }
 out:
     free(in);
     free(rwork);

@@ -18,6 +18,7 @@
 
 #include "calfile.h"
 #include "cmds.h"
+#include "report.h"
 #include "rig_common.h"
 
 int cmd_rig(int argc, char **argv)
@@ -37,6 +38,14 @@ int cmd_rig(int argc, char **argv)
         goto out;
     }
     ptcal_status st = ptcal_rig_calibrate(&b.rig, &c.plan, rig_progress, &c.quiet, work, need, &r);
+    ptcal_rig_view view;
+    if (st == PTCAL_OK && c.report && r.refined && ptcal_rig_workspace_view(&c.plan, &r, work, &view) == PTCAL_OK) {
+        const ptcal_image ref = {view.width, view.height, view.width, view.reference};
+        char title[400];
+        snprintf(title, sizeof title, "ptcal rig: %d poses, camera %s, %s", r.n, c.camera, r.pass ? "pass" : "gate failed");
+        if (report_svg(c.report, title, &ref, &r.refine, view.matches, view.n) != 0)
+            fprintf(stderr, "ptcal: rig: cannot write the report %s: %s\n", c.report, strerror(errno));
+    }
     free(work);
     if (st != PTCAL_OK) {
         fprintf(stderr, "ptcal: rig: %s; %s left as it was\n", ptcal_strerror(st), c.out);

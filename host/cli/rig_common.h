@@ -15,7 +15,7 @@
 #include "v4l2cam.h"
 
 typedef struct rig_cfg {
-    const char *camera, *pan, *tilt, *out, *ros;
+    const char *camera, *pan, *tilt, *out, *ros, *report;
     ptcal_rig_plan plan;
     int quiet;
     simrig sim;

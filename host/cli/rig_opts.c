@@ -37,7 +37,8 @@ static void rig_usage(FILE *f, int record)
             record ? "record" : "rig", record ? "DIR" : "CALIB.yaml",
             record ? "DIR                 the recorded sequence (manifest.txt and PGM frames)"
                    : "FILE                OpenCV FileStorage YAML (camera_matrix, distortion_coefficients, ...)",
-            record ? "" : "  --ros FILE              also a ROS camera_info YAML\n");
+            record ? "" : "  --ros FILE              also a ROS camera_info YAML\n"
+                          "  --report FILE.svg       also a calibration report (residuals, coverage, distortion)\n");
 }
 
 static int parse_args(int argc, char **argv, rig_cfg *c, int record, int depth);
@@ -103,6 +104,8 @@ static int parse_args(int argc, char **argv, rig_cfg *c, int record, int depth)
             c->out = v;
         } else if (!strcmp(a, "--ros") && !record) {
             c->ros = v;
+        } else if (!strcmp(a, "--report") && !record) {
+            c->report = v;
         } else if (!strcmp(a, "--config")) {
             if (!v || depth > 0) {
                 fprintf(stderr, "ptcal: --config: expected a file (and no nesting)\n");

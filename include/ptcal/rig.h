@@ -188,6 +188,21 @@ size_t ptcal_rig_workspace_size(const ptcal_rig_plan *plan, int width, int heigh
 ptcal_status ptcal_rig_calibrate(const ptcal_rig *rig, const ptcal_rig_plan *plan, ptcal_progress_fn progress,
                                  void *user, void *work, size_t work_size, ptcal_rig_result *res);
 
+/* What the workspace of a successful ptcal_rig_calibrate still holds (until
+ * it is reused): the reference frame (stride width) and the tracked
+ * matches (frame a = 0, b = pose + 1), for reports. */
+typedef struct ptcal_rig_view {
+    const unsigned char *reference;
+    int width, height;
+    const ptcal_match *matches;
+    int n; /* 0 when the routine did not refine */
+} ptcal_rig_view;
+
+/* plan as given to ptcal_rig_calibrate (NULL: the defaults), res its
+ * result.  PTCAL_ERR_ARG for NULL pointers, a bad plan or result size. */
+ptcal_status ptcal_rig_workspace_view(const ptcal_rig_plan *plan, const ptcal_rig_result *res, const void *work,
+                                      ptcal_rig_view *view);
+
 /* ---- the capture session (the routine's own steps, for recorders) ---- */
 
 typedef struct ptcal_rig_session {

@@ -388,6 +388,50 @@ static void angle_axis(const ptcal_real q[9], ptcal_real *angle, ptcal_real axis
         axis[k] = l > 0 ? v[k] / l : 0;
 }
 
+/* The workspace: ref, cur, sums, records, matches, track points, shared
+ * (ptcal_rig_workspace_size adds the same up). */
+static void carve(const ptcal_rig_plan *pl, int w, int h, void *work, unsigned char **ref, unsigned char **cur,
+                  void **sum, run *r)
+{
+    const size_t px = (size_t)w * (size_t)h;
+    const int np = pl->both_directions ? 4 : 2;
+    unsigned char *p = (unsigned char *)work;
+    *ref = p;
+    *cur = p + al8(px);
+    p += 2 * al8(px);
+    *sum = p;
+    p += al8(ptcal_rig_capture_size(w, h));
+    r->x = (scratch *)(void *)p;
+    p += al8(sizeof(scratch));
+    r->m = (ptcal_match *)(void *)p;
+    p += al8((size_t)np * (size_t)pl->track_points * sizeof(ptcal_match));
+    r->pts = (ptcal_real *)(void *)p;
+    p += al8((size_t)pl->track_points * 4u * sizeof(ptcal_real));
+    r->shared = p;
+}
+
+ptcal_status ptcal_rig_workspace_view(const ptcal_rig_plan *plan, const ptcal_rig_result *res, const void *work,
+                                      ptcal_rig_view *view)
+{
+    ptcal_rig_plan def;
+    if (!plan) {
+        ptcal_rig_plan_default(&def);
+        plan = &def;
+    }
+    if (!res || !work || !view || ((size_t)work & 7u) || !plan_ok(plan) || !size_ok(res->width, res->height))
+        return PTCAL_ERR_ARG;
+    run r;
+    unsigned char *ref, *cur;
+    void *sum;
+    carve(plan, res->width, res->height, (void *)(size_t)work, &ref, &cur, &sum, &r);
+    view->reference = ref;
+    view->width = res->width;
+    view->height = res->height;
+    view->matches = r.m;
+    view->n = res->refined ? res->refine.n : 0;
+    return PTCAL_OK;
+}
+
 /* Step 3: measured angles, servo gains, rig axes and the gate.  Q = K^-1 H
  * K = R^T (the refinement's rotation of the pose), so the camera turned by
  * the motion's angle about minus its axis.  Nothing can fail here: it
@@ -499,19 +543,9 @@ ptcal_status ptcal_rig_calibrate(const ptcal_rig *rig, const ptcal_rig_plan *pla
         ptcal_rig_end(&r.s);
         return PTCAL_ERR_WORKSPACE;
     }
-    /* the workspace: ref, cur, sums, scratch, matches, track points, shared */
-    const size_t px = (size_t)w * (size_t)h;
-    unsigned char *p = (unsigned char *)work, *ref = p, *cur = p + al8(px);
-    p = cur + al8(px);
-    void *sum = p;
-    p += al8(ptcal_rig_capture_size(w, h));
-    r.x = (scratch *)(void *)p;
-    p += al8(sizeof(scratch));
-    r.m = (ptcal_match *)(void *)p;
-    p += al8((size_t)r.nposes * (size_t)r.s.plan.track_points * sizeof(ptcal_match));
-    r.pts = (ptcal_real *)(void *)p;
-    p += al8((size_t)r.s.plan.track_points * 4u * sizeof(ptcal_real));
-    r.shared = p;
+    unsigned char *ref, *cur;
+    void *sum;
+    carve(&r.s.plan, w, h, work, &ref, &cur, &sum, &r);
     st = rig_run(&r, ref, cur, sum);
     if (st != PTCAL_OK) {
         ptcal_rig_end(&r.s);
