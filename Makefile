@@ -263,15 +263,7 @@ bench: lib
 # (frames -> homographies -> K) and from each bundled homography set,
 # printed next to the truth recorded with it.
 demo: cli
-	@for d in host/data/seq_*; do \
-	    echo "== $$d (frames)"; \
-	    $(B)/ptcal frames $$d | $(PY) -c 'import json,sys; j=json.load(sys.stdin); t=j["truth"]; print("truth:  fx=%.3f fy=%.3f skew=%.3f cx=%.3f cy=%.3f" % (t["fx"], t["fy"], t["skew"], t["cx"], t["cy"])); print("ptcal:  fx=%.3f fy=%.3f skew=%.3f cx=%.3f cy=%.3f  (%s, %d homographies by direct alignment)" % (j["fx"], j["fy"], j["skew"], j["cx"], j["cy"], j["method"], len(j["homographies"])))' || exit 1; \
-	done
-	@for f in host/data/*.txt; do \
-	    size=$$(sed -n 's/^# image \([0-9]*x[0-9]*\).*/\1/p' $$f); \
-	    echo "== $$f (homographies)"; sed -n 's/^# truth /truth:  /p' $$f; \
-	    $(B)/ptcal solve --size $$size $$f | $(PY) -c 'import json,sys; j=json.load(sys.stdin); print("ptcal:  fx=%.3f fy=%.3f skew=%.3f cx=%.3f cy=%.3f  (%s, rms rotation error %.2g)" % (j["fx"], j["fy"], j["skew"], j["cx"], j["cy"], j["method"], j["rms_rotation_error"]))' || exit 1; \
-	done
+	@$(PY) host/tools/demo.py $(B) host/data
 
 # Regenerate the bundled reference data (homography sets, sequences).
 data: $(B)/ptcal-render
