@@ -139,7 +139,7 @@ $(B)/tests/mkpair: tests/mkpair.c ports/sim/texture.h
 $(B)/tests/test_pgm: tests/test_pgm.c host/cli/pgm.c host/cli/pgm.h
 	@mkdir -p $(dir $@)
 	$(CC) $(HOST_CFLAGS) -Ihost/cli -o $@ tests/test_pgm.c host/cli/pgm.c -lcmocka
-test-cli: $(B)/ptcal $(B)/tests/mkpair $(B)/tests/test_pgm
+test-cli: $(B)/ptcal $(B)/ptcal-render $(B)/tests/mkpair $(B)/tests/test_pgm
 	$(B)/tests/test_pgm
 	$(PY) tests/test_cli.py $(B)/ptcal $(B)/tests/mkpair
 

@@ -14,9 +14,14 @@ all: run
 $(B)/bench_calib: bench_calib.cpp $(B)/libptcal.a
 	$(CXX) $(CXXFLAGS) -o $@ $< $(B)/libptcal.a $(LIBS)
 
+$(B)/bench_refine: bench_refine.cpp $(B)/libptcal.a
+	$(CXX) $(CXXFLAGS) -o $@ $< $(B)/libptcal.a $(LIBS)
+
 $(B)/bench_align: bench_align.cpp $(B)/libptcal.a
 	$(CXX) $(CXXFLAGS) -o $@ $< $(B)/libptcal.a $(ALIBS)
 
-run: $(B)/bench_calib $(B)/bench_align
+run: $(B)/bench_calib $(B)/bench_refine $(B)/bench_align
 	$(B)/bench_calib $(TRIALS)
+	$(B)/bench_refine $(RTRIALS)
+	/usr/bin/python3 $(ROOT)/host/bench/bench_distorted.py $(B) $(ROOT)/host/data/textures $(DTRIALS)
 	$(B)/bench_align $(ROOT)/host/data/textures/astronaut.pgm $(ATRIALS)

@@ -15,7 +15,9 @@
 #include "cmds.h"
 #include "refine_host.h"
 
-#define MAX_MATCHES PTCAL_REFINE_MAX_MATCHES
+/* all matches, and so each frame's, fit the homography fit's capacity */
+#define MAX_MATCHES PTCAL_FIT_MAX_POINTS
+#define R_C(x) ((ptcal_real)(x))
 
 /* Parse the match lines; returns the count, or -1 after printing an error
  * that names the line. */
@@ -83,7 +85,8 @@ int solve_matches(FILE *in, const char *name, const ptcal_options *o, ptcal_dist
     int rc = 1, frames = 0;
     ptcal_match *m = malloc(sizeof *m * MAX_MATCHES);
     ptcal_real *pts = malloc(sizeof *pts * 4 * MAX_MATCHES);
-    void *fw = malloc(ptcal_fit_homography_workspace_size(MAX_MATCHES)), *rw = NULL;
+    const size_t fsize = ptcal_fit_homography_workspace_size(MAX_MATCHES);
+    void *fw = malloc(fsize), *rw = NULL;
     static ptcal_real hs[PTCAL_REFINE_MAX_FRAMES][9];
     static int count[PTCAL_REFINE_MAX_FRAMES];
     if (!m || !pts || !fw) {
@@ -110,19 +113,40 @@ int solve_matches(FILE *in, const char *name, const ptcal_options *o, ptcal_dist
             }
         count[f] = k;
         const ptcal_real tol = (ptcal_real)(0.01 * 0.5 * (o->width + o->height));
-        const ptcal_status st = ptcal_fit_homography(pts, k, tol, fw, ptcal_fit_homography_workspace_size(k > 0 ? k : 1),
-                                                     hs[f - 1], NULL, NULL);
+        const ptcal_status st = ptcal_fit_homography(pts, k, tol, fw, fsize, hs[f - 1], NULL, NULL);
         if (st != PTCAL_OK) {
             fprintf(stderr, "ptcal: frame %d: a homography from %d matches: %s\n", f, k,
                     k == 0 ? "no matches" : ptcal_strerror(st));
             goto out;
         }
     }
+    /* the start: the linear method asked for; with few or noisy matches it
+     * can fail where Algorithm II does not; else a nominal camera (f =
+     * the width, centred), from which the refinement still converges */
     static ptcal_result lin;
     ptcal_status st = ptcal_calibrate(hs[0], frames - 1, o, &lin);
+    const char *start = ptcal_method_name(lin.method);
     if (st != PTCAL_OK) {
-        fprintf(stderr, "ptcal: the linear start from %d homographies: %s\n", frames - 1, ptcal_strerror(st));
-        goto out;
+        ptcal_options o2 = *o;
+        o2.method = PTCAL_METHOD_ALG2;
+        const ptcal_status s2 = ptcal_calibrate(hs[0], frames - 1, &o2, &lin);
+        start = "alg2 (the linear default failed)";
+        if (s2 != PTCAL_OK) {
+            if (st == PTCAL_ERR_NONFINITE || st == PTCAL_ERR_SINGULAR || st == PTCAL_ERR_NOT_ROTATION ||
+                st == PTCAL_ERR_ONE_AXIS) {
+                fprintf(stderr, "ptcal: the linear start from %d homographies: %s\n", frames - 1, ptcal_strerror(st));
+                goto out;
+            }
+            const ptcal_real kn[9] = {o->width, 0, R_C(0.5) * (o->width - 1), 0, o->width, R_C(0.5) * (o->height - 1),
+                                      0, 0, 1};
+            memset(&lin, 0, sizeof lin);
+            for (int i = 0; i < 9; i++)
+                lin.K[i] = kn[i];
+            lin.fx = lin.fy = o->width;
+            lin.cx = kn[2];
+            lin.cy = kn[5];
+            start = "nominal (the linear methods failed)";
+        }
     }
     ptcal_refine_options ro;
     ptcal_refine_options_default(&ro);
@@ -155,7 +179,7 @@ int solve_matches(FILE *in, const char *name, const ptcal_options *o, ptcal_dist
     printf("  \"rms_px\": %.5g,\n  \"matches\": %d,\n  \"inliers\": %d,\n  \"iterations\": %d,\n", (double)r.rms_px, n,
            r.inliers, r.iterations);
     printf("  \"linear\": {\"method\": \"%s\", \"fx\": %.8g, \"fy\": %.8g, \"skew\": %.8g, \"cx\": %.8g, \"cy\": %.8g},\n",
-           ptcal_method_name(lin.method), (double)lin.fx, (double)lin.fy, (double)lin.skew, (double)lin.cx,
+           start, (double)lin.fx, (double)lin.fy, (double)lin.skew, (double)lin.cx,
            (double)lin.cy);
     printf("  \"width\": %d,\n  \"height\": %d,\n  \"frames\": [\n", (int)o->width, (int)o->height);
     for (int f = 1; f < frames; f++)

@@ -539,7 +539,11 @@ static int direct_align(const level *lv, int nl, const ptcal_align_options *o, c
          * weights for the first iterations, then Tukey's biweight */
         ptcal_real lambda = 0, prev_cost = -1;
         gn_state prev = st;
-        int converged = 0, tukey = 0;
+        /* the robust scale follows the residuals while Huber's weights
+         * bring them in, then stays fixed: with Tukey's weights a moving
+         * scale changes the cost under the safeguard (it then oscillates
+         * where a homography cannot follow the lens exactly) */
+        int converged = 0, tukey = 0, frozen = 0;
         for (int it = 0; it < o->max_iterations; it++) {
             total_it++;
             if (it == 3) {
@@ -548,7 +552,9 @@ static int direct_align(const level *lv, int nl, const ptcal_align_options *o, c
             }
             inside = residuals(cur, &st, pts, n);
             if (inside >= n / 4 && inside >= 16) {
-                scale = robust_scale(pts, n);
+                if (!frozen)
+                    scale = robust_scale(pts, n);
+                frozen = tukey;
                 cost = normal_equations(&st, pts, n, scale, tukey, np, m, rhs, &wsum);
             }
             const int worse = inside < n / 4 || inside < 16 || !(wsum > 0) ||
@@ -563,7 +569,8 @@ static int direct_align(const level *lv, int nl, const ptcal_align_options *o, c
                     if (lambda > R_(1e8))
                         break;
                     inside = residuals(cur, &st, pts, n);
-                    scale = robust_scale(pts, n);
+                    if (!frozen)
+                        scale = robust_scale(pts, n);
                     cost = normal_equations(&st, pts, n, scale, tukey, np, m, rhs, &wsum);
                 }
             } else {

@@ -16,4 +16,9 @@ int ptcal__eig3(const ptcal_real a[9], ptcal_eigen3 *out, int pair_vectors);
  * of outer products (a finite trace then bounds every entry). */
 int ptcal__psd_null_ata(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio);
 
+/* The nearest rotation to a (scaled to det 1 first) by Bjorck's polar
+ * iteration; 0 when det a <= 0 or the iteration fails (a too far from a
+ * rotation). */
+int ptcal__nearest_rotation(const ptcal_real a[9], ptcal_real r[9]);
+
 #endif

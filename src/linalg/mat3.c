@@ -98,3 +98,37 @@ ptcal_real ptcal_cvec3_norm(const ptcal_complex a[3])
         s += a[i].re * a[i].re + a[i].im * a[i].im;
     return RSQRT(s);
 }
+
+int ptcal__nearest_rotation(const ptcal_real a[9], ptcal_real r[9])
+{
+    const ptcal_real det = ptcal_mat3_det(a);
+    if (!(det > RTINY) || !ptcal__finite9(a))
+        return 0;
+    const ptcal_real sc = R_(1.0) / RCBRT(det);
+    ptcal_real x[9];
+    for (int i = 0; i < 9; i++)
+        x[i] = a[i] * sc;
+    /* Bjorck's iteration X <- X (3 I - X^T X) / 2 converges to the polar
+     * factor while X is near orthogonal, as rotations up to tens of degrees
+     * seen through a K off by tens of percent are */
+    for (int it = 0; it < 40; it++) {
+        ptcal_real xt[9], xtx[9], y[9], change = 0;
+        ptcal_mat3_transpose(x, xt);
+        ptcal_mat3_mul(xt, x, xtx);
+        for (int i = 0; i < 9; i++)
+            xtx[i] = R_(0.5) * ((i % 4 == 0 ? R_(3.0) : 0) - xtx[i]);
+        ptcal_mat3_mul(x, xtx, y);
+        for (int i = 0; i < 9; i++) {
+            change += RFABS(y[i] - x[i]);
+            x[i] = y[i];
+        }
+        if (!(change < R_(10.0)))
+            return 0; /* diverging: too far from a rotation */
+        if (change < R_(16.0) * PTCAL_REAL_EPSILON) {
+            for (int i = 0; i < 9; i++)
+                r[i] = x[i];
+            return ptcal_mat3_det(x) > 0;
+        }
+    }
+    return 0;
+}

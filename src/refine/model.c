@@ -41,40 +41,6 @@ void ptcal__rotate(const ptcal_real w[3], ptcal_real r[9])
         r[i] = t[i];
 }
 
-int ptcal__nearest_rotation(const ptcal_real a[9], ptcal_real r[9])
-{
-    const ptcal_real det = ptcal_mat3_det(a);
-    if (!(det > RTINY) || !ptcal__finite9(a))
-        return 0;
-    const ptcal_real sc = R_(1.0) / RCBRT(det);
-    ptcal_real x[9];
-    for (int i = 0; i < 9; i++)
-        x[i] = a[i] * sc;
-    /* Bjorck's iteration X <- X (3 I - X^T X) / 2 converges to the polar
-     * factor while X is near orthogonal, as rotations up to tens of degrees
-     * seen through a K off by tens of percent are */
-    for (int it = 0; it < 40; it++) {
-        ptcal_real xt[9], xtx[9], y[9], change = 0;
-        ptcal_mat3_transpose(x, xt);
-        ptcal_mat3_mul(xt, x, xtx);
-        for (int i = 0; i < 9; i++)
-            xtx[i] = R_(0.5) * ((i % 4 == 0 ? R_(3.0) : 0) - xtx[i]);
-        ptcal_mat3_mul(x, xtx, y);
-        for (int i = 0; i < 9; i++) {
-            change += RFABS(y[i] - x[i]);
-            x[i] = y[i];
-        }
-        if (!(change < R_(10.0)))
-            return 0; /* diverging: too far from a rotation */
-        if (change < R_(16.0) * PTCAL_REAL_EPSILON) {
-            for (int i = 0; i < 9; i++)
-                r[i] = x[i];
-            return ptcal_mat3_det(x) > 0;
-        }
-    }
-    return 0;
-}
-
 int ptcal__observe(const ptcal__cam *c, const ptcal_real *r, const ptcal_real d[3], const ptcal_real t[6],
                    ptcal_real u, ptcal_real v, ptcal_real e[2], ptcal_real *jd, ptcal_real *jw, ptcal_real *jq)
 {

@@ -36,6 +36,10 @@
 /* Matches a frame needs, and how many outer (reweighting) rounds each
  * stage may take. */
 #define MIN_FRAME_MATCHES 4
+/* The relative cost decrease that ends the rounds before the last, and the
+ * last (near the minimum the parameters' error goes like its square root). */
+#define LOOSE_TOL R_(1e-6)
+#define FINAL_TOL (R_(1000.0) * PTCAL_REAL_EPSILON)
 /* Iterations of a probe from one start. */
 #define PROBE_ITERATIONS 15
 #define ROUNDS 6
@@ -79,6 +83,7 @@ typedef struct state {
     ptcal_real *rhs;         /* nt */
     ptcal_real lambda;
     int iterations, max_iterations;
+    ptcal_real tol;          /* relative cost decrease that ends an lm() */
 } state;
 
 static ptcal_real nu(const state *s, ptcal_real x) { return (x - s->c0x) / s->s0; }
@@ -139,7 +144,8 @@ typedef struct local {
     ptcal_real gt[8 + PTCAL_P_COUNT];
 } local;
 
-static int local_blocks(const state *s, const ptcal_real *j, const ptcal_real e[4], ptcal_real w, local *lc)
+static int local_blocks(const state *s, const ptcal_real *j, const ptcal_real e[4], ptcal_real w, int c0,
+                        local *lc)
 {
     const int nc = 8 + s->na;
     ptcal_real u00 = 0, u01 = 0, u11 = 0;
@@ -153,7 +159,7 @@ static int local_blocks(const state *s, const ptcal_real *j, const ptcal_real e[
         u11 += w * jr[1] * jr[1];
         lc->gd[0] += w * jr[0] * e[r];
         lc->gd[1] += w * jr[1] * e[r];
-        for (int c = 2; c < nc; c++) {
+        for (int c = c0; c < nc; c++) {
             lc->ed[c][0] += w * jr[c] * jr[0];
             lc->ed[c][1] += w * jr[c] * jr[1];
             lc->gt[c] += w * jr[c] * e[r];
@@ -207,40 +213,45 @@ static ptcal_real pass(state *s, const ptcal_real *dt)
         if (w == 0)
             continue;
         local lc;
-        if (!match_eval(s, &s->cam, s->rot, d, i, e, j) || !local_blocks(s, j, e, w, &lc))
+        /* the reference's rotation is fixed: its columns stay zero */
+        const int c0 = s->m[i].a ? 2 : 5;
+        if (!match_eval(s, &s->cam, s->rot, d, i, e, j) || !local_blocks(s, j, e, w, c0, &lc))
             return -1;
+        /* the match's columns that reach the reduced system, and where */
+        int lc_n = 0, col[8 + PTCAL_P_COUNT], gl[8 + PTCAL_P_COUNT];
+        for (int c = c0; c < nc; c++) {
+            const int g = global_col(s, i, c);
+            if (g >= 0) {
+                col[lc_n] = c;
+                gl[lc_n++] = g;
+            }
+        }
         if (!dt) {
             cost += w * (e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e[3] * e[3]);
             const int fa = s->m[i].a, fb = s->m[i].b;
             if (fa)
                 s->sys.nz[(fb - 1) * nb + (fa - 1)] = 1;
-            for (int p = 2; p < nc; p++) {
-                const int gp = global_col(s, i, p);
-                if (gp < 0)
-                    continue;
+            for (int pi = 0; pi < lc_n; pi++) {
+                const int p = col[pi], gp = gl[pi];
                 /* (E U^-1) row p */
                 const ptcal_real eu0 = lc.ed[p][0] * lc.ui[0] + lc.ed[p][1] * lc.ui[1];
                 const ptcal_real eu1 = lc.ed[p][0] * lc.ui[1] + lc.ed[p][1] * lc.ui[2];
                 s->rhs[gp] -= lc.gt[p] - (eu0 * lc.gd[0] + eu1 * lc.gd[1]);
-                for (int q = 2; q < nc; q++) {
-                    const int gq = global_col(s, i, q);
-                    if (gq < 0 || gq > gp)
-                        continue;
+                ptcal_real *row = a + (size_t)gp * (size_t)nt;
+                for (int qi = 0; qi <= pi; qi++) {
+                    const int q = col[qi];
                     ptcal_real v = 0;
                     for (int r = 0; r < 4; r++)
                         v += j[(size_t)r * (size_t)nc + p] * j[(size_t)r * (size_t)nc + q];
-                    a[(size_t)gp * (size_t)nt + (size_t)gq] += w * v - (eu0 * lc.ed[q][0] + eu1 * lc.ed[q][1]);
+                    row[gl[qi]] += w * v - (eu0 * lc.ed[q][0] + eu1 * lc.ed[q][1]);
                 }
             }
             continue;
         }
         ptcal_real b0 = -lc.gd[0], b1 = -lc.gd[1];
-        for (int c = 2; c < nc; c++) {
-            const int g = global_col(s, i, c);
-            if (g >= 0) {
-                b0 -= lc.ed[c][0] * dt[g];
-                b1 -= lc.ed[c][1] * dt[g];
-            }
+        for (int ci = 0; ci < lc_n; ci++) {
+            b0 -= lc.ed[col[ci]][0] * dt[gl[ci]];
+            b1 -= lc.ed[col[ci]][1] * dt[gl[ci]];
         }
         const ptcal_real d0 = lc.ui[0] * b0 + lc.ui[1] * b1, d1 = lc.ui[1] * b0 + lc.ui[2] * b1;
         ptcal_real t[6];
@@ -299,13 +310,16 @@ static ptcal_status lm(state *s)
             s->tray = t;
             s->lambda *= R_(0.2);
             fails = 0;
-            const ptcal_real tiny = R_(64.0) * PTCAL_REAL_EPSILON;
-            if (cost - tc <= tiny * cost || step <= tiny)
+            if (cost - tc <= s->tol * cost || step <= R_(64.0) * PTCAL_REAL_EPSILON)
                 return PTCAL_OK;
         } else {
+            /* a trial no better (to the tolerance) than where it started is
+             * a minimum to working precision */
+            if ((tc >= 0 && tc - cost <= s->tol * cost) || step <= R_(64.0) * PTCAL_REAL_EPSILON)
+                return PTCAL_OK;
             s->lambda = s->lambda * 10 + R_(1e-6);
-            if (++fails > 12 || step <= R_(64.0) * PTCAL_REAL_EPSILON)
-                return PTCAL_OK; /* no descent left: a minimum to working precision */
+            if (++fails > 12)
+                return PTCAL_OK;
         }
     }
     return PTCAL_OK;
@@ -526,6 +540,9 @@ static void carve(state *s, void *work)
 static ptcal_status robust_fit(state *s, ptcal_real tau)
 {
     int hard = 0;
+    /* the damping carries over between rounds: each starts near the last
+     * one's minimum, where Gauss-Newton converges fast */
+    s->lambda = R_(1e-3);
     for (int round = 0; round < 2 * ROUNDS; round++) {
         const ptcal_real sig = errors(s);
         int changed = 0;
@@ -540,14 +557,14 @@ static ptcal_status robust_fit(state *s, ptcal_real tau)
         }
         if (hard && !enough_points(s))
             return PTCAL_ERR_TOO_FEW_POINTS;
-        if (hard > 1 && !changed)
-            break;
+        /* the inlier set settled: one last fit to working precision */
+        const int final = hard > 1 && !changed;
         const int it0 = s->iterations;
-        s->lambda = R_(1e-3);
+        s->tol = final ? FINAL_TOL : LOOSE_TOL;
         const ptcal_status st = lm(s);
-        if (st != PTCAL_OK)
+        if (st != PTCAL_OK || final)
             return st;
-        if (hard || s->iterations - it0 <= 1 || round + 1 == ROUNDS)
+        if (hard || s->iterations - it0 <= 2 || round + 1 == ROUNDS)
             hard++;
     }
     return PTCAL_OK;
@@ -689,6 +706,7 @@ ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_r
                 continue;
         }
         s.lambda = R_(1e-3);
+        s.tol = LOOSE_TOL;
         if (lm(&s) != PTCAL_OK)
             continue;
         const ptcal_real sig = errors(&s);

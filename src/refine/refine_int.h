@@ -26,9 +26,6 @@ void ptcal__tangent(const ptcal_real d[3], ptcal_real t[6]);
 /* r <- E(w) r, E a rotation with E(w) = I + [w]x + O(|w|^2) (Cayley). */
 void ptcal__rotate(const ptcal_real w[3], ptcal_real r[9]);
 
-/* The nearest rotation to a (scaled to det 1 first) by the polar
- * iteration; 0 when a is singular or the iteration fails. */
-int ptcal__nearest_rotation(const ptcal_real a[9], ptcal_real r[9]);
 
 /* The reduced system: nb blocks, every one of size 3 but the last (of
  * size n - 3 (nb - 1)), stored dense (n x n lower triangle, row-major) with
