@@ -124,6 +124,64 @@ int main(void)
                q.iterations, (unsigned)sizeof w8);
         expect(st == PTCAL_OK && e < 0.05, "align 160x120");
     }
+    /* the refinement: K, k1 k2 and the rotations from exact matches of a
+     * webcam-like lens (4 frames, 40 matches each), started 15 % off */
+    {
+        static ptcal_match mm[160];
+        static unsigned char rw[PTCAL_REFINE_WORKSPACE_SIZE(5, 160)] __attribute__((aligned(8)));
+        const double k[5] = {260, 258, 0, 161, 118}, k1 = -0.25, k2 = 0.08;
+        const double ax[4][3] = {{0.03, 1, -0.02}, {1, 0.02, 0.03}, {0.03, 1, -0.02}, {1, 0.02, 0.03}};
+        const double deg[4] = {9, 7, -9, -7};
+        double rs[4][9];
+        ptcal_real h0[4][9];
+        int n = 0;
+        unsigned seed = 9;
+        for (int f = 0; f < 4; f++) {
+            rot(ax[f][0], ax[f][1], ax[f][2], deg[f], rs[f]);
+            homog(k, rs[f], h0[f]);
+            for (int tries = 0, got = 0; got < 40 && tries < 4000; tries++) {
+                seed = seed * 1103515245u + 12345u;
+                const double u = (seed >> 8) % 320;
+                seed = seed * 1103515245u + 12345u;
+                const double v = (seed >> 8) % 240;
+                /* the ray of the undistorted reference pixel (u, v) */
+                const double d[3] = {(u - k[3]) / k[0], (v - k[4]) / k[1], 1};
+                double x[2][2];
+                int ok = 1;
+                for (int o2 = 0; o2 < 2 && ok; o2++) {
+                    double X[3];
+                    for (int i = 0; i < 3; i++)
+                        X[i] = o2 ? rs[f][3 * i] * d[0] + rs[f][3 * i + 1] * d[1] + rs[f][3 * i + 2] * d[2] : d[i];
+                    const double px = X[0] / X[2], py = X[1] / X[2], r2 = px * px + py * py;
+                    const double gg = 1 + k1 * r2 + k2 * r2 * r2;
+                    x[o2][0] = k[0] * px * gg + k[3];
+                    x[o2][1] = k[1] * py * gg + k[4];
+                    ok = x[o2][0] >= 0 && x[o2][0] < 320 && x[o2][1] >= 0 && x[o2][1] < 240;
+                }
+                if (!ok)
+                    continue;
+                mm[n++] = (ptcal_match){0, f + 1, (ptcal_real)x[0][0], (ptcal_real)x[0][1], (ptcal_real)x[1][0],
+                                        (ptcal_real)x[1][1]};
+                got++;
+            }
+        }
+        const ptcal_real k0[9] = {(ptcal_real)(1.15 * k[0]), 0, (ptcal_real)k[3] + 4, 0, (ptcal_real)(1.15 * k[1]),
+                                  (ptcal_real)k[4] - 3, 0, 0, 1};
+        ptcal_refine_options ro;
+        ptcal_refine_options_default(&ro);
+        ro.width = 320;
+        ro.height = 240;
+        ro.constraints = PTCAL_ZERO_SKEW;
+        static ptcal_refine_result rr;
+        const int st = ptcal_refine(mm, n, 5, k0, h0[0], &ro, rw, sizeof rw, NULL, &rr);
+        printf("mcu refine 320x240 (%d matches): status %d, fx %.3f fy %.3f cx %.3f cy %.3f k1 %.5f k2 %.5f, rms %.2g px, "
+               "%d iterations, workspace %u bytes\n",
+               n, st, (double)rr.fx, (double)rr.fy, (double)rr.cx, (double)rr.cy, (double)rr.k1, (double)rr.k2,
+               (double)rr.rms_px, rr.iterations, (unsigned)sizeof rw);
+        expect(st == PTCAL_OK && fabs(rr.fx - k[0]) < 0.05 && fabs(rr.fy - k[1]) < 0.05 && fabs(rr.cx - k[3]) < 0.05 &&
+                   fabs(rr.k1 - k1) < 1e-3 && fabs(rr.k2 - k2) < 3e-3,
+               "refine: K and distortion from exact matches");
+    }
     printf("mcu: %d passed, %d failed\n", checks - failures, failures);
     return failures ? 1 : 0;
 }
