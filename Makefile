@@ -203,6 +203,7 @@ XBASE   := $(filter $(XB)/base/%,$(XOBJ))
 XCALIB  := $(filter $(XB)/linalg/% $(XB)/calib/%,$(XOBJ))
 XREFINE := $(filter $(XB)/refine/%,$(XOBJ))
 XLENS   := $(filter $(XB)/lens/%,$(XOBJ))
+XCONS   := $(filter $(XB)/consensus/%,$(XOBJ))
 # the refinement (src/refine; the lens helpers of src/lens apart): .text
 # <= 8 KiB, stack of ptcal_refine <= 2 KiB (float)
 XRTEXT  := $(if $(filter float,$(REAL)),8192,0)
@@ -210,6 +211,7 @@ cross: $(XB)/libptcal.a
 	@$(CROSS_COMPILE)size -t $(XCALIB) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): calibration core .text %d bytes (%.1f KiB), .data %d, .bss %d\n", $$1, $$1/1024, $$2, $$3; \
 	    if ($(XTEXT) > 0 && $$1 > $(XTEXT)) { print "cross: calibration .text exceeds $(XTEXT) bytes"; exit 1 } }'
 	@$(CROSS_COMPILE)size -t $(XBASE) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): base (statuses, build record) .text %d bytes\n", $$1}'
+	@$(CROSS_COMPILE)size -t $(XCONS) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): robust solve (consensus) .text %d bytes\n", $$1}'
 	@$(CROSS_COMPILE)size -t $(XLENS) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): lens model (distort, undistort) .text %d bytes\n", $$1}'
 	@$(CROSS_COMPILE)size -t $(XREFINE) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): refinement .text %d bytes (%.1f KiB)\n", $$1, $$1/1024; \
 	    if ($(XRTEXT) > 0 && $$1 > $(XRTEXT)) { print "cross: refinement .text exceeds $(XRTEXT) bytes"; exit 1 } }'

@@ -365,6 +365,46 @@ static void expect(const ptcal_real *h, int n, const ptcal_options *o, int want)
     assert_true(untouched(&r));
 }
 
+/* The robust solve: ten rotations of one camera, one homography that is no
+ * rotation and one that is a rotation of another camera; K from the eight,
+ * the two named. */
+static void test_robust(void **state)
+{
+    (void)state;
+    ptcal_real h[10][9];
+    const double ax[10][3] = {{0.03, 1, 0.02}, {1, 0.02, -0.03}, {0.1, 1, 0}, {1, -0.1, 0.02}, {0.2, 1, 0.1},
+                              {1, 0.2, 0.1},   {0.05, 1, 0.3}, {1, 0.05, 0.3}, {0, 1, 0},    {1, 0, 0}};
+    for (int i = 0; i < 10; i++)
+        t_homog_axis(CAM, ax[i][0], ax[i][1], ax[i][2], 6 + i, h[i]);
+    for (int j = 0; j < 9; j++) /* 3: stretched off the unit circle */
+        h[3][j] *= j == 0 ? (ptcal_real)1.3 : 1;
+    const tcam other = {CAM.fx * 1.5, CAM.fy * 1.4, 0, CAM.cx + 80, CAM.cy - 60};
+    t_homog_axis(other, 0.1, 1, 0.1, 15, h[7]);
+    ptcal_options o = opts(PTCAL_METHOD_AUTO, 0);
+    o.width = 752;
+    o.height = 582;
+    ptcal_result r;
+    assert_int_not_equal(ptcal_calibrate(h[0], 10, &o, &r), PTCAL_OK); /* strict: the set fails */
+    memset(&r, 0, sizeof r);
+    assert_int_equal(ptcal_calibrate_robust(h[0], 10, &o, &r), PTCAL_OK);
+    print_message("robust: excluded %#lx, fx %.3f (truth %.3f), statuses %d %d\n", r.excluded, (double)r.fx, CAM.fx,
+                  r.motion[3].status, r.motion[7].status);
+    assert_int_equal(r.excluded, (1ul << 3) | (1ul << 7));
+    assert_int_equal(r.motion[3].status, PTCAL_ERR_NOT_ROTATION);
+    assert_int_equal(r.motion[7].status, PTCAL_ERR_INCONSISTENT);
+    assert_int_equal(r.motion[0].status, PTCAL_OK);
+    assert_int_equal(r.n, 10);
+    ASSERT_K(r, CAM, IS_FLOAT ? 1e-3 : 1e-8);
+    /* all good: nothing excluded, the same K as the strict solve */
+    for (int i = 0; i < 10; i++)
+        t_homog_axis(CAM, ax[i][0], ax[i][1], ax[i][2], 6 + i, h[i]);
+    ptcal_result rs;
+    assert_int_equal(ptcal_calibrate(h[0], 10, &o, &rs), PTCAL_OK);
+    assert_int_equal(ptcal_calibrate_robust(h[0], 10, &o, &r), PTCAL_OK);
+    assert_int_equal(r.excluded, 0);
+    assert_true(fabs(r.fx - rs.fx) < 1e-9 * rs.fx);
+}
+
 static void test_bad_input(void **state)
 {
     (void)state;
@@ -503,7 +543,7 @@ int main(void)
         cmocka_unit_test(test_seed_experiment1),      cmocka_unit_test(test_known_axis_pairs),
         cmocka_unit_test(test_corrected_formulas),    cmocka_unit_test(test_family),
         cmocka_unit_test(test_constraints),           cmocka_unit_test(test_diagnostics_and_scale),
-        cmocka_unit_test(test_bad_input),             cmocka_unit_test(test_random_input_never_nan),
+        cmocka_unit_test(test_robust), cmocka_unit_test(test_bad_input),             cmocka_unit_test(test_random_input_never_nan),
         cmocka_unit_test(test_names),                 cmocka_unit_test(test_borderline_rotations),
     };
     return cmocka_run_group_tests_name(IS_FLOAT ? "calib (float)" : "calib (double)", tests, NULL, NULL);

@@ -269,6 +269,24 @@ def project(cam, k1, k2, r, d):
 
 
 @test
+def solve_robust_excludes_a_bad_homography():
+    # four rotations of CAM and one that is none: the robust default keeps
+    # the four and names the fifth; --strict fails on it
+    hs = [homog(CAM, (0.03, 1, 0.02), 10), homog(CAM, (1, 0.02, -0.03), 8), homog(CAM, (0.2, 1, 0.1), 12),
+          homog(CAM, (1, 0.2, 0.1), 9)]
+    bad = [row[:] for row in homog(CAM, (0.1, 1, 0), 7)]
+    bad[0][0] *= 1.3
+    text = "".join(line(h) + "\n" for h in hs[:2] + [bad] + hs[2:])
+    r = run(["solve", "--size", "800x466", "-"], text)
+    assert r.returncode == 0, r.stderr
+    j = json.loads(r.stdout)
+    assert j["excluded"] == [2] and j["homographies"][2]["used"] is False
+    assert "not a rotation" in j["homographies"][2]["reason"] and j["homographies"][0]["used"] is True
+    assert abs(j["fx"] - CAM[0]) < 1e-4 * CAM[0]
+    fails(["solve", "--strict", "--size", "800x466", "-"], text, "homography 3: not a rotation")
+
+
+@test
 def solve_matches():
     # matches of a known camera (pan, tilt, roll-ish axes, 1 px noise, a few
     # mismatches): the refined K and its sigma; with a lens, k1 k2 too

@@ -40,6 +40,8 @@ static void usage(FILE *f)
             "  --pp CX,CY      known principal point\n"
             "  --axes A,B,...  camera axis of each rotation for formula/alg1: x, y, z or auto\n"
             "  --min-angle D   smallest rotation accepted, degrees (default 0.2)\n"
+            "  --strict        any bad homography fails the solve (default with 3 or more: the robust solve\n"
+            "                  excludes the homographies the others disagree with, and lists them)\n"
             "  --matches       FILE holds point matches instead, \"i x0 y0 xi yi\" a line (frame i >= 1;\n"
             "                  (x0, y0) in the reference, (xi, yi) in frame i): K refined to the\n"
             "                  maximum-likelihood estimate, with 1-sigma and RMS; needs --size\n"
@@ -144,13 +146,24 @@ static void print_json(const ptcal_result *r, const double (*h)[9], const ptcal_
            (o->constraints & PTCAL_KNOWN_PP) ? "true" : "false");
     printf("  \"real\": \"%s\",\n", ptcal_real_size() == 4 ? "float" : "double");
     printf("  \"rms_rotation_error\": %.6g,\n", (double)r->rms_rotation_error);
+    printf("  \"excluded\": [");
+    for (int i = 0, first = 1; i < r->n; i++)
+        if (r->excluded & (1ul << i)) {
+            printf("%s%d", first ? "" : ", ", i);
+            first = 0;
+        }
+    printf("],\n");
     printf("  \"homographies\": [\n");
     for (int i = 0; i < r->n; i++) {
         const ptcal_motion *m = &r->motion[i];
-        printf("    {\"index\": %d, \"angle_deg\": %.8g, \"axis\": [%.8g, %.8g, %.8g], "
+        const int used = !(r->excluded & (1ul << i));
+        printf("    {\"index\": %d, \"used\": %s, ", i, used ? "true" : "false");
+        if (!used)
+            printf("\"reason\": \"%s\", ", ptcal_strerror(m->status));
+        printf("\"angle_deg\": %.8g, \"axis\": [%.8g, %.8g, %.8g], "
                "\"camera_axis\": \"%s\", \"rotation_error\": %.6g,\n",
-               i, (double)m->angle * RAD2DEG, (double)m->axis[0], (double)m->axis[1],
-               (double)m->axis[2], axis_name(m->camera_axis), (double)m->rotation_error);
+               (double)m->angle * RAD2DEG, (double)m->axis[0], (double)m->axis[1], (double)m->axis[2],
+               axis_name(m->camera_axis), (double)m->rotation_error);
         printf("     \"H\": [%.12g, %.12g, %.12g, %.12g, %.12g, %.12g, %.12g, %.12g, %.12g]}%s\n",
                h[i][0], h[i][1], h[i][2], h[i][3], h[i][4], h[i][5], h[i][6], h[i][7], h[i][8],
                i + 1 < r->n ? "," : "");
@@ -190,7 +203,7 @@ static int cmd_solve(int argc, char **argv)
     ptcal_options o;
     ptcal_options_default(&o);
     static ptcal_axis axes[PTCAL_MAX_HOMOGRAPHIES];
-    int naxes = 0, matches = 0, dist_set = 0;
+    int naxes = 0, matches = 0, dist_set = 0, strict = 0;
     ptcal_distortion dist = PTCAL_DISTORTION_NONE;
     const char *file = NULL;
     for (int i = 0; i < argc; i++) {
@@ -223,6 +236,8 @@ static int cmd_solve(int argc, char **argv)
             o.constraints |= PTCAL_SQUARE_PIXEL | PTCAL_ZERO_SKEW;
         } else if (!strcmp(a, "--matches")) {
             matches = 1;
+        } else if (!strcmp(a, "--strict")) {
+            strict = 1;
         } else if (!strcmp(a, "--distortion")) {
             if (!val || parse_distortion(val, &dist) != 0) {
                 fprintf(stderr, "ptcal: --distortion: expected none, k1 or k1k2\n");
@@ -309,7 +324,7 @@ static int cmd_solve(int argc, char **argv)
         o.axes = axes;
     }
     static ptcal_result r;
-    int st = ptcal_calibrate(hr[0], n, &o, &r);
+    int st = strict || n < 3 ? ptcal_calibrate(hr[0], n, &o, &r) : ptcal_calibrate_robust(hr[0], n, &o, &r);
     if (st != PTCAL_OK) {
         /* name the homography at fault when it is one homography's own error */
         if (st == PTCAL_ERR_NONFINITE || st == PTCAL_ERR_SINGULAR || st == PTCAL_ERR_NOT_ROTATION ||

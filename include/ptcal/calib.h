@@ -103,6 +103,9 @@ typedef struct ptcal_result {
     ptcal_motion motion[PTCAL_MAX_HOMOGRAPHIES];
     /* RMS of rotation_error over the homographies. */
     ptcal_real rms_rotation_error;
+    /* ptcal_calibrate_robust: bit i set when homography i was excluded
+     * (its motion entry's status says why); 0 from ptcal_calibrate. */
+    unsigned long excluded;
 } ptcal_result;
 
 /* Defaults: AUTO, no constraints, size unknown, min_angle 0.2 deg,
@@ -130,6 +133,22 @@ void ptcal_options_default(ptcal_options *opt);
  */
 ptcal_status ptcal_calibrate(const ptcal_real *h, int n, const ptcal_options *opt,
                     ptcal_result *res);
+
+/*
+ * The same, robust to bad homographies (for n >= 3; fewer: as
+ * ptcal_calibrate).  K is solved from every pair of homographies; the pair
+ * whose K makes the most homographies rotations (||Q^T Q - I|| within
+ * three times the median under that K, and at least 0.005) gives the
+ * consensus, K is solved again from all of it, and the consensus is taken
+ * again under that K, until it settles.  The rest are excluded: res->
+ * excluded has their bits, res->motion[i].status says why
+ * (PTCAL_ERR_NOT_ROTATION and the other single-homography errors, or
+ * PTCAL_ERR_INCONSISTENT: a rotation, but not under the others' K), and
+ * their motion entries are otherwise zero; res->n is still n.  Returns the
+ * statuses of ptcal_calibrate (PTCAL_OK with excluded homographies too), or
+ * the best pair's error when no two homographies agree.
+ */
+ptcal_status ptcal_calibrate_robust(const ptcal_real *h, int n, const ptcal_options *opt, ptcal_result *res);
 
 /*
  * Analyse one homography without K: det-normalised eigen-structure.

@@ -88,11 +88,14 @@ typedef enum ptcal_status {
     PTCAL_ERR_TOO_FEW_POINTS = -20,
     /* Refinement: the points do not reach far enough from the image centre
      * to observe the distortion model asked for. */
-    PTCAL_ERR_DISTORTION = -21
+    PTCAL_ERR_DISTORTION = -21,
+    /* Robust calibration: a homography that is a rotation, but not under the
+     * camera the others agree on (a bad alignment, a moving scene). */
+    PTCAL_ERR_INCONSISTENT = -22
 } ptcal_status;
 
 /* The last status, for tables and tests. */
-#define PTCAL_STATUS_LAST PTCAL_ERR_DISTORTION
+#define PTCAL_STATUS_LAST PTCAL_ERR_INCONSISTENT
 
 /* A short English description of a status ("ok", "invalid argument", ...).
  * Never NULL; unknown codes give "unknown status". */

@@ -323,6 +323,7 @@ static ptcal_status calib_report(const ptcal_src *src, const ptcal_real k[9], pt
     res->cy = k[5];
     res->method = method;
     res->n = n;
+    res->excluded = 0;
     return PTCAL_OK;
 }
 
