@@ -222,6 +222,16 @@ static void test_no_convergence_and_singular(void **state)
     int st = ptcal_align(&a, &b, &o, work, sizeof work, h, NULL);
     assert_int_equal(st, PTCAL_ERR_NO_CONVERGENCE);
     assert_memory_equal(h, keep, sizeof h);
+    /* B is A mirrored: no rotation makes that, whatever a fit settles on */
+    ti_render(img_a, W, HH, W, ID, 1, 0, 1, 1, 5);
+    for (int y = 0; y < HH; y++)
+        for (int x = 0; x < W; x++)
+            img_b[y * W + x] = img_a[y * W + (W - 1 - x)];
+    o.fallback = 1;
+    st = ptcal_align(&a, &b, &o, work, sizeof work, h, NULL);
+    assert_int_not_equal(st, PTCAL_OK);
+    assert_memory_equal(h, keep, sizeof h);
+    o.fallback = 0;
     for (int y = 0; y < HH; y++)
         for (int x = 0; x < W; x++) {
             img_a[y * W + x] = (unsigned char)(128 + 100 * sin(x * 0.31) * cos(x * 0.07));

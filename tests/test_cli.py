@@ -371,6 +371,41 @@ def frames_distorted_sequences():
 
 
 @test
+def frames_leave_out_and_chain():
+    # a blank frame among good ones is left out and reported; --strict
+    # fails on it.  A panorama whose far frames do not overlap the reference
+    # enough is calibrated through the chain of neighbours.
+    render = os.path.join(os.path.dirname(PTCAL), "ptcal-render")
+    d = os.path.join(DATA, "seq_astronaut")
+    with tempfile.TemporaryDirectory() as t:
+        blank = os.path.join(t, "blank.pgm")
+        with open(blank, "wb") as f:
+            f.write(b"P5\n320 240\n255\n" + bytes([90]) * (320 * 240))
+        files = [os.path.join(d, n) for n in ("ref.pgm", "frame01.pgm", "frame02.pgm")] + [blank] + \
+            [os.path.join(d, "frame03.pgm")]
+        r = run(["frames"] + files)
+        assert r.returncode == 0, r.stderr
+        j = json.loads(r.stdout)
+        hs = {h["frame"]: h for h in j["homographies"]}
+        assert hs["blank.pgm"]["used"] is False and hs["blank.pgm"]["reason"] == "no texture"
+        assert all(hs[n]["used"] for n in ("frame01.pgm", "frame02.pgm", "frame03.pgm"))
+        assert j["frames_used"] == 4 and abs(j["fx"] - 290) < 2
+        fails(["frames", "--strict"] + files, "", "frame blank.pgm: aligning to ref.pgm: no texture")
+        p = os.path.join(t, "pano")
+        r2 = subprocess.run([render, "--texture", os.path.join(DATA, "textures", "astronaut.pgm"), "--out", p,
+                             "--size", "320x240", "--K", "300,300,0,160,120", "--tex-scale", "0.45", "--noise", "1",
+                             "--pose", "0,0", "--pose", "10,0", "--pose", "20,0", "--pose", "30,0", "--pose", "0,10"],
+                            capture_output=True, text=True)
+        assert r2.returncode == 0, r2.stderr
+        r = run(["frames", p])
+        assert r.returncode == 0, r.stderr
+        j = json.loads(r.stdout)
+        hs = {h["frame"]: h for h in j["homographies"]}
+        assert hs["frame03.pgm"]["used"] and hs["frame03.pgm"]["linked_through"] == "frame02.pgm", hs
+        assert abs(j["fx"] / 300 - 1) < 0.01 and abs(j["fy"] / 300 - 1) < 0.01, j
+
+
+@test
 def frames_file_list_and_guess():
     d = os.path.join(DATA, "seq_astronaut")
     files = [os.path.join(d, n) for n in ("ref.pgm", "frame01.pgm", "frame02.pgm", "frame03.pgm")]
@@ -391,7 +426,9 @@ def frames_errors():
         blank = os.path.join(t, "blank.pgm")
         with open(blank, "wb") as f:
             f.write(b"P5\n320 240\n255\n" + bytes([90]) * (320 * 240))
-        fails(["frames", os.path.join(d, "ref.pgm"), blank], "", "frame blank.pgm: aligning to ref.pgm: no texture")
+        fails(["frames", "--strict", os.path.join(d, "ref.pgm"), blank], "",
+              "frame blank.pgm: aligning to ref.pgm: no texture")
+        fails(["frames", os.path.join(d, "ref.pgm"), blank], "", "no frame could be linked to ref.pgm (frame blank.pgm: no texture)")
         fails(["frames", os.path.join(d, "ref.pgm"), os.path.join(t, "nope.pgm")], "", "frame nope.pgm: cannot open")
         with open(os.path.join(t, "manifest.txt"), "w") as f:
             f.write("ptcal-sequence 1\nframe ref.pgm\n")

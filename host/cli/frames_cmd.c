@@ -52,6 +52,8 @@ static void frames_usage(FILE *f)
                "  --square         constrain fx = fy, skew = 0\n"
                "  --linear         the linear method's K only: no tracking, no refinement\n"
                "  --report F.svg   write a calibration report (residuals, coverage, distortion curve)\n"
+               "  --strict         any frame that cannot be aligned to the reference, or any homography the\n"
+               "                   others disagree with, is an error (default: left out, reported as used: false)\n"
                "  --nominal-f F    start each alignment from K0 R_commanded K0^-1, K0 with focal F\n"
                "                   (needs the manifest's commanded pan/tilt)\n");
 }
@@ -141,7 +143,7 @@ int cmd_frames(int argc, char **argv)
     co.constraints = PTCAL_ZERO_SKEW;
     ptcal_refine_options ro;
     ptcal_refine_options_default(&ro);
-    int linear = 0;
+    int linear = 0, strict = 0;
     const char *report = NULL;
     double nominal_f = 0;
     int nargs = 0;
@@ -164,6 +166,8 @@ int cmd_frames(int argc, char **argv)
             co.constraints &= ~PTCAL_ZERO_SKEW;
         } else if (!strcmp(a, "--linear")) {
             linear = 1;
+        } else if (!strcmp(a, "--strict")) {
+            strict = 1;
         } else if (!strcmp(a, "--report")) {
             if (!v || !*v) {
                 fprintf(stderr, "ptcal: --report: expected a file name\n");
@@ -244,6 +248,12 @@ int cmd_frames(int argc, char **argv)
         goto out;
     }
     ptcal_image ref = {img[0].width, img[0].height, img[0].width, img[0].gray8};
+    /* every frame linked to the reference: directly, else (not --strict)
+     * through the nearest frame already linked, its H composed; a frame
+     * that cannot be linked is left out and reported */
+    static int used[MAXF], via[MAXF], why[MAXF];
+    used[0] = 1;
+    via[0] = -1;
     for (int i = 1; i < s.n; i++) {
         ptcal_image fi = {img[i].width, img[i].height, img[i].width, img[i].gray8};
         ptcal_real init[9];
@@ -253,38 +263,113 @@ int cmd_frames(int argc, char **argv)
                                   (ptcal_real)(s.tilt[i] - s.tilt[0]), init);
             ao.initial = init;
         }
-        int st = ptcal_align(&ref, &fi, &ao, work, need, hs[i - 1], &qs[i - 1]);
-        if (st != PTCAL_OK) {
+        const int st = ptcal_align(&ref, &fi, &ao, work, need, hs[i - 1], &qs[i - 1]);
+        used[i] = st == PTCAL_OK;
+        via[i] = st == PTCAL_OK ? 0 : -1;
+        why[i] = st;
+        if (st != PTCAL_OK && strict) {
             fprintf(stderr, "ptcal: frame %s: aligning to %s: %s\n", s.name[i], s.name[0], ptcal_strerror(st));
             goto out;
         }
     }
+    for (int progress = 1; progress && !strict;) {
+        progress = 0;
+        for (int i = 1; i < s.n; i++) {
+            if (used[i])
+                continue;
+            for (int d = 1; d < s.n && !used[i]; d++)
+                for (int sg = -1; sg <= 1 && !used[i]; sg += 2) {
+                    const int k = i + sg * d;
+                    if (k < 1 || k >= s.n || !used[k])
+                        continue;
+                    ptcal_image fk = {img[k].width, img[k].height, img[k].width, img[k].gray8};
+                    ptcal_image fi = {img[i].width, img[i].height, img[i].width, img[i].gray8};
+                    ptcal_real init[9], hki[9];
+                    ao.initial = NULL;
+                    if (nominal_f > 0) {
+                        ptcal_rig_commanded_h((ptcal_real)nominal_f, ref.width, ref.height,
+                                              (ptcal_real)(s.pan[i] - s.pan[k]), (ptcal_real)(s.tilt[i] - s.tilt[k]),
+                                              init);
+                        ao.initial = init;
+                    }
+                    if (ptcal_align(&fk, &fi, &ao, work, need, hki, &qs[i - 1]) != PTCAL_OK)
+                        continue;
+                    ptcal_mat3_mul(hki, hs[k - 1], hs[i - 1]); /* ref -> k -> i */
+                    for (int e = 0; e < 9; e++)
+                        hs[i - 1][e] /= hs[i - 1][8];
+                    used[i] = 1;
+                    via[i] = k;
+                    progress = 1;
+                }
+        }
+    }
     co.width = (ptcal_real)ref.width;
     co.height = (ptcal_real)ref.height;
-    static ptcal_result r;
-    int st = ptcal_calibrate(hs[0], s.n - 1, &co, &r);
-    if (st != PTCAL_OK) {
-        fprintf(stderr, "ptcal: calibrating from %d homographies: %s\n", s.n - 1, ptcal_strerror(st));
+    /* the linear start over the linked frames (robust with three or more,
+     * unless --strict), compacted */
+    static ptcal_real uh[PTCAL_MAX_HOMOGRAPHIES][9];
+    static int map[MAXF];
+    int nu = 0;
+    for (int i = 1; i < s.n; i++)
+        if (used[i]) {
+            map[nu] = i;
+            memcpy(uh[nu++], hs[i - 1], sizeof uh[0]);
+        }
+    if (nu == 0) {
+        fprintf(stderr, "ptcal: no frame could be linked to %s (frame %s: %s)\n", s.name[0], s.name[1],
+                ptcal_strerror(why[1]));
         goto out;
     }
+    static ptcal_result r;
+    int st = strict || nu < 3 ? ptcal_calibrate(uh[0], nu, &co, &r) : ptcal_calibrate_robust(uh[0], nu, &co, &r);
+    if (st != PTCAL_OK) {
+        fprintf(stderr, "ptcal: calibrating from %d homographies: %s\n", nu, ptcal_strerror(st));
+        goto out;
+    }
+    static ptcal_motion mot[MAXF];
+    for (int k = 0; k < nu; k++) {
+        mot[map[k]] = r.motion[k];
+        if (r.excluded & (1ul << k)) {
+            used[map[k]] = 0;
+            why[map[k]] = r.motion[k].status;
+        }
+    }
+    /* the frames the refinement sees: the reference and the used ones */
+    static int fmap[MAXF];
+    static char fname[MAXF][256];
+    static ptcal_real fh[PTCAL_MAX_HOMOGRAPHIES][9];
+    int nf = 0;
+    for (int i = 0; i < s.n; i++)
+        if (used[i]) {
+            fmap[nf] = i;
+            memcpy(fname[nf], s.name[i], sizeof fname[0]);
+            if (nf > 0)
+                memcpy(fh[nf - 1], hs[i - 1], sizeof fh[0]);
+            nf++;
+        }
     static ptcal_refine_result rr;
     int nmatch = 0;
     if (!linear) {
-        if (s.n < 3 && !(co.constraints & PTCAL_SQUARE_PIXEL)) {
+        if (nf < 3 && !(co.constraints & PTCAL_SQUARE_PIXEL)) {
             fprintf(stderr, "ptcal: refining: %s (use --linear or --square with one frame)\n",
                     ptcal_strerror(PTCAL_ERR_FRAMES));
             goto out;
         }
         frame_view fv[MAXF];
-        for (int i = 0; i < s.n; i++)
-            fv[i] = (frame_view){img[i].width, img[i].height, img[i].width, img[i].gray8};
+        for (int k = 0; k < nf; k++) {
+            const pgm_image *im = &img[fmap[k]];
+            fv[k] = (frame_view){im->width, im->height, im->width, im->gray8};
+        }
         ro.constraints = co.constraints;
         ro.width = co.width;
         ro.height = co.height;
-        st = track_and_refine(fv, s.n, hs[0], r.K, &ro, &rr, &nmatch, s.name, report);
+        st = track_and_refine(fv, nf, fh[0], r.K, &ro, &rr, &nmatch, fname, report);
         if (st != PTCAL_OK)
             goto out;
     }
+    static int fidx[MAXF]; /* input frame -> the refinement's frame */
+    for (int k = 0; k < nf; k++)
+        fidx[fmap[k]] = k;
     const ptcal_real *K = linear ? r.K : rr.K;
     printf("{\n  \"fx\": %.8g,\n  \"fy\": %.8g,\n  \"skew\": %.8g,\n  \"cx\": %.8g,\n  \"cy\": %.8g,\n", (double)K[0],
            (double)K[4], (double)K[1], (double)K[2], (double)K[5]);
@@ -303,31 +388,40 @@ int cmd_frames(int argc, char **argv)
     }
     printf("  \"refined\": %s,\n  \"distortion_model\": \"%s\",\n", linear ? "false" : "true",
            linear ? "none" : distortion_name(ro.distortion));
-    printf("  \"method\": \"%s\",\n  \"width\": %d,\n  \"height\": %d,\n  \"reference\": \"%s\",\n",
-           ptcal_method_name(r.method), ref.width, ref.height, s.name[0]);
+    printf("  \"method\": \"%s\",\n  \"width\": %d,\n  \"height\": %d,\n  \"reference\": \"%s\",\n  \"frames_used\": %d,\n",
+           ptcal_method_name(r.method), ref.width, ref.height, s.name[0], nf);
     if (s.has_truth)
         printf("  \"truth\": {\"fx\": %.8g, \"fy\": %.8g, \"skew\": %.8g, \"cx\": %.8g, \"cy\": %.8g, "
                "\"distortion\": [%.8g, %.8g, 0, 0, 0]},\n",
                s.truth[0], s.truth[1], s.truth[2], s.truth[3], s.truth[4], s.has_dist ? s.dist[0] : 0.0,
                s.has_dist ? s.dist[1] : 0.0);
     printf("  \"homographies\": [\n");
-    for (int i = 0; i < s.n - 1; i++) {
-        const ptcal_real *h = hs[i];
-        const ptcal_align_quality *q = &qs[i];
-        const ptcal_motion *m = &r.motion[i];
-        printf("    {\"frame\": \"%s\", \"H\": [%.10g, %.10g, %.10g, %.10g, %.10g, %.10g, %.10g, %.10g, %.10g],\n",
-               s.name[i + 1], (double)h[0], (double)h[1], (double)h[2], (double)h[3], (double)h[4], (double)h[5],
-               (double)h[6], (double)h[7], (double)h[8]);
+    for (int i = 1; i < s.n; i++) {
+        const ptcal_real *h = hs[i - 1];
+        const ptcal_align_quality *q = &qs[i - 1];
+        printf("    {\"frame\": \"%s\", \"used\": %s", s.name[i], used[i] ? "true" : "false");
+        if (!used[i])
+            printf(", \"reason\": \"%s\"", ptcal_strerror(why[i]));
+        if (via[i] > 0)
+            printf(", \"linked_through\": \"%s\"", s.name[via[i]]);
+        if (via[i] < 0) {
+            printf("}%s\n", i + 1 < s.n ? "," : "");
+            continue;
+        }
+        const ptcal_motion *m = &mot[i];
+        printf(",\n     \"H\": [%.10g, %.10g, %.10g, %.10g, %.10g, %.10g, %.10g, %.10g, %.10g],\n", (double)h[0],
+               (double)h[1], (double)h[2], (double)h[3], (double)h[4], (double)h[5], (double)h[6], (double)h[7],
+               (double)h[8]);
         printf("     \"quality\": {\"rms\": %.5g, \"overlap\": %.4g, \"points\": %d, \"inliers\": %d, "
                "\"iterations\": %d, \"gain\": %.5g, \"bias\": %.5g, \"corner_sigma\": %.4g},\n",
                (double)q->rms, (double)q->overlap, q->points, q->inliers, q->iterations, (double)q->gain,
                (double)q->bias, (double)q->corner_sigma);
-        if (!linear)
-            printf("     \"rms_px\": %.4g, \"observations\": %d,\n", (double)rr.frame_rms_px[i + 1],
-                   rr.frame_points[i + 1]);
+        if (!linear && used[i])
+            printf("     \"rms_px\": %.4g, \"observations\": %d,\n", (double)rr.frame_rms_px[fidx[i]],
+                   rr.frame_points[fidx[i]]);
         printf("     \"angle_deg\": %.6g, \"axis\": [%.6g, %.6g, %.6g], \"rotation_error\": %.4g}%s\n",
                (double)m->angle * 180 / M_PI, (double)m->axis[0], (double)m->axis[1], (double)m->axis[2],
-               (double)m->rotation_error, i + 2 < s.n ? "," : "");
+               (double)m->rotation_error, i + 1 < s.n ? "," : "");
     }
     printf("  ]\n}\n");
     rc = 0;

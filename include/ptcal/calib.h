@@ -138,7 +138,7 @@ ptcal_status ptcal_calibrate(const ptcal_real *h, int n, const ptcal_options *op
  * The same, robust to bad homographies (for n >= 3; fewer: as
  * ptcal_calibrate).  K is solved from every pair of homographies; the pair
  * whose K makes the most homographies rotations (||Q^T Q - I|| within
- * three times the median under that K, and at least 0.005) gives the
+ * three times the median under that K, and at least 0.02) gives the
  * consensus, K is solved again from all of it, and the consensus is taken
  * again under that K, until it settles.  The rest are excluded: res->
  * excluded has their bits, res->motion[i].status says why

@@ -693,6 +693,25 @@ static pt_t *build_pyramids(const ptcal_image *a, const ptcal_image *b, int nl, 
     return (pt_t *)(void *)wp;
 }
 
+/* A homography a camera rotation (of less than 90 degrees) can make keeps
+ * every image corner in front (z > 0), keeps its orientation, and scales
+ * areas by no more than a factor 9 either way: a converged warp that does
+ * not is a false optimum (a mirrored or collapsed fit), never a result. */
+static int plausible(const level *l0, const ptcal_real *h)
+{
+    for (int k = 0; k < 4; k++) {
+        const ptcal_real x = (k & 1) ? (ptcal_real)(l0->w - 1) : 0, y = (k & 2) ? (ptcal_real)(l0->h - 1) : 0;
+        const ptcal_real z = h[6] * x + h[7] * y + h[8];
+        if (!(z > 0))
+            return 0;
+        /* d(x', y') / d(x, y) at the corner: det = det(H) / z^3 */
+        const ptcal_real j = ptcal_mat3_det(h) / (z * z * z);
+        if (!(j > R_(1.0) / R_(9.0) && j < R_(9.0)))
+            return 0;
+    }
+    return 1;
+}
+
 /* How the result was reached, for the quality report. */
 typedef struct align_path {
     int path, f_in, f_match;
@@ -795,6 +814,8 @@ ptcal_status ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal
     align_path ap;
     if ((st = align_run(lv, nl, &o, pts, maxp, &d, &ap)) != PTCAL_OK)
         return st;
+    if (!plausible(&lv[0], d.hp))
+        return PTCAL_ERR_NO_CONVERGENCE; /* a warp no camera rotation makes: not an H to report */
     if (q) {
         ptcal_align_quality qq;
         if ((st = align_report(lv, nl, &o, pts, &d, &ap, &qq)) != PTCAL_OK)

@@ -27,8 +27,10 @@ static ptcal_real rotation_error(const ptcal_real ki[9], const ptcal_real k[9], 
 }
 
 /* The homographies consistent with K (bits), and how many.  The tolerance
- * is three times the median error under K, at least 0.005: robust to the
- * outliers, scaled to the inliers' own noise. */
+ * is three times the median error under K, at least 0.02 (homographies
+ * chained through other frames, or bent a little by a lens, are that far
+ * from rotations; a wrong one is much farther): robust to the outliers,
+ * scaled to the inliers' own noise. */
 static int consensus(const ptcal_real *h, int n, const ptcal_real k[9], unsigned long *set)
 {
     ptcal_real ki[9], err[PTCAL_MAX_HOMOGRAPHIES] = {0}, tmp[PTCAL_MAX_HOMOGRAPHIES] = {0};
@@ -43,7 +45,7 @@ static int consensus(const ptcal_real *h, int n, const ptcal_real k[9], unsigned
             tmp[j - 1] = t;
         }
     ptcal_real tol = R_(3.0) * tmp[n / 2];
-    tol = tol > R_(0.005) ? tol : R_(0.005);
+    tol = tol > R_(0.02) ? tol : R_(0.02);
     int c = 0;
     *set = 0;
     for (int i = 0; i < n; i++)

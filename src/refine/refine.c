@@ -690,7 +690,10 @@ ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_r
         const int last = k == nstart;
         s.iterations = 0;
         s.max_iterations = last ? opt->max_iterations : PROBE_ITERATIONS;
-        if ((st = setup(&s, k0, h0, opt, scales[last ? pick : k])) != PTCAL_OK)
+        st = setup(&s, k0, h0, opt, scales[last ? pick : k]);
+        if (st != PTCAL_OK && k > 0 && !last)
+            continue; /* a start too far from a camera (no rotation near K0^-1 H K0): skip it */
+        if (st != PTCAL_OK)
             return st;
         s.sys.n = 3 * (frames - 1) + s.na;
         if (last)
