@@ -99,12 +99,12 @@ $(B)/libptcal.so.$(VERSION): $(CORE_OBJ)
 $(B)/cli/%.o: host/cli/%.c $(HDRS) $(wildcard host/cli/*.h) $(wildcard ports/*.h ports/sim/*.h) $(wildcard drivers/*.h)
 	@mkdir -p $(dir $@)
 	$(CC) $(HOST_CFLAGS) -Iports -Iports/sim -Idrivers -Ihost/cli -c $< -o $@
-$(B)/ports/%.o: ports/%.c $(HDRS) $(wildcard ports/*.h) host/cli/pgm.h
+$(B)/ports/%.o: ports/%.c $(HDRS) $(wildcard ports/*.h) host/cli/pgm.h host/cli/image.h
 	@mkdir -p $(dir $@)
 	$(CC) $(HOST_CFLAGS) -Iports -Ihost/cli -c $< -o $@
 
 $(B)/ptcal: $(CLI_OBJ) $(PORT_OBJ) $(B)/libptcal_drivers.a $(B)/libptcal.a
-	$(CC) $(SAN) -o $@ $(CLI_OBJ) $(PORT_OBJ) $(B)/libptcal_drivers.a $(B)/libptcal.a -lv4l2 -lgpiod $(LDLIBS)
+	$(CC) $(SAN) -o $@ $(CLI_OBJ) $(PORT_OBJ) $(B)/libptcal_drivers.a $(B)/libptcal.a -lv4l2 -lgpiod -lpng -ljpeg $(LDLIBS)
 
 $(B)/tests/%: tests/%.c tests/testutil.h ports/sim/texture.h ports/sim/simrig.h $(B)/libptcal.a
 	@mkdir -p $(dir $@)
@@ -215,13 +215,12 @@ cross: $(XB)/libptcal.a
 	@$(CROSS_COMPILE)size -t $(XLENS) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): lens model (distort, undistort) .text %d bytes\n", $$1}'
 	@$(CROSS_COMPILE)size -t $(XREFINE) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): refinement .text %d bytes (%.1f KiB)\n", $$1, $$1/1024; \
 	    if ($(XRTEXT) > 0 && $$1 > $(XRTEXT)) { print "cross: refinement .text exceeds $(XRTEXT) bytes"; exit 1 } }'
-	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_refine --label "$(REAL)" $(XLIMITS) > $(XB)/refine-stack.txt; \
-	    rc=$$?; head -1 $(XB)/refine-stack.txt; exit $$rc
+	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_refine --label "$(REAL)" $(XLIMITS) --brief
 	@$(CROSS_COMPILE)size -t $(XALIGN) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): image aligner .text %d bytes (%.1f KiB)\n", $$1, $$1/1024}'
 	@$(CROSS_COMPILE)size -t $(XRIG) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): startup routine .text %d bytes (%.1f KiB)\n", $$1, $$1/1024}'
 	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_calibrate --label "$(REAL)" $(XLIMITS)
-	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_align --label "$(REAL)" | head -1
-	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_rig_calibrate --label "$(REAL)" | head -1
+	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_align --label "$(REAL)" --brief
+	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_rig_calibrate --label "$(REAL)" --brief
 
 # The float core on an emulated Cortex-M4F (qemu mps2-an386, semihosting).
 MCU_ELF := build/mcu/ptcal_mcu.elf

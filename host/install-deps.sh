@@ -4,7 +4,7 @@
 #                                 python3-opencv/-yaml/-serial, the arm-none-eabi toolchain, qemu
 #   host/install-deps.sh --bench  also OpenCV (the benchmark's reference)
 set -e
-pkgs="build-essential libcmocka-dev libv4l-dev libgpiod-dev pkg-config python3 python3-opencv python3-yaml python3-serial binutils gcc-arm-none-eabi binutils-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm"
+pkgs="build-essential libcmocka-dev libv4l-dev libgpiod-dev libpng-dev libjpeg62-turbo-dev pkg-config python3 python3-opencv python3-yaml python3-serial binutils gcc-arm-none-eabi binutils-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm"
 if [ "$1" = "--bench" ]; then
     pkgs="$pkgs libopencv-dev g++"
 fi

@@ -33,7 +33,7 @@ ptcal_status replay_open(const char *dir, replay *r)
         }
         char path[4400], err[200];
         snprintf(path, sizeof path, "%s/%s", dir, name);
-        if (pgm_read(path, &r->img[r->n], err, sizeof err) != 0) {
+        if (image_read(path, &r->img[r->n], err, sizeof err) != 0) {
             st = PTCAL_ERR_DEVICE;
             break;
         }

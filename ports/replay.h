@@ -4,6 +4,7 @@
 #ifndef PTCAL_PORTS_REPLAY_H
 #define PTCAL_PORTS_REPLAY_H
 
+#include "image.h"
 #include "pgm.h"
 #include "ptcal/ptcal.h"
 

@@ -405,6 +405,55 @@ def frames_leave_out_and_chain():
         assert abs(j["fx"] / 300 - 1) < 0.01 and abs(j["fy"] / 300 - 1) < 0.01, j
 
 
+def jpeg_with_orientation(data, orient):
+    """The JPEG bytes with an EXIF APP1 segment giving the orientation."""
+    import struct
+    tiff = b"II*\x00" + struct.pack("<I", 8) + struct.pack("<H", 1) + \
+        struct.pack("<HHIHH", 0x0112, 3, 1, orient, 0) + struct.pack("<I", 0)
+    app1 = b"Exif\x00\x00" + tiff
+    return data[:2] + b"\xff\xe1" + struct.pack(">H", len(app1) + 2) + app1 + data[2:]
+
+
+@test
+def frames_png_and_jpeg():
+    # the images people have: colour PNG, 16-bit PNG and JPEG frames give the
+    # K the PGMs give; a JPEG stored rotated (EXIF orientation 6) is refused
+    import cv2
+    import numpy as np
+    d = os.path.join(DATA, "seq_astronaut")
+    names = ("ref", "frame01", "frame02", "frame03")
+    with tempfile.TemporaryDirectory() as t:
+        files = []
+        for k, n in enumerate(names):
+            g = cv2.imread(os.path.join(d, n + ".pgm"), cv2.IMREAD_GRAYSCALE)
+            if k == 0:
+                path = os.path.join(t, n + ".png")
+                cv2.imwrite(path, cv2.cvtColor(g, cv2.COLOR_GRAY2BGR))
+            elif k == 1:
+                path = os.path.join(t, n + ".png")
+                cv2.imwrite(path, g.astype(np.uint16) * 257)
+            else:
+                path = os.path.join(t, n + ".jpg")
+                cv2.imwrite(path, cv2.cvtColor(g, cv2.COLOR_GRAY2BGR), [cv2.IMWRITE_JPEG_QUALITY, 95])
+            files.append(path)
+        r = run(["frames"] + files)
+        assert r.returncode == 0, r.stderr
+        j = json.loads(r.stdout)
+        assert abs(j["fx"] - 290) < 3 and abs(j["fy"] - 295) < 3 and abs(j["cx"] - 163) < 2, j
+        rot = os.path.join(t, "rotated.jpg")
+        with open(rot, "wb") as f:
+            f.write(jpeg_with_orientation(open(files[2], "rb").read(), 6))
+        fails(["frames", files[0], files[1], rot], "", "EXIF orientation 6")
+        upright = os.path.join(t, "upright.jpg")
+        with open(upright, "wb") as f:
+            f.write(jpeg_with_orientation(open(files[2], "rb").read(), 1))
+        r = run(["align", files[0], upright])
+        assert r.returncode == 0, r.stderr
+        with open(os.path.join(t, "cut.png"), "wb") as f:
+            f.write(open(files[0], "rb").read()[:200])
+        fails(["align", files[0], os.path.join(t, "cut.png")], "", "PNG")
+
+
 @test
 def frames_file_list_and_guess():
     d = os.path.join(DATA, "seq_astronaut")

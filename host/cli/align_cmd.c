@@ -10,6 +10,7 @@
 #include <string.h>
 
 #include "cmds.h"
+#include "image.h"
 #include "pgm.h"
 #include "ptcal/ptcal.h"
 
@@ -147,7 +148,7 @@ int cmd_align(int argc, char **argv)
     pgm_image img[2];
     char err[256];
     for (int k = 0; k < 2; k++)
-        if (pgm_read(files[k], &img[k], err, sizeof err) != 0) {
+        if (image_read(files[k], &img[k], err, sizeof err) != 0) {
             fprintf(stderr, "ptcal: %s: %s\n", files[k], err);
             if (k == 1)
                 pgm_free(&img[0]);

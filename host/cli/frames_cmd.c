@@ -21,6 +21,7 @@
 
 #include "cmds.h"
 #include "refine_host.h"
+#include "image.h"
 #include "pgm.h"
 #include "ptcal/ptcal.h"
 
@@ -230,7 +231,7 @@ int cmd_frames(int argc, char **argv)
     static ptcal_real hs[PTCAL_MAX_HOMOGRAPHIES][9];
     static ptcal_align_quality qs[PTCAL_MAX_HOMOGRAPHIES];
     for (int i = 0; i < s.n; i++, loaded++)
-        if (pgm_read(s.path[i], &img[i], err, sizeof err) != 0) {
+        if (image_read(s.path[i], &img[i], err, sizeof err) != 0) {
             fprintf(stderr, "ptcal: frame %s: %s\n", s.name[i], err);
             goto out;
         }

@@ -8,7 +8,8 @@ core (libm) are counted with the frame sizes GCC does not know as 0 and
 listed.  Fails (exit 1) on recursion or a dynamic/bounded frame, which the
 core must not have.
 
-Usage: stack_usage.py DIR [--entry NAME] [--label TEXT] [--limit BYTES]
+Usage: stack_usage.py DIR [--entry NAME] [--label TEXT] [--limit BYTES] [--brief]
+(--brief: the entry's line only)
 """
 import glob
 import os
@@ -24,6 +25,7 @@ def main(argv):
     entry = None
     label = ""
     limit = None
+    brief = False
     i = 2
     while i < len(argv):
         if argv[i] == "--entry":
@@ -35,6 +37,9 @@ def main(argv):
         elif argv[i] == "--limit":
             limit = int(argv[i + 1])
             i += 2
+        elif argv[i] == "--brief":
+            brief = True
+            i += 1
         else:
             sys.exit("stack_usage: unknown argument %s" % argv[i])
     frame, kind, calls = {}, {}, {}
@@ -86,6 +91,8 @@ def main(argv):
         return 1
     print("cross (%s): worst stack from %s: %d bytes via %s" % (label, roots[0] if entry else "any",
                                                                   worst[0], " > ".join(worst[1])))
+    if brief:
+        return 1 if limit is not None and worst[0] > limit else 0
     print("cross (%s): worst stack over all public functions: %d bytes (%s)" % (label, overall[0], overall[1][0]))
     ext = sorted(e for e in external if not e.startswith("ptcal"))
     if ext:
