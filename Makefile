@@ -169,6 +169,7 @@ test:
 # The core must not allocate or do I/O; report the Cortex-M4F footprint.
 check: lib
 	@sh tests/test_check_core.sh
+	@sh tests/test_abi.sh $(B)/libptcal.a $(REAL)
 	@sh host/tools/check_core.sh $(B)/libptcal.a
 	@if command -v arm-none-eabi-gcc >/dev/null; then \
 	    $(MAKE) --no-print-directory cross REAL=float CROSS_COMPILE=arm-none-eabi- && \

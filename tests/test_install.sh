@@ -28,7 +28,7 @@ int main(void)
         {1, 0.089070784614441872, -24.491206310163534, 0, 1.0570711572024019, -85.61929171063224, 0,
          0.00027834620192013091, 0.92346498028073898}};
     ptcal_result r;
-    int st = ptcal_calibrate(h, 2, NULL, &r);
+    int st = ptcal_calibrate(h[0], 2, NULL, &r);
     if (st != PTCAL_OK) {
         printf("status %s\n", ptcal_strerror(st));
         return 1;
@@ -60,7 +60,7 @@ int main(void)
 }
 C
 if cc -o "$stage/drv" "$stage/drv.c" $(pkg-config --cflags ptcal-drivers) $(pkg-config --libs --static ptcal-drivers) \
-    && "$stage/drv"; then
+    && LD_LIBRARY_PATH="$stage/usr/local/lib" "$stage/drv"; then
     pass=$((pass + 1))
 else
     echo "[FAIL] install: program against the installed drivers"; fail=$((fail + 1))

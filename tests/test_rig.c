@@ -261,6 +261,12 @@ static void test_session(void **state)
     assert_int_equal(ptcal_rig_end(&ses), PTCAL_OK);
     assert_int_equal(s.stopped, 1);
     assert_int_equal(ptcal_rig_capture(&ses, 0, 0, sum, ss, b), PTCAL_ERR_ARG); /* not open */
+    /* size queries: consistent and growing with the frame (overflow on a
+     * 32-bit size_t is checked by test-mcu) */
+    const size_t w1 = ptcal_rig_workspace_size(NULL, 160, 120), w2 = ptcal_rig_workspace_size(NULL, 320, 240);
+    assert_true(w1 > 0 && w2 > w1);
+    assert_int_equal(ptcal_rig_workspace_size(NULL, 8, 8), 0);
+    assert_int_equal(ptcal_rig_capture_size(8, 8), 0);
     /* commanded H: a pan by a turns the image centre's ray by a */
     ptcal_real h[9];
     ptcal_rig_commanded_h(300, 320, 240, 10, 0, h);

@@ -22,10 +22,9 @@
 extern "C" {
 #endif
 
-/* Capacity of one ptcal_result (compile-time; override with -D). */
-#ifndef PTCAL_MAX_HOMOGRAPHIES
+/* Capacity of one ptcal_result: fixed in the ABI (the library and every
+ * program agree on the struct's size; ptcal_build_info reports it). */
 #define PTCAL_MAX_HOMOGRAPHIES 32
-#endif
 
 typedef enum ptcal_method {
     /* The library's most accurate method: currently Hartley's linear method

@@ -23,6 +23,20 @@ typedef double ptcal_real;
 #define PTCAL_REAL_EPSILON 2.220446049250313e-16
 #endif
 
+/* Link-time check of the real type: every object that includes this header
+ * refers to ptcal_abi_real_float or ptcal_abi_real_double, and the library
+ * defines only its own, so a program built for one real type fails to link
+ * against a library built for the other instead of misreading every struct. */
+#if defined(PTCAL_REAL_FLOAT) && PTCAL_REAL_FLOAT
+#define PTCAL_ABI_REAL ptcal_abi_real_float
+#else
+#define PTCAL_ABI_REAL ptcal_abi_real_double
+#endif
+extern const int PTCAL_ABI_REAL;
+#if defined(__GNUC__)
+__attribute__((used)) static const int *const ptcal__abi_check = &PTCAL_ABI_REAL;
+#endif
+
 /* A complex number of the real type (no <complex.h>: not every embedded
  * libc ships it, and the layout is fixed here). */
 typedef struct ptcal_complex {

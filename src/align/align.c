@@ -80,9 +80,10 @@ size_t ptcal_align_workspace_size(int width, int height, int max_points)
     for (int l = 1; l < PTCAL_ALIGN_MAX_LEVELS; l++) {
         w /= 2;
         h /= 2;
-        n += 2 * align8((size_t)w * (size_t)h);
+        n = ptcal__sz_add(n, ptcal__sz_mul(2, ptcal__sz_al8(ptcal__sz_mul((size_t)w, (size_t)h))));
     }
-    return n + align8((size_t)max_points * PT_STRIDE * sizeof(pt_t)) + align8(ptcal__feature_bytes()) + 8;
+    n = ptcal__sz_add(n, ptcal__sz_al8(ptcal__sz_mul((size_t)max_points, PT_STRIDE * sizeof(pt_t))));
+    return ptcal__sz_done(ptcal__sz_add(n, align8(ptcal__feature_bytes()) + 8));
 }
 
 typedef struct level {

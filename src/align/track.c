@@ -34,7 +34,8 @@ size_t ptcal_track_workspace_size(int width, int height, int radius)
     if (width < 16 || height < 16 || width > 32768 || height > 32768 || radius < MIN_RADIUS || radius > MAX_RADIUS)
         return 0;
     const size_t side = 2u * (size_t)radius + 1u;
-    return 2u * al8((size_t)(width / 2) * (size_t)(height / 2)) + al8(3u * side * side * sizeof(float)) + 8u;
+    const size_t lv = ptcal__sz_mul(2, ptcal__sz_al8(ptcal__sz_mul((size_t)(width / 2), (size_t)(height / 2))));
+    return ptcal__sz_done(ptcal__sz_add(lv, al8(3u * side * side * sizeof(float)) + 8u));
 }
 
 typedef struct img {

@@ -87,6 +87,14 @@ static inline int ptcal_isfinite_r(ptcal_real x)
 
 static inline ptcal_real ptcal_sq(ptcal_real x) { return x * x; }
 
+/* Workspace arithmetic that cannot wrap (size_t is 32 bits on a Cortex-M):
+ * SIZE_MAX stands for "too large" and stays so; the size queries turn it
+ * into 0, their "invalid" answer. */
+static inline size_t ptcal__sz_add(size_t a, size_t b) { return a > SIZE_MAX - b ? SIZE_MAX : a + b; }
+static inline size_t ptcal__sz_mul(size_t a, size_t b) { return b && a > SIZE_MAX / b ? SIZE_MAX : a * b; }
+static inline size_t ptcal__sz_al8(size_t n) { return n > SIZE_MAX - 7u ? SIZE_MAX : (n + 7u) & ~(size_t)7u; }
+static inline size_t ptcal__sz_done(size_t n) { return n == SIZE_MAX ? 0 : n; }
+
 /* 1 when every entry is finite (x - x is NaN for inf and NaN). */
 static inline int ptcal__finite9(const ptcal_real a[9])
 {

@@ -33,6 +33,9 @@ const char *ptcal_strerror(ptcal_status status)
 
 size_t ptcal_real_size(void) { return sizeof(ptcal_real); }
 
+/* the real type this library was built for (types.h: the link-time check) */
+const int PTCAL_ABI_REAL = (int)sizeof(ptcal_real);
+
 #define PTCAL_STR2(x) #x
 #define PTCAL_STR(x) PTCAL_STR2(x)
 const char *ptcal_version(void) { return ptcal_build_info()->version; }

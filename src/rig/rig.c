@@ -44,7 +44,8 @@ static int size_ok(int w, int h) { return ptcal_align_workspace_size(w, h, 0) !=
 
 size_t ptcal_rig_capture_size(int width, int height)
 {
-    return size_ok(width, height) ? 2 * (size_t)width * (size_t)height : 0;
+    return size_ok(width, height) ? ptcal__sz_done(ptcal__sz_mul(2, ptcal__sz_mul((size_t)width, (size_t)height)))
+                                  : 0;
 }
 
 /* The routine's scratch that does not fit a small stack: the homographies,
@@ -67,8 +68,10 @@ static size_t shared_size(const ptcal_rig_plan *p, int w, int h)
 {
     const int np = p->both_directions ? 4 : 2, nm = np * p->track_points;
     const size_t a = ptcal_align_workspace_size(w, h, 0);
-    const size_t t = p->track_points ? ptcal_track_workspace_size(w, h, 0) : 0;
-    const size_t r = p->track_points ? ptcal_refine_workspace_size(np + 1, nm) : 0;
+    const size_t t = p->track_points ? ptcal_track_workspace_size(w, h, 0) : 1;
+    const size_t r = p->track_points ? ptcal_refine_workspace_size(np + 1, nm) : 1;
+    if (!a || !t || !r) /* one of them too large: 0 for the whole */
+        return 0;
     const size_t m = a > t ? a : t;
     return m > r ? m : r;
 }
@@ -82,11 +85,17 @@ size_t ptcal_rig_workspace_size(const ptcal_rig_plan *plan, int width, int heigh
     }
     if (!size_ok(width, height) || plan->track_points < 0 || plan->track_points > PTCAL_RIG_MAX_TRACK)
         return 0;
-    const size_t px = (size_t)width * (size_t)height;
+    const size_t px = ptcal__sz_mul((size_t)width, (size_t)height), cap = ptcal_rig_capture_size(width, height);
+    const size_t sh = shared_size(plan, width, height);
     const int np = plan->both_directions ? 4 : 2;
-    return 2 * al8(px) + al8(ptcal_rig_capture_size(width, height)) + al8(sizeof(scratch)) +
-           al8((size_t)np * (size_t)plan->track_points * sizeof(ptcal_match)) +
-           al8((size_t)plan->track_points * 4u * sizeof(ptcal_real)) + shared_size(plan, width, height) + 8;
+    if (!cap || !sh)
+        return 0;
+    size_t n = ptcal__sz_mul(2, ptcal__sz_al8(px));
+    n = ptcal__sz_add(n, ptcal__sz_al8(cap));
+    n = ptcal__sz_add(n, al8(sizeof(scratch)));
+    n = ptcal__sz_add(n, al8((size_t)np * (size_t)plan->track_points * sizeof(ptcal_match)));
+    n = ptcal__sz_add(n, al8((size_t)plan->track_points * 4u * sizeof(ptcal_real)));
+    return ptcal__sz_done(ptcal__sz_add(n, ptcal__sz_add(sh, 8)));
 }
 
 static int plan_ok(const ptcal_rig_plan *p)

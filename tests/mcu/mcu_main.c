@@ -182,6 +182,16 @@ int main(void)
                    fabs(rr.k1 - k1) < 1e-3 && fabs(rr.k2 - k2) < 3e-3,
                "refine: K and distortion from exact matches");
     }
+    /* size queries on a 32-bit size_t: an impossible size is 0, never a
+     * wrapped number the routine would accept and then overrun */
+    {
+        const size_t r1 = ptcal_rig_workspace_size(NULL, 30101, 30573), r2 = ptcal_rig_workspace_size(NULL, 32768, 28200);
+        const size_t ok = ptcal_rig_workspace_size(NULL, 160, 120);
+        printf("mcu sizes: rig 30101x30573 -> %u, 32768x28200 -> %u, 160x120 -> %u bytes\n", (unsigned)r1,
+               (unsigned)r2, (unsigned)ok);
+        expect(r1 == 0 && r2 == 0 && ok > 0, "rig workspace size overflow-checked");
+        expect(ptcal_rig_workspace_size(NULL, 32768, 32768) == 0, "the largest frames overflow-checked");
+    }
     printf("mcu: %d passed, %d failed\n", checks - failures, failures);
     return failures ? 1 : 0;
 }
