@@ -681,6 +681,33 @@ def rig_end_to_end_failures_keep_the_file():
 
 
 @test
+def record_all_or_nothing():
+    # a camera that changes its frame size mid-run is a device error (it
+    # read past its buffer before), and a failed re-record leaves the
+    # previous sequence byte-identical, with nothing staged left behind
+    with tempfile.TemporaryDirectory() as t:
+        seq = os.path.join(t, "seq")
+        base = ["record", "--camera", "sim", "--pan", "sim", "--tilt", "sim", "--out", seq, "--settle", "0",
+                "--quiet", "--sim-size", "64x64"]
+        r = run(base)
+        assert r.returncode == 0, r.stderr
+        before = {n: open(os.path.join(seq, n), "rb").read() for n in os.listdir(seq)}
+        assert sorted(before) == ["frame01.pgm", "frame02.pgm", "frame03.pgm", "frame04.pgm", "manifest.txt",
+                                  "ref.pgm"]
+        r = run(base + ["--sim-fail", "shrink:6", "--sim-K", "70,70,0,31.5,31.5"])
+        assert r.returncode == 1 and "device error" in r.stderr, (r.returncode, r.stderr)
+        assert {n: open(os.path.join(seq, n), "rb").read() for n in os.listdir(seq)} == before
+        assert sorted(os.listdir(t)) == ["seq"], os.listdir(t)
+        # a good re-record (another camera: the reference view is K-independent,
+        # the rotated frames are not) replaces it whole
+        r = run(base + ["--sim-K", "70,70,0,31.5,31.5"])
+        assert r.returncode == 0, r.stderr
+        assert open(os.path.join(seq, "frame01.pgm"), "rb").read() != before["frame01.pgm"]
+        assert sorted(os.listdir(t)) == ["seq"], os.listdir(t)
+        assert oct(os.stat(seq).st_mode & 0o777) != "0o700"
+
+
+@test
 def record_then_frames_and_replay_with_a_config_file():
     with tempfile.TemporaryDirectory() as t:
         emu = RigEmulator(t)

@@ -10,12 +10,33 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include "cmds.h"
 #include "pgm.h"
 #include "rig_common.h"
 
-/* ptcal record: the plan's poses, each averaged, as a recorded sequence. */
+/* Remove a staged or replaced sequence directory: the files record writes
+ * (no recursion, nothing else: a directory that holds more is left). */
+static void remove_sequence(const char *dir)
+{
+    char path[4400];
+    snprintf(path, sizeof path, "%s/manifest.txt", dir);
+    unlink(path);
+    snprintf(path, sizeof path, "%s/ref.pgm", dir);
+    unlink(path);
+    for (int i = 1; i < 100; i++) {
+        snprintf(path, sizeof path, "%s/frame%02d.pgm", dir, i);
+        unlink(path);
+    }
+    rmdir(dir);
+}
+
+/* ptcal record: the plan's poses, each averaged, as a recorded sequence.
+ * Everything goes into a new directory beside DIR (mkdtemp: ours alone, so
+ * nothing planted there can redirect a write); only when every frame and
+ * the manifest are written is it renamed to DIR, the previous DIR (if any)
+ * moved aside first and removed after.  On any failure DIR is as it was. */
 int cmd_record(int argc, char **argv)
 {
     static rig_cfg c;
@@ -29,21 +50,22 @@ int cmd_record(int argc, char **argv)
     void *sum = NULL;
     unsigned char *avg = NULL;
     FILE *m = NULL;
-    char path[4400];
+    char path[4400], stage[4200] = "", old[4200] = "";
     if (st != PTCAL_OK) {
         fprintf(stderr, "ptcal: record: camera: %s\n", ptcal_strerror(st));
         goto out;
     }
     const int w = ses.width, h = ses.height;
     const size_t ssize = ptcal_rig_capture_size(w, h);
-    if (mkdir(c.out, 0777) != 0 && errno != EEXIST) {
-        fprintf(stderr, "ptcal: record: cannot create %s: %s\n", c.out, strerror(errno));
+    if (snprintf(stage, sizeof stage, "%s.tmp.XXXXXX", c.out) >= (int)sizeof stage || !mkdtemp(stage)) {
+        fprintf(stderr, "ptcal: record: cannot create a directory beside %s: %s\n", c.out, strerror(errno));
+        stage[0] = 0;
         goto out;
     }
     sum = malloc(ssize);
     avg = malloc((size_t)w * h);
-    snprintf(path, sizeof path, "%s/manifest.txt.tmp", c.out);
-    m = fopen(path, "w");
+    snprintf(path, sizeof path, "%s/manifest.txt", stage);
+    m = fopen(path, "wx");
     if (!sum || !avg || !m) {
         fprintf(stderr, "ptcal: record: cannot write %s\n", path);
         goto out;
@@ -63,7 +85,7 @@ int cmd_record(int argc, char **argv)
             goto dev;
         char name[64];
         snprintf(name, sizeof name, i == 0 ? "ref.pgm" : "frame%02d.pgm", i);
-        snprintf(path, sizeof path, "%s/%s", c.out, name);
+        snprintf(path, sizeof path, "%s/%s", stage, name);
         if (pgm_write(path, avg, w, h, w) != 0) {
             fprintf(stderr, "ptcal: record: cannot write %s: %s\n", path, strerror(errno));
             goto out;
@@ -72,20 +94,43 @@ int cmd_record(int argc, char **argv)
     }
     if ((st = ptcal_rig_home(&ses)) != PTCAL_OK)
         goto dev;
-    if (fclose(m) != 0) {
+    const int mfail = fflush(m) != 0 || fsync(fileno(m)) != 0;
+    if (fclose(m) != 0 || mfail) {
         m = NULL;
         fprintf(stderr, "ptcal: record: cannot write the manifest\n");
         goto out;
     }
     m = NULL;
-    {
-        char from[4400], to[4400];
-        snprintf(from, sizeof from, "%s/manifest.txt.tmp", c.out);
-        snprintf(to, sizeof to, "%s/manifest.txt", c.out);
-        if (rename(from, to) != 0) {
-            fprintf(stderr, "ptcal: record: cannot write %s: %s\n", to, strerror(errno));
+    /* the directory as the umask has it (mkdtemp made it 0700) */
+    const mode_t um = umask(0);
+    umask(um);
+    chmod(stage, 0777 & ~um);
+    /* swap it in: the previous sequence aside, the new one in, the old out */
+    struct stat sb;
+    if (lstat(c.out, &sb) == 0) {
+        if (!S_ISDIR(sb.st_mode)) {
+            fprintf(stderr, "ptcal: record: %s exists and is not a directory\n", c.out);
             goto out;
         }
+        if (snprintf(old, sizeof old, "%s.old.XXXXXX", c.out) >= (int)sizeof old || !mkdtemp(old) ||
+            rename(c.out, old) != 0) {
+            fprintf(stderr, "ptcal: record: cannot replace %s: %s\n", c.out, strerror(errno));
+            if (old[0])
+                rmdir(old);
+            old[0] = 0;
+            goto out;
+        }
+    }
+    if (rename(stage, c.out) != 0) {
+        fprintf(stderr, "ptcal: record: cannot write %s: %s\n", c.out, strerror(errno));
+        if (old[0] && rename(old, c.out) == 0)
+            old[0] = 0;
+        goto out;
+    }
+    stage[0] = 0;
+    if (old[0]) {
+        remove_sequence(old);
+        old[0] = 0;
     }
     printf("{\"recorded\": \"%s\", \"frames\": %d, \"width\": %d, \"height\": %d}\n", c.out, np, w, h);
     rc = 0;
@@ -93,11 +138,10 @@ int cmd_record(int argc, char **argv)
 dev:
     fprintf(stderr, "ptcal: record: %s\n", ptcal_strerror(st));
 out:
-    if (m) {
+    if (m)
         fclose(m);
-        snprintf(path, sizeof path, "%s/manifest.txt.tmp", c.out);
-        remove(path);
-    }
+    if (stage[0])
+        remove_sequence(stage);
     ptcal_rig_end(&ses);
     free(sum);
     free(avg);

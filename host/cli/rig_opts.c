@@ -33,7 +33,7 @@ static void rig_usage(FILE *f, int record)
             "  --config FILE           options from a file, one 'key value' per line\n"
             "  --quiet                 no progress on stderr\n"
             "  simulation truth: --sim-size WxH --sim-K fx,fy,skew,cx,cy --sim-dist k1,k2 --sim-gains pan,tilt\n"
-            "                    --sim-fail grab:N | wait   (inject a fault)\n",
+            "                    --sim-fail grab:N | wait | shrink:N   (inject a fault)\n",
             record ? "record" : "rig", record ? "DIR" : "CALIB.yaml",
             record ? "DIR                 the recorded sequence (manifest.txt and PGM frames)"
                    : "FILE                OpenCV FileStorage YAML (camera_matrix, distortion_coefficients, ...)",
@@ -165,6 +165,8 @@ static int parse_args(int argc, char **argv, rig_cfg *c, int record, int depth)
         } else if (!strcmp(a, "--sim-fail")) {
             if (v && !strcmp(v, "wait")) {
                 c->sim.wait_fail = 1;
+            } else if (v && sscanf(v, "shrink:%d", &c->sim.shrink_at) == 1 && c->sim.shrink_at > 0) {
+                /* from grab N on the camera delivers 16 x 16 frames */
             } else if (v && sscanf(v, "grab:%d", &c->sim.grab_fail_at) == 1 && c->sim.grab_fail_at > 0) {
                 c->sim.grab_fail_status = PTCAL_ERR_NO_DEVICE;
             } else {

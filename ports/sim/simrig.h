@@ -29,6 +29,7 @@ typedef struct simrig {
     /* faults */
     int grab_fail_at;               /* grab number that fails (0 = never) */
     int grab_fail_status;
+    int shrink_at;                  /* from this grab on, 16 x 16 frames (0 = never) */
     int wait_fail;                  /* axis wait returns PTCAL_ERR_TIMEOUT */
     double stuck_deg;               /* the pan servo reads back this far off */
     long clock_ms, ms_per_sleep;
@@ -57,6 +58,8 @@ static ptcal_status sim_grab(void *ctx, ptcal_image *f, int timeout_ms)
     s->grabs++;
     if (s->grab_fail_at && s->grabs >= s->grab_fail_at)
         return s->grab_fail_status;
+    if (s->shrink_at && s->grabs >= s->shrink_at) /* a camera that changes its mode mid-run */
+        s->w = s->h = 16;
     /* camera rotation R = Rot(pan_axis, g_p pan) Rot(tilt_axis, g_t tilt);
      * a pixel x sees reference pixel K R K^-1 x; the texture at 2x density */
     double rp[9], rt[9], r[9], t[9], hinv[9];
