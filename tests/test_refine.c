@@ -268,6 +268,10 @@ static void test_degenerate(void **state)
     /* workspace one byte short, then the exact size */
     const size_t need = ptcal_refine_workspace_size(NF, n);
     assert_true(need > 0 && need <= sizeof work);
+    /* the macro for static buffers covers the function (either shape) */
+    for (int f = 2; f <= PTCAL_REFINE_MAX_FRAMES; f++)
+        for (int m = 1; m <= 4096; m = m * 3 + 1)
+            assert_true(ptcal_refine_workspace_size(f, m) <= PTCAL_REFINE_WORKSPACE_SIZE(f, m));
     expect(n, NF, k0, h0[0], &o, need - 1, PTCAL_ERR_WORKSPACE);
     ptcal_refine_result r;
     assert_int_equal(ptcal_refine(mt, n, NF, k0, h0[0], &o, work, need, NULL, &r), PTCAL_OK);

@@ -227,9 +227,12 @@ CvSetup cv_setup(const Trial &t, int w, int h, const ptcal_real k0[9])
     return c;
 }
 
-bool opencv_ba(const Trial &t, int w, int h, const ptcal_real k0[9], bool reproj, Cam *out)
+// The adjuster on a prepared set-up (copied: the adjuster writes the
+// cameras; CameraParams' copy clones R and t), so that only the adjustment
+// is timed, as only the refinement is on ptcal's side.
+bool opencv_ba_on(const CvSetup &c0, bool reproj, Cam *out)
 {
-    CvSetup c = cv_setup(t, w, h, k0);
+    CvSetup c = c0;
     cv::Ptr<cv::detail::BundleAdjusterBase> ba;
     if (reproj)
         ba = cv::makePtr<cv::detail::BundleAdjusterReproj>();
@@ -242,6 +245,11 @@ bool opencv_ba(const Trial &t, int w, int h, const ptcal_real k0[9], bool reproj
     const cv::detail::CameraParams &p = c.cams[0];
     *out = {p.focal, p.focal * p.aspect, 0, p.ppx, p.ppy};
     return std::isfinite(out->fx) && std::isfinite(out->cx);
+}
+
+bool opencv_ba(const Trial &t, int w, int h, const ptcal_real k0[9], bool reproj, Cam *out)
+{
+    return opencv_ba_on(cv_setup(t, w, h, k0), reproj, out);
 }
 
 double pct(std::vector<double> v, double q)
@@ -329,28 +337,40 @@ int main(int argc, char **argv)
                             pct(fe[k], 0.5) / pct(fe[2], 0.5), pct(pe[k], 0.5) / pct(pe[2], 0.5), fails[k]);
         }
 
-    // ---- time
-    std::printf("\n## Time per refinement (100 matches a pair, σ = 1 px, single thread; best of 30 interleaved batches,"
-                " median in brackets)\n\n| estimator | time |\n|---|---|\n");
-    Trial t = make_trial(rng, w, h, 100, 1.0);
-    Cam lin, e;
-    ptcal_real k0[9], h0[18];
-    for (int i = 0; i < 2; i++)
-        for (int j = 0; j < 9; j++) h0[9 * i + j] = (ptcal_real)t.hdlt[i].val[j];
-    linear(t, w, h, &lin, k0);
+    // ---- time: over TT different trials (cameras, rotations, noise), each
+    // estimator from the same start; set-ups are built outside the timing
+    const int TT = 10;
+    std::printf("\n## Time per refinement (100 matches a pair, σ = 1 px, %d different trials, single thread;"
+                " best of 30 interleaved batches, median in brackets)\n\n| estimator | time |\n|---|---|\n", TT);
+    std::vector<Trial> tt;
+    std::vector<std::vector<ptcal_real>> tk0, th0;
+    std::vector<CvSetup> tcv;
+    for (int q = 0; q < TT; q++) {
+        tt.push_back(make_trial(rng, w, h, 100, 1.0));
+        Cam lin;
+        std::vector<ptcal_real> k0(9), h0(18);
+        for (int i = 0; i < 2; i++)
+            for (int j = 0; j < 9; j++) h0[9 * i + j] = (ptcal_real)tt[q].hdlt[i].val[j];
+        linear(tt[q], w, h, &lin, k0.data());
+        tk0.push_back(k0);
+        th0.push_back(h0);
+        tcv.push_back(cv_setup(tt[q], w, h, k0.data()));
+    }
+    Cam e;
     std::vector<double> tb[3];
     for (int round = 0; round < 30; round++)
         for (int k = 0; k < 3; k++) {
-            const int reps = k == 0 ? 20 : 5;
+            const int reps = k == 0 ? 4 : 1;
             auto t0 = std::chrono::steady_clock::now();
-            for (int i = 0; i < reps; i++) {
-                if (k == 0)
-                    refine(t, w, h, k0, h0, &e);
-                else
-                    opencv_ba(t, w, h, k0, k == 2, &e);
-            }
+            for (int i = 0; i < reps; i++)
+                for (int q = 0; q < TT; q++) {
+                    if (k == 0)
+                        refine(tt[q], w, h, tk0[q].data(), th0[q].data(), &e);
+                    else
+                        opencv_ba_on(tcv[q], k == 2, &e);
+                }
             auto t1 = std::chrono::steady_clock::now();
-            tb[k].push_back(std::chrono::duration<double, std::milli>(t1 - t0).count() / reps);
+            tb[k].push_back(std::chrono::duration<double, std::milli>(t1 - t0).count() / (reps * TT));
         }
     const char *tn[] = {"ptcal refinement", "OpenCV BundleAdjusterRay", "OpenCV BundleAdjusterReproj"};
     for (int k = 0; k < 3; k++) std::printf("| %s | %.3f ms (%.3f) |\n", tn[k], pct(tb[k], 0), pct(tb[k], 0.5));

@@ -98,10 +98,13 @@ typedef struct ptcal_refine_result {
 void ptcal_refine_options_default(ptcal_refine_options *opt);
 
 /* Workspace bytes for a refinement of `frames` frames (the reference
- * included) and n matches; 0 for counts out of range. */
+ * included) and n matches; 0 for counts out of range.  The library's speed
+ * shape asks 31 reals a match more than its size shape (it keeps each
+ * match's ray block between the two halves of an iteration); the macro,
+ * for static buffers, is the larger of the two. */
 size_t ptcal_refine_workspace_size(int frames, int n);
 #define PTCAL_REFINE_WORKSPACE_SIZE(frames, n)                                                          \
-    ((size_t)(n) * 8u * sizeof(ptcal_real) +                                                          \
+    ((size_t)(n) * 39u * sizeof(ptcal_real) +                                                         \
      ((size_t)(frames) * 3u + 7u) * ((size_t)(frames) * 3u + 7u) * sizeof(ptcal_real) +                \
      (size_t)(frames) * (size_t)(frames) + (size_t)(frames) * 40u * sizeof(ptcal_real) + 64u)
 

@@ -3,7 +3,7 @@
 #include "refine/refine_int.h"
 
 /* c = a x b */
-static PTCAL_NOINLINE void cross(const ptcal_real a[3], const ptcal_real b[3], ptcal_real c[3])
+PTCAL_SHAPED_FN void cross(const ptcal_real a[3], const ptcal_real b[3], ptcal_real c[3])
 {
     c[0] = a[1] * b[2] - a[2] * b[1];
     c[1] = a[2] * b[0] - a[0] * b[2];
@@ -20,7 +20,7 @@ void ptcal__tangent(const ptcal_real d[3], ptcal_real t[6])
     ptcal_real e[3] = {0, 0, 0};
     e[k] = 1;
     cross(d, e, t);
-    const ptcal_real in = R_(1.0) / ptcal_vec3_norm(t);
+    const ptcal_real in = R_(1.0) / RSQRT(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
     for (int i = 0; i < 3; i++)
         t[i] *= in;
     cross(d, t, t + 3);

@@ -10,7 +10,8 @@
  * intrinsics c (a map from the raw seven under the constraints and model).
  *
  * Workspace: per match the ray, the trial ray, the weight and the error
- * (8 reals); the reduced matrix; its block mask; per frame the rotations,
+ * (8 reals; the speed shape adds the ray block of the build, 31); the
+ * reduced matrix; its block mask; per frame the rotations,
  * the trial rotations, the right-hand side and the step.
  */
 #include "refine/refine_int.h"
@@ -37,12 +38,19 @@
  * stage may take. */
 #define MIN_FRAME_MATCHES 4
 /* The relative cost decrease that ends the rounds before the last, and the
- * last (near the minimum the parameters' error goes like its square root). */
-#define LOOSE_TOL R_(1e-6)
-#define FINAL_TOL (R_(1000.0) * PTCAL_REAL_EPSILON)
+ * last (near the minimum the parameters' error goes like its square root:
+ * 1e-10 leaves them a few 1e-4 of their sigma off with a thousand
+ * residuals; float stops at its precision). */
+#define LOOSE_TOL R_(1e-4)
+#define FINAL_TOL (R_(1000.0) * PTCAL_REAL_EPSILON > R_(1e-10) ? R_(1000.0) * PTCAL_REAL_EPSILON : R_(1e-10))
 /* Iterations of a probe from one start. */
 #define PROBE_ITERATIONS 15
 #define ROUNDS 6
+/* The speed shape keeps each match's ray block (U^-1, g_d and E on the
+ * columns that reach the reduced system) from the build for the step's
+ * back substitution, instead of evaluating the Jacobian again: a third of
+ * an iteration's work for 31 reals a match.  The size shape recomputes. */
+#define LC_CACHE (PTCAL_SPEED ? 5 + 2 * (6 + PTCAL_P_COUNT) : 0)
 
 void ptcal_refine_options_default(ptcal_refine_options *opt)
 {
@@ -64,7 +72,7 @@ size_t ptcal_refine_workspace_size(int frames, int n)
     if (frames < 2 || frames > MAXF || n < 1 || n > PTCAL_REFINE_MAX_MATCHES)
         return 0;
     const size_t nt = (size_t)(frames - 1) * 3u + PTCAL_P_COUNT;
-    return al8((size_t)n * 8u * sizeof(ptcal_real)) + al8(nt * nt * sizeof(ptcal_real)) +
+    return al8((size_t)n * (8u + LC_CACHE) * sizeof(ptcal_real)) + al8(nt * nt * sizeof(ptcal_real)) +
            al8((size_t)frames * (size_t)frames) + al8((size_t)frames * 40u * sizeof(ptcal_real)) + 8u;
 }
 
@@ -79,6 +87,7 @@ typedef struct state {
     ptcal_real *rot, *trot;  /* nf x 9 (frame 0 unused) */
     ptcal_real *ray, *tray;  /* n x 3 */
     ptcal_real *w, *err;     /* n: weight, |e|^2 of the match (both frames) */
+    ptcal_real *lcc;         /* n x LC_CACHE: the ray blocks of the last build */
     ptcal__bsys sys;
     ptcal_real *rhs;         /* nt */
     ptcal_real lambda;
@@ -89,84 +98,104 @@ typedef struct state {
 static ptcal_real nu(const state *s, ptcal_real x) { return (x - s->c0x) / s->s0; }
 static ptcal_real nv(const state *s, ptcal_real y) { return (y - s->c0y) / s->s0; }
 
-/* Residuals of match i under (cam, rot, ray); 0 when a ray is behind a
- * camera.  With j (4 x (2 + 6 + na)): the Jacobian, columns [ray 2 | w_a 3
- * | w_b 3 | c na], w_a left zero for the reference. */
+/* |e|^2 of a match's four residuals. */
+PTCAL_SHAPED_FN ptcal_real sq4(const ptcal_real e[4])
+{
+    ptcal_real v = 0;
+    for (int r = 0; r < 4; r++)
+        v += e[r] * e[r];
+    return v;
+}
+
+/* Residuals e (4) of match i under (cam, rot, ray); 0 when a ray is behind
+ * a camera. */
 static int match_eval(const state *s, const ptcal__cam *cam, const ptcal_real *rot, const ptcal_real *d, int i,
-                      ptcal_real e[4], ptcal_real *j)
+                      ptcal_real e[4])
 {
     const ptcal_match *mm = &s->m[i];
-    const int fr[2] = {mm->a, mm->b};
-    const ptcal_real uv[4] = {nu(s, mm->xa), nv(s, mm->ya), nu(s, mm->xb), nv(s, mm->yb)};
-    ptcal_real t[6] = {0, 0, 0, 0, 0, 0};
-    if (j)
-        ptcal__tangent(d, t);
-    const int nc = 8 + s->na;
-    for (int o = 0; o < 2; o++) {
-        const ptcal_real *r = fr[o] ? rot + 9 * fr[o] : 0;
-        ptcal_real jd[4], jw[6], jq[14];
-        if (!ptcal__observe(cam, r, d, t, uv[2 * o], uv[2 * o + 1], e + 2 * o, j ? jd : 0, jw, jq))
-            return 0;
-        if (!j)
-            continue;
-        for (int row = 0; row < 2; row++) {
-            ptcal_real *jr = j + (size_t)(2 * o + row) * (size_t)nc;
-            for (int c = 0; c < nc; c++)
-                jr[c] = 0;
-            jr[0] = jd[2 * row];
-            jr[1] = jd[2 * row + 1];
-            if (r)
-                for (int c = 0; c < 3; c++)
-                    jr[2 + 3 * o + c] = jw[3 * row + c];
-            for (int p = 0; p < PTCAL_P_COUNT; p++)
-                if (s->act[p] >= 0)
-                    jr[8 + s->act[p]] += jq[7 * row + p];
-        }
-    }
-    return 1;
+    return ptcal__observe(cam, mm->a ? rot + 9 * mm->a : 0, d, 0, nu(s, mm->xa), nv(s, mm->ya), e, 0, 0, 0) &&
+           ptcal__observe(cam, rot + 9 * mm->b, d, 0, nu(s, mm->xb), nv(s, mm->yb), e + 2, 0, 0, 0);
 }
 
-/* Global index of local column c (>= 2) of match i, or -1 (the reference). */
-static int global_col(const state *s, int i, int c)
-{
-    if (c >= 8)
-        return 3 * (s->nf - 1) + (c - 8);
-    const int f = c < 5 ? s->m[i].a : s->m[i].b;
-    return f ? 3 * (f - 1) + (c - 2) % 3 : -1;
-}
-
-/* Per match: U = J_d^T J_d (2 x 2, damped), its inverse, E = J_t^T J_d and
- * the gradients, from the Jacobian j (weight w). */
+/* One match linearised at the current parameters, in its own compact
+ * columns: [w_a 3 | w_b 3 | c na] (w_a absent for the reference), each a
+ * 4-row column of the Jacobian (a rotation's rows of the other frame zero)
+ * with the reduced system's index.  Then the ray block: U = J_d^T W J_d
+ * (damped) and its inverse, g_d, and per column E = J^T W J_d and g. */
 typedef struct local {
-    ptcal_real ui[3];         /* U^-1: [0 1; 1 2] */
-    ptcal_real ed[8 + PTCAL_P_COUNT][2];
-    ptcal_real gd[2];
-    ptcal_real gt[8 + PTCAL_P_COUNT];
+    int n;                           /* columns */
+    int gl[6 + PTCAL_P_COUNT];       /* their reduced-system indices */
+    ptcal_real z[4 * (6 + PTCAL_P_COUNT)]; /* column c at 4 c */
+    ptcal_real ed[6 + PTCAL_P_COUNT][2];
+    ptcal_real gt[6 + PTCAL_P_COUNT];
+    ptcal_real ui[5];                /* U^-1: [0 1; 1 2], then g_d */
+    ptcal_real e[4];
 } local;
 
-static int local_blocks(const state *s, const ptcal_real *j, const ptcal_real e[4], ptcal_real w, int c0,
-                        local *lc)
+/* Match i's columns in the reduced system, in local's order; their count. */
+static int columns(const state *s, int i, int *gl)
 {
-    const int nc = 8 + s->na;
-    ptcal_real u00 = 0, u01 = 0, u11 = 0;
-    lc->gd[0] = lc->gd[1] = 0;
-    for (int c = 0; c < nc; c++)
-        lc->ed[c][0] = lc->ed[c][1] = lc->gt[c] = 0;
-    for (int r = 0; r < 4; r++) {
-        const ptcal_real *jr = j + (size_t)r * (size_t)nc;
-        u00 += w * jr[0] * jr[0];
-        u01 += w * jr[0] * jr[1];
-        u11 += w * jr[1] * jr[1];
-        lc->gd[0] += w * jr[0] * e[r];
-        lc->gd[1] += w * jr[1] * e[r];
-        for (int c = c0; c < nc; c++) {
-            lc->ed[c][0] += w * jr[c] * jr[0];
-            lc->ed[c][1] += w * jr[c] * jr[1];
-            lc->gt[c] += w * jr[c] * e[r];
+    const int fr[2] = {s->m[i].a, s->m[i].b};
+    int n = 0;
+    for (int o = 0; o < 2; o++)
+        for (int c = 0; fr[o] && c < 3; c++)
+            gl[n++] = 3 * (fr[o] - 1) + c;
+    for (int k = 0; k < s->na; k++)
+        gl[n++] = 3 * (s->nf - 1) + k;
+    return n;
+}
+
+static int linearise(const state *s, int i, ptcal_real w, local *lc)
+{
+    const ptcal_match *mm = &s->m[i];
+    const ptcal_real *d = s->ray + 3 * i;
+    const int fr[2] = {mm->a, mm->b};
+    const ptcal_real uv[4] = {nu(s, mm->xa), nv(s, mm->ya), nu(s, mm->xb), nv(s, mm->yb)};
+    /* jd: the four residuals' rows on the ray's two tangent directions */
+    ptcal_real t[6], jd[4][2], jq[2][2 * PTCAL_P_COUNT], jw[2][6];
+    ptcal__tangent(d, t);
+    for (int o = 0; o < 2; o++)
+        if (!ptcal__observe(&s->cam, fr[o] ? s->rot + 9 * fr[o] : 0, d, t, uv[2 * o], uv[2 * o + 1], lc->e + 2 * o,
+                            jd[2 * o], jw[o], jq[o]))
+            return 0;
+    for (int k = 0; k < 4 * (6 + PTCAL_P_COUNT); k++)
+        lc->z[k] = 0;
+    int n = 0;
+    for (int o = 0; o < 2; o++)
+        for (int c = 0; fr[o] && c < 3; c++, n++) {
+            lc->z[4 * n + 2 * o] = jw[o][c];
+            lc->z[4 * n + 2 * o + 1] = jw[o][3 + c];
         }
+    for (int p = 0; p < PTCAL_P_COUNT; p++)
+        if (s->act[p] >= 0)
+            for (int r = 0; r < 4; r++)
+                lc->z[4 * (n + s->act[p]) + r] += jq[r >> 1][7 * (r & 1) + p];
+    n = lc->n = columns(s, i, lc->gl);
+    const ptcal_real *e = lc->e;
+    ptcal_real u00 = 0, u01 = 0, u11 = 0, g0 = 0, g1 = 0;
+    for (int r = 0; r < 4; r++) {
+        u00 += jd[r][0] * jd[r][0];
+        u01 += jd[r][0] * jd[r][1];
+        u11 += jd[r][1] * jd[r][1];
+        g0 += jd[r][0] * e[r];
+        g1 += jd[r][1] * e[r];
     }
-    u00 *= R_(1.0) + s->lambda;
-    u11 *= R_(1.0) + s->lambda;
+    lc->ui[3] = w * g0;
+    lc->ui[4] = w * g1;
+    for (int c = 0; c < n; c++) {
+        ptcal_real e0 = 0, e1 = 0, g = 0;
+        for (int r = 0; r < 4; r++) {
+            e0 += lc->z[4 * c + r] * jd[r][0];
+            e1 += lc->z[4 * c + r] * jd[r][1];
+            g += lc->z[4 * c + r] * e[r];
+        }
+        lc->ed[c][0] = w * e0;
+        lc->ed[c][1] = w * e1;
+        lc->gt[c] = w * g;
+    }
+    u00 *= w * (R_(1.0) + s->lambda);
+    u11 *= w * (R_(1.0) + s->lambda);
+    u01 *= w;
     const ptcal_real det = u00 * u11 - u01 * u01;
     if (!(det > RTINY))
         return 0;
@@ -184,7 +213,7 @@ static int local_blocks(const state *s, const ptcal_real *j, const ptcal_real e[
  * ray is behind a camera or a point's block is singular. */
 static ptcal_real pass(state *s, const ptcal_real *dt)
 {
-    const int nt = s->sys.n, nb = s->sys.nb, nc = 8 + s->na, oc = 3 * (s->nf - 1);
+    const int nt = s->sys.n, nb = s->sys.nb, oc = 3 * (s->nf - 1);
     ptcal_real *a = s->sys.a;
     if (!dt) {
         for (size_t i = 0; i < (size_t)nt * (size_t)nt; i++)
@@ -204,56 +233,61 @@ static ptcal_real pass(state *s, const ptcal_real *dt)
             ptcal__rotate(dt + 3 * (f - 1), s->trot + 9 * f);
         }
     }
-    ptcal_real cost = 0, j[4 * (8 + PTCAL_P_COUNT)], e[4];
+    ptcal_real cost = 0, e[4];
     for (int i = 0; i < s->n; i++) {
         const ptcal_real w = s->w[i], *d = s->ray + 3 * i;
-        ptcal_real *td = s->tray + 3 * i;
+        ptcal_real *td = s->tray + 3 * i, *cc = s->lcc + (size_t)i * (size_t)LC_CACHE;
         for (int k = 0; k < 3; k++)
             td[k] = d[k];
         if (w == 0)
             continue;
         local lc;
-        /* the reference's rotation is fixed: its columns stay zero */
-        const int c0 = s->m[i].a ? 2 : 5;
-        if (!match_eval(s, &s->cam, s->rot, d, i, e, j) || !local_blocks(s, j, e, w, c0, &lc))
-            return -1;
-        /* the match's columns that reach the reduced system, and where */
-        int lc_n = 0, col[8 + PTCAL_P_COUNT], gl[8 + PTCAL_P_COUNT];
-        for (int c = c0; c < nc; c++) {
-            const int g = global_col(s, i, c);
-            if (g >= 0) {
-                col[lc_n] = c;
-                gl[lc_n++] = g;
-            }
-        }
         if (!dt) {
-            cost += w * (e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e[3] * e[3]);
+            if (!linearise(s, i, w, &lc))
+                return -1;
+            cost += w * sq4(lc.e);
             const int fa = s->m[i].a, fb = s->m[i].b;
             if (fa)
                 s->sys.nz[(fb - 1) * nb + (fa - 1)] = 1;
-            for (int pi = 0; pi < lc_n; pi++) {
-                const int p = col[pi], gp = gl[pi];
+            for (int pi = 0; pi < lc.n; pi++) {
+                ptcal_real zp[4];
+                for (int r = 0; r < 4; r++)
+                    zp[r] = w * lc.z[4 * pi + r];
                 /* (E U^-1) row p */
-                const ptcal_real eu0 = lc.ed[p][0] * lc.ui[0] + lc.ed[p][1] * lc.ui[1];
-                const ptcal_real eu1 = lc.ed[p][0] * lc.ui[1] + lc.ed[p][1] * lc.ui[2];
-                s->rhs[gp] -= lc.gt[p] - (eu0 * lc.gd[0] + eu1 * lc.gd[1]);
-                ptcal_real *row = a + (size_t)gp * (size_t)nt;
+                const ptcal_real eu0 = lc.ed[pi][0] * lc.ui[0] + lc.ed[pi][1] * lc.ui[1];
+                const ptcal_real eu1 = lc.ed[pi][0] * lc.ui[1] + lc.ed[pi][1] * lc.ui[2];
+                s->rhs[lc.gl[pi]] -= lc.gt[pi] - (eu0 * lc.ui[3] + eu1 * lc.ui[4]);
+                ptcal_real *row = a + (size_t)lc.gl[pi] * (size_t)nt;
                 for (int qi = 0; qi <= pi; qi++) {
-                    const int q = col[qi];
-                    ptcal_real v = 0;
+                    ptcal_real v = -(eu0 * lc.ed[qi][0] + eu1 * lc.ed[qi][1]);
                     for (int r = 0; r < 4; r++)
-                        v += j[(size_t)r * (size_t)nc + p] * j[(size_t)r * (size_t)nc + q];
-                    row[gl[qi]] += w * v - (eu0 * lc.ed[q][0] + eu1 * lc.ed[q][1]);
+                        v += zp[r] * lc.z[4 * qi + r];
+                    row[lc.gl[qi]] += v;
                 }
+            }
+            if (LC_CACHE) {
+                for (int k = 0; k < 5; k++)
+                    cc[k] = lc.ui[k];
+                for (int pi = 0; pi < lc.n; pi++)
+                    cc[5 + 2 * pi] = lc.ed[pi][0], cc[6 + 2 * pi] = lc.ed[pi][1];
             }
             continue;
         }
-        ptcal_real b0 = -lc.gd[0], b1 = -lc.gd[1];
-        for (int ci = 0; ci < lc_n; ci++) {
-            b0 -= lc.ed[col[ci]][0] * dt[gl[ci]];
-            b1 -= lc.ed[col[ci]][1] * dt[gl[ci]];
+        /* the ray block: kept from the build, or linearised again */
+        const ptcal_real *ui = cc, *ed = cc + 5;
+        if (!LC_CACHE) {
+            if (!linearise(s, i, w, &lc))
+                return -1;
+            ui = lc.ui;
+            ed = lc.ed[0];
         }
-        const ptcal_real d0 = lc.ui[0] * b0 + lc.ui[1] * b1, d1 = lc.ui[1] * b0 + lc.ui[2] * b1;
+        ptcal_real b0 = -ui[3], b1 = -ui[4];
+        int gl[6 + PTCAL_P_COUNT];
+        for (int c = 0, nc = columns(s, i, gl); c < nc; c++) {
+            b0 -= ed[2 * c] * dt[gl[c]];
+            b1 -= ed[2 * c + 1] * dt[gl[c]];
+        }
+        const ptcal_real d0 = ui[0] * b0 + ui[1] * b1, d1 = ui[1] * b0 + ui[2] * b1;
         ptcal_real t[6];
         ptcal__tangent(d, t);
         for (int k = 0; k < 3; k++)
@@ -261,9 +295,9 @@ static ptcal_real pass(state *s, const ptcal_real *dt)
         const ptcal_real in = R_(1.0) / ptcal_vec3_norm(td);
         for (int k = 0; k < 3; k++)
             td[k] *= in;
-        if (!match_eval(s, &s->tcam, s->trot, td, i, e, 0))
+        if (!match_eval(s, &s->tcam, s->trot, td, i, e))
             return -1;
-        cost += w * (e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e[3] * e[3]);
+        cost += w * sq4(e);
     }
     if (!dt)
         for (int i = 0; i < nt; i++)
@@ -327,23 +361,25 @@ static ptcal_status lm(state *s)
 
 /* |e|^2 of every match under the current parameters (a huge value for a
  * ray behind a camera), and the robust scale: the median of sqrt(err / 2)
- * over the rest, by bisection on the value (no sort, no buffer; 60 halvings
- * reach the real type's precision from any range). */
+ * over the rest, by bisection on the value (no sort, no buffer). */
 static ptcal_real errors(state *s)
 {
     ptcal_real lo = 0, hi = 0;
     int k = 0;
     for (int i = 0; i < s->n; i++) {
         ptcal_real e[4];
-        s->err[i] = match_eval(s, &s->cam, s->rot, s->ray + 3 * i, i, e, 0)
-                        ? e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e[3] * e[3]
+        s->err[i] = match_eval(s, &s->cam, s->rot, s->ray + 3 * i, i, e)
+                        ? sq4(e)
                         : R_(1e30);
         if (s->err[i] < R_(1e29)) {
             hi = s->err[i] > hi ? s->err[i] : hi;
             k++;
         }
     }
-    for (int it = 0; it < 60 && k > 0; it++) {
+    /* 32 halvings: 2e-10 of the largest squared error, 1e-4 of a median a
+     * million times smaller (the scale only places the weights'
+     * thresholds, at 1.5 and 3 of it) */
+    for (int it = 0; it < 32 && k > 0; it++) {
         const ptcal_real mid = R_(0.5) * (lo + hi);
         int below = 0;
         for (int i = 0; i < s->n; i++)
@@ -524,7 +560,8 @@ static void carve(state *s, void *work)
     s->tray = pm + 3 * (size_t)s->n;
     s->w = pm + 6 * (size_t)s->n;
     s->err = pm + 7 * (size_t)s->n;
-    p += al8((size_t)s->n * 8u * sizeof(ptcal_real));
+    s->lcc = pm + 8 * (size_t)s->n;
+    p += al8((size_t)s->n * (8u + LC_CACHE) * sizeof(ptcal_real));
     s->sys.a = (ptcal_real *)(void *)p;
     p += al8(nt * nt * sizeof(ptcal_real));
     s->sys.nz = p;
@@ -634,7 +671,7 @@ static ptcal_status report(state *s, const ptcal_refine_options *o, unsigned cha
         if (!(s->w[i] > 0))
             continue;
         ptcal_real e[4];
-        match_eval(s, &s->cam, s->rot, s->ray + 3 * i, i, e, 0);
+        match_eval(s, &s->cam, s->rot, s->ray + 3 * i, i, e);
         const int fr[2] = {s->m[i].a, s->m[i].b};
         for (int o2 = 0; o2 < 2; o2++) {
             const ptcal_real e2 = e[2 * o2] * e[2 * o2] + e[2 * o2 + 1] * e[2 * o2 + 1];
