@@ -79,7 +79,8 @@ $(B)/tests/test_maestro: tests/test_maestro.c tests/testutil.h $(B)/libptcal_dri
 	$(CC) $(HOST_CFLAGS) -Itests -Idrivers -o $@ $< $(B)/libptcal_drivers.a $(B)/libptcal.a -lcmocka $(LDLIBS)
 cli: $(B)/ptcal $(B)/ptcal-render
 
-$(B)/ptcal-render: host/tools/render.c host/cli/pgm.c host/cli/pgm.h host/cli/numlist.c host/cli/numlist.h
+$(B)/ptcal-render: host/tools/render.c host/cli/pgm.c host/cli/pgm.h host/cli/numlist.c host/cli/numlist.h \
+                  $(HDRS) $(wildcard host/util/*.h)
 	@mkdir -p $(dir $@)
 	$(CC) $(HOST_CFLAGS) -Ihost/cli -o $@ host/tools/render.c host/cli/pgm.c host/cli/numlist.c -lm
 
@@ -96,7 +97,8 @@ $(B)/libptcal.so.$(VERSION): $(CORE_OBJ)
 	ln -sf libptcal.so.$(VERSION) $(B)/libptcal.so.$(SOVER)
 	ln -sf libptcal.so.$(SOVER) $(B)/libptcal.so
 
-$(B)/cli/%.o: host/cli/%.c $(HDRS) $(wildcard host/cli/*.h) $(wildcard ports/*.h ports/sim/*.h) $(wildcard drivers/*.h)
+$(B)/cli/%.o: host/cli/%.c $(HDRS) $(wildcard host/cli/*.h host/util/*.h) $(wildcard ports/*.h ports/sim/*.h) \
+              $(wildcard drivers/*.h)
 	@mkdir -p $(dir $@)
 	$(CC) $(HOST_CFLAGS) -Iports -Iports/sim -Idrivers -Ihost/cli -c $< -o $@
 $(B)/ports/%.o: ports/%.c $(HDRS) $(wildcard ports/*.h) host/cli/pgm.h host/cli/image.h
@@ -133,9 +135,9 @@ test-one: $(TEST_BIN) $(DRV_TESTS)
 	@set -e; for t in $(TEST_BIN) $(DRV_TESTS); do echo "== $$t"; $$t; done
 
 # CLI tests against one configuration's binary.
-$(B)/tests/mkpair: tests/mkpair.c ports/sim/texture.h
+$(B)/tests/mkpair: tests/mkpair.c ports/sim/texture.h $(HDRS) $(B)/libptcal.a
 	@mkdir -p $(dir $@)
-	$(CC) $(HOST_CFLAGS) -Iports/sim -o $@ $< -lm
+	$(CC) $(HOST_CFLAGS) -Iports/sim -o $@ $< $(B)/libptcal.a -lm
 $(B)/tests/test_pgm: tests/test_pgm.c host/cli/pgm.c host/cli/pgm.h
 	@mkdir -p $(dir $@)
 	$(CC) $(HOST_CFLAGS) -Ihost/cli -o $@ tests/test_pgm.c host/cli/pgm.c -lcmocka
