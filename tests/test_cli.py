@@ -708,6 +708,37 @@ def record_all_or_nothing():
 
 
 @test
+def json_names_escaped():
+    # a file name with a quote and a backslash (and a tab, where no manifest
+    # token has to hold it) stays valid JSON and comes back as it was
+    import shutil
+    odd = 'f"1\\.pgm'
+    with tempfile.TemporaryDirectory() as t:
+        seq = os.path.join(t, "s")
+        shutil.copytree(os.path.join(DATA, "seq_webcam"), seq)
+        os.rename(os.path.join(seq, "frame01.pgm"), os.path.join(seq, odd))
+        man = os.path.join(seq, "manifest.txt")
+        text = open(man).read()
+        assert "frame frame01.pgm " in text
+        open(man, "w").write(text.replace("frame frame01.pgm ", "frame %s " % odd))
+        r = run(["frames", seq])
+        assert r.returncode == 0, r.stderr
+        assert json.loads(r.stdout)["homographies"][0]["frame"] == odd
+        d = os.path.join(t, "p")
+        os.mkdir(d)
+        make_pair(d, 4)
+        ov = os.path.join(d, odd + "\t")
+        r = run(["align", os.path.join(d, "A.pgm"), os.path.join(d, "B.pgm"), "--overlay", ov])
+        assert r.returncode == 0, r.stderr
+        assert json.loads(r.stdout)["overlay"] == ov and os.path.exists(ov)
+        out = os.path.join(t, 'r"ec\\\t')
+        r = run(["record", "--camera", "sim", "--pan", "sim", "--tilt", "sim", "--out", out, "--settle", "0",
+                 "--quiet", "--sim-size", "64x64"])
+        assert r.returncode == 0, r.stderr
+        assert json.loads(r.stdout)["recorded"] == out and os.path.isdir(out)
+
+
+@test
 def record_then_frames_and_replay_with_a_config_file():
     with tempfile.TemporaryDirectory() as t:
         emu = RigEmulator(t)

@@ -13,6 +13,7 @@
 #include "image.h"
 #include "pgm.h"
 #include "ptcal/ptcal.h"
+#include "util/json.h"
 
 static void align_usage(FILE *f)
 {
@@ -193,8 +194,10 @@ int cmd_align(int argc, char **argv)
            (double)q.rms, (double)q.overlap, q.points, q.inliers, q.iterations, q.levels, (double)q.gain,
            (double)q.bias, (double)q.corner_sigma);
     printf("  \"workspace_bytes\": %zu", need);
-    if (overlay)
-        printf(",\n  \"overlay\": \"%s\"", overlay);
+    if (overlay) {
+        printf(",\n  \"overlay\": ");
+        json_string(stdout, overlay);
+    }
     printf("\n}\n");
     rc = 0;
 out:

@@ -24,6 +24,7 @@
 #include "image.h"
 #include "pgm.h"
 #include "ptcal/ptcal.h"
+#include "util/json.h"
 
 #define MAXF (PTCAL_MAX_HOMOGRAPHIES + 1)
 #ifndef M_PI
@@ -389,8 +390,10 @@ int cmd_frames(int argc, char **argv)
     }
     printf("  \"refined\": %s,\n  \"distortion_model\": \"%s\",\n", linear ? "false" : "true",
            linear ? "none" : distortion_name(ro.distortion));
-    printf("  \"method\": \"%s\",\n  \"width\": %d,\n  \"height\": %d,\n  \"reference\": \"%s\",\n  \"frames_used\": %d,\n",
-           ptcal_method_name(r.method), ref.width, ref.height, s.name[0], nf);
+    printf("  \"method\": \"%s\",\n  \"width\": %d,\n  \"height\": %d,\n  \"reference\": ", ptcal_method_name(r.method),
+           ref.width, ref.height);
+    json_string(stdout, s.name[0]);
+    printf(",\n  \"frames_used\": %d,\n", nf);
     if (s.has_truth)
         printf("  \"truth\": {\"fx\": %.8g, \"fy\": %.8g, \"skew\": %.8g, \"cx\": %.8g, \"cy\": %.8g, "
                "\"distortion\": [%.8g, %.8g, 0, 0, 0]},\n",
@@ -400,11 +403,15 @@ int cmd_frames(int argc, char **argv)
     for (int i = 1; i < s.n; i++) {
         const ptcal_real *h = hs[i - 1];
         const ptcal_align_quality *q = &qs[i - 1];
-        printf("    {\"frame\": \"%s\", \"used\": %s", s.name[i], used[i] ? "true" : "false");
+        printf("    {\"frame\": ");
+        json_string(stdout, s.name[i]);
+        printf(", \"used\": %s", used[i] ? "true" : "false");
         if (!used[i])
             printf(", \"reason\": \"%s\"", ptcal_strerror(why[i]));
-        if (via[i] > 0)
-            printf(", \"linked_through\": \"%s\"", s.name[via[i]]);
+        if (via[i] > 0) {
+            printf(", \"linked_through\": ");
+            json_string(stdout, s.name[via[i]]);
+        }
         if (via[i] < 0) {
             printf("}%s\n", i + 1 < s.n ? "," : "");
             continue;

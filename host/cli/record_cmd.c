@@ -15,6 +15,7 @@
 #include "cmds.h"
 #include "pgm.h"
 #include "rig_common.h"
+#include "util/json.h"
 
 /* Remove a staged or replaced sequence directory: the files record writes
  * (no recursion, nothing else: a directory that holds more is left). */
@@ -132,7 +133,9 @@ int cmd_record(int argc, char **argv)
         remove_sequence(old);
         old[0] = 0;
     }
-    printf("{\"recorded\": \"%s\", \"frames\": %d, \"width\": %d, \"height\": %d}\n", c.out, np, w, h);
+    printf("{\"recorded\": ");
+    json_string(stdout, c.out);
+    printf(", \"frames\": %d, \"width\": %d, \"height\": %d}\n", np, w, h);
     rc = 0;
     goto out;
 dev:
