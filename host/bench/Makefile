@@ -11,10 +11,10 @@ ALIBS := $(shell pkg-config --libs-only-L opencv4) -lopencv_video -lopencv_calib
 .PHONY: all run
 all: run
 
-$(B)/bench_calib: bench_calib.cpp $(B)/libptcal.a
+$(B)/bench_calib: bench_calib.cpp seed_setup.hpp $(B)/libptcal.a
 	$(CXX) $(CXXFLAGS) -o $@ $< $(B)/libptcal.a $(LIBS)
 
-$(B)/bench_refine: bench_refine.cpp $(B)/libptcal.a
+$(B)/bench_refine: bench_refine.cpp seed_setup.hpp $(B)/libptcal.a
 	$(CXX) $(CXXFLAGS) -o $@ $< $(B)/libptcal.a $(LIBS)
 
 $(B)/bench_align: bench_align.cpp $(B)/libptcal.a
