@@ -92,8 +92,8 @@ $(B)/libptcal.a: $(CORE_OBJ)
 	rm -f $@
 	ar rcs $@ $^
 
-$(B)/libptcal.so.$(VERSION): $(CORE_OBJ)
-	$(CC) -shared -Wl,-soname,libptcal.so.$(SOVER) $(SAN) -o $@ $^ $(LDLIBS)
+$(B)/libptcal.so.$(VERSION): $(CORE_OBJ) host/ptcal.map
+	$(CC) -shared -Wl,-soname,libptcal.so.$(SOVER) -Wl,--version-script=host/ptcal.map $(SAN) -o $@ $(CORE_OBJ) $(LDLIBS)
 	ln -sf libptcal.so.$(VERSION) $(B)/libptcal.so.$(SOVER)
 	ln -sf libptcal.so.$(SOVER) $(B)/libptcal.so
 
@@ -252,6 +252,10 @@ install: all
 	    -e 's|@CFLAGS@|$(REALDEF)|g' host/ptcal-drivers.pc.in > $(DESTDIR)$(PREFIX)/lib/pkgconfig/ptcal-drivers.pc
 	sed -e 's|@PREFIX@|$(PREFIX)|g' -e 's|@VERSION@|$(VERSION)|g' \
 	    -e 's|@CFLAGS@|$(REALDEF)|g' host/ptcal.pc.in > $(DESTDIR)$(PREFIX)/lib/pkgconfig/ptcal.pc
+	@# the loader's cache, so that programs find libptcal.so.0 at once; a
+	@# staged install (DESTDIR) leaves that to the package's own scripts
+	@if [ -z "$(DESTDIR)" ] && command -v ldconfig >/dev/null; then ldconfig; \
+	else echo "install: DESTDIR set: run ldconfig on the target after installing"; fi
 
 uninstall:
 	rm -rf $(DESTDIR)$(PREFIX)/include/ptcal

@@ -13,6 +13,10 @@
 #include "ptcal/rig.h"
 #include "servo_map.h"
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 typedef struct ptcal_maestro_config {
     const char *path; /* the serial port, e.g. /dev/ttyACM0 */
     int timeout_ms;   /* per reply (500) */
@@ -56,5 +60,9 @@ ptcal_status ptcal_maestro_axis_open(const ptcal_maestro_axis_config *cfg, ptcal
 /* The axis ops; the context is a ptcal_maestro_axis:
  *   ptcal_rig_axis pan = {&ptcal_maestro_axis_ops, &ax}; */
 extern const ptcal_axis_ops ptcal_maestro_axis_ops;
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif

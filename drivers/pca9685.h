@@ -9,6 +9,10 @@
 #include "ptcal/rig.h"
 #include "servo_map.h"
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 /* The register seam: one byte at a time (the chip auto-increments, but
  * single-byte transfers work on every bus adapter). */
 typedef struct ptcal_regs_ops {
@@ -73,5 +77,9 @@ typedef struct ptcal_pca9685_axis {
 ptcal_status ptcal_pca9685_axis_open(const ptcal_pca9685_axis_config *cfg, ptcal_pca9685_axis *ax);
 /* Context: a ptcal_pca9685_axis. */
 extern const ptcal_axis_ops ptcal_pca9685_axis_ops;
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif

@@ -6,6 +6,10 @@
 
 #include "ptcal/types.h"
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 typedef struct ptcal_servo_map {
     ptcal_real centre_us;  /* pulse at 0 degrees (1500) */
     ptcal_real us_per_deg; /* pulse change per degree (about 10 for hobby servos) */
@@ -19,5 +23,9 @@ void ptcal_servo_map_default(ptcal_servo_map *m);
 ptcal_status ptcal_servo_map_pulse(const ptcal_servo_map *m, ptcal_real deg, ptcal_real *us);
 /* microseconds -> degrees (no limit check). */
 ptcal_real ptcal_servo_map_angle(const ptcal_servo_map *m, ptcal_real us);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif

@@ -11,6 +11,10 @@
 
 #include "ptcal/rig.h"
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 struct gpiod_line;
 
 typedef struct ptcal_stepper_config {
@@ -42,5 +46,9 @@ void ptcal_stepper_close(ptcal_stepper *s);
 ptcal_status ptcal_stepper_steps(ptcal_stepper *s, long n);
 /* The axis ops; the context is an open ptcal_stepper. */
 extern const ptcal_axis_ops ptcal_stepper_axis_ops;
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif

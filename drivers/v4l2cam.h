@@ -16,6 +16,10 @@
 
 #include "ptcal/rig.h"
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 #define PTCAL_V4L2_BUFFERS 4
 #define PTCAL_V4L2_SAVED 8
 
@@ -52,5 +56,9 @@ ptcal_status ptcal_v4l2_close(ptcal_v4l2 *c);
 /* The camera ops (lock_exposure, start, grab, stop; the device's open and
  * close are the two functions above); the context is an open ptcal_v4l2. */
 extern const ptcal_camera_ops ptcal_v4l2_camera_ops;
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif

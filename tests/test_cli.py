@@ -503,11 +503,17 @@ def read_opencv_yaml(path):
 def rig_sim_writes_opencv_and_ros_yaml():
     with tempfile.TemporaryDirectory() as t:
         out, ros = os.path.join(t, "calib.yaml"), os.path.join(t, "camera_info.yaml")
-        r = run(["rig", "--camera", "sim", "--pan", "sim", "--tilt", "sim", "--out", out, "--ros", ros,
-                 "--settle", "0", "--quiet"])
+        old = os.umask(0o022)  # the usual umask: readable by the camera node's user
+        try:
+            r = run(["rig", "--camera", "sim", "--pan", "sim", "--tilt", "sim", "--out", out, "--ros", ros,
+                     "--settle", "0", "--quiet"])
+        finally:
+            os.umask(old)
         assert r.returncode == 0, r.stderr
         j = json.loads(r.stdout)
         assert j["pass"] is True
+        for f in (out, ros):
+            assert os.stat(f).st_mode & 0o777 == 0o644, oct(os.stat(f).st_mode)
         # the simulated rig's truth: K (300, 305, 0.3, 165, 118), servo gains 1.07 / 0.95
         assert abs(j["pan_gain"] - 1.07) < 0.01 and abs(j["tilt_gain"] - 0.95) < 0.01
         k, d, w, h = read_opencv_yaml(out)
@@ -705,6 +711,29 @@ def record_all_or_nothing():
         assert open(os.path.join(seq, "frame01.pgm"), "rb").read() != before["frame01.pgm"]
         assert sorted(os.listdir(t)) == ["seq"], os.listdir(t)
         assert oct(os.stat(seq).st_mode & 0o777) != "0o700"
+
+
+@test
+def rig_square_pixels_and_camera_name():
+    # a square-pixel camera: --square makes fx = fy exactly, near the truth;
+    # the ROS file carries the camera name given
+    with tempfile.TemporaryDirectory() as t:
+        out, ros = os.path.join(t, "calib.yaml"), os.path.join(t, "camera_info.yaml")
+        base = ["rig", "--camera", "sim", "--pan", "sim", "--tilt", "sim", "--out", out, "--ros", ros,
+                "--settle", "0", "--quiet", "--sim-K", "300,300,0,165,118"]
+        r = run(base + ["--square", "--camera-name", "rig_0/left"])
+        assert r.returncode == 0, r.stderr
+        j = json.loads(r.stdout)
+        assert j["fx"] == j["fy"] and abs(j["fx"] - 300) < 1.5, (j["fx"], j["fy"])
+        import yaml
+        info = yaml.safe_load(open(ros))
+        assert info["camera_name"] == "rig_0/left"
+        k = info["camera_matrix"]["data"]
+        assert k[0] == k[4] and k[1] == 0
+        before = open(ros, "rb").read()
+        # a name the YAML would need quoting for is refused; the files stay
+        fails(base + ["--camera-name", "left: cam"], "", "--camera-name", 2)
+        assert open(ros, "rb").read() == before
 
 
 @test

@@ -65,5 +65,39 @@ if cc -o "$stage/drv" "$stage/drv.c" $(pkg-config --cflags ptcal-drivers) $(pkg-
 else
     echo "[FAIL] install: program against the installed drivers"; fail=$((fail + 1))
 fi
+# C++: every installed header links from C++ (extern "C"), core and drivers
+cat > "$stage/use.cpp" <<'CPP'
+#include <ptcal/ptcal.h>
+#include <maestro.h>
+#include <pca9685.h>
+#include <stepper.h>
+#include <v4l2cam.h>
+#include <servo_map.h>
+int main()
+{
+    ptcal_maestro_config cfg;
+    ptcal_maestro_config_default(&cfg);
+    cfg.path = "/dev/nonexistent-maestro";
+    ptcal_maestro m;
+    ptcal_options o;
+    ptcal_options_default(&o);
+    return ptcal_maestro_open(&cfg, &m) == PTCAL_ERR_NO_DEVICE && ptcal_strerror(PTCAL_OK)[0] ? 0 : 1;
+}
+CPP
+if c++ -o "$stage/usecpp" "$stage/use.cpp" $(pkg-config --cflags ptcal-drivers) \
+       $(pkg-config --libs --static ptcal-drivers) \
+    && LD_LIBRARY_PATH="$stage/usr/local/lib" "$stage/usecpp"; then
+    pass=$((pass + 1))
+else
+    echo "[FAIL] install: a C++ program against the installed headers"; fail=$((fail + 1))
+fi
+# the shared library exports the API only, none of the ptcal__ internals
+if nm -D --defined-only "$stage/usr/local/lib/libptcal.so" | awk '{print $3}' | grep -q '^ptcal__'; then
+    echo "[FAIL] install: libptcal.so exports internal ptcal__ symbols"; fail=$((fail + 1))
+elif nm -D --defined-only "$stage/usr/local/lib/libptcal.so" | awk '{print $3}' | grep -q '^ptcal_calibrate$'; then
+    pass=$((pass + 1))
+else
+    echo "[FAIL] install: libptcal.so does not export ptcal_calibrate"; fail=$((fail + 1))
+fi
 echo "install: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]

@@ -5,9 +5,31 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
-/* Write text to path through a temporary file in the same directory. */
+/* fsync the directory holding path, so that the rename itself survives a
+ * power cut (the file's data was synced before it). */
+static int sync_dir(const char *path)
+{
+    const char *slash = strrchr(path, '/');
+    char *dir = slash ? strndup(path, slash == path ? 1 : (size_t)(slash - path)) : strdup(".");
+    if (!dir)
+        return -1;
+    const int fd = open(dir, O_RDONLY | O_DIRECTORY);
+    free(dir);
+    if (fd < 0) /* a directory we may write but not read: nothing to sync by */
+        return 0;
+    const int rc = fsync(fd);
+    close(fd);
+    return rc;
+}
+
+/* Write text to path through a temporary file in the same directory: the
+ * file appears whole or not at all, with the mode the umask gives a new
+ * file (0644 under the usual 022: the camera node reading it may run as
+ * another user; mkstemp alone would leave it 0600). */
 int calfile_write_text(const char *path, const char *text)
 {
     size_t n = strlen(path);
@@ -20,8 +42,10 @@ int calfile_write_text(const char *path, const char *text)
         free(tmp);
         return -1;
     }
+    const mode_t um = umask(0);
+    umask(um);
     size_t len = strlen(text), off = 0;
-    int ok = 1;
+    int ok = fchmod(fd, 0666 & ~um) == 0;
     while (ok && off < len) {
         ssize_t w = write(fd, text + off, len - off);
         if (w < 0 && errno == EINTR)
@@ -37,6 +61,8 @@ int calfile_write_text(const char *path, const char *text)
         ok = 0;
     if (ok && rename(tmp, path) != 0)
         ok = 0;
+    if (ok && sync_dir(path) != 0)
+        ok = 0; /* renamed, but not known to be durable: say so */
     int saved = errno;
     if (!ok)
         unlink(tmp);

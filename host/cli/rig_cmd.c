@@ -96,7 +96,7 @@ int cmd_rig(int argc, char **argv)
         fprintf(stderr, "ptcal: rig: cannot write %s: %s\n", c.out, strerror(errno));
         goto out;
     }
-    if (c.ros && calfile_write_ros(c.ros, &r, "ptcal") != 0) {
+    if (c.ros && calfile_write_ros(c.ros, &r, c.camera_name) != 0) {
         fprintf(stderr, "ptcal: rig: cannot write %s: %s\n", c.ros, strerror(errno));
         goto out;
     }

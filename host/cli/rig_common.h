@@ -16,6 +16,7 @@
 
 typedef struct rig_cfg {
     const char *camera, *pan, *tilt, *out, *ros, *report;
+    const char *camera_name; /* the ROS file's camera_name */
     ptcal_rig_plan plan;
     int quiet;
     simrig sim;

@@ -28,6 +28,7 @@ static void rig_usage(FILE *f, int record)
             "  --one-direction         only +pan and +tilt\n"
             "  --distortion D          lens model of the refinement: none | k1 | k1k2 (default k1k2)\n"
             "  --free-skew             estimate the skew too (default: skew = 0)\n"
+            "  --square                square pixels too (fx = fy)\n"
             "  --track N               patches tracked per pose for the refinement (default 200; 0: linear K only)\n"
             "  --max-rms PX            gate: largest reprojection RMS (default 0.5)\n"
             "  --config FILE           options from a file, one 'key value' per line\n"
@@ -38,6 +39,7 @@ static void rig_usage(FILE *f, int record)
             record ? "DIR                 the recorded sequence (manifest.txt and PGM frames)"
                    : "FILE                OpenCV FileStorage YAML (camera_matrix, distortion_coefficients, ...)",
             record ? "" : "  --ros FILE              also a ROS camera_info YAML\n"
+                          "  --camera-name NAME      its camera_name (default ptcal; letters, digits, _ and /)\n"
                           "  --report FILE.svg       also a calibration report (residuals, coverage, distortion)\n");
 }
 
@@ -104,6 +106,14 @@ static int parse_args(int argc, char **argv, rig_cfg *c, int record, int depth)
             c->out = v;
         } else if (!strcmp(a, "--ros") && !record) {
             c->ros = v;
+        } else if (!strcmp(a, "--camera-name") && !record) {
+            /* ROS's camera_info_manager compares it with the node's name;
+             * the characters ROS names allow, so the YAML needs no quoting */
+            ok = v && *v && strlen(v) < 64;
+            for (const char *q = v; ok && *q; q++)
+                ok = (*q >= 'a' && *q <= 'z') || (*q >= 'A' && *q <= 'Z') || (*q >= '0' && *q <= '9') || *q == '_' ||
+                     *q == '/';
+            c->camera_name = v;
         } else if (!strcmp(a, "--report") && !record) {
             c->report = v;
         } else if (!strcmp(a, "--config")) {
@@ -136,6 +146,9 @@ static int parse_args(int argc, char **argv, rig_cfg *c, int record, int depth)
             ok = v && parse_distortion(v, &c->plan.distortion) == 0;
         } else if (!strcmp(a, "--free-skew")) {
             c->plan.constraints &= ~PTCAL_ZERO_SKEW;
+            takes = 0;
+        } else if (!strcmp(a, "--square")) {
+            c->plan.constraints |= PTCAL_SQUARE_PIXEL;
             takes = 0;
         } else if (!strcmp(a, "--track")) {
             ok = parse_doubles(v, d, 1) && d[0] >= 0 && d[0] <= PTCAL_RIG_MAX_TRACK;
@@ -199,6 +212,7 @@ int rig_setup(int argc, char **argv, rig_cfg *c, backends *b, int record)
     memset(c, 0, sizeof *c);
     ptcal_rig_plan_default(&c->plan);
     simrig_default(&c->sim);
+    c->camera_name = "ptcal";
     int rc = parse_args(argc, argv, c, record, 0);
     if (rc)
         return rc < 0 ? -1 : rc;
