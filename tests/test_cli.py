@@ -139,7 +139,7 @@ def malformed_input():
     fails(["solve"], "1 0 0 0 1 0 0 0 nan\n", "not finite")
     fails(["solve"], "1 0 0 0 1 0 0 0 1e999\n", "out of range")
     fails(["solve"], (h + "\n") * 40, "more than 32 homographies")
-    fails(["solve", "/nonexistent/file"], "", "cannot open")
+    fails(["solve", "/nonexistent/file"], "", "cannot open /nonexistent/file: No such file or directory")
 
 
 @test
@@ -734,6 +734,15 @@ def rig_square_pixels_and_camera_name():
         # a name the YAML would need quoting for is refused; the files stay
         fails(base + ["--camera-name", "left: cam"], "", "--camera-name", 2)
         assert open(ros, "rb").read() == before
+
+
+@test
+def replay_of_a_missing_sequence_says_why():
+    with tempfile.TemporaryDirectory() as t:
+        fails(["rig", "--camera", "replay:" + os.path.join(t, "none"), "--pan", "replay", "--tilt", "replay",
+               "--out", os.path.join(t, "c.yaml"), "--quiet"], "",
+              "cannot read the recorded sequence (No such file or directory)")
+        assert os.listdir(t) == []
 
 
 @test

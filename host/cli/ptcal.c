@@ -48,14 +48,6 @@ static void usage(FILE *f)
             "  --distortion D  with --matches: none (default), k1 or k1k2\n");
 }
 
-static int die(const char *fmt, const char *arg)
-{
-    fprintf(stderr, "ptcal: ");
-    fprintf(stderr, fmt, arg);
-    fputc('\n', stderr);
-    return 1;
-}
-
 /* Parse the homography file.  Returns the count, or -1 after printing an error. */
 static int read_homographies(FILE *in, const char *name, double (*h)[9], int cap)
 {
@@ -286,8 +278,10 @@ static int cmd_solve(int argc, char **argv)
     const char *name = "<stdin>";
     if (file && strcmp(file, "-")) {
         in = fopen(file, "r");
-        if (!in)
-            return die("cannot open %s", file);
+        if (!in) {
+            fprintf(stderr, "ptcal: cannot open %s: %s\n", file, strerror(errno));
+            return 1;
+        }
         name = file;
     }
     if (dist_set && !matches) {

@@ -158,10 +158,11 @@ int open_backends(backends *b, rig_cfg *c)
             fprintf(stderr, "ptcal: replay must be used for the camera and both axes\n");
             return 2;
         }
+        errno = 0;
         ptcal_status st = replay_open(c->camera + 7, &b->rp);
         if (st != PTCAL_OK) {
-            fprintf(stderr, "ptcal: replay %s: cannot read the recorded sequence; %s left as it was\n",
-                    c->camera + 7, c->out);
+            fprintf(stderr, "ptcal: replay %s: cannot read the recorded sequence (%s); %s left as it was\n",
+                    c->camera + 7, errno ? strerror(errno) : ptcal_strerror(st), c->out);
             return 1;
         }
         replay_rig(&b->rp, &b->rig);
