@@ -3,8 +3,21 @@
 #   host/install-deps.sh          build + tests: gcc, make, cmocka, python3, pkg-config,
 #                                 python3-opencv/-yaml/-serial, the arm-none-eabi toolchain, qemu
 #   host/install-deps.sh --bench  also OpenCV (the benchmark's reference)
+#   host/install-deps.sh --minimal  only what building and running on the
+#                                 device needs (make, make install, ptcal rig
+#                                 on a Pi): no test tools, no ARM toolchain,
+#                                 no qemu (about 830 MiB less)
 set -e
-pkgs="build-essential libcmocka-dev libv4l-dev libgpiod-dev libpng-dev libjpeg62-turbo-dev pkg-config python3 python3-opencv python3-yaml python3-serial binutils gcc-arm-none-eabi binutils-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm"
+device="build-essential pkg-config libv4l-dev libgpiod-dev libpng-dev libjpeg62-turbo-dev"
+case "$1" in
+    "" | --bench | --minimal) ;;
+    *) echo "install-deps: unknown option '$1' (--bench, --minimal)" >&2; exit 2 ;;
+esac
+if [ "$1" = "--minimal" ]; then
+    pkgs="$device"
+else
+    pkgs="$device libcmocka-dev python3 python3-opencv python3-yaml python3-serial binutils gcc-arm-none-eabi binutils-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm"
+fi
 if [ "$1" = "--bench" ]; then
     pkgs="$pkgs libopencv-dev g++"
 fi
@@ -19,7 +32,7 @@ if [ -n "$missing" ]; then
     $SUDO apt-get update -q
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q $missing
 fi
-if ! command -v arm-none-eabi-gcc >/dev/null 2>&1; then
+if [ "$1" != "--minimal" ] && ! command -v arm-none-eabi-gcc >/dev/null 2>&1; then
     echo "install-deps: note: arm-none-eabi-gcc not found; 'make check' skips the Cortex-M build" \
          "(apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi to add it)"
 fi
