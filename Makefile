@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # ptcal - build, test, install.
 #
 #   make                 libptcal.a, libptcal.so (versioned) and the ptcal CLI (build/double)
@@ -171,6 +172,7 @@ test:
 # The core must not allocate or do I/O; report the Cortex-M4F footprint.
 check: lib
 	@sh tests/test_check_core.sh
+	@sh tests/test_spdx.sh
 	@sh tests/test_abi.sh $(B)/libptcal.a $(REAL)
 	@sh host/tools/check_core.sh $(B)/libptcal.a
 	@if command -v arm-none-eabi-gcc >/dev/null; then \
@@ -245,6 +247,8 @@ install: all
 	ln -sf libptcal.so.$(VERSION) $(DESTDIR)$(PREFIX)/lib/libptcal.so.$(SOVER)
 	ln -sf libptcal.so.$(SOVER) $(DESTDIR)$(PREFIX)/lib/libptcal.so
 	install -m 755 $(B)/ptcal $(B)/ptcal-render $(DESTDIR)$(PREFIX)/bin/
+	install -d $(DESTDIR)$(PREFIX)/share/doc/ptcal
+	install -m 644 LICENSE $(DESTDIR)$(PREFIX)/share/doc/ptcal/
 	install -d $(DESTDIR)$(PREFIX)/include/ptcal/drivers
 	install -m 644 drivers/*.h $(DESTDIR)$(PREFIX)/include/ptcal/drivers/
 	install -m 644 $(B)/libptcal_drivers.a $(DESTDIR)$(PREFIX)/lib/
@@ -262,6 +266,7 @@ uninstall:
 	rm -f $(DESTDIR)$(PREFIX)/lib/libptcal.* $(DESTDIR)$(PREFIX)/lib/libptcal_drivers.a \
 	    $(DESTDIR)$(PREFIX)/lib/pkgconfig/ptcal.pc $(DESTDIR)$(PREFIX)/lib/pkgconfig/ptcal-drivers.pc \
 	    $(DESTDIR)$(PREFIX)/bin/ptcal $(DESTDIR)$(PREFIX)/bin/ptcal-render
+	rm -rf $(DESTDIR)$(PREFIX)/share/doc/ptcal
 
 bench: lib
 	sh host/install-deps.sh --bench

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* errno -> ptcal status, for every driver (see errmap.h). */
 #include "errmap.h"
 

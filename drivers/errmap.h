@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * The drivers' one errno -> ptcal status mapping (host code):
  *   ENOENT, ENODEV, ENXIO  PTCAL_ERR_NO_DEVICE  (no such device, unplugged)

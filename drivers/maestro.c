@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Pololu Maestro compact protocol over termios, with poll() timeouts. */
 #define _DEFAULT_SOURCE
 #include "maestro.h"

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * Pololu Maestro servo controllers over a serial port (USB CDC ACM or TTL
  * UART), compact protocol, and an axis ops table on one channel.

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* PCA9685 over a register seam; i2c-dev seam for Linux. */
 #define _DEFAULT_SOURCE
 #include "pca9685.h"

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * PCA9685 16-channel PWM (the usual Raspberry Pi servo HAT) behind a small
  * register read/write seam, with a Linux i2c-dev implementation of the seam,

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Angle <-> pulse mapping of a servo axis. */
 #include "servo_map.h"
 

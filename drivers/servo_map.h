@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Angle <-> pulse mapping of one servo axis: centre pulse, microseconds per
  * degree, direction, and limits.  Angles outside the limits are refused
  * (PTCAL_ERR_ARG) and never reach the hardware. */

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Step/dir stepper on libgpiod 1.6 lines. */
 #define _DEFAULT_SOURCE
 #include "stepper.h"

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * A step/dir stepper axis on GPIO lines through libgpiod 1.6 (API v1),
  * behind ptcal_axis_ops: an enable line, a home switch (falling edge, pull-up,

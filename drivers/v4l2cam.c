@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * V4L2 capture through libv4l2 behind ptcal_camera_ops: grey frames (the
  * camera's GREY format when it lists one, otherwise libv4lconvert's YUV420

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * V4L2 camera (libv4l2) behind ptcal_camera_ops.  Frames are grey: the
  * camera's GREY format when it lists one, else libv4lconvert's YUV420 whose

@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: MIT
 # Install what ptcal's build and tests need on Debian 12 (idempotent; root).
 #   host/install-deps.sh          build + tests: gcc, make, cmocka, python3, pkg-config,
 #                                 python3-opencv/-yaml/-serial, the arm-none-eabi toolchain, qemu

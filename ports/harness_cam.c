@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Camera backend fed by a rig emulator over a Unix socket. */
 #define _DEFAULT_SOURCE
 #include "harness_cam.h"

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* "harness:SOCKET" camera port: frames from a rig emulator over a Unix
  * socket (send 'G', receive one P5 PGM).  Host code. */
 #ifndef PTCAL_HOST_HARNESS_CAM_H

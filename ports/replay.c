@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* A recorded sequence as a rig: frames served by the commanded pose. */
 #include "replay.h"
 

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* "replay:DIR" port: a recorded sequence served by the commanded pose, so
  * that the startup routine runs on recorded data.  The camera and both axes
  * share one replay context.  Host code (reads files, allocates). */

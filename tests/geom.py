@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 """Ground truth for the Python tests, from the definitions: 3 x 3 products,
 rotations (Rodrigues), K and its inverse, H = K R K^-1."""
 import math

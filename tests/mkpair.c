@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* mkpair OUTDIR DEG [GAIN BIAS]: render a VGA pair A.pgm, B.pgm of the test
  * texture for a pan of DEG degrees (f = 600 px) and print the true H
  * (A -> B) as 9 numbers.  Test support for the CLI tests. */

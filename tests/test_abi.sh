@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: MIT
 # A program built for the other real type must not link against a library
 # (the link-time check of types.h); one built for the same type must.
 # Usage: test_abi.sh LIB.a REAL(double|float)

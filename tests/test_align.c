@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Alignment tests on rendered pairs against the true homography. */
 #include <string.h>
 #include "testutil.h"

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Calibration tests: every method recovers a known K from homographies
  * built from it; bad input gets its documented status and leaves the
  * result untouched. */

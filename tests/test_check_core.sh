@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: MIT
 # check_core.sh must fail on what the core may not use: a fortified libc
 # call (__printf_chk, __memcpy_chk), the heap, stdio; and pass libm.
 set -u

@@ -1,4 +1,5 @@
 #!/usr/bin/python3
+# SPDX-License-Identifier: MIT
 """CLI tests for `ptcal solve` and `ptcal align`: good input recovers the
 true K (built here from its definition) or the true H (rendered by mkpair),
 malformed input fails with one line on stderr and nothing on stdout.

@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: MIT
 # make install into a staging DESTDIR, then build and run a program against
 # the installed headers and library found through the installed ptcal.pc.
 set -e
@@ -13,7 +14,7 @@ check() {
 for f in include/ptcal/ptcal.h include/ptcal/types.h include/ptcal/linalg.h include/ptcal/calib.h \
          include/ptcal/align.h include/ptcal/rig.h include/ptcal/drivers/maestro.h include/ptcal/drivers/v4l2cam.h \
          lib/libptcal.a lib/libptcal.so lib/libptcal.so.0 lib/libptcal.so.0.1.0 lib/libptcal_drivers.a \
-         lib/pkgconfig/ptcal.pc lib/pkgconfig/ptcal-drivers.pc bin/ptcal bin/ptcal-render; do
+         lib/pkgconfig/ptcal.pc lib/pkgconfig/ptcal-drivers.pc bin/ptcal bin/ptcal-render share/doc/ptcal/LICENSE; do
     check "$f"
 done
 cat > "$stage/use.c" <<'C'

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Unit tests of the fixed-size linear algebra against independent truth. */
 #include "testutil.h"
 

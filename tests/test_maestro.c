@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The Maestro driver against the Maestro emulator on a real pty
  * (host/harness/maestro_emu.py), including its misbehaviours. */
 #define _DEFAULT_SOURCE

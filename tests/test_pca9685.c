@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The PCA9685 driver against a register model of the chip. */
 #include <string.h>
 

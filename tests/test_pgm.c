@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* PGM reader/writer: good files round-trip; truncated and malformed ones
  * are refused with a message and leave the image untouched. */
 #include <setjmp.h>

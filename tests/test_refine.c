@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The refinement against a known camera: matches built here from a K, a
  * radial distortion and rotations; the start is the biased K a linear
  * method gives under distortion. */

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The startup routine against a simulated rig: it recovers the rig's K,
  * servo gains and axes; faults give their statuses and leave the result
  * untouched with the camera stopped. */

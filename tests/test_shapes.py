@@ -1,4 +1,5 @@
 #!/usr/bin/python3
+# SPDX-License-Identifier: MIT
 """The core's two code shapes give one answer.  A speed build (PTCAL_SPEED:
 shortcuts around the eigen-decomposition, lanes, a division-free cube root,
 ...) and a size build (-Os: the compact route a Cortex-M build runs) of the

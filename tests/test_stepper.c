@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The stepper axis against a simulated stepper: libgpiod 1.6 replaced with
  * -Wl,--wrap; steps counted from the STEP edges and DIR, a home switch that
  * closes at a known position and bounces once. */

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Patch tracking through a distorting lens: frames rendered here ray by ray
  * (K, k1 k2, a rotation), aligned, tracked, and the tracked points compared
  * with the true correspondences. */

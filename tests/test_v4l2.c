@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The V4L2 camera driver against a simulated capture device: libv4l2 is
  * replaced with -Wl,--wrap (v4l2_open returns one end of a pipe, so the real
  * poll() and its timeouts run; each byte written to the pipe is a frame). */

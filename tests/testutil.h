@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Test helpers: ground truth built independently of the library, in double.
  * K, rotations and H = K R K^{-1} are formed here from their definitions, so
  * a test compares the library against the model, never against itself. */

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # Host benchmarks (not tests): ptcal against OpenCV 4.6 from Debian's
 # libopencv-dev.  Called by the top-level `make bench`.
 ROOT ?= ../..

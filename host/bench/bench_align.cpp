@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 // Benchmark of ptcal_align against OpenCV 4.6's findTransformECC (homography,
 // coarse-to-fine pyramid) and ORB + findHomography (RANSAC), on the same
 // rendered VGA pairs, single thread.  Not a test: it prints figures.

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 // Benchmark of ptcal's calibration methods against OpenCV 4.6's
 // cv::detail::calibrateRotatingCamera, side by side, same inputs, one run.
 //

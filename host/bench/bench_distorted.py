@@ -1,4 +1,5 @@
 #!/usr/bin/python3
+# SPDX-License-Identifier: MIT
 """Benchmark (not a test): ptcal frames on rendered 640x480 sequences through
 distorting lenses, the issue's set-up: f 480-700, k1 -0.3 .. -0.04, k2 0.25-0.4
 |k1|, +-8-12 deg pan and +-6-9 deg tilt about axes a few degrees off, sensor

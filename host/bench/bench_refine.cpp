@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 // Benchmark of ptcal's refinement against OpenCV 4.6's stitching bundle
 // adjusters (cv::detail::BundleAdjusterRay / BundleAdjusterReproj) on the
 // same matches, side by side, one run:

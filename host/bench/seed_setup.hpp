@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 // The benchmarks' shared simulation pieces (the seed's section 5.1 set-up):
 // a camera, rotations about an axis, and the normalised DLT that turns
 // noisy matches into the homographies the methods start from.

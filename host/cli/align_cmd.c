@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * ptcal align A.pgm B.pgm: the homography from A's pixels to B's by direct
  * alignment, with its quality report, as JSON; --overlay writes a

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Calibration files, written atomically. */
 #include "calfile.h"
 

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Calibration files: OpenCV FileStorage YAML and ROS camera_info YAML,
  * written atomically (temporary file in the same directory, fsync, rename),
  * so a failed run leaves the previous file as it was. */

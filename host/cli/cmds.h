@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Subcommands of the ptcal CLI. */
 #ifndef PTCAL_HOST_CMDS_H
 #define PTCAL_HOST_CMDS_H

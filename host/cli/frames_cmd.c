@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * ptcal frames REF.pgm F1.pgm [F2.pgm ...]   or   ptcal frames DIR
  *

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* PGM, PNG and JPEG frames as 8-bit grey (see image.h). */
 #include "image.h"
 

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Frames from the files people have: PGM (P5, 8/16-bit), PNG (grey, grey +
  * alpha, RGB, RGBA; 8/16-bit; palette) and JPEG (grey, YCbCr, CMYK
  * refused), by their magic bytes; colour becomes grey (libpng's

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * ptcal solve --matches: K (and, on request, the lens distortion) from
  * point correspondences between the reference and rotated frames, one a

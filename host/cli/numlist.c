@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Comma-separated number lists for the host tools. */
 #include "numlist.h"
 

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Parse "a,b,c" into exactly n finite doubles (host helper). */
 #ifndef PTCAL_HOST_NUMLIST_H
 #define PTCAL_HOST_NUMLIST_H

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* PGM (P5) reading and writing. */
 #include "pgm.h"
 

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* PGM (P5) reading and writing for the host tools (host code: allocates). */
 #ifndef PTCAL_HOST_PGM_H
 #define PTCAL_HOST_PGM_H

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * ptcal - command-line front end of the ptcal core (host code).
  *

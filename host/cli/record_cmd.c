@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * ptcal record: drive the startup routine's plan on a real (or emulated)
  * rig and save the frames as a recorded sequence, for `ptcal frames DIR` or

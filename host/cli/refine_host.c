@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Correspondences from frames and the refinement, for ptcal frames. */
 #include "refine_host.h"
 #include "report.h"

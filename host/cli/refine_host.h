@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Frames -> correspondences -> refinement, for the commands that calibrate
  * from frames (ptcal frames), and the distortion-model names.  Host code
  * (allocates). */

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The SVG calibration report (see report.h). */
 #include "report.h"
 

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The calibration report as SVG: the reference frame with the residual
  * vectors (magnified, coloured by frame), where the correspondences cover
  * the image, the distortion curve, and K +- sigma with the RMS.  Host code. */

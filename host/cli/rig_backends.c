@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The backends behind ptcal rig's and ptcal record's ports: the drivers
  * (Maestro, PCA9685, libgpiod stepper, V4L2), the harness camera, the
  * simulated rig and replay, and the host clock. */

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * ptcal rig: run the startup calibration routine on a camera and two axes
  * and write the calibration file (OpenCV FileStorage YAML; ROS camera_info

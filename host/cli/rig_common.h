@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Shared by ptcal rig and ptcal record: their options (command line and
  * --config files) and the backends behind the rig's ports.  Host code. */
 #ifndef PTCAL_HOST_RIG_COMMON_H

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Options of ptcal rig and ptcal record: the command line, and --config
  * FILE with one "key value" per line (the long option names without the
  * dashes, '#' comments). */

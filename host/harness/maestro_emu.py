@@ -1,4 +1,5 @@
 #!/usr/bin/python3
+# SPDX-License-Identifier: MIT
 """Pololu Maestro emulator on a pseudo-terminal (compact protocol).
 
 Prints the device path for the driver on its first stdout line, then serves

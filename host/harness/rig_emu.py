@@ -1,4 +1,5 @@
 #!/usr/bin/python3
+# SPDX-License-Identifier: MIT
 """Rig emulator: a Maestro emulator whose virtual servos drive a virtual
 camera.  The camera renders the view for the servos' current positions from
 a texture, with a known K, rig axes a few degrees off the camera axes and

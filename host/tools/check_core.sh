@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: MIT
 # check_core.sh LIB.a - the core must not allocate, do I/O, or need anything
 # but libm: list the archive's external references and fail on any other.
 set -e

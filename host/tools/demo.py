@@ -1,4 +1,5 @@
 #!/usr/bin/python3
+# SPDX-License-Identifier: MIT
 """make demo: K from every bundled recorded sequence (frames -> homographies
 -> correspondences -> refined K and distortion) and every bundled homography
 set, printed next to the truth with the error, then one simulated run of

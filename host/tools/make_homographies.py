@@ -1,4 +1,5 @@
 #!/usr/bin/python3
+# SPDX-License-Identifier: MIT
 """Generate the bundled homography sets in host/data (reference data).
 
 Each file: a header of '#' comments with the true K and the motions, then

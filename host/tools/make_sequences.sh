@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: MIT
 # Render the bundled recorded sequences in host/data from the photograph
 # textures (reference data; `make data` runs this).  Usage:
 #   host/tools/make_sequences.sh RENDER_BINARY

@@ -1,4 +1,5 @@
 #!/usr/bin/python3
+# SPDX-License-Identifier: MIT
 """Grey textures for the renderer from photographs Debian's python3-skimage
 ships (skimage.data), written as PGM to host/data/textures.
 

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * ptcal-render: render a pan-tilt rig's frames of a textured scene and write
  * them as a recorded sequence (the format `ptcal frames DIR` reads and a

@@ -1,4 +1,5 @@
 #!/usr/bin/python3
+# SPDX-License-Identifier: MIT
 """Worst-case stack depth of the core from GCC's -fcallgraph-info=su output.
 
 Reads every *.ci file in DIR (one per object), builds the call graph with

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* JSON output helpers of the host tools (header-only). */
 #ifndef PTCAL_HOST_JSON_H
 #define PTCAL_HOST_JSON_H

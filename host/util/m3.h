@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Host-side 3x3 helpers in double (tools, tests, ports, the emulated
  * firmware's truth): the one copy of the product, Rodrigues' rotation, K
  * from (fx, fy, skew, cx, cy), its inverse, and K R K^-1.  Row-major.

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * ptcal/align.h - homography between two grey frames by direct alignment.
  *

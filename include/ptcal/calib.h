@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * ptcal/calib.h - intrinsics of a rotating camera from its homographies.
  *

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * ptcal/linalg.h - fixed-size linear algebra the calibration is built on.
  *

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * ptcal/ptcal.h - the whole public API of the ptcal core.
  *

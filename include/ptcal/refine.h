@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * ptcal/refine.h - maximum-likelihood refinement of K, lens distortion and
  * the rotations from point correspondences between frames.

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * ptcal/rig.h - the startup calibration routine of a pan-tilt rig.
  *

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * ptcal/types.h - the scalar type, status codes and small value types.
  *

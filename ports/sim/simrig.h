@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* A simulated pan-tilt rig behind the ptcal ops tables: the virtual servos
  * drive a virtual camera that renders the procedural texture for the
  * current pose, with a known K, rig axes a few degrees off the camera axes

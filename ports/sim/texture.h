@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Test images: a procedural texture defined on the whole plane (multi-
  * octave value noise), rendered through a known homography, so alignment is
  * checked against the true H. */

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * Direct image alignment: inverse-compositional Gauss-Newton (Baker and
  * Matthews 2004) for a homography with gain and bias, on A's best-textured

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Internals of the alignment subsystem (the feature path the direct
  * aligner falls back on).  Not installed. */
 #ifndef PTCAL_ALIGN_INT_H

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * Feature path for large motion (fallback and cross-check of the direct
  * aligner): grid-spread Shi-Tomasi corners, 256-bit BRIEF descriptors on

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * Patch tracking for the refinement's correspondences: grid-spread
  * Shi-Tomasi patches of A, each found in B by inverse-compositional

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The core's base layer: math-function selection for the real type, the
  * build's shape (speed or size), and the fast scalar helpers every subsystem
  * may use.  Not installed.  Layers: base <- linalg <- calib, align <- rig;

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Status strings, version and build facts. */
 #include "base/real.h"
 

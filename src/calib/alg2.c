@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * Props 4-5 and Algorithm II (seed section 4), generalised to N homographies.
  *

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * ptcal_calibrate: validation, normalisation, method dispatch, and the
  * per-homography diagnostics.  Options and names are in options.c.

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Internals of the calibration subsystem: the prepared homographies, the
  * symmetric parametrisations and the method entry points.  Not installed. */
 #ifndef PTCAL_CALIB_INT_H

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * Hartley's linear method (seed section 2) in normalised coordinates.
  * For each det-1 homography P the DIAC satisfies P C P^T = C (equivalently

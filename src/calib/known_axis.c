@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * Rotations about known camera axes: the closed forms of Props 1-3 (as
  * corrected in the errata), Algorithm I's constrained least squares

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Calibration options: defaults, validation, method names, and the
  * tolerance the linear methods judge a null space by. */
 #include "calib/calib_int.h"

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * Shared preparation of homographies: normalisation, det = 1 scaling, and
  * the eigen-structure (rotation angle, fixed axis, complex eigenvector).

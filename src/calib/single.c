@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The single-homography entry points' shared preparation, and
  * ptcal_analyze. */
 #include "calib/calib_int.h"

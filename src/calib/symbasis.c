@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The symmetric unknowns the linear methods solve for (DIAC C = K K^T, or
  * the IAC under zero skew), their bases under the constraints, and K from
  * a solved coefficient vector. */

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * ptcal_calibrate_robust: the linear methods over the homographies that
  * agree.  Every pair proposes a K; the one that makes the most homographies

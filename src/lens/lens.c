@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* OpenCV's radial lens model in normalised coordinates, and its inverse:
  * what a host needs to undistort points, draw the distortion curve, or
  * track in undistorted coordinates. */

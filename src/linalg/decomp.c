@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* RQ decomposition and the reverse (upper) Cholesky factor of 3x3 matrices. */
 #include "linalg/linalg_int.h"
 

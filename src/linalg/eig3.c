@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * Eigen-decomposition of a real 3x3 matrix.
  *

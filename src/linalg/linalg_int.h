@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Internals of the linear-algebra layer shared with the layers above.  Not
  * installed. */
 #ifndef PTCAL_LINALG_INT_H

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * Small dense least squares: a streaming Givens QR of [A | b] and an exact
  * bound-constrained solve by enumeration of active sets.

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* 3x3 real matrices and 3-vectors, complex scalars and 3-vectors. */
 #include "linalg/linalg_int.h"
 

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * Null vector of a small symmetric positive semi-definite matrix (the normal
  * matrix A^T A of a homogeneous least-squares problem) by inverse iteration

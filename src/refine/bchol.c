@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Block Cholesky of the refinement's reduced system: dense storage, but
  * structurally zero blocks are skipped, so that a block-arrow system (every
  * frame linked to the reference only) factors in time linear in the

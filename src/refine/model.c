@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The camera model of the refinement (OpenCV's radial distortion) with its
  * Jacobians, and the rotation helpers. */
 #include "refine/refine_int.h"

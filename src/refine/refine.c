@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * ptcal_refine: maximum-likelihood refinement of K, distortion, the
  * rotations and the rays by Levenberg-Marquardt with the rays eliminated

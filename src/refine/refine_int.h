@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Internals of the refinement: the camera model with its Jacobians, and
  * the block Cholesky of the reduced system.  Not installed. */
 #ifndef PTCAL_REFINE_INT_H

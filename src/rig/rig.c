@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /*
  * The startup calibration routine: drive the axes through the plan, capture
  * and average frames, align the reference to every pose (seeded by the

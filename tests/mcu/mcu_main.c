@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The float core on an emulated Cortex-M4F: exact recovery of a known K by
  * every method, and the error paths, from homographies built here. */
 #include <math.h>

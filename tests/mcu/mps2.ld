@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* mps2-an386: 4 MiB code at 0x0, 4 MiB SRAM at 0x20000000. */
 MEMORY
 {

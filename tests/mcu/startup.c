@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Minimal Cortex-M4F start-up for the qemu mps2-an386 machine: vector
  * table, .data/.bss set-up, FPU enable, then newlib's _start (rdimon
  * semihosting: printf reaches the host, exit(n) becomes qemu's status). */
