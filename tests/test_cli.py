@@ -747,6 +747,18 @@ def replay_of_a_missing_sequence_says_why():
 
 
 @test
+def help_for_every_command():
+    r = run(["--help"])
+    assert r.returncode == 0 and r.stderr == ""
+    for cmd in ("solve", "align", "frames", "rig", "record"):
+        assert "\n  %s " % cmd in r.stdout, cmd
+        h, h2 = run(["help", cmd]), run([cmd, "--help"])
+        assert h.returncode == 0 and h.stdout == h2.stdout and h.stdout.startswith("usage: ptcal %s" % cmd), cmd
+    assert run(["help"]).stdout == r.stdout
+    fails(["help", "nope"], "", "unknown command 'nope'", 2)
+
+
+@test
 def json_names_escaped():
     # a file name with a quote and a backslash (and a tab, where no manifest
     # token has to hold it) stays valid JSON and comes back as it was

@@ -22,15 +22,38 @@
 
 #define RAD2DEG (180.0 / 3.14159265358979323846)
 
+static int cmd_solve(int argc, char **argv);
+
+/* The commands, each with its one-line description for ptcal --help. */
+static const struct command {
+    const char *name, *args, *what;
+    int (*run)(int argc, char **argv);
+} commands[] = {
+    {"solve", "[options] [FILE]", "K from homographies (or point matches) of a camera rotating about its centre",
+     cmd_solve},
+    {"align", "[options] A B", "the homography between two frames, with its quality", cmd_align},
+    {"frames", "[options] REF F1 ... | DIR", "K and the lens from frames of a rotating camera, end to end",
+     cmd_frames},
+    {"rig", "--camera S --pan S --tilt S --out CALIB.yaml", "the startup routine: move, capture, calibrate, gate",
+     cmd_rig},
+    {"record", "--camera S --pan S --tilt S --out DIR", "capture the routine's poses as a sequence for replay",
+     cmd_record},
+};
+#define NCOMMANDS (int)(sizeof commands / sizeof commands[0])
+
 static void usage(FILE *f)
+{
+    fprintf(f, "usage: ptcal COMMAND [options]   (ptcal help COMMAND, or ptcal COMMAND --help: its options)\n\n");
+    for (int i = 0; i < NCOMMANDS; i++)
+        fprintf(f, "  %-7s %s\n          %s\n", commands[i].name, commands[i].what, commands[i].args);
+    fprintf(f, "\n  ptcal --version   the build (version, real type, shape, capacities)\n"
+               "  ptcal help [COMMAND]\n");
+}
+
+static void solve_usage(FILE *f)
 {
     fprintf(f,
             "usage: ptcal solve [options] [FILE]\n"
-            "       ptcal align [options] A.pgm B.pgm   (see ptcal align --help)\n"
-            "       ptcal frames [options] REF.pgm F1.pgm ... | DIR   (see ptcal frames --help)\n"
-            "       ptcal rig --camera SPEC --pan SPEC --tilt SPEC --out CALIB.yaml   (see ptcal rig --help)\n"
-            "       ptcal record --camera SPEC --pan SPEC --tilt SPEC --out DIR      (see ptcal record --help)\n"
-            "       ptcal --version\n"
             "\n"
             "solve: intrinsics from homographies of a camera rotating about its centre.\n"
             "  FILE            one homography per line, 9 numbers row-major ('-' or none: stdin)\n"
@@ -203,7 +226,7 @@ static int cmd_solve(int argc, char **argv)
         const char *a = argv[i];
         const char *val = (i + 1 < argc) ? argv[i + 1] : NULL;
         if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
-            usage(stdout);
+            solve_usage(stdout);
             return 0;
         } else if (!strcmp(a, "--method")) {
             if (!val || ptcal_method_from_name(val) < 0) {
@@ -359,16 +382,20 @@ int main(int argc, char **argv)
         usage(stdout);
         return 0;
     }
-    if (!strcmp(argv[1], "solve"))
-        return cmd_solve(argc - 2, argv + 2);
-    if (!strcmp(argv[1], "align"))
-        return cmd_align(argc - 2, argv + 2);
-    if (!strcmp(argv[1], "frames"))
-        return cmd_frames(argc - 2, argv + 2);
-    if (!strcmp(argv[1], "rig"))
-        return cmd_rig(argc - 2, argv + 2);
-    if (!strcmp(argv[1], "record"))
-        return cmd_record(argc - 2, argv + 2);
-    fprintf(stderr, "ptcal: unknown command '%s' (see ptcal --help)\n", argv[1]);
+    const int help = !strcmp(argv[1], "help");
+    if (help && argc == 2) {
+        usage(stdout);
+        return 0;
+    }
+    const char *name = help ? argv[2] : argv[1];
+    for (int i = 0; i < NCOMMANDS; i++)
+        if (!strcmp(name, commands[i].name)) {
+            if (help) { /* ptcal help CMD: what ptcal CMD --help prints */
+                char *h[] = {"--help", NULL};
+                return commands[i].run(1, h);
+            }
+            return commands[i].run(argc - 2, argv + 2);
+        }
+    fprintf(stderr, "ptcal: unknown command '%s' (see ptcal --help)\n", name);
     return 2;
 }
