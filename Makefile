@@ -247,8 +247,9 @@ install: all
 	ln -sf libptcal.so.$(VERSION) $(DESTDIR)$(PREFIX)/lib/libptcal.so.$(SOVER)
 	ln -sf libptcal.so.$(SOVER) $(DESTDIR)$(PREFIX)/lib/libptcal.so
 	install -m 755 $(B)/ptcal $(B)/ptcal-render $(DESTDIR)$(PREFIX)/bin/
-	install -d $(DESTDIR)$(PREFIX)/share/doc/ptcal
+	install -d $(DESTDIR)$(PREFIX)/share/doc/ptcal $(DESTDIR)$(PREFIX)/share/man/man1
 	install -m 644 LICENSE $(DESTDIR)$(PREFIX)/share/doc/ptcal/
+	install -m 644 docs/ptcal.1 $(DESTDIR)$(PREFIX)/share/man/man1/
 	install -d $(DESTDIR)$(PREFIX)/include/ptcal/drivers
 	install -m 644 drivers/*.h $(DESTDIR)$(PREFIX)/include/ptcal/drivers/
 	install -m 644 $(B)/libptcal_drivers.a $(DESTDIR)$(PREFIX)/lib/
@@ -267,6 +268,7 @@ uninstall:
 	    $(DESTDIR)$(PREFIX)/lib/pkgconfig/ptcal.pc $(DESTDIR)$(PREFIX)/lib/pkgconfig/ptcal-drivers.pc \
 	    $(DESTDIR)$(PREFIX)/bin/ptcal $(DESTDIR)$(PREFIX)/bin/ptcal-render
 	rm -rf $(DESTDIR)$(PREFIX)/share/doc/ptcal
+	rm -f $(DESTDIR)$(PREFIX)/share/man/man1/ptcal.1
 
 bench: lib
 	sh host/install-deps.sh --bench

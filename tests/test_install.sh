@@ -14,7 +14,7 @@ check() {
 for f in include/ptcal/ptcal.h include/ptcal/types.h include/ptcal/linalg.h include/ptcal/calib.h \
          include/ptcal/align.h include/ptcal/rig.h include/ptcal/drivers/maestro.h include/ptcal/drivers/v4l2cam.h \
          lib/libptcal.a lib/libptcal.so lib/libptcal.so.0 lib/libptcal.so.0.1.0 lib/libptcal_drivers.a \
-         lib/pkgconfig/ptcal.pc lib/pkgconfig/ptcal-drivers.pc bin/ptcal bin/ptcal-render share/doc/ptcal/LICENSE; do
+         lib/pkgconfig/ptcal.pc lib/pkgconfig/ptcal-drivers.pc bin/ptcal bin/ptcal-render share/doc/ptcal/LICENSE share/man/man1/ptcal.1; do
     check "$f"
 done
 cat > "$stage/use.c" <<'C'
@@ -99,6 +99,14 @@ elif nm -D --defined-only "$stage/usr/local/lib/libptcal.so" | awk '{print $3}' 
     pass=$((pass + 1))
 else
     echo "[FAIL] install: libptcal.so does not export ptcal_calibrate"; fail=$((fail + 1))
+fi
+# the man page renders without a warning (where groff is installed)
+if command -v groff >/dev/null; then
+    if groff -man -ww -z "$stage/usr/local/share/man/man1/ptcal.1" 2>"$stage/man.err" && ! [ -s "$stage/man.err" ]; then
+        pass=$((pass + 1))
+    else
+        echo "[FAIL] install: ptcal.1:"; cat "$stage/man.err"; fail=$((fail + 1))
+    fi
 fi
 echo "install: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]
