@@ -759,6 +759,24 @@ def help_for_every_command():
 
 
 @test
+def example_configs_are_valid():
+    # every key of the startup kit's configs is one ptcal rig takes: the
+    # devices swapped for the simulated rig (later options win), the rest kept
+    ex = os.path.join(HERE, "..", "examples")
+    with tempfile.TemporaryDirectory() as t:
+        for name, cam in (("maestro-uvc.conf", "webcam"), ("pi-pca9685.conf", "picam")):
+            out, ros = os.path.join(t, name + ".yaml"), os.path.join(t, name + ".ros.yaml")
+            r = run(["rig", "--config", os.path.join(ex, name), "--camera", "sim", "--pan", "sim", "--tilt", "sim",
+                     "--out", out, "--ros", ros, "--settle", "0", "--quiet"])
+            assert r.returncode == 0, (name, r.stderr)
+            assert "camera_name: %s\n" % cam in open(ros).read(), name
+    unit = open(os.path.join(ex, "ptcal-calibrate.service")).read()
+    for key in ("Type=oneshot", "Before=camera.service", "ExecStart=/usr/local/bin/ptcal rig --config /etc/ptcal/rig.conf",
+                "WantedBy=multi-user.target"):
+        assert key in unit, key
+
+
+@test
 def json_names_escaped():
     # a file name with a quote and a backslash (and a tab, where no manifest
     # token has to hold it) stays valid JSON and comes back as it was
