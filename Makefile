@@ -60,7 +60,7 @@ TESTS    := test_linalg test_calib test_align test_track test_refine test_rig
 TEST_BIN := $(addprefix $(B)/tests/,$(TESTS))
 PY       := /usr/bin/python3
 
-.PHONY: all lib cli test test-one test-cli test-shapes test-mcu check cross install uninstall bench clean deps demo data
+.PHONY: all lib cli examples test test-one test-cli test-shapes test-mcu check cross install uninstall bench clean deps demo data
 
 all: lib cli
 
@@ -75,6 +75,12 @@ $(B)/drivers/%.o: drivers/%.c $(wildcard drivers/*.h) $(HDRS)
 $(B)/libptcal_drivers.a: $(DRV_OBJ)
 	rm -f $@
 	ar rcs $@ $^
+
+# examples/: the startup kit's C program (the configs and the unit are text)
+examples: $(B)/examples/rig_startup
+$(B)/examples/rig_startup: examples/rig_startup.c $(HDRS) $(wildcard drivers/*.h) $(B)/libptcal_drivers.a $(B)/libptcal.a
+	@mkdir -p $(dir $@)
+	$(CC) $(HOST_CFLAGS) -Idrivers -o $@ $< $(B)/libptcal_drivers.a $(B)/libptcal.a -lv4l2 -lgpiod $(LDLIBS)
 $(B)/tests/test_maestro: tests/test_maestro.c tests/testutil.h $(B)/libptcal_drivers.a $(B)/libptcal.a
 	@mkdir -p $(dir $@)
 	$(CC) $(HOST_CFLAGS) -Itests -Idrivers -o $@ $< $(B)/libptcal_drivers.a $(B)/libptcal.a -lcmocka $(LDLIBS)
@@ -142,7 +148,7 @@ $(B)/tests/mkpair: tests/mkpair.c ports/sim/texture.h $(HDRS) $(B)/libptcal.a
 $(B)/tests/test_pgm: tests/test_pgm.c host/cli/pgm.c host/cli/pgm.h
 	@mkdir -p $(dir $@)
 	$(CC) $(HOST_CFLAGS) -Ihost/cli -o $@ tests/test_pgm.c host/cli/pgm.c -lcmocka
-test-cli: $(B)/ptcal $(B)/ptcal-render $(B)/tests/mkpair $(B)/tests/test_pgm
+test-cli: $(B)/ptcal $(B)/ptcal-render $(B)/tests/mkpair $(B)/tests/test_pgm $(B)/examples/rig_startup
 	$(B)/tests/test_pgm
 	$(PY) tests/test_cli.py $(B)/ptcal $(B)/tests/mkpair
 

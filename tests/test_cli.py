@@ -777,6 +777,21 @@ def example_configs_are_valid():
 
 
 @test
+def example_program_without_its_devices():
+    # the startup kit's C program (make examples): without a camera it says
+    # which device is missing, exits 1 and writes nothing
+    prog = os.path.join(os.path.dirname(PTCAL), "examples", "rig_startup")
+    with tempfile.TemporaryDirectory() as t:
+        out = os.path.join(t, "calib.yaml")
+        r = subprocess.run([prog, os.path.join(t, "video9"), os.path.join(t, "ttyACM9"), out],
+                           capture_output=True, text=True)
+        assert r.returncode == 1 and "video9" in r.stderr and "no such device" in r.stderr, r.stderr
+        assert os.listdir(t) == []
+        r = subprocess.run([prog], capture_output=True, text=True)
+        assert r.returncode == 2 and r.stderr.startswith("usage: rig_startup")
+
+
+@test
 def json_names_escaped():
     # a file name with a quote and a backslash (and a tab, where no manifest
     # token has to hold it) stays valid JSON and comes back as it was
