@@ -23,12 +23,14 @@ size_t ptcal__feature_bytes(void)
            PTCAL_FEAT_MAX * 2 * sizeof(short) + PTCAL_FEAT_MAX + 64;
 }
 
-/* Shi-Tomasi response (smaller eigenvalue of the 5x5 structure tensor). */
-static float min_eig(const unsigned char *img, int st, int x, int y)
+/* Shi-Tomasi response: the smaller eigenvalue of the structure tensor
+ * summed over the window of radius r sampled every step pixels (central
+ * differences, not halved). */
+static float min_eig(const unsigned char *img, int st, int x, int y, int r, int step)
 {
     float sxx = 0, syy = 0, sxy = 0;
-    for (int dy = -2; dy <= 2; dy++)
-        for (int dx = -2; dx <= 2; dx++) {
+    for (int dy = -r; dy <= r; dy += step)
+        for (int dx = -r; dx <= r; dx += step) {
             const unsigned char *p = img + (size_t)(y + dy) * (size_t)st + (x + dx);
             float gx = (float)(p[1] - p[-1]), gy = (float)(p[st] - p[-st]);
             sxx += gx * gx;
@@ -39,23 +41,31 @@ static float min_eig(const unsigned char *img, int st, int x, int y)
     return t - sqrtf(d * d + sxy * sxy);
 }
 
-/* Best corner per CELL x CELL cell (every second pixel evaluated). */
+float ptcal__cell_corner(const unsigned char *img, int st, int x0, int y0, int cell, int r, int step, int *bx,
+                         int *by)
+{
+    float best = 0;
+    *bx = *by = 0;
+    for (int y = y0; y < y0 + cell; y += 2)
+        for (int x = x0; x < x0 + cell; x += 2) {
+            const float e = min_eig(img, st, x, y, r, step);
+            if (e > best) {
+                best = e;
+                *bx = x;
+                *by = y;
+            }
+        }
+    return best;
+}
+
+/* Best corner per CELL x CELL cell (5x5 window). */
 static int detect(const unsigned char *img, int w, int h, int st, corner *c)
 {
     int n = 0;
     for (int cy = BORDER; cy + CELL <= h - BORDER && n < PTCAL_FEAT_MAX; cy += CELL)
         for (int cx = BORDER; cx + CELL <= w - BORDER && n < PTCAL_FEAT_MAX; cx += CELL) {
-            float best = 0;
-            int bx = 0, by = 0;
-            for (int y = cy; y < cy + CELL; y += 2)
-                for (int x = cx; x < cx + CELL; x += 2) {
-                    float r = min_eig(img, st, x, y);
-                    if (r > best) {
-                        best = r;
-                        bx = x;
-                        by = y;
-                    }
-                }
+            int bx, by;
+            const float best = ptcal__cell_corner(img, st, cx, cy, CELL, 2, 1, &bx, &by);
             /* ~ a gradient of 6 grey levels in every direction over the window */
             if (best > 25.0f * 36.0f) {
                 c[n].x = (float)bx;

@@ -60,24 +60,6 @@ static int inside(const img *m, ptcal_real x, ptcal_real y, ptcal_real margin)
     return x >= margin && y >= margin && x < (ptcal_real)(m->w - 1) - margin && y < (ptcal_real)(m->h - 1) - margin;
 }
 
-/* Smaller eigenvalue of the structure tensor over the patch at (x, y),
- * every second pixel, per sample. */
-static float min_eig(const img *m, int x, int y, int r)
-{
-    float sxx = 0, syy = 0, sxy = 0;
-    int k = 0;
-    for (int dy = -r; dy <= r; dy += 2)
-        for (int dx = -r; dx <= r; dx += 2, k++) {
-            const unsigned char *q = m->p + (size_t)(y + dy) * (size_t)m->st + (x + dx);
-            const float gx = 0.5f * (float)(q[1] - q[-1]), gy = 0.5f * (float)(q[m->st] - q[-m->st]);
-            sxx += gx * gx;
-            syy += gy * gy;
-            sxy += gx * gy;
-        }
-    const float t = 0.5f * (sxx + syy), d = 0.5f * (sxx - syy);
-    return (t - sqrtf(d * d + sxy * sxy)) / (float)k;
-}
-
 /* H and its local affine map (d x_b / d x_a) at (x, y); 0 when the point
  * maps to infinity. */
 static int map(const ptcal_real h[9], ptcal_real x, ptcal_real y, ptcal_real *u, ptcal_real *v, ptcal_real m[4])
@@ -233,17 +215,11 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
     int found = 0;
     for (int cy = border; cy + cell <= hh - border && found < cap; cy += cell)
         for (int cx = border; cx + cell <= w - border && found < cap; cx += cell) {
-            float best = 0;
-            int bx = 0, by = 0;
-            for (int y = cy; y < cy + cell; y += 2)
-                for (int x = cx; x < cx + cell; x += 2) {
-                    const float e = min_eig(&a0, x, y, r);
-                    if (e > best) {
-                        best = e;
-                        bx = x;
-                        by = y;
-                    }
-                }
+            /* the patch's own window, every second pixel; per sample, in
+             * grey levels (half differences: the raw response over 4) */
+            int bx, by;
+            const float best = ptcal__cell_corner(a0.p, a0.st, cx, cy, cell, r, 2, &bx, &by) /
+                               (4.0f * (float)((r + 1) * (r + 1)));
             if (!(best > MIN_EIG_GREY * MIN_EIG_GREY))
                 continue;
             ptcal_real u0, v0, m[4];
