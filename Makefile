@@ -89,7 +89,7 @@ cli: $(B)/ptcal $(B)/ptcal-render
 $(B)/ptcal-render: host/tools/render.c host/cli/pgm.c host/cli/pgm.h host/cli/numlist.c host/cli/numlist.h \
                   $(HDRS) $(wildcard host/util/*.h)
 	@mkdir -p $(dir $@)
-	$(CC) $(HOST_CFLAGS) -Ihost/cli -o $@ host/tools/render.c host/cli/pgm.c host/cli/numlist.c -lm
+	$(CC) $(HOST_CFLAGS) -Ihost/cli -o $@ host/tools/render.c host/cli/pgm.c host/cli/numlist.c -ljpeg -lm
 
 $(B)/core/%.o: src/%.c $(HDRS)
 	@mkdir -p $(dir $@)

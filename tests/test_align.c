@@ -152,6 +152,142 @@ static void test_feature_fallback(void **state)
     assert_true(q.feature_agreement >= 0 && q.feature_agreement < 1.0);
 }
 
+/* Median error (px) over a 24 x 18 grid of A's points that the true H
+ * sends inside B: the error at the true correspondences of the overlap. */
+static double overlap_error(const double ht[9], const ptcal_real he[9])
+{
+    double e[24 * 18];
+    int n = 0;
+    for (int gy = 0; gy < 18; gy++)
+        for (int gx = 0; gx < 24; gx++) {
+            const double x = gx * (W - 1) / 23.0, y = gy * (HH - 1) / 17.0;
+            const double zt = ht[6] * x + ht[7] * y + ht[8];
+            const double ut = (ht[0] * x + ht[1] * y + ht[2]) / zt, vt = (ht[3] * x + ht[4] * y + ht[5]) / zt;
+            if (!(zt > 0) || ut < 0 || vt < 0 || ut > W - 1 || vt > HH - 1)
+                continue;
+            const double ze = (double)he[6] * x + (double)he[7] * y + (double)he[8];
+            const double ue = ((double)he[0] * x + (double)he[1] * y + (double)he[2]) / ze;
+            const double ve = ((double)he[3] * x + (double)he[4] * y + (double)he[5]) / ze;
+            e[n++] = hypot(ue - ut, ve - vt);
+        }
+    for (int i = 1; i < n; i++) /* insertion sort: n <= 432 */
+        for (int j = i; j > 0 && e[j - 1] > e[j]; j--) {
+            const double t = e[j];
+            e[j] = e[j - 1];
+            e[j - 1] = t;
+        }
+    return n ? e[n / 2] : 1e9;
+}
+
+/* A tone curve as auto exposure and phone tone mapping apply: gamma, then
+ * a blend towards an S-curve. */
+static void tone(unsigned char *img, double gamma, double s)
+{
+    for (int i = 0; i < W * HH; i++) {
+        double t = pow(img[i] / 255.0, gamma);
+        t = (1 - s) * t + s * t * t * (3 - 2 * t);
+        img[i] = (unsigned char)(255 * t + 0.5);
+    }
+}
+
+/* Hand-held motion without a guess: rotations up to 40 degrees about
+ * tilted axes with a roll up to 30 degrees, gains of 0.5 and 2 with a
+ * gamma and an S-curve: the feature path (oriented, multi-scale) starts
+ * the direct one, which must land at the true H. */
+static void test_handheld_motion(void **state)
+{
+    (void)state;
+    static const struct {
+        double pan, tilt, roll, gain, bias, gamma, s;
+    } c[] = {
+        {25, 0, 30, 0.5, 10, 1.0, 0.0},  {-35, 8, -20, 1.0, 0, 0.6, 0.4}, {38, 0, 0, 1.3, -10, 1.2, 0.2},
+        {30, 5, 10, 2.0, -40, 1.0, 0.0}, {10, -30, 25, 0.7, 5, 1.0, 0.0},
+        {10, -25, 25, 0.7, 5, 1.4, 0.5}, {10, -30, 0, 1, 0, 1.0, 0.0},  {0, -30, 0, 1, 0, 1.0, 0.0},
+        {0, 0, 30, 1.0, 0, 1.0, 0.6},
+    };
+    const tcam cam = {600, 600, 0, 319.5, 239.5};
+    for (size_t i = 0; i < sizeof c / sizeof c[0]; i++) {
+        double rp[9], rt[9], rr[9], t1[9], r[9], rtr[9], k[9], ki[9], h[9], hinv[9], t2[9];
+        t_rot(0.03, 1, 0.02, c[i].pan * DEG, rp);
+        t_rot(1, 0.02, -0.03, c[i].tilt * DEG, rt);
+        t_rot(0, 0, 1, c[i].roll * DEG, rr);
+        t_mul(rp, rt, t1);
+        t_mul(t1, rr, r);
+        for (int a = 0; a < 3; a++)
+            for (int b = 0; b < 3; b++)
+                rtr[3 * a + b] = r[3 * b + a];
+        t_kmat(cam, k);
+        t_kinv(cam, ki);
+        t_mul(k, r, t2);
+        t_mul(t2, ki, h);
+        t_mul(k, rtr, t2);
+        t_mul(t2, ki, hinv);
+        ti_render(img_a, W, HH, W, ID, 1, 0, 1.5, 31, 5);
+        ti_render(img_b, W, HH, W, hinv, c[i].gain, c[i].bias, 1.5, 37 + (unsigned)i, 5);
+        tone(img_b, c[i].gamma, c[i].s);
+        ptcal_image a = {W, HH, W, img_a}, b = {W, HH, W, img_b};
+        ptcal_real he[9];
+        ptcal_align_quality q;
+        memset(&q, 0, sizeof q);
+        const ptcal_status st = ptcal_align(&a, &b, NULL, work, sizeof work, he, &q);
+        const double e = st == PTCAL_OK ? overlap_error(h, he) : 1e9;
+        print_message("pan %.0f tilt %.0f roll %.0f, gain %.1f gamma %.1f S %.1f: status %d, overlap error %.3f px, "
+                      "path %d, %d of %d matches, ncc %.2f\n",
+                      c[i].pan, c[i].tilt, c[i].roll, c[i].gain, c[i].gamma, c[i].s, st, e, q.path, q.feature_inliers,
+                      q.feature_matches, st == PTCAL_OK ? (double)q.ncc : 0.0);
+        assert_int_equal(st, PTCAL_OK);
+        assert_true(e < 0.3);
+        assert_true(q.ncc >= PTCAL_ALIGN_MIN_NCC && q.ncc <= 1);
+
+    }
+}
+
+/* A scale change of 1.3 with an in-plane rotation of 20 degrees (what a
+ * zoom or a rotation's edge stretch does locally), without a guess. */
+static void test_scale_change(void **state)
+{
+    (void)state;
+    const double sc = 1.3, an = 20 * DEG, cx = 319.5, cy = 239.5;
+    const double h[9] = {sc * cos(an), -sc * sin(an), 0, sc * sin(an), sc * cos(an), 0, 0, 0, 1};
+    const double hi[9] = {cos(an) / sc, sin(an) / sc, 0, -sin(an) / sc, cos(an) / sc, 0, 0, 0, 1};
+    double hc[9], hinv[9], t[9];
+    const double tc[9] = {1, 0, cx, 0, 1, cy, 0, 0, 1}, tci[9] = {1, 0, -cx, 0, 1, -cy, 0, 0, 1};
+    t_mul(tc, h, t);
+    t_mul(t, tci, hc);
+    t_mul(tc, hi, t);
+    t_mul(t, tci, hinv);
+    ti_render(img_a, W, HH, W, ID, 1, 0, 1, 41, 5);
+    ti_render(img_b, W, HH, W, hinv, 0.8, 12, 1, 43, 5);
+    ptcal_image a = {W, HH, W, img_a}, b = {W, HH, W, img_b};
+    ptcal_real he[9];
+    ptcal_align_quality q;
+    memset(&q, 0, sizeof q);
+    const ptcal_status st = ptcal_align(&a, &b, NULL, work, sizeof work, he, &q);
+    const double e = st == PTCAL_OK ? overlap_error(hc, he) : 1e9;
+    print_message("scale 1.3, rotation 20 deg: status %d, overlap error %.3f px, path %d\n", st, e, q.path);
+    assert_int_equal(st, PTCAL_OK);
+    assert_true(e < 0.3);
+}
+
+/* Verification: two different scenes never give an H; a scene against
+ * itself shifted out of view neither. */
+static void test_no_wrong_h(void **state)
+{
+    (void)state;
+    ptcal_real h[9] = {7, 7, 7, 7, 7, 7, 7, 7, 7}, keep[9];
+    memcpy(keep, h, sizeof h);
+    for (int seed = 0; seed < 4; seed++) {
+        ti_render(img_a, W, HH, W, ID, 1, 0, 1, 51 + (unsigned)seed, 5);
+        ti_render(img_b, W, HH, W, ID, 1, 0, 1, 61 + (unsigned)seed, 6 + seed);
+        ptcal_image a = {W, HH, W, img_a}, b = {W, HH, W, img_b};
+        ptcal_align_quality q;
+        const ptcal_status st = ptcal_align(&a, &b, NULL, work, sizeof work, h, &q);
+        print_message("unrelated scenes %d: status %d\n", seed, st);
+        assert_true(st != PTCAL_OK);
+        assert_memory_equal(h, keep, sizeof h);
+    }
+}
+
 static void test_errors(void **state)
 {
     (void)state;
@@ -287,7 +423,8 @@ int main(void)
         cmocka_unit_test(test_pans),      cmocka_unit_test(test_gain_change),
         cmocka_unit_test(test_occluder),  cmocka_unit_test(test_initial_guess_large_motion),
         cmocka_unit_test(test_feature_fallback), cmocka_unit_test(test_errors), cmocka_unit_test(test_qqvga),
-        cmocka_unit_test(test_no_convergence_and_singular),
+        cmocka_unit_test(test_no_convergence_and_singular), cmocka_unit_test(test_handheld_motion),
+        cmocka_unit_test(test_scale_change), cmocka_unit_test(test_no_wrong_h),
     };
     return cmocka_run_group_tests_name(IS_FLOAT ? "align (float)" : "align (double)", tests, NULL, NULL);
 }

@@ -395,15 +395,62 @@ def frames_leave_out_and_chain():
         p = os.path.join(t, "pano")
         r2 = subprocess.run([render, "--texture", os.path.join(DATA, "textures", "astronaut.pgm"), "--out", p,
                              "--size", "320x240", "--K", "300,300,0,160,120", "--tex-scale", "0.45", "--noise", "1",
-                             "--pose", "0,0", "--pose", "10,0", "--pose", "20,0", "--pose", "30,0", "--pose", "0,10"],
+                             "--pose", "0,0", "--pose", "15,0", "--pose", "30,0", "--pose", "45,0", "--pose", "60,0",
+                             "--pose", "0,10"],
                             capture_output=True, text=True)
         assert r2.returncode == 0, r2.stderr
         r = run(["frames", p])
         assert r.returncode == 0, r.stderr
         j = json.loads(r.stdout)
         hs = {h["frame"]: h for h in j["homographies"]}
-        assert hs["frame03.pgm"]["used"] and hs["frame03.pgm"]["linked_through"] == "frame02.pgm", hs
+        assert hs["frame04.pgm"]["used"] and hs["frame04.pgm"]["linked_through"] == "frame03.pgm", hs
         assert abs(j["fx"] / 300 - 1) < 0.01 and abs(j["fy"] / 300 - 1) < 0.01, j
+
+
+@test
+def frames_handheld_and_panorama():
+    # the bundled hand-held sequence (JPEG, 10-39 degrees with roll, parallax,
+    # tone curves, a moving object) and the panorama (only neighbours overlap
+    # the far frames): every frame used, K within 1 % of the truth, the far
+    # panorama frames linked through their neighbours
+    for name, chained in (("seq_handheld", ()), ("seq_panorama", ("frame02.jpg", "frame04.jpg"))):
+        r = run(["frames", os.path.join(DATA, name)])
+        assert r.returncode == 0, (name, r.stderr)
+        j = json.loads(r.stdout)
+        t = j["truth"]
+        assert j["frames_used"] == len(j["homographies"]) + 1, (name, j["homographies"])
+        for k in ("fx", "fy"):
+            assert abs(j[k] / t[k] - 1) < 0.01, (name, k, j[k], t[k])
+        for k in ("cx", "cy"):
+            assert abs(j[k] - t[k]) < 3, (name, k, j[k], t[k])
+        hs = {h["frame"]: h for h in j["homographies"]}
+        for f in chained:
+            assert hs[f]["used"] and "linked_through" in hs[f], (name, hs[f])
+    # every hand-held pair aligns directly, each H within 0.5 px of the truth
+    # over the overlap (the true H of the background at infinity)
+    d = os.path.join(DATA, "seq_handheld")
+    truth = {}
+    for line in open(os.path.join(d, "manifest.txt")):
+        w = line.split()
+        if w and w[0] == "H":
+            truth[w[1]] = [float(x) for x in w[2:]]
+    for f, ht in truth.items():
+        r = run(["align", os.path.join(d, "ref.jpg"), os.path.join(d, f)])
+        assert r.returncode == 0, (f, r.stderr)
+        he = json.loads(r.stdout)["H"]
+        errs = []
+        for gy in range(9):
+            for gx in range(12):
+                x, y = gx * 639 / 11, gy * 479 / 8
+                zt = ht[6] * x + ht[7] * y + ht[8]
+                ut, vt = (ht[0] * x + ht[1] * y + ht[2]) / zt, (ht[3] * x + ht[4] * y + ht[5]) / zt
+                if zt <= 0 or not (0 <= ut <= 639 and 0 <= vt <= 479):
+                    continue
+                ze = he[6] * x + he[7] * y + he[8]
+                ue, ve = (he[0] * x + he[1] * y + he[2]) / ze, (he[3] * x + he[4] * y + he[5]) / ze
+                errs.append(((ue - ut) ** 2 + (ve - vt) ** 2) ** 0.5)
+        errs.sort()
+        assert errs and errs[len(errs) // 2] < 0.5, (f, errs[len(errs) // 2])
 
 
 def jpeg_with_orientation(data, orient):

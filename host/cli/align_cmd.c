@@ -191,9 +191,11 @@ int cmd_align(int argc, char **argv)
            (double)h[1], (double)h[2], (double)h[3], (double)h[4], (double)h[5], (double)h[6], (double)h[7],
            (double)h[8]);
     printf("  \"quality\": {\"rms\": %.6g, \"overlap\": %.6g, \"points\": %d, \"inliers\": %d, "
-           "\"iterations\": %d, \"levels\": %d, \"gain\": %.6g, \"bias\": %.6g, \"corner_sigma\": %.6g},\n",
+           "\"iterations\": %d, \"levels\": %d, \"gain\": %.6g, \"bias\": %.6g, \"corner_sigma\": %.6g, "
+           "\"ncc\": %.4g, \"path\": \"%s\", \"feature_matches\": %d, \"feature_inliers\": %d},\n",
            (double)q.rms, (double)q.overlap, q.points, q.inliers, q.iterations, q.levels, (double)q.gain,
-           (double)q.bias, (double)q.corner_sigma);
+           (double)q.bias, (double)q.corner_sigma, (double)q.ncc, q.path ? "features" : "direct", q.feature_matches,
+           q.feature_inliers);
     printf("  \"workspace_bytes\": %zu", need);
     if (overlay) {
         printf(",\n  \"overlay\": ");

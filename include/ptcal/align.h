@@ -90,7 +90,18 @@ typedef struct ptcal_align_quality {
      * dP = [[p0 p1 p2] [p3 p4 p5] [p6 p7 0]] in level-0 coordinates centred
      * on the image and scaled by max(width, height) / 2. */
     ptcal_real cov[64];
+    /* Photometric verification: the correlation of A's template values with
+     * B's under H over the overlap (unweighted).  A result is returned only
+     * when it is at least PTCAL_ALIGN_MIN_NCC. */
+    ptcal_real ncc;
 } ptcal_align_quality;
+
+/* The verification bound on quality.ncc: correct alignments of real and
+ * rendered frames (tone curves, parallax, JPEG, moving objects) score 0.65
+ * and more.  Below 0.9, and with the fallback on, a direct result must
+ * also agree with an independent feature H (within 3 px of the feature
+ * level over the overlap) when the frames have features. */
+#define PTCAL_ALIGN_MIN_NCC 0.5
 
 /* Defaults as documented above. */
 void ptcal_align_options_default(ptcal_align_options *opt);
@@ -103,7 +114,11 @@ size_t ptcal_align_workspace_size(int width, int height, int max_points);
 #define PTCAL_ALIGN_WORKSPACE_SIZE(width, height, max_points)                                   \
     (2u * ((size_t)(width) * (size_t)(height) / 3u + 2u * (size_t)(width) + 2u * (size_t)(height) + \
            16u * PTCAL_ALIGN_MAX_LEVELS) +                                                       \
-     (size_t)(max_points) * 12u * sizeof(float) + 48u * 1024u + 64u)
+     (size_t)(max_points) * 12u * sizeof(float) +                                                \
+     128u * ((size_t)(width) * (size_t)(height) / 100u + 1u < 1024u                              \
+                 ? (size_t)(width) * (size_t)(height) / 100u + 1u                                \
+                 : 1024u) +                                                                      \
+     2048u + 64u)
 
 /*
  * Estimate h (row-major 3x3, h[8] = 1) with x_B ~ h x_A.  opt may be NULL
@@ -115,8 +130,10 @@ size_t ptcal_align_workspace_size(int width, int height, int max_points);
  *   PTCAL_ERR_WORKSPACE   work_size < ptcal_align_workspace_size(...);
  *   PTCAL_ERR_NO_TEXTURE  too few textured pixels in a or in b;
  *   PTCAL_ERR_NO_OVERLAP  too few template points land inside b;
- *   PTCAL_ERR_NO_CONVERGENCE  the iteration diverged or did not settle, or
- *                         the fitted gain left [0.25, 4] (B does not show A);
+ *   PTCAL_ERR_NO_CONVERGENCE  the iteration diverged or did not settle, the
+ *                         fitted gain left [0.25, 4] (B does not show A), the
+ *                         warp is none a camera rotation makes, or the result
+ *                         failed its photometric verification (quality.ncc);
  *   PTCAL_ERR_SINGULAR    the normal equations are singular.
  * On error h and q are left untouched.
  */

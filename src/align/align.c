@@ -32,6 +32,16 @@ typedef float pt_t;
 /* A point whose warp leaves B carries this residual instead of a sample. */
 #define OUTSIDE_RESIDUAL 1e31f
 #define IS_OUTSIDE(r) ((r) >= R_(1e30))
+/* A point that lands on B's clipped (saturated or black) pixels carries
+ * this one: inside, but it says nothing about the warp (a gain that
+ * saturates B, as auto exposure does, would bias the fit). */
+#define CLIPPED_RESIDUAL 1e29f
+#define IS_UNUSABLE(r) ((r) >= R_(1e28))
+#define CLIP_LO 2
+#define CLIP_HI 253
+/* A direct result whose overlap correlation is below this is checked
+ * against an independent feature H (when the fallback is on). */
+#define DOUBT_NCC R_(0.9)
 /* Quality report: an inlier's residual is within this many robust sigmas. */
 #define INLIER_SIGMAS R_(2.5)
 /* The converged result's next Gauss-Newton step may move a corner by at
@@ -70,6 +80,16 @@ static int auto_levels(int w, int h)
     return l;
 }
 
+/* The feature path's finest level: half resolution when that is still
+ * 160 px wide (the corners there are the most repeatable), else full; its
+ * corner budget sizes the workspace. */
+static int feature_level(int width) { return width / 2 >= 160 ? 1 : 0; }
+static int feature_cap(int width, int height)
+{
+    const int lf = feature_level(width);
+    return ptcal__feature_cap(width >> lf, height >> lf);
+}
+
 size_t ptcal_align_workspace_size(int width, int height, int max_points)
 {
     if (width < 16 || height < 16 || max_points < 0 || width > 32768 || height > 32768)
@@ -84,7 +104,7 @@ size_t ptcal_align_workspace_size(int width, int height, int max_points)
         n = ptcal__sz_add(n, ptcal__sz_mul(2, ptcal__sz_al8(ptcal__sz_mul((size_t)w, (size_t)h))));
     }
     n = ptcal__sz_add(n, ptcal__sz_al8(ptcal__sz_mul((size_t)max_points, PT_STRIDE * sizeof(pt_t))));
-    return ptcal__sz_done(ptcal__sz_add(n, align8(ptcal__feature_bytes()) + 8));
+    return ptcal__sz_done(ptcal__sz_add(n, align8(ptcal__feature_bytes(feature_cap(width, height))) + 8));
 }
 
 typedef struct level {
@@ -114,21 +134,66 @@ static void downsample(const unsigned char *src, int sstride, unsigned char *dst
     }
 }
 
-/* Select up to max textured pixels of lv->a (best gradients first, by a
- * 64-bin histogram of |dx| + |dy|) and fill their records. */
-static int select_points(const level *lv, int max, pt_t *pts)
+/* Warp a normalised point by hn into level pixel coordinates; 0 if outside. */
+static int warp_point(const level *lv, const ptcal_real hn[9], ptcal_real u, ptcal_real v, ptcal_real *x,
+                      ptcal_real *y)
 {
+    ptcal_real z = hn[6] * u + hn[7] * v + hn[8];
+    if (!(z > 0))
+        return 0;
+    ptcal_real iz = R_(1.0) / z;
+    *x = (hn[0] * u + hn[1] * v + hn[2]) * iz * lv->s + lv->c[0];
+    *y = (hn[3] * u + hn[4] * v + hn[5]) * iz * lv->s + lv->c[1];
+    return *x >= 0 && *y >= 0 && *x < (ptcal_real)(lv->w - 1) && *y < (ptcal_real)(lv->h - 1);
+}
+
+/* Overlap test for point selection: whether A's pixel (x, y) lands inside
+ * B under hn, decided for its 4 x 4 block (the residuals test every point
+ * exactly later); all of A when its corners all land inside (the image of
+ * a rectangle in front is convex). */
+static int all_inside(const level *lv, const ptcal_real hn[9])
+{
+    for (int k = 0; k < 4; k++) {
+        const ptcal_real x = (k & 1) ? (ptcal_real)(lv->w - 1) : 0, y = (k & 2) ? (ptcal_real)(lv->h - 1) : 0;
+        ptcal_real bx, by;
+        if (!warp_point(lv, hn, (x - lv->c[0]) / lv->s, (y - lv->c[1]) / lv->s, &bx, &by))
+            return 0;
+    }
+    return 1;
+}
+
+static int block_inside(const level *lv, const ptcal_real hn[9], int x, int y)
+{
+    ptcal_real bx, by;
+    const ptcal_real u = ((ptcal_real)((x & ~3) + 2) - lv->c[0]) / lv->s;
+    const ptcal_real v = ((ptcal_real)((y & ~3) + 2) - lv->c[1]) / lv->s;
+    return warp_point(lv, hn, u, v, &bx, &by);
+}
+
+/* Select up to max textured pixels of lv->a that land inside B under hn
+ * (best gradients first, by a 64-bin histogram of |dx| + |dy|) and fill
+ * their records: the budget goes to the overlap, however small. */
+static int select_points(const level *lv, const ptcal_real hn[9], int max, pt_t *pts, int *masked)
+{
+    const int every = all_inside(lv, hn);
+    *masked = 0;
     unsigned hist[HIST_BINS];
     for (int i = 0; i < HIST_BINS; i++)
         hist[i] = 0;
     const unsigned char *a = lv->a;
     const int st = lv->sa;
-    for (int y = 2; y < lv->h - 2; y++)
+    for (int y = 2; y < lv->h - 2; y++) {
+        int in = 1;
         for (int x = 2; x < lv->w - 2; x++) {
+            if (!every && (x == 2 || (x & 3) == 0))
+                in = block_inside(lv, hn, x, y);
             const int g = grad_l1(a + (size_t)y * (size_t)st + x, st);
-            if (g >= MIN_GRADIENT)
+            if (g >= MIN_GRADIENT && in)
                 hist[g >> 3 < HIST_BINS ? g >> 3 : HIST_BINS - 1]++;
+            else if (g >= MIN_GRADIENT)
+                (*masked)++;
         }
+    }
     /* threshold bin: the highest t with count(bins >= t) >= max */
     int t = HIST_BINS - 1;
     unsigned acc = hist[t];
@@ -138,11 +203,14 @@ static int select_points(const level *lv, int max, pt_t *pts)
     }
     int n = 0;
     for (int pass = 0; pass < 2 && n < max; pass++)
-        for (int y = 2; y < lv->h - 2 && n < max; y++)
+        for (int y = 2; y < lv->h - 2 && n < max; y++) {
+            int in = 1;
             for (int x = 2; x < lv->w - 2 && n < max; x++) {
+                if (!every && (x == 2 || (x & 3) == 0))
+                    in = block_inside(lv, hn, x, y);
                 const unsigned char *p = a + (size_t)y * (size_t)st + x;
                 const int g = grad_l1(p, st);
-                if (g < MIN_GRADIENT)
+                if (g < MIN_GRADIENT || !in)
                     continue;
                 const int gx = p[1] - p[-1], gy = p[st] - p[-st];
                 int bin = g >> 3 < HIST_BINS ? g >> 3 : HIST_BINS - 1;
@@ -167,6 +235,7 @@ static int select_points(const level *lv, int max, pt_t *pts)
                 q[11] = (pt_t)(0);
                 n++;
             }
+        }
     return n;
 }
 
@@ -179,19 +248,6 @@ static int count_textured(const unsigned char *img, int w, int h, int st, int ca
             n += grad_l1(img + (size_t)y * (size_t)st + x, st) >= MIN_GRADIENT;
         }
     return n;
-}
-
-/* Warp a normalised point by hn into level pixel coordinates; 0 if outside. */
-static int warp_point(const level *lv, const ptcal_real hn[9], ptcal_real u, ptcal_real v, ptcal_real *x,
-                      ptcal_real *y)
-{
-    ptcal_real z = hn[6] * u + hn[7] * v + hn[8];
-    if (!(z > 0))
-        return 0;
-    ptcal_real iz = R_(1.0) / z;
-    *x = (hn[0] * u + hn[1] * v + hn[2]) * iz * lv->s + lv->c[0];
-    *y = (hn[3] * u + hn[4] * v + hn[5]) * iz * lv->s + lv->c[1];
-    return *x >= 0 && *y >= 0 && *x < (ptcal_real)(lv->w - 1) && *y < (ptcal_real)(lv->h - 1);
 }
 
 /* Solve the SPD system m x = b (n x n, n <= 10) by Cholesky; 0 if not SPD. */
@@ -249,7 +305,7 @@ static ptcal_real robust_scale(const pt_t *pts, int n)
         hist[i] = 0;
     for (int i = 0; i < n; i++) {
         ptcal_real r = (ptcal_real)pts[(size_t)i * PT_STRIDE + 11];
-        if (!(r == r) || IS_OUTSIDE(r))
+        if (!(r == r) || IS_UNUSABLE(r))
             continue;
         int b = (int)(RFABS(r) * R_(4.0));
         hist[b < HIST_BINS * 2 ? b : HIST_BINS * 2 - 1]++;
@@ -278,7 +334,13 @@ static int residuals(const level *lv, const gn_state *st, pt_t *pts, int n)
         pt_t *q = &pts[(size_t)i * PT_STRIDE];
         ptcal_real x, y;
         if (warp_point(lv, st->hn, q[0], q[1], &x, &y)) {
-            q[11] = (pt_t)(sample(lv->b, lv->sb, x, y) - (st->gain * (ptcal_real)q[2] + st->bias));
+            const unsigned char *p = lv->b + (size_t)(int)y * (size_t)lv->sb + (int)x;
+            const int lo = p[0] < p[1] ? p[0] : p[1], lo2 = p[lv->sb] < p[lv->sb + 1] ? p[lv->sb] : p[lv->sb + 1];
+            const int hi = p[0] > p[1] ? p[0] : p[1], hi2 = p[lv->sb] > p[lv->sb + 1] ? p[lv->sb] : p[lv->sb + 1];
+            if ((lo < lo2 ? lo : lo2) < CLIP_LO || (hi > hi2 ? hi : hi2) > CLIP_HI)
+                q[11] = CLIPPED_RESIDUAL;
+            else
+                q[11] = (pt_t)(sample(lv->b, lv->sb, x, y) - (st->gain * (ptcal_real)q[2] + st->bias));
             inside++;
         } else {
             q[11] = OUTSIDE_RESIDUAL;
@@ -314,7 +376,7 @@ static ptcal_real normal_equations(const gn_state *st, const pt_t *pts, int n, p
     for (int i = 0; i < n; i++) {
         const pt_t *q = &pts[(size_t)i * PT_STRIDE];
         const ptcal_real r = (ptcal_real)q[11];
-        if (IS_OUTSIDE(r))
+        if (IS_UNUSABLE(r))
             continue;
         const ptcal_real w = weight(r, scale, tukey);
         if (w == 0)
@@ -495,8 +557,35 @@ typedef struct direct_out {
     gn_state st;
     ptcal_real hp[9]; /* level-0 pixels */
     int n, inside, total_it;
-    ptcal_real m[100], rhs[10], cost, wsum, scale;
+    ptcal_real m[100], rhs[10], cost, wsum, scale, ncc;
 } direct_out;
+
+/* Photometric verification: the correlation of A's template values with
+ * B's samples under the result, over every point inside B (unweighted, so
+ * that a fit that explains only a few points scores low).  Monotonic tone
+ * changes keep it high; a wrong warp brings it near 0. */
+static ptcal_real overlap_ncc(const pt_t *pts, int n, const gn_state *st)
+{
+    ptcal_real sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
+    int cnt = 0;
+    for (int i = 0; i < n; i++) {
+        const pt_t *q = &pts[(size_t)i * PT_STRIDE];
+        const ptcal_real r = (ptcal_real)q[11];
+        if (IS_UNUSABLE(r))
+            continue;
+        const ptcal_real va = (ptcal_real)q[2], vb = r + st->gain * va + st->bias;
+        sa += va;
+        sb += vb;
+        saa += va * va;
+        sbb += vb * vb;
+        sab += va * vb;
+        cnt++;
+    }
+    if (cnt < 2)
+        return 0;
+    const ptcal_real c = (ptcal_real)cnt, cov = sab - sa * sb / c, va = saa - sa * sa / c, vb = sbb - sb * sb / c;
+    return va > 0 && vb > 0 ? cov / RSQRT(va * vb) : 0;
+}
 
 /* The direct coarse-to-fine alignment from h0 (level-0 pixels, NULL for
  * identity) with a coarse search of the given radius at the first level. */
@@ -527,13 +616,16 @@ static int direct_align(const level *lv, int nl, const ptcal_align_options *o, c
         const level *cur = &lv[l];
         /* the finest level gets the full budget, each coarser one half */
         const int budget = (maxp >> l) > 4 * MIN_POINTS_TOP ? (maxp >> l) : 4 * MIN_POINTS_TOP;
-        n = select_points(cur, budget < maxp ? budget : maxp, pts);
+        renormalise(cur, hp, st.hn, 0);
+        int masked;
+        n = select_points(cur, st.hn, budget < maxp ? budget : maxp, pts, &masked);
         if (n < (l == 0 ? MIN_POINTS_L0 : MIN_POINTS_TOP)) {
+            if (l == 0 && masked >= MIN_POINTS_L0)
+                return PTCAL_ERR_NO_OVERLAP; /* A has texture, but not where B sees it */
             if (l == 0)
                 return PTCAL_ERR_NO_TEXTURE;
             continue; /* too little texture this coarse: start finer */
         }
-        renormalise(cur, hp, st.hn, 0);
         if (!started && search > 0)
             coarse_search(cur, &st, pts, n, search);
         started = 1;
@@ -628,6 +720,9 @@ static int direct_align(const level *lv, int nl, const ptcal_align_options *o, c
         if (!(fin <= lim) && !(fin <= lim + R_(3.0) * corner_sigma(&lv[0], m, np, cost, wsum)))
             return PTCAL_ERR_NO_CONVERGENCE;
     }
+    d->ncc = overlap_ncc(pts, n, &st);
+    if (!(d->ncc >= (ptcal_real)PTCAL_ALIGN_MIN_NCC))
+        return PTCAL_ERR_NO_CONVERGENCE; /* not verified: B does not show A under this warp */
     d->st = st;
     d->n = n;
     d->inside = inside;
@@ -695,23 +790,34 @@ static pt_t *build_pyramids(const ptcal_image *a, const ptcal_image *b, int nl, 
     return (pt_t *)(void *)wp;
 }
 
-/* A homography a camera rotation (of less than 90 degrees) can make keeps
- * every image corner in front (z > 0), keeps its orientation, and scales
- * areas by no more than a factor 9 either way: a converged warp that does
- * not is a false optimum (a mirrored or collapsed fit), never a result. */
+/* A homography a camera rotation makes keeps the orientation of the image
+ * and, over the overlap, scales areas by (cos a / cos b)^3 for rays at
+ * angles a, b from the two optical axes: within a factor 16 either way for
+ * any lens up to a 120 degree diagonal field.  A converged warp that does
+ * not (a mirrored or collapsed fit), or that keeps no grid point of A
+ * inside B, is a false optimum, never a result.  Checked on a 9 x 9 grid. */
 static int plausible(const level *l0, const ptcal_real *h)
 {
-    for (int k = 0; k < 4; k++) {
-        const ptcal_real x = (k & 1) ? (ptcal_real)(l0->w - 1) : 0, y = (k & 2) ? (ptcal_real)(l0->h - 1) : 0;
-        const ptcal_real z = h[6] * x + h[7] * y + h[8];
-        if (!(z > 0))
-            return 0;
-        /* d(x', y') / d(x, y) at the corner: det = det(H) / z^3 */
-        const ptcal_real j = ptcal_mat3_det(h) / (z * z * z);
-        if (!(j > R_(1.0) / R_(9.0) && j < R_(9.0)))
-            return 0;
-    }
-    return 1;
+    const ptcal_real det = ptcal_mat3_det(h);
+    if (!(det > 0))
+        return 0;
+    int inside = 0;
+    for (int gy = 0; gy < 9; gy++)
+        for (int gx = 0; gx < 9; gx++) {
+            const ptcal_real x = (ptcal_real)gx * (ptcal_real)(l0->w - 1) / 8, y = (ptcal_real)gy * (ptcal_real)(l0->h - 1) / 8;
+            const ptcal_real z = h[6] * x + h[7] * y + h[8];
+            if (!(z > 0))
+                continue;
+            const ptcal_real u = (h[0] * x + h[1] * y + h[2]) / z, v = (h[3] * x + h[4] * y + h[5]) / z;
+            if (!(u >= 0 && v >= 0 && u <= (ptcal_real)(l0->w - 1) && v <= (ptcal_real)(l0->h - 1)))
+                continue;
+            /* d(u, v) / d(x, y) = det(H) / z^3 */
+            const ptcal_real j = det / (z * z * z);
+            if (!(j > R_(1.0) / R_(16.0) && j < R_(16.0)))
+                return 0;
+            inside++;
+        }
+    return inside > 0;
 }
 
 /* How the result was reached, for the quality report. */
@@ -734,6 +840,29 @@ static ptcal_real corner_distance(const level *l0, const ptcal_real *h1, const p
     return ptcal_isfinite_r(agree) ? agree : R_(1e9);
 }
 
+/* Mean distance (level-0 px) between two homographies over a 9 x 9 grid
+ * of A's points that h1 keeps inside B (1e9 when none). */
+static ptcal_real overlap_distance(const level *l0, const ptcal_real *h1, const ptcal_real *h2)
+{
+    ptcal_real sum = 0;
+    int n = 0;
+    for (int gy = 0; gy < 9; gy++)
+        for (int gx = 0; gx < 9; gx++) {
+            const ptcal_real x = (ptcal_real)gx * (ptcal_real)(l0->w - 1) / 8, y = (ptcal_real)gy * (ptcal_real)(l0->h - 1) / 8;
+            const ptcal_real z1 = h1[6] * x + h1[7] * y + h1[8], z2 = h2[6] * x + h2[7] * y + h2[8];
+            if (!(z1 > 0) || !(z2 > 0))
+                continue;
+            const ptcal_real u1 = (h1[0] * x + h1[1] * y + h1[2]) / z1, v1 = (h1[3] * x + h1[4] * y + h1[5]) / z1;
+            if (!(u1 >= 0 && v1 >= 0 && u1 <= (ptcal_real)(l0->w - 1) && v1 <= (ptcal_real)(l0->h - 1)))
+                continue;
+            const ptcal_real u2 = (h2[0] * x + h2[1] * y + h2[2]) / z2, v2 = (h2[3] * x + h2[4] * y + h2[5]) / z2;
+            sum += RHYPOT(u1 - u2, v1 - v2);
+            n++;
+        }
+    const ptcal_real m = n ? sum / (ptcal_real)n : R_(1e9);
+    return ptcal_isfinite_r(m) ? m : R_(1e9);
+}
+
 /* Step 2: the direct path; on failure, features for a start, then direct
  * again; or a feature cross-check of a direct success. */
 static ptcal_status align_run(const level *lv, int nl, const ptcal_align_options *o, pt_t *pts, int maxp,
@@ -742,25 +871,54 @@ static ptcal_status align_run(const level *lv, int nl, const ptcal_align_options
     ap->path = ap->f_in = ap->f_match = 0;
     ap->agree = -1;
     ptcal_status st = (ptcal_status)direct_align(lv, nl, o, o->initial, o->search, pts, maxp, d);
-    const int lf = (nl >= 2 && lv[1].w >= 160) ? 1 : 0; /* level the features work on */
+    /* the feature levels: from feature_level() down, as far as the pyramid goes */
+    int lf = feature_level(lv[0].w);
+    if (lf >= nl)
+        lf = nl - 1;
+    ptcal__fimg fl[PTCAL_FEAT_LEVELS];
+    int nfl = 0;
+    for (int l = lf; l < nl && nfl < PTCAL_FEAT_LEVELS; l++, nfl++) {
+        fl[nfl].a = lv[l].a;
+        fl[nfl].b = lv[l].b;
+        fl[nfl].sa = lv[l].sa;
+        fl[nfl].sb = lv[l].sb;
+        fl[nfl].w = lv[l].w;
+        fl[nfl].h = lv[l].h;
+    }
+    const int cap = feature_cap(lv[0].w, lv[0].h);
+    /* the feature H disagrees with a warp when their mean distance over
+     * the overlap exceeds this (level-0 px): features are placed to about
+     * a pixel of their level, a wrong warp is off by tens */
+    const ptcal_real agree_px = R_(3.0) * (ptcal_real)(1 << lf);
     if ((st == PTCAL_ERR_NO_CONVERGENCE || st == PTCAL_ERR_NO_OVERLAP) && o->fallback) {
         ptcal_real hf[9];
-        if (ptcal__feature_h(lv[lf].a, lv[lf].sa, lv[lf].b, lv[lf].sb, lv[lf].w, lv[lf].h, pts, hf, &ap->f_in,
-                             &ap->f_match) == PTCAL_OK) {
+        if (ptcal__feature_h(fl, nfl, cap, pts, hf, &ap->f_in, &ap->f_match) == PTCAL_OK) {
             for (int l = lf; l > 0; l--)
                 level_down(hf, 1);
             ap->path = 1;
             st = (ptcal_status)direct_align(lv, nl, o, hf, 2, pts, maxp, d);
+            if (st == PTCAL_OK && !(overlap_distance(&lv[0], d->hp, hf) <= agree_px))
+                st = PTCAL_ERR_NO_CONVERGENCE; /* left the features' support */
         }
-    } else if (st == PTCAL_OK && o->cross_check) {
+    } else if (st == PTCAL_OK && (o->cross_check || (o->fallback && d->ncc < DOUBT_NCC))) {
         ptcal_real hf[9];
-        /* the feature H must not disturb the direct result's points: the
-         * feature work area follows them */
-        if (ptcal__feature_h(lv[lf].a, lv[lf].sa, lv[lf].b, lv[lf].sb, lv[lf].w, lv[lf].h,
-                             pts + (size_t)maxp * PT_STRIDE, hf, &ap->f_in, &ap->f_match) == PTCAL_OK) {
+        /* a cross-check, or independent support for a result whose
+         * photometric fit is doubtful; the feature work area follows the
+         * direct result's points, which the report still needs */
+        if (ptcal__feature_h(fl, nfl, cap, pts + (size_t)maxp * PT_STRIDE, hf, &ap->f_in, &ap->f_match) ==
+            PTCAL_OK) {
             for (int l = lf; l > 0; l--)
                 level_down(hf, 1);
             ap->agree = corner_distance(&lv[0], d->hp, hf);
+            if (o->fallback && d->ncc < DOUBT_NCC && !(overlap_distance(&lv[0], d->hp, hf) <= agree_px)) {
+                /* the features contradict the direct result: start again
+                 * from them */
+                ap->path = 1;
+                ap->agree = -1;
+                st = (ptcal_status)direct_align(lv, nl, o, hf, 2, pts, maxp, d);
+                if (st == PTCAL_OK && !(overlap_distance(&lv[0], d->hp, hf) <= agree_px))
+                    st = PTCAL_ERR_NO_CONVERGENCE;
+            }
         }
     }
     return st;
@@ -794,6 +952,7 @@ static ptcal_status align_report(const level *lv, int nl, const ptcal_align_opti
     if (!warp_cov(d->m, np, cost, wsum, qq->cov))
         return PTCAL_ERR_SINGULAR;
     qq->corner_sigma = corners_sigma(&lv[0], qq->cov);
+    qq->ncc = d->ncc;
     return PTCAL_OK;
 }
 

@@ -6,11 +6,22 @@
 
 #include "linalg/linalg_int.h"
 
-/* Feature path (features.c): up to FEAT_MAX corners per image. */
-#define PTCAL_FEAT_MAX 512
-size_t ptcal__feature_bytes(void);
-/* H (x_b ~ H x_a, the given images' pixels) from features; *n_inliers and
- * *n_matches report the support.  work: ptcal__feature_bytes(), 8-aligned.
+/* Feature path (features.c): up to FEAT_MAX corners per image over up
+ * to FEAT_LEVELS pyramid levels. */
+#define PTCAL_FEAT_MAX 1024
+#define PTCAL_FEAT_LEVELS 3
+/* One pyramid level of both images. */
+typedef struct ptcal__fimg {
+    const unsigned char *a, *b;
+    int sa, sb, w, h;
+} ptcal__fimg;
+/* Corner budget for a finest feature level of w x h, and the workspace
+ * bytes of a budget. */
+int ptcal__feature_cap(int w, int h);
+size_t ptcal__feature_bytes(int cap);
+/* H (x_b ~ H x_a, pixels of lv[0]) from at most cap corners an image on
+ * lv[0..nlv) (each the 2x2 box average of the one before); *n_inliers and
+ * *n_matches report the support.  work: ptcal__feature_bytes(cap), 8-aligned.
  * PTCAL_ERR_NO_TEXTURE (too few corners), PTCAL_ERR_NO_CONVERGENCE (too
  * few matches or inliers). */
 /* The best Shi-Tomasi corner of the cell x cell cell at (x0, y0), every
@@ -19,7 +30,7 @@ size_t ptcal__feature_bytes(void);
  * position in *bx, *by.  The window must lie inside the image. */
 float ptcal__cell_corner(const unsigned char *img, int st, int x0, int y0, int cell, int r, int step, int *bx,
                          int *by);
-int ptcal__feature_h(const unsigned char *a, int sa, const unsigned char *b, int sb, int w, int h, void *work,
-                     ptcal_real hout[9], int *n_inliers, int *n_matches);
+int ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_real hout[9], int *n_inliers,
+                     int *n_matches);
 
 #endif

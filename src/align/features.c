@@ -1,26 +1,54 @@
 /* SPDX-License-Identifier: MIT */
 /*
  * Feature path for large motion (fallback and cross-check of the direct
- * aligner): grid-spread Shi-Tomasi corners, 256-bit BRIEF descriptors on
- * 3x3 box sums, mutual-nearest Hamming matching with a ratio test, RANSAC on
- * 4-point homographies, then a normalised DLT over the inliers, twice.
- * Everything lives in the caller's workspace (see ptcal__feature_bytes).
+ * aligner), ORB-like: grid-spread Shi-Tomasi corners on up to three pyramid
+ * levels (scale), an intensity-centroid orientation per corner (roll), and
+ * a 256-bit BRIEF descriptor on 3x3 box sums steered by that orientation.
+ * Binary comparisons are unchanged by any monotonic tone curve, which is
+ * what auto exposure and phone tone mapping apply.  Mutual-nearest Hamming
+ * matches with a ratio test, an orientation-consistency vote, RANSAC on
+ * 4-point homographies that keep the image's orientation, then a
+ * normalised DLT over the inliers, twice.  Everything lives in the caller's
+ * workspace (see ptcal__feature_bytes).
  */
 #include "align/align_int.h"
 
-#define CELL 16
-#define PATCH 12      /* descriptor pairs within +-PATCH pixels */
-#define BORDER 16     /* corners keep this far from the edges */
+#define CELL 12
+#define PATCH 12      /* descriptor pairs within a disc of radius PATCH */
+#define ORIENT_R 12   /* intensity centroid over a disc of this radius */
+#define BORDER 14     /* corners keep this far from the edges (PATCH + box + rounding) */
 #define DESC_WORDS 8  /* 256 bits */
+#define NPAIRS (32 * DESC_WORDS)
+#define MIN_RESPONSE (9.0f * 36.0f) /* ~ a gradient of 3 grey levels in every direction */
+#define ANGLE_BINS 36
+#define MAX_HAMMING 96
 
 typedef struct corner {
-    float x, y, score;
+    float x, y, score, c, s; /* position (level-lf px), response, orientation cos/sin */
+    int level;
 } corner;
 
-size_t ptcal__feature_bytes(void)
+/* Corners of one image over the levels: at most the cells the grids hold,
+ * capped. */
+static int cells_of(int w, int h)
 {
-    return 2 * PTCAL_FEAT_MAX * sizeof(corner) + 2 * PTCAL_FEAT_MAX * DESC_WORDS * sizeof(unsigned) +
-           PTCAL_FEAT_MAX * 2 * sizeof(short) + PTCAL_FEAT_MAX + 64;
+    const int nx = (w - 2 * BORDER) / CELL, ny = (h - 2 * BORDER) / CELL;
+    return nx > 0 && ny > 0 ? nx * ny : 0;
+}
+
+int ptcal__feature_cap(int w, int h)
+{
+    long n = 0;
+    for (int l = 0; l < PTCAL_FEAT_LEVELS; l++)
+        n += cells_of(w >> l, h >> l);
+    return n > PTCAL_FEAT_MAX ? PTCAL_FEAT_MAX : (int)n;
+}
+
+size_t ptcal__feature_bytes(int cap_)
+{
+    const size_t cap = (size_t)cap_;
+    return 2 * cap * sizeof(corner) + 2 * cap * DESC_WORDS * sizeof(unsigned) + cap * 2 * sizeof(short) + cap +
+           NPAIRS * 4 + ANGLE_BINS * sizeof(int) + 2 * cap * sizeof(int) + 64;
 }
 
 /* Shi-Tomasi response: the smaller eigenvalue of the structure tensor
@@ -58,23 +86,79 @@ float ptcal__cell_corner(const unsigned char *img, int st, int x0, int y0, int c
     return best;
 }
 
-/* Best corner per CELL x CELL cell (5x5 window). */
-static int detect(const unsigned char *img, int w, int h, int st, corner *c)
+/* Orientation: the direction from the corner to its disc's intensity
+ * centroid (Rosin; ORB). */
+static void orient(const unsigned char *img, int st, int x, int y, float *c, float *s)
 {
-    int n = 0;
-    for (int cy = BORDER; cy + CELL <= h - BORDER && n < PTCAL_FEAT_MAX; cy += CELL)
-        for (int cx = BORDER; cx + CELL <= w - BORDER && n < PTCAL_FEAT_MAX; cx += CELL) {
-            int bx, by;
-            const float best = ptcal__cell_corner(img, st, cx, cy, CELL, 2, 1, &bx, &by);
-            /* ~ a gradient of 6 grey levels in every direction over the window */
-            if (best > 25.0f * 36.0f) {
-                c[n].x = (float)bx;
-                c[n].y = (float)by;
-                c[n].score = best;
-                n++;
+    float m10 = 0, m01 = 0;
+    for (int dy = -ORIENT_R; dy <= ORIENT_R; dy++) {
+        const unsigned char *row = img + (size_t)(y + dy) * (size_t)st + x;
+        int half = 0;
+        while ((half + 1) * (half + 1) + dy * dy <= ORIENT_R * ORIENT_R)
+            half++;
+        int sx = 0, sv = 0;
+        for (int dx = -half; dx <= half; dx++) {
+            sx += dx * row[dx];
+            sv += row[dx];
+        }
+        m10 += (float)sx;
+        m01 += (float)(dy * sv);
+    }
+    const float n = sqrtf(m10 * m10 + m01 * m01);
+    if (n > 0) {
+        *c = m10 / n;
+        *s = m01 / n;
+    } else {
+        *c = 1;
+        *s = 0;
+    }
+}
+
+/* Best corner per cell at one level (5x5 window), appended to c[*n..cap). */
+static void detect(const ptcal__fimg *im, int which, int level, int cap, corner *c, int *n)
+{
+    const unsigned char *img = which ? im->b : im->a;
+    const int st = which ? im->sb : im->sa, w = im->w, h = im->h;
+    for (int cy = BORDER; cy + CELL <= h - BORDER && *n < cap; cy += CELL)
+        for (int cx = BORDER; cx + CELL <= w - BORDER && *n < cap; cx += CELL) {
+            /* every pixel of the cell (a maximum sampled every second
+             * pixel would not repeat between the views) */
+            int bx = 0, by = 0;
+            float best = 0;
+            for (int y = cy; y < cy + CELL; y++)
+                for (int x = cx; x < cx + CELL; x++) {
+                    const float e = min_eig(img, st, x, y, 2, 1);
+                    if (e > best) {
+                        best = e;
+                        bx = x;
+                        by = y;
+                    }
+                }
+            if (best > MIN_RESPONSE) {
+                corner *k = &c[*n];
+                orient(img, st, bx, by, &k->c, &k->s);
+                /* sub-pixel: the vertex of a parabola through the response
+                 * at the neighbours, per axis */
+                float x = (float)bx, y = (float)by;
+                const float l = min_eig(img, st, bx - 1, by, 2, 1), r = min_eig(img, st, bx + 1, by, 2, 1);
+                const float u = min_eig(img, st, bx, by - 1, 2, 1), d = min_eig(img, st, bx, by + 1, 2, 1);
+                const float cx = l - 2 * best + r, cy = u - 2 * best + d;
+                if (cx < 0)
+                    x += 0.5f * (l - r) / cx > 0.5f ? 0.5f : 0.5f * (l - r) / cx < -0.5f ? -0.5f : 0.5f * (l - r) / cx;
+                if (cy < 0)
+                    y += 0.5f * (u - d) / cy > 0.5f ? 0.5f : 0.5f * (u - d) / cy < -0.5f ? -0.5f : 0.5f * (u - d) / cy;
+                /* to level-lf pixels: x_{l-1} = 2 x_l + 1/2 */
+                for (int l = level; l > 0; l--) {
+                    x = 2 * x + 0.5f;
+                    y = 2 * y + 0.5f;
+                }
+                k->x = x;
+                k->y = y;
+                k->score = best;
+                k->level = level;
+                (*n)++;
             }
         }
-    return n;
 }
 
 static int box3(const unsigned char *img, int st, int x, int y)
@@ -83,22 +167,48 @@ static int box3(const unsigned char *img, int st, int x, int y)
     return p[0] + p[1] + p[2] + p[st] + p[st + 1] + p[st + 2] + p[2 * st] + p[2 * st + 1] + p[2 * st + 2];
 }
 
-/* BRIEF: the same 256 pseudo-random pairs for every call (fixed LCG). */
-static void describe(const unsigned char *img, int st, const corner *c, int n, unsigned *d)
+/* The BRIEF pattern: 256 pseudo-random pairs in the disc (fixed LCG), the
+ * same for every call. */
+static void make_pattern(signed char *pat)
+{
+    unsigned s = 0x9e3779b9u;
+    for (int k = 0; k < NPAIRS * 2; k++) {
+        int x, y;
+        do {
+            s = s * 1664525u + 1013904223u;
+            x = (int)((s >> 16) % (2 * PATCH + 1)) - PATCH;
+            s = s * 1664525u + 1013904223u;
+            y = (int)((s >> 16) % (2 * PATCH + 1)) - PATCH;
+        } while (x * x + y * y > PATCH * PATCH);
+        pat[2 * k] = (signed char)x;
+        pat[2 * k + 1] = (signed char)y;
+    }
+}
+
+static int iround(float v) { return v >= 0 ? (int)(v + 0.5f) : -(int)(0.5f - v); }
+
+/* Steered BRIEF at each corner's own level. */
+static void describe(const ptcal__fimg *lv, int which, const corner *c, int n, const signed char *pat, unsigned *d)
 {
     for (int k = 0; k < n; k++) {
-        unsigned s = 0x9e3779b9u;
-        const int x = (int)c[k].x, y = (int)c[k].y;
+        const ptcal__fimg *im = &lv[c[k].level];
+        const unsigned char *img = which ? im->b : im->a;
+        const int st = which ? im->sb : im->sa;
+        float fx = c[k].x, fy = c[k].y;
+        for (int l = c[k].level; l > 0; l--) {
+            fx = 0.5f * (fx - 0.5f);
+            fy = 0.5f * (fy - 0.5f);
+        }
+        const int x = iround(fx), y = iround(fy);
+        const float cs = c[k].c, sn = c[k].s;
         unsigned *o = &d[(size_t)k * DESC_WORDS];
         for (int wd = 0; wd < DESC_WORDS; wd++) {
             unsigned bits = 0;
             for (int b = 0; b < 32; b++) {
-                int off[4];
-                for (int i = 0; i < 4; i++) {
-                    s = s * 1664525u + 1013904223u;
-                    off[i] = (int)((s >> 16) % (2 * PATCH + 1)) - PATCH;
-                }
-                bits |= (unsigned)(box3(img, st, x + off[0], y + off[1]) < box3(img, st, x + off[2], y + off[3])) << b;
+                const signed char *p = &pat[4 * (32 * wd + b)];
+                const int x1 = x + iround(cs * p[0] - sn * p[1]), y1 = y + iround(sn * p[0] + cs * p[1]);
+                const int x2 = x + iround(cs * p[2] - sn * p[3]), y2 = y + iround(sn * p[2] + cs * p[3]);
+                bits |= (unsigned)(box3(img, st, x1, y1) < box3(img, st, x2, y2)) << b;
             }
             o[wd] = bits;
         }
@@ -120,24 +230,54 @@ static int hamming(const unsigned *a, const unsigned *b)
     return s;
 }
 
-/* nearest neighbour of descriptor i of set a in set b; *ratio_ok for the
- * Lowe-style ratio test (best < 0.8 second best) */
-static int nearest(const unsigned *da, int i, const unsigned *db, int nb, int *dist, int *ratio_ok)
+/* Mutual nearest neighbours of the two descriptor sets in one pass over
+ * the distance matrix, each passing a Lowe-style ratio test (best < 0.8
+ * second best) and an absolute bound; mi receives the pairs. */
+static int mutual_matches(const unsigned *da, int na, const unsigned *db, int nb, int *bestb, short *mi)
 {
-    int best = 1 << 30, second = 1 << 30, bj = -1;
-    for (int j = 0; j < nb; j++) {
-        int d = hamming(&da[(size_t)i * DESC_WORDS], &db[(size_t)j * DESC_WORDS]);
-        if (d < best) {
-            second = best;
-            best = d;
-            bj = j;
-        } else if (d < second) {
-            second = d;
+    /* bestb[j]: the nearest a of b's descriptor j, with distance (low 9
+     * bits) and whether it passed the ratio test, packed */
+    for (int j = 0; j < nb; j++)
+        bestb[2 * j] = bestb[2 * j + 1] = 1 << 20;
+    int nm = 0;
+    short *ai = mi; /* a's nearest b per a, kept in mi's second half until paired */
+    for (int i = 0; i < na; i++) {
+        int best = 1 << 20, second = 1 << 20, bj = -1;
+        const unsigned *x = &da[(size_t)i * DESC_WORDS];
+        for (int j = 0; j < nb; j++) {
+            const int d = hamming(x, &db[(size_t)j * DESC_WORDS]);
+            if (d < best) {
+                second = best;
+                best = d;
+                bj = j;
+            } else if (d < second) {
+                second = d;
+            }
+            /* b's best and second: bestb[2j] = (d << 11) | i, bestb[2j+1] = second d */
+            const int packed = (d << 11) | i;
+            if (packed < bestb[2 * j]) {
+                if ((bestb[2 * j] >> 11) < bestb[2 * j + 1])
+                    bestb[2 * j + 1] = bestb[2 * j] >> 11;
+                bestb[2 * j] = packed;
+            } else if (d < bestb[2 * j + 1]) {
+                bestb[2 * j + 1] = d;
+            }
         }
+        const int ok = bj >= 0 && best <= MAX_HAMMING && (float)best < 0.85f * (float)second;
+        ai[na + i] = (short)(ok ? bj : -1);
     }
-    *dist = best;
-    *ratio_ok = (float)best < 0.8f * (float)second;
-    return bj;
+    for (int i = 0; i < na; i++) {
+        const int j = ai[na + i];
+        if (j < 0)
+            continue;
+        const int bi = bestb[2 * j] & 2047, bd = bestb[2 * j] >> 11;
+        if (bi != i || !((float)bd < 0.85f * (float)bestb[2 * j + 1]))
+            continue;
+        mi[2 * nm] = (short)i;
+        mi[2 * nm + 1] = (short)j;
+        nm++;
+    }
+    return nm;
 }
 
 /* Homography from 4 correspondences (h33 = 1), Gaussian elimination. */
@@ -248,16 +388,29 @@ static int dlt(const float (*pm)[4], const unsigned char *use, int n, ptcal_real
     return ptcal__finite9(h);
 }
 
+/* A camera rotation keeps the image's orientation: at the four sample
+ * points the warp is in front (z > 0) with a positive Jacobian. */
+static int keeps_orientation(const ptcal_real h[9], const float (*q)[4])
+{
+    const ptcal_real det = ptcal_mat3_det(h);
+    for (int i = 0; i < 4; i++) {
+        const ptcal_real z = h[6] * q[i][0] + h[7] * q[i][1] + h[8];
+        if (!(z > 0) || !(det > 0))
+            return 0;
+    }
+    return 1;
+}
+
 /* RANSAC over nm correspondences (xa, ya, xb, yb) with the squared
- * transfer tolerance thr2, adaptive stopping at 99.9 % confidence, then a
- * normalised DLT over the inliers, re-selected, twice.  use receives the
- * inlier flags.  PTCAL_ERR_NO_CONVERGENCE when fewer than 12 (or a quarter)
- * agree. */
-static int ransac(const float (*pm)[4], int nm, ptcal_real thr2, unsigned char *use, ptcal_real bh[9],
-                  int *n_inliers)
+ * transfer tolerance thr2, adaptive stopping at 99.9 % confidence (at most
+ * max_iters samples), then a normalised DLT over the inliers, re-selected,
+ * twice.  use receives the inlier flags.  PTCAL_ERR_NO_CONVERGENCE when
+ * fewer than 12 (or 1/min_den of the matches) agree. */
+static int ransac(const float (*pm)[4], int nm, ptcal_real thr2, int max_iters, int min_den, unsigned char *use,
+                  ptcal_real bh[9], int *n_inliers)
 {
     unsigned s = 12345u;
-    int best = 0, iters = 1000;
+    int best = 0, iters = max_iters;
     for (int it = 0; it < iters; it++) {
         int idx[4];
         for (int i = 0; i < 4; i++) {
@@ -275,7 +428,7 @@ static int ransac(const float (*pm)[4], int nm, ptcal_real thr2, unsigned char *
             for (int j = 0; j < 4; j++)
                 q[i][j] = pm[idx[i]][j];
         ptcal_real hh[9];
-        if (!h4((const float(*)[4])q, hh))
+        if (!h4((const float(*)[4])q, hh) || (hh[8] = 1, !keeps_orientation(hh, (const float(*)[4])q)))
             continue;
         int cnt = 0;
         for (int k = 0; k < nm; k++)
@@ -294,7 +447,7 @@ static int ransac(const float (*pm)[4], int nm, ptcal_real thr2, unsigned char *
             }
         }
     }
-    if (best < 12 || best * 4 < nm)
+    if (best < 12 || best * min_den < nm)
         return PTCAL_ERR_NO_CONVERGENCE;
     *n_inliers = best;
     for (int round = 0; round < 2; round++) {
@@ -339,7 +492,7 @@ ptcal_status ptcal_fit_homography(const ptcal_real *pts, int n, ptcal_real tol, 
         }
     ptcal_real hh[9];
     int ni = 0;
-    const int st = ransac((const float(*)[4])pm, n, tol * tol, use, hh, &ni);
+    const int st = ransac((const float(*)[4])pm, n, tol * tol, 1000, 4, use, hh, &ni);
     if (st != PTCAL_OK)
         return (ptcal_status)st;
     for (int i = 0; i < 9; i++)
@@ -352,53 +505,100 @@ ptcal_status ptcal_fit_homography(const ptcal_real *pts, int n, ptcal_real tol, 
     return PTCAL_OK;
 }
 
-int ptcal__feature_h(const unsigned char *a, int sa, const unsigned char *b, int sb, int w, int h, void *work,
-                     ptcal_real hout[9], int *n_inliers, int *n_matches)
+/* Keep the matches whose orientation change agrees with the majority's
+ * (within +-3 bins of 10 degrees: a rotation's local roll varies little
+ * over the overlap). */
+static int orientation_vote(const corner *ca, const corner *cb, short *mi, int nm, int *hist)
+{
+    for (int i = 0; i < ANGLE_BINS; i++)
+        hist[i] = 0;
+    for (int k = 0; k < nm; k++) {
+        const corner *p = &ca[mi[2 * k]], *q = &cb[mi[2 * k + 1]];
+        /* angle of q relative to p: atan2(sin(b - a), cos(b - a)) */
+        const float d = atan2f(q->s * p->c - q->c * p->s, q->c * p->c + q->s * p->s);
+        int b = (int)((d + 3.14159265f) * (float)ANGLE_BINS / 6.2831853f);
+        b = b < 0 ? 0 : b >= ANGLE_BINS ? ANGLE_BINS - 1 : b;
+        mi[2 * k] = (short)(mi[2 * k] | (b << 10)); /* cap <= 1024: the bin rides in the high bits */
+        hist[b]++;
+    }
+    int peak = 0, pv = -1;
+    for (int b = 0; b < ANGLE_BINS; b++) {
+        const int v = hist[(b + ANGLE_BINS - 1) % ANGLE_BINS] + hist[b] + hist[(b + 1) % ANGLE_BINS];
+        if (v > pv) {
+            pv = v;
+            peak = b;
+        }
+    }
+    int n = 0;
+    for (int k = 0; k < nm; k++) {
+        const int b = (mi[2 * k] >> 10) & 63, i = mi[2 * k] & 1023;
+        int d = b - peak;
+        d = d < 0 ? -d : d;
+        d = d > ANGLE_BINS / 2 ? ANGLE_BINS - d : d;
+        if (d <= 3) {
+            mi[2 * n] = (short)i;
+            mi[2 * n + 1] = mi[2 * k + 1];
+            n++;
+        }
+    }
+    return n;
+}
+
+int ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_real hout[9], int *n_inliers,
+                     int *n_matches)
 {
     unsigned char *wp = (unsigned char *)work;
     corner *ca = (corner *)(void *)wp;
-    corner *cb = ca + PTCAL_FEAT_MAX;
-    unsigned *da = (unsigned *)(void *)(cb + PTCAL_FEAT_MAX);
-    unsigned *db = da + PTCAL_FEAT_MAX * DESC_WORDS;
-    float(*pm)[4] = (float(*)[4])(void *)ca; /* matches reuse the corner storage of a */
-    short *mi = (short *)(void *)(db + PTCAL_FEAT_MAX * DESC_WORDS);
-    unsigned char *use = (unsigned char *)(mi + 2 * PTCAL_FEAT_MAX);
-    const int na = detect(a, w, h, sa, ca), nb = detect(b, w, h, sb, cb);
+    corner *cb = ca + cap;
+    unsigned *da = (unsigned *)(void *)(cb + cap);
+    unsigned *db = da + (size_t)cap * DESC_WORDS;
+    short *mi = (short *)(void *)(db + (size_t)cap * DESC_WORDS);
+    unsigned char *use = (unsigned char *)(mi + 2 * cap);
+    signed char *pat = (signed char *)(use + cap);
+    int *hist = (int *)(void *)(((size_t)(pat + NPAIRS * 4) + 7u) & ~(size_t)7u);
+    int *bestb = hist + ANGLE_BINS;          /* 2 cap ints: b's nearest a */
+    float(*pm)[4] = (float(*)[4])(void *)da; /* the matches reuse a's descriptors */
+    /* corners: the finest level gets most of the budget */
+    int na = 0, nb = 0;
+    for (int l = 0; l < nlv && l < PTCAL_FEAT_LEVELS; l++) {
+        const int last = l + 1 >= nlv || l + 1 >= PTCAL_FEAT_LEVELS;
+        detect(&lv[l], 0, l, last ? cap : na + (cap - na) * 3 / 4, ca, &na);
+        detect(&lv[l], 1, l, last ? cap : nb + (cap - nb) * 3 / 4, cb, &nb);
+    }
     if (na < 12 || nb < 12)
         return PTCAL_ERR_NO_TEXTURE;
-    describe(a, sa, ca, na, da);
-    describe(b, sb, cb, nb, db);
-    /* mutual nearest neighbours passing the ratio test */
-    int nm = 0;
-    for (int i = 0; i < na; i++) {
-        int d1, ok1, d2, ok2;
-        int j = nearest(da, i, db, nb, &d1, &ok1);
-        if (j < 0 || !ok1 || d1 > 64)
-            continue;
-        if (nearest(db, j, da, na, &d2, &ok2) != i)
-            continue;
-        mi[2 * nm] = (short)i;
-        mi[2 * nm + 1] = (short)j;
-        nm++;
-    }
+    make_pattern(pat);
+    describe(lv, 0, ca, na, pat, da);
+    describe(lv, 1, cb, nb, pat, db);
+    int nm = mutual_matches(da, na, db, nb, bestb, mi);
+    nm = orientation_vote(ca, cb, mi, nm, hist);
     *n_matches = nm;
     if (nm < 12)
         return PTCAL_ERR_NO_CONVERGENCE;
-    /* the correspondences as (xa, ya, xb, yb): built in a's descriptor
-     * space (no longer needed), then moved over the corner arrays */
-    float(*tmp)[4] = (float(*)[4])(void *)da;
+    /* the correspondences as (xa, ya, xb, yb), over a's descriptors (no
+     * longer needed) */
     for (int k = 0; k < nm; k++) {
-        tmp[k][0] = ca[mi[2 * k]].x;
-        tmp[k][1] = ca[mi[2 * k]].y;
-        tmp[k][2] = cb[mi[2 * k + 1]].x;
-        tmp[k][3] = cb[mi[2 * k + 1]].y;
+        pm[k][0] = ca[mi[2 * k]].x;
+        pm[k][1] = ca[mi[2 * k]].y;
+        pm[k][2] = cb[mi[2 * k + 1]].x;
+        pm[k][3] = cb[mi[2 * k + 1]].y;
     }
-    for (int k = 0; k < nm; k++)
-        for (int j = 0; j < 4; j++)
-            pm[k][j] = tmp[k][j];
-    /* RANSAC, 3 px at this level */
+    /* RANSAC, 3 px at the finest feature level; an eighth of the matches
+     * may carry it (large motion leaves many unmatched corners; the direct
+     * path verifies what this starts) */
     ptcal_real bh[9];
-    const int st = ransac((const float(*)[4])pm, nm, R_(9.0), use, bh, n_inliers);
+    const int st = ransac((const float(*)[4])pm, nm, R_(9.0), 4000, 8, use, bh, n_inliers);
+    if (st == PTCAL_OK) {
+        /* the final fit from the finest level's inliers alone when they
+         * suffice: the coarser corners are positioned 2-4x less finely */
+        int fine = 0;
+        for (int k = 0; k < nm; k++)
+            fine += use[k] = use[k] && ca[mi[2 * k]].level == 0 && cb[mi[2 * k + 1]].level == 0;
+        ptcal_real hr[9];
+        if (fine >= 16 && dlt((const float(*)[4])pm, use, nm, hr))
+            for (int i = 0; i < 9; i++)
+                bh[i] = hr[i];
+    }
     if (st != PTCAL_OK)
         return st;
     for (int i = 0; i < 9; i++)

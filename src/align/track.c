@@ -11,7 +11,7 @@
  */
 #include "align/align_int.h"
 
-#define MIN_EIG_GREY 6.0f /* the texture a patch needs: gradients of ~6 grey levels both ways */
+#define MIN_EIG_GREY 3.0f /* the texture a patch needs: gradients of ~3 grey levels both ways (noise gives ~1) */
 #define MIN_RADIUS 2
 #define MAX_RADIUS 15
 
@@ -144,7 +144,7 @@ static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const pt
         o += rhs[3];
         if (!ptcal_isfinite_r(*u + *v + g + o) || !(g > R_(0.2) && g < R_(5.0)))
             return 0;
-        if (du * du + dv * dv < R_(1e-6)) {
+        if (du * du + dv * dv < R_(1e-4)) {
             if (!inside(b, *u, *v, reach))
                 return 0;
             /* correlation of the warped patch with the template */
@@ -164,6 +164,13 @@ static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const pt
         }
     }
     return 0;
+}
+
+/* Whether H sends A's (x, y) in front of B and inside it. */
+static int lands_in(const ptcal_real h[9], const img *b, ptcal_real x, ptcal_real y)
+{
+    ptcal_real u, v, m[4];
+    return h[6] * x + h[7] * y + h[8] > 0 && map(h, x, y, &u, &v, m) && inside(b, u, v, 0);
 }
 
 static void half(const unsigned char *src, int sst, unsigned char *dst, int dw, int dh)
@@ -207,8 +214,19 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
     half(b->data, b->stride, pb, w1, h1);
     const img a0 = {a->data, w, hh, a->stride}, b0 = {b->data, w, hh, b->stride};
     const img a1 = {pa, w1, h1, w1}, b1 = {pb, w1, h1, w1};
-    /* grid cells: about max_points of them, no smaller than a patch */
-    int cell = (int)RSQRT((ptcal_real)w * (ptcal_real)hh / (ptcal_real)o.max_points);
+    /* grid cells: about max_points of them over the part of A that H maps
+     * into B (a large rotation leaves only a fraction), no smaller than a
+     * patch */
+    int in_b = 0;
+    for (int gy = 0; gy < 16; gy++)
+        for (int gx = 0; gx < 16; gx++)
+            in_b += lands_in(h, &b0, ((ptcal_real)gx + R_(0.5)) * (ptcal_real)w / 16,
+                             ((ptcal_real)gy + R_(0.5)) * (ptcal_real)hh / 16);
+    if (in_b == 0) {
+        *n = 0;
+        return PTCAL_OK;
+    }
+    int cell = (int)RSQRT((ptcal_real)w * (ptcal_real)hh * (ptcal_real)in_b / (R_(256.0) * (ptcal_real)o.max_points));
     if (cell < side + 2)
         cell = side + 2;
     const int border = 2 * r + 4; /* level 1 needs r + 2 of its own pixels */
@@ -218,6 +236,9 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
             /* the patch's own window, every second pixel; per sample, in
              * grey levels (half differences: the raw response over 4) */
             int bx, by;
+            /* a cell whose centre H sends outside B has nothing to track */
+            if (!lands_in(h, &b0, (ptcal_real)(cx + cell / 2), (ptcal_real)(cy + cell / 2)))
+                continue;
             const float best = ptcal__cell_corner(a0.p, a0.st, cx, cy, cell, r, 2, &bx, &by) /
                                (4.0f * (float)((r + 1) * (r + 1)));
             if (!(best > MIN_EIG_GREY * MIN_EIG_GREY))
