@@ -59,10 +59,14 @@ HDRS     := $(wildcard include/ptcal/*.h) $(wildcard src/*/*.h)
 TESTS    := test_linalg test_calib test_align test_track test_refine test_rig
 TEST_BIN := $(addprefix $(B)/tests/,$(TESTS))
 PY       := /usr/bin/python3
+# where the Python binding installs: Debian's python3 searches
+# $(PREFIX)/lib/python3.N/dist-packages for /usr/local
+PYVER    := $(shell $(PY) -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null || echo 3)
+PYDIR    ?= $(PREFIX)/lib/python$(PYVER)/dist-packages
 
-.PHONY: all lib cli examples test test-one test-cli test-shapes test-mcu check cross install uninstall bench clean deps demo data
+.PHONY: all lib cli examples python test test-one test-cli test-python test-shapes test-mcu check cross install uninstall bench clean deps demo data
 
-all: lib cli
+all: lib cli $(B)/libptcal_drivers.so.$(VERSION)
 
 lib: $(B)/libptcal.a $(B)/libptcal.so.$(VERSION)
 
@@ -71,10 +75,17 @@ DRV_SRC := $(wildcard drivers/*.c)
 DRV_OBJ := $(patsubst drivers/%.c,$(B)/drivers/%.o,$(DRV_SRC))
 $(B)/drivers/%.o: drivers/%.c $(wildcard drivers/*.h) $(HDRS)
 	@mkdir -p $(dir $@)
-	$(CC) $(HOST_CFLAGS) -Idrivers -c $< -o $@
+	$(CC) $(HOST_CFLAGS) -fPIC -Idrivers -c $< -o $@
 $(B)/libptcal_drivers.a: $(DRV_OBJ)
 	rm -f $@
 	ar rcs $@ $^
+# ... and shared, so that `pkg-config --libs ptcal-drivers` links as a user
+# writes it (its own dependencies recorded in the library)
+$(B)/libptcal_drivers.so.$(VERSION): $(DRV_OBJ) $(B)/libptcal.so.$(VERSION) host/ptcal.map
+	$(CC) -shared -Wl,-soname,libptcal_drivers.so.$(SOVER) -Wl,--version-script=host/ptcal.map $(SAN) -o $@ \
+	    $(DRV_OBJ) -L$(B) -lptcal -lv4l2 -lgpiod $(LDLIBS)
+	ln -sf libptcal_drivers.so.$(VERSION) $(B)/libptcal_drivers.so.$(SOVER)
+	ln -sf libptcal_drivers.so.$(SOVER) $(B)/libptcal_drivers.so
 
 # examples/: the startup kit's C program (the configs and the unit are text)
 examples: $(B)/examples/rig_startup
@@ -85,6 +96,18 @@ $(B)/tests/test_maestro: tests/test_maestro.c tests/testutil.h $(B)/libptcal_dri
 	@mkdir -p $(dir $@)
 	$(CC) $(HOST_CFLAGS) -Itests -Idrivers -o $@ $< $(B)/libptcal_drivers.a $(B)/libptcal.a -lcmocka $(LDLIBS)
 cli: $(B)/ptcal $(B)/ptcal-render
+
+# The Python binding (host/python/ptcal) beside this build's libptcal.so:
+# its declarations are the public headers through the preprocessor, for
+# this build's real type (PYTHONPATH=$(B)/python).
+python: $(B)/python/ptcal/__init__.py $(B)/python/ptcal/_cdef.h lib
+$(B)/python/ptcal/__init__.py: host/python/ptcal/__init__.py
+	@mkdir -p $(dir $@)
+	cp $< $@
+$(B)/python/ptcal/_cdef.h: $(wildcard include/ptcal/*.h) host/python/stub/stddef.h
+	@mkdir -p $(dir $@)
+	$(CC) -E -P -nostdinc -Ihost/python/stub -Iinclude $(REALDEF) include/ptcal/ptcal.h | grep -v __attribute__ > $@.tmp
+	mv $@.tmp $@
 
 $(B)/ptcal-render: host/tools/render.c host/cli/pgm.c host/cli/pgm.h host/cli/numlist.c host/cli/numlist.h \
                   $(HDRS) $(wildcard host/util/*.h)
@@ -152,6 +175,10 @@ test-cli: $(B)/ptcal $(B)/ptcal-render $(B)/tests/mkpair $(B)/tests/test_pgm $(B
 	$(B)/tests/test_pgm
 	$(PY) tests/test_cli.py $(B)/ptcal $(B)/tests/mkpair
 
+# The Python binding against the bundled data's truth (tests/test_python.py).
+test-python: python
+	$(PY) tests/test_python.py $(B)
+
 # A speed build's and a size build's `ptcal solve` agree (tests/test_shapes.py).
 test-shapes:
 	$(MAKE) --no-print-directory REAL=$(REAL) OPT=-Os B=build/$(REAL)-os build/$(REAL)-os/ptcal
@@ -159,8 +186,8 @@ test-shapes:
 	$(PY) tests/test_shapes.py build/$(REAL)/ptcal build/$(REAL)-os/ptcal
 
 test:
-	$(MAKE) --no-print-directory REAL=double test-one test-cli
-	$(MAKE) --no-print-directory REAL=float test-one test-cli
+	$(MAKE) --no-print-directory REAL=double test-one test-cli test-python
+	$(MAKE) --no-print-directory REAL=float test-one test-cli test-python
 	$(MAKE) --no-print-directory REAL=double OPT="-O1 -g" \
 	    SAN="-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer" test-one test-cli
 	@# the size-build shapes of the core (PTCAL_SPEED off, as on a Cortex-M) on the host
@@ -245,7 +272,7 @@ test-mcu:
 	timeout 120 qemu-system-arm -M mps2-an386 -nographic -monitor none -serial none \
 	    -semihosting-config enable=on,target=native -kernel $(MCU_ELF)
 
-install: all
+install: all python
 	install -d $(DESTDIR)$(PREFIX)/include/ptcal $(DESTDIR)$(PREFIX)/lib/pkgconfig $(DESTDIR)$(PREFIX)/bin
 	install -m 644 include/ptcal/*.h $(DESTDIR)$(PREFIX)/include/ptcal/
 	install -m 644 $(B)/libptcal.a $(DESTDIR)$(PREFIX)/lib/
@@ -259,6 +286,12 @@ install: all
 	install -d $(DESTDIR)$(PREFIX)/include/ptcal/drivers
 	install -m 644 drivers/*.h $(DESTDIR)$(PREFIX)/include/ptcal/drivers/
 	install -m 644 $(B)/libptcal_drivers.a $(DESTDIR)$(PREFIX)/lib/
+	install -m 755 $(B)/libptcal_drivers.so.$(VERSION) $(DESTDIR)$(PREFIX)/lib/
+	ln -sf libptcal_drivers.so.$(VERSION) $(DESTDIR)$(PREFIX)/lib/libptcal_drivers.so.$(SOVER)
+	ln -sf libptcal_drivers.so.$(SOVER) $(DESTDIR)$(PREFIX)/lib/libptcal_drivers.so
+	@# the Python binding, for this build's real type, where Debian's python3 looks
+	install -d $(DESTDIR)$(PYDIR)/ptcal
+	install -m 644 $(B)/python/ptcal/__init__.py $(B)/python/ptcal/_cdef.h $(DESTDIR)$(PYDIR)/ptcal/
 	sed -e 's|@PREFIX@|$(PREFIX)|g' -e 's|@VERSION@|$(VERSION)|g' \
 	    -e 's|@CFLAGS@|$(REALDEF)|g' host/ptcal-drivers.pc.in > $(DESTDIR)$(PREFIX)/lib/pkgconfig/ptcal-drivers.pc
 	sed -e 's|@PREFIX@|$(PREFIX)|g' -e 's|@VERSION@|$(VERSION)|g' \
@@ -270,7 +303,8 @@ install: all
 
 uninstall:
 	rm -rf $(DESTDIR)$(PREFIX)/include/ptcal
-	rm -f $(DESTDIR)$(PREFIX)/lib/libptcal.* $(DESTDIR)$(PREFIX)/lib/libptcal_drivers.a \
+	rm -rf $(DESTDIR)$(PYDIR)/ptcal
+	rm -f $(DESTDIR)$(PREFIX)/lib/libptcal.* $(DESTDIR)$(PREFIX)/lib/libptcal_drivers.* \
 	    $(DESTDIR)$(PREFIX)/lib/pkgconfig/ptcal.pc $(DESTDIR)$(PREFIX)/lib/pkgconfig/ptcal-drivers.pc \
 	    $(DESTDIR)$(PREFIX)/bin/ptcal $(DESTDIR)$(PREFIX)/bin/ptcal-render
 	rm -rf $(DESTDIR)$(PREFIX)/share/doc/ptcal

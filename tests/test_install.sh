@@ -4,7 +4,15 @@
 # the installed headers and library found through the installed ptcal.pc.
 set -e
 stage=$(mktemp -d)
-trap 'rm -rf "$stage"' EXIT
+sysinst=
+cleanup() {
+    rm -rf "$stage"
+    if [ -n "$sysinst" ]; then
+        make -s uninstall PREFIX=/usr/local >/dev/null 2>&1 || true
+        ldconfig 2>/dev/null || true
+    fi
+}
+trap cleanup EXIT
 make -s install PREFIX=/usr/local DESTDIR="$stage" >/dev/null
 pass=0
 fail=0
@@ -14,6 +22,7 @@ check() {
 for f in include/ptcal/ptcal.h include/ptcal/types.h include/ptcal/linalg.h include/ptcal/calib.h \
          include/ptcal/align.h include/ptcal/rig.h include/ptcal/drivers/maestro.h include/ptcal/drivers/v4l2cam.h \
          lib/libptcal.a lib/libptcal.so lib/libptcal.so.0 lib/libptcal.so.0.1.0 lib/libptcal_drivers.a \
+         lib/libptcal_drivers.so lib/libptcal_drivers.so.0 \
          lib/pkgconfig/ptcal.pc lib/pkgconfig/ptcal-drivers.pc bin/ptcal bin/ptcal-render share/doc/ptcal/LICENSE share/man/man1/ptcal.1; do
     check "$f"
 done
@@ -107,6 +116,45 @@ if command -v groff >/dev/null; then
     else
         echo "[FAIL] install: ptcal.1:"; cat "$stage/man.err"; fail=$((fail + 1))
     fi
+fi
+# A real prefix, as a user installs it (root: /usr/local, ldconfig run by
+# make install): a C and a C++ program against both packages with plain
+# `pkg-config --cflags --libs`, no --static and no LD_LIBRARY_PATH, and the
+# Python binding from Debian's python3.  Uninstalled again afterwards; skipped
+# when not root or when /usr/local already holds a ptcal.
+if [ "$(id -u)" -eq 0 ] && ! [ -e /usr/local/lib/libptcal.so ] && ! [ -e /usr/local/include/ptcal ]; then
+    unset PKG_CONFIG_PATH PKG_CONFIG_SYSROOT_DIR
+    sysinst=1
+    make -s install PREFIX=/usr/local >/dev/null
+    for prog in use drv; do
+        if cc -o "$stage/$prog-sys" "$stage/$prog.c" $(pkg-config --cflags --libs ptcal-drivers) && "$stage/$prog-sys" >/dev/null; then
+            pass=$((pass + 1))
+        else
+            echo "[FAIL] install (/usr/local): $prog.c with plain pkg-config"; fail=$((fail + 1))
+        fi
+    done
+    if c++ -o "$stage/usecpp-sys" "$stage/use.cpp" $(pkg-config --cflags --libs ptcal-drivers) && "$stage/usecpp-sys"; then
+        pass=$((pass + 1))
+    else
+        echo "[FAIL] install (/usr/local): use.cpp with plain pkg-config"; fail=$((fail + 1))
+    fi
+    if (cd / && /usr/bin/python3 -c "
+import numpy as np, ptcal
+K = np.array([[500, 0, 320], [0, 500, 240], [0, 0, 1.0]])
+def rot(ax, deg):
+    a = np.radians(deg); ax = np.asarray(ax, float) / np.linalg.norm(ax)
+    X = np.array([[0, -ax[2], ax[1]], [ax[2], 0, -ax[0]], [-ax[1], ax[0], 0]])
+    return np.eye(3) + np.sin(a) * X + (1 - np.cos(a)) * X @ X
+hs = [K @ rot(ax, d) @ np.linalg.inv(K) for ax, d in (((0, 1, 0), 10), ((1, 0, 0), 8), ((0.2, 1, 0.1), -12))]
+r = ptcal.calibrate(hs, 640, 480)
+assert abs(r['fx'] - 500) < 0.01 and abs(r['cy'] - 240) < 0.01, r
+"); then
+        pass=$((pass + 1))
+    else
+        echo "[FAIL] install (/usr/local): the Python binding"; fail=$((fail + 1))
+    fi
+else
+    echo "install: the /usr/local checks skipped (not root, or a ptcal already there)"
 fi
 echo "install: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]

@@ -31,7 +31,7 @@ FLOAT = "float" in VERSION[0]
 if "speed shape" not in VERSION[0] or "size shape" not in VERSION[1]:
     sys.exit("shapes: %s is not a speed build or %s not a size build: %s" % (FAST, SMALL, VERSION))
 TOL = 2e-4 if FLOAT else 1e-8  # relative, on K and the angles (as printed)
-RE_ABS = 2e-6 if FLOAT else 1e-12  # absolute, on || Q^T Q - I || (printed to 6 digits)
+RE_ABS = 2e-6 if FLOAT else 1e-11  # absolute, on || Q^T Q - I || (printed to 6 digits; ~1e-12 is rounding)
 
 
 def solve(binary, text, args):

@@ -17,6 +17,8 @@
 #include "ptcal/align.h"
 
 #define PT_STRIDE 12
+/* Unknowns: 8 of the warp, then gain, bias and the tone curve's two. */
+#define NP_MAX 12
 /* Template point records are stored as float whatever the real type: half
  * the workspace of double, and ample precision for coordinates, grey
  * values and gradients; all sums are accumulated in ptcal_real. */
@@ -250,7 +252,7 @@ static int count_textured(const unsigned char *img, int w, int h, int st, int ca
     return n;
 }
 
-/* Solve the SPD system m x = b (n x n, n <= 10) by Cholesky; 0 if not SPD. */
+/* Solve the SPD system m x = b (n x n, n <= NP_MAX) by Cholesky; 0 if not SPD. */
 static int spd_solve(ptcal_real *m, int n, ptcal_real *b)
 {
     for (int i = 0; i < n; i++)
@@ -285,7 +287,7 @@ static int spd_solve(ptcal_real *m, int n, ptcal_real *b)
  * as it is); 0 when the damped matrix is not positive definite. */
 static int solve_damped(const ptcal_real *m, const ptcal_real *rhs, int np, ptcal_real lambda, ptcal_real *dp)
 {
-    ptcal_real mm[100];
+    ptcal_real mm[NP_MAX * NP_MAX];
     for (int i = 0; i < np * np; i++)
         mm[i] = m[i];
     for (int i = 0; i < np; i++) {
@@ -323,7 +325,26 @@ static ptcal_real robust_scale(const pt_t *pts, int n)
 typedef struct gn_state {
     ptcal_real hn[9];
     ptcal_real gain, bias;
+    ptcal_real c2, c3; /* tone curve: grey levels at t^2 and t^3, t = (A - 128) / 128 */
 } gn_state;
+
+/* The photometric model: B ~ gain A + bias + c2 t^2 + c3 t^3 with
+ * t = (A - 128) / 128 -- an affine exposure change bent by a gamma or an
+ * S-curve, as auto exposure and tone mapping do. */
+static ptcal_real tone_model(const gn_state *st, ptcal_real a)
+{
+    const ptcal_real t = (a - R_(128.0)) * R_(0.0078125);
+    return st->gain * a + st->bias + (st->c2 + st->c3 * t) * t * t;
+}
+
+/* Its slope dB/dA, which scales A's gradients in the warp's Jacobian (kept
+ * positive: a tone curve is monotonic). */
+static ptcal_real tone_slope(const gn_state *st, ptcal_real a)
+{
+    const ptcal_real t = (a - R_(128.0)) * R_(0.0078125);
+    const ptcal_real d = st->gain + (R_(2.0) * st->c2 + R_(3.0) * st->c3 * t) * t * R_(0.0078125);
+    return d > R_(0.05) * st->gain ? d : R_(0.05) * st->gain;
+}
 
 /* One sweep: residuals of every point under st (stored in the records; a
  * huge value marks a point outside B).  Returns the number inside. */
@@ -340,7 +361,7 @@ static int residuals(const level *lv, const gn_state *st, pt_t *pts, int n)
             if ((lo < lo2 ? lo : lo2) < CLIP_LO || (hi > hi2 ? hi : hi2) > CLIP_HI)
                 q[11] = CLIPPED_RESIDUAL;
             else
-                q[11] = (pt_t)(sample(lv->b, lv->sb, x, y) - (st->gain * (ptcal_real)q[2] + st->bias));
+                q[11] = (pt_t)(sample(lv->b, lv->sb, x, y) - tone_model(st, (ptcal_real)q[2]));
             inside++;
         } else {
             q[11] = OUTSIDE_RESIDUAL;
@@ -363,10 +384,69 @@ static ptcal_real weight(ptcal_real r, ptcal_real scale, int tukey)
     return a <= k ? R_(1.0) : k / a;
 }
 
+/* Spatial robustness: the template points fall in a BLOCKS x BLOCKS grid
+ * over the normalised image; a block whose mean (Tukey-capped) squared
+ * residual is beyond BLOCK_RATIO times the median block's is weighted down
+ * by (BLOCK_RATIO median / its own)^2.  A region that moves otherwise than
+ * the rest -- a near object's parallax, a moving person -- is coherent in
+ * space, which per-point weights cannot see at the coarse levels where it
+ * is still within reach. */
+#define BLOCKS 8
+#define BLOCK_RATIO R_(4.0)
+
+static int block_of(const pt_t *q)
+{
+    int bx = (int)(((ptcal_real)q[0] + 1) * (ptcal_real)(BLOCKS / 2)), by = (int)(((ptcal_real)q[1] + 1) * (ptcal_real)(BLOCKS / 2));
+    bx = bx < 0 ? 0 : bx >= BLOCKS ? BLOCKS - 1 : bx;
+    by = by < 0 ? 0 : by >= BLOCKS ? BLOCKS - 1 : by;
+    return by * BLOCKS + bx;
+}
+
+static void block_weights(const pt_t *pts, int n, ptcal_real scale, ptcal_real *bw)
+{
+    ptcal_real e[BLOCKS * BLOCKS], sorted[BLOCKS * BLOCKS];
+    int cnt[BLOCKS * BLOCKS];
+    for (int c = 0; c < BLOCKS * BLOCKS; c++) {
+        e[c] = 0;
+        cnt[c] = 0;
+        bw[c] = 1;
+    }
+    const ptcal_real cap = TUKEY_C * scale;
+    for (int i = 0; i < n; i++) {
+        const pt_t *q = &pts[(size_t)i * PT_STRIDE];
+        const ptcal_real r = (ptcal_real)q[11];
+        if (IS_UNUSABLE(r))
+            continue;
+        const ptcal_real a = RFABS(r) < cap ? RFABS(r) : cap;
+        const int c = block_of(q);
+        e[c] += a * a;
+        cnt[c]++;
+    }
+    int m = 0;
+    for (int c = 0; c < BLOCKS * BLOCKS; c++)
+        if (cnt[c] >= 8) {
+            e[c] /= (ptcal_real)cnt[c];
+            ptcal_real v = e[c];
+            int j = m++;
+            for (; j > 0 && sorted[j - 1] > v; j--) /* insertion sort */
+                sorted[j] = sorted[j - 1];
+            sorted[j] = v;
+        }
+    if (m < 4)
+        return; /* too few blocks to tell a region from the rest */
+    const ptcal_real lim = BLOCK_RATIO * sorted[m / 2];
+    for (int c = 0; c < BLOCKS * BLOCKS; c++)
+        if (cnt[c] >= 8 && e[c] > lim && e[c] > 0) {
+            const ptcal_real f = lim / e[c];
+            bw[c] = f * f;
+        }
+}
+
 /* Normal equations of the IC step over the inside points; returns the
  * weighted cost, fills m (10 x 10 or 8 x 8) and b. */
 static ptcal_real normal_equations(const gn_state *st, const pt_t *pts, int n, ptcal_real scale,
-                                   int tukey, int np, ptcal_real *m, ptcal_real *b, ptcal_real *wsum)
+                                   int tukey, const ptcal_real *bw, int np, ptcal_real *m, ptcal_real *b,
+                                   ptcal_real *wsum)
 {
     for (int i = 0; i < np * np; i++)
         m[i] = 0;
@@ -378,14 +458,17 @@ static ptcal_real normal_equations(const gn_state *st, const pt_t *pts, int n, p
         const ptcal_real r = (ptcal_real)q[11];
         if (IS_UNUSABLE(r))
             continue;
-        const ptcal_real w = weight(r, scale, tukey);
+        const ptcal_real w = weight(r, scale, tukey) * (bw ? bw[block_of(q)] : R_(1.0));
         if (w == 0)
             continue;
-        ptcal_real phi[10];
+        ptcal_real phi[NP_MAX];
+        const ptcal_real a = (ptcal_real)q[2], slope = tone_slope(st, a), t = (a - R_(128.0)) * R_(0.0078125);
         for (int j = 0; j < 8; j++)
-            phi[j] = st->gain * (ptcal_real)q[3 + j];
-        phi[8] = (ptcal_real)q[2];
+            phi[j] = slope * (ptcal_real)q[3 + j];
+        phi[8] = a;
         phi[9] = 1;
+        phi[10] = t * t;
+        phi[11] = t * t * t;
         for (int a = 0; a < np; a++) {
             const ptcal_real wa = w * phi[a];
             b[a] += wa * r;
@@ -520,7 +603,7 @@ static int warp_cov(const ptcal_real *m, int np, ptcal_real cost, ptcal_real wsu
 {
     const ptcal_real s2 = wsum > (ptcal_real)np ? cost / (wsum - (ptcal_real)np) : 0;
     for (int c = 0; c < 8; c++) {
-        ptcal_real e[10] = {0}, col[10];
+        ptcal_real e[NP_MAX] = {0}, col[NP_MAX];
         e[c] = 1;
         if (!solve_damped(m, e, np, 0, col))
             return 0;
@@ -557,42 +640,44 @@ typedef struct direct_out {
     gn_state st;
     ptcal_real hp[9]; /* level-0 pixels */
     int n, inside, total_it;
-    ptcal_real m[100], rhs[10], cost, wsum, scale, ncc;
+    ptcal_real m[NP_MAX * NP_MAX], rhs[NP_MAX], cost, wsum, scale, ncc;
+    ptcal_real bw[BLOCKS * BLOCKS]; /* the block weights of the result */
 } direct_out;
 
 /* Photometric verification: the correlation of A's template values with
- * B's samples under the result, over every point inside B (unweighted, so
- * that a fit that explains only a few points scores low).  Monotonic tone
+ * B's samples under the result, over every point inside B, weighted only
+ * by the block weights (at most half the blocks are weighted down, so a
+ * fit that explains a few points still scores low).  Monotonic tone
  * changes keep it high; a wrong warp brings it near 0. */
-static ptcal_real overlap_ncc(const pt_t *pts, int n, const gn_state *st)
+static ptcal_real overlap_ncc(const pt_t *pts, int n, const gn_state *st, const ptcal_real *bw)
 {
-    ptcal_real sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
-    int cnt = 0;
+    ptcal_real sw = 0, sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
     for (int i = 0; i < n; i++) {
         const pt_t *q = &pts[(size_t)i * PT_STRIDE];
         const ptcal_real r = (ptcal_real)q[11];
         if (IS_UNUSABLE(r))
             continue;
-        const ptcal_real va = (ptcal_real)q[2], vb = r + st->gain * va + st->bias;
-        sa += va;
-        sb += vb;
-        saa += va * va;
-        sbb += vb * vb;
-        sab += va * vb;
-        cnt++;
+        const ptcal_real w = bw[block_of(q)], va = (ptcal_real)q[2], vb = r + tone_model(st, va);
+        sw += w;
+        sa += w * va;
+        sb += w * vb;
+        saa += w * va * va;
+        sbb += w * vb * vb;
+        sab += w * va * vb;
     }
-    if (cnt < 2)
+    if (!(sw > 1))
         return 0;
-    const ptcal_real c = (ptcal_real)cnt, cov = sab - sa * sb / c, va = saa - sa * sa / c, vb = sbb - sb * sb / c;
+    const ptcal_real cov = sab - sa * sb / sw, va = saa - sa * sa / sw, vb = sbb - sb * sb / sw;
     return va > 0 && vb > 0 ? cov / RSQRT(va * vb) : 0;
 }
 
 /* The direct coarse-to-fine alignment from h0 (level-0 pixels, NULL for
  * identity) with a coarse search of the given radius at the first level. */
-static int direct_align(const level *lv, int nl, const ptcal_align_options *o, const ptcal_real *h0, int search,
+static int direct_align(const level *lv, int top, const ptcal_align_options *o, const ptcal_real *h0, int search,
                         pt_t *pts, int maxp, direct_out *d)
 {
-    /* start: the caller's guess or identity, carried to the top level */
+    /* start: the caller's guess or identity, carried to the first level
+     * (top: the coarsest used) */
     ptcal_real *hp = d->hp;
     if (h0)
         for (int i = 0; i < 9; i++)
@@ -601,17 +686,20 @@ static int direct_align(const level *lv, int nl, const ptcal_align_options *o, c
         ptcal_mat3_identity(hp);
     if (!ptcal__finite9(hp))
         return PTCAL_ERR_ARG;
-    for (int l = 1; l < nl; l++)
+    for (int l = 1; l <= top; l++)
         level_down(hp, 0);
 
     gn_state st;
     st.gain = 1;
     st.bias = 0;
+    st.c2 = st.c3 = 0;
+    for (int c = 0; c < BLOCKS * BLOCKS; c++)
+        d->bw[c] = 1;
     int total_it = 0, started = 0, n = 0, inside = 0;
     ptcal_real *m = d->m, *rhs = d->rhs, cost = 0, wsum = 0, scale = 1;
-    const int np = o->photometric ? 10 : 8;
-    for (int l = nl - 1; l >= 0; l--) {
-        if (l < nl - 1)
+    const int np = o->photometric ? NP_MAX : 8;
+    for (int l = top; l >= 0; l--) {
+        if (l < top)
             level_down(hp, 1);
         const level *cur = &lv[l];
         /* the finest level gets the full budget, each coarser one half */
@@ -638,6 +726,7 @@ static int direct_align(const level *lv, int nl, const ptcal_align_options *o, c
          * scale changes the cost under the safeguard (it then oscillates
          * where a homography cannot follow the lens exactly) */
         int converged = 0, tukey = 0, frozen = 0;
+        const ptcal_real *bwp = 0;
         for (int it = 0; it < o->max_iterations; it++) {
             total_it++;
             if (it == 3) {
@@ -646,10 +735,15 @@ static int direct_align(const level *lv, int nl, const ptcal_align_options *o, c
             }
             inside = residuals(cur, &st, pts, n);
             if (inside >= n / 4 && inside >= 16) {
-                if (!frozen)
+                if (!frozen) {
                     scale = robust_scale(pts, n);
+                    if (tukey) {
+                        block_weights(pts, n, scale, d->bw);
+                        bwp = d->bw;
+                    }
+                }
                 frozen = tukey;
-                cost = normal_equations(&st, pts, n, scale, tukey, np, m, rhs, &wsum);
+                cost = normal_equations(&st, pts, n, scale, tukey, bwp, np, m, rhs, &wsum);
             }
             const int worse = inside < n / 4 || inside < 16 || !(wsum > 0) ||
                               (prev_cost >= 0 && cost / wsum > R_(1.0001) * prev_cost);
@@ -665,18 +759,20 @@ static int direct_align(const level *lv, int nl, const ptcal_align_options *o, c
                     inside = residuals(cur, &st, pts, n);
                     if (!frozen)
                         scale = robust_scale(pts, n);
-                    cost = normal_equations(&st, pts, n, scale, tukey, np, m, rhs, &wsum);
+                    cost = normal_equations(&st, pts, n, scale, tukey, bwp, np, m, rhs, &wsum);
                 }
             } else {
                 lambda *= R_(0.1);
                 prev_cost = cost / wsum;
                 prev = st;
             }
-            ptcal_real dp[10];
+            ptcal_real dp[NP_MAX];
             if (!solve_damped(m, rhs, np, lambda, dp))
                 return PTCAL_ERR_SINGULAR;
             ptcal_real move = compose_inverse(cur, st.hn, dp);
-            if (np == 10) {
+            if (np == NP_MAX) {
+                st.c2 += dp[10];
+                st.c3 += dp[11];
                 st.gain += dp[8];
                 st.bias += dp[9];
             }
@@ -706,10 +802,12 @@ static int direct_align(const level *lv, int nl, const ptcal_align_options *o, c
     if (inside < n / 4 || inside < 16)
         return PTCAL_ERR_NO_OVERLAP;
     scale = robust_scale(pts, n);
-    cost = normal_equations(&st, pts, n, scale, 1, np, m, rhs, &wsum);
+    /* under the block weights level 0 settled with (new ones would be a
+     * new cost function, whose next step says nothing of convergence) */
+    cost = normal_equations(&st, pts, n, scale, 1, d->bw, np, m, rhs, &wsum);
     {
         /* converged means the next Gauss-Newton step is negligible */
-        ptcal_real dp[10];
+        ptcal_real dp[NP_MAX];
         if (!solve_damped(m, rhs, np, 0, dp))
             return PTCAL_ERR_SINGULAR;
         gn_state t = st;
@@ -720,7 +818,7 @@ static int direct_align(const level *lv, int nl, const ptcal_align_options *o, c
         if (!(fin <= lim) && !(fin <= lim + R_(3.0) * corner_sigma(&lv[0], m, np, cost, wsum)))
             return PTCAL_ERR_NO_CONVERGENCE;
     }
-    d->ncc = overlap_ncc(pts, n, &st);
+    d->ncc = overlap_ncc(pts, n, &st, d->bw);
     if (!(d->ncc >= (ptcal_real)PTCAL_ALIGN_MIN_NCC))
         return PTCAL_ERR_NO_CONVERGENCE; /* not verified: B does not show A under this warp */
     d->st = st;
@@ -840,37 +938,28 @@ static ptcal_real corner_distance(const level *l0, const ptcal_real *h1, const p
     return ptcal_isfinite_r(agree) ? agree : R_(1e9);
 }
 
-/* Mean distance (level-0 px) between two homographies over a 9 x 9 grid
- * of A's points that h1 keeps inside B (1e9 when none). */
-static ptcal_real overlap_distance(const level *l0, const ptcal_real *h1, const ptcal_real *h2)
+/* Whether the RANSAC inliers of the feature run in fwork support h (level
+ * 0): half of them within 3 px of the feature level.  hl: scratch. */
+static int supported(const ptcal_real *h, int lf, const void *fwork, int cap, const align_path *ap, ptcal_real *hl)
 {
-    ptcal_real sum = 0;
-    int n = 0;
-    for (int gy = 0; gy < 9; gy++)
-        for (int gx = 0; gx < 9; gx++) {
-            const ptcal_real x = (ptcal_real)gx * (ptcal_real)(l0->w - 1) / 8, y = (ptcal_real)gy * (ptcal_real)(l0->h - 1) / 8;
-            const ptcal_real z1 = h1[6] * x + h1[7] * y + h1[8], z2 = h2[6] * x + h2[7] * y + h2[8];
-            if (!(z1 > 0) || !(z2 > 0))
-                continue;
-            const ptcal_real u1 = (h1[0] * x + h1[1] * y + h1[2]) / z1, v1 = (h1[3] * x + h1[4] * y + h1[5]) / z1;
-            if (!(u1 >= 0 && v1 >= 0 && u1 <= (ptcal_real)(l0->w - 1) && v1 <= (ptcal_real)(l0->h - 1)))
-                continue;
-            const ptcal_real u2 = (h2[0] * x + h2[1] * y + h2[2]) / z2, v2 = (h2[3] * x + h2[4] * y + h2[5]) / z2;
-            sum += RHYPOT(u1 - u2, v1 - v2);
-            n++;
-        }
-    const ptcal_real m = n ? sum / (ptcal_real)n : R_(1e9);
-    return ptcal_isfinite_r(m) ? m : R_(1e9);
+    for (int i = 0; i < 9; i++)
+        hl[i] = h[i];
+    for (int l = 0; l < lf; l++)
+        level_down(hl, 0);
+    int in = 0;
+    const int ok = ptcal__feature_support(fwork, cap, ap->f_match, hl, R_(3.0), &in);
+    return in > 0 && 2 * ok >= in;
 }
 
-/* Step 2: the direct path; on failure, features for a start, then direct
- * again; or a feature cross-check of a direct success. */
+/* Step 2: the direct path; on failure (or when its result is doubtful and
+ * the features contradict it) features for a start, then direct again from
+ * the feature level; or a feature cross-check of a direct success. */
 static ptcal_status align_run(const level *lv, int nl, const ptcal_align_options *o, pt_t *pts, int maxp,
                               direct_out *d, align_path *ap)
 {
     ap->path = ap->f_in = ap->f_match = 0;
     ap->agree = -1;
-    ptcal_status st = (ptcal_status)direct_align(lv, nl, o, o->initial, o->search, pts, maxp, d);
+    ptcal_status st = (ptcal_status)direct_align(lv, nl - 1, o, o->initial, o->search, pts, maxp, d);
     /* the feature levels: from feature_level() down, as far as the pyramid goes */
     int lf = feature_level(lv[0].w);
     if (lf >= nl)
@@ -886,41 +975,32 @@ static ptcal_status align_run(const level *lv, int nl, const ptcal_align_options
         fl[nfl].h = lv[l].h;
     }
     const int cap = feature_cap(lv[0].w, lv[0].h);
-    /* the feature H disagrees with a warp when their mean distance over
-     * the overlap exceeds this (level-0 px): features are placed to about
-     * a pixel of their level, a wrong warp is off by tens */
-    const ptcal_real agree_px = R_(3.0) * (ptcal_real)(1 << lf);
-    if ((st == PTCAL_ERR_NO_CONVERGENCE || st == PTCAL_ERR_NO_OVERLAP) && o->fallback) {
-        ptcal_real hf[9];
-        if (ptcal__feature_h(fl, nfl, cap, pts, hf, &ap->f_in, &ap->f_match) == PTCAL_OK) {
-            for (int l = lf; l > 0; l--)
-                level_down(hf, 1);
-            ap->path = 1;
-            st = (ptcal_status)direct_align(lv, nl, o, hf, 2, pts, maxp, d);
-            if (st == PTCAL_OK && !(overlap_distance(&lv[0], d->hp, hf) <= agree_px))
-                st = PTCAL_ERR_NO_CONVERGENCE; /* left the features' support */
-        }
-    } else if (st == PTCAL_OK && (o->cross_check || (o->fallback && d->ncc < DOUBT_NCC))) {
-        ptcal_real hf[9];
-        /* a cross-check, or independent support for a result whose
-         * photometric fit is doubtful; the feature work area follows the
-         * direct result's points, which the report still needs */
-        if (ptcal__feature_h(fl, nfl, cap, pts + (size_t)maxp * PT_STRIDE, hf, &ap->f_in, &ap->f_match) ==
-            PTCAL_OK) {
-            for (int l = lf; l > 0; l--)
-                level_down(hf, 1);
-            ap->agree = corner_distance(&lv[0], d->hp, hf);
-            if (o->fallback && d->ncc < DOUBT_NCC && !(overlap_distance(&lv[0], d->hp, hf) <= agree_px)) {
-                /* the features contradict the direct result: start again
-                 * from them */
-                ap->path = 1;
-                ap->agree = -1;
-                st = (ptcal_status)direct_align(lv, nl, o, hf, 2, pts, maxp, d);
-                if (st == PTCAL_OK && !(overlap_distance(&lv[0], d->hp, hf) <= agree_px))
-                    st = PTCAL_ERR_NO_CONVERGENCE;
-            }
-        }
+    /* the feature work area follows the template points: the matches
+     * outlive a direct run from them, to check its support */
+    void *fwork = pts + (size_t)maxp * PT_STRIDE;
+    const int doubtful = st == PTCAL_OK && o->fallback && d->ncc < DOUBT_NCC;
+    if (!(((st == PTCAL_ERR_NO_CONVERGENCE || st == PTCAL_ERR_NO_OVERLAP) && o->fallback) || doubtful ||
+          (st == PTCAL_OK && o->cross_check)))
+        return st;
+    ptcal_real hf[9];
+    if (ptcal__feature_h(fl, nfl, cap, fwork, hf, &ap->f_in, &ap->f_match) != PTCAL_OK)
+        return st; /* no independent evidence: the direct result stands or falls alone */
+    ptcal_real hl[9];
+    for (int l = lf; l > 0; l--)
+        level_down(hf, 1);
+    if (st == PTCAL_OK) {
+        ap->agree = corner_distance(&lv[0], d->hp, hf);
+        if (!doubtful || supported(d->hp, lf, fwork, cap, ap, hl))
+            return st;
     }
+    /* from the feature H, refined from the feature level down (the coarser
+     * levels would blend a near object's parallax into the background's
+     * motion); the result must keep the features' support */
+    ap->path = 1;
+    ap->agree = -1;
+    st = (ptcal_status)direct_align(lv, lf, o, hf, 2, pts, maxp, d);
+    if (st == PTCAL_OK && !supported(d->hp, lf, fwork, cap, ap, hl))
+        st = PTCAL_ERR_NO_CONVERGENCE; /* left the features' support */
     return st;
 }
 
@@ -929,7 +1009,7 @@ static ptcal_status align_run(const level *lv, int nl, const ptcal_align_options
 static ptcal_status align_report(const level *lv, int nl, const ptcal_align_options *o, const pt_t *pts,
                                  const direct_out *d, const align_path *ap, ptcal_align_quality *qq)
 {
-    const int n = d->n, np = o->photometric ? 10 : 8;
+    const int n = d->n, np = o->photometric ? NP_MAX : 8;
     const ptcal_real cost = d->cost, wsum = d->wsum, scale = d->scale;
     int inl = 0;
     for (int i = 0; i < n; i++) {

@@ -24,6 +24,10 @@ size_t ptcal__feature_bytes(int cap);
  * *n_matches report the support.  work: ptcal__feature_bytes(cap), 8-aligned.
  * PTCAL_ERR_NO_TEXTURE (too few corners), PTCAL_ERR_NO_CONVERGENCE (too
  * few matches or inliers). */
+/* After ptcal__feature_h on work (its nm matches, cap): how many of its
+ * RANSAC inliers h (level-0-of-lv pixels) carries within tol; *n_in, how
+ * many inliers there are.  Independent support for a direct result. */
+int ptcal__feature_support(const void *work, int cap, int nm, const ptcal_real h[9], ptcal_real tol, int *n_in);
 /* The best Shi-Tomasi corner of the cell x cell cell at (x0, y0), every
  * second pixel tried: its response (0: none; the structure tensor of the
  * window of radius r sampled every step pixels, central differences), its

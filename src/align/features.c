@@ -591,11 +591,12 @@ int ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_
     if (st == PTCAL_OK) {
         /* the final fit from the finest level's inliers alone when they
          * suffice: the coarser corners are positioned 2-4x less finely */
+        unsigned char *fine_use = (unsigned char *)bestb; /* b's nearest are done with */
         int fine = 0;
         for (int k = 0; k < nm; k++)
-            fine += use[k] = use[k] && ca[mi[2 * k]].level == 0 && cb[mi[2 * k + 1]].level == 0;
+            fine += fine_use[k] = use[k] && ca[mi[2 * k]].level == 0 && cb[mi[2 * k + 1]].level == 0;
         ptcal_real hr[9];
-        if (fine >= 16 && dlt((const float(*)[4])pm, use, nm, hr))
+        if (fine >= 16 && dlt((const float(*)[4])pm, fine_use, nm, hr))
             for (int i = 0; i < 9; i++)
                 bh[i] = hr[i];
     }
@@ -604,4 +605,21 @@ int ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_
     for (int i = 0; i < 9; i++)
         hout[i] = bh[i];
     return PTCAL_OK;
+}
+
+int ptcal__feature_support(const void *work, int cap, int nm, const ptcal_real h[9], ptcal_real tol, int *n_in)
+{
+    const unsigned char *wp = (const unsigned char *)work;
+    const corner *cb = (const corner *)(const void *)wp + cap;
+    const float(*pm)[4] = (const float(*)[4])(const void *)(cb + cap);
+    const unsigned *db = (const unsigned *)(const void *)(cb + cap) + (size_t)cap * DESC_WORDS;
+    const unsigned char *use = (const unsigned char *)((const short *)(const void *)(db + (size_t)cap * DESC_WORDS) + 2 * cap);
+    int in = 0, ok = 0;
+    for (int k = 0; k < nm; k++)
+        if (use[k]) {
+            in++;
+            ok += transfer2(h, pm[k]) <= tol * tol;
+        }
+    *n_in = in;
+    return ok;
 }

@@ -57,6 +57,14 @@ static int consensus(const ptcal_real *h, int n, const ptcal_real k[9], unsigned
     return c;
 }
 
+static int popcount_ul(unsigned long v)
+{
+    int c = 0;
+    for (; v; v &= v - 1)
+        c++;
+    return c;
+}
+
 /* K from the homographies in set (packed), or an error. */
 static ptcal_status solve_set(const ptcal_real *h, int n, unsigned long set, const ptcal_options *o, ptcal_result *r)
 {
@@ -87,10 +95,22 @@ ptcal_status ptcal_calibrate_robust(const ptcal_real *h, int n, const ptcal_opti
     ptcal_result r;
     ptcal_status first = PTCAL_OK;
     int best = 0;
-    unsigned long bset = 0;
+    unsigned long bset = 0, usable = 0;
+    /* a homography that is no rotation on its own (stationary, eigenvalues
+     * off the unit circle, not finite) is left out before any vote: it is
+     * consistent with every K or with none */
+    for (int i = 0; i < n; i++) {
+        const ptcal_status s1 = ptcal_analyze(h + 9 * i, &o, 0, 0, 0);
+        if (s1 == PTCAL_OK)
+            usable |= 1ul << i;
+        else if (first == PTCAL_OK)
+            first = s1;
+    }
     for (int i = 0; i < n; i++)
         for (int j = i + 1; j < n; j++) {
             const unsigned long pair = (1ul << i) | (1ul << j);
+            if ((pair & usable) != pair)
+                continue;
             const ptcal_status st = solve_set(h, n, pair, &o, &r);
             if (st != PTCAL_OK) {
                 if (first == PTCAL_OK)
@@ -98,7 +118,9 @@ ptcal_status ptcal_calibrate_robust(const ptcal_real *h, int n, const ptcal_opti
                 continue;
             }
             unsigned long set;
-            const int c = consensus(h, n, r.K, &set);
+            int c = consensus(h, n, r.K, &set);
+            c -= popcount_ul(set & ~usable);
+            set &= usable;
             if (c > best) {
                 best = c;
                 bset = set;
@@ -113,7 +135,9 @@ ptcal_status ptcal_calibrate_robust(const ptcal_real *h, int n, const ptcal_opti
         if (st != PTCAL_OK)
             return st;
         unsigned long set;
-        if (consensus(h, n, r.K, &set) < 2 || set == bset)
+        const int c = consensus(h, n, r.K, &set) - popcount_ul(set & ~usable);
+        set &= usable;
+        if (c < 2 || set == bset)
             break;
         bset = set;
     }
