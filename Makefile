@@ -310,9 +310,10 @@ uninstall:
 	rm -rf $(DESTDIR)$(PREFIX)/share/doc/ptcal
 	rm -f $(DESTDIR)$(PREFIX)/share/man/man1/ptcal.1
 
-bench: lib
+bench: lib cli python
 	sh host/install-deps.sh --bench
-	$(MAKE) --no-print-directory -C host/bench ROOT=$(CURDIR) B=$(CURDIR)/$(B) TRIALS=$(TRIALS) ATRIALS=$(ATRIALS)
+	$(MAKE) --no-print-directory -C host/bench ROOT=$(CURDIR) B=$(CURDIR)/$(B) TRIALS=$(TRIALS) ATRIALS=$(ATRIALS) \
+	    HSEQ=$(HSEQ)
 
 # The main job on bundled data: K from each bundled recorded sequence
 # (frames -> homographies -> K) and from each bundled homography set,

@@ -26,3 +26,4 @@ run: $(B)/bench_calib $(B)/bench_refine $(B)/bench_align
 	$(B)/bench_refine $(RTRIALS)
 	/usr/bin/python3 $(ROOT)/host/bench/bench_distorted.py $(B) $(ROOT)/host/data/textures $(DTRIALS)
 	$(B)/bench_align $(ROOT)/host/data/textures/astronaut.pgm $(ATRIALS)
+	/usr/bin/python3 $(ROOT)/host/bench/bench_handheld.py $(B) $(ROOT)/host/data/textures $(HSEQ)

@@ -23,7 +23,8 @@ static void align_usage(FILE *f)
                "  --overlay OUT.pgm     write A and the aligned B as a 32 px checkerboard\n"
                "  --levels N            pyramid levels (default automatic)\n"
                "  --max-points N        template pixels at the finest level (default 10000)\n"
-               "  --search R            coarse search radius, top-level pixels (default 12; 0 = none)\n"
+               "  --search R            coarse search radius, top-level pixels (default 12, 6 with\n"
+               "                        --initial; 0 = none)\n"
                "  --no-photometric      do not estimate gain and bias\n");
 }
 

@@ -37,6 +37,8 @@ typedef struct ptcal_image {
 } ptcal_image;
 
 #define PTCAL_ALIGN_MAX_LEVELS 8
+/* ptcal_align_options.search: choose by whether there is a guess. */
+#define PTCAL_ALIGN_SEARCH_AUTO (-1)
 /* Template points per level when ptcal_align_options.max_points is 0. */
 #define PTCAL_ALIGN_DEFAULT_POINTS 10000
 
@@ -52,7 +54,9 @@ typedef struct ptcal_align_options {
     /* Optional initial H (row-major, A -> B, pixels); NULL for none. */
     const ptcal_real *initial;
     /* Radius (top-level pixels) of the coarse translation search around
-     * the start; default 12, 0 = no search. */
+     * the start, 0 = no search; default PTCAL_ALIGN_SEARCH_AUTO: 12 without
+     * an initial H, 6 with one (a commanded rotation through a nominal K is
+     * off by a few top-level pixels, not by a frame). */
     int search;
     /* Template pixels at the finest level, the best-textured ones (0 or
      * default: PTCAL_ALIGN_DEFAULT_POINTS); each coarser level uses half as

@@ -39,8 +39,8 @@ typedef float pt_t;
  * saturates B, as auto exposure does, would bias the fit). */
 #define CLIPPED_RESIDUAL 1e29f
 #define IS_UNUSABLE(r) ((r) >= R_(1e28))
-#define CLIP_LO 2
-#define CLIP_HI 253
+#define CLIP_LO 2u
+#define CLIP_HI 253u
 /* A direct result whose overlap correlation is below this is checked
  * against an independent feature H (when the fallback is on). */
 #define DOUBT_NCC R_(0.9)
@@ -65,7 +65,7 @@ void ptcal_align_options_default(ptcal_align_options *opt)
     opt->max_iterations = 40;
     opt->tol = R_(0.002);
     opt->initial = 0;
-    opt->search = 12;
+    opt->search = PTCAL_ALIGN_SEARCH_AUTO;
     opt->max_points = PTCAL_ALIGN_DEFAULT_POINTS;
     opt->photometric = 1;
     opt->fallback = 1;
@@ -164,6 +164,58 @@ static int all_inside(const level *lv, const ptcal_real hn[9])
     return 1;
 }
 
+/* The part of A that hn sends inside B is the preimage of B's rectangle:
+ * a convex quadrilateral when all of B's corners come from in front of A
+ * (z > 0 under hn^-1).  Its corners in A's pixels; 0 when not convex. */
+static int overlap_quad(const level *lv, const ptcal_real hn[9], ptcal_real *qx, ptcal_real *qy)
+{
+    ptcal_real hi[9];
+    if (ptcal_mat3_inverse(hn, hi) != PTCAL_OK)
+        return 0;
+    static const int order[4] = {0, 1, 3, 2}; /* around the rectangle */
+    for (int k = 0; k < 4; k++) {
+        const int c = order[k];
+        const ptcal_real x = (c & 1) ? (ptcal_real)(lv->w - 1) : 0, y = (c & 2) ? (ptcal_real)(lv->h - 1) : 0;
+        const ptcal_real u = (x - lv->c[0]) / lv->s, v = (y - lv->c[1]) / lv->s;
+        const ptcal_real z = hi[6] * u + hi[7] * v + hi[8];
+        if (!(z > 0))
+            return 0;
+        qx[k] = (hi[0] * u + hi[1] * v + hi[2]) / z * lv->s + lv->c[0];
+        qy[k] = (hi[3] * u + hi[4] * v + hi[5]) / z * lv->s + lv->c[1];
+        if (!ptcal_isfinite_r(qx[k]) || !ptcal_isfinite_r(qy[k]))
+            return 0;
+    }
+    return 1;
+}
+
+/* Row y's span [*x0, *x1] inside the convex quadrilateral (empty: x0 > x1),
+ * a pixel in from its edges. */
+static void row_span(const ptcal_real *qx, const ptcal_real *qy, int y, int *x0, int *x1)
+{
+    ptcal_real lo = R_(1e30), hi = R_(-1e30);
+    const ptcal_real fy = (ptcal_real)y;
+    for (int k = 0; k < 4; k++) {
+        const int j = (k + 1) & 3;
+        const ptcal_real ya = qy[k], yb = qy[j];
+        if ((fy < ya && fy < yb) || (fy > ya && fy > yb))
+            continue;
+        const ptcal_real x = ya == yb ? (qx[k] < qx[j] ? qx[k] : qx[j]) : qx[k] + (fy - ya) * (qx[j] - qx[k]) / (yb - ya);
+        const ptcal_real x2 = ya == yb ? (qx[k] > qx[j] ? qx[k] : qx[j]) : x;
+        lo = x < lo ? x : lo;
+        hi = x2 > hi ? x2 : hi;
+    }
+    if (lo > hi) {
+        *x0 = 1;
+        *x1 = 0;
+        return;
+    }
+    lo = lo + 1 < R_(-1e8) ? R_(-1e8) : lo + 1 > R_(1e8) ? R_(1e8) : lo + 1;
+    hi = hi - 1 < R_(-1e8) ? R_(-1e8) : hi - 1 > R_(1e8) ? R_(1e8) : hi - 1;
+    const int il = (int)lo, ih = (int)hi; /* towards zero, then to ceil / floor */
+    *x0 = il + ((ptcal_real)il < lo);
+    *x1 = ih - ((ptcal_real)ih > hi);
+}
+
 static int block_inside(const level *lv, const ptcal_real hn[9], int x, int y)
 {
     ptcal_real bx, by;
@@ -178,6 +230,8 @@ static int block_inside(const level *lv, const ptcal_real hn[9], int x, int y)
 static int select_points(const level *lv, const ptcal_real hn[9], int max, pt_t *pts, int *masked)
 {
     const int every = all_inside(lv, hn);
+    ptcal_real qx[4], qy[4];
+    const int quad = !every && overlap_quad(lv, hn, qx, qy);
     *masked = 0;
     unsigned hist[HIST_BINS];
     for (int i = 0; i < HIST_BINS; i++)
@@ -185,9 +239,13 @@ static int select_points(const level *lv, const ptcal_real hn[9], int max, pt_t 
     const unsigned char *a = lv->a;
     const int st = lv->sa;
     for (int y = 2; y < lv->h - 2; y++) {
-        int in = 1;
+        int in = 1, x0 = 0, x1 = lv->w;
+        if (quad)
+            row_span(qx, qy, y, &x0, &x1);
         for (int x = 2; x < lv->w - 2; x++) {
-            if (!every && (x == 2 || (x & 3) == 0))
+            if (quad)
+                in = x >= x0 && x <= x1;
+            else if (!every && (x == 2 || (x & 3) == 0))
                 in = block_inside(lv, hn, x, y);
             const int g = grad_l1(a + (size_t)y * (size_t)st + x, st);
             if (g >= MIN_GRADIENT && in)
@@ -206,9 +264,13 @@ static int select_points(const level *lv, const ptcal_real hn[9], int max, pt_t 
     int n = 0;
     for (int pass = 0; pass < 2 && n < max; pass++)
         for (int y = 2; y < lv->h - 2 && n < max; y++) {
-            int in = 1;
+            int in = 1, x0 = 0, x1 = lv->w;
+            if (quad)
+                row_span(qx, qy, y, &x0, &x1);
             for (int x = 2; x < lv->w - 2 && n < max; x++) {
-                if (!every && (x == 2 || (x & 3) == 0))
+                if (quad)
+                    in = x >= x0 && x <= x1;
+                else if (!every && (x == 2 || (x & 3) == 0))
                     in = block_inside(lv, hn, x, y);
                 const unsigned char *p = a + (size_t)y * (size_t)st + x;
                 const int g = grad_l1(p, st);
@@ -355,13 +417,19 @@ static int residuals(const level *lv, const gn_state *st, pt_t *pts, int n)
         pt_t *q = &pts[(size_t)i * PT_STRIDE];
         ptcal_real x, y;
         if (warp_point(lv, st->hn, q[0], q[1], &x, &y)) {
-            const unsigned char *p = lv->b + (size_t)(int)y * (size_t)lv->sb + (int)x;
-            const int lo = p[0] < p[1] ? p[0] : p[1], lo2 = p[lv->sb] < p[lv->sb + 1] ? p[lv->sb] : p[lv->sb + 1];
-            const int hi = p[0] > p[1] ? p[0] : p[1], hi2 = p[lv->sb] > p[lv->sb + 1] ? p[lv->sb] : p[lv->sb + 1];
-            if ((lo < lo2 ? lo : lo2) < CLIP_LO || (hi > hi2 ? hi : hi2) > CLIP_HI)
-                q[11] = CLIPPED_RESIDUAL;
-            else
-                q[11] = (pt_t)(sample(lv->b, lv->sb, x, y) - tone_model(st, (ptcal_real)q[2]));
+            /* the bilinear sample, unless one of its pixels is clipped */
+            const int ix = (int)x, iy = (int)y;
+            const unsigned char *p = lv->b + (size_t)iy * (size_t)lv->sb + ix;
+            const unsigned p00 = p[0], p01 = p[1], p10 = p[lv->sb], p11 = p[lv->sb + 1];
+            if (p00 - CLIP_LO > CLIP_HI - CLIP_LO || p01 - CLIP_LO > CLIP_HI - CLIP_LO ||
+                p10 - CLIP_LO > CLIP_HI - CLIP_LO || p11 - CLIP_LO > CLIP_HI - CLIP_LO) {
+                q[11] = CLIPPED_RESIDUAL; /* unsigned: below CLIP_LO wraps above the range */
+            } else {
+                const ptcal_real fx = x - (ptcal_real)ix, fy = y - (ptcal_real)iy;
+                const ptcal_real t = (ptcal_real)p00 + fx * ((ptcal_real)p01 - (ptcal_real)p00);
+                const ptcal_real u = (ptcal_real)p10 + fx * ((ptcal_real)p11 - (ptcal_real)p10);
+                q[11] = (pt_t)(t + fy * (u - t) - tone_model(st, (ptcal_real)q[2]));
+            }
             inside++;
         } else {
             q[11] = OUTSIDE_RESIDUAL;
@@ -510,23 +578,46 @@ static ptcal_real compose_inverse(const level *lv, ptcal_real hn[9], const ptcal
 
 /* Coarse translation search at the top level: the shift (top-level pixels,
  * applied after the start warp) maximising the normalised cross-correlation
- * of a subset of the points. */
-static void coarse_search(const level *lv, gn_state *st, const pt_t *pts, int n, int radius)
+ * of a subset of the points.  The warp does not depend on the shift: each
+ * point is warped once, into scratch (nscratch floats, the unused end of the
+ * template area) when it has room. */
+static void coarse_search(const level *lv, gn_state *st, const pt_t *pts, int n, int radius, pt_t *scratch,
+                          size_t nscratch)
 {
-    const int step = n > 400 ? n / 400 : 1;
+    const int step = n > 400 ? n / 400 : 1, m = (n + step - 1) / step;
+    const int hoist = nscratch >= 2u * (size_t)m;
+    if (hoist)
+        for (int i = 0, k = 0; i < n; i += step, k++) {
+            const pt_t *q = &pts[(size_t)i * PT_STRIDE];
+            const ptcal_real z = st->hn[6] * (ptcal_real)q[0] + st->hn[7] * (ptcal_real)q[1] + st->hn[8];
+            if (!(z > 0)) {
+                scratch[2 * k] = -1e9f; /* never inside */
+                scratch[2 * k + 1] = 0;
+                continue;
+            }
+            const ptcal_real iz = R_(1.0) / z;
+            scratch[2 * k] = (pt_t)((st->hn[0] * (ptcal_real)q[0] + st->hn[1] * (ptcal_real)q[1] + st->hn[2]) * iz *
+                                        lv->s + lv->c[0]);
+            scratch[2 * k + 1] = (pt_t)((st->hn[3] * (ptcal_real)q[0] + st->hn[4] * (ptcal_real)q[1] + st->hn[5]) *
+                                            iz * lv->s + lv->c[1]);
+        }
     ptcal_real best = -2, bdx = 0, bdy = 0;
     for (int dy = -radius; dy <= radius; dy++)
         for (int dx = -radius; dx <= radius; dx++) {
             ptcal_real sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
             int cnt = 0;
-            for (int i = 0; i < n; i += step) {
+            for (int i = 0, k = 0; i < n; i += step, k++) {
                 const pt_t *q = &pts[(size_t)i * PT_STRIDE];
                 ptcal_real x, y;
-                if (!warp_point(lv, st->hn, q[0], q[1], &x, &y))
+                if (hoist) {
+                    x = (ptcal_real)scratch[2 * k];
+                    y = (ptcal_real)scratch[2 * k + 1];
+                } else if (!warp_point(lv, st->hn, q[0], q[1], &x, &y)) {
                     continue;
+                }
                 x += (ptcal_real)dx;
                 y += (ptcal_real)dy;
-                if (x < 0 || y < 0 || x >= (ptcal_real)(lv->w - 1) || y >= (ptcal_real)(lv->h - 1))
+                if (!(x >= 0 && y >= 0 && x < (ptcal_real)(lv->w - 1) && y < (ptcal_real)(lv->h - 1)))
                     continue;
                 ptcal_real va = (ptcal_real)q[2], vb = sample(lv->b, lv->sb, x, y);
                 sa += va;
@@ -589,7 +680,7 @@ static void level_down(ptcal_real h[9], int up)
 static int options_ok(const ptcal_align_options *o)
 {
     if (o->levels < 0 || o->levels > PTCAL_ALIGN_MAX_LEVELS || o->max_iterations < 1 ||
-        o->max_iterations > 1000 || !(o->tol > 0) || !ptcal_isfinite_r(o->tol) || o->search < 0 ||
+        o->max_iterations > 1000 || !(o->tol > 0) || !ptcal_isfinite_r(o->tol) || o->search < PTCAL_ALIGN_SEARCH_AUTO ||
         o->search > 64 || o->max_points < 0 || o->max_points > 1000000)
         return 0;
     if (o->initial && !ptcal__finite9(o->initial))
@@ -715,7 +806,8 @@ static int direct_align(const level *lv, int top, const ptcal_align_options *o, 
             continue; /* too little texture this coarse: start finer */
         }
         if (!started && search > 0)
-            coarse_search(cur, &st, pts, n, search);
+            coarse_search(cur, &st, pts, n, search, pts + (size_t)n * PT_STRIDE,
+                          (size_t)(maxp - n) * PT_STRIDE);
         started = 1;
         /* IRLS Gauss-Newton with a Levenberg-Marquardt safeguard: Huber
          * weights for the first iterations, then Tukey's biweight */
@@ -959,7 +1051,10 @@ static ptcal_status align_run(const level *lv, int nl, const ptcal_align_options
 {
     ap->path = ap->f_in = ap->f_match = 0;
     ap->agree = -1;
-    ptcal_status st = (ptcal_status)direct_align(lv, nl - 1, o, o->initial, o->search, pts, maxp, d);
+    /* the automatic search: wide without a guess, the guess's own
+     * uncertainty with one */
+    const int search = o->search != PTCAL_ALIGN_SEARCH_AUTO ? o->search : o->initial ? 6 : 12;
+    ptcal_status st = (ptcal_status)direct_align(lv, nl - 1, o, o->initial, search, pts, maxp, d);
     /* the feature levels: from feature_level() down, as far as the pyramid goes */
     int lf = feature_level(lv[0].w);
     if (lf >= nl)
