@@ -64,7 +64,7 @@ PY       := /usr/bin/python3
 PYVER    := $(shell $(PY) -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null || echo 3)
 PYDIR    ?= $(PREFIX)/lib/python$(PYVER)/dist-packages
 
-.PHONY: all lib cli examples python test test-one test-cli test-python test-shapes test-mcu check cross install uninstall bench clean deps demo data
+.PHONY: fuzz all lib cli examples python test test-one test-cli test-python test-shapes test-mcu check cross install uninstall bench clean deps demo data
 
 all: lib cli $(B)/libptcal_drivers.so.$(VERSION)
 
@@ -175,6 +175,33 @@ test-cli: $(B)/ptcal $(B)/ptcal-render $(B)/tests/mkpair $(B)/tests/test_pgm $(B
 	$(B)/tests/test_pgm
 	$(PY) tests/test_cli.py $(B)/ptcal $(B)/tests/mkpair
 
+# libFuzzer harnesses (tests/fuzz/): clang with ASan, UBSan and
+# float-cast-overflow; `make fuzz FUZZ_SECONDS=N` runs each for N seconds.
+FUZZ_SECONDS ?= 10
+FUZZ_CC      ?= clang
+FB           := build/fuzz
+FUZZ_OPT     := -O1
+FUZZ_FLAGS   = -g $(FUZZ_OPT) -fsanitize=fuzzer,address,undefined,float-cast-overflow -fno-sanitize-recover=all \
+                -D_POSIX_C_SOURCE=200809L -Iinclude -Isrc -Ihost/cli
+FUZZERS      := calibrate align refine pgm lines
+FUZZ_CORE    := $(patsubst src/%.c,$(FB)/core/%.o,$(CORE_SRC))
+# clang's optimiser takes two minutes over the PSD null vector's unrolled
+# eliminations with the sanitizers on: that one file unoptimised
+$(FB)/core/linalg/symnull.o: FUZZ_OPT := -O0
+$(FB)/core/%.o: src/%.c $(HDRS)
+	@mkdir -p $(dir $@)
+	$(FUZZ_CC) $(subst fuzzer,fuzzer-no-link,$(FUZZ_FLAGS)) -c $< -o $@
+$(FB)/fuzz_calibrate $(FB)/fuzz_align $(FB)/fuzz_refine: $(FB)/fuzz_%: tests/fuzz/fuzz_%.c $(FUZZ_CORE)
+	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< $(FUZZ_CORE) -lm
+$(FB)/fuzz_pgm: tests/fuzz/fuzz_pgm.c host/cli/pgm.c host/cli/pgm.h
+	@mkdir -p $(FB)
+	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< host/cli/pgm.c
+$(FB)/fuzz_lines: tests/fuzz/fuzz_lines.c host/cli/lines.c host/cli/lines.h host/cli/numlist.c host/cli/numlist.h
+	@mkdir -p $(FB)
+	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< host/cli/lines.c host/cli/numlist.c
+fuzz: $(addprefix $(FB)/fuzz_,$(FUZZERS))
+	@sh tests/fuzz/run.sh $(FB) $(FUZZ_SECONDS) $(FUZZERS)
+
 # The Python binding against the bundled data's truth (tests/test_python.py).
 test-python: python
 	$(PY) tests/test_python.py $(B)
@@ -189,7 +216,7 @@ test:
 	$(MAKE) --no-print-directory REAL=double test-one test-cli test-python
 	$(MAKE) --no-print-directory REAL=float test-one test-cli test-python
 	$(MAKE) --no-print-directory REAL=double OPT="-O1 -g" \
-	    SAN="-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer" test-one test-cli
+	    SAN="-fsanitize=address,undefined,float-cast-overflow -fno-sanitize-recover=all -fno-omit-frame-pointer" test-one test-cli
 	@# the size-build shapes of the core (PTCAL_SPEED off, as on a Cortex-M) on the host
 	@# too, and the two shapes' answers compared
 	$(MAKE) --no-print-directory REAL=float OPT=-Os B=build/float-os test-one
@@ -197,6 +224,9 @@ test:
 	$(MAKE) --no-print-directory REAL=float test-shapes
 	$(MAKE) --no-print-directory REAL=double test-shapes
 	$(MAKE) --no-print-directory check
+	@# every libFuzzer harness for FUZZ_SECONDS (10) each
+	@if command -v $(FUZZ_CC) >/dev/null; then $(MAKE) --no-print-directory fuzz; \
+	else echo "fuzz: skipped ($(FUZZ_CC) missing; host/install-deps.sh installs it)"; fi
 	@if command -v qemu-system-arm >/dev/null && command -v arm-none-eabi-gcc >/dev/null; then \
 	    $(MAKE) --no-print-directory test-mcu; \
 	else echo "test-mcu: skipped (qemu-system-arm or arm-none-eabi-gcc missing; host/install-deps.sh installs them)"; fi

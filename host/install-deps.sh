@@ -2,7 +2,8 @@
 # SPDX-License-Identifier: MIT
 # Install what ptcal's build and tests need on Debian 12 (idempotent; root).
 #   host/install-deps.sh          build + tests: gcc, make, cmocka, python3, pkg-config,
-#                                 python3-opencv/-yaml/-serial/-cffi, the arm-none-eabi toolchain, qemu
+#                                 python3-opencv/-yaml/-serial/-cffi, clang (libFuzzer), the
+#                                 arm-none-eabi toolchain, qemu
 #   host/install-deps.sh --bench  also OpenCV (the benchmark's reference)
 #   host/install-deps.sh --minimal  only what building and running on the
 #                                 device needs (make, make install, ptcal rig
@@ -17,7 +18,7 @@ esac
 if [ "$1" = "--minimal" ]; then
     pkgs="$device"
 else
-    pkgs="$device libcmocka-dev python3 python3-opencv python3-yaml python3-serial python3-cffi binutils gcc-arm-none-eabi binutils-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm"
+    pkgs="$device libcmocka-dev python3 python3-opencv python3-yaml python3-serial python3-cffi clang libclang-rt-14-dev binutils gcc-arm-none-eabi binutils-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm"
 fi
 if [ "$1" = "--bench" ]; then
     pkgs="$pkgs libopencv-dev g++"

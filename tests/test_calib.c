@@ -211,6 +211,45 @@ static void test_corrected_formulas(void **state)
     t_homog_axis(CAM, 0, 1, 0, 20.0, h);
     assert_int_equal(ptcal_formula_family(h, PTCAL_AXIS_X, NULL, k1, &th), PTCAL_ERR_AXIS);
     assert_int_equal(ptcal_formula_family(h, (ptcal_axis)9, NULL, k1, &th), PTCAL_ERR_ARG);
+    /* extreme magnitudes (1e-300 next to 1e99, as a fuzzer found): never OK
+     * with an inf or a NaN in K1, and K1 untouched on error */
+    unsigned seed = 99;
+    int oks = 0;
+    for (int trial = 0; trial < 20000; trial++) {
+        for (int i = 0; i < 9; i++) {
+            seed = seed * 1664525u + 1013904223u;
+            const double mag = pow(10.0, (double)((seed >> 8) % 601) - 300.0);
+            seed = seed * 1664525u + 1013904223u;
+            h[i] = (ptcal_real)((seed >> 31) ? -mag : mag);
+        }
+        /* half the time a real rotation seen through an absurd camera,
+         * S H S^-1 with S = diag(10^e, 10^e, 1): entries near 1e99 beside
+         * entries near 1e-300 that are still exactly a rotation's */
+        if (trial & 1) {
+            const int ax = trial % 3;
+            t_homog_axis(CAM, ax == 0, ax == 1, ax == 2, 10.0 + trial % 50, h);
+            const double e = pow(10.0, (double)((trial / 2) % 61) * 10.0 - 300.0);
+            h[2] *= (ptcal_real)e;
+            h[5] *= (ptcal_real)e;
+            h[6] /= (ptcal_real)e;
+            h[7] /= (ptcal_real)e;
+        }
+        for (int ax = PTCAL_AXIS_X; ax <= PTCAL_AXIS_Z; ax++) {
+            ptcal_real kk[9] = {7, 7, 7, 7, 7, 7, 7, 7, 7}, tt = 7;
+            const ptcal_status st = ptcal_formula_family(h, (ptcal_axis)ax, NULL, kk, &tt);
+            if (st == PTCAL_OK) {
+                oks++;
+                for (int i = 0; i < 9; i++)
+                    assert_true(isfinite((double)kk[i]));
+                assert_true(isfinite((double)tt));
+            } else {
+                for (int i = 0; i < 9; i++)
+                    assert_true(kk[i] == 7);
+                assert_true(tt == 7);
+            }
+        }
+    }
+    print_message("formula family, 60000 extreme inputs: %d OK, all finite\n", oks);
 }
 
 /* Props 4-5: every member of K(a) realises P, and the true K is a member. */

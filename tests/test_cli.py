@@ -7,6 +7,7 @@ Usage: test_cli.py PATH/TO/ptcal PATH/TO/mkpair"""
 import json
 import math
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -451,6 +452,58 @@ def frames_handheld_and_panorama():
                 errs.append(((ue - ut) ** 2 + (ve - vt) ** 2) ** 0.5)
         errs.sort()
         assert errs and errs[len(errs) // 2] < 0.5, (f, errs[len(errs) // 2])
+
+
+@test
+def strict_parsers_and_bounded_reads():
+    # reliability: a config file's over-long value or line, a third token and
+    # a NUL are errors that name the line (nothing cut or split silently); a
+    # manifest's long comment never becomes a setting, non-finite numbers are
+    # refused; FIFOs and devices are refused before any read; stdout on a
+    # full disk is an error; out-of-range numbers are refused before a cast
+    rig = ["rig", "--camera", "sim", "--pan", "sim", "--tilt", "sim", "--settle", "0", "--quiet"]
+    with tempfile.TemporaryDirectory() as t:
+        cfg = os.path.join(t, "rig.conf")
+        out = os.path.join(t, "calib.yaml")
+        for body, needle in (("out " + "/".join(["d" * 50] * 6) + "/calib.yaml\n", "rig.conf:1: value longer than 255 bytes"),
+                             ("# " + "x" * 1100 + " out /tmp/evil\n", "rig.conf:1: line longer than 1023 bytes"),
+                             ("settle 0\nout a.yaml b.yaml\n", "rig.conf:2: expected 'key value', found more"),
+                             ("settle 0\x00 out /tmp/evil\n", "rig.conf:1: a NUL byte"),
+                             ("settle nan\n", "rig.conf:1:"), ("deadline 1e300\n", "rig.conf:1:"),
+                             ("frames 2.5\n", "rig.conf:1:")):
+            with open(cfg, "w") as f:
+                f.write(body)
+            fails(rig + ["--config", cfg, "--out", out], "", needle, 2)
+            assert not os.path.exists(out)
+        os.mkdir(os.path.join(t, "adir"))
+        fails(rig + ["--config", os.path.join(t, "adir"), "--out", out], "", "not a regular file", 2)
+        for v in ("nan", "inf", "1e300", "-1", "20000"):
+            fails(rig + ["--settle", v, "--out", out], "", "--settle", 2)
+        # a manifest whose long comment would have split into a K line
+        d = os.path.join(DATA, "seq_astronaut")
+        seq = os.path.join(t, "seq")
+        shutil.copytree(d, seq)
+        m = open(os.path.join(seq, "manifest.txt")).read()
+        with open(os.path.join(seq, "manifest.txt"), "w") as f:
+            f.write("# " + "y" * 1030 + "\n" + m)
+        fails(["frames", seq], "", "manifest.txt:1: line longer than 1023 bytes")
+        with open(os.path.join(seq, "manifest.txt"), "w") as f:
+            f.write(m.replace("K 290 295 0.5 163 117", "K nan inf 0 163 117"))
+        fails(["frames", seq], "", "expected: K fx fy skew cx cy (finite)")
+        with open(os.path.join(seq, "manifest.txt"), "w") as f:
+            f.write(m.replace("frame frame01.pgm pan 9 tilt 0", "frame frame01.pgm pan 9 tilt 0 junk"))
+        fails(["frames", seq], "", "manifest.txt:")
+        # FIFOs and devices are refused at once, never read
+        fifo = os.path.join(t, "fifo.pgm")
+        os.mkfifo(fifo)
+        ref = os.path.join(d, "ref.pgm")
+        fails(["align", fifo, ref], "", "not a regular file")
+        fails(["align", "/dev/zero", ref], "", "not a regular file")
+        # stdout on a full disk: exit 1, said on stderr
+        with open("/dev/full", "w") as full:
+            r = subprocess.run([PTCAL, "align", ref, os.path.join(d, "frame01.pgm")], stdout=full,
+                               stderr=subprocess.PIPE, text=True)
+        assert r.returncode == 1 and "writing the output" in r.stderr, (r.returncode, r.stderr)
 
 
 def jpeg_with_orientation(data, orient):
@@ -911,7 +964,10 @@ def record_then_frames_and_replay_with_a_config_file():
 
 def main():
     passed = failed = 0
+    only = os.environ.get("CLI_ONLY")  # a name: run that test alone
     for t in tests:
+        if only and t.__name__ != only:
+            continue
         try:
             t()
             passed += 1

@@ -159,11 +159,9 @@ static int read_jpeg(const char *path, pgm_image *img, char *err, size_t errlen)
 int image_read(const char *path, pgm_image *img, char *err, size_t errlen)
 {
     unsigned char magic[8] = {0};
-    FILE *f = fopen(path, "rb");
-    if (!f) {
-        snprintf(err, errlen, "cannot open: %s", strerror(errno));
+    FILE *f = pgm_open_regular(path, err, errlen); /* a regular file of a frame's size, checked first */
+    if (!f)
         return -1;
-    }
     const size_t got = fread(magic, 1, sizeof magic, f);
     fclose(f);
     if (got >= 8 && !memcmp(magic, "\x89PNG\r\n\x1a\n", 8))

@@ -4,12 +4,15 @@
 
 #include <errno.h>
 #include <limits.h>
+#include <unistd.h>
+#include <sys/stat.h>
+#include <fcntl.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #define PGM_MAX_SIDE 32768
-#define PGM_MAX_PIXELS (1u << 28)
+#define PGM_MAX_PIXELS (1u << 26) /* 8192 x 8192: a frame, not a panorama */
 
 static void set_err(char *err, size_t n, const char *msg)
 {
@@ -96,15 +99,43 @@ int pgm_parse(const unsigned char *b, size_t len, pgm_image *img, char *err, siz
     return 0;
 }
 
-int pgm_read(const char *path, pgm_image *img, char *err, size_t errlen)
+FILE *pgm_open_regular(const char *path, char *err, size_t errlen)
 {
-    FILE *f = fopen(path, "rb");
-    if (!f) {
+    /* non-blocking open: a FIFO without a writer must not hang us */
+    const int fd = open(path, O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+    if (fd < 0) {
         char m[256];
         snprintf(m, sizeof m, "cannot open: %s", strerror(errno));
         set_err(err, errlen, m);
-        return -1;
+        return NULL;
     }
+    struct stat sb;
+    if (fstat(fd, &sb) != 0 || !S_ISREG(sb.st_mode)) {
+        close(fd);
+        set_err(err, errlen, "not a regular file (a device, FIFO or directory)");
+        return NULL;
+    }
+    if (sb.st_size > (off_t)(2 * (size_t)PGM_MAX_PIXELS + 4096)) {
+        close(fd);
+        set_err(err, errlen, "file too large for a frame");
+        return NULL;
+    }
+    const int fl = fcntl(fd, F_GETFL);
+    if (fl >= 0)
+        (void)fcntl(fd, F_SETFL, fl & ~O_NONBLOCK);
+    FILE *f = fdopen(fd, "rb");
+    if (!f) {
+        close(fd);
+        set_err(err, errlen, "cannot open");
+    }
+    return f;
+}
+
+int pgm_read(const char *path, pgm_image *img, char *err, size_t errlen)
+{
+    FILE *f = pgm_open_regular(path, err, errlen);
+    if (!f)
+        return -1;
     size_t cap = 1 << 16, len = 0;
     unsigned char *buf = malloc(cap);
     for (;;) {

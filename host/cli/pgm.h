@@ -4,6 +4,7 @@
 #define PTCAL_HOST_PGM_H
 
 #include <stddef.h>
+#include <stdio.h>
 
 typedef struct pgm_image {
     int width, height;
@@ -15,6 +16,9 @@ typedef struct pgm_image {
  * err (size errlen) and *img untouched: not a P5 file, malformed header,
  * maxval out of range, sizes out of range, truncated data. */
 int pgm_read(const char *path, pgm_image *img, char *err, size_t errlen);
+/* Open path for reading if it is a regular file of a frame's size at most,
+ * without blocking on a FIFO; NULL with a message in err otherwise. */
+FILE *pgm_open_regular(const char *path, char *err, size_t errlen);
 /* The same from memory. */
 int pgm_parse(const unsigned char *buf, size_t len, pgm_image *img, char *err, size_t errlen);
 /* Write 8-bit P5; returns 0 or -1 (errno set). */

@@ -366,6 +366,17 @@ static int cmd_solve(int argc, char **argv)
     return 0;
 }
 
+/* A command's exit status covers writing its stdout: a full disk or a
+ * closed pipe is an error, not a success with half the JSON. */
+static int finish(int rc)
+{
+    if (fflush(stdout) != 0 || ferror(stdout)) {
+        fprintf(stderr, "ptcal: writing the output: %s\n", strerror(errno ? errno : EIO));
+        return rc ? rc : 1;
+    }
+    return rc;
+}
+
 int main(int argc, char **argv)
 {
     if (argc < 2) {
@@ -376,7 +387,7 @@ int main(int argc, char **argv)
         const ptcal_build *b = ptcal_build_info();
         printf("ptcal %s (%s, %s shape; up to %d homographies, %d rig poses, %d pyramid levels)\n", b->version,
                b->real_type, b->shape, b->max_homographies, b->max_poses, b->align_max_levels);
-        return 0;
+        return finish(0);
     }
     if (!strcmp(argv[1], "-h") || !strcmp(argv[1], "--help")) {
         usage(stdout);
@@ -394,7 +405,7 @@ int main(int argc, char **argv)
                 char *h[] = {"--help", NULL};
                 return commands[i].run(1, h);
             }
-            return commands[i].run(argc - 2, argv + 2);
+            return finish(commands[i].run(argc - 2, argv + 2));
         }
     fprintf(stderr, "ptcal: unknown command '%s' (see ptcal --help)\n", name);
     return 2;

@@ -7,9 +7,11 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 
 #include "numlist.h"
 #include "refine_host.h"
+#include "lines.h"
 #include "rig_common.h"
 
 static void rig_usage(FILE *f, int record)
@@ -23,8 +25,8 @@ static void rig_usage(FILE *f, int record)
             "%s"
             "  --pan-deg D, --tilt-deg D   commanded rotations (default 8, 6)\n"
             "  --frames N              frames averaged per pose (default 2)\n"
-            "  --settle MS             settle time after a move (default 300)\n"
-            "  --deadline MS           the whole routine (default 60000)\n"
+            "  --settle MS             settle time after a move (default 300, at most 10000)\n"
+            "  --deadline MS           the whole routine (default 60000, at most 3600000)\n"
             "  --hfov DEG              nominal horizontal field of view for the seed (default 60)\n"
             "  --one-direction         only +pan and +tilt\n"
             "  --distortion D          lens model of the refinement: none | k1 | k1k2 (default k1k2)\n"
@@ -49,7 +51,9 @@ static int parse_args(int argc, char **argv, rig_cfg *c, int record, int depth);
 /* "FILE:LINE: " while parsing a config file, for the error messages */
 static char where[320];
 
-/* --config FILE: "key value" lines become "--key value" */
+/* --config FILE: "key value" lines become "--key value".  A line is whole
+ * or an error (over 1023 bytes, a NUL, a third token, a key or value too
+ * long): nothing is cut or split silently. */
 static int parse_config(const char *path, rig_cfg *c, int record, int depth)
 {
     FILE *f = fopen(path, "r");
@@ -57,26 +61,43 @@ static int parse_config(const char *path, rig_cfg *c, int record, int depth)
         fprintf(stderr, "ptcal: --config %s: %s\n", path, strerror(errno));
         return 2;
     }
+    struct stat sb;
+    if (fstat(fileno(f), &sb) != 0 || !S_ISREG(sb.st_mode)) {
+        fprintf(stderr, "ptcal: --config %s: not a regular file\n", path);
+        fclose(f);
+        return 2;
+    }
     static char store[64][2][256];
     static int used = 0;
-    char line[600];
-    int lineno = 0, rc = 0;
-    while (!rc && fgets(line, sizeof line, f)) {
-        lineno++;
-        char *h = strchr(line, '#');
-        if (h)
-            *h = 0;
-        char key[200], val[256];
-        int n = sscanf(line, "%199s %255s", key, val);
-        if (n < 1)
+    char line[1024];
+    int lineno = 0, rc = 0, got;
+    while (!rc && (got = read_line(f, line, sizeof line, &lineno, path)) != 0) {
+        if (got < 0) {
+            rc = 2;
+            break;
+        }
+        char *tok[2];
+        const int n = split_tokens(line, tok, 2);
+        if (n == 0)
             continue;
+        if (n > 2) {
+            fprintf(stderr, "ptcal: %s:%d: expected 'key value', found more after the value\n", path, lineno);
+            rc = 2;
+            break;
+        }
+        if (strlen(tok[0]) > 200 || (n == 2 && strlen(tok[1]) >= sizeof store[0][1])) {
+            fprintf(stderr, "ptcal: %s:%d: %s longer than %zu bytes\n", path, lineno, n == 2 && strlen(tok[0]) <= 200 ? "value" : "key",
+                    n == 2 && strlen(tok[0]) <= 200 ? sizeof store[0][1] - 1 : (size_t)200);
+            rc = 2;
+            break;
+        }
         if (used == 64) {
             fprintf(stderr, "ptcal: %s:%d: too many settings\n", path, lineno);
             rc = 2;
             break;
         }
-        snprintf(store[used][0], sizeof store[used][0], "--%s", key);
-        snprintf(store[used][1], sizeof store[used][1], "%s", n == 2 ? val : "");
+        snprintf(store[used][0], sizeof store[used][0], "--%s", tok[0]);
+        snprintf(store[used][1], sizeof store[used][1], "%s", n == 2 ? tok[1] : "");
         char *args[2] = {store[used][0], store[used][1]};
         used++;
         snprintf(where, sizeof where, "%s:%d: ", path, lineno);
@@ -132,14 +153,17 @@ static int parse_args(int argc, char **argv, rig_cfg *c, int record, int depth)
             ok = parse_doubles(v, d, 1);
             c->plan.tilt_deg = (ptcal_real)d[0];
         } else if (!strcmp(a, "--frames")) {
-            ok = parse_doubles(v, d, 1) && d[0] >= 1 && d[0] <= 16;
-            c->plan.frames_per_pose = (int)d[0];
+            ok = parse_doubles(v, d, 1) && d[0] >= 1 && d[0] <= 16 && d[0] == floor(d[0]);
+            if (ok) /* cast only what was validated (a float-to-int cast out of range is UB) */
+                c->plan.frames_per_pose = (int)d[0];
         } else if (!strcmp(a, "--settle")) {
-            ok = parse_doubles(v, d, 1) && d[0] >= 0 && d[0] <= 60000;
-            c->plan.settle_ms = (int)d[0];
+            ok = parse_doubles(v, d, 1) && d[0] >= 0 && d[0] <= 10000;
+            if (ok)
+                c->plan.settle_ms = (int)d[0];
         } else if (!strcmp(a, "--deadline")) {
-            ok = parse_doubles(v, d, 1) && d[0] >= 0;
-            c->plan.deadline_ms = (long)d[0];
+            ok = parse_doubles(v, d, 1) && d[0] >= 0 && d[0] <= 3600000;
+            if (ok)
+                c->plan.deadline_ms = (long)d[0];
         } else if (!strcmp(a, "--hfov")) {
             ok = parse_doubles(v, d, 1);
             c->plan.nominal_hfov_deg = (ptcal_real)d[0];

@@ -175,7 +175,9 @@ ptcal_status ptcal_family_k(const ptcal_real h[9], ptcal_real a, ptcal_real k[9]
  * family's representative K1 (ku = 1 for Z and X, kv = 1 for Y) and the
  * signed angle.  PTCAL_ERR_AXIS when h's structure does not match the axis
  * (the consistency conditions fail by more than opt->rotation_tol),
- * plus the errors of ptcal_analyze.
+ * PTCAL_ERR_NONFINITE when K1 would not be finite (extreme entries), plus
+ * the errors of ptcal_analyze.  theta may be NULL; k1 and theta are
+ * untouched on error.
  */
 ptcal_status ptcal_formula_family(const ptcal_real h[9], ptcal_axis axis, const ptcal_options *opt,
                          ptcal_real k1[9], ptcal_real *theta);

@@ -324,8 +324,8 @@ ptcal_status ptcal_formula_family(const ptcal_real h[9], ptcal_axis axis, const 
         return st;
     if (!axis_fits(&p, axis, opt->axis_tol))
         return PTCAL_ERR_AXIS;
-    ptcal_real kn[9];
-    st = ptcal__axis_family(p.p, p.co, p.si, axis, 0, kn, theta);
+    ptcal_real kn[9], th = 0;
+    st = ptcal__axis_family(p.p, p.co, p.si, axis, 0, kn, &th);
     if (st != PTCAL_OK)
         return st;
     /* back to pixels, K = diag(s, s, 1) K', then the family's gauge again */
@@ -333,8 +333,17 @@ ptcal_status ptcal_formula_family(const ptcal_real h[9], ptcal_axis axis, const 
         kn[i] *= nm.s;
     const unsigned cols = family_cols(axis);
     const ptcal_real g = (axis == PTCAL_AXIS_Y) ? kn[4] : kn[0];
+    ptcal_real out[9];
     for (int r = 0; r < 3; r++)
         for (int c = 0; c < 3; c++)
-            k1[3 * r + c] = (cols & (1u << c)) ? kn[3 * r + c] / g : kn[3 * r + c];
+            out[3 * r + c] = (cols & (1u << c)) ? kn[3 * r + c] / g : kn[3 * r + c];
+    /* extreme entries (1e99 next to 1e-300) overflow on the way back:
+     * never an inf or a NaN as a result */
+    if (!ptcal__finite9(out) || !ptcal_isfinite_r(th))
+        return PTCAL_ERR_NONFINITE;
+    for (int i = 0; i < 9; i++)
+        k1[i] = out[i];
+    if (theta)
+        *theta = th;
     return PTCAL_OK;
 }
