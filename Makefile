@@ -78,7 +78,7 @@ $(B)/drivers/%.o: drivers/%.c $(wildcard drivers/*.h) $(HDRS)
 	$(CC) $(HOST_CFLAGS) -fPIC -Idrivers -c $< -o $@
 $(B)/libptcal_drivers.a: $(DRV_OBJ)
 	rm -f $@
-	ar rcs $@ $^
+	$(AR) rcs $@ $^
 # ... and shared, so that `pkg-config --libs ptcal-drivers` links as a user
 # writes it (its own dependencies recorded in the library)
 $(B)/libptcal_drivers.so.$(VERSION): $(DRV_OBJ) $(B)/libptcal.so.$(VERSION) host/ptcal.map
@@ -120,7 +120,7 @@ $(B)/core/%.o: src/%.c $(HDRS)
 
 $(B)/libptcal.a: $(CORE_OBJ)
 	rm -f $@
-	ar rcs $@ $^
+	$(AR) rcs $@ $^
 
 $(B)/libptcal.so.$(VERSION): $(CORE_OBJ) host/ptcal.map
 	$(CC) -shared -Wl,-soname,libptcal.so.$(SOVER) -Wl,--version-script=host/ptcal.map $(SAN) -o $@ $(CORE_OBJ) $(LDLIBS)

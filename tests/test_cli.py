@@ -506,6 +506,22 @@ def strict_parsers_and_bounded_reads():
         assert r.returncode == 1 and "writing the output" in r.stderr, (r.returncode, r.stderr)
 
 
+@test
+def rig_method():
+    # ptcal rig --method: the linear start the plan uses (the known-axis
+    # methods take pan as the camera's y axis); the JSON says which
+    with tempfile.TemporaryDirectory() as t:
+        out = os.path.join(t, "calib.yaml")
+        for m in ("hartley", "alg2", "formula", "alg1"):
+            r = run(["rig", "--camera", "sim", "--pan", "sim", "--tilt", "sim", "--settle", "0", "--quiet",
+                     "--track", "0", "--method", m, "--out", out])
+            assert r.returncode == 0, (m, r.stderr)
+            j = json.loads(r.stdout)
+            assert j["method"] == m and abs(j["fx"] / 300 - 1) < 0.01 and abs(j["fy"] / 305 - 1) < 0.01, (m, j)
+        fails(["rig", "--camera", "sim", "--pan", "sim", "--tilt", "sim", "--method", "bogus", "--out", out], "",
+              "bad value for --method", 2)
+
+
 def jpeg_with_orientation(data, orient):
     """The JPEG bytes with an EXIF APP1 segment giving the orientation."""
     import struct

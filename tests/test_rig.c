@@ -136,6 +136,34 @@ static void test_gate(void **state)
  * a lens with fx / fy = 0.75 (ASPECT); homographies judged against a
  * rotation tolerance the noise cannot meet (ROTATION); alignments judged
  * against an uncertainty no frame pair has (ALIGN). */
+/* The plan sizes the aligner: its default budget follows the frame size,
+ * a smaller budget is a smaller workspace, and out-of-range budget values
+ * are refused by the size query (0). */
+static void test_plan_budget(void **state)
+{
+    (void)state;
+    ptcal_rig_plan p;
+    ptcal_rig_plan_default(&p);
+    assert_int_equal(ptcal_rig_align_points(&p, 160, 120), 1000);
+    assert_int_equal(ptcal_rig_align_points(&p, 320, 240), 2560);
+    assert_int_equal(ptcal_rig_align_points(&p, 640, 480), 10000);
+    assert_int_equal(ptcal_rig_align_points(&p, 8, 8), 0);
+    const size_t small = ptcal_rig_workspace_size(&p, 160, 120);
+    p.align_points = 10000;
+    const size_t big = ptcal_rig_workspace_size(&p, 160, 120);
+    print_message("160x120 rig workspace: %zu B with the default budget, %zu B with 10000 points\n", small, big);
+    assert_true(small > 0 && big > small + 200000); /* the aligner no longer the largest step */
+    assert_int_equal(ptcal_rig_align_points(&p, 160, 120), 10000);
+    const int bad[][3] = {{-1, PTCAL_ALIGN_SEARCH_AUTO, 0}, {0, 65, 0}, {0, -2, 0}, {0, 0, PTCAL_ALIGN_MAX_LEVELS + 1}};
+    for (int i = 0; i < 4; i++) {
+        ptcal_rig_plan_default(&p);
+        p.align_points = bad[i][0];
+        p.align_search = bad[i][1];
+        p.align_levels = bad[i][2];
+        assert_int_equal(ptcal_rig_workspace_size(&p, 160, 120), 0);
+    }
+}
+
 static void test_gate_checks(void **state)
 {
     (void)state;
@@ -282,6 +310,7 @@ int main(void)
         cmocka_unit_test(test_faults),
         cmocka_unit_test(test_gate),
         cmocka_unit_test(test_gate_checks),
+        cmocka_unit_test(test_plan_budget),
         cmocka_unit_test(test_session),
         cmocka_unit_test(test_distorting_lens),
     };

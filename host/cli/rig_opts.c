@@ -32,6 +32,8 @@ static void rig_usage(FILE *f, int record)
             "  --distortion D          lens model of the refinement: none | k1 | k1k2 (default k1k2)\n"
             "  --free-skew             estimate the skew too (default: skew = 0)\n"
             "  --square                square pixels too (fx = fy)\n"
+            "  --method M              the linear start: auto (default), hartley, alg2, formula, alg1\n"
+            "                          (formula and alg1 take pan as the camera's y axis, tilt as x)\n"
             "  --track N               patches tracked per pose for the refinement (default 200; 0: linear K only)\n"
             "  --max-rms PX            gate: largest reprojection RMS (default 0.5)\n"
             "  --config FILE           options from a file, one 'key value' per line\n"
@@ -175,6 +177,11 @@ static int parse_args(int argc, char **argv, rig_cfg *c, int record, int depth)
         } else if (!strcmp(a, "--square")) {
             c->plan.constraints |= PTCAL_SQUARE_PIXEL;
             takes = 0;
+        } else if (!strcmp(a, "--method")) {
+            const int m = v ? ptcal_method_from_name(v) : -1;
+            ok = m >= 0;
+            if (ok)
+                c->plan.method = (ptcal_method)m;
         } else if (!strcmp(a, "--track")) {
             ok = parse_doubles(v, d, 1) && d[0] >= 0 && d[0] <= PTCAL_RIG_MAX_TRACK;
             c->plan.track_points = ok ? (int)d[0] : 0;

@@ -132,7 +132,25 @@ typedef struct ptcal_rig_plan {
      * farther than this from its command (degrees) stops the routine with
      * PTCAL_ERR_DEVICE (0.5). */
     ptcal_real max_position_error;
+    /* The aligner's budget, which sizes the workspace and the time.
+     * align_points: template points at the finest level (each coarser
+     * level half); 0 = by frame size, w h / 30 within [1000, 10000] (1000
+     * at 160x120, 2560 at 320x240, 10000 at 640x480).  align_search: the
+     * coarse search radius around the commanded rotation, top-level pixels
+     * (PTCAL_ALIGN_SEARCH_AUTO: 6).  align_levels: pyramid levels (0 =
+     * automatic). */
+    int align_points;
+    int align_search;
+    int align_levels;
+    /* The linear method the refinement starts from (PTCAL_METHOD_AUTO;
+     * the known-axis ones take each pose's commanded axis: pan = Y, tilt =
+     * X). */
+    ptcal_method method;
 } ptcal_rig_plan;
+
+/* The template points a plan gives the aligner for width x height frames
+ * (its align_points, or the frame-size default); 0 for an invalid size. */
+int ptcal_rig_align_points(const ptcal_rig_plan *plan, int width, int height);
 
 /* Gate checks that failed (bits of ptcal_rig_result.gate). */
 #define PTCAL_GATE_ROTATION 1u /* a homography is not a rotation under K (linear K only) */

@@ -36,6 +36,22 @@ void ptcal_rig_plan_default(ptcal_rig_plan *p)
     p->max_servo_gain = R_(1.3);
     p->max_aspect_error = R_(0.1);
     p->max_position_error = R_(0.5);
+    p->align_points = 0;
+    p->align_search = PTCAL_ALIGN_SEARCH_AUTO;
+    p->align_levels = 0;
+    p->method = PTCAL_METHOD_AUTO;
+}
+
+int ptcal_rig_align_points(const ptcal_rig_plan *plan, int width, int height)
+{
+    if (width < 16 || height < 16 || width > 32768 || height > 32768)
+        return 0;
+    if (plan && plan->align_points > 0)
+        return plan->align_points;
+    /* enough texture for a rotation's 8 parameters at every size, without
+     * a VGA budget on a thumbnail: w h / 30 within [1000, 10000] */
+    const long n = (long)width * (long)height / 30;
+    return n < 1000 ? 1000 : n > 10000 ? 10000 : (int)n;
 }
 
 static size_t al8(size_t n) { return (n + 7u) & ~(size_t)7u; }
@@ -63,12 +79,14 @@ typedef struct scratch {
     ptcal_real model_lr;
 } scratch;
 
+static int plan_ok(const ptcal_rig_plan *p);
+
 /* The largest of what runs in the shared area one after the other:
  * alignment, tracking, refinement. */
 static size_t shared_size(const ptcal_rig_plan *p, int w, int h)
 {
     const int np = p->both_directions ? 4 : 2, nm = np * p->track_points;
-    const size_t a = ptcal_align_workspace_size(w, h, 0);
+    const size_t a = ptcal_align_workspace_size(w, h, ptcal_rig_align_points(p, w, h));
     const size_t t = p->track_points ? ptcal_track_workspace_size(w, h, 0) : 1;
     const size_t r = p->track_points ? ptcal_refine_workspace_size(np + 1, nm) : 1;
     if (!a || !t || !r) /* one of them too large: 0 for the whole */
@@ -84,7 +102,7 @@ size_t ptcal_rig_workspace_size(const ptcal_rig_plan *plan, int width, int heigh
         ptcal_rig_plan_default(&def);
         plan = &def;
     }
-    if (!size_ok(width, height) || plan->track_points < 0 || plan->track_points > PTCAL_RIG_MAX_TRACK)
+    if (!size_ok(width, height) || !plan_ok(plan))
         return 0;
     const size_t px = ptcal__sz_mul((size_t)width, (size_t)height), cap = ptcal_rig_capture_size(width, height);
     const size_t sh = shared_size(plan, width, height);
@@ -108,7 +126,10 @@ static int plan_ok(const ptcal_rig_plan *p)
            p->max_rotation_error > 0 && p->max_corner_sigma > 0 && p->min_servo_gain > 0 &&
            p->max_servo_gain > p->min_servo_gain && p->max_aspect_error > 0 && p->max_position_error > 0 &&
            p->track_points >= 0 && p->track_points <= PTCAL_RIG_MAX_TRACK &&
-           (unsigned)p->distortion <= (unsigned)PTCAL_DISTORTION_K1K2 && p->max_rms_px > 0 && p->max_focal_sigma > 0;
+           (unsigned)p->distortion <= (unsigned)PTCAL_DISTORTION_K1K2 && p->max_rms_px > 0 && p->max_focal_sigma > 0 &&
+           p->align_points >= 0 && p->align_points <= 1000000 && p->align_levels >= 0 &&
+           p->align_levels <= PTCAL_ALIGN_MAX_LEVELS && p->align_search >= PTCAL_ALIGN_SEARCH_AUTO &&
+           p->align_search <= 64 && (unsigned)p->method <= (unsigned)PTCAL_METHOD_ALG2;
 }
 
 static int rig_ok(const ptcal_rig *rig)
@@ -337,6 +358,9 @@ static ptcal_status rig_run(run *r, unsigned char *ref, unsigned char *cur, void
         ptcal_align_options ao;
         ptcal_align_options_default(&ao);
         ao.initial = g;
+        ao.max_points = ptcal_rig_align_points(pl, w, h);
+        ao.search = pl->align_search;
+        ao.levels = pl->align_levels;
         const ptcal_image ia = {w, h, w, ref}, ib = {w, h, w, cur};
         if ((st = ptcal_align(&ia, &ib, &ao, r->shared, shared, x->hs[i], &x->aq[i])) != PTCAL_OK)
             return st;
@@ -365,6 +389,14 @@ static ptcal_status rig_run(run *r, unsigned char *ref, unsigned char *cur, void
     co.width = (ptcal_real)w;
     co.height = (ptcal_real)h;
     co.constraints = pl->constraints;
+    co.method = pl->method;
+    /* the known-axis methods: each pose's commanded axis (poses alternate
+     * pan then tilt, see the pose table above) */
+    ptcal_axis axes[PTCAL_RIG_MAX_POSES];
+    for (int i = 0; i < r->nposes; i++)
+        axes[i] = x->cmd[i][0] != 0 ? PTCAL_AXIS_Y : PTCAL_AXIS_X;
+    if (pl->method == PTCAL_METHOD_FORMULA || pl->method == PTCAL_METHOD_ALG1)
+        co.axes = axes;
     if ((st = ptcal_calibrate(x->hs[0], r->nposes, &co, &x->cal)) != PTCAL_OK || pl->track_points == 0)
         return st;
     ptcal_refine_options ro;
