@@ -499,6 +499,15 @@ def strict_parsers_and_bounded_reads():
         ref = os.path.join(d, "ref.pgm")
         fails(["align", fifo, ref], "", "not a regular file")
         fails(["align", "/dev/zero", ref], "", "not a regular file")
+        # trailing junk and empty numbers are refused, not half-read
+        seed = os.path.join(DATA, "seed_exact_752x582.txt")
+        fails(["solve", "--size", "640x480junk", seed], "", "--size", 2)
+        fails(["solve", "--pp", "1,2junk", seed], "", "--pp", 2)
+        fails(["solve", "--min-angle", "", seed], "", "--min-angle", 2)
+        for spec in ("maestro:/dev/null:0junk", "maestro:/dev/null:0:-5", "maestro:/dev/null:0:inf",
+                     "pca9685:/dev/null:0x40:1x"):
+            fails(["rig", "--camera", "harness:/nonexistent", "--pan", spec, "--tilt", "maestro:/dev/null:1",
+                   "--out", out], "", "unsupported axis", 2)
         # stdout on a full disk: exit 1, said on stderr
         with open("/dev/full", "w") as full:
             r = subprocess.run([PTCAL, "align", ref, os.path.join(d, "frame01.pgm")], stdout=full,
@@ -520,6 +529,29 @@ def rig_method():
             assert j["method"] == m and abs(j["fx"] / 300 - 1) < 0.01 and abs(j["fy"] / 305 - 1) < 0.01, (m, j)
         fails(["rig", "--camera", "sim", "--pan", "sim", "--tilt", "sim", "--method", "bogus", "--out", out], "",
               "bad value for --method", 2)
+        # the files are written before the JSON: a failing write prints no
+        # "pass": true, only the error
+        fails(["rig", "--camera", "sim", "--pan", "sim", "--tilt", "sim", "--settle", "0", "--quiet",
+               "--out", os.path.join(t, "missing", "c.yaml")], "", "cannot write", 1)
+
+
+@test
+def json_common_fields():
+    # solve, frames and rig print the same core fields, K as a 3x3 row list
+    common = {"fx", "fy", "skew", "cx", "cy", "K", "method", "width", "height", "rms_rotation_error"}
+    with tempfile.TemporaryDirectory() as t:
+        outs = [run(["solve", "--size", "752x582", os.path.join(DATA, "seed_exact_752x582.txt")]),
+                run(["frames", os.path.join(DATA, "seq_astronaut")]),
+                run(["rig", "--camera", "sim", "--pan", "sim", "--tilt", "sim", "--settle", "0", "--quiet",
+                     "--out", os.path.join(t, "c.yaml")])]
+        for r in outs:
+            assert r.returncode == 0, r.stderr
+            j = json.loads(r.stdout)
+            assert common <= set(j), sorted(common - set(j))
+            assert len(j["K"]) == 3 and all(len(row) == 3 for row in j["K"]) and j["K"][2] == [0, 0, 1]
+            assert j["K"][0][0] == j["fx"] and j["width"] > 0 and j["rms_rotation_error"] >= 0
+        j = json.loads(run(["solve", os.path.join(DATA, "seed_exact_752x582.txt")]).stdout)
+        assert j["width"] is None and j["height"] is None
 
 
 def jpeg_with_orientation(data, orient):

@@ -427,6 +427,7 @@ int cmd_frames(int argc, char **argv)
     }
     printf("  \"refined\": %s,\n  \"distortion_model\": \"%s\",\n", linear ? "false" : "true",
            linear ? "none" : distortion_name(ro.distortion));
+    printf("  \"rms_rotation_error\": %.6g,\n", (double)r.rms_rotation_error); /* of the linear K, as solve says */
     printf("  \"method\": \"%s\",\n  \"width\": %d,\n  \"height\": %d,\n  \"reference\": ", ptcal_method_name(r.method),
            ref.width, ref.height);
     json_string(stdout, s.name[0]);

@@ -160,6 +160,12 @@ static void print_json(const ptcal_result *r, const double (*h)[9], const ptcal_
            (o->constraints & (PTCAL_ZERO_SKEW | PTCAL_SQUARE_PIXEL)) ? "true" : "false",
            (o->constraints & PTCAL_SQUARE_PIXEL) ? "true" : "false",
            (o->constraints & PTCAL_KNOWN_PP) ? "true" : "false");
+    /* the image size the solve was normalised by; null when estimated
+     * from the homographies (no --size) */
+    if (o->width > 0 && o->height > 0)
+        printf("  \"width\": %.10g,\n  \"height\": %.10g,\n", (double)o->width, (double)o->height);
+    else
+        printf("  \"width\": null,\n  \"height\": null,\n");
     printf("  \"real\": \"%s\",\n", ptcal_real_size() == 4 ? "float" : "double");
     printf("  \"rms_rotation_error\": %.6g,\n", (double)r->rms_rotation_error);
     printf("  \"excluded\": [");
@@ -238,7 +244,8 @@ static int cmd_solve(int argc, char **argv)
         } else if (!strcmp(a, "--size")) {
             double w, h;
             char x;
-            if (!val || sscanf(val, "%lf%c%lf", &w, &x, &h) != 3 || (x != 'x' && x != 'X') ||
+            int used = 0;
+            if (!val || sscanf(val, "%lf%c%lf%n", &w, &x, &h, &used) != 3 || val[used] || (x != 'x' && x != 'X') ||
                 !(w >= 2) || !(h >= 2) || w > 1e6 || h > 1e6) {
                 fprintf(stderr, "ptcal: --size: expected WxH, e.g. 640x480\n");
                 return 2;
@@ -264,8 +271,9 @@ static int cmd_solve(int argc, char **argv)
         } else if (!strcmp(a, "--pp")) {
             double cx, cy;
             char c;
-            if (!val || sscanf(val, "%lf%c%lf", &cx, &c, &cy) != 3 || c != ',' || !isfinite(cx) ||
-                !isfinite(cy)) {
+            int used = 0;
+            if (!val || sscanf(val, "%lf%c%lf%n", &cx, &c, &cy, &used) != 3 || val[used] || c != ',' ||
+                !isfinite(cx) || !isfinite(cy)) {
                 fprintf(stderr, "ptcal: --pp: expected CX,CY\n");
                 return 2;
             }
@@ -282,7 +290,7 @@ static int cmd_solve(int argc, char **argv)
         } else if (!strcmp(a, "--min-angle")) {
             char *end;
             double d = val ? strtod(val, &end) : -1;
-            if (!val || *end || !(d >= 0) || d > 90) {
+            if (!val || end == val || *end || !(d >= 0) || d > 90) {
                 fprintf(stderr, "ptcal: --min-angle: expected degrees in [0, 90]\n");
                 return 2;
             }

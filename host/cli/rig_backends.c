@@ -3,6 +3,7 @@
  * (Maestro, PCA9685, libgpiod stepper, V4L2), the harness camera, the
  * simulated rig and replay, and the host clock. */
 #include <errno.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -54,6 +55,23 @@ static ptcal_servo_map servo_map(double us_per_deg)
     return m;
 }
 
+/* The tail of an axis spec after its channel: nothing, or ":US_PER_DEG"
+ * with a finite positive number and nothing after it (0: the default). */
+static int spec_scale(const char *tail, double *scale)
+{
+    *scale = 0;
+    if (!*tail)
+        return 1;
+    if (*tail != ':')
+        return 0;
+    char *end;
+    const double v = strtod(tail + 1, &end);
+    if (end == tail + 1 || *end || !isfinite(v) || !(v > 0) || v > 1e4)
+        return 0;
+    *scale = v;
+    return 1;
+}
+
 static int open_axis(backends *b, int k, const char *spec, const char *out)
 {
     ptcal_rig_axis *axis = k ? &b->rig.tilt : &b->rig.pan;
@@ -62,7 +80,7 @@ static int open_axis(backends *b, int k, const char *spec, const char *out)
     double scale = 0;
     if (!strncmp(spec, "maestro:", 8)) {
         if (sscanf(spec + 8, "%255[^:]:%d%n", path, &ch, &n) != 2 || ch < 0 || ch > 23 ||
-            (spec[8 + n] == ':' && sscanf(spec + 9 + n, "%lf", &scale) != 1))
+            !spec_scale(spec + 8 + n, &scale))
             return 2;
         int p = -1;
         for (int i = 0; i < b->nports; i++)
@@ -90,7 +108,7 @@ static int open_axis(backends *b, int k, const char *spec, const char *out)
     if (!strncmp(spec, "pca9685:", 8)) {
         int addr = 0x40;
         if (sscanf(spec + 8, "%255[^:]:%i:%d%n", path, &addr, &ch, &n) != 3 || ch < 0 || ch > 15 ||
-            (spec[8 + n] == ':' && sscanf(spec + 9 + n, "%lf", &scale) != 1))
+            !spec_scale(spec + 8 + n, &scale))
             return 2;
         ptcal_status st = ptcal_i2c_open(&(ptcal_i2c_config){path, addr}, &b->i2c[k]);
         if (st == PTCAL_OK)

@@ -22,6 +22,47 @@
 #include "report.h"
 #include "rig_common.h"
 
+/* The result as JSON, printed after the files are written (so that a
+ * "pass" is never followed by a failing write): written says whether
+ * they were. */
+static void print_result(const ptcal_rig_result *rr, int written)
+{
+    printf("{\n  \"fx\": %.8g,\n  \"fy\": %.8g,\n  \"skew\": %.8g,\n  \"cx\": %.8g,\n  \"cy\": %.8g,\n", (double)rr->fx,
+           (double)rr->fy, (double)rr->skew, (double)rr->cx, (double)rr->cy);
+    printf("  \"K\": [[%.8g, %.8g, %.8g], [0, %.8g, %.8g], [0, 0, 1]],\n", (double)rr->K[0], (double)rr->K[1], (double)rr->K[2],
+           (double)rr->K[4], (double)rr->K[5]);
+    printf("  \"distortion\": [%.8g, %.8g, 0, 0, 0],\n  \"refined\": %s,\n", (double)rr->k1, (double)rr->k2,
+           rr->refined ? "true" : "false");
+    if (rr->refined) {
+        const ptcal_refine_result *f = &rr->refine;
+        printf("  \"sigma\": {\"fx\": %.4g, \"fy\": %.4g, \"skew\": %.4g, \"cx\": %.4g, \"cy\": %.4g, \"k1\": %.4g, "
+               "\"k2\": %.4g},\n  \"rms_px\": %.5g,\n  \"matches\": %d,\n  \"inliers\": %d,\n",
+               (double)f->sigma[PTCAL_P_FX], (double)f->sigma[PTCAL_P_FY], (double)f->sigma[PTCAL_P_SKEW],
+               (double)f->sigma[PTCAL_P_CX], (double)f->sigma[PTCAL_P_CY], (double)f->sigma[PTCAL_P_K1],
+               (double)f->sigma[PTCAL_P_K2], (double)f->rms_px, f->n, f->inliers);
+        printf("  \"linear\": {\"fx\": %.8g, \"fy\": %.8g, \"skew\": %.8g, \"cx\": %.8g, \"cy\": %.8g},\n",
+               (double)rr->calib.fx, (double)rr->calib.fy, (double)rr->calib.skew, (double)rr->calib.cx, (double)rr->calib.cy);
+    }
+    printf("  \"width\": %d,\n  \"height\": %d,\n  \"method\": \"%s\",\n", rr->width, rr->height,
+           ptcal_method_name(rr->calib.method));
+    printf("  \"rms_rotation_error\": %.6g,\n", (double)rr->calib.rms_rotation_error);
+    printf("  \"pan_gain\": %.6g,\n  \"tilt_gain\": %.6g,\n", (double)rr->pan_gain, (double)rr->tilt_gain);
+    printf("  \"pan_axis\": [%.6g, %.6g, %.6g],\n  \"tilt_axis\": [%.6g, %.6g, %.6g],\n", (double)rr->pan_axis[0],
+           (double)rr->pan_axis[1], (double)rr->pan_axis[2], (double)rr->tilt_axis[0], (double)rr->tilt_axis[1],
+           (double)rr->tilt_axis[2]);
+    printf("  \"rotations\": [\n");
+    for (int i = 0; i < rr->n; i++) {
+        printf("    {\"commanded_deg\": %.6g, \"measured_deg\": %.6g, \"rotation_error\": %.4g, \"corner_sigma\": %.4g%s",
+               (double)rr->commanded_deg[i], (double)rr->measured_deg[i], (double)rr->calib.motion[i].rotation_error,
+               (double)rr->align[i].corner_sigma, rr->refined ? "" : "}");
+        if (rr->refined)
+            printf(", \"rms_px\": %.4g}", (double)rr->refine.frame_rms_px[i + 1]);
+        printf("%s\n", i + 1 < rr->n ? "," : "");
+    }
+    printf("  ],\n  \"pass\": %s,\n  \"gate\": %u,\n  \"written\": %s\n}\n", rr->pass ? "true" : "false", rr->gate,
+           written ? "true" : "false");
+}
+
 int cmd_rig(int argc, char **argv)
 {
     static rig_cfg c;
@@ -52,53 +93,24 @@ int cmd_rig(int argc, char **argv)
         fprintf(stderr, "ptcal: rig: %s; %s left as it was\n", ptcal_strerror(st), c.out);
         goto out;
     }
-    printf("{\n  \"fx\": %.8g,\n  \"fy\": %.8g,\n  \"skew\": %.8g,\n  \"cx\": %.8g,\n  \"cy\": %.8g,\n", (double)r.fx,
-           (double)r.fy, (double)r.skew, (double)r.cx, (double)r.cy);
-    printf("  \"K\": [[%.8g, %.8g, %.8g], [0, %.8g, %.8g], [0, 0, 1]],\n", (double)r.K[0], (double)r.K[1], (double)r.K[2],
-           (double)r.K[4], (double)r.K[5]);
-    printf("  \"distortion\": [%.8g, %.8g, 0, 0, 0],\n  \"refined\": %s,\n", (double)r.k1, (double)r.k2,
-           r.refined ? "true" : "false");
-    if (r.refined) {
-        const ptcal_refine_result *f = &r.refine;
-        printf("  \"sigma\": {\"fx\": %.4g, \"fy\": %.4g, \"skew\": %.4g, \"cx\": %.4g, \"cy\": %.4g, \"k1\": %.4g, "
-               "\"k2\": %.4g},\n  \"rms_px\": %.5g,\n  \"matches\": %d,\n  \"inliers\": %d,\n",
-               (double)f->sigma[PTCAL_P_FX], (double)f->sigma[PTCAL_P_FY], (double)f->sigma[PTCAL_P_SKEW],
-               (double)f->sigma[PTCAL_P_CX], (double)f->sigma[PTCAL_P_CY], (double)f->sigma[PTCAL_P_K1],
-               (double)f->sigma[PTCAL_P_K2], (double)f->rms_px, f->n, f->inliers);
-        printf("  \"linear\": {\"fx\": %.8g, \"fy\": %.8g, \"skew\": %.8g, \"cx\": %.8g, \"cy\": %.8g},\n",
-               (double)r.calib.fx, (double)r.calib.fy, (double)r.calib.skew, (double)r.calib.cx, (double)r.calib.cy);
+    if (r.pass) {
+        /* the files first: the JSON then says what happened */
+        if (calfile_write_opencv(c.out, &r, ptcal_method_name(r.calib.method)) != 0) {
+            fprintf(stderr, "ptcal: rig: cannot write %s: %s\n", c.out, strerror(errno));
+            goto out;
+        }
+        if (c.ros && calfile_write_ros(c.ros, &r, c.camera_name) != 0) {
+            fprintf(stderr, "ptcal: rig: cannot write %s: %s\n", c.ros, strerror(errno));
+            goto out;
+        }
     }
-    printf("  \"width\": %d,\n  \"height\": %d,\n  \"method\": \"%s\",\n", r.width, r.height,
-           ptcal_method_name(r.calib.method));
-    printf("  \"pan_gain\": %.6g,\n  \"tilt_gain\": %.6g,\n", (double)r.pan_gain, (double)r.tilt_gain);
-    printf("  \"pan_axis\": [%.6g, %.6g, %.6g],\n  \"tilt_axis\": [%.6g, %.6g, %.6g],\n", (double)r.pan_axis[0],
-           (double)r.pan_axis[1], (double)r.pan_axis[2], (double)r.tilt_axis[0], (double)r.tilt_axis[1],
-           (double)r.tilt_axis[2]);
-    printf("  \"rotations\": [\n");
-    for (int i = 0; i < r.n; i++) {
-        printf("    {\"commanded_deg\": %.6g, \"measured_deg\": %.6g, \"rotation_error\": %.4g, \"corner_sigma\": %.4g%s",
-               (double)r.commanded_deg[i], (double)r.measured_deg[i], (double)r.calib.motion[i].rotation_error,
-               (double)r.align[i].corner_sigma, r.refined ? "" : "}");
-        if (r.refined)
-            printf(", \"rms_px\": %.4g}", (double)r.refine.frame_rms_px[i + 1]);
-        printf("%s\n", i + 1 < r.n ? "," : "");
-    }
-    printf("  ],\n  \"pass\": %s,\n  \"gate\": %u\n}\n", r.pass ? "true" : "false", r.gate);
-    fflush(stdout);
+    print_result(&r, r.pass);
     if (!r.pass) {
         fprintf(stderr, "ptcal: rig: the result failed the gate (%s%s%s%s%s%s%s); %s left as it was\n",
                 r.gate & PTCAL_GATE_ROTATION ? " rotation" : "", r.gate & PTCAL_GATE_ALIGN ? " alignment" : "",
                 r.gate & PTCAL_GATE_SERVO ? " servo-gain" : "", r.gate & PTCAL_GATE_ASPECT ? " aspect" : "",
                 r.gate & PTCAL_GATE_RMS ? " reprojection-rms" : "", r.gate & PTCAL_GATE_SIGMA ? " focal-sigma" : "",
                 r.gate & PTCAL_GATE_MODEL ? " unmodelled-distortion" : "", c.out);
-        goto out;
-    }
-    if (calfile_write_opencv(c.out, &r, ptcal_method_name(r.calib.method)) != 0) {
-        fprintf(stderr, "ptcal: rig: cannot write %s: %s\n", c.out, strerror(errno));
-        goto out;
-    }
-    if (c.ros && calfile_write_ros(c.ros, &r, c.camera_name) != 0) {
-        fprintf(stderr, "ptcal: rig: cannot write %s: %s\n", c.ros, strerror(errno));
         goto out;
     }
     rc = 0;
