@@ -10,22 +10,28 @@
 static unsigned char img_a[W * HH], img_b[W * HH];
 static unsigned char work[PTCAL_ALIGN_WORKSPACE_SIZE(W, HH, PTCAL_ALIGN_DEFAULT_POINTS)] __attribute__((aligned(8)));
 
-/* true H (A -> B) of a rotation about axis by deg for a VGA camera */
-static void rotation_h(double ax, double ay, double az, double deg, double h[9], double hinv[9])
+/* H = K R K^-1 (A -> B) of rotation r through cam, and its inverse */
+static void conj_h(const tcam cam, const double r[9], double h[9], double hinv[9])
 {
-    const tcam cam = {600, 600, 0, 319.5, 239.5};
-    double r[9], rt[9];
-    t_rot(ax, ay, az, deg * DEG, r);
+    double rt[9], k[9], ki[9], t[9];
     for (int i = 0; i < 3; i++)
         for (int j = 0; j < 3; j++)
             rt[3 * i + j] = r[3 * j + i];
-    double k[9], ki[9], t[9];
     t_kmat(cam, k);
     t_kinv(cam, ki);
     t_mul(k, r, t);
     t_mul(t, ki, h);
     t_mul(k, rt, t);
     t_mul(t, ki, hinv);
+}
+
+/* true H (A -> B) of a rotation about axis by deg for a VGA camera */
+static void rotation_h(double ax, double ay, double az, double deg, double h[9], double hinv[9])
+{
+    const tcam cam = {600, 600, 0, 319.5, 239.5};
+    double r[9];
+    t_rot(ax, ay, az, deg * DEG, r);
+    conj_h(cam, r, h, hinv);
 }
 
 static const double ID[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
@@ -179,6 +185,17 @@ static double overlap_error(const double ht[9], const ptcal_real he[9])
     return n ? e[n / 2] : 1e9;
 }
 
+/* Align the rendered img_a, img_b with the defaults: the overlap error
+ * against ht (1e9 on failure), the status and the quality (zeroed first). */
+static double align_rendered(const double ht[9], ptcal_align_quality *q, ptcal_status *st)
+{
+    ptcal_image a = {W, HH, W, img_a}, b = {W, HH, W, img_b};
+    ptcal_real he[9];
+    memset(q, 0, sizeof *q);
+    *st = ptcal_align(&a, &b, NULL, work, sizeof work, he, q);
+    return *st == PTCAL_OK ? overlap_error(ht, he) : 1e9;
+}
+
 /* A tone curve as auto exposure and phone tone mapping apply: gamma, then
  * a blend towards an S-curve. */
 static void tone(unsigned char *img, double gamma, double s)
@@ -207,30 +224,19 @@ static void test_handheld_motion(void **state)
     };
     const tcam cam = {600, 600, 0, 319.5, 239.5};
     for (size_t i = 0; i < sizeof c / sizeof c[0]; i++) {
-        double rp[9], rt[9], rr[9], t1[9], r[9], rtr[9], k[9], ki[9], h[9], hinv[9], t2[9];
+        double rp[9], rt[9], rr[9], t1[9], r[9], h[9], hinv[9];
         t_rot(0.03, 1, 0.02, c[i].pan * DEG, rp);
         t_rot(1, 0.02, -0.03, c[i].tilt * DEG, rt);
         t_rot(0, 0, 1, c[i].roll * DEG, rr);
         t_mul(rp, rt, t1);
         t_mul(t1, rr, r);
-        for (int a = 0; a < 3; a++)
-            for (int b = 0; b < 3; b++)
-                rtr[3 * a + b] = r[3 * b + a];
-        t_kmat(cam, k);
-        t_kinv(cam, ki);
-        t_mul(k, r, t2);
-        t_mul(t2, ki, h);
-        t_mul(k, rtr, t2);
-        t_mul(t2, ki, hinv);
+        conj_h(cam, r, h, hinv);
         ti_render(img_a, W, HH, W, ID, 1, 0, 1.5, 31, 5);
         ti_render(img_b, W, HH, W, hinv, c[i].gain, c[i].bias, 1.5, 37 + (unsigned)i, 5);
         tone(img_b, c[i].gamma, c[i].s);
-        ptcal_image a = {W, HH, W, img_a}, b = {W, HH, W, img_b};
-        ptcal_real he[9];
         ptcal_align_quality q;
-        memset(&q, 0, sizeof q);
-        const ptcal_status st = ptcal_align(&a, &b, NULL, work, sizeof work, he, &q);
-        const double e = st == PTCAL_OK ? overlap_error(h, he) : 1e9;
+        ptcal_status st;
+        const double e = align_rendered(h, &q, &st);
         print_message("pan %.0f tilt %.0f roll %.0f, gain %.1f gamma %.1f S %.1f: status %d, overlap error %.3f px, "
                       "path %d, %d of %d matches, ncc %.2f\n",
                       c[i].pan, c[i].tilt, c[i].roll, c[i].gain, c[i].gamma, c[i].s, st, e, q.path, q.feature_inliers,
@@ -258,12 +264,9 @@ static void test_scale_change(void **state)
     t_mul(t, tci, hinv);
     ti_render(img_a, W, HH, W, ID, 1, 0, 1, 41, 5);
     ti_render(img_b, W, HH, W, hinv, 0.8, 12, 1, 43, 5);
-    ptcal_image a = {W, HH, W, img_a}, b = {W, HH, W, img_b};
-    ptcal_real he[9];
     ptcal_align_quality q;
-    memset(&q, 0, sizeof q);
-    const ptcal_status st = ptcal_align(&a, &b, NULL, work, sizeof work, he, &q);
-    const double e = st == PTCAL_OK ? overlap_error(hc, he) : 1e9;
+    ptcal_status st;
+    const double e = align_rendered(hc, &q, &st);
     print_message("scale 1.3, rotation 20 deg: status %d, overlap error %.3f px, path %d\n", st, e, q.path);
     assert_int_equal(st, PTCAL_OK);
     assert_true(e < 0.3);
@@ -386,17 +389,9 @@ static void test_qqvga(void **state)
     static unsigned char a8[160 * 120], b8[160 * 120];
     static unsigned char w8[PTCAL_ALIGN_WORKSPACE_SIZE(160, 120, 1000)] __attribute__((aligned(8)));
     const tcam cam = {150, 150, 0, 79.5, 59.5};
-    double r[9], rt[9], k[9], ki[9], t[9], h[9], hinv[9];
+    double r[9], h[9], hinv[9];
     t_rot(0.02, 1, 0.03, 4 * DEG, r);
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++)
-            rt[3 * i + j] = r[3 * j + i];
-    t_kmat(cam, k);
-    t_kinv(cam, ki);
-    t_mul(k, r, t);
-    t_mul(t, ki, h);
-    t_mul(k, rt, t);
-    t_mul(t, ki, hinv);
+    conj_h(cam, r, h, hinv);
     double s4[9] = {2, 0, 0, 0, 2, 0, 0, 0, 1}; /* the texture at twice the density */
     double hs[9], tmp[9];
     t_mul(s4, ID, tmp);

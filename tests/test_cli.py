@@ -508,6 +508,10 @@ def strict_parsers_and_bounded_reads():
                      "pca9685:/dev/null:0x40:1x"):
             fails(["rig", "--camera", "harness:/nonexistent", "--pan", spec, "--tilt", "maestro:/dev/null:1",
                    "--out", out], "", "unsupported axis", 2)
+        # untrusted bytes in a message are escaped: a name cannot drive the terminal
+        r = run(["align", "\x1b[2Jevil\x07", ref])
+        assert r.returncode == 1 and "\x1b" not in r.stderr and "\x07" not in r.stderr, repr(r.stderr)
+        assert "\\x1b[2Jevil\\x07" in r.stderr, repr(r.stderr)
         # stdout on a full disk: exit 1, said on stderr
         with open("/dev/full", "w") as full:
             r = subprocess.run([PTCAL, "align", ref, os.path.join(d, "frame01.pgm")], stdout=full,

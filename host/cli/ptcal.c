@@ -10,6 +10,7 @@
  * Any error: one line on standard error, nothing on standard output, exit 1
  * (exit 2 for a usage error).
  */
+#define _GNU_SOURCE /* fopencookie */
 #include <errno.h>
 #include <math.h>
 #include <stdio.h>
@@ -374,6 +375,50 @@ static int cmd_solve(int argc, char **argv)
     return 0;
 }
 
+static FILE *real_stderr;
+
+/* Every message goes to stderr through this filter: control bytes of
+ * untrusted names (a file called ESC[2J...) are written as \xNN, so a
+ * message can never drive the terminal.  Newlines and tabs pass. */
+static ssize_t safe_write(void *cookie, const char *buf, size_t n)
+{
+    (void)cookie;
+    char out[512];
+    size_t k = 0;
+    for (size_t i = 0; i < n; i++) {
+        const unsigned char c = (unsigned char)buf[i];
+        if (k + 4 > sizeof out) {
+            if (fwrite(out, 1, k, real_stderr) != k)
+                return -1;
+            k = 0;
+        }
+        if ((c < 0x20 && c != '\n' && c != '\t') || c == 0x7f) {
+            static const char hex[] = "0123456789abcdef";
+            out[k++] = '\\';
+            out[k++] = 'x';
+            out[k++] = hex[c >> 4];
+            out[k++] = hex[c & 15];
+        } else {
+            out[k++] = (char)c;
+        }
+    }
+    if (k && fwrite(out, 1, k, real_stderr) != k)
+        return -1;
+    fflush(real_stderr);
+    return (ssize_t)n;
+}
+
+static void install_safe_stderr(void)
+{
+    real_stderr = stderr;
+    cookie_io_functions_t io = {NULL, safe_write, NULL, NULL};
+    FILE *f = fopencookie(NULL, "w", io);
+    if (f) {
+        setvbuf(f, NULL, _IOLBF, 0);
+        stderr = f;
+    }
+}
+
 /* A command's exit status covers writing its stdout: a full disk or a
  * closed pipe is an error, not a success with half the JSON. */
 static int finish(int rc)
@@ -387,6 +432,7 @@ static int finish(int rc)
 
 int main(int argc, char **argv)
 {
+    install_safe_stderr();
     if (argc < 2) {
         usage(stderr);
         return 2;
