@@ -98,6 +98,20 @@ static void test_faults(void **state)
     simrig_default(&s);
     s.ms_per_sleep = 20000;
     expect_fault(&s, NULL, sizeof work, PTCAL_ERR_TIMEOUT);
+    /* ... holds inside a wait: a servo that never settles ends the routine
+     * at a 200 ms deadline, not at the 3 s move timeout */
+    {
+        simrig_default(&s);
+        s.wait_hang = 1;
+        ptcal_rig_plan dp;
+        ptcal_rig_plan_default(&dp);
+        dp.deadline_ms = 200;
+        dp.settle_ms = 0;
+        expect_fault(&s, &dp, sizeof work, PTCAL_ERR_TIMEOUT);
+        print_message("deadline 200 ms, a servo that never settles: returned at %ld ms, longest wait %ld ms\n",
+                      s.clock_ms, s.longest_wait_ms);
+        assert_true(s.longest_wait_ms <= 200 && s.clock_ms <= 200 + 50);
+    }
     /* a servo that does not go where it is told (read-back 2 deg off) */
     simrig_default(&s);
     s.stuck_deg = 2;

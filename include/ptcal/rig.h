@@ -105,11 +105,14 @@ typedef void (*ptcal_progress_fn)(void *user, int step, int total, const char *w
 typedef struct ptcal_rig_plan {
     ptcal_real pan_deg, tilt_deg; /* commanded rotations (8, 6) */
     int both_directions;          /* also -pan and -tilt (1) */
-    int settle_ms;                /* after each move (300) */
+    int settle_ms;                /* after each move, at most 10000 (300) */
     int frames_per_pose;          /* averaged, 1..16 (2) */
-    int grab_timeout_ms;          /* (1000) */
-    int move_timeout_ms;          /* (3000) */
-    long deadline_ms;             /* whole routine, 0 = none (60000) */
+    int grab_timeout_ms;          /* at most 60000 (1000) */
+    int move_timeout_ms;          /* at most 60000 (3000) */
+    /* The whole routine, 0 = none, at most 3600000 (60000).  Enforced
+     * inside the waits too: a wait, grab or settle gets at most what is
+     * left of it, so the routine ends at its deadline. */
+    long deadline_ms;
     ptcal_real nominal_hfov_deg;  /* lens guess for the alignment seed (60) */
     /* calibration constraints (PTCAL_ZERO_SKEW: what OpenCV and ROS users
      * expect, and what OpenCV's projectPoints can represent) */

@@ -32,6 +32,8 @@ typedef struct simrig {
     int grab_fail_status;
     int shrink_at;                  /* from this grab on, 16 x 16 frames (0 = never) */
     int wait_fail;                  /* axis wait returns PTCAL_ERR_TIMEOUT */
+    int wait_hang;                  /* ... after using up its whole timeout on the clock */
+    long longest_wait_ms;           /* the longest timeout a wait was given */
     double stuck_deg;               /* the pan servo reads back this far off */
     long clock_ms, ms_per_sleep;
 } simrig;
@@ -128,8 +130,14 @@ static ptcal_status sim_tilt_move(void *ctx, ptcal_real deg)
 
 static ptcal_status sim_wait(void *ctx, int timeout_ms)
 {
-    (void)timeout_ms;
-    return ((simrig *)ctx)->wait_fail ? PTCAL_ERR_TIMEOUT : PTCAL_OK;
+    simrig *s = ctx;
+    if (timeout_ms > s->longest_wait_ms)
+        s->longest_wait_ms = timeout_ms;
+    if (s->wait_hang) {
+        s->clock_ms += timeout_ms; /* a servo that never settles: the wait runs out */
+        return PTCAL_ERR_TIMEOUT;
+    }
+    return s->wait_fail ? PTCAL_ERR_TIMEOUT : PTCAL_OK;
 }
 
 static ptcal_status sim_pan_position(void *ctx, ptcal_real *deg)

@@ -121,8 +121,10 @@ static int plan_ok(const ptcal_rig_plan *p)
 {
     return ptcal_isfinite_r(p->pan_deg) && ptcal_isfinite_r(p->tilt_deg) && RFABS(p->pan_deg) >= R_(0.5) &&
            RFABS(p->tilt_deg) >= R_(0.5) && RFABS(p->pan_deg) <= 45 && RFABS(p->tilt_deg) <= 45 &&
-           p->frames_per_pose >= 1 && p->frames_per_pose <= 16 && p->settle_ms >= 0 && p->grab_timeout_ms > 0 &&
-           p->move_timeout_ms > 0 && p->deadline_ms >= 0 && p->nominal_hfov_deg > 5 && p->nominal_hfov_deg < 170 &&
+           p->frames_per_pose >= 1 && p->frames_per_pose <= 16 && p->settle_ms >= 0 && p->settle_ms <= 10000 &&
+           p->grab_timeout_ms > 0 && p->grab_timeout_ms <= 60000 && p->move_timeout_ms > 0 &&
+           p->move_timeout_ms <= 60000 && p->deadline_ms >= 0 && p->deadline_ms <= 3600000 &&
+           p->nominal_hfov_deg > 5 && p->nominal_hfov_deg < 170 &&
            p->max_rotation_error > 0 && p->max_corner_sigma > 0 && p->min_servo_gain > 0 &&
            p->max_servo_gain > p->min_servo_gain && p->max_aspect_error > 0 && p->max_position_error > 0 &&
            p->track_points >= 0 && p->track_points <= PTCAL_RIG_MAX_TRACK &&
@@ -151,6 +153,19 @@ static ptcal_status deadline(const ptcal_rig_session *s)
     if (s->plan.deadline_ms > 0 && now(s) - s->t0 > s->plan.deadline_ms)
         return PTCAL_ERR_TIMEOUT;
     return PTCAL_OK;
+}
+
+/* A wait inside the routine gets at most what is left of the deadline,
+ * so that a servo that never settles or a camera that never delivers ends
+ * the routine at its deadline, not a step timeout later.  -1: none left. */
+static int budget(const ptcal_rig_session *s, int timeout_ms)
+{
+    if (s->plan.deadline_ms <= 0)
+        return timeout_ms;
+    const long left = s->plan.deadline_ms - (now(s) - s->t0);
+    if (left <= 0)
+        return -1;
+    return left < (long)timeout_ms ? (int)left : timeout_ms;
 }
 
 ptcal_status ptcal_rig_begin(ptcal_rig_session *s, const ptcal_rig *rig, const ptcal_rig_plan *plan)
@@ -224,16 +239,22 @@ static ptcal_status move_both(ptcal_rig_session *s, ptcal_real p, ptcal_real t)
     ptcal_status st = pan->ops->move(pan->ctx, p);
     if (st == PTCAL_OK)
         st = tilt->ops->move(tilt->ctx, t);
+    int b = 0;
     if (st == PTCAL_OK)
-        st = pan->ops->wait(pan->ctx, s->plan.move_timeout_ms);
+        st = (b = budget(s, s->plan.move_timeout_ms)) < 0 ? PTCAL_ERR_TIMEOUT : pan->ops->wait(pan->ctx, b);
     if (st == PTCAL_OK)
-        st = tilt->ops->wait(tilt->ctx, s->plan.move_timeout_ms);
+        st = (b = budget(s, s->plan.move_timeout_ms)) < 0 ? PTCAL_ERR_TIMEOUT : tilt->ops->wait(tilt->ctx, b);
+    if (st == PTCAL_ERR_TIMEOUT && deadline(s) != PTCAL_OK)
+        return PTCAL_ERR_TIMEOUT; /* the deadline's, whichever wait ran out */
     if (st == PTCAL_OK)
         st = check_position(s, pan, p);
     if (st == PTCAL_OK)
         st = check_position(s, tilt, t);
-    if (st == PTCAL_OK && clock->ops && clock->ops->sleep_ms && s->plan.settle_ms > 0)
-        clock->ops->sleep_ms(clock->ctx, s->plan.settle_ms);
+    if (st == PTCAL_OK && clock->ops && clock->ops->sleep_ms && s->plan.settle_ms > 0) {
+        if ((b = budget(s, s->plan.settle_ms)) < 0)
+            return PTCAL_ERR_TIMEOUT;
+        clock->ops->sleep_ms(clock->ctx, b);
+    }
     return st == PTCAL_OK ? deadline(s) : st;
 }
 
@@ -269,8 +290,11 @@ ptcal_status ptcal_rig_capture(ptcal_rig_session *s, ptcal_real pan_deg, ptcal_r
         sum[i] = 0;
     /* k = 0 flushes what was buffered during the move */
     for (int k = 0; k <= nf; k++) {
-        if ((st = cam->ops->grab(cam->ctx, &f, s->plan.grab_timeout_ms)) != PTCAL_OK)
-            return st;
+        const int b = budget(s, s->plan.grab_timeout_ms);
+        if (b < 0)
+            return PTCAL_ERR_TIMEOUT;
+        if ((st = cam->ops->grab(cam->ctx, &f, b)) != PTCAL_OK)
+            return st == PTCAL_ERR_TIMEOUT && deadline(s) != PTCAL_OK ? PTCAL_ERR_TIMEOUT : st;
         if (f.width != w || f.height != h || !f.data || f.stride < w)
             return PTCAL_ERR_DEVICE;
         if (k == 0)
