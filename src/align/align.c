@@ -1031,7 +1031,9 @@ static ptcal_real corner_distance(const level *l0, const ptcal_real *h1, const p
 }
 
 /* Whether the RANSAC inliers of the feature run in fwork support h (level
- * 0): half of them within 3 px of the feature level.  hl: scratch. */
+ * 0): half of them within 1.5 px of the feature level (their RANSAC
+ * bound is 3 px; a correct H keeps most of them within a pixel, a fit a few
+ * pixels off does not).  hl: scratch. */
 static int supported(const ptcal_real *h, int lf, const void *fwork, int cap, const align_path *ap, ptcal_real *hl)
 {
     for (int i = 0; i < 9; i++)
@@ -1039,7 +1041,7 @@ static int supported(const ptcal_real *h, int lf, const void *fwork, int cap, co
     for (int l = 0; l < lf; l++)
         level_down(hl, 0);
     int in = 0;
-    const int ok = ptcal__feature_support(fwork, cap, ap->f_match, hl, R_(3.0), &in);
+    const int ok = ptcal__feature_support(fwork, cap, ap->f_match, hl, R_(1.5), &in);
     return in > 0 && 2 * ok >= in;
 }
 
