@@ -100,11 +100,12 @@ typedef struct ptcal_align_quality {
     ptcal_real ncc;
 } ptcal_align_quality;
 
-/* The verification bound on quality.ncc: correct alignments of real and
- * rendered frames (tone curves, parallax, JPEG, moving objects) score 0.65
- * and more.  Below 0.9, and with the fallback on, a direct result must
- * also agree with an independent feature H (within 3 px of the feature
- * level over the overlap) when the frames have features. */
+/* The verification bound on quality.ncc: correct alignments of rendered
+ * hand-held frames (tone curves, parallax, JPEG, moving objects) score 0.6
+ * and more, wrong ones 0.15-0.45.  Below 0.9 (with the fallback on), and
+ * whenever the result started from features, it must also keep half of
+ * the feature path's RANSAC inliers within 1.5 px of the feature level,
+ * when the frames have features. */
 #define PTCAL_ALIGN_MIN_NCC 0.5
 
 /* Defaults as documented above. */
