@@ -11,34 +11,14 @@
  * calibration was written, 1 when anything failed (nothing written).
  */
 #define _POSIX_C_SOURCE 200809L
-#include <errno.h>
 #include <stdio.h>
 #include <stdlib.h>
-#include <time.h>
 
 #include "maestro.h"
+#include "posix_clock.h"
 #include "ptcal/ptcal.h"
 #include "servo_map.h"
 #include "v4l2cam.h"
-
-/* The routine's clock: settle times and the deadline in real time. */
-static long now_ms(void *ctx)
-{
-    (void)ctx;
-    struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
-    return (long)t.tv_sec * 1000 + t.tv_nsec / 1000000;
-}
-
-static void sleep_ms(void *ctx, int ms)
-{
-    (void)ctx;
-    struct timespec t = {ms / 1000, (long)(ms % 1000) * 1000000L};
-    while (nanosleep(&t, &t) != 0 && errno == EINTR) {
-    }
-}
-
-static const ptcal_clock_ops clock_ops = {.now_ms = now_ms, .sleep_ms = sleep_ms};
 
 static void progress(void *user, int step, int total, const char *what)
 {
@@ -108,7 +88,7 @@ int main(int argc, char **argv)
         .camera = {&ptcal_v4l2_camera_ops, &cam},
         .pan = {&ptcal_maestro_axis_ops, &pan},
         .tilt = {&ptcal_maestro_axis_ops, &tilt},
-        .clock = {&clock_ops, NULL},
+        .clock = {&ptcal_posix_clock_ops, NULL},
     };
     ptcal_rig_plan plan;
     ptcal_rig_plan_default(&plan);

@@ -36,6 +36,8 @@ GOOD = "# pan then tilt\n%s\n\n%s  # trailing comment\n" % (
     line(homog(CAM, (0.03, 1, 0.02), 15)), line(homog(CAM, (1, -0.02, 0.03), -11)))
 
 tests = []
+# the simulated rig, quick: no settle, no progress lines
+SIM_RIG = ["rig", "--camera", "sim", "--pan", "sim", "--tilt", "sim", "--settle", "0", "--quiet"]
 
 
 def test(f):
@@ -461,7 +463,7 @@ def strict_parsers_and_bounded_reads():
     # manifest's long comment never becomes a setting, non-finite numbers are
     # refused; FIFOs and devices are refused before any read; stdout on a
     # full disk is an error; out-of-range numbers are refused before a cast
-    rig = ["rig", "--camera", "sim", "--pan", "sim", "--tilt", "sim", "--settle", "0", "--quiet"]
+    rig = SIM_RIG
     with tempfile.TemporaryDirectory() as t:
         cfg = os.path.join(t, "rig.conf")
         out = os.path.join(t, "calib.yaml")
@@ -526,8 +528,7 @@ def rig_method():
     with tempfile.TemporaryDirectory() as t:
         out = os.path.join(t, "calib.yaml")
         for m in ("hartley", "alg2", "formula", "alg1"):
-            r = run(["rig", "--camera", "sim", "--pan", "sim", "--tilt", "sim", "--settle", "0", "--quiet",
-                     "--track", "0", "--method", m, "--out", out])
+            r = run(SIM_RIG + ["--track", "0", "--method", m, "--out", out])
             assert r.returncode == 0, (m, r.stderr)
             j = json.loads(r.stdout)
             assert j["method"] == m and abs(j["fx"] / 300 - 1) < 0.01 and abs(j["fy"] / 305 - 1) < 0.01, (m, j)
@@ -535,8 +536,7 @@ def rig_method():
               "bad value for --method", 2)
         # the files are written before the JSON: a failing write prints no
         # "pass": true, only the error
-        fails(["rig", "--camera", "sim", "--pan", "sim", "--tilt", "sim", "--settle", "0", "--quiet",
-               "--out", os.path.join(t, "missing", "c.yaml")], "", "cannot write", 1)
+        fails(SIM_RIG + ["--out", os.path.join(t, "missing", "c.yaml")], "", "cannot write", 1)
 
 
 @test
@@ -546,8 +546,7 @@ def json_common_fields():
     with tempfile.TemporaryDirectory() as t:
         outs = [run(["solve", "--size", "752x582", os.path.join(DATA, "seed_exact_752x582.txt")]),
                 run(["frames", os.path.join(DATA, "seq_astronaut")]),
-                run(["rig", "--camera", "sim", "--pan", "sim", "--tilt", "sim", "--settle", "0", "--quiet",
-                     "--out", os.path.join(t, "c.yaml")])]
+                run(SIM_RIG + ["--out", os.path.join(t, "c.yaml")])]
         for r in outs:
             assert r.returncode == 0, r.stderr
             j = json.loads(r.stdout)

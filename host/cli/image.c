@@ -13,12 +13,12 @@
 
 /* ---- PNG (libpng's simplified API) ---- */
 
-static int read_png(const char *path, pgm_image *img, char *err, size_t errlen)
+static int read_png(FILE *f, pgm_image *img, char *err, size_t errlen)
 {
     png_image im;
     memset(&im, 0, sizeof im);
     im.version = PNG_IMAGE_VERSION;
-    if (!png_image_begin_read_from_file(&im, path)) {
+    if (!png_image_begin_read_from_stdio(&im, f)) {
         snprintf(err, errlen, "not a readable PNG: %s", im.message);
         return -1;
     }
@@ -95,13 +95,8 @@ static int exif_orientation(const jpeg_saved_marker_ptr m0)
     return 1;
 }
 
-static int read_jpeg(const char *path, pgm_image *img, char *err, size_t errlen)
+static int read_jpeg(FILE *f, pgm_image *img, char *err, size_t errlen)
 {
-    FILE *f = fopen(path, "rb");
-    if (!f) {
-        snprintf(err, errlen, "cannot open: %s", strerror(errno));
-        return -1;
-    }
     struct jpeg_decompress_struct c;
     jerr e;
     unsigned char *volatile px = NULL;
@@ -110,7 +105,6 @@ static int read_jpeg(const char *path, pgm_image *img, char *err, size_t errlen)
     if (setjmp(e.jb)) {
         snprintf(err, errlen, "corrupt JPEG: %s", e.msg);
         jpeg_destroy_decompress(&c);
-        fclose(f);
         free(px);
         return -1;
     }
@@ -151,22 +145,30 @@ static int read_jpeg(const char *path, pgm_image *img, char *err, size_t errlen)
         }
     }
     jpeg_destroy_decompress(&c);
-    fclose(f);
     free(px);
     return rc;
 }
 
 int image_read(const char *path, pgm_image *img, char *err, size_t errlen)
 {
-    unsigned char magic[8] = {0};
-    FILE *f = pgm_open_regular(path, err, errlen); /* a regular file of a frame's size, checked first */
+    /* opened once: a regular file of a frame's size, checked first, then
+     * read by the reader its first bytes name */
+    FILE *f = pgm_open_regular(path, err, errlen);
     if (!f)
         return -1;
+    unsigned char magic[8] = {0};
     const size_t got = fread(magic, 1, sizeof magic, f);
+    int rc;
+    if (fseek(f, 0, SEEK_SET) != 0) {
+        snprintf(err, errlen, "cannot read: %s", strerror(errno));
+        rc = -1;
+    } else if (got >= 8 && !memcmp(magic, "\x89PNG\r\n\x1a\n", 8)) {
+        rc = read_png(f, img, err, errlen);
+    } else if (got >= 3 && magic[0] == 0xFF && magic[1] == 0xD8 && magic[2] == 0xFF) {
+        rc = read_jpeg(f, img, err, errlen);
+    } else {
+        rc = pgm_read_file(f, img, err, errlen);
+    }
     fclose(f);
-    if (got >= 8 && !memcmp(magic, "\x89PNG\r\n\x1a\n", 8))
-        return read_png(path, img, err, errlen);
-    if (got >= 3 && magic[0] == 0xFF && magic[1] == 0xD8 && magic[2] == 0xFF)
-        return read_jpeg(path, img, err, errlen);
-    return pgm_read(path, img, err, errlen);
+    return rc;
 }

@@ -40,6 +40,8 @@ int read_line(FILE *f, char *buf, size_t cap, int *lineno, const char *path)
     return 1;
 }
 
+static int blank(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
+
 int split_tokens(char *line, char **tok, int max)
 {
     char *h = strchr(line, '#');
@@ -47,14 +49,14 @@ int split_tokens(char *line, char **tok, int max)
         *h = 0;
     int n = 0;
     for (char *p = line;;) {
-        while (*p == ' ' || *p == '\t' || *p == '\r' || *p == '\v' || *p == '\f')
+        while (blank(*p))
             p++;
         if (!*p)
             return n;
         if (n == max)
             return max + 1;
         tok[n++] = p;
-        while (*p && *p != ' ' && *p != '\t' && *p != '\r' && *p != '\v' && *p != '\f')
+        while (*p && !blank(*p))
             p++;
         if (*p)
             *p++ = 0;

@@ -131,16 +131,12 @@ FILE *pgm_open_regular(const char *path, char *err, size_t errlen)
     return f;
 }
 
-int pgm_read(const char *path, pgm_image *img, char *err, size_t errlen)
+int pgm_read_file(FILE *f, pgm_image *img, char *err, size_t errlen)
 {
-    FILE *f = pgm_open_regular(path, err, errlen);
-    if (!f)
-        return -1;
     size_t cap = 1 << 16, len = 0;
     unsigned char *buf = malloc(cap);
     for (;;) {
         if (!buf) {
-            fclose(f);
             set_err(err, errlen, "out of memory");
             return -1;
         }
@@ -150,7 +146,6 @@ int pgm_read(const char *path, pgm_image *img, char *err, size_t errlen)
             break;
         if (cap > (size_t)2 * PGM_MAX_PIXELS + 4096) {
             free(buf);
-            fclose(f);
             set_err(err, errlen, "file too large");
             return -1;
         }
@@ -160,15 +155,23 @@ int pgm_read(const char *path, pgm_image *img, char *err, size_t errlen)
             free(buf);
         buf = nb;
     }
-    int bad = ferror(f);
-    fclose(f);
-    if (bad) {
+    if (ferror(f)) {
         free(buf);
         set_err(err, errlen, "read error");
         return -1;
     }
     int r = pgm_parse(buf, len, img, err, errlen);
     free(buf);
+    return r;
+}
+
+int pgm_read(const char *path, pgm_image *img, char *err, size_t errlen)
+{
+    FILE *f = pgm_open_regular(path, err, errlen);
+    if (!f)
+        return -1;
+    const int r = pgm_read_file(f, img, err, errlen);
+    fclose(f);
     return r;
 }
 

@@ -19,6 +19,8 @@ int pgm_read(const char *path, pgm_image *img, char *err, size_t errlen);
 /* Open path for reading if it is a regular file of a frame's size at most,
  * without blocking on a FIFO; NULL with a message in err otherwise. */
 FILE *pgm_open_regular(const char *path, char *err, size_t errlen);
+/* The same from an open file (from its current position to the end). */
+int pgm_read_file(FILE *f, pgm_image *img, char *err, size_t errlen);
 /* The same from memory. */
 int pgm_parse(const unsigned char *buf, size_t len, pgm_image *img, char *err, size_t errlen);
 /* Write 8-bit P5; returns 0 or -1 (errno set). */

@@ -7,27 +7,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
+#include "posix_clock.h"
 #include "rig_common.h"
-
-static long mono_ms(void *ctx)
-{
-    (void)ctx;
-    struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
-    return (long)t.tv_sec * 1000 + t.tv_nsec / 1000000;
-}
-
-static void sleep_ms(void *ctx, int ms)
-{
-    (void)ctx;
-    struct timespec t = {ms / 1000, (long)(ms % 1000) * 1000000L};
-    while (nanosleep(&t, &t) != 0 && errno == EINTR) {
-    }
-}
-
-static const ptcal_clock_ops host_clock_ops = {.now_ms = mono_ms, .sleep_ms = sleep_ms};
 
 void close_backends(backends *b)
 {
@@ -158,7 +140,7 @@ int open_backends(backends *b, rig_cfg *c)
 {
     memset(b, 0, sizeof *b);
     b->i2c[0].fd = b->i2c[1].fd = -1;
-    b->rig.clock = (ptcal_rig_clock){&host_clock_ops, NULL};
+    b->rig.clock = (ptcal_rig_clock){&ptcal_posix_clock_ops, NULL};
     const int sim = !strcmp(c->camera, "sim"), rep = !strncmp(c->camera, "replay:", 7);
     if (sim || !strcmp(c->pan, "sim") || !strcmp(c->tilt, "sim")) {
         if (!(sim && !strcmp(c->pan, "sim") && !strcmp(c->tilt, "sim"))) {

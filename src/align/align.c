@@ -224,14 +224,50 @@ static int block_inside(const level *lv, const ptcal_real hn[9], int x, int y)
     return warp_point(lv, hn, u, v, &bx, &by);
 }
 
+/* Which of A's pixels hn sends inside B, row by row: all of them, a
+ * convex quadrilateral's span, or (when B's preimage is not one) per 4 x 4
+ * block. */
+typedef struct overlap_mask {
+    const level *lv;
+    const ptcal_real *hn;
+    int mode; /* 0 all, 1 quadrilateral, 2 blocks */
+    ptcal_real qx[4], qy[4];
+    int y, x0, x1, in;
+} overlap_mask;
+
+static void mask_init(overlap_mask *m, const level *lv, const ptcal_real hn[9])
+{
+    m->lv = lv;
+    m->hn = hn;
+    m->mode = all_inside(lv, hn) ? 0 : overlap_quad(lv, hn, m->qx, m->qy) ? 1 : 2;
+}
+
+static void mask_row(overlap_mask *m, int y)
+{
+    m->y = y;
+    if (m->mode == 1)
+        row_span(m->qx, m->qy, y, &m->x0, &m->x1);
+}
+
+/* For x in increasing order along the row. */
+static int mask_in(overlap_mask *m, int x)
+{
+    if (m->mode == 0)
+        return 1;
+    if (m->mode == 1)
+        return x >= m->x0 && x <= m->x1;
+    if (x == 2 || (x & 3) == 0)
+        m->in = block_inside(m->lv, m->hn, x, m->y);
+    return m->in;
+}
+
 /* Select up to max textured pixels of lv->a that land inside B under hn
  * (best gradients first, by a 64-bin histogram of |dx| + |dy|) and fill
  * their records: the budget goes to the overlap, however small. */
 static int select_points(const level *lv, const ptcal_real hn[9], int max, pt_t *pts, int *masked)
 {
-    const int every = all_inside(lv, hn);
-    ptcal_real qx[4], qy[4];
-    const int quad = !every && overlap_quad(lv, hn, qx, qy);
+    overlap_mask mk;
+    mask_init(&mk, lv, hn);
     *masked = 0;
     unsigned hist[HIST_BINS];
     for (int i = 0; i < HIST_BINS; i++)
@@ -239,14 +275,9 @@ static int select_points(const level *lv, const ptcal_real hn[9], int max, pt_t 
     const unsigned char *a = lv->a;
     const int st = lv->sa;
     for (int y = 2; y < lv->h - 2; y++) {
-        int in = 1, x0 = 0, x1 = lv->w;
-        if (quad)
-            row_span(qx, qy, y, &x0, &x1);
+        mask_row(&mk, y);
         for (int x = 2; x < lv->w - 2; x++) {
-            if (quad)
-                in = x >= x0 && x <= x1;
-            else if (!every && (x == 2 || (x & 3) == 0))
-                in = block_inside(lv, hn, x, y);
+            const int in = mask_in(&mk, x);
             const int g = grad_l1(a + (size_t)y * (size_t)st + x, st);
             if (g >= MIN_GRADIENT && in)
                 hist[g >> 3 < HIST_BINS ? g >> 3 : HIST_BINS - 1]++;
@@ -264,14 +295,9 @@ static int select_points(const level *lv, const ptcal_real hn[9], int max, pt_t 
     int n = 0;
     for (int pass = 0; pass < 2 && n < max; pass++)
         for (int y = 2; y < lv->h - 2 && n < max; y++) {
-            int in = 1, x0 = 0, x1 = lv->w;
-            if (quad)
-                row_span(qx, qy, y, &x0, &x1);
+            mask_row(&mk, y);
             for (int x = 2; x < lv->w - 2 && n < max; x++) {
-                if (quad)
-                    in = x >= x0 && x <= x1;
-                else if (!every && (x == 2 || (x & 3) == 0))
-                    in = block_inside(lv, hn, x, y);
+                const int in = mask_in(&mk, x);
                 const unsigned char *p = a + (size_t)y * (size_t)st + x;
                 const int g = grad_l1(p, st);
                 if (g < MIN_GRADIENT || !in)
@@ -1033,9 +1059,10 @@ static ptcal_real corner_distance(const level *l0, const ptcal_real *h1, const p
 /* Whether the RANSAC inliers of the feature run in fwork support h (level
  * 0): half of them within 1.5 px of the feature level (their RANSAC
  * bound is 3 px; a correct H keeps most of them within a pixel, a fit a few
- * pixels off does not).  hl: scratch. */
-static int supported(const ptcal_real *h, int lf, const void *fwork, int cap, const align_path *ap, ptcal_real *hl)
+ * pixels off does not). */
+static int supported(const ptcal_real *h, int lf, const void *fwork, int cap, const align_path *ap)
 {
+    ptcal_real hl[9];
     for (int i = 0; i < 9; i++)
         hl[i] = h[i];
     for (int l = 0; l < lf; l++)
@@ -1082,12 +1109,11 @@ static ptcal_status align_run(const level *lv, int nl, const ptcal_align_options
     ptcal_real hf[9];
     if (ptcal__feature_h(fl, nfl, cap, fwork, hf, &ap->f_in, &ap->f_match) != PTCAL_OK)
         return st; /* no independent evidence: the direct result stands or falls alone */
-    ptcal_real hl[9];
     for (int l = lf; l > 0; l--)
         level_down(hf, 1);
     if (st == PTCAL_OK) {
         ap->agree = corner_distance(&lv[0], d->hp, hf);
-        if (!doubtful || supported(d->hp, lf, fwork, cap, ap, hl))
+        if (!doubtful || supported(d->hp, lf, fwork, cap, ap))
             return st;
     }
     /* from the feature H, refined from the feature level down (the coarser
@@ -1096,7 +1122,7 @@ static ptcal_status align_run(const level *lv, int nl, const ptcal_align_options
     ap->path = 1;
     ap->agree = -1;
     st = (ptcal_status)direct_align(lv, lf, o, hf, 2, pts, maxp, d);
-    if (st == PTCAL_OK && !supported(d->hp, lf, fwork, cap, ap, hl))
+    if (st == PTCAL_OK && !supported(d->hp, lf, fwork, cap, ap))
         st = PTCAL_ERR_NO_CONVERGENCE; /* left the features' support */
     return st;
 }

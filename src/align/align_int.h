@@ -24,17 +24,17 @@ size_t ptcal__feature_bytes(int cap);
  * *n_matches report the support.  work: ptcal__feature_bytes(cap), 8-aligned.
  * PTCAL_ERR_NO_TEXTURE (too few corners), PTCAL_ERR_NO_CONVERGENCE (too
  * few matches or inliers). */
+int ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_real hout[9], int *n_inliers,
+                     int *n_matches);
 /* After ptcal__feature_h on work (its nm matches, cap): how many of its
  * RANSAC inliers h (level-0-of-lv pixels) carries within tol; *n_in, how
  * many inliers there are.  Independent support for a direct result. */
 int ptcal__feature_support(const void *work, int cap, int nm, const ptcal_real h[9], ptcal_real tol, int *n_in);
-/* The best Shi-Tomasi corner of the cell x cell cell at (x0, y0), every
- * second pixel tried: its response (0: none; the structure tensor of the
+/* The best Shi-Tomasi corner of the cell x cell cell at (x0, y0), tried
+ * every stride pixels: its response (0: none; the structure tensor of the
  * window of radius r sampled every step pixels, central differences), its
  * position in *bx, *by.  The window must lie inside the image. */
-float ptcal__cell_corner(const unsigned char *img, int st, int x0, int y0, int cell, int r, int step, int *bx,
-                         int *by);
-int ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_real hout[9], int *n_inliers,
-                     int *n_matches);
+float ptcal__cell_corner(const unsigned char *img, int st, int x0, int y0, int cell, int stride, int r, int step,
+                         int *bx, int *by);
 
 #endif

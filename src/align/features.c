@@ -69,13 +69,13 @@ static float min_eig(const unsigned char *img, int st, int x, int y, int r, int 
     return t - sqrtf(d * d + sxy * sxy);
 }
 
-float ptcal__cell_corner(const unsigned char *img, int st, int x0, int y0, int cell, int r, int step, int *bx,
-                         int *by)
+float ptcal__cell_corner(const unsigned char *img, int st, int x0, int y0, int cell, int stride, int r, int step,
+                         int *bx, int *by)
 {
     float best = 0;
     *bx = *by = 0;
-    for (int y = y0; y < y0 + cell; y += 2)
-        for (int x = x0; x < x0 + cell; x += 2) {
+    for (int y = y0; y < y0 + cell; y += stride)
+        for (int x = x0; x < x0 + cell; x += stride) {
             const float e = min_eig(img, st, x, y, r, step);
             if (e > best) {
                 best = e;
@@ -114,6 +114,17 @@ static void orient(const unsigned char *img, int st, int x, int y, float *c, flo
     }
 }
 
+/* The vertex of the parabola through (-1, l), (0, c), (1, r), within half a
+ * pixel; 0 where c is no maximum. */
+static float parabola(float l, float c, float r)
+{
+    const float curv = l - 2 * c + r;
+    if (!(curv < 0))
+        return 0;
+    const float o = 0.5f * (l - r) / curv;
+    return o > 0.5f ? 0.5f : o < -0.5f ? -0.5f : o;
+}
+
 /* Best corner per cell at one level (5x5 window), appended to c[*n..cap). */
 static void detect(const ptcal__fimg *im, int which, int level, int cap, corner *c, int *n)
 {
@@ -123,30 +134,14 @@ static void detect(const ptcal__fimg *im, int which, int level, int cap, corner 
         for (int cx = BORDER; cx + CELL <= w - BORDER && *n < cap; cx += CELL) {
             /* every pixel of the cell (a maximum sampled every second
              * pixel would not repeat between the views) */
-            int bx = 0, by = 0;
-            float best = 0;
-            for (int y = cy; y < cy + CELL; y++)
-                for (int x = cx; x < cx + CELL; x++) {
-                    const float e = min_eig(img, st, x, y, 2, 1);
-                    if (e > best) {
-                        best = e;
-                        bx = x;
-                        by = y;
-                    }
-                }
+            int bx, by;
+            const float best = ptcal__cell_corner(img, st, cx, cy, CELL, 1, 2, 1, &bx, &by);
             if (best > MIN_RESPONSE) {
                 corner *k = &c[*n];
                 orient(img, st, bx, by, &k->c, &k->s);
-                /* sub-pixel: the vertex of a parabola through the response
-                 * at the neighbours, per axis */
-                float x = (float)bx, y = (float)by;
-                const float l = min_eig(img, st, bx - 1, by, 2, 1), r = min_eig(img, st, bx + 1, by, 2, 1);
-                const float u = min_eig(img, st, bx, by - 1, 2, 1), d = min_eig(img, st, bx, by + 1, 2, 1);
-                const float cx = l - 2 * best + r, cy = u - 2 * best + d;
-                if (cx < 0)
-                    x += 0.5f * (l - r) / cx > 0.5f ? 0.5f : 0.5f * (l - r) / cx < -0.5f ? -0.5f : 0.5f * (l - r) / cx;
-                if (cy < 0)
-                    y += 0.5f * (u - d) / cy > 0.5f ? 0.5f : 0.5f * (u - d) / cy < -0.5f ? -0.5f : 0.5f * (u - d) / cy;
+                /* sub-pixel, per axis */
+                float x = (float)bx + parabola(min_eig(img, st, bx - 1, by, 2, 1), best, min_eig(img, st, bx + 1, by, 2, 1));
+                float y = (float)by + parabola(min_eig(img, st, bx, by - 1, 2, 1), best, min_eig(img, st, bx, by + 1, 2, 1));
                 /* to level-lf pixels: x_{l-1} = 2 x_l + 1/2 */
                 for (int l = level; l > 0; l--) {
                     x = 2 * x + 0.5f;
@@ -428,7 +423,7 @@ static int ransac(const float (*pm)[4], int nm, ptcal_real thr2, int max_iters, 
             for (int j = 0; j < 4; j++)
                 q[i][j] = pm[idx[i]][j];
         ptcal_real hh[9];
-        if (!h4((const float(*)[4])q, hh) || (hh[8] = 1, !keeps_orientation(hh, (const float(*)[4])q)))
+        if (!h4((const float(*)[4])q, hh) || !keeps_orientation(hh, (const float(*)[4])q))
             continue;
         int cnt = 0;
         for (int k = 0; k < nm; k++)
@@ -508,7 +503,7 @@ ptcal_status ptcal_fit_homography(const ptcal_real *pts, int n, ptcal_real tol, 
 /* Keep the matches whose orientation change agrees with the majority's
  * (within +-3 bins of 10 degrees: a rotation's local roll varies little
  * over the overlap). */
-static int orientation_vote(const corner *ca, const corner *cb, short *mi, int nm, int *hist)
+static int orientation_vote(const corner *ca, const corner *cb, short *mi, int nm, unsigned char *bin, int *hist)
 {
     for (int i = 0; i < ANGLE_BINS; i++)
         hist[i] = 0;
@@ -518,7 +513,7 @@ static int orientation_vote(const corner *ca, const corner *cb, short *mi, int n
         const float d = atan2f(q->s * p->c - q->c * p->s, q->c * p->c + q->s * p->s);
         int b = (int)((d + 3.14159265f) * (float)ANGLE_BINS / 6.2831853f);
         b = b < 0 ? 0 : b >= ANGLE_BINS ? ANGLE_BINS - 1 : b;
-        mi[2 * k] = (short)(mi[2 * k] | (b << 10)); /* cap <= 1024: the bin rides in the high bits */
+        bin[k] = (unsigned char)b;
         hist[b]++;
     }
     int peak = 0, pv = -1;
@@ -531,12 +526,11 @@ static int orientation_vote(const corner *ca, const corner *cb, short *mi, int n
     }
     int n = 0;
     for (int k = 0; k < nm; k++) {
-        const int b = (mi[2 * k] >> 10) & 63, i = mi[2 * k] & 1023;
-        int d = b - peak;
+        int d = bin[k] - peak;
         d = d < 0 ? -d : d;
         d = d > ANGLE_BINS / 2 ? ANGLE_BINS - d : d;
         if (d <= 3) {
-            mi[2 * n] = (short)i;
+            mi[2 * n] = mi[2 * k];
             mi[2 * n + 1] = mi[2 * k + 1];
             n++;
         }
@@ -544,20 +538,44 @@ static int orientation_vote(const corner *ca, const corner *cb, short *mi, int n
     return n;
 }
 
+/* The feature path's workspace (ptcal__feature_bytes): one layout for the
+ * run and for the support check that reads its matches afterwards. */
+typedef struct feat_work {
+    corner *ca, *cb;
+    unsigned *da, *db;
+    short *mi;          /* matched pairs (a, b) */
+    unsigned char *use; /* orientation bins, then the RANSAC inlier flags */
+    signed char *pat;
+    int *hist, *bestb;  /* ANGLE_BINS, then 2 cap ints: b's nearest a */
+    float (*pm)[4];     /* the matches (xa, ya, xb, yb), over a's descriptors */
+} feat_work;
+
+static feat_work layout(void *work, int cap)
+{
+    feat_work f;
+    f.ca = (corner *)work;
+    f.cb = f.ca + cap;
+    f.da = (unsigned *)(void *)(f.cb + cap);
+    f.db = f.da + (size_t)cap * DESC_WORDS;
+    f.mi = (short *)(void *)(f.db + (size_t)cap * DESC_WORDS);
+    f.use = (unsigned char *)(f.mi + 2 * cap);
+    f.pat = (signed char *)(f.use + cap);
+    f.hist = (int *)(void *)(((size_t)(f.pat + NPAIRS * 4) + 7u) & ~(size_t)7u);
+    f.bestb = f.hist + ANGLE_BINS;
+    f.pm = (float(*)[4])(void *)f.da;
+    return f;
+}
+
 int ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_real hout[9], int *n_inliers,
                      int *n_matches)
 {
-    unsigned char *wp = (unsigned char *)work;
-    corner *ca = (corner *)(void *)wp;
-    corner *cb = ca + cap;
-    unsigned *da = (unsigned *)(void *)(cb + cap);
-    unsigned *db = da + (size_t)cap * DESC_WORDS;
-    short *mi = (short *)(void *)(db + (size_t)cap * DESC_WORDS);
-    unsigned char *use = (unsigned char *)(mi + 2 * cap);
-    signed char *pat = (signed char *)(use + cap);
-    int *hist = (int *)(void *)(((size_t)(pat + NPAIRS * 4) + 7u) & ~(size_t)7u);
-    int *bestb = hist + ANGLE_BINS;          /* 2 cap ints: b's nearest a */
-    float(*pm)[4] = (float(*)[4])(void *)da; /* the matches reuse a's descriptors */
+    const feat_work f = layout(work, cap);
+    corner *ca = f.ca, *cb = f.cb;
+    unsigned *da = f.da, *db = f.db;
+    short *mi = f.mi;
+    unsigned char *use = f.use;
+    int *bestb = f.bestb;
+    float(*pm)[4] = f.pm;
     /* corners: the finest level gets most of the budget */
     int na = 0, nb = 0;
     for (int l = 0; l < nlv && l < PTCAL_FEAT_LEVELS; l++) {
@@ -567,11 +585,11 @@ int ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_
     }
     if (na < 12 || nb < 12)
         return PTCAL_ERR_NO_TEXTURE;
-    make_pattern(pat);
-    describe(lv, 0, ca, na, pat, da);
-    describe(lv, 1, cb, nb, pat, db);
+    make_pattern(f.pat);
+    describe(lv, 0, ca, na, f.pat, da);
+    describe(lv, 1, cb, nb, f.pat, db);
     int nm = mutual_matches(da, na, db, nb, bestb, mi);
-    nm = orientation_vote(ca, cb, mi, nm, hist);
+    nm = orientation_vote(ca, cb, mi, nm, use, f.hist);
     *n_matches = nm;
     if (nm < 12)
         return PTCAL_ERR_NO_CONVERGENCE;
@@ -609,11 +627,9 @@ int ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_
 
 int ptcal__feature_support(const void *work, int cap, int nm, const ptcal_real h[9], ptcal_real tol, int *n_in)
 {
-    const unsigned char *wp = (const unsigned char *)work;
-    const corner *cb = (const corner *)(const void *)wp + cap;
-    const float(*pm)[4] = (const float(*)[4])(const void *)(cb + cap);
-    const unsigned *db = (const unsigned *)(const void *)(cb + cap) + (size_t)cap * DESC_WORDS;
-    const unsigned char *use = (const unsigned char *)((const short *)(const void *)(db + (size_t)cap * DESC_WORDS) + 2 * cap);
+    const feat_work f = layout((void *)work, cap); /* read only here */
+    const float(*pm)[4] = (const float(*)[4])f.pm;
+    const unsigned char *use = f.use;
     int in = 0, ok = 0;
     for (int k = 0; k < nm; k++)
         if (use[k]) {

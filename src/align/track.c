@@ -239,7 +239,7 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
             /* a cell whose centre H sends outside B has nothing to track */
             if (!lands_in(h, &b0, (ptcal_real)(cx + cell / 2), (ptcal_real)(cy + cell / 2)))
                 continue;
-            const float best = ptcal__cell_corner(a0.p, a0.st, cx, cy, cell, r, 2, &bx, &by) /
+            const float best = ptcal__cell_corner(a0.p, a0.st, cx, cy, cell, 2, r, 2, &bx, &by) /
                                (4.0f * (float)((r + 1) * (r + 1)));
             if (!(best > MIN_EIG_GREY * MIN_EIG_GREY))
                 continue;

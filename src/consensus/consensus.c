@@ -27,12 +27,12 @@ static ptcal_real rotation_error(const ptcal_real ki[9], const ptcal_real k[9], 
     return RSQRT(e);
 }
 
-/* The homographies consistent with K (bits), and how many.  The tolerance
+/* The usable homographies consistent with K (bits), and how many.  The tolerance
  * is three times the median error under K, at least 0.02 (homographies
  * chained through other frames, or bent a little by a lens, are that far
  * from rotations; a wrong one is much farther): robust to the outliers,
  * scaled to the inliers' own noise. */
-static int consensus(const ptcal_real *h, int n, const ptcal_real k[9], unsigned long *set)
+static int consensus(const ptcal_real *h, int n, const ptcal_real k[9], unsigned long usable, unsigned long *set)
 {
     ptcal_real ki[9], err[PTCAL_MAX_HOMOGRAPHIES] = {0}, tmp[PTCAL_MAX_HOMOGRAPHIES] = {0};
     if (ptcal_mat3_inverse(k, ki) != PTCAL_OK)
@@ -50,18 +50,10 @@ static int consensus(const ptcal_real *h, int n, const ptcal_real k[9], unsigned
     int c = 0;
     *set = 0;
     for (int i = 0; i < n; i++)
-        if (err[i] <= tol) {
+        if (err[i] <= tol && (usable & (1ul << i))) {
             *set |= 1ul << i;
             c++;
         }
-    return c;
-}
-
-static int popcount_ul(unsigned long v)
-{
-    int c = 0;
-    for (; v; v &= v - 1)
-        c++;
     return c;
 }
 
@@ -118,9 +110,7 @@ ptcal_status ptcal_calibrate_robust(const ptcal_real *h, int n, const ptcal_opti
                 continue;
             }
             unsigned long set;
-            int c = consensus(h, n, r.K, &set);
-            c -= popcount_ul(set & ~usable);
-            set &= usable;
+            const int c = consensus(h, n, r.K, usable, &set);
             if (c > best) {
                 best = c;
                 bset = set;
@@ -135,9 +125,7 @@ ptcal_status ptcal_calibrate_robust(const ptcal_real *h, int n, const ptcal_opti
         if (st != PTCAL_OK)
             return st;
         unsigned long set;
-        const int c = consensus(h, n, r.K, &set) - popcount_ul(set & ~usable);
-        set &= usable;
-        if (c < 2 || set == bset)
+        if (consensus(h, n, r.K, usable, &set) < 2 || set == bset)
             break;
         bset = set;
     }
