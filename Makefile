@@ -171,8 +171,12 @@ $(B)/tests/mkpair: tests/mkpair.c ports/sim/texture.h $(HDRS) $(B)/libptcal.a
 $(B)/tests/test_pgm: tests/test_pgm.c host/cli/pgm.c host/cli/pgm.h
 	@mkdir -p $(dir $@)
 	$(CC) $(HOST_CFLAGS) -Ihost/cli -o $@ tests/test_pgm.c host/cli/pgm.c -lcmocka
-test-cli: $(B)/ptcal $(B)/ptcal-render $(B)/tests/mkpair $(B)/tests/test_pgm $(B)/examples/rig_startup
+$(B)/tests/test_json: tests/test_json.c tests/json_check.h host/cli/json.c host/cli/json.h $(HDRS) $(B)/libptcal.a
+	@mkdir -p $(dir $@)
+	$(CC) $(HOST_CFLAGS) -Ihost/cli -Itests -o $@ tests/test_json.c host/cli/json.c $(B)/libptcal.a -lcmocka -lm
+test-cli: $(B)/ptcal $(B)/ptcal-render $(B)/tests/mkpair $(B)/tests/test_pgm $(B)/tests/test_json $(B)/examples/rig_startup
 	$(B)/tests/test_pgm
+	$(B)/tests/test_json
 	$(PY) tests/test_cli.py $(B)/ptcal $(B)/tests/mkpair
 
 # libFuzzer harnesses (tests/fuzz/): clang with ASan, UBSan and

@@ -973,6 +973,46 @@ def json_names_escaped():
         assert json.loads(r.stdout)["recorded"] == out and os.path.isdir(out)
 
 
+def strict_json(raw):
+    # RFC 8259 as the writer promises it: UTF-8 text, no NaN/Infinity
+    def refuse(c):
+        raise ValueError("non-JSON constant " + c)
+    return json.loads(raw.decode("utf-8", errors="strict"), parse_constant=refuse)
+
+
+@test
+def every_output_is_strict_json():
+    # each command's whole stdout is one RFC 8259 document, also with a
+    # file name that is not UTF-8 (each bad byte becomes U+FFFD; test_json
+    # covers the non-finite numbers, written as null)
+    with tempfile.TemporaryDirectory() as t:
+        d = os.path.join(t, "p")
+        os.mkdir(d)
+        make_pair(d, 4)
+        ov = os.path.join(d, "ov").encode() + b"\xff\xc3.pgm"
+        outs = []
+        def go(args, stdin=None):
+            r = subprocess.run([PTCAL.encode()] + [a if isinstance(a, bytes) else a.encode() for a in args],
+                               input=stdin, capture_output=True)
+            assert r.returncode == 0, (args, r.stderr)
+            outs.append(strict_json(r.stdout))
+            return outs[-1]
+        j = go(["align", os.path.join(d, "A.pgm"), os.path.join(d, "B.pgm"), b"--overlay", ov])
+        assert j["overlay"] == os.path.join(d, "ov\ufffd\ufffd.pgm"), j["overlay"]
+        assert os.path.exists(ov)
+        go(["solve", "-"], GOOD.encode())
+        go(["frames", os.path.join(DATA, "seq_webcam")])
+        go(SIM_RIG + ["--out", os.path.join(t, "c.yaml")])
+        go(["record", "--camera", "sim", "--pan", "sim", "--tilt", "sim", "--out", os.path.join(t, "seq"),
+            "--settle", "0", "--quiet", "--sim-size", "64x64"])
+        # the common camera fields, with the same names in every command
+        for o in outs[1:4]:
+            for k in ("fx", "fy", "skew", "cx", "cy", "K", "distortion", "width", "height", "method",
+                      "rms_rotation_error"):
+                assert k in o, k
+        assert outs[1]["distortion"] is None and outs[2]["distortion"][2:] == [0, 0, 0]
+
+
 @test
 def record_then_frames_and_replay_with_a_config_file():
     with tempfile.TemporaryDirectory() as t:

@@ -14,7 +14,7 @@
 #include "image.h"
 #include "pgm.h"
 #include "ptcal/ptcal.h"
-#include "util/json.h"
+#include "json.h"
 
 static void align_usage(FILE *f)
 {
@@ -187,22 +187,34 @@ int cmd_align(int argc, char **argv)
         fprintf(stderr, "ptcal: cannot write %s: %s\n", overlay, strerror(errno));
         goto out;
     }
-    printf("{\n  \"width\": %d,\n  \"height\": %d,\n", a.width, a.height);
-    printf("  \"H\": [%.12g, %.12g, %.12g, %.12g, %.12g, %.12g, %.12g, %.12g, %.12g],\n", (double)h[0],
-           (double)h[1], (double)h[2], (double)h[3], (double)h[4], (double)h[5], (double)h[6], (double)h[7],
-           (double)h[8]);
-    printf("  \"quality\": {\"rms\": %.6g, \"overlap\": %.6g, \"points\": %d, \"inliers\": %d, "
-           "\"iterations\": %d, \"levels\": %d, \"gain\": %.6g, \"bias\": %.6g, \"corner_sigma\": %.6g, "
-           "\"ncc\": %.4g, \"path\": \"%s\", \"feature_matches\": %d, \"feature_inliers\": %d},\n",
-           (double)q.rms, (double)q.overlap, q.points, q.inliers, q.iterations, q.levels, (double)q.gain,
-           (double)q.bias, (double)q.corner_sigma, (double)q.ncc, q.path ? "features" : "direct", q.feature_matches,
-           q.feature_inliers);
-    printf("  \"workspace_bytes\": %zu", need);
-    if (overlay) {
-        printf(",\n  \"overlay\": ");
-        json_string(stdout, overlay);
-    }
-    printf("\n}\n");
+    json_out j;
+    json_begin(&j, stdout);
+    json_object(&j, NULL);
+    json_int(&j, "width", a.width);
+    json_int(&j, "height", a.height);
+    double hd[9];
+    for (int k = 0; k < 9; k++)
+        hd[k] = (double)h[k];
+    json_nums(&j, "H", hd, 9, 12);
+    json_object_inline(&j, "quality");
+    json_num_p(&j, "rms", (double)q.rms, 6);
+    json_num_p(&j, "overlap", (double)q.overlap, 6);
+    json_int(&j, "points", q.points);
+    json_int(&j, "inliers", q.inliers);
+    json_int(&j, "iterations", q.iterations);
+    json_int(&j, "levels", q.levels);
+    json_num_p(&j, "gain", (double)q.gain, 6);
+    json_num_p(&j, "bias", (double)q.bias, 6);
+    json_num_p(&j, "corner_sigma", (double)q.corner_sigma, 6);
+    json_num_p(&j, "ncc", (double)q.ncc, 4);
+    json_str(&j, "path", q.path ? "features" : "direct");
+    json_int(&j, "feature_matches", q.feature_matches);
+    json_int(&j, "feature_inliers", q.feature_inliers);
+    json_end(&j);
+    json_int(&j, "workspace_bytes", (long long)need);
+    if (overlay)
+        json_str(&j, "overlay", overlay);
+    json_end(&j);
     rc = 0;
 out:
     free(work);

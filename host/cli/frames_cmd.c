@@ -26,7 +26,7 @@
 #include "lines.h"
 #include "pgm.h"
 #include "ptcal/ptcal.h"
-#include "util/json.h"
+#include "json.h"
 
 #define MAXF (PTCAL_MAX_HOMOGRAPHIES + 1)
 #ifndef M_PI
@@ -410,66 +410,76 @@ int cmd_frames(int argc, char **argv)
     for (int k = 0; k < nf; k++)
         fidx[fmap[k]] = k;
     const ptcal_real *K = linear ? r.K : rr.K;
-    printf("{\n  \"fx\": %.8g,\n  \"fy\": %.8g,\n  \"skew\": %.8g,\n  \"cx\": %.8g,\n  \"cy\": %.8g,\n", (double)K[0],
-           (double)K[4], (double)K[1], (double)K[2], (double)K[5]);
-    printf("  \"K\": [[%.8g, %.8g, %.8g], [0, %.8g, %.8g], [0, 0, 1]],\n", (double)K[0], (double)K[1], (double)K[2],
-           (double)K[4], (double)K[5]);
-    printf("  \"distortion\": [%.8g, %.8g, 0, 0, 0],\n", linear ? 0.0 : (double)rr.k1, linear ? 0.0 : (double)rr.k2);
+    json_out j;
+    json_begin(&j, stdout);
+    json_object(&j, NULL);
+    double Kd[9];
+    for (int k = 0; k < 9; k++)
+        Kd[k] = (double)K[k];
+    const double d[2] = {linear ? 0.0 : (double)rr.k1, linear ? 0.0 : (double)rr.k2};
+    json_camera(&j, Kd, d, ref.width, ref.height);
     if (!linear) {
-        static const char *const pn[PTCAL_P_COUNT] = {"fx", "fy", "skew", "cx", "cy", "k1", "k2"};
-        printf("  \"sigma\": {");
-        for (int p = 0; p < PTCAL_P_COUNT; p++)
-            printf("\"%s\": %.4g%s", pn[p], (double)rr.sigma[p], p + 1 < PTCAL_P_COUNT ? ", " : "},\n");
-        printf("  \"rms_px\": %.5g,\n  \"matches\": %d,\n  \"inliers\": %d,\n  \"iterations\": %d,\n", (double)rr.rms_px,
-               nmatch, rr.inliers, rr.iterations);
-        printf("  \"linear\": {\"fx\": %.8g, \"fy\": %.8g, \"skew\": %.8g, \"cx\": %.8g, \"cy\": %.8g},\n", (double)r.fx,
-               (double)r.fy, (double)r.skew, (double)r.cx, (double)r.cy);
+        json_int(&j, "matches", nmatch);
+        json_refined(&j, &rr);
+        json_linear(&j, NULL, (double)r.fx, (double)r.fy, (double)r.skew, (double)r.cx, (double)r.cy);
     }
-    printf("  \"refined\": %s,\n  \"distortion_model\": \"%s\",\n", linear ? "false" : "true",
-           linear ? "none" : distortion_name(ro.distortion));
-    printf("  \"rms_rotation_error\": %.6g,\n", (double)r.rms_rotation_error); /* of the linear K, as solve says */
-    printf("  \"method\": \"%s\",\n  \"width\": %d,\n  \"height\": %d,\n  \"reference\": ", ptcal_method_name(r.method),
-           ref.width, ref.height);
-    json_string(stdout, s.name[0]);
-    printf(",\n  \"frames_used\": %d,\n", nf);
-    if (s.has_truth)
-        printf("  \"truth\": {\"fx\": %.8g, \"fy\": %.8g, \"skew\": %.8g, \"cx\": %.8g, \"cy\": %.8g, "
-               "\"distortion\": [%.8g, %.8g, 0, 0, 0]},\n",
-               s.truth[0], s.truth[1], s.truth[2], s.truth[3], s.truth[4], s.has_dist ? s.dist[0] : 0.0,
-               s.has_dist ? s.dist[1] : 0.0);
-    printf("  \"homographies\": [\n");
+    json_bool(&j, "refined", !linear);
+    json_str(&j, "distortion_model", linear ? "none" : distortion_name(ro.distortion));
+    json_num_p(&j, "rms_rotation_error", (double)r.rms_rotation_error, 6); /* of the linear K, as solve says */
+    json_str(&j, "method", ptcal_method_name(r.method));
+    json_str(&j, "reference", s.name[0]);
+    json_int(&j, "frames_used", nf);
+    if (s.has_truth) {
+        json_object_inline(&j, "truth");
+        json_num(&j, "fx", s.truth[0]);
+        json_num(&j, "fy", s.truth[1]);
+        json_num(&j, "skew", s.truth[2]);
+        json_num(&j, "cx", s.truth[3]);
+        json_num(&j, "cy", s.truth[4]);
+        const double td[5] = {s.has_dist ? s.dist[0] : 0.0, s.has_dist ? s.dist[1] : 0.0, 0, 0, 0};
+        json_nums(&j, "distortion", td, 5, 8);
+        json_end(&j);
+    }
+    json_array(&j, "homographies");
     for (int i = 1; i < s.n; i++) {
         const ptcal_real *h = hs[i - 1];
         const ptcal_align_quality *q = &qs[i - 1];
-        printf("    {\"frame\": ");
-        json_string(stdout, s.name[i]);
-        printf(", \"used\": %s", used[i] ? "true" : "false");
+        json_object_inline(&j, NULL);
+        json_str(&j, "frame", s.name[i]);
+        json_bool(&j, "used", used[i]);
         if (!used[i])
-            printf(", \"reason\": \"%s\"", ptcal_strerror(why[i]));
-        if (via[i] > 0) {
-            printf(", \"linked_through\": ");
-            json_string(stdout, s.name[via[i]]);
+            json_str(&j, "reason", ptcal_strerror(why[i]));
+        if (via[i] > 0)
+            json_str(&j, "linked_through", s.name[via[i]]);
+        if (via[i] >= 0) {
+            const ptcal_motion *m = &mot[i];
+            double hd[9];
+            for (int k = 0; k < 9; k++)
+                hd[k] = (double)h[k];
+            json_nums(&j, "H", hd, 9, 10);
+            json_object_inline(&j, "quality");
+            json_num_p(&j, "rms", (double)q->rms, 5);
+            json_num_p(&j, "overlap", (double)q->overlap, 4);
+            json_int(&j, "points", q->points);
+            json_int(&j, "inliers", q->inliers);
+            json_int(&j, "iterations", q->iterations);
+            json_num_p(&j, "gain", (double)q->gain, 5);
+            json_num_p(&j, "bias", (double)q->bias, 5);
+            json_num_p(&j, "corner_sigma", (double)q->corner_sigma, 4);
+            json_end(&j);
+            if (!linear && used[i]) {
+                json_num_p(&j, "rms_px", (double)rr.frame_rms_px[fidx[i]], 4);
+                json_int(&j, "observations", rr.frame_points[fidx[i]]);
+            }
+            json_num_p(&j, "angle_deg", (double)m->angle * 180 / M_PI, 6);
+            const double ax[3] = {(double)m->axis[0], (double)m->axis[1], (double)m->axis[2]};
+            json_nums(&j, "axis", ax, 3, 6);
+            json_num_p(&j, "rotation_error", (double)m->rotation_error, 4);
         }
-        if (via[i] < 0) {
-            printf("}%s\n", i + 1 < s.n ? "," : "");
-            continue;
-        }
-        const ptcal_motion *m = &mot[i];
-        printf(",\n     \"H\": [%.10g, %.10g, %.10g, %.10g, %.10g, %.10g, %.10g, %.10g, %.10g],\n", (double)h[0],
-               (double)h[1], (double)h[2], (double)h[3], (double)h[4], (double)h[5], (double)h[6], (double)h[7],
-               (double)h[8]);
-        printf("     \"quality\": {\"rms\": %.5g, \"overlap\": %.4g, \"points\": %d, \"inliers\": %d, "
-               "\"iterations\": %d, \"gain\": %.5g, \"bias\": %.5g, \"corner_sigma\": %.4g},\n",
-               (double)q->rms, (double)q->overlap, q->points, q->inliers, q->iterations, (double)q->gain,
-               (double)q->bias, (double)q->corner_sigma);
-        if (!linear && used[i])
-            printf("     \"rms_px\": %.4g, \"observations\": %d,\n", (double)rr.frame_rms_px[fidx[i]],
-                   rr.frame_points[fidx[i]]);
-        printf("     \"angle_deg\": %.6g, \"axis\": [%.6g, %.6g, %.6g], \"rotation_error\": %.4g}%s\n",
-               (double)m->angle * 180 / M_PI, (double)m->axis[0], (double)m->axis[1], (double)m->axis[2],
-               (double)m->rotation_error, i + 1 < s.n ? "," : "");
+        json_end(&j);
     }
-    printf("  ]\n}\n");
+    json_end(&j);
+    json_end(&j);
     rc = 0;
 out:
     free(work);

@@ -14,6 +14,7 @@
 #include <string.h>
 
 #include "cmds.h"
+#include "json.h"
 #include "refine_host.h"
 
 /* all matches, and so each frame's, fit the homography fit's capacity */
@@ -168,25 +169,29 @@ int solve_matches(FILE *in, const char *name, const ptcal_options *o, ptcal_dist
         fprintf(stderr, "ptcal: refining from %d matches in %d frames: %s\n", n, frames, ptcal_strerror(st));
         goto out;
     }
-    static const char *const pn[PTCAL_P_COUNT] = {"fx", "fy", "skew", "cx", "cy", "k1", "k2"};
-    printf("{\n  \"fx\": %.8g,\n  \"fy\": %.8g,\n  \"skew\": %.8g,\n  \"cx\": %.8g,\n  \"cy\": %.8g,\n", (double)r.fx,
-           (double)r.fy, (double)r.skew, (double)r.cx, (double)r.cy);
-    printf("  \"K\": [[%.8g, %.8g, %.8g], [0, %.8g, %.8g], [0, 0, 1]],\n", (double)r.K[0], (double)r.K[1],
-           (double)r.K[2], (double)r.K[4], (double)r.K[5]);
-    printf("  \"distortion\": [%.8g, %.8g, 0, 0, 0],\n  \"distortion_model\": \"%s\",\n  \"sigma\": {", (double)r.k1,
-           (double)r.k2, distortion_name(dist));
-    for (int p = 0; p < PTCAL_P_COUNT; p++)
-        printf("\"%s\": %.4g%s", pn[p], (double)r.sigma[p], p + 1 < PTCAL_P_COUNT ? ", " : "},\n");
-    printf("  \"rms_px\": %.5g,\n  \"matches\": %d,\n  \"inliers\": %d,\n  \"iterations\": %d,\n", (double)r.rms_px, n,
-           r.inliers, r.iterations);
-    printf("  \"linear\": {\"method\": \"%s\", \"fx\": %.8g, \"fy\": %.8g, \"skew\": %.8g, \"cx\": %.8g, \"cy\": %.8g},\n",
-           start, (double)lin.fx, (double)lin.fy, (double)lin.skew, (double)lin.cx,
-           (double)lin.cy);
-    printf("  \"width\": %d,\n  \"height\": %d,\n  \"frames\": [\n", (int)o->width, (int)o->height);
-    for (int f = 1; f < frames; f++)
-        printf("    {\"frame\": %d, \"matches\": %d, \"observations\": %d, \"rms_px\": %.4g}%s\n", f, count[f],
-               r.frame_points[f], (double)r.frame_rms_px[f], f + 1 < frames ? "," : "");
-    printf("  ]\n}\n");
+    json_out j;
+    json_begin(&j, stdout);
+    json_object(&j, NULL);
+    double K[9];
+    for (int k = 0; k < 9; k++)
+        K[k] = (double)r.K[k];
+    const double d[2] = {(double)r.k1, (double)r.k2};
+    json_camera(&j, K, d, o->width, o->height);
+    json_str(&j, "distortion_model", distortion_name(dist));
+    json_int(&j, "matches", n);
+    json_refined(&j, &r);
+    json_linear(&j, start, (double)lin.fx, (double)lin.fy, (double)lin.skew, (double)lin.cx, (double)lin.cy);
+    json_array(&j, "frames");
+    for (int f = 1; f < frames; f++) {
+        json_object_inline(&j, NULL);
+        json_int(&j, "frame", f);
+        json_int(&j, "matches", count[f]);
+        json_int(&j, "observations", r.frame_points[f]);
+        json_num_p(&j, "rms_px", (double)r.frame_rms_px[f], 4);
+        json_end(&j);
+    }
+    json_end(&j);
+    json_end(&j);
     rc = 0;
 out:
     free(rw);

@@ -18,6 +18,7 @@
 #include <string.h>
 
 #include "cmds.h"
+#include "json.h"
 #include "refine_host.h"
 #include "ptcal/ptcal.h"
 
@@ -150,48 +151,48 @@ static const char *axis_name(ptcal_axis a)
 
 static void print_json(const ptcal_result *r, const double (*h)[9], const ptcal_options *o)
 {
-    printf("{\n");
-    printf("  \"fx\": %.10g,\n  \"fy\": %.10g,\n  \"skew\": %.10g,\n  \"cx\": %.10g,\n  \"cy\": %.10g,\n",
-           (double)r->fx, (double)r->fy, (double)r->skew, (double)r->cx, (double)r->cy);
-    printf("  \"K\": [[%.10g, %.10g, %.10g], [%.10g, %.10g, %.10g], [%.10g, %.10g, %.10g]],\n",
-           (double)r->K[0], (double)r->K[1], (double)r->K[2], (double)r->K[3], (double)r->K[4],
-           (double)r->K[5], (double)r->K[6], (double)r->K[7], (double)r->K[8]);
-    printf("  \"method\": \"%s\",\n", ptcal_method_name(r->method));
-    printf("  \"constraints\": {\"zero_skew\": %s, \"square_pixels\": %s, \"known_pp\": %s},\n",
-           (o->constraints & (PTCAL_ZERO_SKEW | PTCAL_SQUARE_PIXEL)) ? "true" : "false",
-           (o->constraints & PTCAL_SQUARE_PIXEL) ? "true" : "false",
-           (o->constraints & PTCAL_KNOWN_PP) ? "true" : "false");
-    /* the image size the solve was normalised by; null when estimated
-     * from the homographies (no --size) */
-    if (o->width > 0 && o->height > 0)
-        printf("  \"width\": %.10g,\n  \"height\": %.10g,\n", (double)o->width, (double)o->height);
-    else
-        printf("  \"width\": null,\n  \"height\": null,\n");
-    printf("  \"real\": \"%s\",\n", ptcal_real_size() == 4 ? "float" : "double");
-    printf("  \"rms_rotation_error\": %.6g,\n", (double)r->rms_rotation_error);
-    printf("  \"excluded\": [");
-    for (int i = 0, first = 1; i < r->n; i++)
-        if (r->excluded & (1ul << i)) {
-            printf("%s%d", first ? "" : ", ", i);
-            first = 0;
-        }
-    printf("],\n");
-    printf("  \"homographies\": [\n");
+    json_out j;
+    json_begin(&j, stdout);
+    json_object(&j, NULL);
+    double K[9];
+    for (int k = 0; k < 9; k++)
+        K[k] = (double)r->K[k];
+    /* width and height: the size the solve was normalised by; null when
+     * estimated from the homographies (no --size).  No distortion from
+     * homographies alone: null. */
+    json_camera(&j, K, NULL, o->width, o->height);
+    json_str(&j, "method", ptcal_method_name(r->method));
+    json_object_inline(&j, "constraints");
+    json_bool(&j, "zero_skew", (o->constraints & (PTCAL_ZERO_SKEW | PTCAL_SQUARE_PIXEL)) != 0);
+    json_bool(&j, "square_pixels", (o->constraints & PTCAL_SQUARE_PIXEL) != 0);
+    json_bool(&j, "known_pp", (o->constraints & PTCAL_KNOWN_PP) != 0);
+    json_end(&j);
+    json_str(&j, "real", ptcal_real_size() == 4 ? "float" : "double");
+    json_num_p(&j, "rms_rotation_error", (double)r->rms_rotation_error, 6);
+    json_array_inline(&j, "excluded");
+    for (int i = 0; i < r->n; i++)
+        if (r->excluded & (1ul << i))
+            json_int(&j, NULL, i);
+    json_end(&j);
+    json_array(&j, "homographies");
     for (int i = 0; i < r->n; i++) {
         const ptcal_motion *m = &r->motion[i];
         const int used = !(r->excluded & (1ul << i));
-        printf("    {\"index\": %d, \"used\": %s, ", i, used ? "true" : "false");
+        json_object_inline(&j, NULL);
+        json_int(&j, "index", i);
+        json_bool(&j, "used", used);
         if (!used)
-            printf("\"reason\": \"%s\", ", ptcal_strerror(m->status));
-        printf("\"angle_deg\": %.8g, \"axis\": [%.8g, %.8g, %.8g], "
-               "\"camera_axis\": \"%s\", \"rotation_error\": %.6g,\n",
-               (double)m->angle * RAD2DEG, (double)m->axis[0], (double)m->axis[1], (double)m->axis[2],
-               axis_name(m->camera_axis), (double)m->rotation_error);
-        printf("     \"H\": [%.12g, %.12g, %.12g, %.12g, %.12g, %.12g, %.12g, %.12g, %.12g]}%s\n",
-               h[i][0], h[i][1], h[i][2], h[i][3], h[i][4], h[i][5], h[i][6], h[i][7], h[i][8],
-               i + 1 < r->n ? "," : "");
+            json_str(&j, "reason", ptcal_strerror(m->status));
+        json_num_p(&j, "angle_deg", (double)m->angle * RAD2DEG, 8);
+        const double ax[3] = {(double)m->axis[0], (double)m->axis[1], (double)m->axis[2]};
+        json_nums(&j, "axis", ax, 3, 8);
+        json_str(&j, "camera_axis", axis_name(m->camera_axis));
+        json_num_p(&j, "rotation_error", (double)m->rotation_error, 6);
+        json_nums(&j, "H", h[i], 9, 12);
+        json_end(&j);
     }
-    printf("  ]\n}\n");
+    json_end(&j);
+    json_end(&j);
 }
 
 static int parse_axes(const char *s, ptcal_axis *axes, int cap, int *count)

@@ -16,7 +16,7 @@
 #include "cmds.h"
 #include "pgm.h"
 #include "rig_common.h"
-#include "util/json.h"
+#include "json.h"
 
 /* Remove a staged or replaced sequence directory: the files record writes
  * (no recursion, nothing else: a directory that holds more is left). */
@@ -134,9 +134,14 @@ int cmd_record(int argc, char **argv)
         remove_sequence(old);
         old[0] = 0;
     }
-    printf("{\"recorded\": ");
-    json_string(stdout, c.out);
-    printf(", \"frames\": %d, \"width\": %d, \"height\": %d}\n", np, w, h);
+    json_out j;
+    json_begin(&j, stdout);
+    json_object_inline(&j, NULL);
+    json_str(&j, "recorded", c.out);
+    json_int(&j, "frames", np);
+    json_int(&j, "width", w);
+    json_int(&j, "height", h);
+    json_end(&j);
     rc = 0;
     goto out;
 dev:

@@ -19,6 +19,7 @@
 
 #include "calfile.h"
 #include "cmds.h"
+#include "json.h"
 #include "report.h"
 #include "rig_common.h"
 
@@ -27,40 +28,45 @@
  * they were. */
 static void print_result(const ptcal_rig_result *rr, int written)
 {
-    printf("{\n  \"fx\": %.8g,\n  \"fy\": %.8g,\n  \"skew\": %.8g,\n  \"cx\": %.8g,\n  \"cy\": %.8g,\n", (double)rr->fx,
-           (double)rr->fy, (double)rr->skew, (double)rr->cx, (double)rr->cy);
-    printf("  \"K\": [[%.8g, %.8g, %.8g], [0, %.8g, %.8g], [0, 0, 1]],\n", (double)rr->K[0], (double)rr->K[1], (double)rr->K[2],
-           (double)rr->K[4], (double)rr->K[5]);
-    printf("  \"distortion\": [%.8g, %.8g, 0, 0, 0],\n  \"refined\": %s,\n", (double)rr->k1, (double)rr->k2,
-           rr->refined ? "true" : "false");
+    json_out j;
+    json_begin(&j, stdout);
+    json_object(&j, NULL);
+    double K[9];
+    for (int k = 0; k < 9; k++)
+        K[k] = (double)rr->K[k];
+    const double d[2] = {(double)rr->k1, (double)rr->k2};
+    json_camera(&j, K, d, rr->width, rr->height);
+    json_bool(&j, "refined", rr->refined);
     if (rr->refined) {
-        const ptcal_refine_result *f = &rr->refine;
-        printf("  \"sigma\": {\"fx\": %.4g, \"fy\": %.4g, \"skew\": %.4g, \"cx\": %.4g, \"cy\": %.4g, \"k1\": %.4g, "
-               "\"k2\": %.4g},\n  \"rms_px\": %.5g,\n  \"matches\": %d,\n  \"inliers\": %d,\n",
-               (double)f->sigma[PTCAL_P_FX], (double)f->sigma[PTCAL_P_FY], (double)f->sigma[PTCAL_P_SKEW],
-               (double)f->sigma[PTCAL_P_CX], (double)f->sigma[PTCAL_P_CY], (double)f->sigma[PTCAL_P_K1],
-               (double)f->sigma[PTCAL_P_K2], (double)f->rms_px, f->n, f->inliers);
-        printf("  \"linear\": {\"fx\": %.8g, \"fy\": %.8g, \"skew\": %.8g, \"cx\": %.8g, \"cy\": %.8g},\n",
-               (double)rr->calib.fx, (double)rr->calib.fy, (double)rr->calib.skew, (double)rr->calib.cx, (double)rr->calib.cy);
+        json_int(&j, "matches", rr->refine.n);
+        json_refined(&j, &rr->refine);
+        json_linear(&j, NULL, (double)rr->calib.fx, (double)rr->calib.fy, (double)rr->calib.skew,
+                    (double)rr->calib.cx, (double)rr->calib.cy);
     }
-    printf("  \"width\": %d,\n  \"height\": %d,\n  \"method\": \"%s\",\n", rr->width, rr->height,
-           ptcal_method_name(rr->calib.method));
-    printf("  \"rms_rotation_error\": %.6g,\n", (double)rr->calib.rms_rotation_error);
-    printf("  \"pan_gain\": %.6g,\n  \"tilt_gain\": %.6g,\n", (double)rr->pan_gain, (double)rr->tilt_gain);
-    printf("  \"pan_axis\": [%.6g, %.6g, %.6g],\n  \"tilt_axis\": [%.6g, %.6g, %.6g],\n", (double)rr->pan_axis[0],
-           (double)rr->pan_axis[1], (double)rr->pan_axis[2], (double)rr->tilt_axis[0], (double)rr->tilt_axis[1],
-           (double)rr->tilt_axis[2]);
-    printf("  \"rotations\": [\n");
+    json_str(&j, "method", ptcal_method_name(rr->calib.method));
+    json_num_p(&j, "rms_rotation_error", (double)rr->calib.rms_rotation_error, 6);
+    json_num_p(&j, "pan_gain", (double)rr->pan_gain, 6);
+    json_num_p(&j, "tilt_gain", (double)rr->tilt_gain, 6);
+    const double pa[3] = {(double)rr->pan_axis[0], (double)rr->pan_axis[1], (double)rr->pan_axis[2]};
+    const double ta[3] = {(double)rr->tilt_axis[0], (double)rr->tilt_axis[1], (double)rr->tilt_axis[2]};
+    json_nums(&j, "pan_axis", pa, 3, 6);
+    json_nums(&j, "tilt_axis", ta, 3, 6);
+    json_array(&j, "rotations");
     for (int i = 0; i < rr->n; i++) {
-        printf("    {\"commanded_deg\": %.6g, \"measured_deg\": %.6g, \"rotation_error\": %.4g, \"corner_sigma\": %.4g%s",
-               (double)rr->commanded_deg[i], (double)rr->measured_deg[i], (double)rr->calib.motion[i].rotation_error,
-               (double)rr->align[i].corner_sigma, rr->refined ? "" : "}");
+        json_object_inline(&j, NULL);
+        json_num_p(&j, "commanded_deg", (double)rr->commanded_deg[i], 6);
+        json_num_p(&j, "measured_deg", (double)rr->measured_deg[i], 6);
+        json_num_p(&j, "rotation_error", (double)rr->calib.motion[i].rotation_error, 4);
+        json_num_p(&j, "corner_sigma", (double)rr->align[i].corner_sigma, 4);
         if (rr->refined)
-            printf(", \"rms_px\": %.4g}", (double)rr->refine.frame_rms_px[i + 1]);
-        printf("%s\n", i + 1 < rr->n ? "," : "");
+            json_num_p(&j, "rms_px", (double)rr->refine.frame_rms_px[i + 1], 4);
+        json_end(&j);
     }
-    printf("  ],\n  \"pass\": %s,\n  \"gate\": %u,\n  \"written\": %s\n}\n", rr->pass ? "true" : "false", rr->gate,
-           written ? "true" : "false");
+    json_end(&j);
+    json_bool(&j, "pass", rr->pass);
+    json_int(&j, "gate", rr->gate);
+    json_bool(&j, "written", written);
+    json_end(&j);
 }
 
 int cmd_rig(int argc, char **argv)
