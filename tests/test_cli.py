@@ -910,6 +910,45 @@ def help_for_every_command():
 
 
 @test
+def getopt_conventions():
+    # --opt=value, --opt value, unique abbreviations, -h, and -- before an
+    # argument that starts with a dash: the same answers
+    with tempfile.TemporaryDirectory() as t:
+        f = os.path.join(t, "h.txt")
+        open(f, "w").write(GOOD)
+        dash = os.path.join(t, "-h.txt")
+        open(dash, "w").write(GOOD)
+        ref = json.loads(run(["solve", "--method", "hartley", "--size", "800x480", f]).stdout)
+        for args in (["--method=hartley", "--size=800x480", f], ["--meth", "hartley", "--si=800x480", f],
+                     [f, "--method=hartley", "--size", "800x480"], ["--method=hartley", "--size=800x480", "--", dash]):
+            r = run(["solve"] + args)
+            assert r.returncode == 0, (args, r.stderr)
+            j = json.loads(r.stdout)
+            assert j["fx"] == ref["fx"] and j["width"] == 800 and j["method"] == "hartley", args
+        for cmd in ("solve", "align", "frames", "rig", "record"):
+            h = run([cmd, "-h"])
+            assert h.returncode == 0 and h.stdout.startswith("usage: ptcal %s" % cmd), cmd
+        fails(["solve", "--method"], GOOD, "option '--method' needs a value", 2)
+        fails(["solve", "--strict=yes"], GOOD, "option '--strict' takes no value", 2)
+        fails(["solve", "--s", "1"], GOOD, "option '--s' is ambiguous", 2)
+        fails(["solve", "-x"], GOOD, "unknown option '-x'", 2)
+        fails(["align", "--levels=0", f, f], "", "--levels: expected 1..", 2)
+        fails(["frames", "--bogus=1", f, f], "", "unknown option '--bogus'", 2)
+        fails(SIM_RIG + ["--out", os.path.join(t, "c.yaml"), "extra"], "", "unexpected argument 'extra'", 2)
+        fails(["record", "--camera", "sim", "--pan", "sim", "--tilt", "sim", "--out", os.path.join(t, "s"),
+               "--ros", "x"], "", "unknown option '--ros'", 2)
+        # a config file holds the same long names: a flag with a value or a
+        # setting without one is an error naming the line
+        cfg = os.path.join(t, "rig.conf")
+        for text, needle in (("quiet yes\n", "rig.conf:1: quiet takes no value"),
+                             ("# c\nsettle\n", "rig.conf:2: settle needs a value"),
+                             ("help\n", "rig.conf:1: unknown key 'help'")):
+            open(cfg, "w").write(text)
+            fails(SIM_RIG + ["--config", cfg, "--out", os.path.join(t, "c.yaml")], "", needle, 2)
+        assert not os.path.exists(os.path.join(t, "c.yaml"))
+
+
+@test
 def example_configs_are_valid():
     # every key of the startup kit's configs is one ptcal rig takes: the
     # devices swapped for the simulated rig (later options win), the rest kept
@@ -1050,7 +1089,7 @@ def record_then_frames_and_replay_with_a_config_file():
         assert r.returncode == 1 and "device error" in r.stderr, r.stderr
         with open(cfg, "w") as f:
             f.write("bogus 1\n")
-        fails(["record", "--config", cfg, "--out", seq], "", "unknown option '--bogus'", 2)
+        fails(["record", "--config", cfg, "--out", seq], "", "unknown key 'bogus'", 2)
 
 
 def main():

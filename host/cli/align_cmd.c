@@ -15,6 +15,7 @@
 #include "pgm.h"
 #include "ptcal/ptcal.h"
 #include "json.h"
+#include "opts.h"
 
 static void align_usage(FILE *f)
 {
@@ -81,14 +82,26 @@ int cmd_align(int argc, char **argv)
     ptcal_align_options o;
     ptcal_align_options_default(&o);
     const char *files[2] = {NULL, NULL}, *overlay = NULL;
-    int nfiles = 0;
     ptcal_real init[9];
-    for (int i = 0; i < argc; i++) {
-        const char *a = argv[i], *val = i + 1 < argc ? argv[i + 1] : NULL;
-        if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
+    static const struct option table[] = {
+        {"help", no_argument, NULL, 0},
+        {"initial", required_argument, NULL, 0},
+        {"overlay", required_argument, NULL, 0},
+        {"levels", required_argument, NULL, 0},
+        {"max-points", required_argument, NULL, 0},
+        {"search", required_argument, NULL, 0},
+        {"no-photometric", no_argument, NULL, 0},
+        {NULL, 0, NULL, 0},
+    };
+    cli_opts it;
+    cli_opts_init(&it, "align", argc, argv, table);
+    const char *opt, *val;
+    int got;
+    while ((got = cli_opts_next(&it, &opt, &val)) > 0) {
+        if (!strcmp(opt, "-h") || !strcmp(opt, "--help")) {
             align_usage(stdout);
             return 0;
-        } else if (!strcmp(a, "--initial")) {
+        } else if (!strcmp(opt, "--initial")) {
             int k = 0;
             const char *p = val;
             char *end;
@@ -106,48 +119,39 @@ int cmd_align(int argc, char **argv)
                 return 2;
             }
             o.initial = init;
-            i++;
-        } else if (!strcmp(a, "--overlay")) {
+        } else if (!strcmp(opt, "--overlay")) {
             if (!val) {
                 fprintf(stderr, "ptcal: --overlay: expected an output file\n");
                 return 2;
             }
             overlay = val;
-            i++;
-        } else if (!strcmp(a, "--levels")) {
+        } else if (!strcmp(opt, "--levels")) {
             if (!parse_int(val, 1, PTCAL_ALIGN_MAX_LEVELS, &o.levels)) {
                 fprintf(stderr, "ptcal: --levels: expected 1..%d\n", PTCAL_ALIGN_MAX_LEVELS);
                 return 2;
             }
-            i++;
-        } else if (!strcmp(a, "--max-points")) {
+        } else if (!strcmp(opt, "--max-points")) {
             if (!parse_int(val, 100, 1000000, &o.max_points)) {
                 fprintf(stderr, "ptcal: --max-points: expected 100..1000000\n");
                 return 2;
             }
-            i++;
-        } else if (!strcmp(a, "--search")) {
+        } else if (!strcmp(opt, "--search")) {
             if (!parse_int(val, 0, 64, &o.search)) {
                 fprintf(stderr, "ptcal: --search: expected 0..64\n");
                 return 2;
             }
-            i++;
-        } else if (!strcmp(a, "--no-photometric")) {
+        } else if (!strcmp(opt, "--no-photometric")) {
             o.photometric = 0;
-        } else if (a[0] == '-' && a[1]) {
-            fprintf(stderr, "ptcal: align: unknown option '%s' (see ptcal align --help)\n", a);
-            return 2;
-        } else if (nfiles < 2) {
-            files[nfiles++] = a;
-        } else {
-            fprintf(stderr, "ptcal: align: expected exactly two images\n");
-            return 2;
         }
     }
-    if (nfiles != 2) {
+    if (got < 0)
+        return 2;
+    if (it.npos != 2) {
         fprintf(stderr, "ptcal: align: expected exactly two images (see ptcal align --help)\n");
         return 2;
     }
+    files[0] = it.pos[0];
+    files[1] = it.pos[1];
     pgm_image img[2];
     char err[256];
     for (int k = 0; k < 2; k++)

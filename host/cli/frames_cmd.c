@@ -27,6 +27,7 @@
 #include "pgm.h"
 #include "ptcal/ptcal.h"
 #include "json.h"
+#include "opts.h"
 
 #define MAXF (PTCAL_MAX_HOMOGRAPHIES + 1)
 #ifndef M_PI
@@ -185,10 +186,24 @@ int cmd_frames(int argc, char **argv)
     int linear = 0, strict = 0;
     const char *report = NULL;
     double nominal_f = 0;
-    int nargs = 0;
-    const char *args[MAXF];
-    for (int i = 0; i < argc; i++) {
-        const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
+    static const struct option table[] = {
+        {"help", no_argument, NULL, 0},
+        {"method", required_argument, NULL, 0},
+        {"zero-skew", no_argument, NULL, 0},
+        {"free-skew", no_argument, NULL, 0},
+        {"linear", no_argument, NULL, 0},
+        {"strict", no_argument, NULL, 0},
+        {"report", required_argument, NULL, 0},
+        {"distortion", required_argument, NULL, 0},
+        {"square", no_argument, NULL, 0},
+        {"nominal-f", required_argument, NULL, 0},
+        {NULL, 0, NULL, 0},
+    };
+    cli_opts it;
+    cli_opts_init(&it, "frames", argc, argv, table);
+    const char *a, *v;
+    int got;
+    while ((got = cli_opts_next(&it, &a, &v)) > 0) {
         if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
             frames_usage(stdout);
             return 0;
@@ -198,7 +213,6 @@ int cmd_frames(int argc, char **argv)
                 return 2;
             }
             co.method = (ptcal_method)ptcal_method_from_name(v);
-            i++;
         } else if (!strcmp(a, "--zero-skew")) {
             co.constraints |= PTCAL_ZERO_SKEW;
         } else if (!strcmp(a, "--free-skew")) {
@@ -213,13 +227,11 @@ int cmd_frames(int argc, char **argv)
                 return 2;
             }
             report = v;
-            i++;
         } else if (!strcmp(a, "--distortion")) {
             if (!v || parse_distortion(v, &ro.distortion) != 0) {
                 fprintf(stderr, "ptcal: --distortion: expected none, k1 or k1k2\n");
                 return 2;
             }
-            i++;
         } else if (!strcmp(a, "--square")) {
             co.constraints |= PTCAL_SQUARE_PIXEL | PTCAL_ZERO_SKEW;
         } else if (!strcmp(a, "--nominal-f")) {
@@ -229,17 +241,16 @@ int cmd_frames(int argc, char **argv)
                 fprintf(stderr, "ptcal: --nominal-f: expected a focal length in pixels\n");
                 return 2;
             }
-            i++;
-        } else if (a[0] == '-' && a[1]) {
-            fprintf(stderr, "ptcal: frames: unknown option '%s' (see ptcal frames --help)\n", a);
-            return 2;
-        } else if (nargs < MAXF) {
-            args[nargs++] = a;
-        } else {
-            fprintf(stderr, "ptcal: frames: more than %d frames\n", MAXF);
-            return 2;
         }
     }
+    if (got < 0)
+        return 2;
+    if (it.npos > MAXF) {
+        fprintf(stderr, "ptcal: frames: more than %d frames\n", MAXF);
+        return 2;
+    }
+    const int nargs = it.npos;
+    char *const *args = it.pos;
     struct stat sb;
     if (nargs == 1 && stat(args[0], &sb) == 0 && S_ISDIR(sb.st_mode)) {
         if (read_manifest(args[0], &s) != 0)

@@ -19,6 +19,7 @@
 
 #include "cmds.h"
 #include "json.h"
+#include "opts.h"
 #include "refine_host.h"
 #include "ptcal/ptcal.h"
 
@@ -49,7 +50,9 @@ static void usage(FILE *f)
     for (int i = 0; i < NCOMMANDS; i++)
         fprintf(f, "  %-7s %s\n          %s\n", commands[i].name, commands[i].what, commands[i].args);
     fprintf(f, "\n  ptcal --version   the build (version, real type, shape, capacities)\n"
-               "  ptcal help [COMMAND]\n");
+               "  ptcal help [COMMAND]\n"
+               "\noptions: --opt VALUE or --opt=VALUE, any unique prefix of a long name, -h for --help;\n"
+               "-- ends the options.  Output: one JSON object on stdout; errors: one line on stderr.\n");
 }
 
 static void solve_usage(FILE *f)
@@ -229,10 +232,19 @@ static int cmd_solve(int argc, char **argv)
     static ptcal_axis axes[PTCAL_MAX_HOMOGRAPHIES];
     int naxes = 0, matches = 0, dist_set = 0, strict = 0;
     ptcal_distortion dist = PTCAL_DISTORTION_NONE;
-    const char *file = NULL;
-    for (int i = 0; i < argc; i++) {
-        const char *a = argv[i];
-        const char *val = (i + 1 < argc) ? argv[i + 1] : NULL;
+    static const struct option table[] = {
+        {"help", no_argument, NULL, 0},        {"method", required_argument, NULL, 0},
+        {"size", required_argument, NULL, 0},  {"zero-skew", no_argument, NULL, 0},
+        {"square", no_argument, NULL, 0},      {"matches", no_argument, NULL, 0},
+        {"strict", no_argument, NULL, 0},      {"distortion", required_argument, NULL, 0},
+        {"pp", required_argument, NULL, 0},    {"axes", required_argument, NULL, 0},
+        {"min-angle", required_argument, NULL, 0}, {NULL, 0, NULL, 0},
+    };
+    cli_opts it;
+    cli_opts_init(&it, "solve", argc, argv, table);
+    const char *a, *val;
+    int got;
+    while ((got = cli_opts_next(&it, &a, &val)) > 0) {
         if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
             solve_usage(stdout);
             return 0;
@@ -242,7 +254,6 @@ static int cmd_solve(int argc, char **argv)
                 return 2;
             }
             o.method = (ptcal_method)ptcal_method_from_name(val);
-            i++;
         } else if (!strcmp(a, "--size")) {
             double w, h;
             char x;
@@ -254,7 +265,6 @@ static int cmd_solve(int argc, char **argv)
             }
             o.width = (ptcal_real)w;
             o.height = (ptcal_real)h;
-            i++;
         } else if (!strcmp(a, "--zero-skew")) {
             o.constraints |= PTCAL_ZERO_SKEW;
         } else if (!strcmp(a, "--square")) {
@@ -269,7 +279,6 @@ static int cmd_solve(int argc, char **argv)
                 return 2;
             }
             dist_set = 1;
-            i++;
         } else if (!strcmp(a, "--pp")) {
             double cx, cy;
             char c;
@@ -282,13 +291,11 @@ static int cmd_solve(int argc, char **argv)
             o.constraints |= PTCAL_KNOWN_PP;
             o.cx = (ptcal_real)cx;
             o.cy = (ptcal_real)cy;
-            i++;
         } else if (!strcmp(a, "--axes")) {
             if (!val || !parse_axes(val, axes, PTCAL_MAX_HOMOGRAPHIES, &naxes)) {
                 fprintf(stderr, "ptcal: --axes: expected a comma list of x, y, z, auto\n");
                 return 2;
             }
-            i++;
         } else if (!strcmp(a, "--min-angle")) {
             char *end;
             double d = val ? strtod(val, &end) : -1;
@@ -297,17 +304,15 @@ static int cmd_solve(int argc, char **argv)
                 return 2;
             }
             o.min_angle = (ptcal_real)(d / RAD2DEG);
-            i++;
-        } else if (a[0] == '-' && a[1]) {
-            fprintf(stderr, "ptcal: solve: unknown option '%s' (see ptcal solve --help)\n", a);
-            return 2;
-        } else if (file) {
-            fprintf(stderr, "ptcal: solve: more than one input file\n");
-            return 2;
-        } else {
-            file = a;
         }
     }
+    if (got < 0)
+        return 2;
+    if (it.npos > 1) {
+        fprintf(stderr, "ptcal: solve: more than one input file\n");
+        return 2;
+    }
+    const char *file = it.npos ? it.pos[0] : NULL;
     FILE *in = stdin;
     const char *name = "<stdin>";
     if (file && strcmp(file, "-")) {
@@ -457,10 +462,11 @@ int main(int argc, char **argv)
     for (int i = 0; i < NCOMMANDS; i++)
         if (!strcmp(name, commands[i].name)) {
             if (help) { /* ptcal help CMD: what ptcal CMD --help prints */
-                char *h[] = {"--help", NULL};
-                return commands[i].run(1, h);
+                char *h[] = {(char *)commands[i].name, "--help", NULL};
+                return commands[i].run(2, h);
             }
-            return finish(commands[i].run(argc - 2, argv + 2));
+            /* argv[0] of the command is its name, as getopt expects */
+            return finish(commands[i].run(argc - 1, argv + 1));
         }
     fprintf(stderr, "ptcal: unknown command '%s' (see ptcal --help)\n", name);
     return 2;

@@ -10,6 +10,7 @@
 #include <sys/stat.h>
 
 #include "numlist.h"
+#include "opts.h"
 #include "refine_host.h"
 #include "lines.h"
 #include "rig_common.h"
@@ -48,7 +49,43 @@ static void rig_usage(FILE *f, int record)
                           "  --report FILE.svg       also a calibration report (residuals, coverage, distortion)\n");
 }
 
-static int parse_args(int argc, char **argv, rig_cfg *c, int record, int depth);
+static int rig_option(rig_cfg *c, int record, int depth, const char *a, const char *v);
+
+/* The options of rig and record; rig's own three last (record's table
+ * ends before them). */
+static const struct option rig_table[] = {
+    {"help", no_argument, NULL, 0},          {"camera", required_argument, NULL, 0},
+    {"pan", required_argument, NULL, 0},     {"tilt", required_argument, NULL, 0},
+    {"out", required_argument, NULL, 0},     {"config", required_argument, NULL, 0},
+    {"pan-deg", required_argument, NULL, 0}, {"tilt-deg", required_argument, NULL, 0},
+    {"frames", required_argument, NULL, 0},  {"settle", required_argument, NULL, 0},
+    {"deadline", required_argument, NULL, 0}, {"hfov", required_argument, NULL, 0},
+    {"distortion", required_argument, NULL, 0}, {"free-skew", no_argument, NULL, 0},
+    {"square", no_argument, NULL, 0},        {"method", required_argument, NULL, 0},
+    {"track", required_argument, NULL, 0},   {"max-rms", required_argument, NULL, 0},
+    {"sim-dist", required_argument, NULL, 0}, {"one-direction", no_argument, NULL, 0},
+    {"quiet", no_argument, NULL, 0},         {"sim-size", required_argument, NULL, 0},
+    {"sim-K", required_argument, NULL, 0},   {"sim-gains", required_argument, NULL, 0},
+    {"sim-fail", required_argument, NULL, 0}, {NULL, 0, NULL, 0}, /* record's end */
+    {"ros", required_argument, NULL, 0},     {"camera-name", required_argument, NULL, 0},
+    {"report", required_argument, NULL, 0},  {NULL, 0, NULL, 0},
+};
+#define RIG_RECORD_END 25 /* index of record's terminator */
+
+static const struct option *table_of(int record)
+{
+    static struct option rig[sizeof rig_table / sizeof rig_table[0] - 1];
+    if (record)
+        return rig_table;
+    /* rig: the common part and its own, without record's terminator */
+    if (!rig[0].name) {
+        int n = 0;
+        for (int i = 0; i < (int)(sizeof rig_table / sizeof rig_table[0]); i++)
+            if (i != RIG_RECORD_END)
+                rig[n++] = rig_table[i];
+    }
+    return rig;
+}
 
 /* "FILE:LINE: " while parsing a config file, for the error messages */
 static char where[320];
@@ -98,23 +135,35 @@ static int parse_config(const char *path, rig_cfg *c, int record, int depth)
             rc = 2;
             break;
         }
+        const struct option *o = cli_opts_find(table_of(record), tok[0]);
+        if (!o || !strcmp(tok[0], "help")) {
+            fprintf(stderr, "ptcal: %s:%d: unknown key '%s' (the long options of ptcal %s --help)\n", path, lineno,
+                    tok[0], record ? "record" : "rig");
+            rc = 2;
+            break;
+        }
+        if ((o->has_arg == required_argument) != (n == 2)) {
+            fprintf(stderr, "ptcal: %s:%d: %s %s\n", path, lineno, tok[0],
+                    n == 2 ? "takes no value" : "needs a value");
+            rc = 2;
+            break;
+        }
         snprintf(store[used][0], sizeof store[used][0], "--%s", tok[0]);
         snprintf(store[used][1], sizeof store[used][1], "%s", n == 2 ? tok[1] : "");
-        char *args[2] = {store[used][0], store[used][1]};
         used++;
         snprintf(where, sizeof where, "%s:%d: ", path, lineno);
-        rc = parse_args(n == 2 ? 2 : 1, args, c, record, depth + 1);
+        rc = rig_option(c, record, depth + 1, store[used - 1][0], n == 2 ? store[used - 1][1] : NULL);
         where[0] = 0;
     }
     fclose(f);
     return rc;
 }
 
-/* 0, or 2 after printing a usage error; -1 for --help (printed) */
-static int parse_args(int argc, char **argv, rig_cfg *c, int record, int depth)
+/* One option (a its full "--name", v its value or NULL): 0, or 2 after
+ * printing a usage error; -1 for --help (printed). */
+static int rig_option(rig_cfg *c, int record, int depth, const char *a, const char *v)
 {
-    for (int i = 0; i < argc; i++) {
-        const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
+    {
         double d[5] = {0, 0, 0, 0, 0};
         int ok = 1, takes = 1;
         if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
@@ -229,7 +278,28 @@ static int parse_args(int argc, char **argv, rig_cfg *c, int record, int depth)
             fprintf(stderr, "ptcal: %s%s: bad value for %s\n", where, record ? "record" : "rig", a);
             return 2;
         }
-        i += takes;
+    }
+    return 0;
+}
+
+/* The command line: 0, 2 after a usage error, -1 for --help. */
+static int parse_args(int argc, char **argv, rig_cfg *c, int record)
+{
+    cli_opts it;
+    cli_opts_init(&it, record ? "record" : "rig", argc, argv, table_of(record));
+    const char *a, *v;
+    int got;
+    while ((got = cli_opts_next(&it, &a, &v)) > 0) {
+        const int rc = rig_option(c, record, 0, a, v);
+        if (rc)
+            return rc;
+    }
+    if (got < 0)
+        return 2;
+    if (it.npos) {
+        fprintf(stderr, "ptcal: %s: unexpected argument '%s' (see ptcal %s --help)\n", record ? "record" : "rig",
+                it.pos[0], record ? "record" : "rig");
+        return 2;
     }
     return 0;
 }
@@ -246,7 +316,7 @@ int rig_setup(int argc, char **argv, rig_cfg *c, backends *b, int record)
     ptcal_rig_plan_default(&c->plan);
     simrig_default(&c->sim);
     c->camera_name = "ptcal";
-    int rc = parse_args(argc, argv, c, record, 0);
+    int rc = parse_args(argc, argv, c, record);
     if (rc)
         return rc < 0 ? -1 : rc;
     if (!c->camera || !c->pan || !c->tilt || !c->out) {
