@@ -64,7 +64,7 @@ PY       := /usr/bin/python3
 PYVER    := $(shell $(PY) -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null || echo 3)
 PYDIR    ?= $(PREFIX)/lib/python$(PYVER)/dist-packages
 
-.PHONY: fuzz all lib cli examples python test test-one test-cli test-python test-shapes test-mcu check cross install uninstall bench clean deps demo data
+.PHONY: fuzz all lib cli examples python test test-one test-cli test-python test-shapes test-mcu test-arm64 check cross install uninstall bench clean deps demo data
 
 all: lib cli $(B)/libptcal_drivers.so.$(VERSION)
 
@@ -234,7 +234,14 @@ test:
 	@if command -v qemu-system-arm >/dev/null && command -v arm-none-eabi-gcc >/dev/null; then \
 	    $(MAKE) --no-print-directory test-mcu; \
 	else echo "test-mcu: skipped (qemu-system-arm or arm-none-eabi-gcc missing; host/install-deps.sh installs them)"; fi
+	@if command -v aarch64-linux-gnu-gcc >/dev/null; then $(MAKE) --no-print-directory test-arm64; \
+	else echo "test-arm64: skipped (aarch64-linux-gnu-gcc missing; host/install-deps.sh installs it)"; fi
 	sh tests/test_install.sh
+
+# The Raspberry Pi build: core, drivers and CLI for arm64 (Debian's cross
+# compiler, multiarch libraries), run under qemu-user against the truth.
+test-arm64:
+	sh tests/test_arm64.sh build/arm64
 
 # The core must not allocate or do I/O; report the Cortex-M4F footprint.
 check: lib

@@ -3,7 +3,9 @@
 # Install what ptcal's build and tests need on Debian 12 (idempotent; root).
 #   host/install-deps.sh          build + tests: gcc, make, cmocka, python3, pkg-config,
 #                                 python3-opencv/-yaml/-serial/-cffi, clang (libFuzzer), the
-#                                 arm-none-eabi toolchain, qemu
+#                                 arm-none-eabi toolchain, qemu; on amd64 also the
+#                                 arm64 cross build (gcc-aarch64-linux-gnu, the arm64
+#                                 development packages through multiarch, qemu-user)
 #   host/install-deps.sh --bench  also OpenCV (the benchmark's reference)
 #   host/install-deps.sh --minimal  only what building and running on the
 #                                 device needs (make, make install, ptcal rig
@@ -20,6 +22,13 @@ if [ "$1" = "--minimal" ]; then
 else
     pkgs="$device libcmocka-dev python3 python3-opencv python3-yaml python3-serial python3-cffi clang libclang-rt-14-dev binutils gcc-arm-none-eabi binutils-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm"
 fi
+# make test-arm64 (the Raspberry Pi build) from an amd64 machine: the
+# cross compiler, the device libraries for arm64, and qemu-user to run it
+cross64=""
+if [ "$1" != "--minimal" ] && [ "$(dpkg --print-architecture)" = amd64 ]; then
+    cross64="libv4l-dev:arm64 libgpiod-dev:arm64 libpng-dev:arm64 libjpeg62-turbo-dev:arm64"
+    pkgs="$pkgs gcc-aarch64-linux-gnu qemu-user $cross64"
+fi
 if [ "$1" = "--bench" ]; then
     pkgs="$pkgs libopencv-dev g++"
 fi
@@ -31,6 +40,9 @@ if [ -n "$missing" ]; then
     SUDO=""
     [ "$(id -u)" -ne 0 ] && SUDO=sudo
     echo "install-deps: installing$missing"
+    if [ -n "$cross64" ] && ! dpkg --print-foreign-architectures | grep -qx arm64; then
+        $SUDO dpkg --add-architecture arm64
+    fi
     $SUDO apt-get update -q
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q $missing
 fi
