@@ -681,6 +681,15 @@ def rig_sim_writes_opencv_and_ros_yaml():
         assert abs(info["camera_matrix"]["data"][0] - j["fx"]) < 1e-4
         assert len(info["projection_matrix"]["data"]) == 12
         assert not [n for n in os.listdir(t) if ".tmp." in n]
+        # zero skew by default in what is written; --free-skew estimates the
+        # simulated 0.3, and --zero-skew (later wins) sets it back to 0
+        assert k[0][1] == 0 and j["skew"] == 0
+        free = json.loads(run(SIM_RIG + ["--out", out, "--free-skew"]).stdout)
+        assert free["skew"] != 0 and abs(free["skew"] - 0.3) < 1.0, free["skew"]
+        k2 = read_opencv_yaml(out)[0]
+        assert abs(k2[0][1] - free["skew"]) < 1e-4
+        again = json.loads(run(SIM_RIG + ["--out", out, "--free-skew", "--zero-skew"]).stdout)
+        assert again["skew"] == 0 and read_opencv_yaml(out)[0][0][1] == 0
 
 
 @test

@@ -31,7 +31,8 @@ static void rig_usage(FILE *f, int record)
             "  --hfov DEG              nominal horizontal field of view for the seed (default 60)\n"
             "  --one-direction         only +pan and +tilt\n"
             "  --distortion D          lens model of the refinement: none | k1 | k1k2 (default k1k2)\n"
-            "  --free-skew             estimate the skew too (default: skew = 0)\n"
+            "  --zero-skew             skew = 0 (the default: what OpenCV and ROS expect)\n"
+            "  --free-skew             estimate the skew too\n"
             "  --square                square pixels too (fx = fy)\n"
             "  --method M              the linear start: auto (default), hartley, alg2, formula, alg1\n"
             "                          (formula and alg1 take pan as the camera's y axis, tilt as x)\n"
@@ -66,11 +67,11 @@ static const struct option rig_table[] = {
     {"sim-dist", required_argument, NULL, 0}, {"one-direction", no_argument, NULL, 0},
     {"quiet", no_argument, NULL, 0},         {"sim-size", required_argument, NULL, 0},
     {"sim-K", required_argument, NULL, 0},   {"sim-gains", required_argument, NULL, 0},
-    {"sim-fail", required_argument, NULL, 0}, {NULL, 0, NULL, 0}, /* record's end */
+    {"sim-fail", required_argument, NULL, 0}, {"zero-skew", no_argument, NULL, 0},
+    {NULL, 0, NULL, 0}, /* record's end */
     {"ros", required_argument, NULL, 0},     {"camera-name", required_argument, NULL, 0},
     {"report", required_argument, NULL, 0},  {NULL, 0, NULL, 0},
 };
-#define RIG_RECORD_END 25 /* index of record's terminator */
 
 static const struct option *table_of(int record)
 {
@@ -79,9 +80,9 @@ static const struct option *table_of(int record)
         return rig_table;
     /* rig: the common part and its own, without record's terminator */
     if (!rig[0].name) {
-        int n = 0;
+        int n = 0, skipped = 0;
         for (int i = 0; i < (int)(sizeof rig_table / sizeof rig_table[0]); i++)
-            if (i != RIG_RECORD_END)
+            if (rig_table[i].name || skipped++)
                 rig[n++] = rig_table[i];
     }
     return rig;
@@ -220,6 +221,9 @@ static int rig_option(rig_cfg *c, int record, int depth, const char *a, const ch
             c->plan.nominal_hfov_deg = (ptcal_real)d[0];
         } else if (!strcmp(a, "--distortion")) {
             ok = v && parse_distortion(v, &c->plan.distortion) == 0;
+        } else if (!strcmp(a, "--zero-skew")) {
+            c->plan.constraints |= PTCAL_ZERO_SKEW; /* the default, said explicitly */
+            takes = 0;
         } else if (!strcmp(a, "--free-skew")) {
             c->plan.constraints &= ~PTCAL_ZERO_SKEW;
             takes = 0;
