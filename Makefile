@@ -174,10 +174,15 @@ $(B)/tests/test_pgm: tests/test_pgm.c host/cli/pgm.c host/cli/pgm.h
 $(B)/tests/test_json: tests/test_json.c tests/json_check.h host/cli/json.c host/cli/json.h $(HDRS) $(B)/libptcal.a
 	@mkdir -p $(dir $@)
 	$(CC) $(HOST_CFLAGS) -Ihost/cli -Itests -o $@ tests/test_json.c host/cli/json.c $(B)/libptcal.a -lcmocka -lm
-test-cli: $(B)/ptcal $(B)/ptcal-render $(B)/tests/mkpair $(B)/tests/test_pgm $(B)/tests/test_json $(B)/examples/rig_startup
+$(B)/tests/faultfs.so: tests/fault/faultfs.c
+	@mkdir -p $(dir $@)
+	$(CC) -shared -fPIC -O1 $(WARN) -o $@ $< -ldl
+test-cli: $(B)/ptcal $(B)/ptcal-render $(B)/tests/mkpair $(B)/tests/test_pgm $(B)/tests/test_json $(B)/examples/rig_startup \
+          $(B)/tests/faultfs.so
 	$(B)/tests/test_pgm
 	$(B)/tests/test_json
 	$(PY) tests/test_cli.py $(B)/ptcal $(B)/tests/mkpair
+	$(PY) tests/test_faults.py $(B)/ptcal $(B)/tests/faultfs.so
 
 # libFuzzer harnesses (tests/fuzz/): clang with ASan, UBSan and
 # float-cast-overflow; `make fuzz FUZZ_SECONDS=N` runs each for N seconds.

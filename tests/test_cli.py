@@ -693,6 +693,40 @@ def rig_sim_writes_opencv_and_ros_yaml():
 
 
 @test
+def atomic_write_rules():
+    # a symlinked --out writes its target and stays a link; a dangling one is
+    # an error; a 250-byte name is written; the temporaries a dead process
+    # left are removed, a live one's are not
+    with tempfile.TemporaryDirectory() as t:
+        real = os.path.join(t, "real")
+        os.mkdir(real)
+        target = os.path.join(real, "calib.yaml")
+        open(target, "w").write("old\n")
+        link = os.path.join(t, "calib.yaml")
+        os.symlink(target, link)
+        r = run(SIM_RIG + ["--out", link])
+        assert r.returncode == 0, r.stderr
+        assert os.path.islink(link) and os.readlink(link) == target
+        assert open(target).read().startswith("%YAML:1.0")
+        assert sorted(os.listdir(real)) == ["calib.yaml"] and sorted(os.listdir(t)) == ["calib.yaml", "real"]
+        dangling = os.path.join(t, "dangling.yaml")
+        os.symlink(os.path.join(t, "nowhere", "x.yaml"), dangling)
+        fails(SIM_RIG + ["--out", dangling], "", "cannot write %s" % dangling)
+        assert not os.path.exists(os.path.join(t, "nowhere"))
+        longname = os.path.join(t, "c" * 245 + ".yaml")
+        r = run(SIM_RIG + ["--out", longname])
+        assert r.returncode == 0, r.stderr
+        assert open(longname).read().startswith("%YAML:1.0")
+        dead = os.path.join(real, ".ptcal-tmp-4194400-0badf00d")  # above any pid_max
+        alive = os.path.join(real, ".ptcal-tmp-%d-0badf00d" % os.getpid())
+        for f in (dead, alive):
+            open(f, "w").write("half a file")
+        r = run(SIM_RIG + ["--out", target])
+        assert r.returncode == 0, r.stderr
+        assert not os.path.exists(dead) and os.path.exists(alive)
+
+
+@test
 def rig_sim_distorting_lens():
     # a webcam-like lens: K and distortion recovered and written; without the
     # distortion model the gate fails and the previous file stays

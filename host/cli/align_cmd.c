@@ -5,6 +5,7 @@
  * checkerboard of A and B warped into A's frame, to judge it by eye.
  */
 #include <errno.h>
+#include <limits.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -14,6 +15,7 @@
 #include "image.h"
 #include "pgm.h"
 #include "ptcal/ptcal.h"
+#include "atomic.h"
 #include "json.h"
 #include "opts.h"
 
@@ -51,11 +53,19 @@ static unsigned char bilinear(const unsigned char *g, int w, int h, double x, do
     return (unsigned char)(v + 0.5);
 }
 
-static int write_overlay(const char *path, const pgm_image *a, const pgm_image *b, const ptcal_real hr[9])
+/* The overlay as a PGM, written atomically (whole or not at all). */
+static int write_overlay(const char *path, const pgm_image *a, const pgm_image *b, const ptcal_real hr[9], char *err,
+                         size_t errlen)
 {
-    unsigned char *o = malloc((size_t)a->width * a->height);
-    if (!o)
+    char head[64];
+    const int hl = snprintf(head, sizeof head, "P5\n%d %d\n255\n", a->width, a->height);
+    unsigned char *file = malloc((size_t)hl + (size_t)a->width * a->height);
+    if (!file) {
+        snprintf(err, errlen, "cannot write %s: out of memory", path);
         return -1;
+    }
+    memcpy(file, head, (size_t)hl);
+    unsigned char *o = file + hl;
     double h[9];
     for (int i = 0; i < 9; i++)
         h[i] = hr[i];
@@ -72,8 +82,11 @@ static int write_overlay(const char *path, const pgm_image *a, const pgm_image *
             }
             o[(size_t)y * a->width + x] = v;
         }
-    int r = pgm_write(path, o, a->width, a->height, a->width);
-    free(o);
+    const char *const paths[1] = {path};
+    const void *const data[1] = {file};
+    const size_t sizes[1] = {(size_t)hl + (size_t)a->width * a->height};
+    const int r = atomic_write(1, paths, data, sizes, err, errlen);
+    free(file);
     return r;
 }
 
@@ -187,8 +200,9 @@ int cmd_align(int argc, char **argv)
         fprintf(stderr, "ptcal: aligning %s to %s: %s\n", files[0], files[1], ptcal_strerror(st));
         goto out;
     }
-    if (overlay && write_overlay(overlay, &img[0], &img[1], h) != 0) {
-        fprintf(stderr, "ptcal: cannot write %s: %s\n", overlay, strerror(errno));
+    char werr[PATH_MAX + 128];
+    if (overlay && write_overlay(overlay, &img[0], &img[1], h, werr, sizeof werr) != 0) {
+        fprintf(stderr, "ptcal: align: %s\n", werr);
         goto out;
     }
     json_out j;

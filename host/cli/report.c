@@ -9,7 +9,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "calfile.h"
+#include "atomic.h"
 
 typedef struct buf {
     char *p;
@@ -178,7 +178,8 @@ int report_svg(const char *path, const char *title, const ptcal_image *ref, cons
         errno = ENOMEM;
         return -1;
     }
-    const int rc = calfile_write_text(path, b.p);
+    char err[256];
+    const int rc = atomic_write_text(path, b.p, err, sizeof err);
     free(b.p);
     return rc;
 }

@@ -13,10 +13,12 @@
  * "replay" go together for all three.  Options: rig_opts.c.
  */
 #include <errno.h>
+#include <limits.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "atomic.h"
 #include "calfile.h"
 #include "cmds.h"
 #include "json.h"
@@ -100,13 +102,24 @@ int cmd_rig(int argc, char **argv)
         goto out;
     }
     if (r.pass) {
-        /* the files first: the JSON then says what happened */
-        if (calfile_write_opencv(c.out, &r, ptcal_method_name(r.calib.method)) != 0) {
-            fprintf(stderr, "ptcal: rig: cannot write %s: %s\n", c.out, strerror(errno));
+        /* the files first, both or neither: the JSON then says what
+         * happened */
+        static char yaml[2][CALFILE_MAX];
+        const char *paths[2] = {c.out, c.ros};
+        const void *data[2] = {yaml[0], yaml[1]};
+        size_t sizes[2];
+        const int n0 = calfile_opencv(yaml[0], sizeof yaml[0], &r, ptcal_method_name(r.calib.method));
+        const int n1 = c.ros ? calfile_ros(yaml[1], sizeof yaml[1], &r, c.camera_name) : 0;
+        char err[PATH_MAX + 128];
+        if (n0 < 0 || n1 < 0) {
+            fprintf(stderr, "ptcal: rig: the calibration text does not fit; %s left as it was\n", c.out);
             goto out;
         }
-        if (c.ros && calfile_write_ros(c.ros, &r, c.camera_name) != 0) {
-            fprintf(stderr, "ptcal: rig: cannot write %s: %s\n", c.ros, strerror(errno));
+        sizes[0] = (size_t)n0;
+        sizes[1] = (size_t)n1;
+        if (atomic_write(c.ros ? 2 : 1, paths, data, sizes, err, sizeof err) != 0) {
+            fprintf(stderr, "ptcal: rig: %s; %s%s%s left as %s\n", err, c.out, c.ros ? " and " : "",
+                    c.ros ? c.ros : "", c.ros ? "they were" : "it was");
             goto out;
         }
     }
