@@ -191,8 +191,8 @@ FUZZ_CC      ?= clang
 FB           := build/fuzz
 FUZZ_OPT     := -O1
 FUZZ_FLAGS   = -g $(FUZZ_OPT) -fsanitize=fuzzer,address,undefined,float-cast-overflow -fno-sanitize-recover=all \
-                -D_POSIX_C_SOURCE=200809L -Iinclude -Isrc -Ihost/cli
-FUZZERS      := calibrate align refine pgm lines
+                -D_POSIX_C_SOURCE=200809L -Iinclude -Isrc -Ihost/cli -Ihost -Itests -Iports -Iports/sim -Idrivers
+FUZZERS      := calibrate align refine rig pgm image lines json solve options camera
 FUZZ_CORE    := $(patsubst src/%.c,$(FB)/core/%.o,$(CORE_SRC))
 # clang's optimiser takes two minutes over the PSD null vector's unrolled
 # eliminations with the sanitizers on: that one file unoptimised
@@ -208,6 +208,23 @@ $(FB)/fuzz_pgm: tests/fuzz/fuzz_pgm.c host/cli/pgm.c host/cli/pgm.h
 $(FB)/fuzz_lines: tests/fuzz/fuzz_lines.c host/cli/lines.c host/cli/lines.h host/cli/numlist.c host/cli/numlist.h
 	@mkdir -p $(FB)
 	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< host/cli/lines.c host/cli/numlist.c
+$(FB)/fuzz_rig: tests/fuzz/fuzz_rig.c ports/sim/simrig.h $(FUZZ_CORE)
+	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< $(FUZZ_CORE) -lm
+$(FB)/fuzz_image: tests/fuzz/fuzz_image.c host/cli/image.c host/cli/image.h host/cli/pgm.c host/cli/pgm.h
+	@mkdir -p $(FB)
+	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< host/cli/image.c host/cli/pgm.c -lpng -ljpeg
+$(FB)/fuzz_json: tests/fuzz/fuzz_json.c host/cli/json.c host/cli/json.h tests/json_check.h $(FUZZ_CORE)
+	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< host/cli/json.c $(FUZZ_CORE) -lm
+$(FB)/fuzz_camera: tests/fuzz/fuzz_camera.c ports/harness_cam.c ports/harness_cam.h $(FUZZ_CORE)
+	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< ports/harness_cam.c $(FUZZ_CORE) -lm
+# the CLI's own files behind `ptcal solve` and the rig options
+FUZZ_CLI := host/cli/json.c host/cli/opts.c host/cli/refine_host.c host/cli/report.c host/cli/atomic.c \
+            host/cli/numlist.c host/cli/lines.c
+$(FB)/fuzz_solve: tests/fuzz/fuzz_solve.c host/cli/solve_cmd.c host/cli/matches.c $(FUZZ_CLI) $(FUZZ_CORE) \
+                  $(wildcard host/cli/*.h)
+	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< host/cli/solve_cmd.c host/cli/matches.c $(FUZZ_CLI) $(FUZZ_CORE) -lm
+$(FB)/fuzz_options: tests/fuzz/fuzz_options.c host/cli/rig_opts.c $(FUZZ_CLI) $(FUZZ_CORE) $(wildcard host/cli/*.h)
+	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< host/cli/rig_opts.c $(FUZZ_CLI) $(FUZZ_CORE) -lm
 fuzz: $(addprefix $(FB)/fuzz_,$(FUZZERS))
 	@sh tests/fuzz/run.sh $(FB) $(FUZZ_SECONDS) $(FUZZERS)
 

@@ -604,6 +604,21 @@ def frames_png_and_jpeg():
         with open(os.path.join(t, "cut.png"), "wb") as f:
             f.write(open(files[0], "rb").read()[:200])
         fails(["align", files[0], os.path.join(t, "cut.png")], "", "PNG")
+        # a JPEG cut short: libjpeg would fill the rest with grey and go on;
+        # here it is corrupt, not a frame
+        data = open(files[2], "rb").read()
+        with open(os.path.join(t, "cut.jpg"), "wb") as f:
+            f.write(data[:len(data) // 2])
+        fails(["align", files[0], os.path.join(t, "cut.jpg")], "", "corrupt JPEG: Premature end of JPEG file")
+        # an EXIF IFD offset near 2^32 (wraps a 32-bit bound check)
+        bad = jpeg_with_orientation(data, 1)
+        k = bad.index(b"Exif\0\0") + 6
+        le = bad[k:k + 1] == b"I"
+        bad = bad[:k + 4] + ((0xFFFFFFFF).to_bytes(4, "little" if le else "big")) + bad[k + 8:]
+        with open(os.path.join(t, "ifd.jpg"), "wb") as f:
+            f.write(bad)
+        r = run(["align", files[0], os.path.join(t, "ifd.jpg")])
+        assert r.returncode == 0, r.stderr
 
 
 @test

@@ -152,8 +152,8 @@ static void test_every_byte_pair_valid(void **state)
         }
 }
 
-/* Deeper than the writer's limit: the extra containers are not opened,
- * and the document stays balanced. */
+/* Deeper than the writer's limit: the too-deep subtree is left out, also
+ * a member array written by json_nums, and the document stays valid. */
 static void test_depth_limit_stays_balanced(void **state)
 {
     (void)state;
@@ -166,6 +166,19 @@ static void test_depth_limit_stays_balanced(void **state)
         json_end(&s.j);
     sink_text(&s);
     assert_true(json_check(s.buf, s.len));
+    sink_close(&s);
+    sink_open(&s);
+    for (int d = 0; d < JSON_MAX_DEPTH - 1; d++)
+        json_object(&s.j, d ? "o" : NULL);
+    const double v[3] = {1, 2, 3};
+    json_nums(&s.j, "v", v, 3, 6); /* one level too deep */
+    json_int(&s.j, "after", 1);
+    for (int d = 0; d < JSON_MAX_DEPTH - 1; d++)
+        json_end(&s.j);
+    sink_text(&s);
+    assert_true(json_check(s.buf, s.len));
+    assert_null(strstr(s.buf, "\"v\""));
+    assert_non_null(strstr(s.buf, "\"after\": 1"));
     sink_close(&s);
 }
 

@@ -52,8 +52,11 @@ static int resolve(const char *path, item *it)
         strcpy(it->dir, ".");
     else if (slash == it->target)
         strcpy(it->dir, "/");
-    else
-        snprintf(it->dir, sizeof it->dir, "%.*s", (int)(slash - it->target), it->target);
+    else {
+        const size_t dl = (size_t)(slash - it->target); /* < sizeof dir: target is as long */
+        memcpy(it->dir, it->target, dl);
+        it->dir[dl] = 0;
+    }
     return 0;
 }
 

@@ -3,6 +3,9 @@
 #ifndef PTCAL_HOST_CMDS_H
 #define PTCAL_HOST_CMDS_H
 
+/* Each: 0, 1 after an error, 2 after a usage error (printed); argv[0]
+ * is the command's name. */
+int cmd_solve(int argc, char **argv);
 int cmd_align(int argc, char **argv);
 int cmd_frames(int argc, char **argv);
 int cmd_rig(int argc, char **argv);

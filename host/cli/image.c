@@ -65,6 +65,15 @@ static void jpeg_fail(j_common_ptr c)
     longjmp(e->jb, 1);
 }
 
+/* A warning is corrupt data (a truncated file, a lost marker): libjpeg
+ * would go on and fill the rest of the frame with grey, a success with a
+ * made-up image.  Trace messages (level > 0) are ignored. */
+static void jpeg_warn(j_common_ptr c, int level)
+{
+    if (level < 0)
+        jpeg_fail(c);
+}
+
 /* The EXIF orientation in an APP1 marker (1 when there is none). */
 static int exif_orientation(const jpeg_saved_marker_ptr m0)
 {
@@ -81,10 +90,10 @@ static int exif_orientation(const jpeg_saved_marker_ptr m0)
 #define U16(p) (le ? (unsigned)(p)[0] | ((unsigned)(p)[1] << 8) : ((unsigned)(p)[0] << 8) | (unsigned)(p)[1])
 #define U32(p) (le ? U16(p) | (U16((p) + 2) << 16) : (U16(p) << 16) | U16((p) + 2))
         const unsigned ifd = U32(t + 4);
-        if (ifd + 2 > tl)
+        if (ifd > tl || tl - ifd < 2) /* no wrap: ifd is the file's to choose */
             continue;
         const unsigned cnt = U16(t + ifd);
-        for (unsigned i = 0; i < cnt && ifd + 2 + 12 * (i + 1) <= tl; i++) {
+        for (unsigned i = 0; i < cnt && i < (tl - ifd - 2) / 12; i++) {
             const unsigned char *e = t + ifd + 2 + 12 * i;
             if (U16(e) == 0x0112)
                 return (int)U16(e + 8);
@@ -102,6 +111,7 @@ static int read_jpeg(FILE *f, pgm_image *img, char *err, size_t errlen)
     unsigned char *volatile px = NULL;
     c.err = jpeg_std_error(&e.mgr);
     e.mgr.error_exit = jpeg_fail;
+    e.mgr.emit_message = jpeg_warn;
     if (setjmp(e.jb)) {
         snprintf(err, errlen, "corrupt JPEG: %s", e.msg);
         jpeg_destroy_decompress(&c);
@@ -151,11 +161,18 @@ static int read_jpeg(FILE *f, pgm_image *img, char *err, size_t errlen)
 
 int image_read(const char *path, pgm_image *img, char *err, size_t errlen)
 {
-    /* opened once: a regular file of a frame's size, checked first, then
-     * read by the reader its first bytes name */
+    /* opened once: a regular file of a frame's size, checked first */
     FILE *f = pgm_open_regular(path, err, errlen);
     if (!f)
         return -1;
+    const int rc = image_read_stream(f, img, err, errlen);
+    fclose(f);
+    return rc;
+}
+
+int image_read_stream(FILE *f, pgm_image *img, char *err, size_t errlen)
+{
+    /* read by the reader the first bytes name */
     unsigned char magic[8] = {0};
     const size_t got = fread(magic, 1, sizeof magic, f);
     int rc;
@@ -169,6 +186,5 @@ int image_read(const char *path, pgm_image *img, char *err, size_t errlen)
     } else {
         rc = pgm_read_file(f, img, err, errlen);
     }
-    fclose(f);
     return rc;
 }

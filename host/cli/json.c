@@ -10,6 +10,7 @@ void json_begin(json_out *j, FILE *f)
 {
     j->f = f;
     j->depth = 0;
+    j->skip = 0;
     j->members[0] = 0;
     j->inl[0] = 0;
 }
@@ -75,9 +76,12 @@ void json_string(FILE *f, const char *str)
     fputc('"', f);
 }
 
-/* The separator and the key before a member. */
-static void member(json_out *j, const char *key)
+/* The separator and the key before a member; 0 inside a subtree that is
+ * left out (too deep), where nothing is printed. */
+static int member(json_out *j, const char *key)
 {
+    if (j->skip)
+        return 0;
     const int d = j->depth;
     if (d > 0) {
         if (j->members[d])
@@ -96,12 +100,15 @@ static void member(json_out *j, const char *key)
         json_string(j->f, key);
         fputs(": ", j->f);
     }
+    return 1;
 }
 
 static void container(json_out *j, const char *key, char c, int inl)
 {
-    if (j->depth + 1 >= JSON_MAX_DEPTH)
+    if (j->skip || j->depth + 1 >= JSON_MAX_DEPTH) {
+        j->skip++; /* the whole subtree, key included, is left out */
         return;
+    }
     member(j, key);
     fputc(c, j->f);
     const int outer = j->depth > 0 && j->inl[j->depth];
@@ -118,6 +125,10 @@ void json_array_inline(json_out *j, const char *key) { container(j, key, '[', 1)
 
 void json_end(json_out *j)
 {
+    if (j->skip) {
+        j->skip--;
+        return;
+    }
     if (j->depth == 0)
         return;
     const int d = j->depth;
@@ -134,7 +145,8 @@ void json_end(json_out *j)
 
 void json_num_p(json_out *j, const char *key, double v, int prec)
 {
-    member(j, key);
+    if (!member(j, key))
+        return;
     if (isfinite(v))
         fprintf(j->f, "%.*g", prec, v == 0 ? 0.0 : v); /* no "-0" */
     else
@@ -145,26 +157,26 @@ void json_num(json_out *j, const char *key, double v) { json_num_p(j, key, v, 10
 
 void json_int(json_out *j, const char *key, long long v)
 {
-    member(j, key);
-    fprintf(j->f, "%lld", v);
+    if (member(j, key))
+        fprintf(j->f, "%lld", v);
 }
 
 void json_bool(json_out *j, const char *key, int v)
 {
-    member(j, key);
-    fputs(v ? "true" : "false", j->f);
+    if (member(j, key))
+        fputs(v ? "true" : "false", j->f);
 }
 
 void json_null(json_out *j, const char *key)
 {
-    member(j, key);
-    fputs("null", j->f);
+    if (member(j, key))
+        fputs("null", j->f);
 }
 
 void json_str(json_out *j, const char *key, const char *s)
 {
-    member(j, key);
-    json_string(j->f, s ? s : "");
+    if (member(j, key))
+        json_string(j->f, s ? s : "");
 }
 
 void json_nums(json_out *j, const char *key, const double *v, int n, int prec)

@@ -23,6 +23,7 @@
 typedef struct json_out {
     FILE *f;
     int depth;
+    int skip; /* containers opened past JSON_MAX_DEPTH, left out */
     unsigned char members[JSON_MAX_DEPTH]; /* 0 until the first member */
     unsigned char inl[JSON_MAX_DEPTH];
     char close[JSON_MAX_DEPTH]; /* '}' or ']' */
@@ -31,8 +32,9 @@ typedef struct json_out {
 void json_begin(json_out *j, FILE *f);
 
 /* Containers.  key is the member name inside an object, NULL inside an
- * array or at the top.  Deeper than JSON_MAX_DEPTH is a programming error
- * (the container is not opened; json_end then closes the enclosing one). */
+ * array or at the top.  Deeper than JSON_MAX_DEPTH is a programming error:
+ * that container, its key and everything in it up to its json_end are
+ * left out, and the text stays valid. */
 void json_object(json_out *j, const char *key);
 void json_object_inline(json_out *j, const char *key);
 void json_array(json_out *j, const char *key);

@@ -210,3 +210,9 @@ int open_backends(backends *b, rig_cfg *c)
     }
     return 0;
 }
+
+int rig_setup(int argc, char **argv, rig_cfg *c, backends *b, int record)
+{
+    const int rc = rig_parse(argc, argv, c, record);
+    return rc ? rc : open_backends(b, c);
+}

@@ -43,10 +43,12 @@ typedef struct backends {
     char gpio_names[2][4][64];
 } backends;
 
-/* rig_opts.c: parse the options and open the backends: 0; -1 after
- * --help; 1 or 2 after printing a device or usage error. */
+/* rig_opts.c: the options (command line, then any --config file) into c,
+ * from the defaults: 0; -1 after --help; 2 after printing a usage error. */
+int rig_parse(int argc, char **argv, rig_cfg *c, int record);
+/* rig_backends.c: rig_parse, then open the backends: 0; -1 after --help;
+ * 1 or 2 after printing a device or usage error. */
 int rig_setup(int argc, char **argv, rig_cfg *c, backends *b, int record);
-/* rig_backends.c */
 int open_backends(backends *b, rig_cfg *c);
 void close_backends(backends *b);
 /* progress on stderr unless *(int *)user (quiet) */

@@ -90,6 +90,10 @@ static const struct option *table_of(int record)
 
 /* "FILE:LINE: " while parsing a config file, for the error messages */
 static char where[320];
+/* a config file's keys and values, which the settings point into (reset
+ * by rig_parse) */
+static char store[64][2][256];
+static int used;
 
 /* --config FILE: "key value" lines become "--key value".  A line is whole
  * or an error (over 1023 bytes, a NUL, a third token, a key or value too
@@ -107,8 +111,6 @@ static int parse_config(const char *path, rig_cfg *c, int record, int depth)
         fclose(f);
         return 2;
     }
-    static char store[64][2][256];
-    static int used = 0;
     char line[1024];
     int lineno = 0, rc = 0, got;
     while (!rc && (got = read_line(f, line, sizeof line, &lineno, path)) != 0) {
@@ -314,13 +316,15 @@ void rig_progress(void *user, int step, int total, const char *what)
         fprintf(stderr, "ptcal: [%d/%d] %s\n", step, total, what);
 }
 
-int rig_setup(int argc, char **argv, rig_cfg *c, backends *b, int record)
+int rig_parse(int argc, char **argv, rig_cfg *c, int record)
 {
     memset(c, 0, sizeof *c);
+    used = 0;
+    where[0] = 0;
     ptcal_rig_plan_default(&c->plan);
     simrig_default(&c->sim);
     c->camera_name = "ptcal";
-    int rc = parse_args(argc, argv, c, record);
+    const int rc = parse_args(argc, argv, c, record);
     if (rc)
         return rc < 0 ? -1 : rc;
     if (!c->camera || !c->pan || !c->tilt || !c->out) {
@@ -328,5 +332,5 @@ int rig_setup(int argc, char **argv, rig_cfg *c, backends *b, int record)
                 record ? "record" : "rig", record ? "record" : "rig");
         return 2;
     }
-    return open_backends(b, c);
+    return 0;
 }
