@@ -329,11 +329,28 @@ $(MCU_ELF): tests/mcu/mcu_main.c tests/mcu/startup.c tests/mcu/mps2.ld ports/sim
 	@mkdir -p build/mcu
 	$(CROSS_COMPILE)gcc $(MCU_FLAGS) -DPTCAL_REAL_FLOAT=1 -std=c99 $(WARN) -Iinclude --specs=rdimon.specs \
 	    -T tests/mcu/mps2.ld -o $@ tests/mcu/startup.c tests/mcu/mcu_main.c build/cross-float/libptcal.a -lm
+# The whole startup routine on the emulated M4F against a rig simulated in
+# the firmware (tests/mcu/mcu_rig.c): instructions by -icount, workspace,
+# stack, K; fails above the budgets of issue 12.
+MCU_RIG_ELF := build/mcu/ptcal_mcu_rig.elf
+ICOUNT_SHIFT := 3
+# 1: a missed budget fails test-mcu; 0 (for now): reported only
+MCU_BUDGETS ?= 0
+build/mcu/texture_flash.h: tests/mcu/gen_texture.py host/data/textures/astronaut.pgm
+	@mkdir -p build/mcu
+	$(PY) tests/mcu/gen_texture.py host/data/textures/astronaut.pgm 512 512 > $@
+$(MCU_RIG_ELF): tests/mcu/mcu_rig.c tests/mcu/startup.c tests/mcu/mps2.ld build/mcu/texture_flash.h build/cross-float/libptcal.a \
+                FORCE
+	$(CROSS_COMPILE)gcc $(MCU_FLAGS) -DPTCAL_REAL_FLOAT=1 -DICOUNT_SHIFT=$(ICOUNT_SHIFT) -DMCU_BUDGETS=$(MCU_BUDGETS) -std=c99 $(WARN) -Iinclude \
+	    -Ibuild/mcu --specs=rdimon.specs -T tests/mcu/mps2.ld -o $@ tests/mcu/startup.c tests/mcu/mcu_rig.c \
+	    build/cross-float/libptcal.a -lm
 test-mcu:
 	$(MAKE) --no-print-directory REAL=float CROSS_COMPILE=$(CROSS_COMPILE) build/cross-float/libptcal.a
-	$(MAKE) --no-print-directory CROSS_COMPILE=$(CROSS_COMPILE) $(MCU_ELF)
+	$(MAKE) --no-print-directory CROSS_COMPILE=$(CROSS_COMPILE) $(MCU_ELF) $(MCU_RIG_ELF)
 	timeout 120 qemu-system-arm -M mps2-an386 -nographic -monitor none -serial none \
 	    -semihosting-config enable=on,target=native -kernel $(MCU_ELF)
+	timeout 600 qemu-system-arm -M mps2-an386 -nographic -monitor none -serial none -icount shift=$(ICOUNT_SHIFT) \
+	    -semihosting-config enable=on,target=native -kernel $(MCU_RIG_ELF)
 
 install: all python
 	install -d $(DESTDIR)$(PREFIX)/include/ptcal $(DESTDIR)$(PREFIX)/lib/pkgconfig $(DESTDIR)$(PREFIX)/bin
@@ -394,3 +411,5 @@ deps:
 
 clean:
 	rm -rf build
+
+FORCE:

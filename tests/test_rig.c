@@ -158,15 +158,33 @@ static void test_plan_budget(void **state)
     (void)state;
     ptcal_rig_plan p;
     ptcal_rig_plan_default(&p);
-    assert_int_equal(ptcal_rig_align_points(&p, 160, 120), 1000);
-    assert_int_equal(ptcal_rig_align_points(&p, 320, 240), 2560);
-    assert_int_equal(ptcal_rig_align_points(&p, 640, 480), 10000);
+    assert_int_equal(ptcal_rig_align_points(&p, 160, 120), 800);
+    assert_int_equal(ptcal_rig_align_points(&p, 320, 240), 800);
+    assert_int_equal(ptcal_rig_align_points(&p, 640, 480), 3200);
+    assert_int_equal(ptcal_rig_align_points(&p, 1280, 960), 10000);
     assert_int_equal(ptcal_rig_align_points(&p, 8, 8), 0);
     const size_t small = ptcal_rig_workspace_size(&p, 160, 120);
     p.align_points = 10000;
     const size_t big = ptcal_rig_workspace_size(&p, 160, 120);
     print_message("160x120 rig workspace: %zu B with the default budget, %zu B with 10000 points\n", small, big);
-    assert_true(small > 0 && big > small + 200000); /* the aligner no longer the largest step */
+    assert_true(small > 0 && big > small + 100000); /* the aligner no longer the largest step */
+    /* the refinement's patches follow the frame size too; an explicit
+     * count, or 0 (no refinement), is taken as it is */
+    ptcal_rig_plan_default(&p);
+    assert_int_equal(p.track_points, PTCAL_RIG_TRACK_AUTO);
+    assert_int_equal(ptcal_rig_track_points(&p, 160, 120), 100);
+    assert_int_equal(ptcal_rig_track_points(&p, 320, 240), 100);
+    assert_int_equal(ptcal_rig_track_points(&p, 640, 480), 200);
+    assert_int_equal(ptcal_rig_track_points(&p, 1280, 960), 200);
+    assert_int_equal(ptcal_rig_track_points(&p, 64, 48), 100);
+    assert_int_equal(ptcal_rig_track_points(&p, 8, 8), 0);
+    p.track_points = 0;
+    assert_int_equal(ptcal_rig_track_points(&p, 160, 120), 0);
+    p.track_points = 300;
+    assert_int_equal(ptcal_rig_track_points(&p, 160, 120), 300);
+    p.track_points = -2;
+    assert_int_equal(ptcal_rig_workspace_size(&p, 160, 120), 0);
+    p.align_points = 10000;
     assert_int_equal(ptcal_rig_align_points(&p, 160, 120), 10000);
     const int bad[][3] = {{-1, PTCAL_ALIGN_SEARCH_AUTO, 0}, {0, 65, 0}, {0, -2, 0}, {0, 0, PTCAL_ALIGN_MAX_LEVELS + 1}};
     for (int i = 0; i < 4; i++) {
@@ -291,7 +309,16 @@ static void test_session(void **state)
     assert_int_equal(ss, sizeof sum);
     assert_int_equal(ptcal_rig_home(&ses), PTCAL_OK);
     assert_int_equal(ptcal_rig_capture(&ses, 0, 0, sum, ss, a), PTCAL_OK);
+    /* two frames a pose (the default) are averaged in place: no scratch;
+     * more need the sums */
+    assert_int_equal(ptcal_rig_capture(&ses, 0, 0, NULL, 0, b), PTCAL_OK);
+    assert_memory_equal(a, b, sizeof a);
+    ses.plan.frames_per_pose = 3;
     assert_int_equal(ptcal_rig_capture(&ses, 0, 0, sum, ss - 1, b), PTCAL_ERR_WORKSPACE);
+    assert_int_equal(ptcal_rig_capture(&ses, 0, 0, NULL, 0, b), PTCAL_ERR_ARG);
+    assert_int_equal(ptcal_rig_capture(&ses, 0, 0, sum, ss, b), PTCAL_OK);
+    assert_memory_equal(a, b, sizeof a); /* noise-free: sums and in-place agree */
+    ses.plan.frames_per_pose = 2;
     assert_int_equal(ptcal_rig_capture(&ses, 5, 0, sum, ss, b), PTCAL_OK);
     assert_true(s.pan_cmd == 5);
     assert_true(memcmp(a, b, sizeof a) != 0);

@@ -118,9 +118,11 @@ typedef struct ptcal_rig_plan {
      * expect, and what OpenCV's projectPoints can represent) */
     unsigned constraints;
     /* The refinement: patches tracked from the reference into each pose
-     * (0: no tracking and no refinement, the linear K alone), and the lens
+     * (0: no tracking and no refinement, the linear K alone;
+     * PTCAL_RIG_TRACK_AUTO, the default: by frame size, w h / 1536 within
+     * [100, 200], so 100 up to 320x240 and 200 from 640x480), and the lens
      * model (PTCAL_DISTORTION_K1K2). */
-    int track_points;             /* per pose (200) */
+    int track_points;
     ptcal_distortion distortion;
     /* gate */
     ptcal_real max_rotation_error; /* per homography, ||Q^T Q - I|| (0.02) */
@@ -137,8 +139,8 @@ typedef struct ptcal_rig_plan {
     ptcal_real max_position_error;
     /* The aligner's budget, which sizes the workspace and the time.
      * align_points: template points at the finest level (each coarser
-     * level half); 0 = by frame size, w h / 30 within [1000, 10000] (1000
-     * at 160x120, 2560 at 320x240, 10000 at 640x480).  align_search: the
+     * level half); 0 = by frame size, w h / 96 within [800, 10000] (800 up
+     * to 320x240, 3200 at 640x480, 10000 from 1280x768).  align_search: the
      * coarse search radius around the commanded rotation, top-level pixels
      * (PTCAL_ALIGN_SEARCH_AUTO: 6).  align_levels: pyramid levels (0 =
      * automatic). */
@@ -189,8 +191,13 @@ typedef struct ptcal_rig_result {
 
 void ptcal_rig_plan_default(ptcal_rig_plan *plan);
 
-/* Patches a plan may track per pose. */
+/* Patches a plan may track per pose; track_points' frame-size default. */
 #define PTCAL_RIG_MAX_TRACK 2000
+#define PTCAL_RIG_TRACK_AUTO (-1)
+
+/* The patches a plan tracks per pose for width x height frames (its
+ * track_points, or the frame-size default); 0 for an invalid size. */
+int ptcal_rig_track_points(const ptcal_rig_plan *plan, int width, int height);
 
 /* Workspace bytes the routine needs under plan (NULL: the defaults) for
  * width x height frames: reference, current frame, averaging sums, the
@@ -244,15 +251,16 @@ ptcal_status ptcal_rig_begin(ptcal_rig_session *s, const ptcal_rig *rig, const p
 /* Home both axes, then move to (0, 0), wait, check and settle. */
 ptcal_status ptcal_rig_home(ptcal_rig_session *s);
 
-/* Scratch bytes ptcal_rig_capture needs (the averaging sums); 0 for an
- * invalid size. */
+/* Scratch bytes ptcal_rig_capture needs (the averaging sums) when the
+ * plan averages more than two frames a pose; 0 for an invalid size. */
 size_t ptcal_rig_capture_size(int width, int height);
 
 /* Move to (pan_deg, tilt_deg), wait for both axes, check their read-back
  * positions, settle, grab one frame to flush what was buffered during the
  * move, and average the next frames_per_pose frames into out (width x
  * height bytes, stride width).  scratch: ptcal_rig_capture_size() bytes,
- * 2-byte aligned.  PTCAL_ERR_DEVICE for a frame whose size differs from
+ * 2-byte aligned, for more than two frames a pose (up to two are averaged
+ * in out itself, exactly, and scratch may be NULL).  PTCAL_ERR_DEVICE for a frame whose size differs from
  * the session's, PTCAL_ERR_TIMEOUT past the deadline, PTCAL_ERR_WORKSPACE,
  * an op's status. */
 ptcal_status ptcal_rig_capture(ptcal_rig_session *s, ptcal_real pan_deg, ptcal_real tilt_deg, void *scratch,

@@ -16,7 +16,12 @@
 #include "align/align_int.h"
 #include "ptcal/align.h"
 
-#define PT_STRIDE 12
+/* A template point: u, v (normalised), its grey value, its gradient
+ * (dx, dy, normalised units) and the current residual.  The warp's
+ * Jacobian is formed from these when the normal equations are (a few
+ * multiplies, where storing it took 8 more floats a point). */
+#define PT_STRIDE 6
+#define PT_RES 5
 /* Unknowns: 8 of the warp, then gain, bias and the tone curve's two. */
 #define NP_MAX 12
 /* Template point records are stored as float whatever the real type: half
@@ -314,15 +319,9 @@ static int select_points(const level *lv, const ptcal_real hn[9], int max, pt_t 
                 q[0] = (pt_t)(u);
                 q[1] = (pt_t)(v);
                 q[2] = (pt_t)((ptcal_real)p[0]);
-                q[3] = (pt_t)(dx * u);
-                q[4] = (pt_t)(dx * v);
-                q[5] = (pt_t)(dx);
-                q[6] = (pt_t)(dy * u);
-                q[7] = (pt_t)(dy * v);
-                q[8] = (pt_t)(dy);
-                q[9] = (pt_t)(-(dx * u + dy * v) * u);
-                q[10] = (pt_t)(-(dx * u + dy * v) * v);
-                q[11] = (pt_t)(0);
+                q[3] = (pt_t)(dx);
+                q[4] = (pt_t)(dy);
+                q[PT_RES] = (pt_t)(0);
                 n++;
             }
         }
@@ -394,7 +393,7 @@ static ptcal_real robust_scale(const pt_t *pts, int n)
     for (int i = 0; i < HIST_BINS * 2; i++)
         hist[i] = 0;
     for (int i = 0; i < n; i++) {
-        ptcal_real r = (ptcal_real)pts[(size_t)i * PT_STRIDE + 11];
+        ptcal_real r = (ptcal_real)pts[(size_t)i * PT_STRIDE + PT_RES];
         if (!(r == r) || IS_UNUSABLE(r))
             continue;
         int b = (int)(RFABS(r) * R_(4.0));
@@ -449,16 +448,16 @@ static int residuals(const level *lv, const gn_state *st, pt_t *pts, int n)
             const unsigned p00 = p[0], p01 = p[1], p10 = p[lv->sb], p11 = p[lv->sb + 1];
             if (p00 - CLIP_LO > CLIP_HI - CLIP_LO || p01 - CLIP_LO > CLIP_HI - CLIP_LO ||
                 p10 - CLIP_LO > CLIP_HI - CLIP_LO || p11 - CLIP_LO > CLIP_HI - CLIP_LO) {
-                q[11] = CLIPPED_RESIDUAL; /* unsigned: below CLIP_LO wraps above the range */
+                q[PT_RES] = CLIPPED_RESIDUAL; /* unsigned: below CLIP_LO wraps above the range */
             } else {
                 const ptcal_real fx = x - (ptcal_real)ix, fy = y - (ptcal_real)iy;
                 const ptcal_real t = (ptcal_real)p00 + fx * ((ptcal_real)p01 - (ptcal_real)p00);
                 const ptcal_real u = (ptcal_real)p10 + fx * ((ptcal_real)p11 - (ptcal_real)p10);
-                q[11] = (pt_t)(t + fy * (u - t) - tone_model(st, (ptcal_real)q[2]));
+                q[PT_RES] = (pt_t)(t + fy * (u - t) - tone_model(st, (ptcal_real)q[2]));
             }
             inside++;
         } else {
-            q[11] = OUTSIDE_RESIDUAL;
+            q[PT_RES] = OUTSIDE_RESIDUAL;
         }
     }
     return inside;
@@ -508,7 +507,7 @@ static void block_weights(const pt_t *pts, int n, ptcal_real scale, ptcal_real *
     const ptcal_real cap = TUKEY_C * scale;
     for (int i = 0; i < n; i++) {
         const pt_t *q = &pts[(size_t)i * PT_STRIDE];
-        const ptcal_real r = (ptcal_real)q[11];
+        const ptcal_real r = (ptcal_real)q[PT_RES];
         if (IS_UNUSABLE(r))
             continue;
         const ptcal_real a = RFABS(r) < cap ? RFABS(r) : cap;
@@ -549,7 +548,7 @@ static ptcal_real normal_equations(const gn_state *st, const pt_t *pts, int n, p
     ptcal_real cost = 0, ws = 0;
     for (int i = 0; i < n; i++) {
         const pt_t *q = &pts[(size_t)i * PT_STRIDE];
-        const ptcal_real r = (ptcal_real)q[11];
+        const ptcal_real r = (ptcal_real)q[PT_RES];
         if (IS_UNUSABLE(r))
             continue;
         const ptcal_real w = weight(r, scale, tukey) * (bw ? bw[block_of(q)] : R_(1.0));
@@ -557,8 +556,18 @@ static ptcal_real normal_equations(const gn_state *st, const pt_t *pts, int n, p
             continue;
         ptcal_real phi[NP_MAX];
         const ptcal_real a = (ptcal_real)q[2], slope = tone_slope(st, a), t = (a - R_(128.0)) * R_(0.0078125);
-        for (int j = 0; j < 8; j++)
-            phi[j] = slope * (ptcal_real)q[3 + j];
+        {
+            const ptcal_real u = (ptcal_real)q[0], v = (ptcal_real)q[1];
+            const ptcal_real dx = slope * (ptcal_real)q[3], dy = slope * (ptcal_real)q[4], g = -(dx * u + dy * v);
+            phi[0] = dx * u;
+            phi[1] = dx * v;
+            phi[2] = dx;
+            phi[3] = dy * u;
+            phi[4] = dy * v;
+            phi[5] = dy;
+            phi[6] = g * u;
+            phi[7] = g * v;
+        }
         phi[8] = a;
         phi[9] = 1;
         phi[10] = t * t;
@@ -771,7 +780,7 @@ static ptcal_real overlap_ncc(const pt_t *pts, int n, const gn_state *st, const 
     ptcal_real sw = 0, sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
     for (int i = 0; i < n; i++) {
         const pt_t *q = &pts[(size_t)i * PT_STRIDE];
-        const ptcal_real r = (ptcal_real)q[11];
+        const ptcal_real r = (ptcal_real)q[PT_RES];
         if (IS_UNUSABLE(r))
             continue;
         const ptcal_real w = bw[block_of(q)], va = (ptcal_real)q[2], vb = r + tone_model(st, va);
@@ -1136,7 +1145,7 @@ static ptcal_status align_report(const level *lv, int nl, const ptcal_align_opti
     const ptcal_real cost = d->cost, wsum = d->wsum, scale = d->scale;
     int inl = 0;
     for (int i = 0; i < n; i++) {
-        ptcal_real r = (ptcal_real)pts[(size_t)i * PT_STRIDE + 11];
+        ptcal_real r = (ptcal_real)pts[(size_t)i * PT_STRIDE + PT_RES];
         if (!IS_OUTSIDE(r) && RFABS(r) <= INLIER_SIGMAS * scale)
             inl++;
     }

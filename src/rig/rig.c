@@ -26,7 +26,7 @@ void ptcal_rig_plan_default(ptcal_rig_plan *p)
     p->deadline_ms = 60000;
     p->nominal_hfov_deg = 60;
     p->constraints = PTCAL_ZERO_SKEW;
-    p->track_points = 200;
+    p->track_points = PTCAL_RIG_TRACK_AUTO;
     p->distortion = PTCAL_DISTORTION_K1K2;
     p->max_rms_px = R_(0.5);
     p->max_focal_sigma = R_(0.01);
@@ -48,10 +48,25 @@ int ptcal_rig_align_points(const ptcal_rig_plan *plan, int width, int height)
         return 0;
     if (plan && plan->align_points > 0)
         return plan->align_points;
-    /* enough texture for a rotation's 8 parameters at every size, without
-     * a VGA budget on a thumbnail: w h / 30 within [1000, 10000] */
-    const long n = (long)width * (long)height / 30;
-    return n < 1000 ? 1000 : n > 10000 ? 10000 : (int)n;
+    /* enough texture for a rotation's 8 parameters at every size, within
+     * a microcontroller's SRAM at QVGA and below (the tracked patches and
+     * the refinement then give the accuracy): w h / 96 within [800, 10000]
+     * (800 up to 320x240, 3200 at 640x480) */
+    const long n = (long)width * (long)height / 96;
+    return n < 800 ? 800 : n > 10000 ? 10000 : (int)n;
+}
+
+int ptcal_rig_track_points(const ptcal_rig_plan *plan, int width, int height)
+{
+    if (width < 16 || height < 16 || width > 32768 || height > 32768)
+        return 0;
+    if (plan && plan->track_points >= 0)
+        return plan->track_points;
+    /* the refinement's statistics want a few hundred matches over the
+     * poses, its memory grows with them: w h / 1536 per pose within
+     * [100, 200] (100 up to 320x240, 200 from 640x480) */
+    const long n = (long)width * (long)height / 1536;
+    return n < 100 ? 100 : n > 200 ? 200 : (int)n;
 }
 
 static size_t al8(size_t n) { return (n + 7u) & ~(size_t)7u; }
@@ -81,18 +96,23 @@ typedef struct scratch {
 
 static int plan_ok(const ptcal_rig_plan *p);
 
-/* The largest of what runs in the shared area one after the other:
- * alignment, tracking, refinement. */
+/* The largest of what runs in the shared area one after the other: a
+ * pose's capture (the averaging sums), its alignment and tracking, then
+ * the refinement. */
 static size_t shared_size(const ptcal_rig_plan *p, int w, int h)
 {
-    const int np = p->both_directions ? 4 : 2, nm = np * p->track_points;
+    const int tn = ptcal_rig_track_points(p, w, h);
+    const int np = p->both_directions ? 4 : 2, nm = np * tn;
     const size_t a = ptcal_align_workspace_size(w, h, ptcal_rig_align_points(p, w, h));
-    const size_t t = p->track_points ? ptcal_track_workspace_size(w, h, 0) : 1;
-    const size_t r = p->track_points ? ptcal_refine_workspace_size(np + 1, nm) : 1;
-    if (!a || !t || !r) /* one of them too large: 0 for the whole */
+    const size_t t = tn ? ptcal_track_workspace_size(w, h, 0) : 1;
+    const size_t r = tn ? ptcal_refine_workspace_size(np + 1, nm) : 1;
+    /* the sums only for more than two frames a pose (see ptcal_rig_capture) */
+    const size_t c = p->frames_per_pose > 2 ? ptcal_rig_capture_size(w, h) : 1;
+    if (!a || !t || !r || !c) /* one of them too large: 0 for the whole */
         return 0;
-    const size_t m = a > t ? a : t;
-    return m > r ? m : r;
+    size_t m = a > t ? a : t;
+    m = m > r ? m : r;
+    return m > c ? m : c;
 }
 
 size_t ptcal_rig_workspace_size(const ptcal_rig_plan *plan, int width, int height)
@@ -104,16 +124,15 @@ size_t ptcal_rig_workspace_size(const ptcal_rig_plan *plan, int width, int heigh
     }
     if (!size_ok(width, height) || !plan_ok(plan))
         return 0;
-    const size_t px = ptcal__sz_mul((size_t)width, (size_t)height), cap = ptcal_rig_capture_size(width, height);
+    const size_t px = ptcal__sz_mul((size_t)width, (size_t)height);
     const size_t sh = shared_size(plan, width, height);
-    const int np = plan->both_directions ? 4 : 2;
-    if (!cap || !sh)
+    const int np = plan->both_directions ? 4 : 2, tn = ptcal_rig_track_points(plan, width, height);
+    if (!sh)
         return 0;
     size_t n = ptcal__sz_mul(2, ptcal__sz_al8(px));
-    n = ptcal__sz_add(n, ptcal__sz_al8(cap));
     n = ptcal__sz_add(n, al8(sizeof(scratch)));
-    n = ptcal__sz_add(n, al8((size_t)np * (size_t)plan->track_points * sizeof(ptcal_match)));
-    n = ptcal__sz_add(n, al8((size_t)plan->track_points * 4u * sizeof(ptcal_real)));
+    n = ptcal__sz_add(n, al8((size_t)np * (size_t)tn * sizeof(ptcal_match)));
+    n = ptcal__sz_add(n, al8((size_t)tn * 4u * sizeof(ptcal_real)));
     return ptcal__sz_done(ptcal__sz_add(n, ptcal__sz_add(sh, 8)));
 }
 
@@ -127,7 +146,8 @@ static int plan_ok(const ptcal_rig_plan *p)
            p->nominal_hfov_deg > 5 && p->nominal_hfov_deg < 170 &&
            p->max_rotation_error > 0 && p->max_corner_sigma > 0 && p->min_servo_gain > 0 &&
            p->max_servo_gain > p->min_servo_gain && p->max_aspect_error > 0 && p->max_position_error > 0 &&
-           p->track_points >= 0 && p->track_points <= PTCAL_RIG_MAX_TRACK &&
+           (p->track_points >= 0 || p->track_points == PTCAL_RIG_TRACK_AUTO) &&
+           p->track_points <= PTCAL_RIG_MAX_TRACK &&
            (unsigned)p->distortion <= (unsigned)PTCAL_DISTORTION_K1K2 && p->max_rms_px > 0 && p->max_focal_sigma > 0 &&
            p->align_points >= 0 && p->align_points <= 1000000 && p->align_levels >= 0 &&
            p->align_levels <= PTCAL_ALIGN_MAX_LEVELS && p->align_search >= PTCAL_ALIGN_SEARCH_AUTO &&
@@ -272,12 +292,12 @@ ptcal_status ptcal_rig_home(ptcal_rig_session *s)
 ptcal_status ptcal_rig_capture(ptcal_rig_session *s, ptcal_real pan_deg, ptcal_real tilt_deg, void *scratch,
                                size_t scratch_size, unsigned char *out)
 {
-    if (!s || !s->open || !scratch || !out || ((size_t)scratch & 1u) || !ptcal_isfinite_r(pan_deg) ||
+    if (!s || !s->open || !out || ((size_t)scratch & 1u) || !ptcal_isfinite_r(pan_deg) ||
         !ptcal_isfinite_r(tilt_deg))
         return PTCAL_ERR_ARG;
     const int w = s->width, h = s->height;
-    if (scratch_size < ptcal_rig_capture_size(w, h))
-        return PTCAL_ERR_WORKSPACE;
+    if (s->plan.frames_per_pose > 2 && (!scratch || scratch_size < ptcal_rig_capture_size(w, h)))
+        return scratch ? PTCAL_ERR_WORKSPACE : PTCAL_ERR_ARG;
     ptcal_status st = move_both(s, pan_deg, tilt_deg);
     if (st != PTCAL_OK)
         return st;
@@ -286,8 +306,12 @@ ptcal_status ptcal_rig_capture(ptcal_rig_session *s, ptcal_real pan_deg, ptcal_r
     const size_t px = (size_t)w * (size_t)h;
     unsigned short *sum = (unsigned short *)scratch;
     const int nf = s->plan.frames_per_pose;
-    for (size_t i = 0; i < px; i++)
-        sum[i] = 0;
+    /* up to two frames are averaged in out itself (exactly: (a + b + 1) / 2,
+     * what the sums give); more need the 16-bit sums */
+    const int in_place = nf <= 2;
+    if (!in_place)
+        for (size_t i = 0; i < px; i++)
+            sum[i] = 0;
     /* k = 0 flushes what was buffered during the move */
     for (int k = 0; k <= nf; k++) {
         const int b = budget(s, s->plan.grab_timeout_ms);
@@ -301,13 +325,24 @@ ptcal_status ptcal_rig_capture(ptcal_rig_session *s, ptcal_real pan_deg, ptcal_r
             continue;
         for (int y = 0; y < h; y++) {
             const unsigned char *src = f.data + (size_t)y * (size_t)f.stride;
+            if (in_place) {
+                unsigned char *o = out + (size_t)y * (size_t)w;
+                if (k == 1)
+                    for (int x = 0; x < w; x++)
+                        o[x] = src[x];
+                else
+                    for (int x = 0; x < w; x++)
+                        o[x] = (unsigned char)(((unsigned)o[x] + src[x] + 1u) >> 1);
+                continue;
+            }
             unsigned short *d = sum + (size_t)y * (size_t)w;
             for (int x = 0; x < w; x++)
                 d[x] = (unsigned short)(d[x] + src[x]);
         }
     }
-    for (size_t i = 0; i < px; i++)
-        out[i] = (unsigned char)((sum[i] + (unsigned)nf / 2) / (unsigned)nf);
+    if (!in_place)
+        for (size_t i = 0; i < px; i++)
+            out[i] = (unsigned char)((sum[i] + (unsigned)nf / 2) / (unsigned)nf);
     return deadline(s);
 }
 
@@ -359,7 +394,7 @@ static ptcal_status rig_run(run *r, unsigned char *ref, unsigned char *cur, void
     const ptcal_rig_plan *pl = &s->plan;
     scratch *x = r->x;
     const int w = s->width, h = s->height;
-    const size_t ssize = ptcal_rig_capture_size(w, h), shared = shared_size(pl, w, h);
+    const size_t shared = shared_size(pl, w, h), ssize = shared;
     ptcal_status st;
     if ((st = tick(r, "homing the axes")) != PTCAL_OK || (st = ptcal_rig_home(s)) != PTCAL_OK)
         return st;
@@ -454,26 +489,26 @@ static void angle_axis(const ptcal_real q[9], ptcal_real *angle, ptcal_real axis
         axis[k] = l > 0 ? v[k] / l : 0;
 }
 
-/* The workspace: ref, cur, sums, records, matches, track points, shared
- * (ptcal_rig_workspace_size adds the same up). */
+/* The workspace: ref, cur, records, matches, track points, shared (the
+ * capture's sums, then the aligner, tracker and refinement);
+ * ptcal_rig_workspace_size adds the same up. */
 static void carve(const ptcal_rig_plan *pl, int w, int h, void *work, unsigned char **ref, unsigned char **cur,
                   void **sum, run *r)
 {
     const size_t px = (size_t)w * (size_t)h;
-    const int np = pl->both_directions ? 4 : 2;
+    const int np = pl->both_directions ? 4 : 2, tn = ptcal_rig_track_points(pl, w, h);
     unsigned char *p = (unsigned char *)work;
     *ref = p;
     *cur = p + al8(px);
     p += 2 * al8(px);
-    *sum = p;
-    p += al8(ptcal_rig_capture_size(w, h));
     r->x = (scratch *)(void *)p;
     p += al8(sizeof(scratch));
     r->m = (ptcal_match *)(void *)p;
-    p += al8((size_t)np * (size_t)pl->track_points * sizeof(ptcal_match));
+    p += al8((size_t)np * (size_t)tn * sizeof(ptcal_match));
     r->pts = (ptcal_real *)(void *)p;
-    p += al8((size_t)pl->track_points * 4u * sizeof(ptcal_real));
+    p += al8((size_t)tn * 4u * sizeof(ptcal_real));
     r->shared = p;
+    *sum = p; /* a pose's capture is done before its alignment starts */
 }
 
 ptcal_status ptcal_rig_workspace_view(const ptcal_rig_plan *plan, const ptcal_rig_result *res, const void *work,
@@ -507,7 +542,7 @@ static void rig_report(const run *r, ptcal_rig_result *out)
     const ptcal_rig_plan *plan = &r->s.plan;
     const scratch *x = r->x;
     const ptcal_result *cal = &x->cal;
-    const int refined = plan->track_points > 0;
+    const int refined = plan->track_points > 0; /* resolved by ptcal_rig_calibrate */
     const ptcal_real *k = refined ? x->rr.K : cal->K;
     for (int i = 0; i < 9; i++)
         out->K[i] = k[i];
@@ -605,6 +640,9 @@ ptcal_status ptcal_rig_calibrate(const ptcal_rig *rig, const ptcal_rig_plan *pla
     r.nposes = r.s.plan.both_directions ? 4 : 2;
     r.total = 4 + 2 * r.nposes;
     const int w = r.s.width, h = r.s.height;
+    /* the frame-size defaults, now that the size is known (the workspace
+     * size of the resolved plan is that of the caller's) */
+    r.s.plan.track_points = ptcal_rig_track_points(&r.s.plan, w, h);
     if (work_size < ptcal_rig_workspace_size(&r.s.plan, w, h)) {
         ptcal_rig_end(&r.s);
         return PTCAL_ERR_WORKSPACE;

@@ -183,15 +183,24 @@ int main(void)
                    fabs(rr.k1 - k1) < 1e-3 && fabs(rr.k2 - k2) < 3e-3,
                "refine: K and distortion from exact matches");
     }
-    /* size queries on a 32-bit size_t: an impossible size is 0, never a
-     * wrapped number the routine would accept and then overrun */
+    /* size queries on a 32-bit size_t: a size past SIZE_MAX is 0, never a
+     * wrapped number the routine would accept and then overrun; one that
+     * fits is at least the frames it must hold (2 w h, plus the aligner's
+     * pyramids, 2/3 w h) */
     {
+        ptcal_rig_plan p4;
+        ptcal_rig_plan_default(&p4);
+        p4.frames_per_pose = 4; /* the 16-bit sums too: past 4 GiB at 32768 x 32768 */
+        const size_t big = ptcal_rig_workspace_size(&p4, 32768, 32768);
         const size_t r1 = ptcal_rig_workspace_size(NULL, 30101, 30573), r2 = ptcal_rig_workspace_size(NULL, 32768, 28200);
         const size_t ok = ptcal_rig_workspace_size(NULL, 160, 120);
-        printf("mcu sizes: rig 30101x30573 -> %u, 32768x28200 -> %u, 160x120 -> %u bytes\n", (unsigned)r1,
-               (unsigned)r2, (unsigned)ok);
-        expect(r1 == 0 && r2 == 0 && ok > 0, "rig workspace size overflow-checked");
-        expect(ptcal_rig_workspace_size(NULL, 32768, 32768) == 0, "the largest frames overflow-checked");
+        printf("mcu sizes: rig 32768x32768 (4 frames a pose) -> %u, 30101x30573 -> %u, 32768x28200 -> %u, "
+               "160x120 -> %u bytes\n",
+               (unsigned)big, (unsigned)r1, (unsigned)r2, (unsigned)ok);
+        expect(big == 0, "rig workspace size past SIZE_MAX is 0");
+        expect((r1 == 0 || (double)r1 >= 2.66 * 30101.0 * 30573.0) && (r2 == 0 || (double)r2 >= 2.66 * 32768.0 * 28200.0) &&
+                   ok > 0,
+               "rig workspace sizes never wrapped");
     }
     printf("mcu: %d passed, %d failed\n", checks - failures, failures);
     return failures ? 1 : 0;

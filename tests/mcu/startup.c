@@ -14,10 +14,13 @@ static void fault_handler(void)
     }
 }
 
+/* SysTick: a firmware that counts time defines its own */
+__attribute__((weak)) void systick_handler(void) {}
+
 __attribute__((section(".isr_vector"), used)) static const void *const vectors[16] = {
     &_estack, (void *)reset_handler, (void *)fault_handler, (void *)fault_handler,
     (void *)fault_handler, (void *)fault_handler, (void *)fault_handler, 0, 0, 0, 0,
-    (void *)fault_handler, (void *)fault_handler, 0, (void *)fault_handler, (void *)fault_handler};
+    (void *)fault_handler, (void *)fault_handler, 0, (void *)fault_handler, (void *)systick_handler};
 
 void reset_handler(void)
 {
