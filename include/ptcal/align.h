@@ -60,9 +60,11 @@ typedef struct ptcal_align_options {
     int search;
     /* Template pixels at the finest level, the best-textured ones (0 or
      * default: PTCAL_ALIGN_DEFAULT_POINTS); each coarser level uses half as
-     * many.  Bounds the workspace (48 bytes a point). */
+     * many.  Bounds the workspace (24 bytes a point). */
     int max_points;
-    /* Estimate gain and bias (default 1). */
+    /* The photometric model: 1 (default) gain, bias and a cubic tone curve
+     * (auto exposure, phone tone mapping); 2 gain and bias only (an
+     * exposure locked for the run: fewer unknowns, less work); 0 none. */
     int photometric;
     /* When the direct path fails (no convergence, no overlap: large motion
      * without a guess), start it again from a feature-based H (corners,

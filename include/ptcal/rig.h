@@ -159,7 +159,8 @@ int ptcal_rig_align_points(const ptcal_rig_plan *plan, int width, int height);
 
 /* Gate checks that failed (bits of ptcal_rig_result.gate). */
 #define PTCAL_GATE_ROTATION 1u /* a homography is not a rotation under K (linear K only) */
-#define PTCAL_GATE_ALIGN    2u /* an alignment is too uncertain */
+#define PTCAL_GATE_ALIGN    2u /* an alignment is too uncertain, or (when tracking) fewer
+                                  than half of its tracked patches confirm it */
 #define PTCAL_GATE_SERVO    4u /* a servo gain (measured / commanded angle) is outside
                                   [min_servo_gain, max_servo_gain] */
 #define PTCAL_GATE_ASPECT   8u /* fx / fy implausible */

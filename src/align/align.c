@@ -415,6 +415,13 @@ typedef struct gn_state {
     ptcal_real c2, c3; /* tone curve: grey levels at t^2 and t^3, t = (A - 128) / 128 */
 } gn_state;
 
+/* Unknowns for the photometric option: the warp's 8, then gain and bias
+ * (2: a locked exposure), then the tone curve's two (1, the default). */
+static int n_params(const ptcal_align_options *o)
+{
+    return o->photometric == 2 ? 10 : o->photometric ? NP_MAX : 8;
+}
+
 /* The photometric model: B ~ gain A + bias + c2 t^2 + c3 t^3 with
  * t = (A - 128) / 128 -- an affine exposure change bent by a gamma or an
  * S-curve, as auto exposure and tone mapping do. */
@@ -823,7 +830,7 @@ static int direct_align(const level *lv, int top, const ptcal_align_options *o, 
         d->bw[c] = 1;
     int total_it = 0, started = 0, n = 0, inside = 0;
     ptcal_real *m = d->m, *rhs = d->rhs, cost = 0, wsum = 0, scale = 1;
-    const int np = o->photometric ? NP_MAX : 8;
+    const int np = n_params(o);
     for (int l = top; l >= 0; l--) {
         if (l < top)
             level_down(hp, 1);
@@ -897,11 +904,13 @@ static int direct_align(const level *lv, int top, const ptcal_align_options *o, 
             if (!solve_damped(m, rhs, np, lambda, dp))
                 return PTCAL_ERR_SINGULAR;
             ptcal_real move = compose_inverse(cur, st.hn, dp);
+            if (np >= 10) {
+                st.gain += dp[8];
+                st.bias += dp[9];
+            }
             if (np == NP_MAX) {
                 st.c2 += dp[10];
                 st.c3 += dp[11];
-                st.gain += dp[8];
-                st.bias += dp[9];
             }
             if (!ptcal__finite9(st.hn) || !(move < R_(1e6)))
                 return PTCAL_ERR_NO_CONVERGENCE;
@@ -1141,7 +1150,7 @@ static ptcal_status align_run(const level *lv, int nl, const ptcal_align_options
 static ptcal_status align_report(const level *lv, int nl, const ptcal_align_options *o, const pt_t *pts,
                                  const direct_out *d, const align_path *ap, ptcal_align_quality *qq)
 {
-    const int n = d->n, np = o->photometric ? NP_MAX : 8;
+    const int n = d->n, np = n_params(o);
     const ptcal_real cost = d->cost, wsum = d->wsum, scale = d->scale;
     int inl = 0;
     for (int i = 0; i < n; i++) {

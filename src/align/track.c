@@ -97,21 +97,34 @@ static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const pt
     ptcal_real g = 1, o = 0;
     /* the warp's reach from the centre, for the inside test */
     const ptcal_real reach = (RFABS(m[0]) + RFABS(m[1]) + RFABS(m[2]) + RFABS(m[3])) * (ptcal_real)r + 1;
+    /* The Jacobian is (g gx, g gy, t, 1): its normal matrix is D H1 D with
+     * D = diag(g, g, 1, 1) and H1 that of (gx, gy, t, 1), which depends on
+     * the template alone (inverse compositional): formed once. */
+    ptcal_real h1[16] = {0};
+    for (int k = 0; k < np; k++) {
+        const ptcal_real j[4] = {(ptcal_real)gx[k], (ptcal_real)gy[k], (ptcal_real)t[k], 1};
+        for (int p = 0; p < 4; p++)
+            for (int q = 0; q <= p; q++)
+                h1[4 * p + q] += j[p] * j[q];
+    }
     for (int it = 0; it < iters; it++) {
         if (!inside(b, *u, *v, reach))
             return 0;
-        ptcal_real hh[16] = {0}, rhs[4] = {0};
-        for (int k = 0; k < np; k++) {
-            const ptcal_real dx = (ptcal_real)(k % side - r), dy = (ptcal_real)(k / side - r);
-            const ptcal_real bv = at(b, *u + m[0] * dx + m[1] * dy, *v + m[2] * dx + m[3] * dy);
-            const ptcal_real res = bv - (g * (ptcal_real)t[k] + o);
-            const ptcal_real j[4] = {g * (ptcal_real)gx[k], g * (ptcal_real)gy[k], (ptcal_real)t[k], 1};
-            for (int p = 0; p < 4; p++) {
-                rhs[p] += j[p] * res;
-                for (int q = 0; q <= p; q++)
-                    hh[4 * p + q] += j[p] * j[q];
+        ptcal_real hh[16], rhs[4] = {0};
+        const ptcal_real dg[4] = {g, g, 1, 1};
+        for (int p = 0; p < 4; p++)
+            for (int q = 0; q <= p; q++)
+                hh[4 * p + q] = dg[p] * dg[q] * h1[4 * p + q];
+        for (int k = 0, ky = -r; ky <= r; ky++)
+            for (int kx = -r; kx <= r; kx++, k++) {
+                const ptcal_real dx = (ptcal_real)kx, dy = (ptcal_real)ky;
+                const ptcal_real bv = at(b, *u + m[0] * dx + m[1] * dy, *v + m[2] * dx + m[3] * dy);
+                const ptcal_real res = bv - (g * (ptcal_real)t[k] + o);
+                rhs[0] += g * (ptcal_real)gx[k] * res;
+                rhs[1] += g * (ptcal_real)gy[k] * res;
+                rhs[2] += (ptcal_real)t[k] * res;
+                rhs[3] += res;
             }
-        }
         /* 4 x 4 Cholesky solve (the lower triangle) */
         for (int p = 0; p < 4; p++)
             for (int q = 0; q <= p; q++) {
@@ -239,7 +252,10 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
             /* a cell whose centre H sends outside B has nothing to track */
             if (!lands_in(h, &b0, (ptcal_real)(cx + cell / 2), (ptcal_real)(cy + cell / 2)))
                 continue;
-            const float best = ptcal__cell_corner(a0.p, a0.st, cx, cy, cell, 2, r, 2, &bx, &by) /
+            /* candidates on a 4 x 4 lattice of the cell (every second
+             * pixel at most): any well-textured spot tracks, the best one
+             * of every pixel is not worth 4-20 times the work */
+            const float best = ptcal__cell_corner(a0.p, a0.st, cx, cy, cell, cell / 4 > 2 ? cell / 4 : 2, r, 2, &bx, &by) /
                                (4.0f * (float)((r + 1) * (r + 1)));
             if (!(best > MIN_EIG_GREY * MIN_EIG_GREY))
                 continue;

@@ -46,6 +46,9 @@
 #define FINAL_TOL (R_(1000.0) * PTCAL_REAL_EPSILON > R_(1e-10) ? R_(1000.0) * PTCAL_REAL_EPSILON : R_(1e-10))
 /* Iterations of a probe from one start. */
 #define PROBE_ITERATIONS 15
+/* The probe starts fit and score about this many matches (every k-th):
+ * enough to tell the basins apart, a fifth of the work of 250 */
+#define PROBE_MATCHES 48
 #define ROUNDS 6
 /* The speed shape keeps each match's ray block (U^-1, g_d and E on the
  * columns that reach the reduced system) from the build for the step's
@@ -363,13 +366,14 @@ static ptcal_status lm(state *s)
 /* |e|^2 of every match under the current parameters (a huge value for a
  * ray behind a camera), and the robust scale: the median of sqrt(err / 2)
  * over the rest, by bisection on the value (no sort, no buffer). */
-static ptcal_real errors(state *s)
+static ptcal_real errors(state *s, int weighted_only)
 {
     ptcal_real lo = 0, hi = 0;
     int k = 0;
     for (int i = 0; i < s->n; i++) {
         ptcal_real e[4];
-        s->err[i] = match_eval(s, &s->cam, s->rot, s->ray + 3 * i, i, e)
+        /* weighted_only: the matches a probe fits, the others left out */
+        s->err[i] = (!weighted_only || s->w[i] > 0) && match_eval(s, &s->cam, s->rot, s->ray + 3 * i, i, e)
                         ? sq4(e)
                         : R_(1e30);
         if (s->err[i] < R_(1e29)) {
@@ -582,7 +586,7 @@ static ptcal_status robust_fit(state *s, ptcal_real tau)
      * one's minimum, where Gauss-Newton converges fast */
     s->lambda = R_(1e-3);
     for (int round = 0; round < 2 * ROUNDS; round++) {
-        const ptcal_real sig = errors(s);
+        const ptcal_real sig = errors(s, 0);
         int changed = 0;
         for (int i = 0; i < s->n; i++) {
             const ptcal_real rho = RSQRT(R_(0.5) * s->err[i]);
@@ -746,14 +750,24 @@ ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_r
             if (nstart == 1)
                 continue;
         }
+        /* a probe fits and scores a strided subset (the full fit below
+         * starts again from setup, every match weighted) */
+        const int step = n > PROBE_MATCHES ? n / PROBE_MATCHES : 1;
+        for (int i = 0; i < n; i++)
+            if (i % step)
+                s.w[i] = 0;
         s.lambda = R_(1e-3);
         s.tol = LOOSE_TOL;
         if (lm(&s) != PTCAL_OK)
             continue;
-        const ptcal_real sig = errors(&s);
+        const ptcal_real sig = errors(&s, 1);
         if (sig < best) {
             best = sig;
             pick = k;
+        } else if (k > pick + 1 || sig > R_(2.0) * best) {
+            /* past the best start and getting worse: the error over the
+             * scales has one valley, the rest would only climb it */
+            k = nstart - 1;
         }
     }
     s.iterations = 0;

@@ -71,6 +71,11 @@ int ptcal_rig_track_points(const ptcal_rig_plan *plan, int width, int height)
 
 static size_t al8(size_t n) { return (n + 7u) & ~(size_t)7u; }
 
+/* The tracker's patch half-size: its default 7 (15 x 15) keeps a border
+ * and a grid that leave only about 28 cells in a 160 x 120 frame; below
+ * 240 x 180, 4 (9 x 9) gives the patches the plan asks for. */
+static int track_radius(int w, int h) { return w < 240 || h < 180 ? 4 : 0; }
+
 /* Frame sizes the routine takes: the aligner's own limits. */
 static int size_ok(int w, int h) { return ptcal_align_workspace_size(w, h, 0) != 0; }
 
@@ -92,7 +97,29 @@ typedef struct scratch {
      * statistic of a k1 k2 model against none, on the same matches */
     ptcal_refine_result check;
     ptcal_real model_lr;
+    /* per pose: the tracked patches did not confirm the alignment */
+    int unverified[PTCAL_RIG_MAX_POSES];
 } scratch;
+
+/* The alignment's independent check when the routine tracks: at least 12
+ * patches, and half of them within 2 px of where H sends them (each patch
+ * found by its own correlation, at full resolution, within max_shift of
+ * H's prediction: a wrong H leaves them scattered or lost).  Distortion
+ * bends the view from H by up to a pixel or two at the edges. */
+static int verified(const ptcal_real h[9], const ptcal_real *pts, int n)
+{
+    int near = 0;
+    for (int k = 0; k < n; k++) {
+        const ptcal_real *p = pts + 4 * k;
+        const ptcal_real z = h[6] * p[0] + h[7] * p[1] + h[8];
+        if (!(z > 0))
+            continue;
+        const ptcal_real dx = (h[0] * p[0] + h[1] * p[1] + h[2]) / z - p[2];
+        const ptcal_real dy = (h[3] * p[0] + h[4] * p[1] + h[5]) / z - p[3];
+        near += dx * dx + dy * dy <= 4;
+    }
+    return n >= 12 && 2 * near >= n;
+}
 
 static int plan_ok(const ptcal_rig_plan *p);
 
@@ -104,7 +131,7 @@ static size_t shared_size(const ptcal_rig_plan *p, int w, int h)
     const int tn = ptcal_rig_track_points(p, w, h);
     const int np = p->both_directions ? 4 : 2, nm = np * tn;
     const size_t a = ptcal_align_workspace_size(w, h, ptcal_rig_align_points(p, w, h));
-    const size_t t = tn ? ptcal_track_workspace_size(w, h, 0) : 1;
+    const size_t t = tn ? ptcal_track_workspace_size(w, h, track_radius(w, h)) : 1;
     const size_t r = tn ? ptcal_refine_workspace_size(np + 1, nm) : 1;
     /* the sums only for more than two frames a pose (see ptcal_rig_capture) */
     const size_t c = p->frames_per_pose > 2 ? ptcal_rig_capture_size(w, h) : 1;
@@ -420,6 +447,13 @@ static ptcal_status rig_run(run *r, unsigned char *ref, unsigned char *cur, void
         ao.max_points = ptcal_rig_align_points(pl, w, h);
         ao.search = pl->align_search;
         ao.levels = pl->align_levels;
+        /* the routine locks the exposure: gain and bias cover what drift
+         * is left, without the tone curve's two unknowns */
+        ao.photometric = 2;
+        /* with tracking, the tracked patches check the alignment (below):
+         * the feature path's own check, and its work, are not needed */
+        if (pl->track_points > 0)
+            ao.fallback = 0;
         const ptcal_image ia = {w, h, w, ref}, ib = {w, h, w, cur};
         if ((st = ptcal_align(&ia, &ib, &ao, r->shared, shared, x->hs[i], &x->aq[i])) != PTCAL_OK)
             return st;
@@ -429,10 +463,13 @@ static ptcal_status rig_run(run *r, unsigned char *ref, unsigned char *cur, void
             ptcal_track_options to;
             ptcal_track_options_default(&to);
             to.max_points = pl->track_points;
+            if (track_radius(w, h))
+                to.radius = track_radius(w, h);
             int n = 0;
             if ((st = ptcal_track(&ia, &ib, x->hs[i], &to, r->shared, shared, r->pts, pl->track_points, &n)) !=
                 PTCAL_OK)
                 return st;
+            x->unverified[i] = !verified(x->hs[i], r->pts, n);
             for (int k = 0; k < n; k++) {
                 const ptcal_real *p = r->pts + 4 * k;
                 r->m[r->nmatch++] = (ptcal_match){0, i + 1, p[0], p[1], p[2], p[3]};
@@ -593,7 +630,7 @@ static void rig_report(const run *r, ptcal_rig_result *out)
             td += c * c;
         }
         worst_rot |= cal->motion[i].rotation_error > plan->max_rotation_error;
-        worst_sigma |= x->aq[i].corner_sigma > plan->max_corner_sigma;
+        worst_sigma |= x->aq[i].corner_sigma > plan->max_corner_sigma || (refined && x->unverified[i]);
     }
     out->pan_gain = pd > 0 ? pn / pd : 0;
     out->tilt_gain = td > 0 ? tn / td : 0;

@@ -345,6 +345,71 @@ static int run(int w, int h, double max_insns, size_t max_work, size_t max_stack
     printf("mcu rig %dx%d: instructions %.1f M (the camera's rendering, left out: %.1f M), workspace %u B, "
            "stack %u B, focal error %.3f %%\n",
            w, h, n / 1e6, nr / 1e6, (unsigned)need, (unsigned)stack, err);
+    printf("mcu rig %dx%d: alignments (levels, points, iterations, corner sigma):", w, h);
+    for (int i = 0; i < res.n; i++)
+        printf(" (%d, %d, %d, %.3f)", res.align[i].levels, res.align[i].points, res.align[i].iterations,
+               (double)res.align[i].corner_sigma);
+    printf("; refinement iterations %d\n", res.refine.iterations);
+    {
+        /* the last pose's step again, apart: the alignment and the
+         * tracking of the camera's last frame against the reference */
+        static uint64_t diag[(300 * 1024) / 8];
+        ptcal_rig_view v;
+        if (ptcal_rig_workspace_view(&plan, &res, work_store, &v) == PTCAL_OK) {
+            const ptcal_image a = {w, h, w, v.reference}, b = {w, h, w, frame};
+            ptcal_real g[9], hh[9], pts[4 * 200];
+            const ptcal_real half = plan.nominal_hfov_deg * 3.14159265f / 360.0f;
+            ptcal_rig_commanded_h(0.5f * (float)w / sinf(half) * cosf(half), w, h, 0, -plan.tilt_deg, g);
+            ptcal_align_options ao;
+            ptcal_align_options_default(&ao);
+            ao.initial = g;
+            ao.max_points = ptcal_rig_align_points(&plan, w, h);
+            ao.photometric = 2;
+            ptcal_align_quality q;
+            uint64_t a0 = ticks();
+            const ptcal_status sa = ptcal_align(&a, &b, &ao, diag, sizeof diag, hh, &q);
+            uint64_t a1 = ticks();
+            ptcal_track_options to;
+            ptcal_track_options_default(&to);
+            to.max_points = ptcal_rig_track_points(&plan, w, h);
+            if (w < 240)
+                to.radius = 4;
+            int nt = 0;
+            const ptcal_status stt = sa == PTCAL_OK ? ptcal_track(&a, &b, hh, &to, diag, sizeof diag, pts, 200, &nt)
+                                                    : sa;
+            uint64_t a2 = ticks();
+            printf("mcu rig %dx%d: ncc %.3f, path %d, feature matches %d\n", w, h, (double)q.ncc, q.path, q.feature_matches);
+            printf("mcu rig %dx%d: the last pose again: align %.1f M (%d iterations, %d levels), track %.1f M "
+                   "(%d patches), status %d %d\n",
+                   w, h, insns(a1 - a0) / 1e6, q.iterations, q.levels, insns(a2 - a1) / 1e6, nt, sa, stt);
+#ifdef MCU_EXPERIMENTS
+            for (int e = 0; e < 6; e++) {
+                ptcal_align_options x = ao;
+                if (e == 0) x.tol = 0.01f;
+                if (e == 1) x.max_points = 400;
+                if (e == 2) x.search = 3;
+                if (e == 3) x.search = 0;
+                if (e == 4) x.max_iterations = 8;
+                if (e == 5) { x.tol = 0.01f; x.max_points = 400; x.search = 3; }
+                ptcal_real h2[9];
+                a0 = ticks();
+                const ptcal_status s2 = ptcal_align(&a, &b, &x, diag, sizeof diag, h2, &q);
+                a1 = ticks();
+                double dmax = 0;
+                for (int c = 0; c < 4; c++) {
+                    const double X = (c & 1) ? w - 1 : 0, Y = (c & 2) ? h - 1 : 0;
+                    const double z1 = hh[6] * X + hh[7] * Y + hh[8], z2 = h2[6] * X + h2[7] * Y + h2[8];
+                    const double dx = (hh[0] * X + hh[1] * Y + hh[2]) / z1 - (h2[0] * X + h2[1] * Y + h2[2]) / z2;
+                    const double dy = (hh[3] * X + hh[4] * Y + hh[5]) / z1 - (h2[3] * X + h2[4] * Y + h2[5]) / z2;
+                    const double d = sqrt(dx * dx + dy * dy);
+                    dmax = d > dmax ? d : dmax;
+                }
+                printf("   experiment %d: align %.1f M, %d iterations, status %d, corners %.3f px from the default, sigma %.3f\n", e,
+                       insns(a1 - a0) / 1e6, q.iterations, s2, dmax, (double)q.corner_sigma);
+            }
+#endif
+        }
+    }
     printf("mcu rig %dx%d: steps (M instructions):", w, h);
     for (int i = 0; i < sp.n; i++)
         printf(" %s %.1f%s", sp.name[i], sp.insns[i] / 1e6, i + 1 < sp.n ? "," : "\n");
