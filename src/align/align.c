@@ -273,23 +273,37 @@ static int select_points(const level *lv, const ptcal_real hn[9], int max, pt_t 
 {
     overlap_mask mk;
     mask_init(&mk, lv, hn);
-    *masked = 0;
     unsigned hist[HIST_BINS];
-    for (int i = 0; i < HIST_BINS; i++)
-        hist[i] = 0;
     const unsigned char *a = lv->a;
     const int st = lv->sa;
-    for (int y = 2; y < lv->h - 2; y++) {
-        mask_row(&mk, y);
-        for (int x = 2; x < lv->w - 2; x++) {
-            const int in = mask_in(&mk, x);
-            const int g = grad_l1(a + (size_t)y * (size_t)st + x, st);
-            if (g >= MIN_GRADIENT && in)
-                hist[g >> 3 < HIST_BINS ? g >> 3 : HIST_BINS - 1]++;
-            else if (g >= MIN_GRADIENT)
-                (*masked)++;
+    /* Candidates every second pixel each way when the level has far more
+     * than the budget (neighbours' gradients are alike; a quarter of the
+     * scans), every pixel when the lattice holds too few textured ones. */
+    int step = (long)(lv->w - 4) * (long)(lv->h - 4) >= 16L * max ? 2 : 1;
+    unsigned total;
+    for (;;) {
+        *masked = 0;
+        total = 0;
+        for (int i = 0; i < HIST_BINS; i++)
+            hist[i] = 0;
+        for (int y = 2; y < lv->h - 2; y += step) {
+            mask_row(&mk, y);
+            for (int x = 2; x < lv->w - 2; x += step) {
+                const int in = mask_in(&mk, x);
+                const int g = grad_l1(a + (size_t)y * (size_t)st + x, st);
+                if (g >= MIN_GRADIENT && in) {
+                    hist[g >> 3 < HIST_BINS ? g >> 3 : HIST_BINS - 1]++;
+                    total++;
+                } else if (g >= MIN_GRADIENT) {
+                    (*masked)++;
+                }
+            }
         }
+        if (step == 1 || total >= 2u * (unsigned)max)
+            break;
+        step = 1;
     }
+    *masked *= step * step; /* in pixels of the level */
     /* threshold bin: the highest t with count(bins >= t) >= max */
     int t = HIST_BINS - 1;
     unsigned acc = hist[t];
@@ -299,9 +313,9 @@ static int select_points(const level *lv, const ptcal_real hn[9], int max, pt_t 
     }
     int n = 0;
     for (int pass = 0; pass < 2 && n < max; pass++)
-        for (int y = 2; y < lv->h - 2 && n < max; y++) {
+        for (int y = 2; y < lv->h - 2 && n < max; y += step) {
             mask_row(&mk, y);
-            for (int x = 2; x < lv->w - 2 && n < max; x++) {
+            for (int x = 2; x < lv->w - 2 && n < max; x += step) {
                 const int in = mask_in(&mk, x);
                 const unsigned char *p = a + (size_t)y * (size_t)st + x;
                 const int g = grad_l1(p, st);

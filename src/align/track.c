@@ -36,7 +36,10 @@ size_t ptcal_track_workspace_size(int width, int height, int radius)
         return 0;
     const size_t side = 2u * (size_t)radius + 1u;
     const size_t lv = ptcal__sz_mul(2, ptcal__sz_al8(ptcal__sz_mul((size_t)(width / 2), (size_t)(height / 2))));
-    return ptcal__sz_done(ptcal__sz_add(lv, al8(3u * side * side * sizeof(float)) + 8u));
+    /* the template, its two gradients, and the template's grid with a
+     * one-pixel rim (the gradients' neighbours) */
+    const size_t pf = 3u * side * side + (side + 2u) * (side + 2u);
+    return ptcal__sz_done(ptcal__sz_add(lv, al8(pf * sizeof(float)) + 8u));
 }
 
 typedef struct img {
@@ -81,18 +84,36 @@ static int map(const ptcal_real h[9], ptcal_real x, ptcal_real y, ptcal_real *u,
  * (*u, *v), warped by m; the template and its gradients go in t, gx, gy.
  * 1 when it converged inside B. */
 static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const ptcal_real m[4], int r, int iters,
-              float *t, float *gx, float *gy, ptcal_real *u, ptcal_real *v, ptcal_real *ncc)
+              float *t, float *gx, float *gy, float *grid, ptcal_real *u, ptcal_real *v, ptcal_real *ncc)
 {
-    const int side = 2 * r + 1, np = side * side;
+    const int side = 2 * r + 1, np = side * side, gs = side + 2;
     /* the template (bilinear at the level's non-integer centre) */
     if (!inside(a, ca - (ptcal_real)r - 1, cb - (ptcal_real)r - 1, 0) ||
         !inside(a, ca + (ptcal_real)r + 1, cb + (ptcal_real)r + 1, 0))
         return 0;
-    for (int k = 0; k < np; k++) {
-        const ptcal_real x = ca + (ptcal_real)(k % side - r), y = cb + (ptcal_real)(k / side - r);
-        t[k] = (float)at(a, x, y);
-        gx[k] = (float)(R_(0.5) * (at(a, x + 1, y) - at(a, x - 1, y)));
-        gy[k] = (float)(R_(0.5) * (at(a, x, y + 1) - at(a, x, y - 1)));
+    {
+        /* every template sample is the centre plus whole pixels: one set
+         * of bilinear weights for the grid (rim included), then the
+         * gradients as its central differences */
+        const int x0 = (int)ca - r - 1, y0 = (int)cb - r - 1;
+        const ptcal_real fx = ca - (ptcal_real)(int)ca, fy = cb - (ptcal_real)(int)cb;
+        for (int j = 0; j < gs; j++) {
+            const unsigned char *q = a->p + (size_t)(y0 + j) * (size_t)a->st + x0;
+            float *row = grid + j * gs;
+            for (int i = 0; i < gs; i++) {
+                const ptcal_real t0 = (ptcal_real)q[i] + fx * ((ptcal_real)q[i + 1] - (ptcal_real)q[i]);
+                const ptcal_real t1 =
+                    (ptcal_real)q[i + a->st] + fx * ((ptcal_real)q[i + a->st + 1] - (ptcal_real)q[i + a->st]);
+                row[i] = (float)(t0 + fy * (t1 - t0));
+            }
+        }
+        for (int k = 0, j = 1; j <= side; j++)
+            for (int i = 1; i <= side; i++, k++) {
+                const float *c = grid + j * gs + i;
+                t[k] = c[0];
+                gx[k] = 0.5f * (c[1] - c[-1]);
+                gy[k] = 0.5f * (c[gs] - c[-gs]);
+            }
     }
     ptcal_real g = 1, o = 0;
     /* the warp's reach from the centre, for the inside test */
@@ -222,7 +243,7 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
     const int w1 = w / 2, h1 = hh / 2;
     unsigned char *pa = (unsigned char *)work, *pb = pa + al8((size_t)w1 * (size_t)h1);
     float *t = (float *)(void *)(pb + al8((size_t)w1 * (size_t)h1));
-    float *gx = t + side * side, *gy = gx + side * side;
+    float *gx = t + side * side, *gy = gx + side * side, *grid = gy + side * side;
     half(a->data, a->stride, pa, w1, h1);
     half(b->data, b->stride, pb, w1, h1);
     const img a0 = {a->data, w, hh, a->stride}, b0 = {b->data, w, hh, b->stride};
@@ -265,11 +286,11 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
             /* level 1, then level 0 from its result */
             ptcal_real u = R_(0.5) * u0 - R_(0.25), v = R_(0.5) * v0 - R_(0.25), c;
             if (!lk(&a1, &b1, R_(0.5) * (ptcal_real)bx - R_(0.25), R_(0.5) * (ptcal_real)by - R_(0.25), m, r,
-                    o.max_iterations, t, gx, gy, &u, &v, &c))
+                    o.max_iterations, t, gx, gy, grid, &u, &v, &c))
                 continue;
             u = 2 * u + R_(0.5);
             v = 2 * v + R_(0.5);
-            if (!lk(&a0, &b0, (ptcal_real)bx, (ptcal_real)by, m, r, o.max_iterations, t, gx, gy, &u, &v, &c) ||
+            if (!lk(&a0, &b0, (ptcal_real)bx, (ptcal_real)by, m, r, o.max_iterations, t, gx, gy, grid, &u, &v, &c) ||
                 !(c >= o.min_ncc) || !((u - u0) * (u - u0) + (v - v0) * (v - v0) <= o.max_shift * o.max_shift))
                 continue;
             pts[4 * found] = (ptcal_real)bx;

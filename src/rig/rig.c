@@ -452,8 +452,12 @@ static ptcal_status rig_run(run *r, unsigned char *ref, unsigned char *cur, void
         ao.photometric = 2;
         /* with tracking, the tracked patches check the alignment (below):
          * the feature path's own check, and its work, are not needed */
-        if (pl->track_points > 0)
+        if (pl->track_points > 0) {
             ao.fallback = 0;
+            /* and they, not H, carry the accuracy to the refinement: H
+             * to a hundredth of a pixel is enough to seed them */
+            ao.tol = R_(0.01);
+        }
         const ptcal_image ia = {w, h, w, ref}, ib = {w, h, w, cur};
         if ((st = ptcal_align(&ia, &ib, &ao, r->shared, shared, x->hs[i], &x->aq[i])) != PTCAL_OK)
             return st;

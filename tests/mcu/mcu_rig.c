@@ -404,6 +404,17 @@ static int run(int w, int h, double max_insns, size_t max_work, size_t max_stack
                     const double d = sqrt(dx * dx + dy * dy);
                     dmax = d > dmax ? d : dmax;
                 }
+                if (e == 0) {
+                    for (int it = 5; it <= 30; it *= 2) {
+                        ptcal_track_options t2 = to;
+                        t2.max_iterations = it;
+                        int n2 = 0;
+                        uint64_t b0 = ticks();
+                        ptcal_track(&a, &b, hh, &t2, diag, sizeof diag, pts, 200, &n2);
+                        uint64_t b1 = ticks();
+                        printf("   track, at most %d iterations a level: %.1f M, %d patches\n", it, insns(b1 - b0) / 1e6, n2);
+                    }
+                }
                 printf("   experiment %d: align %.1f M, %d iterations, status %d, corners %.3f px from the default, sigma %.3f\n", e,
                        insns(a1 - a0) / 1e6, q.iterations, s2, dmax, (double)q.corner_sigma);
             }
