@@ -726,13 +726,28 @@ ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_r
      * are smallest (robust scale), then fit from it in full. */
     static const ptcal_real scales[] = {1, R_(0.7), R_(0.5), R_(0.35), R_(0.25)};
     const int nstart = opt->distortion != PTCAL_DISTORTION_NONE ? 5 : 1;
-    ptcal_real best = R_(1e30);
-    int pick = 0;
+    ptcal_real best = R_(1e30), bestq[PTCAL_P_COUNT] = {0};
+    int pick = 0, have_best = 0;
     for (int k = 0; k <= nstart; k++) {
         const int last = k == nstart;
         s.iterations = 0;
         s.max_iterations = last ? opt->max_iterations : PROBE_ITERATIONS;
-        st = setup(&s, k0, h0, opt, scales[last ? pick : k]);
+        st = PTCAL_ERR_ARG;
+        if (last && have_best) {
+            /* the full fit starts where the best probe ended (its K, the
+             * rotations and rays set up again under it, its lens) rather
+             * than from its start: most of the way already done */
+            const ptcal_real s0 = s.s0;
+            const ptcal_real kb[9] = {bestq[PTCAL_P_FX] * s0, bestq[PTCAL_P_SKEW] * s0, bestq[PTCAL_P_CX] * s0 + s.c0x,
+                                      0, bestq[PTCAL_P_FY] * s0, bestq[PTCAL_P_CY] * s0 + s.c0y, 0, 0, 1};
+            st = setup(&s, kb, h0, opt, 1);
+            if (st == PTCAL_OK) {
+                s.cam.q[PTCAL_P_K1] = bestq[PTCAL_P_K1];
+                s.cam.q[PTCAL_P_K2] = bestq[PTCAL_P_K2];
+            }
+        }
+        if (st != PTCAL_OK)
+            st = setup(&s, k0, h0, opt, scales[last ? pick : k]);
         if (st != PTCAL_OK && k > 0 && !last)
             continue; /* a start too far from a camera (no rotation near K0^-1 H K0): skip it */
         if (st != PTCAL_OK)
@@ -764,6 +779,9 @@ ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_r
         if (sig < best) {
             best = sig;
             pick = k;
+            for (int p = 0; p < PTCAL_P_COUNT; p++)
+                bestq[p] = s.cam.q[p];
+            have_best = 1;
         } else if (k > pick + 1 || sig > R_(2.0) * best) {
             /* past the best start and getting worse: the error over the
              * scales has one valley, the rest would only climb it */
