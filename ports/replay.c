@@ -5,6 +5,9 @@
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
+#include <sys/stat.h>
+
+#include "manifest.h"
 
 void replay_close(replay *r)
 {
@@ -15,34 +18,31 @@ void replay_close(replay *r)
 
 ptcal_status replay_open(const char *dir, replay *r)
 {
-    char mp[4096], line[1024];
+    /* the frames' manifest through the one strict reader of ptcal frames
+     * (its error names the line); the frames with a commanded pose */
+    static manifest m;
+    char mp[4200];
+    struct stat sb;
     memset(r, 0, sizeof *r);
     if (snprintf(mp, sizeof mp, "%s/manifest.txt", dir) >= (int)sizeof mp)
         return PTCAL_ERR_ARG;
-    FILE *f = fopen(mp, "r");
-    if (!f)
+    if (stat(mp, &sb) != 0)
         return PTCAL_ERR_NO_DEVICE;
+    if (manifest_read(dir, &m) != 0)
+        return PTCAL_ERR_DEVICE;
     ptcal_status st = PTCAL_OK;
-    while (st == PTCAL_OK && fgets(line, sizeof line, f)) {
-        char name[256];
-        double p, t;
-        if (sscanf(line, "frame %255s pan %lf tilt %lf", name, &p, &t) != 3)
+    for (int i = 0; i < m.n && st == PTCAL_OK; i++) {
+        if (!isfinite(m.pan[i]) || !isfinite(m.tilt[i]))
             continue;
-        if (r->n == REPLAY_MAX || strchr(name, '/') || !isfinite(p) || !isfinite(t)) {
+        char err[200];
+        if (r->n == REPLAY_MAX || image_read(m.path[i], &r->img[r->n], err, sizeof err) != 0) {
             st = PTCAL_ERR_DEVICE;
             break;
         }
-        char path[4400], err[200];
-        snprintf(path, sizeof path, "%s/%s", dir, name);
-        if (image_read(path, &r->img[r->n], err, sizeof err) != 0) {
-            st = PTCAL_ERR_DEVICE;
-            break;
-        }
-        r->pan[r->n] = p;
-        r->tilt[r->n] = t;
+        r->pan[r->n] = m.pan[i];
+        r->tilt[r->n] = m.tilt[i];
         r->n++;
     }
-    fclose(f);
     if (st == PTCAL_OK && r->n == 0)
         st = PTCAL_ERR_DEVICE;
     if (st != PTCAL_OK)

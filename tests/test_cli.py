@@ -1145,6 +1145,18 @@ def record_then_frames_and_replay_with_a_config_file():
         r = run(["rig", "--camera", "replay:" + seq, "--pan", "replay", "--tilt", "replay", "--out", out,
                  "--settle", "0", "--quiet", "--pan-deg", "5"])
         assert r.returncode == 1 and "device error" in r.stderr, r.stderr
+        # the replay reads the manifest as strictly as ptcal frames: a
+        # long comment's tail, or a non-finite pose, names its line (it
+        # was skipped, and the replay went on without that frame)
+        man = os.path.join(seq, "manifest.txt")
+        good = open(man).read()
+        for bad, needle in (("# " + "x" * 1100 + "\n", "manifest.txt:1: line longer than"),
+                            ("frame frame01.pgm pan nan tilt 0\n", "manifest.txt:1: a field's value is not a finite")):
+            open(man, "w").write(bad + good)
+            r = run(["rig", "--camera", "replay:" + seq, "--pan", "replay", "--tilt", "replay", "--out", out,
+                     "--settle", "0", "--quiet"])
+            assert r.returncode == 1 and needle in r.stderr, r.stderr
+        open(man, "w").write(good)
         with open(cfg, "w") as f:
             f.write("bogus 1\n")
         fails(["record", "--config", cfg, "--out", seq], "", "unknown key 'bogus'", 2)
