@@ -277,6 +277,9 @@ check: lib
 	    $(MAKE) --no-print-directory cross REAL=float CROSS_COMPILE=arm-none-eabi- && \
 	    $(MAKE) --no-print-directory cross REAL=double CROSS_COMPILE=arm-none-eabi- ; \
 	else echo "check: arm-none-eabi-gcc not found, Cortex-M build skipped"; fi
+	@# Cortex-M0+, M7 (float and double) and, where installed, RISC-V rv32imafc;
+	@# no double-precision helper in any float build
+	@sh tests/test_cross_targets.sh build/cross-targets
 
 # Core alone for a Cortex-M4F, with per-function stack usage and call graph.
 CROSS_COMPILE ?= arm-none-eabi-

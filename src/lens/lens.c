@@ -3,6 +3,7 @@
  * what a host needs to undistort points, draw the distortion curve, or
  * track in undistorted coordinates. */
 #include "base/real.h"
+#include "lens/lens_int.h"
 
 void ptcal_distort(ptcal_real k1, ptcal_real k2, const ptcal_real p[2], ptcal_real pd[2])
 {
@@ -33,4 +34,18 @@ ptcal_status ptcal_undistort(ptcal_real k1, ptcal_real k2, const ptcal_real pd[2
         }
     }
     return PTCAL_ERR_NO_CONVERGENCE;
+}
+
+/* Does 1 + 3 k1 t + 5 k2 t^2 (the radius function's slope, t = r^2) stay
+ * positive up to t_max?  A lens model that folds back is not a lens.  (A
+ * convex slope is least at its vertex -3 k1 / (10 k2) clamped to the range,
+ * any other at an end; t = 0 gives 1.) */
+int ptcal__lens_monotonic(ptcal_real k1, ptcal_real k2, ptcal_real tmax)
+{
+    ptcal_real t = tmax;
+    if (k2 > 0) {
+        const ptcal_real tv = -3 * k1 / (10 * k2);
+        t = tv < 0 ? 0 : tv < tmax ? tv : tmax;
+    }
+    return 1 + t * (3 * k1 + 5 * k2 * t) > 0;
 }

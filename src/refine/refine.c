@@ -16,6 +16,9 @@
  * the trial rotations, the right-hand side and the step.
  */
 #include "refine/refine_int.h"
+#include "lens/lens_int.h"
+
+#include <string.h>
 #ifdef PTCAL_DEBUG_REFINE
 #include <stdio.h>
 #define DBG(...) fprintf(stderr, __VA_ARGS__)
@@ -243,7 +246,7 @@ static ptcal_real pass(state *s, const ptcal_real *dt)
         ptcal_real *td = s->tray + 3 * i, *cc = s->lcc + (size_t)i * (size_t)LC_CACHE;
         for (int k = 0; k < 3; k++)
             td[k] = d[k];
-        if (w == 0)
+        if (!(w > 0)) /* 0: an outlier; -1: out of a probe's subset */
             continue;
         local lc;
         if (!dt) {
@@ -322,12 +325,9 @@ static ptcal_status lm(state *s)
             return PTCAL_ERR_NOT_POSDEF;
         }
         ptcal_real *dt = s->rhs;
-        if (!ptcal__bchol(&s->sys)) {
-            s->lambda = s->lambda * 10 + R_(1e-6);
-            if (++fails > 12)
-                return PTCAL_ERR_NOT_POSDEF;
-            continue;
-        }
+        const int chol = ptcal__bchol(&s->sys);
+        if (!chol)
+            goto damp;
         ptcal__bsolve(&s->sys, dt);
         s->iterations++;
         DBG("it %d cost %.6e lambda %.2e q %.6f %.6f %.6f %.6f %.6f %.6f %.6f\n", s->iterations, (double)cost,
@@ -350,15 +350,18 @@ static ptcal_status lm(state *s)
             fails = 0;
             if (cost - tc <= s->tol * cost || step <= R_(64.0) * PTCAL_REAL_EPSILON)
                 return PTCAL_OK;
-        } else {
-            /* a trial no better (to the tolerance) than where it started is
-             * a minimum to working precision */
-            if ((tc >= 0 && tc - cost <= s->tol * cost) || step <= R_(64.0) * PTCAL_REAL_EPSILON)
-                return PTCAL_OK;
-            s->lambda = s->lambda * 10 + R_(1e-6);
-            if (++fails > 12)
-                return PTCAL_OK;
+            continue;
         }
+        /* a trial no better (to the tolerance) than where it started is
+         * a minimum to working precision */
+        if ((tc >= 0 && tc - cost <= s->tol * cost) || step <= R_(64.0) * PTCAL_REAL_EPSILON)
+            return PTCAL_OK;
+    damp:
+        /* no step (the damped system not positive definite), or a worse
+         * one: more damping; twelve in a row end the fit */
+        s->lambda = s->lambda * 10 + R_(1e-6);
+        if (++fails > 12)
+            return chol ? PTCAL_OK : PTCAL_ERR_NOT_POSDEF;
     }
     return PTCAL_OK;
 }
@@ -366,14 +369,14 @@ static ptcal_status lm(state *s)
 /* |e|^2 of every match under the current parameters (a huge value for a
  * ray behind a camera), and the robust scale: the median of sqrt(err / 2)
  * over the rest, by bisection on the value (no sort, no buffer). */
-static ptcal_real errors(state *s, int weighted_only)
+static ptcal_real errors(state *s)
 {
     ptcal_real lo = 0, hi = 0;
     int k = 0;
     for (int i = 0; i < s->n; i++) {
         ptcal_real e[4];
-        /* weighted_only: the matches a probe fits, the others left out */
-        s->err[i] = (!weighted_only || s->w[i] > 0) && match_eval(s, &s->cam, s->rot, s->ray + 3 * i, i, e)
+        /* a weight of -1: out of the probe's subset, left out */
+        s->err[i] = s->w[i] >= 0 && match_eval(s, &s->cam, s->rot, s->ray + 3 * i, i, e)
                         ? sq4(e)
                         : R_(1e30);
         if (s->err[i] < R_(1e29)) {
@@ -541,19 +544,6 @@ static ptcal_status setup(state *s, const ptcal_real k0[9], const ptcal_real *h0
     return PTCAL_OK;
 }
 
-/* Does 1 + 3 k1 t + 5 k2 t^2 (the radius function's slope, t = r^2) stay
- * positive up to t_max?  A lens model that folds back is not a lens.  (A
- * convex slope is least at its vertex -3 k1 / (10 k2) clamped to the range,
- * any other at an end; t = 0 gives 1.) */
-static int monotonic(ptcal_real k1, ptcal_real k2, ptcal_real tmax)
-{
-    ptcal_real t = tmax;
-    if (k2 > 0) {
-        const ptcal_real tv = -3 * k1 / (10 * k2);
-        t = tv < 0 ? 0 : tv < tmax ? tv : tmax;
-    }
-    return 1 + t * (3 * k1 + 5 * k2 * t) > 0;
-}
 
 /* Workspace carving; the sizes follow ptcal_refine_workspace_size. */
 static void carve(state *s, void *work)
@@ -586,7 +576,7 @@ static ptcal_status robust_fit(state *s, ptcal_real tau)
      * one's minimum, where Gauss-Newton converges fast */
     s->lambda = R_(1e-3);
     for (int round = 0; round < 2 * ROUNDS; round++) {
-        const ptcal_real sig = errors(s, 0);
+        const ptcal_real sig = errors(s);
         int changed = 0;
         for (int i = 0; i < s->n; i++) {
             const ptcal_real rho = RSQRT(R_(0.5) * s->err[i]);
@@ -612,21 +602,34 @@ static ptcal_status robust_fit(state *s, ptcal_real tau)
     return PTCAL_OK;
 }
 
+/* The normalised camera q in pixels: fx fy skew cx cy k1 k2 (p), and K. */
+static void pixels(const state *s, const ptcal_real *q, ptcal_real p[PTCAL_P_COUNT], ptcal_real k[9])
+{
+    for (int i = 0; i < PTCAL_P_COUNT; i++)
+        p[i] = i < PTCAL_P_K1 ? q[i] * s->s0 : q[i];
+    p[PTCAL_P_CX] += s->c0x;
+    p[PTCAL_P_CY] += s->c0y;
+    k[0] = p[PTCAL_P_FX];
+    k[1] = p[PTCAL_P_SKEW];
+    k[2] = p[PTCAL_P_CX];
+    k[3] = k[6] = k[7] = 0;
+    k[4] = p[PTCAL_P_FY];
+    k[5] = p[PTCAL_P_CY];
+    k[8] = 1;
+}
+
 /* The result: K in pixels, the covariance of the intrinsics, the RMS
  * errors.  PTCAL_ERR_NOT_POSDEF when the result is not a camera. */
 static ptcal_status report(state *s, const ptcal_refine_options *o, unsigned char *inlier, ptcal_refine_result *res)
 {
-    const ptcal_real *q = s->cam.q, s0 = s->s0;
+    const ptcal_real s0 = s->s0;
     /* fx fy skew cx cy k1 k2 in pixels (cx, cy offset by the centre) */
-    ptcal_real p[PTCAL_P_COUNT], sg[PTCAL_P_COUNT];
-    for (int k = 0; k < PTCAL_P_COUNT; k++)
-        p[k] = k < PTCAL_P_K1 ? q[k] * s0 : q[k];
-    p[PTCAL_P_CX] += s->c0x;
-    p[PTCAL_P_CY] += s->c0y;
+    ptcal_real p[PTCAL_P_COUNT], sg[PTCAL_P_COUNT], kk[9];
+    pixels(s, s->cam.q, p, kk);
     /* the image corners' radius (at most), normalised */
     const ptcal_real ex = (R_(0.5) * o->width + RFABS(p[PTCAL_P_CX] - s->c0x)) / p[PTCAL_P_FX];
     const ptcal_real ey = (R_(0.5) * o->height + RFABS(p[PTCAL_P_CY] - s->c0y)) / p[PTCAL_P_FY];
-    if (!(p[PTCAL_P_FX] > 0) || !(p[PTCAL_P_FY] > 0) || !monotonic(p[PTCAL_P_K1], p[PTCAL_P_K2], ex * ex + ey * ey))
+    if (!(p[PTCAL_P_FX] > 0) || !(p[PTCAL_P_FY] > 0) || !ptcal__lens_monotonic(p[PTCAL_P_K1], p[PTCAL_P_K2], ex * ex + ey * ey))
         return PTCAL_ERR_NOT_POSDEF;
     /* the undamped reduced system at the solution: its last block's inverse
      * is the intrinsics' covariance (rays and rotations marginalised) */
@@ -656,20 +659,16 @@ static ptcal_status report(state *s, const ptcal_refine_options *o, unsigned cha
     res->cy = p[PTCAL_P_CY];
     res->k1 = p[PTCAL_P_K1];
     res->k2 = p[PTCAL_P_K2];
-    const ptcal_real kk[9] = {res->fx, res->skew, res->cx, 0, res->fy, res->cy, 0, 0, 1};
-    for (int k = 0; k < PTCAL_P_COUNT; k++)
-        res->sigma[k] = sg[k];
-    for (int k = 0; k < 9; k++)
-        res->K[k] = kk[k];
+    memcpy(res->sigma, sg, sizeof sg);
+    memcpy(res->K, kk, sizeof kk);
     /* RMS per frame and overall (2-D errors, pixels); the sums go in
      * frame_rms_px first */
     ptcal_real all = 0;
-    for (int f = 0; f < MAXF; f++) {
-        res->frame_rms_px[f] = 0;
-        res->frame_points[f] = 0;
-        for (int k = 0; k < 9; k++) /* frames past the last: zero */
-            res->R[f][k] = f < s->nf ? s->rot[9 * f + k] : 0;
-    }
+    /* frames past the last: zero */
+    memset(res->R, 0, sizeof res->R);
+    memset(res->frame_rms_px, 0, sizeof res->frame_rms_px);
+    memset(res->frame_points, 0, sizeof res->frame_points);
+    memcpy(res->R, s->rot, 9 * (size_t)s->nf * sizeof(ptcal_real));
     for (int i = 0; i < s->n; i++) {
         if (inlier)
             inlier[i] = s->w[i] > 0;
@@ -732,22 +731,14 @@ ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_r
         const int last = k == nstart;
         s.iterations = 0;
         s.max_iterations = last ? opt->max_iterations : PROBE_ITERATIONS;
-        st = PTCAL_ERR_ARG;
-        if (last && have_best) {
-            /* the full fit starts where the best probe ended (its K, the
-             * rotations and rays set up again under it, its lens) rather
-             * than from its start: most of the way already done */
-            const ptcal_real s0 = s.s0;
-            const ptcal_real kb[9] = {bestq[PTCAL_P_FX] * s0, bestq[PTCAL_P_SKEW] * s0, bestq[PTCAL_P_CX] * s0 + s.c0x,
-                                      0, bestq[PTCAL_P_FY] * s0, bestq[PTCAL_P_CY] * s0 + s.c0y, 0, 0, 1};
-            st = setup(&s, kb, h0, opt, 1);
-            if (st == PTCAL_OK) {
-                s.cam.q[PTCAL_P_K1] = bestq[PTCAL_P_K1];
-                s.cam.q[PTCAL_P_K2] = bestq[PTCAL_P_K2];
-            }
-        }
-        if (st != PTCAL_OK)
-            st = setup(&s, k0, h0, opt, scales[last ? pick : k]);
+        /* the full fit starts where the best probe ended (its K, the
+         * rotations and rays set up again under it, its lens) rather than
+         * from its start: most of the way already done */
+        const int warm = last && have_best;
+        ptcal_real pb[PTCAL_P_COUNT], kb[9];
+        if (warm)
+            pixels(&s, bestq, pb, kb);
+        st = setup(&s, warm ? kb : k0, h0, opt, warm ? 1 : scales[last ? pick : k]);
         if (st != PTCAL_OK && k > 0 && !last)
             continue; /* a start too far from a camera (no rotation near K0^-1 H K0): skip it */
         if (st != PTCAL_OK)
@@ -770,19 +761,19 @@ ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_r
         const int step = n > PROBE_MATCHES ? n / PROBE_MATCHES : 1;
         for (int i = 0; i < n; i++)
             if (i % step)
-                s.w[i] = 0;
+                s.w[i] = -1;
         s.lambda = R_(1e-3);
         s.tol = LOOSE_TOL;
         if (lm(&s) != PTCAL_OK)
             continue;
-        const ptcal_real sig = errors(&s, 1);
+        const ptcal_real sig = errors(&s);
         if (sig < best) {
             best = sig;
             pick = k;
             for (int p = 0; p < PTCAL_P_COUNT; p++)
                 bestq[p] = s.cam.q[p];
             have_best = 1;
-        } else if (k > pick + 1 || sig > R_(2.0) * best) {
+        } else if (k > pick + 1) {
             /* past the best start and getting worse: the error over the
              * scales has one valley, the rest would only climb it */
             k = nstart - 1;
