@@ -309,5 +309,16 @@ ptcal_status ptcal_v4l2_close(ptcal_v4l2 *c)
     return PTCAL_OK;
 }
 
+/* the format set at open: known before streaming */
+static ptcal_status v_size(void *ctx, int *w, int *h)
+{
+    const ptcal_v4l2 *c = ctx;
+    if (c->fd < 0 || c->width < 16 || c->height < 16)
+        return PTCAL_ERR_DEVICE;
+    *w = c->width;
+    *h = c->height;
+    return PTCAL_OK;
+}
+
 const ptcal_camera_ops ptcal_v4l2_camera_ops = {
-    .lock_exposure = v_lock, .start = v_start, .grab = v_grab, .stop = v_stop};
+    .lock_exposure = v_lock, .start = v_start, .grab = v_grab, .stop = v_stop, .size = v_size};

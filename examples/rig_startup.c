@@ -93,8 +93,14 @@ int main(int argc, char **argv)
     ptcal_rig_plan plan;
     ptcal_rig_plan_default(&plan);
 
-    /* the caller owns the memory: ask, then give it */
-    const size_t need = ptcal_rig_workspace_size(&plan, cc.width, cc.height);
+    /* the caller owns the memory: ask (the size the camera set at open,
+     * before it streams), then give it */
+    int fw = cc.width, fh = cc.height;
+    if (ptcal_rig_frame_size(&rig, &fw, &fh) != PTCAL_OK) {
+        fw = cc.width;
+        fh = cc.height;
+    }
+    const size_t need = ptcal_rig_workspace_size(&plan, fw, fh);
     void *work = need ? malloc(need) : NULL;
     int rc = 1;
     ptcal_rig_result r;

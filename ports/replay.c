@@ -101,7 +101,8 @@ static ptcal_status rp_wait(void *ctx, int ms)
     return PTCAL_OK;
 }
 
-static const ptcal_camera_ops replay_camera_ops = {.start = rp_start, .grab = rp_grab, .stop = rp_stop};
+static const ptcal_camera_ops replay_camera_ops = {
+    .start = rp_start, .grab = rp_grab, .stop = rp_stop, .size = rp_start};
 static const ptcal_axis_ops replay_pan_ops = {.home = rp_home_pan, .move = rp_pan, .wait = rp_wait};
 static const ptcal_axis_ops replay_tilt_ops = {.home = rp_home_tilt, .move = rp_tilt, .wait = rp_wait};
 

@@ -118,7 +118,15 @@ static void test_faults(void **state)
     expect_fault(&s, NULL, sizeof work, PTCAL_ERR_DEVICE);
     /* too small a workspace */
     simrig_default(&s);
-    expect_fault(&s, NULL, ptcal_rig_workspace_size(NULL, 320, 240) - 1, PTCAL_ERR_WORKSPACE);
+    {
+        /* short by a byte: refused before the camera starts (it tells its
+         * size first) */
+        ptcal_rig_result r;
+        memset(&r, 0x5A, sizeof r);
+        assert_int_equal(run(&s, NULL, &r, ptcal_rig_workspace_size(NULL, 320, 240) - 1), PTCAL_ERR_WORKSPACE);
+        assert_true(untouched(&r));
+        assert_false(s.started);
+    }
     /* a bad plan */
     simrig_default(&s);
     ptcal_rig_plan p;
@@ -150,6 +158,52 @@ static void test_gate(void **state)
  * a lens with fx / fy = 0.75 (ASPECT); homographies judged against a
  * rotation tolerance the noise cannot meet (ROTATION); alignments judged
  * against an uncertainty no frame pair has (ALIGN). */
+/* A camera that knows its size before streaming: a workspace one byte
+ * short is refused before the camera is opened or an axis moves, and a
+ * camera that then starts at another size than it said is a device error
+ * (stopped again). */
+static ptcal_status size_wrong(void *ctx, int *w, int *h)
+{
+    const simrig *s = ctx;
+    *w = s->w + 2;
+    *h = s->h;
+    return PTCAL_OK;
+}
+
+static void test_size_before_streaming(void **state)
+{
+    (void)state;
+    static unsigned char work[1 << 20];
+    simrig s;
+    simrig_default(&s);
+    s.pan_cmd = 7; /* homing would zero it */
+    ptcal_rig rig;
+    simrig_rig(&s, &rig);
+    int w = 0, h = 0;
+    assert_int_equal(ptcal_rig_frame_size(&rig, &w, &h), PTCAL_OK);
+    assert_true(w == 320 && h == 240);
+    const size_t need = ptcal_rig_workspace_size(NULL, w, h);
+    ptcal_rig_result r, keep;
+    memset(&r, 0x5a, sizeof r);
+    keep = r;
+    assert_int_equal(ptcal_rig_calibrate(&rig, NULL, NULL, NULL, work, need - 1, &r), PTCAL_ERR_WORKSPACE);
+    assert_false(s.started);
+    assert_true(s.pan_cmd == 7);
+    assert_memory_equal(&r, &keep, sizeof r);
+    ptcal_camera_ops wrong = *rig.camera.ops;
+    wrong.size = size_wrong;
+    rig.camera.ops = &wrong;
+    assert_int_equal(ptcal_rig_calibrate(&rig, NULL, NULL, NULL, work, sizeof work, &r), PTCAL_ERR_DEVICE);
+    assert_true(s.started && s.stopped == 1);
+    assert_memory_equal(&r, &keep, sizeof r);
+    wrong.size = NULL; /* no size op: the routine learns it from start */
+    assert_int_equal(ptcal_rig_frame_size(&rig, &w, &h), PTCAL_ERR_ARG);
+    s.w = 8;
+    wrong.size = rig.camera.ops == &wrong ? simrig_camera_ops.size : NULL;
+    assert_int_equal(ptcal_rig_frame_size(&rig, &w, &h), PTCAL_ERR_DEVICE);
+    free(s.frame);
+}
+
 /* The plan sizes the aligner: its default budget follows the frame size,
  * a smaller budget is a smaller workspace, and out-of-range budget values
  * are refused by the size query (0). */
@@ -352,6 +406,7 @@ int main(void)
         cmocka_unit_test(test_gate),
         cmocka_unit_test(test_gate_checks),
         cmocka_unit_test(test_plan_budget),
+        cmocka_unit_test(test_size_before_streaming),
         cmocka_unit_test(test_session),
         cmocka_unit_test(test_distorting_lens),
     };

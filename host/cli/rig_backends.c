@@ -150,8 +150,6 @@ int open_backends(backends *b, rig_cfg *c)
         ptcal_rig_clock host = b->rig.clock;
         simrig_rig(&c->sim, &b->rig);
         b->rig.clock = host; /* settle times really pass */
-        b->width_hint = c->sim.w;
-        b->height_hint = c->sim.h;
         return 0;
     }
     if (rep || !strcmp(c->pan, "replay") || !strcmp(c->tilt, "replay")) {
@@ -167,8 +165,6 @@ int open_backends(backends *b, rig_cfg *c)
             return 1;
         }
         replay_rig(&b->rp, &b->rig);
-        b->width_hint = b->rp.img[0].width;
-        b->height_hint = b->rp.img[0].height;
         return 0;
     }
     int vw = 640, vh = 480;
@@ -188,8 +184,6 @@ int open_backends(backends *b, rig_cfg *c)
         }
         b->vcam_open = 1;
         b->rig.camera = (ptcal_rig_camera){&ptcal_v4l2_camera_ops, &b->vcam};
-        b->width_hint = b->vcam.width; /* known before streaming */
-        b->height_hint = b->vcam.height;
     } else {
         fprintf(stderr, "ptcal: unsupported camera '%s' (sim, harness:SOCKET, v4l2:DEVICE[:WxH], replay:DIR)\n",
                 c->camera);

@@ -79,8 +79,14 @@ int cmd_rig(int argc, char **argv)
     if (rc)
         return rc < 0 ? 0 : rc;
     rc = 1;
-    size_t need = b.width_hint ? ptcal_rig_workspace_size(&c.plan, b.width_hint, b.height_hint)
-                               : ptcal_rig_workspace_size(&c.plan, 1280, 960);
+    /* the camera's size before it streams where it says (V4L2, the
+     * simulation, a replay), else room for frames up to 1280 x 960 */
+    int fw = 1280, fh = 960;
+    if (ptcal_rig_frame_size(&b.rig, &fw, &fh) != PTCAL_OK) {
+        fw = 1280;
+        fh = 960;
+    }
+    size_t need = ptcal_rig_workspace_size(&c.plan, fw, fh);
     void *work = need ? aligned_alloc(8, (need + 7) & ~(size_t)7) : NULL;
     ptcal_rig_result r;
     if (!work) {

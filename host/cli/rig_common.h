@@ -25,7 +25,6 @@ typedef struct rig_cfg {
 
 typedef struct backends {
     ptcal_rig rig;
-    int width_hint, height_hint; /* 0: unknown until the camera starts */
     harness_cam hcam;
     ptcal_v4l2 vcam;
     int vcam_open;

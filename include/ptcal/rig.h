@@ -55,6 +55,10 @@ typedef struct ptcal_camera_ops {
     ptcal_status (*stop)(void *ctx);
     /* Close the device (may be NULL: the driver's own close does it). */
     ptcal_status (*close)(void *ctx);
+    /* The frame size start will report, known before streaming (may be
+     * NULL: known only from start).  With it the routine checks its
+     * workspace before it opens, starts or moves anything. */
+    ptcal_status (*size)(void *ctx, int *width, int *height);
 } ptcal_camera_ops;
 
 typedef struct ptcal_axis_ops {
@@ -206,10 +210,19 @@ int ptcal_rig_track_points(const ptcal_rig_plan *plan, int width, int height);
  * tracker's and the refinement's workspaces; 0 for an invalid size. */
 size_t ptcal_rig_workspace_size(const ptcal_rig_plan *plan, int width, int height);
 
+/* The frame size the rig's camera will deliver, before streaming (its
+ * size op): PTCAL_OK, PTCAL_ERR_ARG (NULL pointers, a camera without the
+ * size op), PTCAL_ERR_DEVICE (a size the aligner cannot take), or the op's
+ * own status.  For sizing the workspace before anything runs:
+ * ptcal_rig_workspace_size(plan, *width, *height). */
+ptcal_status ptcal_rig_frame_size(const ptcal_rig *rig, int *width, int *height);
+
 /*
  * Run the routine on rig (its clock.ops may be NULL).  plan, progress may
- * be NULL.  On PTCAL_OK *res is filled, including res->pass; the axes are
- * left at home.  On error *res is untouched, the camera is stopped, and the
+ * be NULL.  When the camera has a size op the workspace is checked first,
+ * before anything is opened or moved (PTCAL_ERR_WORKSPACE; a camera that
+ * then starts at another size is PTCAL_ERR_DEVICE).  On PTCAL_OK *res is
+ * filled, including res->pass; the axes are left at home.  On error *res is untouched, the camera is stopped, and the
  * return says why: an op's own status, PTCAL_ERR_TIMEOUT (deadline),
  * PTCAL_ERR_WORKSPACE, PTCAL_ERR_ARG, PTCAL_ERR_DEVICE (a frame of the wrong
  * size, an axis that does not reach its command), or the aligner's or

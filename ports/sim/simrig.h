@@ -189,8 +189,16 @@ static inline void simrig_default(simrig *s)
     s->seed = 17;
 }
 
+static ptcal_status sim_size(void *ctx, int *w, int *h)
+{
+    const simrig *s = ctx;
+    *w = s->w;
+    *h = s->h;
+    return PTCAL_OK;
+}
+
 static const ptcal_camera_ops simrig_camera_ops = {
-    .lock_exposure = sim_lock, .start = sim_start, .grab = sim_grab, .stop = sim_stop};
+    .lock_exposure = sim_lock, .start = sim_start, .grab = sim_grab, .stop = sim_stop, .size = sim_size};
 static const ptcal_axis_ops simrig_pan_ops = {
     .home = sim_pan_home, .move = sim_pan_move, .wait = sim_wait, .position = sim_pan_position};
 static const ptcal_axis_ops simrig_tilt_ops = {

@@ -665,6 +665,21 @@ static void rig_report(const run *r, ptcal_rig_result *out)
     out->pass = out->gate == 0;
 }
 
+ptcal_status ptcal_rig_frame_size(const ptcal_rig *rig, int *width, int *height)
+{
+    if (!rig || !width || !height || !rig->camera.ops || !rig->camera.ops->size)
+        return PTCAL_ERR_ARG;
+    int w = 0, h = 0;
+    const ptcal_status st = rig->camera.ops->size(rig->camera.ctx, &w, &h);
+    if (st != PTCAL_OK)
+        return st;
+    if (!size_ok(w, h))
+        return PTCAL_ERR_DEVICE;
+    *width = w;
+    *height = h;
+    return PTCAL_OK;
+}
+
 ptcal_status ptcal_rig_calibrate(const ptcal_rig *rig, const ptcal_rig_plan *plan, ptcal_progress_fn progress,
                                  void *user, void *work, size_t work_size, ptcal_rig_result *res)
 {
@@ -675,9 +690,26 @@ ptcal_status ptcal_rig_calibrate(const ptcal_rig *rig, const ptcal_rig_plan *pla
     r.progress = progress;
     r.user = user;
     r.step = 0;
+    /* the size first, where the camera knows it: a workspace too small is
+     * refused before the camera streams or an axis moves */
+    int pw = 0, ph = 0;
+    if (rig && rig->camera.ops && rig->camera.ops->size) {
+        const ptcal_status sst = ptcal_rig_frame_size(rig, &pw, &ph);
+        if (sst != PTCAL_OK)
+            return sst;
+        const size_t pneed = ptcal_rig_workspace_size(plan, pw, ph);
+        if (pneed == 0)
+            return PTCAL_ERR_ARG;
+        if (work_size < pneed)
+            return PTCAL_ERR_WORKSPACE;
+    }
     ptcal_status st = ptcal_rig_begin(&r.s, rig, plan);
     if (st != PTCAL_OK)
         return st;
+    if (pw && (r.s.width != pw || r.s.height != ph)) {
+        ptcal_rig_end(&r.s);
+        return PTCAL_ERR_DEVICE; /* started at another size than it said */
+    }
     r.nposes = r.s.plan.both_directions ? 4 : 2;
     r.total = 4 + 2 * r.nposes;
     const int w = r.s.width, h = r.s.height;

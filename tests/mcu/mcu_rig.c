@@ -175,6 +175,14 @@ static ptcal_status cam_start(void *ctx, int *w, int *h)
     return PTCAL_OK;
 }
 
+static ptcal_status cam_size(void *ctx, int *w, int *h)
+{
+    const sim *s = ctx;
+    *w = s->w;
+    *h = s->h;
+    return PTCAL_OK;
+}
+
 static ptcal_status cam_grab(void *ctx, ptcal_image *f, int timeout_ms)
 {
     (void)timeout_ms;
@@ -235,7 +243,7 @@ static long clock_now(void *ctx)
 }
 static void clock_sleep(void *ctx, int ms) { ((sim *)ctx)->slept_ms += ms; }
 
-static const ptcal_camera_ops cam_ops = {.start = cam_start, .grab = cam_grab, .stop = cam_stop};
+static const ptcal_camera_ops cam_ops = {.start = cam_start, .grab = cam_grab, .stop = cam_stop, .size = cam_size};
 static const ptcal_axis_ops pan_ops = {.home = pan_home, .move = pan_move, .wait = axis_wait, .position = pan_pos};
 static const ptcal_axis_ops tilt_ops = {.home = tilt_home, .move = tilt_move, .wait = axis_wait, .position = tilt_pos};
 static const ptcal_clock_ops clk_ops = {.now_ms = clock_now, .sleep_ms = clock_sleep};
