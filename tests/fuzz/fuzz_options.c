@@ -59,7 +59,8 @@ int LLVMFuzzerTestOneInput(const unsigned char *d, size_t n)
         if (!c.camera || !c.pan || !c.tilt || !c.out)
             __builtin_trap();
         if (p->settle_ms < 0 || p->settle_ms > 10000 || p->deadline_ms < 0 || p->deadline_ms > 3600000 ||
-            p->frames_per_pose < 1 || p->frames_per_pose > 16 || p->track_points < 0 ||
+            p->frames_per_pose < 1 || p->frames_per_pose > 16 ||
+            (p->track_points < 0 && p->track_points != PTCAL_RIG_TRACK_AUTO) ||
             p->track_points > PTCAL_RIG_MAX_TRACK || !(p->max_rms_px > 0) || p->max_rms_px >= 1000)
             __builtin_trap();
         if (c.sim.w < 32 || c.sim.h < 32 || c.sim.w > 4096 || c.sim.h > 4096)
