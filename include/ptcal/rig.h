@@ -210,6 +210,29 @@ int ptcal_rig_track_points(const ptcal_rig_plan *plan, int width, int height);
  * tracker's and the refinement's workspaces; 0 for an invalid size. */
 size_t ptcal_rig_workspace_size(const ptcal_rig_plan *plan, int width, int height);
 
+/* For a static buffer: a constant expression at least
+ * ptcal_rig_workspace_size(NULL, width, height) (the default plan, either
+ * real type, either shape): the two frames, the records, the matches and
+ * tracked points of the default patches a pose, and the largest of the
+ * aligner (its frame-size default of points), the tracker (15 x 15
+ * patches) and the refinement (5 frames, 4 poses of patches). */
+#define PTCAL__MAX(a, b) ((a) > (b) ? (a) : (b))
+#define PTCAL__RIG_POINTS(w, h)                                                                                   \
+    ((size_t)(w) * (size_t)(h) / 96u < 800u     ? 800u                                                           \
+     : (size_t)(w) * (size_t)(h) / 96u > 10000u ? 10000u                                                         \
+                                                : (size_t)(w) * (size_t)(h) / 96u)
+#define PTCAL__RIG_TRACK(w, h)                                                                                    \
+    ((size_t)(w) * (size_t)(h) / 1536u < 100u   ? 100u                                                           \
+     : (size_t)(w) * (size_t)(h) / 1536u > 200u ? 200u                                                           \
+                                                : (size_t)(w) * (size_t)(h) / 1536u)
+#define PTCAL_RIG_WORKSPACE_SIZE(w, h)                                                                            \
+    (2u * ((size_t)(w) * (size_t)(h) + 8u) + sizeof(ptcal_result) + 2u * sizeof(ptcal_refine_result) +          \
+     PTCAL_RIG_MAX_POSES * (sizeof(ptcal_align_quality) + 24u * sizeof(ptcal_real)) + 256u +                    \
+     PTCAL__RIG_TRACK(w, h) * (PTCAL_RIG_MAX_POSES * sizeof(ptcal_match) + 4u * sizeof(ptcal_real)) +         \
+     PTCAL__MAX(PTCAL__MAX(PTCAL_ALIGN_WORKSPACE_SIZE(w, h, PTCAL__RIG_POINTS(w, h)),                          \
+                           2u * ((size_t)(w) / 2u * ((size_t)(h) / 2u) + 8u) + 4096u),                          \
+                PTCAL_REFINE_WORKSPACE_SIZE(PTCAL_RIG_MAX_POSES + 1, PTCAL_RIG_MAX_POSES * PTCAL__RIG_TRACK(w, h))))
+
 /* The frame size the rig's camera will deliver, before streaming (its
  * size op): PTCAL_OK, PTCAL_ERR_ARG (NULL pointers, a camera without the
  * size op), PTCAL_ERR_DEVICE (a size the aligner cannot take), or the op's

@@ -281,7 +281,9 @@ static void progress(void *user, int step, int total, const char *what)
 
 /* ---- the run ---- */
 
-static uint64_t work_store[(272 * 1024) / 8]; /* a pool; the routine uses what it asks for */
+/* a static buffer by the constant expression, for the larger size; the
+ * routine is given what the query asks for */
+static uint64_t work_store[PTCAL_RIG_WORKSPACE_SIZE(320, 240) / 8 + 1];
 
 #define STACK_PAINT (24 * 1024)
 #define PAINT 0xA5C3E10Fu
@@ -332,7 +334,7 @@ static int run(int w, int h, double max_insns, size_t max_work, size_t max_stack
     ptcal_rig_plan plan;
     ptcal_rig_plan_default(&plan);
     const size_t need = ptcal_rig_workspace_size(&plan, w, h);
-    if (need == 0 || need > sizeof work_store) {
+    if (need == 0 || need > PTCAL_RIG_WORKSPACE_SIZE(w, h) || need > sizeof work_store) {
         printf("[FAIL] mcu rig %dx%d: workspace %u B does not fit the pool\n", w, h, (unsigned)need);
         return 1;
     }
@@ -365,6 +367,8 @@ static int run(int w, int h, double max_insns, size_t max_work, size_t max_stack
     printf("mcu rig %dx%d: instructions %.1f M (the camera's rendering, left out: %.1f M), workspace %u B, "
            "stack %u B, focal error %.3f %%\n",
            w, h, n / 1e6, nr / 1e6, (unsigned)need, (unsigned)stack, err);
+    printf("mcu rig %dx%d: PTCAL_RIG_WORKSPACE_SIZE %u B (a static buffer's bound)\n", w, h,
+           (unsigned)PTCAL_RIG_WORKSPACE_SIZE(w, h));
     printf("mcu rig %dx%d: alignments (levels, points, iterations, corner sigma):", w, h);
     for (int i = 0; i < res.n; i++)
         printf(" (%d, %d, %d, %.3f)", res.align[i].levels, res.align[i].points, res.align[i].iterations,
