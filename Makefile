@@ -192,7 +192,7 @@ FB           := build/fuzz
 FUZZ_OPT     := -O1
 FUZZ_FLAGS   = -g $(FUZZ_OPT) -fsanitize=fuzzer,address,undefined,float-cast-overflow -fno-sanitize-recover=all \
                 -D_POSIX_C_SOURCE=200809L -Iinclude -Isrc -Ihost/cli -Ihost -Itests -Iports -Iports/sim -Idrivers
-FUZZERS      := calibrate align refine rig pgm image lines manifest json solve options camera
+FUZZERS      := calibrate align refine rig pgm image lines manifest json solve matches options camera
 FUZZ_CORE    := $(patsubst src/%.c,$(FB)/core/%.o,$(CORE_SRC))
 # clang's optimiser takes two minutes over the PSD null vector's unrolled
 # eliminations with the sanitizers on: that one file unoptimised
@@ -225,6 +225,9 @@ $(FB)/fuzz_solve: tests/fuzz/fuzz_solve.c host/cli/solve_cmd.c host/cli/matches.
 	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< host/cli/solve_cmd.c host/cli/matches.c $(FUZZ_CLI) $(FUZZ_CORE) -lm
 $(FB)/fuzz_manifest: tests/fuzz/fuzz_manifest.c host/cli/manifest.c host/cli/manifest.h host/cli/lines.c $(FUZZ_CORE)
 	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< host/cli/manifest.c host/cli/lines.c $(FUZZ_CORE) -lm
+$(FB)/fuzz_matches: tests/fuzz/fuzz_solve.c host/cli/solve_cmd.c host/cli/matches.c $(FUZZ_CLI) $(FUZZ_CORE) \
+                    $(wildcard host/cli/*.h)
+	$(FUZZ_CC) $(FUZZ_FLAGS) -DFUZZ_MATCHES=1 -o $@ $< host/cli/solve_cmd.c host/cli/matches.c $(FUZZ_CLI) $(FUZZ_CORE) -lm
 $(FB)/fuzz_options: tests/fuzz/fuzz_options.c host/cli/rig_opts.c $(FUZZ_CLI) $(FUZZ_CORE) $(wildcard host/cli/*.h)
 	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< host/cli/rig_opts.c $(FUZZ_CLI) $(FUZZ_CORE) -lm
 fuzz: $(addprefix $(FB)/fuzz_,$(FUZZERS))

@@ -20,10 +20,15 @@
 #include "servo_map.h"
 #include "v4l2cam.h"
 
-static void progress(void *user, int step, int total, const char *what)
+/* Each step once (the routine calls again inside the long ones: the place
+ * to feed a watchdog); 0: go on. */
+static int progress(void *user, int step, int total, const char *what)
 {
-    (void)user;
-    fprintf(stderr, "[%d/%d] %s\n", step, total, what);
+    int *last = user;
+    if (step != *last)
+        fprintf(stderr, "[%d/%d] %s\n", step, total, what);
+    *last = step;
+    return 0;
 }
 
 /* OpenCV FileStorage YAML: K and the distortion, as cv::FileStorage reads. */
@@ -104,9 +109,10 @@ int main(int argc, char **argv)
     void *work = need ? malloc(need) : NULL;
     int rc = 1;
     ptcal_rig_result r;
+    int last_step = 0;
     if (!work) {
         fprintf(stderr, "rig_startup: no memory for the %zu-byte workspace\n", need);
-    } else if ((st = ptcal_rig_calibrate(&rig, &plan, progress, NULL, work, need, &r)) != PTCAL_OK) {
+    } else if ((st = ptcal_rig_calibrate(&rig, &plan, progress, &last_step, work, need, &r)) != PTCAL_OK) {
         fprintf(stderr, "rig_startup: %s\n", ptcal_strerror(st));
     } else if (!r.pass) {
         fprintf(stderr, "rig_startup: the calibration failed its gate (0x%x); %s not written\n", r.gate, argv[3]);

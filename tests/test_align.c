@@ -382,6 +382,14 @@ static void test_no_convergence_and_singular(void **state)
     assert_memory_equal(h, keep, sizeof h);
 }
 
+/* A cancel callback that says stop at its (stop_after + 1)-th poll. */
+static int polls, stop_after;
+static int cancel_after(void *user)
+{
+    (void)user;
+    return polls++ >= stop_after;
+}
+
 static void test_qqvga(void **state)
 {
     (void)state;
@@ -408,6 +416,36 @@ static void test_qqvga(void **state)
     int st = ptcal_align(&a, &b, &o, w8, need, he, &q);
     double e = st == PTCAL_OK ? ti_corner_error(h, he, 160, 120) : 1e9;
     print_message("160x120: workspace %zu bytes, corner error %.4f px, status %d\n", need, e, st);
+    /* cancelled at the first poll, and after a few: PTCAL_ERR_CANCELLED,
+     * outputs untouched; the tracker the same */
+    for (int after = 0; after < 2; after++) { /* a poll a level: 2 levels here */
+        polls = 0;
+        stop_after = after;
+        o.cancel = cancel_after;
+        ptcal_real hc[9], keep[9];
+        for (int k = 0; k < 9; k++)
+            hc[k] = keep[k] = (ptcal_real)(k + 0.5);
+        assert_int_equal(ptcal_align(&a, &b, &o, w8, need, hc, NULL), PTCAL_ERR_CANCELLED);
+        assert_memory_equal(hc, keep, sizeof hc);
+        assert_int_equal(polls, after + 1);
+    }
+    o.cancel = NULL;
+    {
+        static unsigned char tw[1 << 18] __attribute__((aligned(8)));
+        ptcal_track_options to;
+        ptcal_track_options_default(&to);
+        polls = 0;
+        stop_after = 1;
+        to.cancel = cancel_after;
+        ptcal_real pts[4 * 300];
+        int n = -7;
+        assert_int_equal(ptcal_track(&a, &b, he, &to, tw, sizeof tw, pts, 300, &n), PTCAL_ERR_CANCELLED);
+        assert_int_equal(n, -7);
+        assert_int_equal(polls, 2);
+        to.cancel = NULL;
+        assert_int_equal(ptcal_track(&a, &b, he, &to, tw, sizeof tw, pts, 300, &n), PTCAL_OK);
+        assert_true(n > 10);
+    }
     assert_int_equal(st, PTCAL_OK);
     assert_true(e < 0.05);
 }

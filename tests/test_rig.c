@@ -8,14 +8,16 @@
 static unsigned char work[8u << 20] __attribute__((aligned(8)));
 
 static int last_step, last_total, calls;
-static void progress(void *user, int step, int total, const char *what)
+static int progress(void *user, int step, int total, const char *what)
 {
     (void)user;
     assert_non_null(what);
-    assert_true(step == last_step + 1 && step <= total);
+    /* each step once, then again inside the long ones (their polls) */
+    assert_true((step == last_step + 1 || (step == last_step && step > 0)) && step <= total);
+    calls += step != last_step;
     last_step = step;
     last_total = total;
-    calls++;
+    return 0;
 }
 
 static int run(simrig *s, const ptcal_rig_plan *plan, ptcal_rig_result *res, size_t wsize)
@@ -158,6 +160,63 @@ static void test_gate(void **state)
  * a lens with fx / fy = 0.75 (ASPECT); homographies judged against a
  * rotation tolerance the noise cannot meet (ROTATION); alignments judged
  * against an uncertainty no frame pair has (ALIGN). */
+/* Cancelling through the progress callback: at every step, and inside the
+ * alignment and the tracking (their polls repeat the step): always
+ * PTCAL_ERR_CANCELLED, the result untouched, the camera stopped and the
+ * axes at home. */
+static int cancel_at, cancel_poll, seen, polls_in_step;
+static int cancelling(void *user, int step, int total, const char *what)
+{
+    (void)user;
+    (void)total;
+    (void)what;
+    if (step != seen) {
+        seen = step;
+        polls_in_step = 0;
+    } else {
+        polls_in_step++;
+    }
+    return step == cancel_at && polls_in_step >= cancel_poll;
+}
+
+static void test_cancel(void **state)
+{
+    (void)state;
+    static unsigned char work[1 << 20];
+    int total = 0, inner = 0;
+    for (int k = 1; k <= 12; k++)
+        for (int poll = 0; poll <= 2; poll += 2) {
+            simrig s;
+            simrig_default(&s);
+            s.pan_cmd = 3;
+            s.tilt_cmd = -2;
+            ptcal_rig rig;
+            simrig_rig(&s, &rig);
+            ptcal_rig_result r;
+            memset(&r, 0x5A, sizeof r);
+            cancel_at = k;
+            cancel_poll = poll;
+            seen = polls_in_step = 0;
+            const ptcal_status st = ptcal_rig_calibrate(&rig, NULL, cancelling, NULL, work, sizeof work, &r);
+            if (seen < k) /* past the last step: nothing to cancel */
+                continue;
+            if (poll > 0 && polls_in_step < poll) { /* a step without polls: it ran through */
+                assert_int_equal(st, PTCAL_OK);
+                free(s.frame);
+                continue;
+            }
+            if (st != PTCAL_ERR_CANCELLED)
+                fail_msg("cancel at step %d, poll %d: %s", k, poll, ptcal_strerror(st));
+            assert_true(untouched(&r));
+            assert_true(s.stopped == 1 && s.pan_cmd == 0 && s.tilt_cmd == 0);
+            total++;
+            inner += poll > 0;
+            free(s.frame);
+        }
+    print_message("cancelled at %d points, %d of them inside a step\n", total, inner);
+    assert_true(total >= 10 && inner >= 4);
+}
+
 /* A camera that knows its size before streaming: a workspace one byte
  * short is refused before the camera is opened or an axis moves, and a
  * camera that then starts at another size than it said is a device error
@@ -419,6 +478,7 @@ int main(void)
         cmocka_unit_test(test_gate_checks),
         cmocka_unit_test(test_plan_budget),
         cmocka_unit_test(test_size_before_streaming),
+        cmocka_unit_test(test_cancel),
         cmocka_unit_test(test_session),
         cmocka_unit_test(test_distorting_lens),
     };

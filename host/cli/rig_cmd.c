@@ -13,6 +13,7 @@
  * "replay" go together for all three.  Options: rig_opts.c.
  */
 #include <errno.h>
+#include <signal.h>
 #include <limits.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -71,6 +72,12 @@ static void print_result(const ptcal_rig_result *rr, int written)
     json_end(&j);
 }
 
+static void on_signal(int sig)
+{
+    (void)sig;
+    rig_cancel = 1;
+}
+
 int cmd_rig(int argc, char **argv)
 {
     static rig_cfg c;
@@ -93,7 +100,18 @@ int cmd_rig(int argc, char **argv)
         fprintf(stderr, "ptcal: rig: cannot allocate the workspace\n");
         goto out;
     }
+    /* Ctrl-C or a service stop: the routine cancels at its next poll,
+     * homes the axes, stops the camera and leaves the files as they were */
+    struct sigaction sa, old_int, old_term;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_signal;
+    sigemptyset(&sa.sa_mask);
+    rig_cancel = 0;
+    sigaction(SIGINT, &sa, &old_int);
+    sigaction(SIGTERM, &sa, &old_term);
     ptcal_status st = ptcal_rig_calibrate(&b.rig, &c.plan, rig_progress, &c.quiet, work, need, &r);
+    sigaction(SIGINT, &old_int, NULL);
+    sigaction(SIGTERM, &old_term, NULL);
     ptcal_rig_view view;
     if (st == PTCAL_OK && c.report && r.refined && ptcal_rig_workspace_view(&c.plan, &r, work, &view) == PTCAL_OK) {
         const ptcal_image ref = {view.width, view.height, view.width, view.reference};

@@ -51,6 +51,9 @@ int rig_setup(int argc, char **argv, rig_cfg *c, backends *b, int record);
 int open_backends(backends *b, rig_cfg *c);
 void close_backends(backends *b);
 /* progress on stderr unless *(int *)user (quiet) */
-void rig_progress(void *user, int step, int total, const char *what);
+int rig_progress(void *user, int step, int total, const char *what);
+/* Set by SIGINT / SIGTERM during ptcal rig: rig_progress then cancels. */
+#include <signal.h>
+extern volatile sig_atomic_t rig_cancel;
 
 #endif

@@ -311,10 +311,15 @@ static int parse_args(int argc, char **argv, rig_cfg *c, int record)
     return 0;
 }
 
-void rig_progress(void *user, int step, int total, const char *what)
+volatile sig_atomic_t rig_cancel;
+
+int rig_progress(void *user, int step, int total, const char *what)
 {
-    if (!*(int *)user)
+    static int last;
+    if (!*(int *)user && step != last)
         fprintf(stderr, "ptcal: [%d/%d] %s\n", step, total, what);
+    last = step;
+    return rig_cancel != 0; /* SIGINT or SIGTERM: home, stop, leave the files */
 }
 
 int rig_parse(int argc, char **argv, rig_cfg *c, int record)

@@ -73,6 +73,11 @@ typedef struct ptcal_align_options {
     /* Also compute the feature-based H after a direct success and report
      * their disagreement (quality.feature_agreement).  Default 0. */
     int cross_check;
+    /* Polled at each pyramid level and every 8 iterations (NULL: never);
+     * nonzero stops the alignment with PTCAL_ERR_CANCELLED, outputs
+     * untouched.  For a watchdog or a user's cancel inside a long call. */
+    int (*cancel)(void *user);
+    void *cancel_user;
 } ptcal_align_options;
 
 typedef struct ptcal_align_quality {
@@ -141,7 +146,8 @@ size_t ptcal_align_workspace_size(int width, int height, int max_points);
  *                         fitted gain left [0.25, 4] (B does not show A), the
  *                         warp is none a camera rotation makes, or the result
  *                         failed its photometric verification (quality.ncc);
- *   PTCAL_ERR_SINGULAR    the normal equations are singular.
+ *   PTCAL_ERR_SINGULAR    the normal equations are singular;
+ *   PTCAL_ERR_CANCELLED   opt->cancel asked to stop.
  * On error h and q are left untouched.
  */
 ptcal_status ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal_align_options *opt, void *work,
@@ -165,6 +171,10 @@ typedef struct ptcal_track_options {
     int max_iterations;   /* per level (30) */
     ptcal_real max_shift; /* from H's prediction, level-0 pixels (12) */
     ptcal_real min_ncc;   /* normalised cross-correlation to keep a patch (0.95) */
+    /* Polled at each row of patches (NULL: never); nonzero stops with
+     * PTCAL_ERR_CANCELLED: *n untouched, pts may hold the rows done. */
+    int (*cancel)(void *user);
+    void *cancel_user;
 } ptcal_track_options;
 
 void ptcal_track_options_default(ptcal_track_options *opt);
@@ -177,8 +187,8 @@ size_t ptcal_track_workspace_size(int width, int height, int radius);
  * cap points, 4 reals each (xa, ya, xb, yb); *n their number.  opt may be
  * NULL.  Returns PTCAL_OK (n may be 0 for a textureless A), or
  * PTCAL_ERR_ARG (NULL, bad sizes or options, non-finite or singular h),
- * PTCAL_ERR_SIZE (a and b differ), PTCAL_ERR_WORKSPACE.  pts and n are
- * untouched on error.
+ * PTCAL_ERR_SIZE (a and b differ), PTCAL_ERR_WORKSPACE, PTCAL_ERR_CANCELLED
+ * (opt->cancel).  pts and n are untouched on error (but pts on a cancel).
  */
 ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal_real h[9],
                          const ptcal_track_options *opt, void *work, size_t work_size, ptcal_real *pts, int cap,

@@ -101,8 +101,14 @@ typedef struct ptcal_rig {
     ptcal_rig_clock clock;
 } ptcal_rig;
 
-/* Progress: step k of n, and what is being done. */
-typedef void (*ptcal_progress_fn)(void *user, int step, int total, const char *what);
+/* Progress: step k of n, and what is being done.  Return 0 to go on;
+ * anything else cancels the routine: it homes the axes, stops the camera
+ * and returns PTCAL_ERR_CANCELLED with the result untouched.  Called at
+ * each step and, inside the long ones, again with the same step (each
+ * pyramid level and every 8 iterations of an alignment, each row of
+ * patches of the tracking; the refinement, about 0.4 s on a 168 MHz M4F at
+ * 160 x 120, only between steps), so that it can feed a watchdog. */
+typedef int (*ptcal_progress_fn)(void *user, int step, int total, const char *what);
 
 #define PTCAL_RIG_MAX_POSES 4
 

@@ -106,11 +106,13 @@ typedef enum ptcal_status {
     PTCAL_ERR_DISTORTION = -21,
     /* Robust calibration: a homography that is a rotation, but not under the
      * camera the others agree on (a bad alignment, a moving scene). */
-    PTCAL_ERR_INCONSISTENT = -22
+    PTCAL_ERR_INCONSISTENT = -22,
+    /* The caller's progress or cancel callback asked to stop. */
+    PTCAL_ERR_CANCELLED = -23
 } ptcal_status;
 
 /* The last status, for tables and tests. */
-#define PTCAL_STATUS_LAST PTCAL_ERR_INCONSISTENT
+#define PTCAL_STATUS_LAST PTCAL_ERR_CANCELLED
 
 /* A short English description of a status ("ok", "invalid argument", ...).
  * Never NULL; unknown codes give "unknown status". */

@@ -75,6 +75,8 @@ void ptcal_align_options_default(ptcal_align_options *opt)
     opt->photometric = 1;
     opt->fallback = 1;
     opt->cross_check = 0;
+    opt->cancel = 0;
+    opt->cancel_user = 0;
 }
 
 static size_t align8(size_t n) { return (n + 7u) & ~(size_t)7u; }
@@ -846,6 +848,8 @@ static int direct_align(const level *lv, int top, const ptcal_align_options *o, 
     ptcal_real *m = d->m, *rhs = d->rhs, cost = 0, wsum = 0, scale = 1;
     const int np = n_params(o);
     for (int l = top; l >= 0; l--) {
+        if (o->cancel && o->cancel(o->cancel_user))
+            return PTCAL_ERR_CANCELLED;
         if (l < top)
             level_down(hp, 1);
         const level *cur = &lv[l];
@@ -877,6 +881,8 @@ static int direct_align(const level *lv, int top, const ptcal_align_options *o, 
         const ptcal_real *bwp = 0;
         for (int it = 0; it < o->max_iterations; it++) {
             total_it++;
+            if ((it & 7) == 7 && o->cancel && o->cancel(o->cancel_user))
+                return PTCAL_ERR_CANCELLED;
             if (it == 3) {
                 tukey = 1;
                 prev_cost = -1; /* a new cost function */

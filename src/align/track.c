@@ -24,6 +24,8 @@ void ptcal_track_options_default(ptcal_track_options *o)
     o->max_iterations = 30;
     o->max_shift = R_(12.0);
     o->min_ncc = R_(0.95);
+    o->cancel = 0;
+    o->cancel_user = 0;
 }
 
 static size_t al8(size_t n) { return (n + 7u) & ~(size_t)7u; }
@@ -265,7 +267,9 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
         cell = side + 2;
     const int border = 2 * r + 4; /* level 1 needs r + 2 of its own pixels */
     int found = 0;
-    for (int cy = border; cy + cell <= hh - border && found < cap; cy += cell)
+    for (int cy = border; cy + cell <= hh - border && found < cap; cy += cell) {
+        if (o.cancel && o.cancel(o.cancel_user))
+            return PTCAL_ERR_CANCELLED; /* n untouched; pts may hold the rows done */
         for (int cx = border; cx + cell <= w - border && found < cap; cx += cell) {
             /* the patch's own window, every second pixel; per sample, in
              * grey levels (half differences: the raw response over 4) */
@@ -299,6 +303,7 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
             pts[4 * found + 3] = v;
             found++;
         }
+    }
     *n = found;
     return PTCAL_OK;
 }

@@ -28,6 +28,7 @@ const char *ptcal_strerror(ptcal_status status)
     case PTCAL_ERR_TOO_FEW_POINTS: return "too few correspondences";
     case PTCAL_ERR_DISTORTION: return "distortion not observable (points too central)";
     case PTCAL_ERR_INCONSISTENT: return "inconsistent with the other homographies";
+    case PTCAL_ERR_CANCELLED: return "cancelled by the caller";
     default: return "unknown status";
     }
 }

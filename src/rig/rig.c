@@ -400,6 +400,7 @@ typedef struct run {
     ptcal_progress_fn progress;
     void *user;
     int step, total, nposes, nmatch;
+    const char *what; /* the step under way, for the polls inside it */
     scratch *x;
     ptcal_match *m;
     ptcal_real *pts;
@@ -408,9 +409,17 @@ typedef struct run {
 
 static ptcal_status tick(run *r, const char *what)
 {
-    if (r->progress)
-        r->progress(r->user, ++r->step, r->total, what);
+    r->what = what;
+    if (r->progress && r->progress(r->user, ++r->step, r->total, what) != 0)
+        return PTCAL_ERR_CANCELLED;
     return deadline(&r->s);
+}
+
+/* The polls inside a long step: the same step again. */
+static int poll(void *user)
+{
+    const run *r = user;
+    return r->progress && r->progress(r->user, r->step, r->total, r->what) != 0;
 }
 
 /* Step 2: reference, poses, alignment seeded by the command, tracking,
@@ -450,6 +459,8 @@ static ptcal_status rig_run(run *r, unsigned char *ref, unsigned char *cur, void
         /* the routine locks the exposure: gain and bias cover what drift
          * is left, without the tone curve's two unknowns */
         ao.photometric = 2;
+        ao.cancel = poll;
+        ao.cancel_user = r;
         /* with tracking, the tracked patches check the alignment (below):
          * the feature path's own check, and its work, are not needed */
         if (pl->track_points > 0) {
@@ -467,6 +478,8 @@ static ptcal_status rig_run(run *r, unsigned char *ref, unsigned char *cur, void
             ptcal_track_options to;
             ptcal_track_options_default(&to);
             to.max_points = pl->track_points;
+            to.cancel = poll;
+            to.cancel_user = r;
             if (track_radius(w, h))
                 to.radius = track_radius(w, h);
             int n = 0;
@@ -725,6 +738,8 @@ ptcal_status ptcal_rig_calibrate(const ptcal_rig *rig, const ptcal_rig_plan *pla
     carve(&r.s.plan, w, h, work, &ref, &cur, &sum, &r);
     st = rig_run(&r, ref, cur, sum);
     if (st != PTCAL_OK) {
+        if (st == PTCAL_ERR_CANCELLED)
+            (void)ptcal_rig_home(&r.s); /* a cancel leaves the rig at home (best effort) */
         ptcal_rig_end(&r.s);
         return st;
     }

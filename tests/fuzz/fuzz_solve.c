@@ -1,8 +1,9 @@
 /* SPDX-License-Identifier: MIT */
 /* libFuzzer: `ptcal solve` as a whole (host/cli/solve_cmd.c and
- * matches.c): the first input byte picks the options (homographies or
- * --matches with a lens model, the method, constraints, --strict,
- * --size), the rest is the input file, read from stdin.  Invariants: exit
+ * matches.c): the first input byte picks the options (the method,
+ * constraints, --strict, --size; built with -DFUZZ_MATCHES: --matches with
+ * a lens model, the refinement's slow path, as its own harness), the rest
+ * is the input file, read from stdin.  Invariants: exit
  * 0 prints exactly one valid JSON document (tests/json_check.h) whose K
  * (the "fx", "fy" members) is finite and positive; any other exit prints
  * nothing on stdout. */
@@ -39,7 +40,11 @@ int LLVMFuzzerTestOneInput(const unsigned char *d, size_t n)
         argv[argc++] = "--square";
     if (o & 32)
         argv[argc++] = "--strict";
-    const int matches = (o & 64) != 0;
+#ifdef FUZZ_MATCHES
+    const int matches = 1;
+#else
+    const int matches = 0;
+#endif
     if (matches || (o & 128)) {
         argv[argc++] = "--size";
         argv[argc++] = "640x480";

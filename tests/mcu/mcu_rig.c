@@ -268,15 +268,18 @@ static void step_close(steps *p)
     }
 }
 
-static void progress(void *user, int step, int total, const char *what)
+static int progress(void *user, int step, int total, const char *what)
 {
     (void)step;
     (void)total;
     steps *p = user;
+    if (p->what == what)
+        return 0; /* a poll inside the step */
     step_close(p);
     p->what = what;
     p->last = ticks();
     p->last_render = p->s->render_ticks;
+    return 0;
 }
 
 /* ---- the run ---- */
