@@ -297,14 +297,15 @@ static void test_plan_budget(void **state)
     assert_int_equal(ptcal_rig_track_points(&p, 160, 120), 300);
     p.track_points = -2;
     assert_int_equal(ptcal_rig_workspace_size(&p, 160, 120), 0);
-    /* the constant expression for static buffers covers the query, and by
-     * no more than a third (the largest steps are bounded, not summed) */
+    /* the constant expression for static buffers covers the query, and is
+     * not wildly larger (its largest steps are bounded, not summed; in the
+     * size shape the refinement asks a fifth of the speed shape's bound) */
     static const int sz[][2] = {{16, 16}, {64, 48}, {160, 120}, {320, 240}, {640, 480}, {1280, 960}, {1920, 1080},
                                 {4000, 3000}, {17, 4096}};
     for (size_t i = 0; i < sizeof sz / sizeof sz[0]; i++) {
         const size_t q = ptcal_rig_workspace_size(NULL, sz[i][0], sz[i][1]);
         const size_t m = PTCAL_RIG_WORKSPACE_SIZE(sz[i][0], sz[i][1]);
-        if (!(q > 0 && q <= m && m <= q + q / 3 + 65536))
+        if (!(q > 0 && q <= m && m <= 3 * q + 131072))
             fail_msg("%dx%d: the query %zu, the macro %zu", sz[i][0], sz[i][1], q, m);
     }
     static unsigned char fixed[PTCAL_RIG_WORKSPACE_SIZE(160, 120)];
