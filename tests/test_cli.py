@@ -528,7 +528,7 @@ def rig_method():
     with tempfile.TemporaryDirectory() as t:
         out = os.path.join(t, "calib.yaml")
         for m in ("hartley", "alg2", "formula", "alg1"):
-            r = run(SIM_RIG + ["--track", "0", "--method", m, "--out", out])
+            r = run(SIM_RIG + ["--track", "0", "--distortion", "none", "--method", m, "--out", out])
             assert r.returncode == 0, (m, r.stderr)
             j = json.loads(r.stdout)
             assert j["method"] == m and abs(j["fx"] / 300 - 1) < 0.01 and abs(j["fy"] / 305 - 1) < 0.01, (m, j)

@@ -337,10 +337,21 @@ static void test_gate_checks(void **state)
     ptcal_rig_plan_default(&p);
     p.max_rotation_error = (ptcal_real)1e-7;
     p.track_points = 0; /* the linear K alone: the homographies judge */
+    p.distortion = PTCAL_DISTORTION_NONE; /* a lens declared distortion-free */
     simrig_default(&s);
     assert_int_equal(run(&s, &p, &r, sizeof work), PTCAL_OK);
     assert_int_equal(r.gate, PTCAL_GATE_ROTATION);
     assert_false(r.refined);
+    /* linear only with a lens model that allows distortion: nothing measured
+     * it, so the gate cannot pass (found by fuzz_rig: k1 -0.07 at 92 x 76
+     * gave a linear fx 10 % long that passed every other check) */
+    p.max_rotation_error = (ptcal_real)0.02;
+    p.distortion = PTCAL_DISTORTION_K1K2;
+    simrig_default(&s);
+    s.k1 = -0.066;
+    assert_int_equal(run(&s, &p, &r, sizeof work), PTCAL_OK);
+    assert_true(r.gate & PTCAL_GATE_MODEL);
+    assert_false(r.pass);
     ptcal_rig_plan_default(&p);
     p.max_rms_px = (ptcal_real)1e-4;
     simrig_default(&s);

@@ -177,7 +177,10 @@ int ptcal_rig_align_points(const ptcal_rig_plan *plan, int width, int height);
 #define PTCAL_GATE_RMS      16u /* refined: reprojection RMS above max_rms_px */
 #define PTCAL_GATE_SIGMA    32u /* refined: focal length too uncertain (max_focal_sigma) */
 /* refined without a distortion model: a k1 k2 model fits the same matches
- * significantly better (likelihood ratio), so the lens does distort */
+ * significantly better (likelihood ratio), so the lens does distort; or
+ * not refined (track_points 0) with a lens model other than none: nothing
+ * measured the distortion, and the linear K would carry its bias unseen
+ * (a linear-only plan passes only for a lens declared distortion-free) */
 #define PTCAL_GATE_MODEL    64u
 
 typedef struct ptcal_rig_result {

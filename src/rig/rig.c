@@ -670,7 +670,10 @@ static void rig_report(const run *r, ptcal_rig_result *out)
         out->gate |= PTCAL_GATE_ASPECT;
     if (refined && !(x->rr.rms_px <= plan->max_rms_px))
         out->gate |= PTCAL_GATE_RMS;
-    if (refined && x->model_lr > MODEL_LR_LIMIT)
+    /* the lens: a k1 k2 model fits better than the plan's none; or nothing
+     * measured it (no tracking) while the plan allows a distorting lens,
+     * whose bias the linear K carries unseen (+10 % at k1 = -0.07) */
+    if ((refined && x->model_lr > MODEL_LR_LIMIT) || (!refined && plan->distortion != PTCAL_DISTORTION_NONE))
         out->gate |= PTCAL_GATE_MODEL;
     if (refined && !(x->rr.sigma[PTCAL_P_FX] <= plan->max_focal_sigma * out->fx &&
                      x->rr.sigma[PTCAL_P_FY] <= plan->max_focal_sigma * out->fy))

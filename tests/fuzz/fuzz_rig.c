@@ -106,7 +106,10 @@ int LLVMFuzzerTestOneInput(const unsigned char *d, size_t n)
         __builtin_trap();
     if (s.pan_cmd != 0 || s.tilt_cmd != 0)
         __builtin_trap();
-    if (r.pass && (fabs(r.fx / s.k[0] - 1) > 0.05 || fabs(r.fy / s.k[1] - 1) > 0.05))
+    /* a pass is right, but for a lens the plan declared distortion-free
+     * while the simulated one distorts (nothing can tell without tracking) */
+    const int declared_wrong = p.distortion == PTCAL_DISTORTION_NONE && (s.k1 != 0 || s.k2 != 0) && !r.refined;
+    if (r.pass && !declared_wrong && (fabs(r.fx / s.k[0] - 1) > 0.05 || fabs(r.fy / s.k[1] - 1) > 0.05))
         __builtin_trap();
     return 0;
 }
