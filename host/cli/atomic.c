@@ -152,7 +152,6 @@ static int stage(item *it, const void *data, size_t size, char *err, size_t errl
         umask(um);
         mode = 0666 & ~um;
     }
-    clean_stale(it->dir);
     const int fd = create_tmp(it->dir, it->tmp, sizeof it->tmp, 0600);
     if (fd < 0) {
         fail_msg(err, errlen, "cannot write", it->target);
@@ -219,6 +218,16 @@ static void swap_back(item *it)
     it->swapped = 0;
 }
 
+/* The first of the items in its directory (each directory is cleaned and
+ * synced once, however many of the files it holds). */
+static int first_in_dir(const item *items, int i)
+{
+    for (int k = 0; k < i; k++)
+        if (!strcmp(items[k].dir, items[i].dir))
+            return 0;
+    return 1;
+}
+
 int atomic_write(int n, const char *const *paths, const void *const *data, const size_t *sizes, char *err,
                  size_t errlen)
 {
@@ -237,6 +246,9 @@ int atomic_write(int n, const char *const *paths, const void *const *data, const
             goto out;
         }
     for (i = 0; i < n; i++)
+        if (first_in_dir(items, i))
+            clean_stale(items[i].dir);
+    for (i = 0; i < n; i++)
         if (stage(&items[i], data[i], sizes[i], err, errlen) != 0) {
             saved = errno;
             goto out;
@@ -249,7 +261,7 @@ int atomic_write(int n, const char *const *paths, const void *const *data, const
         }
     /* the renames are durable only once each directory is synced */
     for (i = 0; i < n; i++)
-        if (sync_dir(items[i].dir) != 0) {
+        if (first_in_dir(items, i) && sync_dir(items[i].dir) != 0) {
             saved = errno;
             fail_msg(err, errlen, "cannot sync the directory of", items[i].target);
             goto back;
@@ -260,7 +272,8 @@ back:
     for (int k = n - 1; k >= 0; k--)
         swap_back(&items[k]);
     for (int k = 0; k < n; k++)
-        sync_dir(items[k].dir);
+        if (first_in_dir(items, k))
+            sync_dir(items[k].dir);
 out:
     for (i = 0; i < n; i++) {
         /* staged bytes on failure; the old bytes after an exchange */

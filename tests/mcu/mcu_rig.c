@@ -409,43 +409,6 @@ static int run(int w, int h, double max_insns, size_t max_work, size_t max_stack
             printf("mcu rig %dx%d: the last pose again: align %.1f M (%d iterations, %d levels), track %.1f M "
                    "(%d patches), status %d %d\n",
                    w, h, insns(a1 - a0) / 1e6, q.iterations, q.levels, insns(a2 - a1) / 1e6, nt, sa, stt);
-#ifdef MCU_EXPERIMENTS
-            for (int e = 0; e < 6; e++) {
-                ptcal_align_options x = ao;
-                if (e == 0) x.tol = 0.01f;
-                if (e == 1) x.max_points = 400;
-                if (e == 2) x.search = 3;
-                if (e == 3) x.search = 0;
-                if (e == 4) x.max_iterations = 8;
-                if (e == 5) { x.tol = 0.01f; x.max_points = 400; x.search = 3; }
-                ptcal_real h2[9];
-                a0 = ticks();
-                const ptcal_status s2 = ptcal_align(&a, &b, &x, diag, sizeof diag, h2, &q);
-                a1 = ticks();
-                double dmax = 0;
-                for (int c = 0; c < 4; c++) {
-                    const double X = (c & 1) ? w - 1 : 0, Y = (c & 2) ? h - 1 : 0;
-                    const double z1 = hh[6] * X + hh[7] * Y + hh[8], z2 = h2[6] * X + h2[7] * Y + h2[8];
-                    const double dx = (hh[0] * X + hh[1] * Y + hh[2]) / z1 - (h2[0] * X + h2[1] * Y + h2[2]) / z2;
-                    const double dy = (hh[3] * X + hh[4] * Y + hh[5]) / z1 - (h2[3] * X + h2[4] * Y + h2[5]) / z2;
-                    const double d = sqrt(dx * dx + dy * dy);
-                    dmax = d > dmax ? d : dmax;
-                }
-                if (e == 0) {
-                    for (int it = 5; it <= 30; it *= 2) {
-                        ptcal_track_options t2 = to;
-                        t2.max_iterations = it;
-                        int n2 = 0;
-                        uint64_t b0 = ticks();
-                        ptcal_track(&a, &b, hh, &t2, diag, sizeof diag, pts, 200, &n2);
-                        uint64_t b1 = ticks();
-                        printf("   track, at most %d iterations a level: %.1f M, %d patches\n", it, insns(b1 - b0) / 1e6, n2);
-                    }
-                }
-                printf("   experiment %d: align %.1f M, %d iterations, status %d, corners %.3f px from the default, sigma %.3f\n", e,
-                       insns(a1 - a0) / 1e6, q.iterations, s2, dmax, (double)q.corner_sigma);
-            }
-#endif
         }
     }
     printf("mcu rig %dx%d: steps (M instructions):", w, h);
