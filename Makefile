@@ -197,9 +197,14 @@ FUZZ_CORE    := $(patsubst src/%.c,$(FB)/core/%.o,$(CORE_SRC))
 # clang's optimiser takes two minutes over the PSD null vector's unrolled
 # eliminations with the sanitizers on: that one file unoptimised
 $(FB)/core/linalg/symnull.o: FUZZ_OPT := -O0
+# the refinement's normal-equation loops are three quarters compare
+# tracing (a loop counter per multiply-add, no branch an input steers):
+# edges only there, so the matches harness runs 5x faster
+FUZZ_COV     :=
+$(FB)/core/refine/refine.o $(FB)/core/refine/model.o: FUZZ_COV := -fno-sanitize-coverage=trace-cmp
 $(FB)/core/%.o: src/%.c $(HDRS)
 	@mkdir -p $(dir $@)
-	$(FUZZ_CC) $(subst fuzzer,fuzzer-no-link,$(FUZZ_FLAGS)) -c $< -o $@
+	$(FUZZ_CC) $(subst fuzzer,fuzzer-no-link,$(FUZZ_FLAGS)) $(FUZZ_COV) -c $< -o $@
 $(FB)/fuzz_calibrate $(FB)/fuzz_align $(FB)/fuzz_refine: $(FB)/fuzz_%: tests/fuzz/fuzz_%.c $(FUZZ_CORE)
 	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< $(FUZZ_CORE) -lm
 $(FB)/fuzz_pgm: tests/fuzz/fuzz_pgm.c host/cli/pgm.c host/cli/pgm.h

@@ -15,7 +15,11 @@ c=0
 for name in "$@"; do
     mkdir -p "$B/corpus/$name"
     h=$((h + 1))
-    if "$B/fuzz_$name" -max_total_time="$S" -print_final_stats=1 -artifact_prefix="$B/crash-$name-" \
+    # the refinement's cost grows with the matches, and 30 of them reach
+    # all of its paths: 1 KiB inputs keep that harness near 10^6 an hour
+    len=
+    [ "$name" = matches ] && len=-max_len=1024
+    if "$B/fuzz_$name" $len -max_total_time="$S" -print_final_stats=1 -artifact_prefix="$B/crash-$name-" \
         "$B/corpus/$name" "$here/corpus/$name" > "$B/$name.log" 2>&1; then
         :
     else
