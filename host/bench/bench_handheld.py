@@ -239,11 +239,15 @@ def bench_robust(scenes):
     print("The homographies ptcal_align gives on the hand-held sequences (15 a set); a fraction replaced by "
           "wrong ones (a true H bent by a 20-60 px, 2-5 deg, 2-5 % similarity); `ptcal_calibrate_robust`, zero "
           "skew; 30 draws a fraction and set.\n")
-    print("| outliers | median focal error | p90 | ratio to outlier-free | outliers left in (median) |")
-    print("|---|---|---|---|---|")
+    print("Two references: the solve on the whole set before any was replaced (all 15 good), and the oracle: "
+          "the plain solve on the same draw with the wrong ones taken out by hand (what a perfect rejection "
+          "gives; the first also counts the information the replaced ones took away).\n")
+    print("| outliers | median focal error | p90 | ratio to all-good | oracle median | ratio to the oracle "
+          "| outliers left in (median) | good ones left out (median) |")
+    print("|---|---|---|---|---|---|---|---|")
     base = None
     for frac in (0.0, 0.1, 0.2, 0.3):
-        errs, left = [], []
+        errs, left, lost, oracle = [], [], [], []
         for k, hs, shape in sets:
             for _ in range(30):
                 hs2 = [h.copy() for h in hs]
@@ -258,6 +262,12 @@ def bench_robust(scenes):
                     tc = np.array([[1, 0, c[0] + t[0]], [0, 1, c[1] + t[1]], [0, 0, 1]])
                     tci = np.array([[1, 0, -c[0]], [0, 1, -c[1]], [0, 0, 1]])
                     hs2[i] = tc @ s @ tci @ hs2[i]
+                good = [hs[i] for i in range(len(hs)) if i not in set(bad)]
+                try:
+                    o = ptcal.calibrate(good, shape[1], shape[0], robust=False, zero_skew=True)
+                    oracle.append(abs(o["fx"] / k[0] - 1) * 100)
+                except ptcal.Error:
+                    oracle.append(np.inf)
                 try:
                     r = ptcal.calibrate(hs2, shape[1], shape[0], zero_skew=True)
                 except ptcal.Error:
@@ -265,10 +275,12 @@ def bench_robust(scenes):
                     continue
                 errs.append(abs(r["fx"] / k[0] - 1) * 100)
                 left.append(len(set(bad) - set(r["excluded"])))
-        med = float(np.median(errs))
+                lost.append(len(set(r["excluded"]) - set(bad)))
+        med, omed = float(np.median(errs)), float(np.median(oracle))
         base = med if base is None else base
-        print("| %d %% | %.3f %% | %.3f %% | %.2f | %d |" % (100 * frac, med, np.percentile(errs, 90), med / base,
-                                                          int(np.median(left)) if left else -1))
+        print("| %d %% | %.3f %% | %.3f %% | %.2f | %.3f %% | %.2f | %d | %d |" % (
+            100 * frac, med, np.percentile(errs, 90), med / base, omed, med / omed,
+            int(np.median(left)) if left else -1, int(np.median(lost)) if lost else -1))
 
 
 def bench_frames(tmp):

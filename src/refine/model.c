@@ -3,6 +3,8 @@
  * Jacobians, and the rotation helpers. */
 #include "refine/refine_int.h"
 
+#include <string.h>
+
 /* c = a x b */
 PTCAL_SHAPED_FN void cross(const ptcal_real a[3], const ptcal_real b[3], ptcal_real c[3])
 {
@@ -38,8 +40,7 @@ void ptcal__rotate(const ptcal_real w[3], ptcal_real r[9])
                              c * (x * z - y),         c * (y * z + x),         1 - c * (x * x + y * y)};
     ptcal_real t[9];
     ptcal_mat3_mul(e, r, t);
-    for (int i = 0; i < 9; i++)
-        r[i] = t[i];
+    memcpy(r, t, sizeof t);
 }
 
 int ptcal__observe(const ptcal__cam *c, const ptcal_real *r, const ptcal_real d[3], const ptcal_real t[6],

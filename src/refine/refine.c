@@ -53,11 +53,12 @@
  * enough to tell the basins apart, a fifth of the work of 250 */
 #define PROBE_MATCHES 48
 #define ROUNDS 6
-/* The speed shape keeps each match's ray block (U^-1, g_d and E on the
- * columns that reach the reduced system) from the build for the step's
- * back substitution, instead of evaluating the Jacobian again: a third of
- * an iteration's work for 31 reals a match.  The size shape recomputes. */
-#define LC_CACHE (PTCAL_SPEED ? 5 + 2 * (6 + PTCAL_P_COUNT) : 0)
+/* Each match's ray block (U^-1, g_d and E on the columns that reach the
+ * reduced system) is kept from the build for the step's back substitution,
+ * instead of evaluating the Jacobian again: a third of an iteration's work
+ * for 31 reals a match, in both shapes (on a microcontroller the time is
+ * scarcer than the 124 bytes a match). */
+#define LC_CACHE (5 + 2 * (6 + PTCAL_P_COUNT))
 
 void ptcal_refine_options_default(ptcal_refine_options *opt)
 {
@@ -133,9 +134,10 @@ typedef struct local {
     int n;                           /* columns */
     int gl[6 + PTCAL_P_COUNT];       /* their reduced-system indices */
     ptcal_real z[4 * (6 + PTCAL_P_COUNT)]; /* column c at 4 c */
-    ptcal_real ed[6 + PTCAL_P_COUNT][2];
     ptcal_real gt[6 + PTCAL_P_COUNT];
-    ptcal_real ui[5];                /* U^-1: [0 1; 1 2], then g_d */
+    /* the match's LC_CACHE reals: U^-1 ([0 1; 1 2]), g_d, then E (two a
+     * column), which the step's back substitution reads again */
+    ptcal_real *ui;
     ptcal_real e[4];
 } local;
 
@@ -165,8 +167,7 @@ static int linearise(const state *s, int i, ptcal_real w, local *lc)
         if (!ptcal__observe(&s->cam, fr[o] ? s->rot + 9 * fr[o] : 0, d, t, uv[2 * o], uv[2 * o + 1], lc->e + 2 * o,
                             jd[2 * o], jw[o], jq[o]))
             return 0;
-    for (int k = 0; k < 4 * (6 + PTCAL_P_COUNT); k++)
-        lc->z[k] = 0;
+    memset(lc->z, 0, sizeof lc->z);
     int n = 0;
     for (int o = 0; o < 2; o++)
         for (int c = 0; fr[o] && c < 3; c++, n++) {
@@ -196,8 +197,8 @@ static int linearise(const state *s, int i, ptcal_real w, local *lc)
             e1 += lc->z[4 * c + r] * jd[r][1];
             g += lc->z[4 * c + r] * e[r];
         }
-        lc->ed[c][0] = w * e0;
-        lc->ed[c][1] = w * e1;
+        lc->ui[5 + 2 * c] = w * e0;
+        lc->ui[6 + 2 * c] = w * e1;
         lc->gt[c] = w * g;
     }
     u00 *= w * (R_(1.0) + s->lambda);
@@ -223,22 +224,18 @@ static ptcal_real pass(state *s, const ptcal_real *dt)
     const int nt = s->sys.n, nb = s->sys.nb, oc = 3 * (s->nf - 1);
     ptcal_real *a = s->sys.a;
     if (!dt) {
-        for (size_t i = 0; i < (size_t)nt * (size_t)nt; i++)
-            a[i] = 0;
+        memset(a, 0, (size_t)nt * (size_t)nt * sizeof *a);
         for (int i = 0; i < nb * nb; i++) /* diagonal and the intrinsics' row */
             s->sys.nz[i] = i % (nb + 1) == 0 || i >= (nb - 1) * nb;
-        for (int i = 0; i < nt; i++)
-            s->rhs[i] = 0;
+        memset(s->rhs, 0, (size_t)nt * sizeof *s->rhs);
     } else {
         s->tcam = s->cam;
         for (int p = 0; p < PTCAL_P_COUNT; p++)
             if (s->act[p] >= 0)
                 s->tcam.q[p] += dt[oc + s->act[p]];
-        for (int f = 1; f < s->nf; f++) {
-            for (int k = 0; k < 9; k++)
-                s->trot[9 * f + k] = s->rot[9 * f + k];
+        memcpy(s->trot, s->rot, 9 * (size_t)s->nf * sizeof *s->rot);
+        for (int f = 1; f < s->nf; f++)
             ptcal__rotate(dt + 3 * (f - 1), s->trot + 9 * f);
-        }
     }
     ptcal_real cost = 0, e[4];
     for (int i = 0; i < s->n; i++) {
@@ -249,6 +246,7 @@ static ptcal_real pass(state *s, const ptcal_real *dt)
         if (!(w > 0)) /* 0: an outlier; -1: out of a probe's subset */
             continue;
         local lc;
+        lc.ui = cc;
         if (!dt) {
             if (!linearise(s, i, w, &lc))
                 return -1;
@@ -261,33 +259,22 @@ static ptcal_real pass(state *s, const ptcal_real *dt)
                 for (int r = 0; r < 4; r++)
                     zp[r] = w * lc.z[4 * pi + r];
                 /* (E U^-1) row p */
-                const ptcal_real eu0 = lc.ed[pi][0] * lc.ui[0] + lc.ed[pi][1] * lc.ui[1];
-                const ptcal_real eu1 = lc.ed[pi][0] * lc.ui[1] + lc.ed[pi][1] * lc.ui[2];
-                s->rhs[lc.gl[pi]] -= lc.gt[pi] - (eu0 * lc.ui[3] + eu1 * lc.ui[4]);
+                const ptcal_real *ed = cc + 5;
+                const ptcal_real eu0 = ed[2 * pi] * cc[0] + ed[2 * pi + 1] * cc[1];
+                const ptcal_real eu1 = ed[2 * pi] * cc[1] + ed[2 * pi + 1] * cc[2];
+                s->rhs[lc.gl[pi]] -= lc.gt[pi] - (eu0 * cc[3] + eu1 * cc[4]);
                 ptcal_real *row = a + (size_t)lc.gl[pi] * (size_t)nt;
                 for (int qi = 0; qi <= pi; qi++) {
-                    ptcal_real v = -(eu0 * lc.ed[qi][0] + eu1 * lc.ed[qi][1]);
+                    ptcal_real v = -(eu0 * ed[2 * qi] + eu1 * ed[2 * qi + 1]);
                     for (int r = 0; r < 4; r++)
                         v += zp[r] * lc.z[4 * qi + r];
                     row[lc.gl[qi]] += v;
                 }
             }
-            if (LC_CACHE) {
-                for (int k = 0; k < 5; k++)
-                    cc[k] = lc.ui[k];
-                for (int pi = 0; pi < lc.n; pi++)
-                    cc[5 + 2 * pi] = lc.ed[pi][0], cc[6 + 2 * pi] = lc.ed[pi][1];
-            }
             continue;
         }
-        /* the ray block: kept from the build, or linearised again */
+        /* the ray block, kept from the build */
         const ptcal_real *ui = cc, *ed = cc + 5;
-        if (!LC_CACHE) {
-            if (!linearise(s, i, w, &lc))
-                return -1;
-            ui = lc.ui;
-            ed = lc.ed[0];
-        }
         ptcal_real b0 = -ui[3], b1 = -ui[4];
         int gl[6 + PTCAL_P_COUNT];
         for (int c = 0, nc = columns(s, i, gl); c < nc; c++) {
