@@ -634,6 +634,42 @@ static ptcal_real compose_inverse(const level *lv, ptcal_real hn[9], const ptcal
     return worst;
 }
 
+/* The normalised cross-correlation of every step-th point with B shifted
+ * by (dx, dy) top-level pixels (warped: the points' positions in B from
+ * xy, or warped here when xy is 0); -2 when too few land inside. */
+static ptcal_real shift_ncc(const level *lv, const ptcal_real hn[9], const pt_t *pts, int n, int step,
+                            const pt_t *xy, int dx, int dy)
+{
+    ptcal_real sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
+    int cnt = 0;
+    for (int i = 0, k = 0; i < n; i += step, k++) {
+        const pt_t *q = &pts[(size_t)i * PT_STRIDE];
+        ptcal_real x, y;
+        if (xy) {
+            x = (ptcal_real)xy[2 * k];
+            y = (ptcal_real)xy[2 * k + 1];
+        } else if (!warp_point(lv, hn, q[0], q[1], &x, &y)) {
+            continue;
+        }
+        x += (ptcal_real)dx;
+        y += (ptcal_real)dy;
+        if (!(x >= 0 && y >= 0 && x < (ptcal_real)(lv->w - 1) && y < (ptcal_real)(lv->h - 1)))
+            continue;
+        const ptcal_real va = (ptcal_real)q[2], vb = sample(lv->b, lv->sb, x, y);
+        sa += va;
+        sb += vb;
+        saa += va * va;
+        sbb += vb * vb;
+        sab += va * vb;
+        cnt++;
+    }
+    if (cnt < n / step / 4 || cnt < 8)
+        return -2;
+    const ptcal_real c = (ptcal_real)cnt;
+    const ptcal_real cov = sab - sa * sb / c, va = saa - sa * sa / c, vb = sbb - sb * sb / c;
+    return (va > 0 && vb > 0) ? cov / RSQRT(va * vb) : -2;
+}
+
 /* Coarse translation search at the top level: the shift (top-level pixels,
  * applied after the start warp) maximising the normalised cross-correlation
  * of a subset of the points.  The warp does not depend on the shift: each
@@ -659,45 +695,27 @@ static void coarse_search(const level *lv, gn_state *st, const pt_t *pts, int n,
             scratch[2 * k + 1] = (pt_t)((st->hn[3] * (ptcal_real)q[0] + st->hn[4] * (ptcal_real)q[1] + st->hn[5]) *
                                             iz * lv->s + lv->c[1]);
         }
-    ptcal_real best = -2, bdx = 0, bdy = 0;
-    for (int dy = -radius; dy <= radius; dy++)
-        for (int dx = -radius; dx <= radius; dx++) {
-            ptcal_real sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
-            int cnt = 0;
-            for (int i = 0, k = 0; i < n; i += step, k++) {
-                const pt_t *q = &pts[(size_t)i * PT_STRIDE];
-                ptcal_real x, y;
-                if (hoist) {
-                    x = (ptcal_real)scratch[2 * k];
-                    y = (ptcal_real)scratch[2 * k + 1];
-                } else if (!warp_point(lv, st->hn, q[0], q[1], &x, &y)) {
-                    continue;
+    /* every second shift, then the eight around the best: the peak of a
+     * top-level correlation is wider than a pixel, and this is a quarter
+     * of the work of every shift */
+    ptcal_real best = -2;
+    int bdx = 0, bdy = 0;
+    for (int pass = 0; pass < 2; pass++) {
+        const int inc = pass ? 1 : 2, r = pass ? 1 : radius, cx = pass ? bdx : 0, cy = pass ? bdy : 0;
+        for (int dy = cy - r; dy <= cy + r; dy += inc)
+            for (int dx = cx - r; dx <= cx + r; dx += inc) {
+                if (pass && ((dx - cx) | (dy - cy)) == 0)
+                    continue; /* the centre: scored in the first pass */
+                const ptcal_real c = shift_ncc(lv, st->hn, pts, n, step, hoist ? scratch : 0, dx, dy);
+                if (c > best) {
+                    best = c;
+                    bdx = dx;
+                    bdy = dy;
                 }
-                x += (ptcal_real)dx;
-                y += (ptcal_real)dy;
-                if (!(x >= 0 && y >= 0 && x < (ptcal_real)(lv->w - 1) && y < (ptcal_real)(lv->h - 1)))
-                    continue;
-                ptcal_real va = (ptcal_real)q[2], vb = sample(lv->b, lv->sb, x, y);
-                sa += va;
-                sb += vb;
-                saa += va * va;
-                sbb += vb * vb;
-                sab += va * vb;
-                cnt++;
             }
-            if (cnt < n / step / 4 || cnt < 8)
-                continue;
-            ptcal_real c = (ptcal_real)cnt;
-            ptcal_real cov = sab - sa * sb / c, va = saa - sa * sa / c, vb = sbb - sb * sb / c;
-            ptcal_real ncc = (va > 0 && vb > 0) ? cov / RSQRT(va * vb) : -2;
-            if (ncc > best) {
-                best = ncc;
-                bdx = (ptcal_real)dx;
-                bdy = (ptcal_real)dy;
-            }
-        }
+    }
     /* hn <- T(d) hn with d in normalised units */
-    const ptcal_real tx = bdx / lv->s, ty = bdy / lv->s;
+    const ptcal_real tx = (ptcal_real)bdx / lv->s, ty = (ptcal_real)bdy / lv->s;
     for (int c = 0; c < 3; c++) {
         st->hn[c] += tx * st->hn[6 + c];
         st->hn[3 + c] += ty * st->hn[6 + c];

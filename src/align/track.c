@@ -84,9 +84,12 @@ static int map(const ptcal_real h[9], ptcal_real x, ptcal_real y, ptcal_real *u,
 
 /* The patch of A at (ca, cb: level coordinates) found in B starting at
  * (*u, *v), warped by m; the template and its gradients go in t, gx, gy.
- * 1 when it converged inside B. */
+ * 1 when it converged (a step below sqrt(eps2) px) inside B; then its
+ * correlation with the template in *ncc, unless ncc is 0 (a coarse level,
+ * whose result only starts the next). */
 static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const ptcal_real m[4], int r, int iters,
-              float *t, float *gx, float *gy, float *grid, ptcal_real *u, ptcal_real *v, ptcal_real *ncc)
+              ptcal_real eps2, float *t, float *gx, float *gy, float *grid, ptcal_real *u, ptcal_real *v,
+              ptcal_real *ncc)
 {
     const int side = 2 * r + 1, np = side * side, gs = side + 2;
     /* the template (bilinear at the level's non-integer centre) */
@@ -123,31 +126,46 @@ static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const pt
     /* The Jacobian is (g gx, g gy, t, 1): its normal matrix is D H1 D with
      * D = diag(g, g, 1, 1) and H1 that of (gx, gy, t, 1), which depends on
      * the template alone (inverse compositional): formed once. */
-    ptcal_real h1[16] = {0};
-    for (int k = 0; k < np; k++) {
-        const ptcal_real j[4] = {(ptcal_real)gx[k], (ptcal_real)gy[k], (ptcal_real)t[k], 1};
-        for (int p = 0; p < 4; p++)
-            for (int q = 0; q <= p; q++)
-                h1[4 * p + q] += j[p] * j[q];
+    ptcal_real sxx = 0, sxy = 0, syy = 0, sxt = 0, syt = 0, stt = 0, sx = 0, sy = 0, st = 0;
+    for (int k = 0; k < np; k++) { /* nine sums in registers, not a 4 x 4 loop nest through memory */
+        const ptcal_real x = (ptcal_real)gx[k], y = (ptcal_real)gy[k], z = (ptcal_real)t[k];
+        sxx += x * x;
+        sxy += x * y;
+        syy += y * y;
+        sxt += x * z;
+        syt += y * z;
+        stt += z * z;
+        sx += x;
+        sy += y;
+        st += z;
     }
+    /* the lower triangle of (gx, gy, t, 1)'s normal matrix */
+    const ptcal_real h1[16] = {sxx, 0, 0, 0, sxy, syy, 0, 0, sxt, syt, stt, 0, sx, sy, st, (ptcal_real)np};
     for (int it = 0; it < iters; it++) {
         if (!inside(b, *u, *v, reach))
             return 0;
-        ptcal_real hh[16], rhs[4] = {0};
+        ptcal_real hh[16], rhs[4];
         const ptcal_real dg[4] = {g, g, 1, 1};
         for (int p = 0; p < 4; p++)
             for (int q = 0; q <= p; q++)
                 hh[4 * p + q] = dg[p] * dg[q] * h1[4 * p + q];
-        for (int k = 0, ky = -r; ky <= r; ky++)
-            for (int kx = -r; kx <= r; kx++, k++) {
-                const ptcal_real dx = (ptcal_real)kx, dy = (ptcal_real)ky;
-                const ptcal_real bv = at(b, *u + m[0] * dx + m[1] * dy, *v + m[2] * dx + m[3] * dy);
-                const ptcal_real res = bv - (g * (ptcal_real)t[k] + o);
-                rhs[0] += g * (ptcal_real)gx[k] * res;
-                rhs[1] += g * (ptcal_real)gy[k] * res;
-                rhs[2] += (ptcal_real)t[k] * res;
-                rhs[3] += res;
+        ptcal_real rx = 0, ry = 0, rt = 0, r1 = 0;
+        for (int k = 0, ky = -r; ky <= r; ky++) {
+            /* along the row by m's first column */
+            ptcal_real x = *u - m[0] * (ptcal_real)r + m[1] * (ptcal_real)ky;
+            ptcal_real y = *v - m[2] * (ptcal_real)r + m[3] * (ptcal_real)ky;
+            for (int kx = -r; kx <= r; kx++, k++, x += m[0], y += m[2]) {
+                const ptcal_real res = at(b, x, y) - (g * (ptcal_real)t[k] + o);
+                rx += (ptcal_real)gx[k] * res;
+                ry += (ptcal_real)gy[k] * res;
+                rt += (ptcal_real)t[k] * res;
+                r1 += res;
             }
+        }
+        rhs[0] = g * rx;
+        rhs[1] = g * ry;
+        rhs[2] = rt;
+        rhs[3] = r1;
         /* 4 x 4 Cholesky solve (the lower triangle) */
         for (int p = 0; p < 4; p++)
             for (int q = 0; q <= p; q++) {
@@ -180,9 +198,11 @@ static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const pt
         o += rhs[3];
         if (!ptcal_isfinite_r(*u + *v + g + o) || !(g > R_(0.2) && g < R_(5.0)))
             return 0;
-        if (du * du + dv * dv < R_(1e-4)) {
+        if (du * du + dv * dv < eps2) {
             if (!inside(b, *u, *v, reach))
                 return 0;
+            if (!ncc)
+                return 1;
             /* correlation of the warped patch with the template */
             ptcal_real sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
             for (int k = 0; k < np; k++) {
@@ -289,12 +309,14 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
                 continue;
             /* level 1, then level 0 from its result */
             ptcal_real u = R_(0.5) * u0 - R_(0.25), v = R_(0.5) * v0 - R_(0.25), c;
+            /* level 1 to a twentieth of its pixel: level 0 takes it from there */
             if (!lk(&a1, &b1, R_(0.5) * (ptcal_real)bx - R_(0.25), R_(0.5) * (ptcal_real)by - R_(0.25), m, r,
-                    o.max_iterations, t, gx, gy, grid, &u, &v, &c))
+                    o.max_iterations, R_(0.0025), t, gx, gy, grid, &u, &v, 0))
                 continue;
             u = 2 * u + R_(0.5);
             v = 2 * v + R_(0.5);
-            if (!lk(&a0, &b0, (ptcal_real)bx, (ptcal_real)by, m, r, o.max_iterations, t, gx, gy, grid, &u, &v, &c) ||
+            if (!lk(&a0, &b0, (ptcal_real)bx, (ptcal_real)by, m, r, o.max_iterations, R_(1e-4), t, gx, gy, grid, &u, &v,
+                    &c) ||
                 !(c >= o.min_ncc) || !((u - u0) * (u - u0) + (v - v0) * (v - v0) <= o.max_shift * o.max_shift))
                 continue;
             pts[4 * found] = (ptcal_real)bx;
