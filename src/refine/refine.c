@@ -47,11 +47,14 @@
  * residuals; float stops at its precision). */
 #define LOOSE_TOL R_(1e-4)
 #define FINAL_TOL (R_(1000.0) * PTCAL_REAL_EPSILON > R_(1e-10) ? R_(1000.0) * PTCAL_REAL_EPSILON : R_(1e-10))
-/* Iterations of a probe from one start. */
-#define PROBE_ITERATIONS 15
-/* The probe starts fit and score about this many matches (every k-th):
- * enough to tell the basins apart, a fifth of the work of 250 */
-#define PROBE_MATCHES 48
+/* Iterations of a probe from one start: enough to rank the starts (the
+ * full fit goes on from the best one's end). */
+#define PROBE_ITERATIONS 8
+/* The probe starts fit and score about this many matches (every k-th),
+ * and at least PROBE_PER_FRAME a frame: enough to tell the basins apart,
+ * an eighth of the work of 250 */
+#define PROBE_MATCHES 32
+#define PROBE_PER_FRAME 8
 #define ROUNDS 6
 /* Each match's ray block (U^-1, g_d and E on the columns that reach the
  * reduced system) is kept from the build for the step's back substitution,
@@ -425,9 +428,7 @@ static ptcal_status check_input(const ptcal_match *m, int n, int frames, const p
 /* Matches (with nonzero weight) per frame, and whether there are enough. */
 static int enough_points(const state *s)
 {
-    int cnt[MAXF], used = 0;
-    for (int f = 0; f < s->nf; f++)
-        cnt[f] = 0;
+    int cnt[MAXF] = {0}, used = 0;
     for (int i = 0; i < s->n; i++)
         if (s->w[i] > 0) {
             cnt[s->m[i].a]++;
@@ -745,7 +746,8 @@ ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_r
         }
         /* a probe fits and scores a strided subset (the full fit below
          * starts again from setup, every match weighted) */
-        const int step = n > PROBE_MATCHES ? n / PROBE_MATCHES : 1;
+        const int pm = PROBE_PER_FRAME * (frames - 1) > PROBE_MATCHES ? PROBE_PER_FRAME * (frames - 1) : PROBE_MATCHES;
+        const int step = n > pm ? n / pm : 1;
         for (int i = 0; i < n; i++)
             if (i % step)
                 s.w[i] = -1;
