@@ -347,7 +347,7 @@ $(MCU_ELF): tests/mcu/mcu_main.c tests/mcu/startup.c tests/mcu/mps2.ld ports/sim
 # stack, K; fails above the budgets of issue 12.
 MCU_RIG_ELF := build/mcu/ptcal_mcu_rig.elf
 ICOUNT_SHIFT := 3
-# 1: every budget of issue 12 enforced; 0: all but the two not met yet
+# 1: every budget of issue 12 enforced; 0: all but the one not met yet
 # (reported "[over budget]"; see tests/mcu/mcu_rig.c)
 MCU_BUDGETS ?= 0
 build/mcu/texture_flash.h: tests/mcu/gen_texture.py host/data/textures/astronaut.pgm

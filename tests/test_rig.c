@@ -271,7 +271,9 @@ static void test_plan_budget(void **state)
     (void)state;
     ptcal_rig_plan p;
     ptcal_rig_plan_default(&p);
-    assert_int_equal(ptcal_rig_align_points(&p, 160, 120), 800);
+    assert_int_equal(ptcal_rig_align_points(&p, 160, 120), 500);
+    assert_int_equal(ptcal_rig_align_points(&p, 240, 200), 500);
+    assert_int_equal(ptcal_rig_align_points(&p, 256, 192), 512);
     assert_int_equal(ptcal_rig_align_points(&p, 320, 240), 800);
     assert_int_equal(ptcal_rig_align_points(&p, 640, 480), 3200);
     assert_int_equal(ptcal_rig_align_points(&p, 1280, 960), 10000);

@@ -149,8 +149,8 @@ typedef struct ptcal_rig_plan {
     ptcal_real max_position_error;
     /* The aligner's budget, which sizes the workspace and the time.
      * align_points: template points at the finest level (each coarser
-     * level half); 0 = by frame size, w h / 96 within [800, 10000] (800 up
-     * to 320x240, 3200 at 640x480, 10000 from 1280x768).  align_search: the
+     * level half); 0 = by frame size, w h / 96 within [500, 10000] (500 up
+     * to 240x200, 800 at 320x240, 3200 at 640x480, 10000 from 1280x768).  align_search: the
      * coarse search radius around the commanded rotation, top-level pixels
      * (PTCAL_ALIGN_SEARCH_AUTO: 6).  align_levels: pyramid levels (0 =
      * automatic). */
@@ -227,7 +227,7 @@ size_t ptcal_rig_workspace_size(const ptcal_rig_plan *plan, int width, int heigh
  * patches) and the refinement (5 frames, 4 poses of patches). */
 #define PTCAL__MAX(a, b) ((a) > (b) ? (a) : (b))
 #define PTCAL__RIG_POINTS(w, h)                                                                                   \
-    ((size_t)(w) * (size_t)(h) / 96u < 800u     ? 800u                                                           \
+    ((size_t)(w) * (size_t)(h) / 96u < 500u     ? 500u                                                           \
      : (size_t)(w) * (size_t)(h) / 96u > 10000u ? 10000u                                                         \
                                                 : (size_t)(w) * (size_t)(h) / 96u)
 #define PTCAL__RIG_TRACK(w, h)                                                                                    \

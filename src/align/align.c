@@ -14,6 +14,15 @@
  * images), then the template points, 12 reals each: u, v, A, J[8], residual.
  */
 #include "align/align_int.h"
+
+/* The per-point helpers of the hot loops, inlined in every build: a call
+ * per point and iteration is a fifth of those loops on a Cortex-M at -Os
+ * (the aligner has no .text budget; the refinement does). */
+#if defined(__GNUC__)
+#define ALIGN_HOT static inline __attribute__((always_inline))
+#else
+#define ALIGN_HOT static inline
+#endif
 #include "ptcal/align.h"
 
 /* A template point: u, v (normalised), its grey value, its gradient
@@ -56,7 +65,7 @@ typedef float pt_t;
 #define SETTLED_STEPS R_(20.0)
 
 /* |dx| + |dy| of the central differences at p (stride st). */
-static int grad_l1(const unsigned char *p, int st)
+ALIGN_HOT int grad_l1(const unsigned char *p, int st)
 {
     const int gx = p[1] - p[-1], gy = p[st] - p[-st];
     return (gx < 0 ? -gx : gx) + (gy < 0 ? -gy : gy);
@@ -123,7 +132,7 @@ typedef struct level {
 } level;
 
 /* Bilinear sample at (x, y), 0 <= x < w - 1, 0 <= y < h - 1 (checked by caller). */
-static ptcal_real sample(const unsigned char *img, int stride, ptcal_real x, ptcal_real y)
+ALIGN_HOT ptcal_real sample(const unsigned char *img, int stride, ptcal_real x, ptcal_real y)
 {
     int ix = (int)x, iy = (int)y;
     ptcal_real fx = x - (ptcal_real)ix, fy = y - (ptcal_real)iy;
@@ -144,7 +153,7 @@ static void downsample(const unsigned char *src, int sstride, unsigned char *dst
 }
 
 /* Warp a normalised point by hn into level pixel coordinates; 0 if outside. */
-static int warp_point(const level *lv, const ptcal_real hn[9], ptcal_real u, ptcal_real v, ptcal_real *x,
+ALIGN_HOT int warp_point(const level *lv, const ptcal_real hn[9], ptcal_real u, ptcal_real v, ptcal_real *x,
                       ptcal_real *y)
 {
     ptcal_real z = hn[6] * u + hn[7] * v + hn[8];
@@ -257,7 +266,7 @@ static void mask_row(overlap_mask *m, int y)
 }
 
 /* For x in increasing order along the row. */
-static int mask_in(overlap_mask *m, int x)
+ALIGN_HOT int mask_in(overlap_mask *m, int x)
 {
     if (m->mode == 0)
         return 1;
@@ -486,7 +495,7 @@ static int residuals(const level *lv, const gn_state *st, pt_t *pts, int n)
     return inside;
 }
 
-static ptcal_real weight(ptcal_real r, ptcal_real scale, int tukey)
+ALIGN_HOT ptcal_real weight(ptcal_real r, ptcal_real scale, int tukey)
 {
     ptcal_real a = RFABS(r);
     if (tukey) {
@@ -510,7 +519,7 @@ static ptcal_real weight(ptcal_real r, ptcal_real scale, int tukey)
 #define BLOCKS 8
 #define BLOCK_RATIO R_(4.0)
 
-static int block_of(const pt_t *q)
+ALIGN_HOT int block_of(const pt_t *q)
 {
     int bx = (int)(((ptcal_real)q[0] + 1) * (ptcal_real)(BLOCKS / 2)), by = (int)(((ptcal_real)q[1] + 1) * (ptcal_real)(BLOCKS / 2));
     bx = bx < 0 ? 0 : bx >= BLOCKS ? BLOCKS - 1 : bx;
@@ -675,7 +684,7 @@ static ptcal_real shift_ncc(const level *lv, const ptcal_real hn[9], const pt_t 
  * of a subset of the points.  The warp does not depend on the shift: each
  * point is warped once, into scratch (nscratch floats, the unused end of the
  * template area) when it has room. */
-static void coarse_search(const level *lv, gn_state *st, const pt_t *pts, int n, int radius, pt_t *scratch,
+static PTCAL_NOINLINE void coarse_search(const level *lv, gn_state *st, const pt_t *pts, int n, int radius, pt_t *scratch,
                           size_t nscratch)
 {
     const int step = n > 400 ? n / 400 : 1, m = (n + step - 1) / step;

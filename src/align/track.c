@@ -155,7 +155,14 @@ static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const pt
             ptcal_real x = *u - m[0] * (ptcal_real)r + m[1] * (ptcal_real)ky;
             ptcal_real y = *v - m[2] * (ptcal_real)r + m[3] * (ptcal_real)ky;
             for (int kx = -r; kx <= r; kx++, k++, x += m[0], y += m[2]) {
-                const ptcal_real res = at(b, x, y) - (g * (ptcal_real)t[k] + o);
+                /* at(b, x, y), written out: the call is a fifth of this
+                 * loop where the build does not inline it (-Os) */
+                const int ix = (int)x, iy = (int)y;
+                const ptcal_real fx = x - (ptcal_real)ix, fy = y - (ptcal_real)iy;
+                const unsigned char *q = b->p + (size_t)iy * (size_t)b->st + ix;
+                const ptcal_real t0 = (ptcal_real)q[0] + fx * ((ptcal_real)q[1] - (ptcal_real)q[0]);
+                const ptcal_real t1 = (ptcal_real)q[b->st] + fx * ((ptcal_real)q[b->st + 1] - (ptcal_real)q[b->st]);
+                const ptcal_real res = t0 + fy * (t1 - t0) - (g * (ptcal_real)t[k] + o);
                 rx += (ptcal_real)gx[k] * res;
                 ry += (ptcal_real)gy[k] * res;
                 rt += (ptcal_real)t[k] * res;

@@ -50,10 +50,10 @@ int ptcal_rig_align_points(const ptcal_rig_plan *plan, int width, int height)
         return plan->align_points;
     /* enough texture for a rotation's 8 parameters at every size, within
      * a microcontroller's SRAM at QVGA and below (the tracked patches and
-     * the refinement then give the accuracy): w h / 96 within [800, 10000]
-     * (800 up to 320x240, 3200 at 640x480) */
+     * the refinement then give the accuracy): w h / 96 within [500, 10000]
+     * (500 up to 240x200, 800 at 320x240, 3200 at 640x480) */
     const long n = (long)width * (long)height / 96;
-    return n < 800 ? 800 : n > 10000 ? 10000 : (int)n;
+    return n < 500 ? 500 : n > 10000 ? 10000 : (int)n;
 }
 
 int ptcal_rig_track_points(const ptcal_rig_plan *plan, int width, int height)

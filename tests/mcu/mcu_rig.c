@@ -39,13 +39,12 @@
 #define MCU_NOISE 1.0f
 #endif
 /* Which budgets fail the run.  1: all of them (make test-mcu
- * MCU_BUDGETS=1); 0 (the default): all but the two not met yet, which are
- * reported "[over budget]" (issue 12: 160x120's instructions, 320x240's
- * focal error on this scene), so that what is met stays met. */
+ * MCU_BUDGETS=1); 0 (the default): all but the one not met yet, which is
+ * reported "[over budget]" (issue 12: 320x240's focal error on this
+ * scene), so that what is met stays met. */
 #ifndef MCU_BUDGETS
 #define MCU_BUDGETS 0
 #endif
-#define KNOWN_OVER_INSNS_160 (!MCU_BUDGETS)
 #define KNOWN_OVER_FOCAL_320 (!MCU_BUDGETS)
 #define SYSCLK_HZ 25000000.0 /* mps2-an386: SysTick on the 25 MHz system clock */
 
@@ -415,7 +414,7 @@ static int run(int w, int h, double max_insns, size_t max_work, size_t max_stack
     for (int i = 0; i < sp.n; i++)
         printf(" %s %.1f%s", sp.name[i], sp.insns[i] / 1e6, i + 1 < sp.n ? "," : "\n");
     int fail = 0;
-    const int known_insns = w == 160 && KNOWN_OVER_INSNS_160, known_focal = w == 320 && KNOWN_OVER_FOCAL_320;
+    const int known_focal = w == 320 && KNOWN_OVER_FOCAL_320;
     if (!res.pass) {
         printf("[FAIL] mcu rig %dx%d: the gate failed (%u)\n", w, h, res.gate);
         fail = 1;
@@ -426,9 +425,8 @@ static int run(int w, int h, double max_insns, size_t max_work, size_t max_stack
         fail |= !known_focal;
     }
     if (n > max_insns) {
-        printf("%s mcu rig %dx%d: %.1f M instructions, budget %.0f M\n", known_insns ? "[over budget]" : "[FAIL]", w,
-               h, n / 1e6, max_insns / 1e6);
-        fail |= !known_insns;
+        printf("[FAIL] mcu rig %dx%d: %.1f M instructions, budget %.0f M\n", w, h, n / 1e6, max_insns / 1e6);
+        fail = 1;
     }
     if (need > max_work) {
         printf("[FAIL] mcu rig %dx%d: workspace %u B, budget %u B\n", w, h, (unsigned)need, (unsigned)max_work);
