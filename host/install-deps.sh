@@ -3,14 +3,16 @@
 # Install what ptcal's build and tests need on Debian 12 (idempotent; root).
 #   host/install-deps.sh          build + tests: gcc, make, cmocka, python3, pkg-config,
 #                                 python3-opencv/-yaml/-serial/-cffi, clang (libFuzzer), the
-#                                 arm-none-eabi toolchain, qemu; on amd64 also the
+#                                 arm-none-eabi toolchain, qemu, the RISC-V toolchain
+#                                 with picolibc (make check's rv32imafc build: 115 MB
+#                                 to fetch, 1.2 GB installed); on amd64 also the
 #                                 arm64 cross build (gcc-aarch64-linux-gnu, the arm64
 #                                 development packages through multiarch, qemu-user)
 #   host/install-deps.sh --bench  also OpenCV (the benchmark's reference)
 #   host/install-deps.sh --minimal  only what building and running on the
 #                                 device needs (make, make install, ptcal rig
 #                                 on a Pi): no test tools, no ARM toolchain,
-#                                 no qemu (about 830 MiB less)
+#                                 no qemu, no RISC-V (about 2 GiB less)
 set -e
 device="build-essential pkg-config libv4l-dev libgpiod-dev libpng-dev libjpeg62-turbo-dev"
 case "$1" in
@@ -20,7 +22,7 @@ esac
 if [ "$1" = "--minimal" ]; then
     pkgs="$device"
 else
-    pkgs="$device libcmocka-dev python3 python3-opencv python3-yaml python3-serial python3-cffi clang libclang-rt-14-dev binutils gcc-arm-none-eabi binutils-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm"
+    pkgs="$device libcmocka-dev python3 python3-opencv python3-yaml python3-serial python3-cffi clang libclang-rt-14-dev binutils gcc-arm-none-eabi binutils-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm gcc-riscv64-unknown-elf picolibc-riscv64-unknown-elf"
 fi
 # make test-arm64 (the Raspberry Pi build) from an amd64 machine: the
 # cross compiler, the device libraries for arm64, and qemu-user to run it

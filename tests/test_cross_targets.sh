@@ -55,6 +55,6 @@ if command -v riscv64-unknown-elf-gcc >/dev/null && [ -d /usr/lib/picolibc/riscv
     build rv32imafc riscv64-unknown-elf-gcc "-march=rv32imafc -mabi=ilp32f --specs=picolibc.specs" float
 else
     echo "cross: riscv64-unknown-elf-gcc with picolibc not installed: the RISC-V build skipped" \
-         "(apt-get install gcc-riscv64-unknown-elf picolibc-riscv64-unknown-elf, about 1.2 GB)"
+         "(host/install-deps.sh installs gcc-riscv64-unknown-elf and picolibc-riscv64-unknown-elf: 1.2 GB)"
 fi
 exit $fail

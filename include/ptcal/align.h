@@ -149,6 +149,18 @@ size_t ptcal_align_workspace_size(int width, int height, int max_points);
  *   PTCAL_ERR_SINGULAR    the normal equations are singular;
  *   PTCAL_ERR_CANCELLED   opt->cancel asked to stop.
  * On error h and q are left untouched.
+ *
+ * Work, at most (L levels, I = max_iterations, P = max_points, S the
+ * search radius): the pyramids and the point selection, about 3 w h pixel
+ * visits; one coarse search at the top level, (S + 1)^2 + 8 shifts of at
+ * most 400 points; per level l, 2 I + 2 sweeps of max(P >> l, 96) points,
+ * P at most (a sweep: a residual each, or a residual and its 8-12
+ * normal-equation terms).
+ * With fallback (the default) and a doubtful or failed direct fit, add one
+ * feature pass (at most 1024 corners a level, 4000 RANSAC samples) and a
+ * second direct run from the feature level.  opt->cancel is polled at each
+ * level and every 8 iterations.  (On a Cortex-M4F at -Os: about 600
+ * instructions a point and iteration.)
  */
 ptcal_status ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal_align_options *opt, void *work,
                 size_t work_size, ptcal_real h[9], ptcal_align_quality *q);
@@ -189,6 +201,13 @@ size_t ptcal_track_workspace_size(int width, int height, int radius);
  * PTCAL_ERR_ARG (NULL, bad sizes or options, non-finite or singular h),
  * PTCAL_ERR_SIZE (a and b differ), PTCAL_ERR_WORKSPACE, PTCAL_ERR_CANCELLED
  * (opt->cancel).  pts and n are untouched on error (but pts on a cancel).
+ *
+ * Work, at most: two half-size images (w h pixel visits); per grid cell
+ * (about max_points of them over the overlap, at most w h / (2 r + 3)^2),
+ * 36 candidate scores of (r + 1)^2 gradients, then two Lucas-Kanade runs
+ * (level 1, level 0) of at most max_iterations steps of (2 r + 1)^2
+ * samples each, a template of (2 r + 3)^2 and a correlation.  opt->cancel
+ * is polled at each row of cells.
  */
 ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal_real h[9],
                          const ptcal_track_options *opt, void *work, size_t work_size, ptcal_real *pts, int cap,

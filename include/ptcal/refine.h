@@ -99,10 +99,10 @@ typedef struct ptcal_refine_result {
 void ptcal_refine_options_default(ptcal_refine_options *opt);
 
 /* Workspace bytes for a refinement of `frames` frames (the reference
- * included) and n matches; 0 for counts out of range.  The library's speed
- * shape asks 31 reals a match more than its size shape (it keeps each
- * match's ray block between the two halves of an iteration); the macro,
- * for static buffers, is the larger of the two. */
+ * included) and n matches; 0 for counts out of range: 39 reals a match
+ * (8, and 31 that keep each match's ray block between the two halves of
+ * an iteration), plus the reduced system.  The macro, for static buffers,
+ * is at least the query. */
 size_t ptcal_refine_workspace_size(int frames, int n);
 #define PTCAL_REFINE_WORKSPACE_SIZE(frames, n)                                                          \
     ((size_t)(n) * 39u * sizeof(ptcal_real) +                                                         \
@@ -139,6 +139,18 @@ size_t ptcal_refine_workspace_size(int frames, int n);
  *                        or the result is not a camera (a focal length <= 0,
  *                        a distortion whose radius function folds back
  *                        inside the image).
+ *
+ * Work, at most (I = opt->max_iterations): with a distortion model, up to
+ * five probe fits of 8 iterations on a subset of max(32, 8 (frames - 1))
+ * matches (twice that at most); then the robust fit, at most I iterations
+ * in all over at most 12 reweighting rounds; every fit spends at most 12
+ * damping retries between two accepted steps, and each iteration or retry
+ * is at most two passes over the n matches (the reduced system's build,
+ * then the trial).  Per round, and per probe, one error sweep (33 passes of
+ * compares over n).  So at most 2 (13 I + 12) passes of n plus the probes;
+ * in practice 10-20 iterations.  Not interruptible inside: a watchdog
+ * needs its budget (on a Cortex-M4F at -Os, about 3,000 instructions a
+ * match and pass, the solve of the (3 frames + 4) sized system apart).
  */
 ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_real k0[9], const ptcal_real *h0,
                           const ptcal_refine_options *opt, void *work, size_t work_size, unsigned char *inlier,

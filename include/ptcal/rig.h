@@ -259,6 +259,15 @@ ptcal_status ptcal_rig_frame_size(const ptcal_rig *rig, int *width, int *height)
  * PTCAL_ERR_WORKSPACE, PTCAL_ERR_ARG, PTCAL_ERR_DEVICE (a frame of the wrong
  * size, an axis that does not reach its command), or the aligner's or
  * calibration's status for the step that failed.
+ *
+ * Work: per pose, frames_per_pose grabs (each a pass over the frame), one
+ * ptcal_align (search align_search, the fallback off when tracking), one
+ * ptcal_track; then ptcal_calibrate (microseconds) and ptcal_refine
+ * (max_iterations 300), each bounded as its header says.  progress runs
+ * between steps and, through the aligner's and tracker's cancel polls,
+ * inside them; it is not called inside ptcal_refine.  Measured on the
+ * emulated Cortex-M4F (README): 64 M instructions at 160 x 120, 122 M at
+ * 320 x 240, a fifth to a third of it in the refinement.
  */
 ptcal_status ptcal_rig_calibrate(const ptcal_rig *rig, const ptcal_rig_plan *plan, ptcal_progress_fn progress,
                                  void *user, void *work, size_t work_size, ptcal_rig_result *res);
