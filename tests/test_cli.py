@@ -456,6 +456,82 @@ def frames_handheld_and_panorama():
         assert errs and errs[len(errs) // 2] < 0.5, (f, errs[len(errs) // 2])
 
 
+# A rendered hand-held sequence (host/bench/bench_handheld.py's, seed 9)
+# whose frame 14 (gain 2: a third of it saturated, an S-curve) the feature
+# path once aligned to the near object's plane: 5 px off the background,
+# returned as success with an overlap correlation of 0.53.
+HANDHELD16 = [
+    "0,0,0", None,
+    "1.04047,10.0211,18.0765", "0.0082162,-0.0405871,-0.00334365", "0.971377,-6.80522", "1.2142,0.056836", "0,93.0132",
+    "-19.5941,-9.51106,14.2703", "0.0456267,-0.0215799,0.00742736", "1.3126,-4.14559", "0.701043,0.48673", "0,53.7122",
+    "15.0953,-9.77354,5.10978", "-0.00286903,0.0273277,-0.0234827", "1.33231,-2.51512", "0.763597,0.33025", "1,37.2944",
+    "-8.61358,22.0715,14.5054", "0.0222165,-0.0281285,0.0164943", "1.24427,3.65598", "1.27405,0.214286", "2,136.567",
+    "29.0967,17.436,20.9861", "-0.0106073,-0.00203161,-0.0176833", "1.31663,-4.16043", "1.3098,0.137687", "1,71.9381",
+    "9.34025,21.4453,-19.1827", "0.024686,0.0252223,0.00334889", "1.79273,-5.8845", "1.29563,0.0844937", "1,173.584",
+    "-22.4761,-14.2915,28.2335", "0.0287033,0.0289917,-0.0222953", "0.834262,-8.3021", "0.835469,0.106933", "1,22.8159",
+    "-18.8836,0.679419,20.9676", "0.0465231,0.0208145,-0.0143156", "1.06434,4.11918", "0.736318,0.339942", "2,66.2907",
+    "-13.4113,-19.3813,10.1476", "0.00230498,0.00547374,-0.0150925", "0.993351,-7.49181", "1.03652,0.268122", "1,70.8597",
+    "-10.4275,-1.46941,-17.6861", "0.0241258,-0.0111303,-0.00597634", "1.76407,-2.14059", "0.944196,0.17401", "2,86.5378",
+    "-12.2506,-2.96437,25.2856", "0.00629221,0.024391,0.022357", "1.60685,4.88013", "1.26921,0.41007", "1,86.7533",
+    "-1.49385,16.1811,4.29309", "-0.0182114,0.0118657,0.00412083", "0.577862,-1.15165", "0.972898,0.353326", "0,15.8639",
+    "-15.0216,-0.953183,-5.72438", "0.0165347,-0.0167143,-0.0151391", "1.81969,-5.12207", "0.802945,0.139947", "0,40.5209",
+    "24.0679,-8.05576,-22.4389", "-0.00848354,0.0168157,0.0192357", "1.99945,-7.12726", "1.07611,0.4406", "0,9.54534",
+    "12.7205,19.6391,16.0698", "0.0437631,0.00382882,-0.0245517", "0.546579,-1.68596", "1.29311,0.118383", "0,72.9554",
+]
+
+
+def overlap_median_error(ht, he, w, h):
+    errs = []
+    for gy in range(24):
+        for gx in range(32):
+            x, y = gx * (w - 1) / 31, gy * (h - 1) / 23
+            zt = ht[6] * x + ht[7] * y + ht[8]
+            if zt <= 0:
+                continue
+            ut, vt = (ht[0] * x + ht[1] * y + ht[2]) / zt, (ht[3] * x + ht[4] * y + ht[5]) / zt
+            if not (0 <= ut <= w - 1 and 0 <= vt <= h - 1):
+                continue
+            ze = he[6] * x + he[7] * y + he[8]
+            ue, ve = (he[0] * x + he[1] * y + he[2]) / ze, (he[3] * x + he[4] * y + he[5]) / ze
+            errs.append(((ue - ut) ** 2 + (ve - vt) ** 2) ** 0.5)
+    errs.sort()
+    return errs[len(errs) // 2]
+
+
+@test
+def align_refuses_a_near_object_lock():
+    # the frame is refused (or, were it aligned, right): never a wrong H
+    # as success; ptcal frames calibrates the sequence within 1 %
+    render = os.path.join(os.path.dirname(PTCAL), "ptcal-render")
+    with tempfile.TemporaryDirectory() as t:
+        d = os.path.join(t, "hh")
+        args = [render, "--texture", os.path.join(DATA, "textures", "astronaut.pgm"), "--out", d, "--size",
+                "1020x768", "--K", "800,803,0,512,381", "--tex-scale", "0.6", "--jpeg", "85", "--noise", "2",
+                "--vignette", "0.2", "--seed", "9", "--near", "2,0.3,0.25,0.1,0.1", "--mover", "50"]
+        args += ["--pose", HANDHELD16[0]]
+        for i in range(2, len(HANDHELD16), 5):
+            pose, centre, photo, tone, blur = HANDHELD16[i:i + 5]
+            args += ["--pose", pose, "--centre", centre, "--photometric", photo, "--tone", tone, "--motion-blur", blur]
+        r = subprocess.run(args, capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        truth = {}
+        for line in open(os.path.join(d, "manifest.txt")):
+            w = line.split()
+            if w and w[0] == "H":
+                truth[w[1]] = [float(x) for x in w[2:]]
+        r = run(["align", os.path.join(d, "ref.jpg"), os.path.join(d, "frame14.jpg")])
+        if r.returncode == 0:
+            e = overlap_median_error(truth["frame14.jpg"], json.loads(r.stdout)["H"], 1020, 768)
+            assert e < 1, ("a wrong H reported as success", e)
+        else:
+            assert r.returncode == 1 and "ptcal" in r.stderr, (r.returncode, r.stderr)
+        r = run(["frames", d])
+        assert r.returncode == 0, r.stderr
+        j = json.loads(r.stdout)
+        for k in ("fx", "fy"):
+            assert abs(j[k] / j["truth"][k] - 1) < 0.01, (k, j[k], j["truth"][k])
+
+
 @test
 def strict_parsers_and_bounded_reads():
     # reliability: a config file's over-long value or line, a third token and

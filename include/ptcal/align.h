@@ -102,16 +102,19 @@ typedef struct ptcal_align_quality {
      * on the image and scaled by max(width, height) / 2. */
     ptcal_real cov[64];
     /* Photometric verification: the correlation of A's template values with
-     * B's under H over the overlap (unweighted).  A result is returned only
-     * when it is at least PTCAL_ALIGN_MIN_NCC. */
+     * B's under H over the overlap (a region that moved otherwise, weighted
+     * down as in the fit).  A result is returned only when it is at least
+     * PTCAL_ALIGN_MIN_NCC, 0.7 when it started from features. */
     ptcal_real ncc;
 } ptcal_align_quality;
 
 /* The verification bound on quality.ncc: correct alignments of rendered
- * hand-held frames (tone curves, parallax, JPEG, moving objects) score 0.6
- * and more, wrong ones 0.15-0.45.  Below 0.9 (with the fallback on), and
- * whenever the result started from features, it must also keep half of
- * the feature path's RANSAC inliers within 1.5 px of the feature level,
+ * hand-held frames (tone curves, parallax, JPEG, moving objects) score 0.77
+ * and more (109 pairs), wrong ones 0.15-0.63.  A result that started from
+ * features needs 0.7 (RANSAC can lock onto a near object's plane, which
+ * its inliers then support: 0.53-0.63).  Below 0.9 (with the fallback on),
+ * and whenever the result started from features, it must also keep half
+ * of the feature path's RANSAC inliers within 1.5 px of the feature level,
  * when the frames have features. */
 #define PTCAL_ALIGN_MIN_NCC 0.5
 

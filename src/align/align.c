@@ -58,6 +58,10 @@ typedef float pt_t;
 /* A direct result whose overlap correlation is below this is checked
  * against an independent feature H (when the fallback is on). */
 #define DOUBT_NCC R_(0.9)
+/* The verification bound of a result that started from features (see
+ * PTCAL_ALIGN_MIN_NCC): right ones of rendered hand-held frames score 0.77
+ * and more, those locked onto a near object 0.53-0.63. */
+#define FEATURE_MIN_NCC R_(0.7)
 /* Quality report: an inlier's residual is within this many robust sigmas. */
 #define INLIER_SIGMAS R_(2.5)
 /* The converged result's next Gauss-Newton step may move a corner by at
@@ -1189,6 +1193,11 @@ static ptcal_status align_run(const level *lv, int nl, const ptcal_align_options
     st = (ptcal_status)direct_align(lv, lf, o, hf, 2, pts, maxp, d);
     if (st == PTCAL_OK && !supported(d->hp, lf, fwork, cap, ap))
         st = PTCAL_ERR_NO_CONVERGENCE; /* left the features' support */
+    /* RANSAC can lock onto one plane of a scene with depth (a near object
+     * under parallax), whose H its own inliers support; over the whole
+     * overlap such an H correlates less than a right one does */
+    if (st == PTCAL_OK && !(d->ncc >= FEATURE_MIN_NCC))
+        st = PTCAL_ERR_NO_CONVERGENCE;
     return st;
 }
 
