@@ -647,15 +647,16 @@ static ptcal_real compose_inverse(const level *lv, ptcal_real hn[9], const ptcal
     return worst;
 }
 
-/* The normalised cross-correlation of every step-th point with B shifted
- * by (dx, dy) top-level pixels (warped: the points' positions in B from
- * xy, or warped here when xy is 0); -2 when too few land inside. */
-static ptcal_real shift_ncc(const level *lv, const ptcal_real hn[9], const pt_t *pts, int n, int step,
+/* The normalised cross-correlation of every (step sub)-th point with B
+ * shifted by (dx, dy) top-level pixels (warped: the positions in B of every
+ * step-th point from xy, or warped here when xy is 0); -2 when too few land
+ * inside. */
+static ptcal_real shift_ncc(const level *lv, const ptcal_real hn[9], const pt_t *pts, int n, int step, int sub,
                             const pt_t *xy, int dx, int dy)
 {
     ptcal_real sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
     int cnt = 0;
-    for (int i = 0, k = 0; i < n; i += step, k++) {
+    for (int i = 0, k = 0; i < n; i += step * sub, k += sub) {
         const pt_t *q = &pts[(size_t)i * PT_STRIDE];
         ptcal_real x, y;
         if (xy) {
@@ -676,7 +677,7 @@ static ptcal_real shift_ncc(const level *lv, const ptcal_real hn[9], const pt_t 
         sab += va * vb;
         cnt++;
     }
-    if (cnt < n / step / 4 || cnt < 8)
+    if (cnt < n / (step * sub) / 4 || cnt < 8)
         return -2;
     const ptcal_real c = (ptcal_real)cnt;
     const ptcal_real cov = sab - sa * sb / c, va = saa - sa * sa / c, vb = sbb - sb * sb / c;
@@ -688,8 +689,9 @@ static ptcal_real shift_ncc(const level *lv, const ptcal_real hn[9], const pt_t 
  * of a subset of the points.  The warp does not depend on the shift: each
  * point is warped once, into scratch (nscratch floats, the unused end of the
  * template area) when it has room. */
-static PTCAL_NOINLINE void coarse_search(const level *lv, gn_state *st, const pt_t *pts, int n, int radius, pt_t *scratch,
-                          size_t nscratch)
+#define SEARCH_KEEP 3
+static PTCAL_NOINLINE void coarse_search(const level *lv, gn_state *st, const pt_t *pts, int n, int radius,
+                                         pt_t *scratch, size_t nscratch)
 {
     const int step = n > 400 ? n / 400 : 1, m = (n + step - 1) / step;
     const int hoist = nscratch >= 2u * (size_t)m;
@@ -708,18 +710,50 @@ static PTCAL_NOINLINE void coarse_search(const level *lv, gn_state *st, const pt
             scratch[2 * k + 1] = (pt_t)((st->hn[3] * (ptcal_real)q[0] + st->hn[4] * (ptcal_real)q[1] + st->hn[5]) *
                                             iz * lv->s + lv->c[1]);
         }
-    /* every second shift, then the eight around the best: the peak of a
-     * top-level correlation is wider than a pixel, and this is a quarter
-     * of the work of every shift */
+    const pt_t *xy = hoist ? scratch : 0;
+    /* every shift on about 48 of the points (enough to tell the peak from
+     * the rest: a wrong shift's correlation over 48 points is within
+     * +-0.15 of that of its structure; 8 a pixel of radius beyond 6, as
+     * more shifts bring more chance peaks), then the SEARCH_KEEP best and
+     * their eight neighbours on all of them: a quarter of the work of
+     * scoring every shift on all, and no shift left out (a top level's
+     * peak can be a pixel wide, which every second shift can miss) */
+    const int want = radius > 6 ? 8 * radius : 48;
+    const int sub = m > 2 * want ? m / want : 1;
+    ptcal_real top[SEARCH_KEEP];
+    int kx[SEARCH_KEEP], ky[SEARCH_KEEP];
+    for (int k = 0; k < SEARCH_KEEP; k++) {
+        top[k] = -3;
+        kx[k] = ky[k] = 0;
+    }
+    for (int dy = -radius; dy <= radius; dy++)
+        for (int dx = -radius; dx <= radius; dx++) {
+            const ptcal_real c = shift_ncc(lv, st->hn, pts, n, step, sub, xy, dx, dy);
+            int k = SEARCH_KEEP;
+            while (k > 0 && c > top[k - 1])
+                k--;
+            if (k == SEARCH_KEEP)
+                continue;
+            for (int j = SEARCH_KEEP - 1; j > k; j--) {
+                top[j] = top[j - 1];
+                kx[j] = kx[j - 1];
+                ky[j] = ky[j - 1];
+            }
+            top[k] = c;
+            kx[k] = dx;
+            ky[k] = dy;
+        }
     ptcal_real best = -2;
     int bdx = 0, bdy = 0;
-    for (int pass = 0; pass < 2; pass++) {
-        const int inc = pass ? 1 : 2, r = pass ? 1 : radius, cx = pass ? bdx : 0, cy = pass ? bdy : 0;
-        for (int dy = cy - r; dy <= cy + r; dy += inc)
-            for (int dx = cx - r; dx <= cx + r; dx += inc) {
-                if (pass && ((dx - cx) | (dy - cy)) == 0)
-                    continue; /* the centre: scored in the first pass */
-                const ptcal_real c = shift_ncc(lv, st->hn, pts, n, step, hoist ? scratch : 0, dx, dy);
+    for (int k = 0; k < SEARCH_KEEP; k++) {
+        if (!(top[k] > -2))
+            continue;
+        for (int dy = ky[k] - 1; dy <= ky[k] + 1; dy++)
+            for (int dx = kx[k] - 1; dx <= kx[k] + 1; dx++) {
+                /* (on all points already when sub is 1) */
+                const ptcal_real c = sub == 1 && dx == kx[k] && dy == ky[k]
+                                         ? top[k]
+                                         : shift_ncc(lv, st->hn, pts, n, step, 1, xy, dx, dy);
                 if (c > best) {
                     best = c;
                     bdx = dx;
