@@ -256,6 +256,53 @@ static void expect(int n, int nf, const ptcal_real *k0, const ptcal_real *h0, co
     assert_int_equal(flags[0], 0x5A);
 }
 
+/* The cancel poll: a callback that says stop at its k-th call, in a
+ * probe (k = 1, 3) or in the full fit (k = 40): PTCAL_ERR_CANCELLED, the
+ * result and the flags untouched; one that never says stop sees every
+ * iteration and changes nothing. */
+static int polls, stop_at;
+static int stop_cb(void *user)
+{
+    (void)user;
+    return ++polls == stop_at;
+}
+
+static void test_cancel(void **state)
+{
+    (void)state;
+    truth t;
+    default_truth(&t);
+    rng = 5;
+    const int n = make_matches(&t, NF, 40, 0.3, 0);
+    ptcal_real k0[9], h0[NF - 1][9];
+    start(&t, NF, k0, h0);
+    ptcal_refine_options o = options(PTCAL_DISTORTION_K1K2, 0);
+    assert_null(o.cancel);
+    ptcal_refine_result plain, r;
+    assert_int_equal(ptcal_refine(mt, n, NF, k0, h0[0], &o, work, sizeof work, NULL, &plain), PTCAL_OK);
+    o.cancel = stop_cb;
+    polls = 0;
+    stop_at = -1;
+    assert_int_equal(ptcal_refine(mt, n, NF, k0, h0[0], &o, work, sizeof work, NULL, &r), PTCAL_OK);
+    const int all = polls;
+    print_message("cancel: %d polls in a refinement of %d iterations\n", all, r.iterations);
+    assert_true(all > r.iterations && r.fx == plain.fx && r.k1 == plain.k1);
+    const int at[3] = {1, 3, all - 2};
+    for (int i = 0; i < 3; i++) {
+        polls = 0;
+        stop_at = at[i];
+        memset(&r, 0x5A, sizeof r);
+        memset(flags, 0x5A, (size_t)n);
+        assert_int_equal(ptcal_refine(mt, n, NF, k0, h0[0], &o, work, sizeof work, flags, &r), PTCAL_ERR_CANCELLED);
+        assert_int_equal(polls, at[i]);
+        const unsigned char *b = (const unsigned char *)&r;
+        for (size_t k = 0; k < sizeof r; k++)
+            assert_int_equal(b[k], 0x5A);
+        for (int k = 0; k < n; k++)
+            assert_int_equal(flags[k], 0x5A);
+    }
+}
+
 static void test_degenerate(void **state)
 {
     (void)state;
@@ -359,7 +406,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_exact),        cmocka_unit_test(test_constraints_and_models),
         cmocka_unit_test(test_outliers),     cmocka_unit_test(test_degenerate),
-        cmocka_unit_test(test_honest_sigma),
+        cmocka_unit_test(test_honest_sigma), cmocka_unit_test(test_cancel),
     };
     return cmocka_run_group_tests_name("refine", tests, NULL, NULL);
 }

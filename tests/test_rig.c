@@ -161,20 +161,24 @@ static void test_gate(void **state)
  * rotation tolerance the noise cannot meet (ROTATION); alignments judged
  * against an uncertainty no frame pair has (ALIGN). */
 /* Cancelling through the progress callback: at every step, and inside the
- * alignment and the tracking (their polls repeat the step): always
- * PTCAL_ERR_CANCELLED, the result untouched, the camera stopped and the
- * axes at home. */
-static int cancel_at, cancel_poll, seen, polls_in_step;
+ * alignment, the tracking and the refinement (their polls repeat the
+ * step): always PTCAL_ERR_CANCELLED, the result untouched, the camera
+ * stopped and the axes at home. */
+static int cancel_at, cancel_poll, seen, polls_in_step, polls_at;
+static const char *cancel_what;
 static int cancelling(void *user, int step, int total, const char *what)
 {
     (void)user;
     (void)total;
-    (void)what;
     if (step != seen) {
         seen = step;
         polls_in_step = 0;
     } else {
         polls_in_step++;
+    }
+    if (step == cancel_at) { /* the polls of the step to cancel */
+        cancel_what = what;
+        polls_at = polls_in_step;
     }
     return step == cancel_at && polls_in_step >= cancel_poll;
 }
@@ -183,7 +187,7 @@ static void test_cancel(void **state)
 {
     (void)state;
     static unsigned char work[1 << 20];
-    int total = 0, inner = 0;
+    int total = 0, inner = 0, in_refine = 0;
     for (int k = 1; k <= 12; k++)
         for (int poll = 0; poll <= 2; poll += 2) {
             simrig s;
@@ -196,11 +200,12 @@ static void test_cancel(void **state)
             memset(&r, 0x5A, sizeof r);
             cancel_at = k;
             cancel_poll = poll;
-            seen = polls_in_step = 0;
+            seen = polls_in_step = polls_at = 0;
+            cancel_what = "";
             const ptcal_status st = ptcal_rig_calibrate(&rig, NULL, cancelling, NULL, work, sizeof work, &r);
             if (seen < k) /* past the last step: nothing to cancel */
                 continue;
-            if (poll > 0 && polls_in_step < poll) { /* a step without polls: it ran through */
+            if (poll > 0 && polls_at < poll) { /* a step without polls: it ran through */
                 assert_int_equal(st, PTCAL_OK);
                 free(s.frame);
                 continue;
@@ -211,10 +216,12 @@ static void test_cancel(void **state)
             assert_true(s.stopped == 1 && s.pan_cmd == 0 && s.tilt_cmd == 0);
             total++;
             inner += poll > 0;
+            in_refine += poll > 0 && strcmp(cancel_what, "calibrating") == 0;
             free(s.frame);
         }
-    print_message("cancelled at %d points, %d of them inside a step\n", total, inner);
-    assert_true(total >= 10 && inner >= 4);
+    print_message("cancelled at %d points, %d of them inside a step, %d inside the refinement\n", total, inner,
+                  in_refine);
+    assert_true(total >= 10 && inner >= 5 && in_refine == 1);
 }
 
 /* A camera that knows its size before streaming: a workspace one byte

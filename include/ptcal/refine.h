@@ -71,6 +71,10 @@ typedef struct ptcal_refine_options {
     /* Rotations whose axes are all within this angle (radians) of each
      * other count as one axis (1 degree), as in ptcal_options. */
     ptcal_real min_axis_angle;
+    /* Polled before every iteration (NULL: never); nonzero stops with
+     * PTCAL_ERR_CANCELLED, the result untouched. */
+    int (*cancel)(void *user);
+    void *cancel_user;
 } ptcal_refine_options;
 
 /* Parameters in the order of ptcal_refine_result.sigma. */
@@ -138,7 +142,8 @@ size_t ptcal_refine_workspace_size(int frames, int n);
  *   PTCAL_ERR_NOT_POSDEF the normal equations lost positive definiteness,
  *                        or the result is not a camera (a focal length <= 0,
  *                        a distortion whose radius function folds back
- *                        inside the image).
+ *                        inside the image);
+ *   PTCAL_ERR_CANCELLED  opt->cancel asked to stop.
  *
  * Work, at most (I = opt->max_iterations): with a distortion model, up to
  * five probe fits of 8 iterations on a subset of max(32, 8 (frames - 1))
@@ -148,9 +153,9 @@ size_t ptcal_refine_workspace_size(int frames, int n);
  * is at most two passes over the n matches (the reduced system's build,
  * then the trial).  Per round, and per probe, one error sweep (33 passes of
  * compares over n).  So at most 2 (13 I + 12) passes of n plus the probes;
- * in practice 10-20 iterations.  Not interruptible inside: a watchdog
- * needs its budget (on a Cortex-M4F at -Os, about 3,000 instructions a
- * match and pass, the solve of the (3 frames + 4) sized system apart).
+ * in practice 10-20 iterations.  opt->cancel is polled before each
+ * iteration and retry, probes included (on a Cortex-M4F at -Os, an
+ * iteration is about 6,000 instructions a match: two passes).
  */
 ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_real k0[9], const ptcal_real *h0,
                           const ptcal_refine_options *opt, void *work, size_t work_size, unsigned char *inlier,

@@ -264,8 +264,9 @@ ptcal_status ptcal_rig_frame_size(const ptcal_rig *rig, int *width, int *height)
  * ptcal_align (search align_search, the fallback off when tracking), one
  * ptcal_track; then ptcal_calibrate (microseconds) and ptcal_refine
  * (max_iterations 300), each bounded as its header says.  progress runs
- * between steps and, through the aligner's and tracker's cancel polls,
- * inside them; it is not called inside ptcal_refine.  Measured on the
+ * between steps and, through the aligner's, tracker's and refinement's
+ * cancel polls, inside them (per pyramid level and every 8 iterations, per
+ * row of patches, per refinement iteration).  Measured on the
  * emulated Cortex-M4F (README): 64 M instructions at 160 x 120, 122 M at
  * 320 x 240, a fifth to a third of it in the refinement.
  */

@@ -18,6 +18,7 @@
 #include "refine/refine_int.h"
 #include "lens/lens_int.h"
 
+#include <stddef.h>
 #include <string.h>
 #ifdef PTCAL_DEBUG_REFINE
 #include <stdio.h>
@@ -27,6 +28,12 @@
 #endif
 
 #define MAXF PTCAL_REFINE_MAX_FRAMES
+/* report() zeroes R, frame_rms_px and frame_points as one run */
+typedef char ptcal__refine_layout[offsetof(ptcal_refine_result, frame_rms_px) > offsetof(ptcal_refine_result, R) &&
+                                          offsetof(ptcal_refine_result, frame_points) >
+                                              offsetof(ptcal_refine_result, frame_rms_px)
+                                      ? 1
+                                      : -1];
 /* Huber's threshold (robust sigmas) of the first stage. */
 #define HUBER_K R_(1.5)
 /* median |e| / sigma of a match's error after its ray is fitted (chi with
@@ -67,10 +74,8 @@ void ptcal_refine_options_default(ptcal_refine_options *opt)
 {
     if (!opt)
         return;
+    memset(opt, 0, sizeof *opt); /* no constraints, sizes, cancel */
     opt->distortion = PTCAL_DISTORTION_K1K2;
-    opt->constraints = 0;
-    opt->cx = opt->cy = 0;
-    opt->width = opt->height = 0;
     opt->max_iterations = 300;
     opt->outlier_sigmas = R_(3.0);
     opt->min_axis_angle = R_(1.0) * RPI / R_(180.0);
@@ -104,6 +109,7 @@ typedef struct state {
     ptcal_real lambda;
     int iterations, max_iterations;
     ptcal_real tol;          /* relative cost decrease that ends an lm() */
+    const ptcal_refine_options *opt;
 } state;
 
 static ptcal_real nu(const state *s, ptcal_real x) { return (x - s->c0x) / s->s0; }
@@ -309,6 +315,8 @@ static ptcal_status lm(state *s)
     const int nt = s->sys.n;
     int fails = 0;
     while (s->iterations < s->max_iterations) {
+        if (s->opt->cancel && s->opt->cancel(s->opt->cancel_user))
+            return PTCAL_ERR_CANCELLED;
         const ptcal_real cost = pass(s, 0);
         if (!(cost >= 0)) {
             DBG("build failed\n");
@@ -414,7 +422,8 @@ static ptcal_status check_input(const ptcal_match *m, int n, int frames, const p
         return PTCAL_ERR_ARG;
     ptcal_real z = nonfinite(k0, 9) + nonfinite(h0, 9 * (frames - 1)) + nonfinite(&o->cx, 2);
     for (int i = 0; i < n; i++) {
-        if (m[i].a < 0 || m[i].b <= m[i].a || m[i].b >= frames)
+        /* 0 <= a < b < frames (unsigned: a negative one is huge) */
+        if ((unsigned)m[i].a >= (unsigned)m[i].b || (unsigned)m[i].b >= (unsigned)frames)
             return PTCAL_ERR_ARG;
         z += nonfinite(&m[i].xa, 4); /* xa ya xb yb */
     }
@@ -652,10 +661,9 @@ static ptcal_status report(state *s, const ptcal_refine_options *o, unsigned cha
     /* RMS per frame and overall (2-D errors, pixels); the sums go in
      * frame_rms_px first */
     ptcal_real all = 0;
-    /* frames past the last: zero */
-    memset(res->R, 0, sizeof res->R);
-    memset(res->frame_rms_px, 0, sizeof res->frame_rms_px);
-    memset(res->frame_points, 0, sizeof res->frame_points);
+    /* frames past the last: zero (R, frame_rms_px, frame_points: one run
+     * of the struct) */
+    memset(res->R, 0, (size_t)((char *)(res->frame_points + MAXF) - (char *)res->R));
     memcpy(res->R, s->rot, 9 * (size_t)s->nf * sizeof(ptcal_real));
     for (int i = 0; i < s->n; i++) {
         if (inlier)
@@ -700,6 +708,7 @@ ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_r
     if (frames == 2 && !sq)
         return PTCAL_ERR_FRAMES;
     state s;
+    s.opt = opt;
     s.m = m;
     s.n = n;
     s.nf = frames;
@@ -753,7 +762,9 @@ ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_r
                 s.w[i] = -1;
         s.lambda = R_(1e-3);
         s.tol = LOOSE_TOL;
-        if (lm(&s) != PTCAL_OK)
+        if ((st = lm(&s)) == PTCAL_ERR_CANCELLED)
+            return st;
+        if (st != PTCAL_OK)
             continue;
         const ptcal_real sig = errors(&s);
         if (sig < best) {

@@ -518,6 +518,8 @@ static ptcal_status rig_run(run *r, unsigned char *ref, unsigned char *cur, void
     ro.constraints = pl->constraints;
     ro.width = co.width;
     ro.height = co.height;
+    ro.cancel = poll;
+    ro.cancel_user = r;
     if ((st = ptcal_refine(r->m, r->nmatch, r->nposes + 1, x->cal.K, x->hs[0], &ro, r->shared, shared, 0, &x->rr)) !=
         PTCAL_OK)
         return st;
@@ -526,9 +528,11 @@ static ptcal_status rig_run(run *r, unsigned char *ref, unsigned char *cur, void
         /* would a lens model fit significantly better?  Then the plan's
          * "no distortion" is wrong, and so is the K it gives */
         ro.distortion = PTCAL_DISTORTION_K1K2;
-        if (ptcal_refine(r->m, r->nmatch, r->nposes + 1, x->cal.K, x->hs[0], &ro, r->shared, shared, 0, &x->check) ==
-                PTCAL_OK &&
-            x->check.rms_px > 0)
+        const ptcal_status cs =
+            ptcal_refine(r->m, r->nmatch, r->nposes + 1, x->cal.K, x->hs[0], &ro, r->shared, shared, 0, &x->check);
+        if (cs == PTCAL_ERR_CANCELLED)
+            return cs;
+        if (cs == PTCAL_OK && x->check.rms_px > 0)
             x->model_lr = (ptcal_real)(2 * x->check.inliers) * R_(2.0) * RLOG1P(x->rr.rms_px / x->check.rms_px - 1);
     }
     return PTCAL_OK;
