@@ -750,7 +750,7 @@ static PTCAL_NOINLINE void coarse_search(const level *lv, gn_state *st, const pt
             continue;
         for (int dy = ky[k] - 1; dy <= ky[k] + 1; dy++)
             for (int dx = kx[k] - 1; dx <= kx[k] + 1; dx++) {
-                /* (on all points already when sub is 1) */
+                /* a kept shift was already scored on all points when sub is 1 */
                 const ptcal_real c = sub == 1 && dx == kx[k] && dy == ky[k]
                                          ? top[k]
                                          : shift_ncc(lv, st->hn, pts, n, step, 1, xy, dx, dy);
