@@ -101,10 +101,7 @@ int main(int argc, char **argv)
     /* the caller owns the memory: ask (the size the camera set at open,
      * before it streams), then give it */
     int fw = cc.width, fh = cc.height;
-    if (ptcal_rig_frame_size(&rig, &fw, &fh) != PTCAL_OK) {
-        fw = cc.width;
-        fh = cc.height;
-    }
+    (void)ptcal_rig_frame_size(&rig, &fw, &fh); /* untouched where it cannot say */
     const size_t need = ptcal_rig_workspace_size(&plan, fw, fh);
     void *work = need ? malloc(need) : NULL;
     int rc = 1;

@@ -440,20 +440,8 @@ def frames_handheld_and_panorama():
     for f, ht in truth.items():
         r = run(["align", os.path.join(d, "ref.jpg"), os.path.join(d, f)])
         assert r.returncode == 0, (f, r.stderr)
-        he = json.loads(r.stdout)["H"]
-        errs = []
-        for gy in range(9):
-            for gx in range(12):
-                x, y = gx * 639 / 11, gy * 479 / 8
-                zt = ht[6] * x + ht[7] * y + ht[8]
-                ut, vt = (ht[0] * x + ht[1] * y + ht[2]) / zt, (ht[3] * x + ht[4] * y + ht[5]) / zt
-                if zt <= 0 or not (0 <= ut <= 639 and 0 <= vt <= 479):
-                    continue
-                ze = he[6] * x + he[7] * y + he[8]
-                ue, ve = (he[0] * x + he[1] * y + he[2]) / ze, (he[3] * x + he[4] * y + he[5]) / ze
-                errs.append(((ue - ut) ** 2 + (ve - vt) ** 2) ** 0.5)
-        errs.sort()
-        assert errs and errs[len(errs) // 2] < 0.5, (f, errs[len(errs) // 2])
+        e = overlap_median_error(ht, json.loads(r.stdout)["H"], 640, 480, 12, 9)
+        assert e < 0.5, (f, e)
 
 
 # A rendered hand-held sequence (host/bench/bench_handheld.py's, seed 9)
@@ -480,11 +468,13 @@ HANDHELD16 = [
 ]
 
 
-def overlap_median_error(ht, he, w, h):
+def overlap_median_error(ht, he, w, h, nx=32, ny=24):
+    """The median over an nx x ny grid of the w x h frame, where the true H
+    lands inside it, of |he x - ht x|; inf when none does."""
     errs = []
-    for gy in range(24):
-        for gx in range(32):
-            x, y = gx * (w - 1) / 31, gy * (h - 1) / 23
+    for gy in range(ny):
+        for gx in range(nx):
+            x, y = gx * (w - 1) / (nx - 1), gy * (h - 1) / (ny - 1)
             zt = ht[6] * x + ht[7] * y + ht[8]
             if zt <= 0:
                 continue
@@ -495,7 +485,7 @@ def overlap_median_error(ht, he, w, h):
             ue, ve = (he[0] * x + he[1] * y + he[2]) / ze, (he[3] * x + he[4] * y + he[5]) / ze
             errs.append(((ue - ut) ** 2 + (ve - vt) ** 2) ** 0.5)
     errs.sort()
-    return errs[len(errs) // 2]
+    return errs[len(errs) // 2] if errs else math.inf
 
 
 @test

@@ -89,10 +89,7 @@ int cmd_rig(int argc, char **argv)
     /* the camera's size before it streams where it says (V4L2, the
      * simulation, a replay), else room for frames up to 1280 x 960 */
     int fw = 1280, fh = 960;
-    if (ptcal_rig_frame_size(&b.rig, &fw, &fh) != PTCAL_OK) {
-        fw = 1280;
-        fh = 960;
-    }
+    (void)ptcal_rig_frame_size(&b.rig, &fw, &fh); /* untouched where it cannot say */
     size_t need = ptcal_rig_workspace_size(&c.plan, fw, fh);
     void *work = need ? aligned_alloc(8, (need + 7) & ~(size_t)7) : NULL;
     ptcal_rig_result r;

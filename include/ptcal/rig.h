@@ -245,7 +245,8 @@ size_t ptcal_rig_workspace_size(const ptcal_rig_plan *plan, int width, int heigh
 /* The frame size the rig's camera will deliver, before streaming (its
  * size op): PTCAL_OK, PTCAL_ERR_ARG (NULL pointers, a camera without the
  * size op), PTCAL_ERR_DEVICE (a size the aligner cannot take), or the op's
- * own status.  For sizing the workspace before anything runs:
+ * own status; *width and *height are untouched on error (preset them to a
+ * fallback).  For sizing the workspace before anything runs:
  * ptcal_rig_workspace_size(plan, *width, *height). */
 ptcal_status ptcal_rig_frame_size(const ptcal_rig *rig, int *width, int *height);
 

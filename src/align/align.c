@@ -14,6 +14,7 @@
  * images), then the template points, 12 reals each: u, v, A, J[8], residual.
  */
 #include "align/align_int.h"
+#include "ptcal/align.h"
 
 /* The per-point helpers of the hot loops, inlined in every build: a call
  * per point and iteration is a fifth of those loops on a Cortex-M at -Os
@@ -23,7 +24,6 @@
 #else
 #define ALIGN_HOT static inline
 #endif
-#include "ptcal/align.h"
 
 /* A template point: u, v (normalised), its grey value, its gradient
  * (dx, dy, normalised units) and the current residual.  The warp's
@@ -750,6 +750,12 @@ static PTCAL_NOINLINE void coarse_search(const level *lv, gn_state *st, const pt
             continue;
         for (int dy = ky[k] - 1; dy <= ky[k] + 1; dy++)
             for (int dx = kx[k] - 1; dx <= kx[k] + 1; dx++) {
+                /* the kept shifts are often neighbours: score each once */
+                int seen = 0;
+                for (int j = 0; j < k; j++)
+                    seen |= top[j] > -2 && (unsigned)(dx - kx[j] + 1) <= 2u && (unsigned)(dy - ky[j] + 1) <= 2u;
+                if (seen)
+                    continue;
                 /* a kept shift was already scored on all points when sub is 1 */
                 const ptcal_real c = sub == 1 && dx == kx[k] && dy == ky[k]
                                          ? top[k]
