@@ -268,7 +268,7 @@ ptcal_status ptcal_rig_frame_size(const ptcal_rig *rig, int *width, int *height)
  * between steps and, through the aligner's, tracker's and refinement's
  * cancel polls, inside them (per pyramid level and every 8 iterations, per
  * row of patches, per refinement iteration).  Measured on the
- * emulated Cortex-M4F (README): 64 M instructions at 160 x 120, 122 M at
+ * emulated Cortex-M4F (README): 63 M instructions at 160 x 120, 122 M at
  * 320 x 240, a fifth to a third of it in the refinement.
  */
 ptcal_status ptcal_rig_calibrate(const ptcal_rig *rig, const ptcal_rig_plan *plan, ptcal_progress_fn progress,
