@@ -429,6 +429,62 @@ static void test_distorting_lens(void **state)
     assert_true(fabs(r.fx - 300) < 0.005 * 300);
 }
 
+/* Square pixels declared: fx = fy is forced, so fx / fy cannot judge the
+ * declaration; a free-aspect refit (or, linear only, a free-aspect linear
+ * K) must.  Found by fuzz_rig: a 127 x 93 camera with fy / fx = 0.9
+ * passed with fx = fy 3 % and 7 % off. */
+static void test_square_pixels(void **state)
+{
+    (void)state;
+    simrig s;
+    ptcal_rig_result r;
+    ptcal_rig_plan p;
+    const double fys[3] = {300, 305, 270}; /* fx 300: square, 1.6 %, 10 % */
+    for (int lin = 0; lin < 2; lin++)
+        for (int i = 0; i < 3; i++) {
+            ptcal_rig_plan_default(&p);
+            p.constraints = PTCAL_SQUARE_PIXEL;
+            if (lin) {
+                p.track_points = 0;
+                p.distortion = PTCAL_DISTORTION_NONE;
+            }
+            simrig_default(&s);
+            s.k[1] = fys[i];
+            s.k[2] = 0;
+            if (lin)
+                s.k1 = s.k2 = 0;
+            assert_int_equal(run(&s, &p, &r, sizeof work), PTCAL_OK);
+            print_message("square pixels declared, %s, fy/fx %.3f: f %.2f %.2f, gate %u\n",
+                          lin ? "linear" : "refined", fys[i] / 300, (double)r.fx, (double)r.fy, r.gate);
+            assert_true(r.fx == r.fy);
+            if (i == 0) {
+                assert_true(r.pass);
+                assert_true(fabs(r.fx - 300) < 0.005 * 300);
+            } else if (i == 2 || !lin) {
+                /* 1.6 % is below what the linear K can tell (4 %) */
+                assert_false(r.pass);
+                assert_true(r.gate & PTCAL_GATE_ASPECT);
+            }
+        }
+    /* the fuzz input's camera: 127 x 93, f 104.0 passed (truth 107.45, 96.71) */
+    simrig_default(&s);
+    s.w = 127;
+    s.h = 93;
+    s.k[0] = 107.45;
+    s.k[1] = 96.71;
+    s.k[2] = -1;
+    s.k[3] = 63.4;
+    s.k[4] = 42.1;
+    s.k1 = 0.0023;
+    s.k2 = -0.014;
+    ptcal_rig_plan_default(&p);
+    p.constraints = PTCAL_SQUARE_PIXEL;
+    assert_int_equal(run(&s, &p, &r, sizeof work), PTCAL_OK);
+    print_message("127 x 93, fy/fx 0.9, square declared: f %.2f, gate %u\n", (double)r.fx, r.gate);
+    assert_false(r.pass);
+    assert_true(r.gate & PTCAL_GATE_ASPECT);
+}
+
 /* The capture session on its own, as a recorder uses it: exposure locked
  * before streaming, the frame at a pose is the rendered view (the reference
  * again at (0, 0)), a camera that changes its frame size mid-run is a
@@ -502,6 +558,7 @@ int main(void)
         cmocka_unit_test(test_cancel),
         cmocka_unit_test(test_session),
         cmocka_unit_test(test_distorting_lens),
+        cmocka_unit_test(test_square_pixels),
     };
     return cmocka_run_group_tests_name(IS_FLOAT ? "rig (float)" : "rig (double)", tests, NULL, NULL);
 }

@@ -173,7 +173,11 @@ int ptcal_rig_align_points(const ptcal_rig_plan *plan, int width, int height);
                                   than half of its tracked patches confirm it */
 #define PTCAL_GATE_SERVO    4u /* a servo gain (measured / commanded angle) is outside
                                   [min_servo_gain, max_servo_gain] */
-#define PTCAL_GATE_ASPECT   8u /* fx / fy implausible */
+/* fx / fy implausible (beyond max_aspect_error); or square pixels declared
+ * while a free aspect (zero skew kept) fits significantly better, with its
+ * fx / fy more than max_focal_sigma from 1 (refined: likelihood ratio; linear
+ * only: a free-aspect linear K more than 4 % from square) */
+#define PTCAL_GATE_ASPECT   8u
 #define PTCAL_GATE_RMS      16u /* refined: reprojection RMS above max_rms_px */
 #define PTCAL_GATE_SIGMA    32u /* refined: focal length too uncertain (max_focal_sigma) */
 /* refined without a distortion model: a k1 k2 model fits the same matches

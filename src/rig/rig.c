@@ -97,6 +97,10 @@ typedef struct scratch {
      * statistic of a k1 k2 model against none, on the same matches */
     ptcal_refine_result check;
     ptcal_real model_lr;
+    /* with square pixels declared: the same statistic for a free aspect
+     * (zero skew kept) against fx = fy, and that fit's fx / fy (1 when
+     * not measured) */
+    ptcal_real aspect_lr, aspect_free;
     /* per pose: the tracked patches did not confirm the alignment */
     int unverified[PTCAL_RIG_MAX_POSES];
 } scratch;
@@ -394,6 +398,12 @@ void ptcal_rig_commanded_h(ptcal_real f, int w, int h, ptcal_real pan_deg, ptcal
 /* The likelihood-ratio statistic above which the model the plan switched
  * off fits significantly better (chi-square, 2 degrees of freedom: p ~ 5e-5). */
 #define MODEL_LR_LIMIT R_(20.0)
+/* The same for one degree of freedom (the aspect): p ~ 5e-5. */
+#define ASPECT_LR_LIMIT R_(16.5)
+/* Without a refinement there is no likelihood: a free-aspect linear K
+ * whose fx / fy is this far from 1 contradicts square pixels (the
+ * constrained K is then off by about half of it in fx and fy). */
+#define LINEAR_ASPECT_LIMIT R_(0.04)
 
 typedef struct run {
     ptcal_rig_session s;
@@ -424,6 +434,23 @@ static int poll(void *user)
 
 /* Step 2: reference, poses, alignment seeded by the command, tracking,
  * the linear calibration, the refinement. */
+/* A check of the plan's model: the same matches refitted with what the
+ * plan switched off (ro), into x->check; *lr is the likelihood-ratio
+ * statistic of that fit against the plan's (0 when the refit fails, which
+ * leaves the plan's result standing).  Only a cancel is an error.  Not
+ * inlined: its frame would add to the routine's deepest path, the
+ * alignment. */
+static PTCAL_NOINLINE ptcal_status refit(run *r, scratch *x, size_t shared, const ptcal_refine_options *ro,
+                                         ptcal_real *lr)
+{
+    *lr = 0;
+    const ptcal_status cs =
+        ptcal_refine(r->m, r->nmatch, r->nposes + 1, x->cal.K, x->hs[0], ro, r->shared, shared, 0, &x->check);
+    if (cs == PTCAL_OK && x->check.rms_px > 0)
+        *lr = (ptcal_real)(2 * x->check.inliers) * R_(2.0) * RLOG1P(x->rr.rms_px / x->check.rms_px - 1);
+    return cs == PTCAL_ERR_CANCELLED ? cs : PTCAL_OK;
+}
+
 static ptcal_status rig_run(run *r, unsigned char *ref, unsigned char *cur, void *sum)
 {
     ptcal_rig_session *s = &r->s;
@@ -510,6 +537,14 @@ static ptcal_status rig_run(run *r, unsigned char *ref, unsigned char *cur, void
         axes[i] = x->cmd[i][0] != 0 ? PTCAL_AXIS_Y : PTCAL_AXIS_X;
     if (pl->method == PTCAL_METHOD_FORMULA || pl->method == PTCAL_METHOD_ALG1)
         co.axes = axes;
+    if ((pl->constraints & PTCAL_SQUARE_PIXEL) && pl->track_points == 0) {
+        /* square pixels declared and nothing refined: does a free aspect
+         * say otherwise?  (the refined path asks the refinement, below) */
+        co.constraints = (pl->constraints & ~PTCAL_SQUARE_PIXEL) | PTCAL_ZERO_SKEW;
+        if ((st = ptcal_calibrate(x->hs[0], r->nposes, &co, &x->cal)) == PTCAL_OK)
+            x->aspect_free = x->cal.K[0] / x->cal.K[4];
+        co.constraints = pl->constraints;
+    }
     if ((st = ptcal_calibrate(x->hs[0], r->nposes, &co, &x->cal)) != PTCAL_OK || pl->track_points == 0)
         return st;
     ptcal_refine_options ro;
@@ -528,12 +563,19 @@ static ptcal_status rig_run(run *r, unsigned char *ref, unsigned char *cur, void
         /* would a lens model fit significantly better?  Then the plan's
          * "no distortion" is wrong, and so is the K it gives */
         ro.distortion = PTCAL_DISTORTION_K1K2;
-        const ptcal_status cs =
-            ptcal_refine(r->m, r->nmatch, r->nposes + 1, x->cal.K, x->hs[0], &ro, r->shared, shared, 0, &x->check);
-        if (cs == PTCAL_ERR_CANCELLED)
-            return cs;
-        if (cs == PTCAL_OK && x->check.rms_px > 0)
-            x->model_lr = (ptcal_real)(2 * x->check.inliers) * R_(2.0) * RLOG1P(x->rr.rms_px / x->check.rms_px - 1);
+        if ((st = refit(r, x, shared, &ro, &x->model_lr)) != PTCAL_OK)
+            return st;
+        ro.distortion = pl->distortion;
+    }
+    if (pl->constraints & PTCAL_SQUARE_PIXEL) {
+        /* square pixels declared: would a free aspect fit significantly
+         * better?  fx = fy forced on a camera whose pixels are not square
+         * passes the aspect check by construction */
+        ro.constraints = (pl->constraints & ~PTCAL_SQUARE_PIXEL) | PTCAL_ZERO_SKEW;
+        if ((st = refit(r, x, shared, &ro, &x->aspect_lr)) != PTCAL_OK)
+            return st;
+        if (x->aspect_lr > 0)
+            x->aspect_free = x->check.fx / x->check.fy;
     }
     return PTCAL_OK;
 }
@@ -560,6 +602,8 @@ static void carve(const ptcal_rig_plan *pl, int w, int h, void *work, unsigned c
     *cur = p + al8(px);
     p += 2 * al8(px);
     r->x = (scratch *)(void *)p;
+    r->x->aspect_free = 1; /* the square-pixel checks: not measured */
+    r->x->aspect_lr = 0;
     p += al8(sizeof(scratch));
     r->m = (ptcal_match *)(void *)p;
     p += al8((size_t)np * (size_t)tn * sizeof(ptcal_match));
@@ -672,6 +716,13 @@ static void rig_report(const run *r, ptcal_rig_result *out)
         out->gate |= PTCAL_GATE_SERVO;
     if (!(RFABS(out->fx / out->fy - 1) <= plan->max_aspect_error))
         out->gate |= PTCAL_GATE_ASPECT;
+    /* square pixels declared: the aspect a free fit measures must agree,
+     * significantly (refined) and by more than the focal tolerance */
+    if (plan->constraints & PTCAL_SQUARE_PIXEL) {
+        const ptcal_real d = RFABS(x->aspect_free - 1);
+        if (refined ? x->aspect_lr > ASPECT_LR_LIMIT && d > plan->max_focal_sigma : !(d <= LINEAR_ASPECT_LIMIT))
+            out->gate |= PTCAL_GATE_ASPECT;
+    }
     if (refined && !(x->rr.rms_px <= plan->max_rms_px))
         out->gate |= PTCAL_GATE_RMS;
     /* the lens: a k1 k2 model fits better than the plan's none; or nothing
