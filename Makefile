@@ -64,7 +64,7 @@ PY       := /usr/bin/python3
 PYVER    := $(shell $(PY) -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null || echo 3)
 PYDIR    ?= $(PREFIX)/lib/python$(PYVER)/dist-packages
 
-.PHONY: fuzz all lib cli examples python test test-one test-cli test-python test-shapes test-mcu test-arm64 check cross install uninstall bench clean deps demo data
+.PHONY: fuzz all lib cli examples python test test-one test-cli test-python test-shapes test-mcu test-arm64 check cross install uninstall bench mcu-scenes clean deps demo data
 
 all: lib cli $(B)/libptcal_drivers.so.$(VERSION)
 
@@ -347,15 +347,12 @@ $(MCU_ELF): tests/mcu/mcu_main.c tests/mcu/startup.c tests/mcu/mps2.ld ports/sim
 # stack, K; fails above the budgets of issue 12.
 MCU_RIG_ELF := build/mcu/ptcal_mcu_rig.elf
 ICOUNT_SHIFT := 3
-# 1: every budget of issue 12 enforced; 0: all but the one not met yet
-# (reported "[over budget]"; see tests/mcu/mcu_rig.c)
-MCU_BUDGETS ?= 0
 build/mcu/texture_flash.h: tests/mcu/gen_texture.py host/data/textures/astronaut.pgm
 	@mkdir -p build/mcu
 	$(PY) tests/mcu/gen_texture.py host/data/textures/astronaut.pgm 512 512 > $@
 $(MCU_RIG_ELF): tests/mcu/mcu_rig.c tests/mcu/startup.c tests/mcu/mps2.ld build/mcu/texture_flash.h build/cross-float/libptcal.a \
                 FORCE
-	$(CROSS_COMPILE)gcc $(MCU_FLAGS) -DPTCAL_REAL_FLOAT=1 -DICOUNT_SHIFT=$(ICOUNT_SHIFT) -DMCU_BUDGETS=$(MCU_BUDGETS) -std=c99 $(WARN) -Iinclude \
+	$(CROSS_COMPILE)gcc $(MCU_FLAGS) -DPTCAL_REAL_FLOAT=1 -DICOUNT_SHIFT=$(ICOUNT_SHIFT) -std=c99 $(WARN) -Iinclude \
 	    -Ibuild/mcu --specs=rdimon.specs -T tests/mcu/mps2.ld -o $@ tests/mcu/startup.c tests/mcu/mcu_rig.c \
 	    build/cross-float/libptcal.a -lm
 test-mcu:
@@ -408,6 +405,18 @@ bench: lib cli python
 	sh host/install-deps.sh --bench
 	$(MAKE) --no-print-directory -C host/bench ROOT=$(CURDIR) B=$(CURDIR)/$(B) TRIALS=$(TRIALS) ATRIALS=$(ATRIALS) \
 	    HSEQ=$(HSEQ)
+	$(MAKE) --no-print-directory mcu-scenes
+
+# The firmware's rig and routine (tests/mcu/mcu_rig.c) built for the host
+# and run over MCU_SCENES placements of its scene: the focal error's
+# distribution at 160x120 and 320x240 (a benchmark, not a test).
+MCU_SCENES ?= 30
+mcu-scenes: build/mcu/texture_flash.h
+	$(MAKE) --no-print-directory REAL=float B=build/float build/float/libptcal.a
+	$(CC) -O2 -std=c99 $(WARN) -DMCU_HOST -DPTCAL_REAL_FLOAT=1 -Iinclude -Ibuild/mcu -o build/float/mcu_scenes \
+	    tests/mcu/mcu_rig.c build/float/libptcal.a -lm
+	build/float/mcu_scenes 160 120 $(MCU_SCENES) | tail -1
+	build/float/mcu_scenes 320 240 $(MCU_SCENES) | tail -1
 
 # The main job on bundled data: K from each bundled recorded sequence
 # (frames -> homographies -> K) and from each bundled homography set,

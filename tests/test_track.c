@@ -2,6 +2,7 @@
 /* Patch tracking through a distorting lens: frames rendered here ray by ray
  * (K, k1 k2, a rotation), aligned, tracked, and the tracked points compared
  * with the true correspondences. */
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -173,8 +174,166 @@ static void test_fit_homography(void **state)
     assert_int_equal(ptcal_fit_homography(pts, n, 2, twork, need, h, in, &ni), PTCAL_ERR_NONFINITE);
 }
 
+/* ---- the second pass: a photograph's texture through a lens ----
+ *
+ * The bundled photograph (large smooth areas, texture at edges) on a plane
+ * in front of a 320x240 camera with k1 = -0.12, k2 = 0.02, seen from the
+ * reference and four poses (pan +-8, tilt +-6 degrees), aligned, tracked
+ * and refined; the focal length against the truth, over six placements of
+ * the scene.  Under H's local map alone, patches fitted under a
+ * magnification that is a few per cent off shift with their texture's
+ * offset from their centre, and the refinement reads the shift as a
+ * longer focal length; the second pass, under the map the points measure,
+ * takes most of that away. */
+#define PW 320
+#define PH 240
+#define TEXW 512
+
+static unsigned char photo[TEXW * TEXW];
+static unsigned char frames[5][PW * PH];
+static ptcal_match matches[5 * 100];
+static unsigned char rwork[1 << 20] __attribute__((aligned(8)));
+
+static int load_photo(void)
+{
+    FILE *f = fopen("host/data/textures/astronaut.pgm", "rb");
+    if (!f)
+        return 0;
+    int w = 0, h = 0, mx = 0;
+    const int ok = fscanf(f, "P5 %d %d %d", &w, &h, &mx) == 3 && w == TEXW && h == TEXW && mx == 255 &&
+                   fgetc(f) != EOF && fread(photo, 1, sizeof photo, f) == sizeof photo;
+    fclose(f);
+    return ok;
+}
+
+/* the photograph on the plane z = 1 of the scene (turned by s from the
+ * reference camera), tan 40 degrees each way, bilinear */
+static double photo_at(const double s[9], const double d[3])
+{
+    const double X = s[0] * d[0] + s[1] * d[1] + s[2] * d[2], Y = s[3] * d[0] + s[4] * d[1] + s[5] * d[2],
+                 Z = s[6] * d[0] + s[7] * d[1] + s[8] * d[2];
+    if (Z < 0.1)
+        return 128;
+    const double sc = 0.5 * TEXW / 0.839, tx = X / Z * sc + 0.5 * TEXW, ty = Y / Z * sc + 0.5 * TEXW;
+    if (!(tx >= 0 && ty >= 0 && tx < TEXW - 1 && ty < TEXW - 1))
+        return 128;
+    const int ix = (int)tx, iy = (int)ty;
+    const double ax = tx - ix, ay = ty - iy;
+    const unsigned char *p = photo + iy * TEXW + ix;
+    const double t0 = p[0] + ax * (p[1] - p[0]), t1 = p[TEXW] + ax * (p[TEXW + 1] - p[TEXW]);
+    return t0 + ay * (t1 - t0);
+}
+
+static void render_photo(const lens *l, const double r[9], const double s[9], unsigned char *img, unsigned seed)
+{
+    unsigned g = seed;
+    for (int y = 0; y < PH; y++)
+        for (int x = 0; x < PW; x++) {
+            double acc = 0;
+            for (int k = 0; k < 4; k++) {
+                double d[3];
+                ray(l, r, x - 0.25 + 0.5 * (k & 1), y - 0.25 + 0.5 * (k >> 1), d);
+                acc += photo_at(s, d);
+            }
+            const double val = acc / 4 + ti_gauss(&g);
+            img[(size_t)y * PW + x] = (unsigned char)(val < 0 ? 0 : val > 255 ? 255 : val + 0.5);
+        }
+}
+
+/* The refined fx and fy's relative errors for one scene placement, the
+ * tracker's second pass on or off. */
+static void photo_scene(int scene, int field_pass, double *efx, double *efy)
+{
+    const lens l = {{278.4, 281.7, 0, 161.3, 119.2}, -0.12, 0.02};
+    const double id[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+    double s[9], rz[9], ry[9];
+    m3_rot((double[3]){0, 0, 1}, ((scene * 7) % 11 - 5) * 2 * M_PI / 180, rz);
+    m3_rot((double[3]){scene % 2, 1 - scene % 2, 0}, ((scene * 5) % 7 - 3) * 0.5 * M_PI / 180, ry);
+    m3_mul(ry, rz, s);
+    const double poses[4][2] = {{8, 0}, {0, 6}, {-8, 0}, {0, -6}};
+    double r[5][9];
+    memcpy(r[0], id, sizeof id);
+    render_photo(&l, id, s, frames[0], 11u + (unsigned)scene);
+    ptcal_real hs[4 * 9];
+    int nm = 0;
+    const ptcal_image a = {PW, PH, PW, frames[0]};
+    for (int i = 0; i < 4; i++) {
+        if (poses[i][0] != 0)
+            m3_rot((double[3]){0.02, 1, -0.015}, poses[i][0] * M_PI / 180, r[i + 1]);
+        else
+            m3_rot((double[3]){1, 0.015, 0.02}, poses[i][1] * M_PI / 180, r[i + 1]);
+        render_photo(&l, r[i + 1], s, frames[i + 1], 101u * (unsigned)(i + 1) + (unsigned)scene);
+        const ptcal_image b = {PW, PH, PW, frames[i + 1]};
+        double h0[9];
+        m3_conj(l.k, r[i + 1], h0);
+        ptcal_real init[9];
+        for (int k = 0; k < 9; k++)
+            init[k] = (ptcal_real)h0[k];
+        ptcal_align_options ao;
+        ptcal_align_options_default(&ao);
+        ao.initial = init;
+        assert_int_equal(ptcal_align(&a, &b, &ao, awork, sizeof awork, hs + 9 * i, NULL), PTCAL_OK);
+        ptcal_track_options to;
+        ptcal_track_options_default(&to);
+        to.max_points = 100;
+        to.field_pass = field_pass;
+        int n = 0;
+        assert_int_equal(ptcal_track(&a, &b, hs + 9 * i, &to, twork, sizeof twork, pts, 100, &n), PTCAL_OK);
+        assert_true(n >= 40);
+        for (int k = 0; k < n; k++)
+            matches[nm++] = (ptcal_match){0, i + 1, pts[4 * k], pts[4 * k + 1], pts[4 * k + 2], pts[4 * k + 3]};
+    }
+    ptcal_refine_options ro;
+    ptcal_refine_options_default(&ro);
+    ro.constraints = PTCAL_ZERO_SKEW;
+    ro.width = PW;
+    ro.height = PH;
+    /* started 5 % long, as from a linear K */
+    const ptcal_real k0[9] = {(ptcal_real)(1.05 * l.k[0]), 0, (ptcal_real)l.k[3], 0, (ptcal_real)(1.05 * l.k[1]),
+                              (ptcal_real)l.k[4], 0, 0, 1};
+    assert_true(ptcal_refine_workspace_size(5, nm) <= sizeof rwork);
+    ptcal_refine_result rr;
+    assert_int_equal(ptcal_refine(matches, nm, 5, k0, hs, &ro, rwork, sizeof rwork, NULL, &rr), PTCAL_OK);
+    *efx = rr.fx / l.k[0] - 1;
+    *efy = rr.fy / l.k[1] - 1;
+}
+
+static void test_field_pass(void **state)
+{
+    (void)state;
+    if (!load_photo())
+        fail_msg("host/data/textures/astronaut.pgm: cannot read it (run from the source tree)");
+    double mean[2][2] = {{0, 0}, {0, 0}}, worst[2] = {0, 0};
+    const int scenes = 6;
+    for (int fp = 0; fp < 2; fp++)
+        for (int sc = 0; sc < scenes; sc++) {
+            double ex, ey;
+            photo_scene(sc, fp, &ex, &ey);
+            mean[fp][0] += ex / scenes;
+            mean[fp][1] += ey / scenes;
+            worst[fp] = fmax(worst[fp], fmax(fabs(ex), fabs(ey)));
+        }
+    print_message("photograph, k1 -0.12, 320x240, 6 scenes: mean focal error fx %+.3f %% fy %+.3f %%, worst %.3f %% "
+                  "(second pass); fx %+.3f %% fy %+.3f %%, worst %.3f %% (H's map alone)\n",
+                  100 * mean[1][0], 100 * mean[1][1], 100 * worst[1], 100 * mean[0][0], 100 * mean[0][1],
+                  100 * worst[0]);
+    /* the bias H's map leaves, which the pass must take away */
+    assert_true(mean[0][0] > 0.0025);
+    assert_true(fabs(mean[1][0]) < 0.002 && fabs(mean[1][1]) < 0.002);
+    assert_true(worst[1] < 0.0035 && worst[1] < worst[0]);
+    /* the option is checked */
+    ptcal_track_options to;
+    ptcal_track_options_default(&to);
+    to.field_pass = 2;
+    int n = 0;
+    const ptcal_image a = {PW, PH, PW, frames[0]};
+    const ptcal_real h[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+    assert_int_equal(ptcal_track(&a, &a, h, &to, twork, sizeof twork, pts, 100, &n), PTCAL_ERR_ARG);
+}
+
 int main(void)
 {
-    const struct CMUnitTest tests[] = {cmocka_unit_test(test_distorted_pair), cmocka_unit_test(test_fit_homography)};
+    const struct CMUnitTest tests[] = {cmocka_unit_test(test_distorted_pair), cmocka_unit_test(test_fit_homography),
+                                       cmocka_unit_test(test_field_pass)};
     return cmocka_run_group_tests_name("track", tests, NULL, NULL);
 }

@@ -174,8 +174,10 @@ ptcal_status ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal
  * finds each in B sub-pixel, started from an aligned H: Lucas-Kanade on the
  * patch's translation with a gain and bias (inverse compositional), the
  * patch warped by H's local affine map, coarse to fine on a two-level
- * pyramid.  Where one homography is not exact (lens distortion, a little
- * parallax) the patches still are, which is what the refinement needs.  A
+ * pyramid, then once more under the local map the tracked points measure
+ * (field_pass).  Where one homography is not exact (lens distortion, a
+ * little parallax) the patches still are, which is what the refinement
+ * needs.  A
  * patch is kept only when it converged, stayed inside B, moved at most
  * max_shift pixels from H's prediction, and correlates with A (NCC >=
  * min_ncc).  Memory: a caller workspace (ptcal_track_workspace_size). */
@@ -186,6 +188,13 @@ typedef struct ptcal_track_options {
     int max_iterations;   /* per level (30) */
     ptcal_real max_shift; /* from H's prediction, level-0 pixels (12) */
     ptcal_real min_ncc;   /* normalised cross-correlation to keep a patch (0.95) */
+    /* 1 (default): a second pass at level 0 with each patch warped by H's
+     * local map corrected by the points' own deviation from H (a cubic
+     * field over the frame), which carries what H cannot: a lens's
+     * distortion changes the magnification between A and B, and a patch
+     * fitted under the wrong magnification is biased (the refinement then
+     * reads a weaker lens and a longer focal length).  0: off. */
+    int field_pass;
     /* Polled at each row of patches (NULL: never); nonzero stops with
      * PTCAL_ERR_CANCELLED: *n untouched, pts may hold the rows done. */
     int (*cancel)(void *user);
@@ -209,8 +218,10 @@ size_t ptcal_track_workspace_size(int width, int height, int radius);
  * (about max_points of them over the overlap, at most w h / (2 r + 3)^2),
  * 36 candidate scores of (r + 1)^2 gradients, then two Lucas-Kanade runs
  * (level 1, level 0) of at most max_iterations steps of (2 r + 1)^2
- * samples each, a template of (2 r + 3)^2 and a correlation.  opt->cancel
- * is polled at each row of cells.
+ * samples each, a template of (2 r + 3)^2 and a correlation.  With
+ * field_pass, two least-squares passes of 10 x 10 over the points found,
+ * then per point one more level-0 run and correlation.  opt->cancel is
+ * polled at each row of cells and every 16 points of the second pass.
  */
 ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal_real h[9],
                          const ptcal_track_options *opt, void *work, size_t work_size, ptcal_real *pts, int cap,

@@ -14,6 +14,7 @@
 #define MIN_EIG_GREY 3.0f /* the texture a patch needs: gradients of ~3 grey levels both ways (noise gives ~1) */
 #define MIN_RADIUS 2
 #define MAX_RADIUS 15
+#define FIELD_TERMS 10 /* the second pass's cubic field (below) */
 
 void ptcal_track_options_default(ptcal_track_options *o)
 {
@@ -24,6 +25,7 @@ void ptcal_track_options_default(ptcal_track_options *o)
     o->max_iterations = 30;
     o->max_shift = R_(12.0);
     o->min_ncc = R_(0.95);
+    o->field_pass = 1;
     o->cancel = 0;
     o->cancel_user = 0;
 }
@@ -41,7 +43,9 @@ size_t ptcal_track_workspace_size(int width, int height, int radius)
     /* the template, its two gradients, and the template's grid with a
      * one-pixel rim (the gradients' neighbours) */
     const size_t pf = 3u * side * side + (side + 2u) * (side + 2u);
-    return ptcal__sz_done(ptcal__sz_add(lv, al8(pf * sizeof(float)) + 8u));
+    /* and the second pass's normal matrix */
+    return ptcal__sz_done(
+        ptcal__sz_add(lv, al8(pf * sizeof(float)) + FIELD_TERMS * FIELD_TERMS * sizeof(ptcal_real) + 8u));
 }
 
 typedef struct img {
@@ -82,17 +86,49 @@ static int map(const ptcal_real h[9], ptcal_real x, ptcal_real y, ptcal_real *u,
     return 1;
 }
 
-/* The patch of A at (ca, cb: level coordinates) found in B starting at
- * (*u, *v), warped by m; the template and its gradients go in t, gx, gy.
- * 1 when it converged (a step below sqrt(eps2) px) inside B; then its
- * correlation with the template in *ncc, unless ncc is 0 (a coarse level,
- * whose result only starts the next). */
-static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const ptcal_real m[4], int r, int iters,
-              ptcal_real eps2, float *t, float *gx, float *gy, float *grid, ptcal_real *u, ptcal_real *v,
-              ptcal_real *ncc)
+/* Cholesky of the n x n symmetric a (row-major, lower triangle read and
+ * overwritten by the factor); 0 when a is not clearly positive definite. */
+static int spd_factor(int n, ptcal_real *a)
 {
-    const int side = 2 * r + 1, np = side * side, gs = side + 2;
-    /* the template (bilinear at the level's non-integer centre) */
+    const ptcal_real floor = R_(1e-9) * (a[0] + a[n + 1] + 1);
+    for (int p = 0; p < n; p++)
+        for (int q = 0; q <= p; q++) {
+            ptcal_real sum = a[n * p + q];
+            for (int k = 0; k < q; k++)
+                sum -= a[n * p + k] * a[n * q + k];
+            if (p == q) {
+                if (!(sum > floor))
+                    return 0;
+                a[n * p + p] = RSQRT(sum);
+            } else {
+                a[n * p + q] = sum / a[n * q + q];
+            }
+        }
+    return 1;
+}
+
+/* b = (L L^T)^-1 b for spd_factor's L. */
+static void spd_subst(int n, const ptcal_real *l, ptcal_real *b)
+{
+    for (int p = 0; p < n; p++) {
+        for (int k = 0; k < p; k++)
+            b[p] -= l[n * p + k] * b[k];
+        b[p] /= l[n * p + p];
+    }
+    for (int p = n - 1; p >= 0; p--) {
+        for (int k = p + 1; k < n; k++)
+            b[p] -= l[n * k + p] * b[k];
+        b[p] /= l[n * p + p];
+    }
+}
+
+/* The patch of A at (ca, cb), bilinear at a non-integer centre, into t,
+ * and its central-difference gradients into gx, gy (grid: the samples
+ * with a one-pixel rim); 0 when it does not fit inside A. */
+static int patch_template(const img *a, ptcal_real ca, ptcal_real cb, int r, float *t, float *gx, float *gy,
+                          float *grid)
+{
+    const int side = 2 * r + 1, gs = side + 2;
     if (!inside(a, ca - (ptcal_real)r - 1, cb - (ptcal_real)r - 1, 0) ||
         !inside(a, ca + (ptcal_real)r + 1, cb + (ptcal_real)r + 1, 0))
         return 0;
@@ -105,6 +141,11 @@ static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const pt
         for (int j = 0; j < gs; j++) {
             const unsigned char *q = a->p + (size_t)(y0 + j) * (size_t)a->st + x0;
             float *row = grid + j * gs;
+            if (fx == 0 && fy == 0) { /* level 0's whole-pixel centres */
+                for (int i = 0; i < gs; i++)
+                    row[i] = (float)q[i];
+                continue;
+            }
             for (int i = 0; i < gs; i++) {
                 const ptcal_real t0 = (ptcal_real)q[i] + fx * ((ptcal_real)q[i + 1] - (ptcal_real)q[i]);
                 const ptcal_real t1 =
@@ -120,6 +161,40 @@ static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const pt
                 gy[k] = 0.5f * (c[gs] - c[-gs]);
             }
     }
+    return 1;
+}
+
+/* The correlation of B's patch at (u, v) under the warp m with the
+ * template t. */
+static ptcal_real patch_ncc(const img *b, ptcal_real u, ptcal_real v, const ptcal_real m[4], int r, const float *t)
+{
+    const int side = 2 * r + 1, np = side * side;
+    ptcal_real sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
+    for (int k = 0; k < np; k++) {
+        const ptcal_real dx = (ptcal_real)(k % side - r), dy = (ptcal_real)(k / side - r);
+        const ptcal_real bv = at(b, u + m[0] * dx + m[1] * dy, v + m[2] * dx + m[3] * dy), av = t[k];
+        sa += av;
+        sb += bv;
+        saa += av * av;
+        sbb += bv * bv;
+        sab += av * bv;
+    }
+    const ptcal_real n = (ptcal_real)np, va = saa - sa * sa / n, vb = sbb - sb * sb / n;
+    return va > 0 && vb > 0 ? (sab - sa * sb / n) / RSQRT(va * vb) : 0;
+}
+
+/* The patch of A at (ca, cb: level coordinates) found in B starting at
+ * (*u, *v), warped by m; the template and its gradients go in t, gx, gy.
+ * 1 when it converged (a step below sqrt(eps2) px) inside B; then its
+ * correlation with the template in *ncc, unless ncc is 0 (a coarse level,
+ * whose result only starts the next). */
+static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const ptcal_real m[4], int r, int iters,
+              ptcal_real eps2, float *t, float *gx, float *gy, float *grid, ptcal_real *u, ptcal_real *v,
+              ptcal_real *ncc)
+{
+    const int side = 2 * r + 1, np = side * side;
+    if (!patch_template(a, ca, cb, r, t, gx, gy, grid))
+        return 0;
     ptcal_real g = 1, o = 0;
     /* the warp's reach from the centre, for the inside test */
     const ptcal_real reach = (RFABS(m[0]) + RFABS(m[1]) + RFABS(m[2]) + RFABS(m[3])) * (ptcal_real)r + 1;
@@ -173,30 +248,9 @@ static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const pt
         rhs[1] = g * ry;
         rhs[2] = rt;
         rhs[3] = r1;
-        /* 4 x 4 Cholesky solve (the lower triangle) */
-        for (int p = 0; p < 4; p++)
-            for (int q = 0; q <= p; q++) {
-                ptcal_real sum = hh[4 * p + q];
-                for (int k = 0; k < q; k++)
-                    sum -= hh[4 * p + k] * hh[4 * q + k];
-                if (p == q) {
-                    if (!(sum > R_(1e-9) * (hh[0] + hh[5] + 1)))
-                        return 0;
-                    hh[4 * p + p] = RSQRT(sum);
-                } else {
-                    hh[4 * p + q] = sum / hh[4 * q + q];
-                }
-            }
-        for (int p = 0; p < 4; p++) {
-            for (int k = 0; k < p; k++)
-                rhs[p] -= hh[4 * p + k] * rhs[k];
-            rhs[p] /= hh[4 * p + p];
-        }
-        for (int p = 3; p >= 0; p--) {
-            for (int k = p + 1; k < 4; k++)
-                rhs[p] -= hh[4 * k + p] * rhs[k];
-            rhs[p] /= hh[4 * p + p];
-        }
+        if (!spd_factor(4, hh))
+            return 0;
+        spd_subst(4, hh, rhs);
         /* inverse compositional: the template moved by d, the warp by -m d */
         const ptcal_real du = m[0] * rhs[0] + m[1] * rhs[1], dv = m[2] * rhs[0] + m[3] * rhs[1];
         *u -= du;
@@ -210,23 +264,173 @@ static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const pt
                 return 0;
             if (!ncc)
                 return 1;
-            /* correlation of the warped patch with the template */
-            ptcal_real sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
-            for (int k = 0; k < np; k++) {
-                const ptcal_real dx = (ptcal_real)(k % side - r), dy = (ptcal_real)(k / side - r);
-                const ptcal_real bv = at(b, *u + m[0] * dx + m[1] * dy, *v + m[2] * dx + m[3] * dy), av = t[k];
-                sa += av;
-                sb += bv;
-                saa += av * av;
-                sbb += bv * bv;
-                sab += av * bv;
-            }
-            const ptcal_real n = (ptcal_real)np, va = saa - sa * sa / n, vb = sbb - sb * sb / n;
-            *ncc = va > 0 && vb > 0 ? (sab - sa * sb / n) / RSQRT(va * vb) : 0;
+            *ncc = patch_ncc(b, *u, *v, m, r, t);
             return 1;
         }
     }
     return 0;
+}
+
+/* ---- the second pass ----
+ *
+ * H's local affine map m is not the frame pair's: a lens's distortion
+ * changes the magnification between A and B by a few per cent across the
+ * frame, which one homography cannot carry.  A patch fitted with the wrong
+ * local map is off by the mismatch times the offset of its texture from
+ * its centre: a few hundredths of a pixel, the same way for neighbouring
+ * patches, which the refinement reads as a weaker lens and a longer focal
+ * length (+0.45 % at k1 = -0.12 on a photograph's texture; emulated M4F rig,
+ * 30 scenes).  The tracked points themselves measure the true map: their
+ * deviation from H, fitted by a cubic field over the frame, has the
+ * Jacobian H lacks.  Each patch is tracked once more at level 0 under H's
+ * map plus the field's, from where it was found. */
+
+/* the least points for the field's ten terms (three a term) */
+#define FIELD_MIN_POINTS 30
+/* a point farther than this from the field (parallax, a moving object, a
+ * wrong track) is left out of the second fit and keeps its first result */
+#define FIELD_MAX_RESIDUAL R_(0.5)
+/* the field may change the local map by at most this (of its scale) */
+#define FIELD_MAX_CHANGE R_(0.1)
+
+/* The monomials of (x, y) up to degree three, and their derivatives. */
+static void field_terms(ptcal_real x, ptcal_real y, ptcal_real f[FIELD_TERMS], ptcal_real fx[FIELD_TERMS],
+                        ptcal_real fy[FIELD_TERMS])
+{
+    const ptcal_real t[FIELD_TERMS] = {1, x, y, x * x, x * y, y * y, x * x * x, x * x * y, x * y * y, y * y * y};
+    const ptcal_real dx[FIELD_TERMS] = {0, 1, 0, 2 * x, y, 0, 3 * x * x, 2 * x * y, y * y, 0};
+    const ptcal_real dy[FIELD_TERMS] = {0, 0, 1, 0, x, 2 * y, 0, x * x, 2 * x * y, 3 * y * y};
+    for (int k = 0; k < FIELD_TERMS; k++) {
+        f[k] = t[k];
+        if (fx) {
+            fx[k] = dx[k];
+            fy[k] = dy[k];
+        }
+    }
+}
+
+typedef struct field {
+    ptcal_real cx, cy, sc;      /* normalised coordinates: (x - cx) sc */
+    ptcal_real cu[FIELD_TERMS]; /* the deviation from H in u and v */
+    ptcal_real cv[FIELD_TERMS];
+} field;
+
+/* The field's deviation (du, dv) at the point q (xa, ya), and H's
+ * prediction hu, hv, m; 0 when H sends q to infinity. */
+static int field_at(const field *fd, const ptcal_real h[9], const ptcal_real *q, ptcal_real *du, ptcal_real *dv,
+                    ptcal_real *hu, ptcal_real *hv, ptcal_real m[4], ptcal_real j[4])
+{
+    if (!map(h, q[0], q[1], hu, hv, m))
+        return 0;
+    ptcal_real f[FIELD_TERMS], fx[FIELD_TERMS], fy[FIELD_TERMS];
+    field_terms((q[0] - fd->cx) * fd->sc, (q[1] - fd->cy) * fd->sc, f, fx, fy);
+    ptcal_real a = 0, b = 0, ax = 0, ay = 0, bx = 0, by = 0;
+    for (int k = 0; k < FIELD_TERMS; k++) {
+        a += fd->cu[k] * f[k];
+        b += fd->cv[k] * f[k];
+        ax += fd->cu[k] * fx[k];
+        ay += fd->cu[k] * fy[k];
+        bx += fd->cv[k] * fx[k];
+        by += fd->cv[k] * fy[k];
+    }
+    *du = a;
+    *dv = b;
+    j[0] = ax * fd->sc;
+    j[1] = ay * fd->sc;
+    j[2] = bx * fd->sc;
+    j[3] = by * fd->sc;
+    return 1;
+}
+
+/* Least squares of the points' deviation from H: every point (round 0),
+ * then those within FIELD_MAX_RESIDUAL of the first fit.  nm: the
+ * FIELD_TERMS^2 normal matrix's room.  0 when it is not determined. */
+static int field_fit(field *fd, const ptcal_real h[9], const ptcal_real *pts, int n, ptcal_real *nm)
+{
+    for (int round = 0; round < 2; round++) {
+        ptcal_real ru[FIELD_TERMS], rv[FIELD_TERMS];
+        int used = 0;
+        for (int k = 0; k < FIELD_TERMS * FIELD_TERMS; k++)
+            nm[k] = 0;
+        for (int k = 0; k < FIELD_TERMS; k++)
+            ru[k] = rv[k] = 0;
+        for (int i = 0; i < n; i++) {
+            const ptcal_real *q = pts + 4 * i;
+            ptcal_real du = 0, dv = 0, hu, hv, m[4], j[4];
+            if (!field_at(fd, h, q, &du, &dv, &hu, &hv, m, j))
+                continue;
+            const ptcal_real eu = q[2] - hu, ev = q[3] - hv;
+            if (round && (eu - du) * (eu - du) + (ev - dv) * (ev - dv) > FIELD_MAX_RESIDUAL * FIELD_MAX_RESIDUAL)
+                continue;
+            ptcal_real f[FIELD_TERMS];
+            field_terms((q[0] - fd->cx) * fd->sc, (q[1] - fd->cy) * fd->sc, f, 0, 0);
+            for (int p = 0; p < FIELD_TERMS; p++) {
+                for (int c = 0; c <= p; c++)
+                    nm[FIELD_TERMS * p + c] += f[p] * f[c];
+                ru[p] += f[p] * eu;
+                rv[p] += f[p] * ev;
+            }
+            used++;
+        }
+        if (used < FIELD_MIN_POINTS)
+            return 0;
+        /* a light ridge: points in part of the frame leave the far terms
+         * to it instead of to noise (the field is used where they are) */
+        for (int p = 0; p < FIELD_TERMS; p++)
+            nm[FIELD_TERMS * p + p] += R_(1e-3) * (ptcal_real)used;
+        if (!spd_factor(FIELD_TERMS, nm))
+            return 0;
+        spd_subst(FIELD_TERMS, nm, ru);
+        spd_subst(FIELD_TERMS, nm, rv);
+        for (int k = 0; k < FIELD_TERMS; k++) {
+            fd->cu[k] = ru[k];
+            fd->cv[k] = rv[k];
+        }
+    }
+    return 1;
+}
+
+/* Level 0 for the n points level 1 found (in place, compacted): each
+ * under H's map plus the field's where the field describes the point,
+ * else under H's alone; kept as the first pass keeps a patch (converged
+ * inside B, within max_shift of H, correlating).  *kept: how many. */
+static PTCAL_NOINLINE ptcal_status field_pass(const img *a0, const img *b0, const ptcal_real h[9],
+                                              const ptcal_track_options *o, int r, float *t, float *gx, float *gy,
+                                              float *grid, ptcal_real *nm, ptcal_real *pts, int n, int *kept)
+{
+    field fd;
+    fd.cx = R_(0.5) * (ptcal_real)a0->w;
+    fd.cy = R_(0.5) * (ptcal_real)a0->h;
+    fd.sc = R_(2.0) / (ptcal_real)(a0->w > a0->h ? a0->w : a0->h);
+    for (int k = 0; k < FIELD_TERMS; k++)
+        fd.cu[k] = fd.cv[k] = 0;
+    const int have = n >= FIELD_MIN_POINTS && field_fit(&fd, h, pts, n, nm);
+    int out = 0;
+    for (int i = 0; i < n; i++) {
+        if ((i & 15) == 15 && o->cancel && o->cancel(o->cancel_user))
+            return PTCAL_ERR_CANCELLED;
+        const ptcal_real *q = pts + 4 * i;
+        ptcal_real du, dv, hu, hv, m[4], j[4];
+        if (!field_at(&fd, h, q, &du, &dv, &hu, &hv, m, j))
+            continue;
+        const ptcal_real eu = q[2] - hu - du, ev = q[3] - hv - dv;
+        const ptcal_real lim = FIELD_MAX_CHANGE * (RFABS(m[0]) + RFABS(m[3]));
+        if (have && eu * eu + ev * ev <= FIELD_MAX_RESIDUAL * FIELD_MAX_RESIDUAL &&
+            RFABS(j[0]) + RFABS(j[1]) + RFABS(j[2]) + RFABS(j[3]) <= lim)
+            for (int k = 0; k < 4; k++)
+                m[k] += j[k];
+        ptcal_real u = q[2], v = q[3], c;
+        if (!lk(a0, b0, q[0], q[1], m, r, o->max_iterations, R_(1e-4), t, gx, gy, grid, &u, &v, &c) ||
+            !(c >= o->min_ncc) || !((u - hu) * (u - hu) + (v - hv) * (v - hv) <= o->max_shift * o->max_shift))
+            continue;
+        ptcal_real *w = pts + 4 * out++;
+        w[0] = q[0];
+        w[1] = q[1];
+        w[2] = u;
+        w[3] = v;
+    }
+    *kept = out;
+    return PTCAL_OK;
 }
 
 /* Whether H sends A's (x, y) in front of B and inside it. */
@@ -258,7 +462,7 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
     if (!a || !b || !h || !work || !pts || !n || cap < 0 || !a->data || !b->data || ((size_t)work & 7u) ||
         o.max_points < 1 || o.max_points > 100000 || o.radius < MIN_RADIUS || o.radius > MAX_RADIUS ||
         o.max_iterations < 1 || o.max_iterations > 1000 || !(o.max_shift > 0 && o.max_shift < 1000) ||
-        !(o.min_ncc >= -1 && o.min_ncc <= 1) || !ptcal__finite9(h) || a->stride < a->width || b->stride < b->width)
+        !(o.min_ncc >= -1 && o.min_ncc <= 1) || (o.field_pass != 0 && o.field_pass != 1) || !ptcal__finite9(h) || a->stride < a->width || b->stride < b->width)
         return PTCAL_ERR_ARG;
     if (a->width != b->width || a->height != b->height)
         return PTCAL_ERR_SIZE;
@@ -273,6 +477,8 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
     unsigned char *pa = (unsigned char *)work, *pb = pa + al8((size_t)w1 * (size_t)h1);
     float *t = (float *)(void *)(pb + al8((size_t)w1 * (size_t)h1));
     float *gx = t + side * side, *gy = gx + side * side, *grid = gy + side * side;
+    ptcal_real *fit = (ptcal_real *)(void *)((unsigned char *)t +
+                                            al8((size_t)(3 * side * side + (side + 2) * (side + 2)) * sizeof(float)));
     half(a->data, a->stride, pa, w1, h1);
     half(b->data, b->stride, pb, w1, h1);
     const img a0 = {a->data, w, hh, a->stride}, b0 = {b->data, w, hh, b->stride};
@@ -322,9 +528,11 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
                 continue;
             u = 2 * u + R_(0.5);
             v = 2 * v + R_(0.5);
-            if (!lk(&a0, &b0, (ptcal_real)bx, (ptcal_real)by, m, r, o.max_iterations, R_(1e-4), t, gx, gy, grid, &u, &v,
-                    &c) ||
-                !(c >= o.min_ncc) || !((u - u0) * (u - u0) + (v - v0) * (v - v0) <= o.max_shift * o.max_shift))
+            /* with the field pass, level 0 waits for the field */
+            if (!o.field_pass &&
+                (!lk(&a0, &b0, (ptcal_real)bx, (ptcal_real)by, m, r, o.max_iterations, R_(1e-4), t, gx, gy, grid, &u,
+                     &v, &c) ||
+                 !(c >= o.min_ncc) || !((u - u0) * (u - u0) + (v - v0) * (v - v0) <= o.max_shift * o.max_shift)))
                 continue;
             pts[4 * found] = (ptcal_real)bx;
             pts[4 * found + 1] = (ptcal_real)by;
@@ -332,6 +540,11 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
             pts[4 * found + 3] = v;
             found++;
         }
+    }
+    if (o.field_pass) {
+        const ptcal_status fs = field_pass(&a0, &b0, h, &o, r, t, gx, gy, grid, fit, pts, found, &found);
+        if (fs != PTCAL_OK)
+            return fs; /* n untouched; pts hold level 1's points, in part level 0's */
     }
     *n = found;
     return PTCAL_OK;

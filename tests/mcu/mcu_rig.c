@@ -18,11 +18,20 @@
  *  - K against the truth.
  * One line each: "mcu rig WxH: instructions N, workspace W B, stack S B,
  * focal error E %"; exit 1 when a budget or the accuracy is missed.
+ *
+ * Built with -DMCU_HOST (make mcu-scenes) the same rig and routine run on
+ * the host over many placements of the scene (turned a little about each
+ * axis, with other noise), so that the focal error is judged by its
+ * distribution, not by the one scene above; no instruction count or stack
+ * there.
  */
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <string.h>
+#ifdef MCU_HOST
+#include <stdlib.h>
+#endif
 
 #include "ptcal/ptcal.h"
 #include "texture_flash.h"
@@ -38,14 +47,6 @@
 #ifndef MCU_NOISE
 #define MCU_NOISE 1.0f
 #endif
-/* Which budgets fail the run.  1: all of them (make test-mcu
- * MCU_BUDGETS=1); 0 (the default): all but the one not met yet, which is
- * reported "[over budget]" (issue 12: 320x240's focal error on this
- * scene), so that what is met stays met. */
-#ifndef MCU_BUDGETS
-#define MCU_BUDGETS 0
-#endif
-#define KNOWN_OVER_FOCAL_320 (!MCU_BUDGETS)
 #define SYSCLK_HZ 25000000.0 /* mps2-an386: SysTick on the 25 MHz system clock */
 
 /* ---- instruction counting through SysTick ---- */
@@ -56,6 +57,19 @@
 static volatile uint32_t wraps;
 void systick_handler(void) { wraps++; }
 
+#ifdef MCU_HOST
+static uint64_t ticks(void) { return 0; }
+/* the scene's placement and the noise's seed (the firmware's: identity, 0) */
+static float scene_rot[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+static unsigned scene_seed;
+static int quiet;
+#define say(...)                                                                                                       \
+    do {                                                                                                               \
+        if (!quiet)                                                                                                    \
+            printf(__VA_ARGS__);                                                                                       \
+    } while (0)
+static double last_efx, last_efy; /* the last run's signed focal errors, % */
+#else
 static uint64_t ticks(void)
 {
     uint32_t w, v;
@@ -65,6 +79,8 @@ static uint64_t ticks(void)
     } while (w != wraps);
     return (uint64_t)w * 0x1000000u + (0xFFFFFFu - v);
 }
+#define say printf
+#endif
 
 /* ticks -> instructions: one instruction is 2^shift ns of virtual time */
 static double insns(uint64_t t) { return (double)t / SYSCLK_HZ * 1e9 / (double)(1u << ICOUNT_SHIFT); }
@@ -141,6 +157,15 @@ static void render(sim *s)
     for (int i = 0; i < 3; i++)
         for (int j = 0; j < 3; j++)
             r[3 * i + j] = rp[3 * i] * rt[j] + rp[3 * i + 1] * rt[3 + j] + rp[3 * i + 2] * rt[6 + j];
+#ifdef MCU_HOST
+    {
+        float t[9];
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++)
+                t[3 * i + j] = scene_rot[3 * i] * r[j] + scene_rot[3 * i + 1] * r[3 + j] + scene_rot[3 * i + 2] * r[6 + j];
+        memcpy(r, t, sizeof t);
+    }
+#endif
     const float fx = s->k[0], fy = s->k[1], sk = s->k[2], cx = s->k[3], cy = s->k[4];
     const int half = s->w <= 200;
     const unsigned char *t = half ? tex_half : tex;
@@ -290,12 +315,17 @@ static uint64_t work_store[PTCAL_RIG_WORKSPACE_SIZE(320, 240) / 8 + 1];
 #define STACK_PAINT (24 * 1024)
 #define PAINT 0xA5C3E10Fu
 
+#ifdef MCU_HOST
+static uint32_t host_stack[STACK_PAINT / 4 + 64];
+static uint32_t *stack_base(void) { return host_stack + STACK_PAINT / 4 + 64; }
+#else
 static uint32_t *stack_base(void)
 {
     uint32_t *sp;
     __asm volatile("mov %0, sp" : "=r"(sp));
     return sp;
 }
+#endif
 
 /* Paint below the caller's frame, from 128 bytes under sp down. */
 static __attribute__((noinline)) void paint(uint32_t *top)
@@ -332,12 +362,15 @@ static int run(int w, int h, double max_insns, size_t max_work, size_t max_stack
     s.tilt_gain = 0.97f;
     s.noise = MCU_NOISE;
     s.rng = 12345u + (uint32_t)w;
+#ifdef MCU_HOST
+    s.rng += 7919u * scene_seed;
+#endif
     ptcal_rig rig = {{&cam_ops, &s}, {&pan_ops, &s}, {&tilt_ops, &s}, {&clk_ops, &s}};
     ptcal_rig_plan plan;
     ptcal_rig_plan_default(&plan);
     const size_t need = ptcal_rig_workspace_size(&plan, w, h);
     if (need == 0 || need > PTCAL_RIG_WORKSPACE_SIZE(w, h) || need > sizeof work_store) {
-        printf("[FAIL] mcu rig %dx%d: workspace %u B does not fit the pool\n", w, h, (unsigned)need);
+        say("[FAIL] mcu rig %dx%d: workspace %u B does not fit the pool\n", w, h, (unsigned)need);
         return 1;
     }
     static ptcal_rig_result res;
@@ -353,12 +386,16 @@ static int run(int w, int h, double max_insns, size_t max_work, size_t max_stack
     const size_t stack = high_water(top);
     const double n = insns(t1 - t0 - s.render_ticks), nr = insns(s.render_ticks);
     if (st != PTCAL_OK || !isfinite(res.fx) || !isfinite(res.fy) || !(res.fx > 0) || !(res.fy > 0)) {
-        printf("[FAIL] mcu rig %dx%d: %s\n", w, h, st != PTCAL_OK ? ptcal_strerror(st) : "K not finite");
+        say("[FAIL] mcu rig %dx%d: %s\n", w, h, st != PTCAL_OK ? ptcal_strerror(st) : "K not finite");
         return 1;
     }
     const double ef = fabs(res.fx / s.k[0] - 1) * 100, eg = fabs(res.fy / s.k[1] - 1) * 100;
     const double err = ef > eg ? ef : eg;
-    printf("mcu rig %dx%d: K %.2f %.2f %.2f %.2f (truth %.2f %.2f %.2f %.2f), k1 %.4f k2 %.4f (truth %.2f %.2f), "
+#ifdef MCU_HOST
+    last_efx = (res.fx / s.k[0] - 1) * 100;
+    last_efy = (res.fy / s.k[1] - 1) * 100;
+#endif
+    say("mcu rig %dx%d: K %.2f %.2f %.2f %.2f (truth %.2f %.2f %.2f %.2f), k1 %.4f k2 %.4f (truth %.2f %.2f), "
            "pan gain %.4f tilt gain %.4f (truth %.2f %.2f), sigma fx %.3f, rms %.3f px, %d of %d matches, "
            "linear fx %.2f, gate %s (%u)\n",
            w, h, (double)res.fx, (double)res.fy, (double)res.cx, (double)res.cy, (double)s.k[0], (double)s.k[1],
@@ -366,16 +403,16 @@ static int run(int w, int h, double max_insns, size_t max_work, size_t max_stack
            (double)res.pan_gain, (double)res.tilt_gain, (double)s.pan_gain, (double)s.tilt_gain,
            (double)res.refine.sigma[PTCAL_P_FX], (double)res.refine.rms_px, res.refine.inliers, res.refine.n,
            (double)res.calib.fx, res.pass ? "passed" : "FAILED", res.gate);
-    printf("mcu rig %dx%d: instructions %.1f M (the camera's rendering, left out: %.1f M), workspace %u B, "
+    say("mcu rig %dx%d: instructions %.1f M (the camera's rendering, left out: %.1f M), workspace %u B, "
            "stack %u B, focal error %.3f %%\n",
            w, h, n / 1e6, nr / 1e6, (unsigned)need, (unsigned)stack, err);
-    printf("mcu rig %dx%d: PTCAL_RIG_WORKSPACE_SIZE %u B (a static buffer's bound)\n", w, h,
+    say("mcu rig %dx%d: PTCAL_RIG_WORKSPACE_SIZE %u B (a static buffer's bound)\n", w, h,
            (unsigned)PTCAL_RIG_WORKSPACE_SIZE(w, h));
-    printf("mcu rig %dx%d: alignments (levels, points, iterations, corner sigma):", w, h);
+    say("mcu rig %dx%d: alignments (levels, points, iterations, corner sigma):", w, h);
     for (int i = 0; i < res.n; i++)
-        printf(" (%d, %d, %d, %.3f)", res.align[i].levels, res.align[i].points, res.align[i].iterations,
+        say(" (%d, %d, %d, %.3f)", res.align[i].levels, res.align[i].points, res.align[i].iterations,
                (double)res.align[i].corner_sigma);
-    printf("; refinement iterations %d\n", res.refine.iterations);
+    say("; refinement iterations %d\n", res.refine.iterations);
     {
         /* the last pose's step again, apart: the alignment and the
          * tracking of the camera's last frame against the reference */
@@ -404,41 +441,106 @@ static int run(int w, int h, double max_insns, size_t max_work, size_t max_stack
             const ptcal_status stt = sa == PTCAL_OK ? ptcal_track(&a, &b, hh, &to, diag, sizeof diag, pts, 200, &nt)
                                                     : sa;
             uint64_t a2 = ticks();
-            printf("mcu rig %dx%d: ncc %.3f, path %d, feature matches %d\n", w, h, (double)q.ncc, q.path, q.feature_matches);
-            printf("mcu rig %dx%d: the last pose again: align %.1f M (%d iterations, %d levels), track %.1f M "
+            say("mcu rig %dx%d: ncc %.3f, path %d, feature matches %d\n", w, h, (double)q.ncc, q.path, q.feature_matches);
+            say("mcu rig %dx%d: the last pose again: align %.1f M (%d iterations, %d levels), track %.1f M "
                    "(%d patches), status %d %d\n",
                    w, h, insns(a1 - a0) / 1e6, q.iterations, q.levels, insns(a2 - a1) / 1e6, nt, sa, stt);
         }
     }
-    printf("mcu rig %dx%d: steps (M instructions):", w, h);
+    say("mcu rig %dx%d: steps (M instructions):", w, h);
     for (int i = 0; i < sp.n; i++)
-        printf(" %s %.1f%s", sp.name[i], sp.insns[i] / 1e6, i + 1 < sp.n ? "," : "\n");
+        say(" %s %.1f%s", sp.name[i], sp.insns[i] / 1e6, i + 1 < sp.n ? "," : "\n");
     int fail = 0;
-    const int known_focal = w == 320 && KNOWN_OVER_FOCAL_320;
     if (!res.pass) {
-        printf("[FAIL] mcu rig %dx%d: the gate failed (%u)\n", w, h, res.gate);
+        say("[FAIL] mcu rig %dx%d: the gate failed (%u)\n", w, h, res.gate);
         fail = 1;
     }
     if (err > max_err_pct) {
-        printf("%s mcu rig %dx%d: focal error %.3f %%, budget %.1f %%\n", known_focal ? "[over budget]" : "[FAIL]", w,
-               h, err, max_err_pct);
-        fail |= !known_focal;
+        say("[FAIL] mcu rig %dx%d: focal error %.3f %%, budget %.1f %%\n", w, h, err, max_err_pct);
+        fail = 1;
     }
     if (n > max_insns) {
-        printf("[FAIL] mcu rig %dx%d: %.1f M instructions, budget %.0f M\n", w, h, n / 1e6, max_insns / 1e6);
+        say("[FAIL] mcu rig %dx%d: %.1f M instructions, budget %.0f M\n", w, h, n / 1e6, max_insns / 1e6);
         fail = 1;
     }
     if (need > max_work) {
-        printf("[FAIL] mcu rig %dx%d: workspace %u B, budget %u B\n", w, h, (unsigned)need, (unsigned)max_work);
+        say("[FAIL] mcu rig %dx%d: workspace %u B, budget %u B\n", w, h, (unsigned)need, (unsigned)max_work);
         fail = 1;
     }
     if (stack > max_stack) {
-        printf("[FAIL] mcu rig %dx%d: stack %u B, budget %u B\n", w, h, (unsigned)stack, (unsigned)max_stack);
+        say("[FAIL] mcu rig %dx%d: stack %u B, budget %u B\n", w, h, (unsigned)stack, (unsigned)max_stack);
         fail = 1;
     }
     return fail;
 }
 
+#ifdef MCU_HOST
+static int cmp(const void *a, const void *b)
+{
+    const double x = *(const double *)a, y = *(const double *)b;
+    return x < y ? -1 : x > y;
+}
+
+/* mcu_scenes W H N [BUDGET %]: the routine over N placements of the scene
+ * (the first the firmware's), each turned by up to 1.5 degrees in pan and
+ * tilt and 10 in roll, with its own noise; the focal errors' distribution. */
+int main(int argc, char **argv)
+{
+    const int w = argc > 1 ? atoi(argv[1]) : 320, h = argc > 2 ? atoi(argv[2]) : 240;
+    const int n = argc > 3 ? atoi(argv[3]) : 30;
+    const double budget = argc > 4 ? atof(argv[4]) : w >= 320 ? 0.5 : 1.0;
+    if (w < 16 || h < 16 || w > 320 || h > 240 || n < 1 || n > 1000) {
+        fprintf(stderr, "usage: mcu_scenes W H N [BUDGET%%] (W x H at most 320 x 240, N 1..1000)\n");
+        return 2;
+    }
+    static double fx[1000], fy[1000], worst[1000];
+    unsigned g = 777u;
+    double mx = 0, my = 0;
+    quiet = 1;
+    for (int k = 0; k < n; k++) {
+        float a[3], ry[9], rp[9], rr[9], t[9];
+        for (int i = 0; i < 3; i++) {
+            g = g * 1103515245u + 12345u;
+            a[i] = (float)((g >> 8) & 0xffff) / 65536.0f - 0.5f;
+        }
+        const float ya[3] = {0, 1, 0}, pa[3] = {1, 0, 0}, za[3] = {0, 0, 1};
+        rotation(ya, k ? 3 * a[0] : 0, ry);
+        rotation(pa, k ? 3 * a[1] : 0, rp);
+        rotation(za, k ? 20 * a[2] : 0, rr);
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++)
+                t[3 * i + j] = ry[3 * i] * rp[j] + ry[3 * i + 1] * rp[3 + j] + ry[3 * i + 2] * rp[6 + j];
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++)
+                scene_rot[3 * i + j] = t[3 * i] * rr[j] + t[3 * i + 1] * rr[3 + j] + t[3 * i + 2] * rr[6 + j];
+        scene_seed = (unsigned)k;
+        last_efx = last_efy = NAN;
+        if (run(w, h, 1e15, (size_t)1 << 30, (size_t)1 << 30, 100.0))
+            printf("scene %d: the routine failed\n", k);
+        fx[k] = last_efx;
+        fy[k] = last_efy;
+        worst[k] = fabs(fx[k]) > fabs(fy[k]) ? fabs(fx[k]) : fabs(fy[k]);
+        if (!(worst[k] >= 0))
+            worst[k] = INFINITY; /* a failed run counts as the worst */
+        mx += fx[k] / n;
+        my += fy[k] / n;
+        printf("scene %d: fx %+.3f %%, fy %+.3f %%\n", k, fx[k], fy[k]);
+    }
+    double sx = 0, sy = 0;
+    int over = 0;
+    for (int k = 0; k < n; k++) {
+        sx += (fx[k] - mx) * (fx[k] - mx) / n;
+        sy += (fy[k] - my) * (fy[k] - my) / n;
+        over += !(worst[k] <= budget);
+    }
+    qsort(worst, (size_t)n, sizeof worst[0], cmp);
+    printf("mcu scenes %dx%d, %d scenes: fx %+.3f %% (sd %.3f), fy %+.3f %% (sd %.3f); focal error median %.3f %%, "
+           "p90 %.3f %%, worst %.3f %%; above %.2f %%: %d\n",
+           w, h, n, mx, sqrt(sx), my, sqrt(sy), worst[n / 2], worst[(9 * n) / 10 < n ? (9 * n) / 10 : n - 1],
+           worst[n - 1], budget, over);
+    return 0;
+}
+#else
 int main(void)
 {
     SYST_RVR = 0xFFFFFF;
@@ -448,6 +550,7 @@ int main(void)
     }
     int fail = run(160, 120, 65e6, 128 * 1024, 4096, 1.0);
     fail |= run(320, 240, 200e6, 256 * 1024, 4096, 0.5);
-    printf("mcu rig: %s\n", fail ? "FAILED" : MCU_BUDGETS ? "all budgets met" : "every budget met but those reported over");
+    printf("mcu rig: %s\n", fail ? "FAILED" : "all budgets met");
     return fail;
 }
+#endif
