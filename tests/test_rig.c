@@ -419,6 +419,32 @@ static void test_distorting_lens(void **state)
         assert_false(r.pass);
         assert_true(r.gate & PTCAL_GATE_MODEL);
     }
+    /* a mild lens on a small frame (found by fuzz_rig: 127 x 84, k1 = -0.03):
+     * a k1 k2 model fits no better to significance, but gives focal
+     * lengths 5 % from the plan's; the data cannot test "no distortion",
+     * and K depends on it, so the gate fails */
+    simrig_default(&s);
+    s.w = 127;
+    s.h = 84;
+    s.k[0] = 165.1;
+    s.k[1] = 167.4;
+    s.k[2] = 0;
+    s.k[3] = 55.8;
+    s.k[4] = 40.0;
+    s.k1 = -0.03;
+    s.k2 = 0;
+    s.noise = 1.45;
+    ptcal_rig_plan_default(&p);
+    p.distortion = PTCAL_DISTORTION_NONE;
+    p.pan_deg = p.tilt_deg = 8;
+    p.track_points = 120;
+    assert_int_equal(run(&s, &p, &r, sizeof work), PTCAL_OK);
+    print_message("127 x 84, k1 -0.03, no distortion model: fx %.1f (truth 165.1), rms %.3f px, gate %u\n",
+                  (double)r.fx, (double)r.refine.rms_px, r.gate);
+    assert_false(r.pass);
+    assert_true(r.gate & PTCAL_GATE_MODEL);
+    ptcal_rig_plan_default(&p);
+    p.distortion = PTCAL_DISTORTION_NONE;
     /* an undistorted lens without the model passes */
     simrig_default(&s);
     s.k[2] = 0;

@@ -175,13 +175,16 @@ int ptcal_rig_align_points(const ptcal_rig_plan *plan, int width, int height);
                                   [min_servo_gain, max_servo_gain] */
 /* fx / fy implausible (beyond max_aspect_error); or square pixels declared
  * while a free aspect (zero skew kept) fits significantly better, with its
- * fx / fy more than max_focal_sigma from 1 (refined: likelihood ratio; linear
- * only: a free-aspect linear K more than 4 % from square) */
+ * fx / fy more than max_focal_sigma from 1, or gives an fx or fy more than
+ * max_focal_sigma from the plan's (refined: likelihood ratio; linear only:
+ * a free-aspect linear K more than 4 % from square) */
 #define PTCAL_GATE_ASPECT   8u
 #define PTCAL_GATE_RMS      16u /* refined: reprojection RMS above max_rms_px */
 #define PTCAL_GATE_SIGMA    32u /* refined: focal length too uncertain (max_focal_sigma) */
 /* refined without a distortion model: a k1 k2 model fits the same matches
- * significantly better (likelihood ratio), so the lens does distort; or
+ * significantly better (likelihood ratio), so the lens does distort, or
+ * gives an fx or fy more than max_focal_sigma from the plan's (the data
+ * cannot test "no distortion", and K depends on it); or
  * not refined (track_points 0) with a lens model other than none: nothing
  * measured the distortion, and the linear K would carry its bias unseen
  * (a linear-only plan passes only for a lens declared distortion-free) */

@@ -101,6 +101,9 @@ typedef struct scratch {
      * (zero skew kept) against fx = fy, and that fit's fx / fy (1 when
      * not measured) */
     ptcal_real aspect_lr, aspect_free;
+    /* how far each check's fx or fy is from the plan's (relative): a
+     * declaration the data cannot test, but on which K depends */
+    ptcal_real model_moved, aspect_moved;
     /* per pose: the tracked patches did not confirm the alignment */
     int unverified[PTCAL_RIG_MAX_POSES];
 } scratch;
@@ -436,18 +439,22 @@ static int poll(void *user)
  * the linear calibration, the refinement. */
 /* A check of the plan's model: the same matches refitted with what the
  * plan switched off (ro), into x->check; *lr is the likelihood-ratio
- * statistic of that fit against the plan's (0 when the refit fails, which
- * leaves the plan's result standing).  Only a cancel is an error.  Not
- * inlined: its frame would add to the routine's deepest path, the
- * alignment. */
+ * statistic of that fit against the plan's, *moved the larger relative
+ * change of fx and fy (both 0 when the refit fails, which leaves the plan's
+ * result standing).  Only a cancel is an error.  Not inlined: its frame
+ * would add to the routine's deepest path, the alignment. */
 static PTCAL_NOINLINE ptcal_status refit(run *r, scratch *x, size_t shared, const ptcal_refine_options *ro,
-                                         ptcal_real *lr)
+                                         ptcal_real *lr, ptcal_real *moved)
 {
     *lr = 0;
+    *moved = 0;
     const ptcal_status cs =
         ptcal_refine(r->m, r->nmatch, r->nposes + 1, x->cal.K, x->hs[0], ro, r->shared, shared, 0, &x->check);
-    if (cs == PTCAL_OK && x->check.rms_px > 0)
+    if (cs == PTCAL_OK && x->check.rms_px > 0) {
+        const ptcal_real a = RFABS(x->check.fx / x->rr.fx - 1), b = RFABS(x->check.fy / x->rr.fy - 1);
         *lr = (ptcal_real)(2 * x->check.inliers) * R_(2.0) * RLOG1P(x->rr.rms_px / x->check.rms_px - 1);
+        *moved = a > b ? a : b;
+    }
     return cs == PTCAL_ERR_CANCELLED ? cs : PTCAL_OK;
 }
 
@@ -563,7 +570,7 @@ static ptcal_status rig_run(run *r, unsigned char *ref, unsigned char *cur, void
         /* would a lens model fit significantly better?  Then the plan's
          * "no distortion" is wrong, and so is the K it gives */
         ro.distortion = PTCAL_DISTORTION_K1K2;
-        if ((st = refit(r, x, shared, &ro, &x->model_lr)) != PTCAL_OK)
+        if ((st = refit(r, x, shared, &ro, &x->model_lr, &x->model_moved)) != PTCAL_OK)
             return st;
         ro.distortion = pl->distortion;
     }
@@ -572,7 +579,7 @@ static ptcal_status rig_run(run *r, unsigned char *ref, unsigned char *cur, void
          * better?  fx = fy forced on a camera whose pixels are not square
          * passes the aspect check by construction */
         ro.constraints = (pl->constraints & ~PTCAL_SQUARE_PIXEL) | PTCAL_ZERO_SKEW;
-        if ((st = refit(r, x, shared, &ro, &x->aspect_lr)) != PTCAL_OK)
+        if ((st = refit(r, x, shared, &ro, &x->aspect_lr, &x->aspect_moved)) != PTCAL_OK)
             return st;
         if (x->aspect_lr > 0)
             x->aspect_free = x->check.fx / x->check.fy;
@@ -602,8 +609,10 @@ static void carve(const ptcal_rig_plan *pl, int w, int h, void *work, unsigned c
     *cur = p + al8(px);
     p += 2 * al8(px);
     r->x = (scratch *)(void *)p;
-    r->x->aspect_free = 1; /* the square-pixel checks: not measured */
+    r->x->aspect_free = 1; /* the model checks: not measured */
     r->x->aspect_lr = 0;
+    r->x->aspect_moved = 0;
+    r->x->model_moved = 0;
     p += al8(sizeof(scratch));
     r->m = (ptcal_match *)(void *)p;
     p += al8((size_t)np * (size_t)tn * sizeof(ptcal_match));
@@ -716,19 +725,28 @@ static void rig_report(const run *r, ptcal_rig_result *out)
         out->gate |= PTCAL_GATE_SERVO;
     if (!(RFABS(out->fx / out->fy - 1) <= plan->max_aspect_error))
         out->gate |= PTCAL_GATE_ASPECT;
-    /* square pixels declared: the aspect a free fit measures must agree,
-     * significantly (refined) and by more than the focal tolerance */
+    /* square pixels declared: the aspect a free fit measures must not
+     * differ from 1 significantly (refined) by more than the focal
+     * tolerance, nor the free fit's focal lengths from the plan's by more
+     * than it (weak data that cannot test the declaration, but on which K
+     * depends) */
     if (plan->constraints & PTCAL_SQUARE_PIXEL) {
         const ptcal_real d = RFABS(x->aspect_free - 1);
-        if (refined ? x->aspect_lr > ASPECT_LR_LIMIT && d > plan->max_focal_sigma : !(d <= LINEAR_ASPECT_LIMIT))
+        if (refined ? (x->aspect_lr > ASPECT_LR_LIMIT && d > plan->max_focal_sigma) ||
+                          x->aspect_moved > plan->max_focal_sigma
+                    : !(d <= LINEAR_ASPECT_LIMIT))
             out->gate |= PTCAL_GATE_ASPECT;
     }
     if (refined && !(x->rr.rms_px <= plan->max_rms_px))
         out->gate |= PTCAL_GATE_RMS;
-    /* the lens: a k1 k2 model fits better than the plan's none; or nothing
-     * measured it (no tracking) while the plan allows a distorting lens,
-     * whose bias the linear K carries unseen (+10 % at k1 = -0.07) */
-    if ((refined && x->model_lr > MODEL_LR_LIMIT) || (!refined && plan->distortion != PTCAL_DISTORTION_NONE))
+    /* the lens: a k1 k2 model fits better than the plan's none, or gives
+     * focal lengths farther than the focal tolerance from it (a mild lens
+     * on a small frame: k1 = -0.03 at 127 x 84 moved f by 5.7 % without
+     * fitting significantly better); or nothing measured it (no tracking)
+     * while the plan allows a distorting lens, whose bias the linear K
+     * carries unseen (+10 % at k1 = -0.07) */
+    if ((refined && (x->model_lr > MODEL_LR_LIMIT || x->model_moved > plan->max_focal_sigma)) ||
+        (!refined && plan->distortion != PTCAL_DISTORTION_NONE))
         out->gate |= PTCAL_GATE_MODEL;
     if (refined && !(x->rr.sigma[PTCAL_P_FX] <= plan->max_focal_sigma * out->fx &&
                      x->rr.sigma[PTCAL_P_FY] <= plan->max_focal_sigma * out->fy))
