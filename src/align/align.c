@@ -1243,9 +1243,13 @@ static ptcal_status align_run(const level *lv, int nl, const ptcal_align_options
 
 /* Step 3: the quality report: inliers, photometric RMS, covariance sigma^2
  * M^-1 with sigma^2 = cost / (wsum - np), and the corners' uncertainty. */
-static ptcal_status align_report(const level *lv, int nl, const ptcal_align_options *o, const pt_t *pts,
-                                 const direct_out *d, const align_path *ap, ptcal_align_quality *qq)
+static PTCAL_NOINLINE ptcal_status align_report(const level *lv, int nl, const ptcal_align_options *o,
+                                                 const pt_t *pts, const direct_out *d, const align_path *ap,
+                                                 ptcal_align_quality *q)
 {
+    /* filled here, copied out whole: q untouched on error, and this frame
+     * (the covariance) not on the stack under the feature path */
+    ptcal_align_quality qb, *qq = &qb;
     const int n = d->n, np = n_params(o);
     const ptcal_real cost = d->cost, wsum = d->wsum, scale = d->scale;
     int inl = 0;
@@ -1270,6 +1274,7 @@ static ptcal_status align_report(const level *lv, int nl, const ptcal_align_opti
         return PTCAL_ERR_SINGULAR;
     qq->corner_sigma = corners_sigma(&lv[0], qq->cov);
     qq->ncc = d->ncc;
+    *q = qb;
     return PTCAL_OK;
 }
 
@@ -1294,12 +1299,8 @@ ptcal_status ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal
         return st;
     if (!plausible(&lv[0], d.hp))
         return PTCAL_ERR_NO_CONVERGENCE; /* a warp no camera rotation makes: not an H to report */
-    if (q) {
-        ptcal_align_quality qq;
-        if ((st = align_report(lv, nl, &o, pts, &d, &ap, &qq)) != PTCAL_OK)
-            return st;
-        *q = qq;
-    }
+    if (q && (st = align_report(lv, nl, &o, pts, &d, &ap, q)) != PTCAL_OK)
+        return st;
     for (int i = 0; i < 9; i++)
         h[i] = d.hp[i];
     return PTCAL_OK;
