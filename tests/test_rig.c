@@ -35,6 +35,18 @@ static double angle_between(const double a[3], const ptcal_real b[3])
     return acos(d > 1 ? 1 : d) * 180 / M_PI;
 }
 
+/* The default simulated rig with another camera: w x h, K (fx fy skew cx
+ * cy), lens k1 k2 (the fuzzed rigs' cameras). */
+static void camera(simrig *s, int w, int h, const double k[5], double k1, double k2)
+{
+    simrig_default(s);
+    s->w = w;
+    s->h = h;
+    memcpy(s->k, k, 5 * sizeof k[0]);
+    s->k1 = k1;
+    s->k2 = k2;
+}
+
 static void test_recovers_rig(void **state)
 {
     (void)state;
@@ -423,16 +435,7 @@ static void test_distorting_lens(void **state)
      * a k1 k2 model fits no better to significance, but gives focal
      * lengths 5 % from the plan's; the data cannot test "no distortion",
      * and K depends on it, so the gate fails */
-    simrig_default(&s);
-    s.w = 127;
-    s.h = 84;
-    s.k[0] = 165.1;
-    s.k[1] = 167.4;
-    s.k[2] = 0;
-    s.k[3] = 55.8;
-    s.k[4] = 40.0;
-    s.k1 = -0.03;
-    s.k2 = 0;
+    camera(&s, 127, 84, (const double[5]){165.1, 167.4, 0, 55.8, 40.0}, -0.03, 0);
     s.noise = 1.45;
     ptcal_rig_plan_default(&p);
     p.distortion = PTCAL_DISTORTION_NONE;
@@ -493,16 +496,7 @@ static void test_square_pixels(void **state)
             }
         }
     /* the fuzz input's camera: 127 x 93, f 104.0 passed (truth 107.45, 96.71) */
-    simrig_default(&s);
-    s.w = 127;
-    s.h = 93;
-    s.k[0] = 107.45;
-    s.k[1] = 96.71;
-    s.k[2] = -1;
-    s.k[3] = 63.4;
-    s.k[4] = 42.1;
-    s.k1 = 0.0023;
-    s.k2 = -0.014;
+    camera(&s, 127, 93, (const double[5]){107.45, 96.71, -1, 63.4, 42.1}, 0.0023, -0.014);
     ptcal_rig_plan_default(&p);
     p.constraints = PTCAL_SQUARE_PIXEL;
     assert_int_equal(run(&s, &p, &r, sizeof work), PTCAL_OK);

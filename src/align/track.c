@@ -86,42 +86,6 @@ static int map(const ptcal_real h[9], ptcal_real x, ptcal_real y, ptcal_real *u,
     return 1;
 }
 
-/* Cholesky of the n x n symmetric a (row-major, lower triangle read and
- * overwritten by the factor); 0 when a is not clearly positive definite. */
-static int spd_factor(int n, ptcal_real *a)
-{
-    const ptcal_real floor = R_(1e-9) * (a[0] + a[n + 1] + 1);
-    for (int p = 0; p < n; p++)
-        for (int q = 0; q <= p; q++) {
-            ptcal_real sum = a[n * p + q];
-            for (int k = 0; k < q; k++)
-                sum -= a[n * p + k] * a[n * q + k];
-            if (p == q) {
-                if (!(sum > floor))
-                    return 0;
-                a[n * p + p] = RSQRT(sum);
-            } else {
-                a[n * p + q] = sum / a[n * q + q];
-            }
-        }
-    return 1;
-}
-
-/* b = (L L^T)^-1 b for spd_factor's L. */
-static void spd_subst(int n, const ptcal_real *l, ptcal_real *b)
-{
-    for (int p = 0; p < n; p++) {
-        for (int k = 0; k < p; k++)
-            b[p] -= l[n * p + k] * b[k];
-        b[p] /= l[n * p + p];
-    }
-    for (int p = n - 1; p >= 0; p--) {
-        for (int k = p + 1; k < n; k++)
-            b[p] -= l[n * k + p] * b[k];
-        b[p] /= l[n * p + p];
-    }
-}
-
 /* The patch of A at (ca, cb), bilinear at a non-integer centre, into t,
  * and its central-difference gradients into gx, gy (grid: the samples
  * with a one-pixel rim); 0 when it does not fit inside A. */
@@ -248,9 +212,9 @@ static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const pt
         rhs[1] = g * ry;
         rhs[2] = rt;
         rhs[3] = r1;
-        if (!spd_factor(4, hh))
+        if (!ptcal__spd_factor(4, hh, R_(1e-9) * (hh[0] + hh[5] + 1)))
             return 0;
-        spd_subst(4, hh, rhs);
+        ptcal__spd_subst(4, hh, rhs);
         /* inverse compositional: the template moved by d, the warp by -m d */
         const ptcal_real du = m[0] * rhs[0] + m[1] * rhs[1], dv = m[2] * rhs[0] + m[3] * rhs[1];
         *u -= du;
@@ -378,10 +342,10 @@ static int field_fit(field *fd, const ptcal_real h[9], const ptcal_real *pts, in
          * to it instead of to noise (the field is used where they are) */
         for (int p = 0; p < FIELD_TERMS; p++)
             nm[FIELD_TERMS * p + p] += R_(1e-3) * (ptcal_real)used;
-        if (!spd_factor(FIELD_TERMS, nm))
+        if (!ptcal__spd_factor(FIELD_TERMS, nm, R_(1e-9) * (nm[0] + nm[FIELD_TERMS + 1] + 1)))
             return 0;
-        spd_subst(FIELD_TERMS, nm, ru);
-        spd_subst(FIELD_TERMS, nm, rv);
+        ptcal__spd_subst(FIELD_TERMS, nm, ru);
+        ptcal__spd_subst(FIELD_TERMS, nm, rv);
         for (int k = 0; k < FIELD_TERMS; k++) {
             fd->cu[k] = ru[k];
             fd->cv[k] = rv[k];
