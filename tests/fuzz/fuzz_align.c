@@ -1,7 +1,10 @@
 /* SPDX-License-Identifier: MIT */
-/* libFuzzer: ptcal_align on fuzzed small frames, options and guesses.
- * Invariants: the workspace macro covers the size query; H and the quality
- * untouched on error; OK only with a finite H and quality. */
+/* libFuzzer: ptcal_align on fuzzed small frames, options and guesses, then
+ * ptcal_track under its result with fuzzed options (the field pass on or
+ * off).  Invariants: the workspace macro covers the size query; H and the
+ * quality untouched on error; OK only with a finite H and quality; the
+ * tracker's points finite, inside A and B, at most cap of them, n
+ * untouched on error, one byte short a workspace error. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -12,6 +15,39 @@
 #define MAXH 48
 static unsigned char work[PTCAL_ALIGN_WORKSPACE_SIZE(MAXW, MAXH, 2000)] __attribute__((aligned(8)));
 static unsigned char ia[MAXW * MAXH], ib[MAXW * MAXH];
+static unsigned char twork[1 << 16] __attribute__((aligned(8)));
+static ptcal_real tp[4 * 400];
+
+static void track(const ptcal_image *a, const ptcal_image *b, const ptcal_real h[9], const unsigned char *d)
+{
+    ptcal_track_options to;
+    ptcal_track_options_default(&to);
+    to.radius = 2 + d[5] % 6;
+    to.max_points = 1 + d[2] % 200;
+    to.max_iterations = 1 + d[3] % 40;
+    to.field_pass = (d[6] >> 1) & 1;
+    const size_t need = ptcal_track_workspace_size(a->width, a->height, to.radius);
+    if (need == 0 || need > sizeof twork)
+        __builtin_trap();
+    const int cap = d[3] % 400;
+    int n = -7;
+    if (ptcal_track(a, b, h, &to, twork, need - 1, tp, cap, &n) != PTCAL_ERR_WORKSPACE || n != -7)
+        __builtin_trap();
+    const ptcal_status st = ptcal_track(a, b, h, &to, twork, need, tp, cap, &n);
+    if (st != PTCAL_OK) {
+        if (n != -7)
+            __builtin_trap();
+        return;
+    }
+    if (n < 0 || n > cap)
+        __builtin_trap();
+    for (int i = 0; i < n; i++) {
+        const ptcal_real *q = tp + 4 * i;
+        if (!(q[0] >= 0 && q[0] < a->width && q[1] >= 0 && q[1] < a->height && q[2] >= 0 && q[2] < b->width &&
+              q[3] >= 0 && q[3] < b->height))
+            __builtin_trap();
+    }
+}
 
 int LLVMFuzzerTestOneInput(const unsigned char *d, size_t n)
 {
@@ -60,5 +96,6 @@ int LLVMFuzzerTestOneInput(const unsigned char *d, size_t n)
     /* one byte less is a workspace error, never a write past it */
     if (ptcal_align(&a, &b, &o, work, need - 1, H, &q) != PTCAL_ERR_WORKSPACE)
         __builtin_trap();
+    track(&a, &b, H, d);
     return 0;
 }
