@@ -57,21 +57,39 @@ static int pixel(const lens *l, const double r[9], const double d[3], double *u,
     return 1;
 }
 
-/* the texture lies on the reference's undistorted image plane, 2x dense */
-static void render(const lens *l, const double r[9], unsigned char *img, unsigned seed)
+/* What a ray d (reference camera) sees: s is the scene's placement (or
+ * NULL). */
+typedef double (*scene_fn)(const lens *l, const double *s, const double d[3]);
+
+/* a w x h frame of the camera rotated by r: each pixel 2 x 2 rays, then
+ * noise */
+static void render_scene(const lens *l, const double r[9], int w, int h, scene_fn scene, const double *s,
+                         double noise, unsigned char *img, unsigned seed)
 {
-    unsigned s = seed;
-    for (int y = 0; y < HH; y++)
-        for (int x = 0; x < W; x++) {
+    unsigned g = seed;
+    for (int y = 0; y < h; y++)
+        for (int x = 0; x < w; x++) {
             double acc = 0;
             for (int k = 0; k < 4; k++) {
                 double d[3];
                 ray(l, r, x - 0.25 + 0.5 * (k & 1), y - 0.25 + 0.5 * (k >> 1), d);
-                acc += ti_texture(2 * (l->k[0] * d[0] / d[2] + l->k[3]), 2 * (l->k[1] * d[1] / d[2] + l->k[4]), 5);
+                acc += scene(l, s, d);
             }
-            const double val = acc / 4 + 0.7 * ti_gauss(&s);
-            img[(size_t)y * W + x] = (unsigned char)(val < 0 ? 0 : val > 255 ? 255 : val + 0.5);
+            const double val = acc / 4 + noise * ti_gauss(&g);
+            img[(size_t)y * w + x] = (unsigned char)(val < 0 ? 0 : val > 255 ? 255 : val + 0.5);
         }
+}
+
+/* the texture lies on the reference's undistorted image plane, 2x dense */
+static double procedural(const lens *l, const double *s, const double d[3])
+{
+    (void)s;
+    return ti_texture(2 * (l->k[0] * d[0] / d[2] + l->k[3]), 2 * (l->k[1] * d[1] / d[2] + l->k[4]), 5);
+}
+
+static void render(const lens *l, const double r[9], unsigned char *img, unsigned seed)
+{
+    render_scene(l, r, W, HH, procedural, NULL, 0.7, img, seed);
 }
 
 static void test_distorted_pair(void **state)
@@ -208,8 +226,9 @@ static int load_photo(void)
 
 /* the photograph on the plane z = 1 of the scene (turned by s from the
  * reference camera), tan 40 degrees each way, bilinear */
-static double photo_at(const double s[9], const double d[3])
+static double photo_at(const lens *l, const double *s, const double d[3])
 {
+    (void)l;
     const double X = s[0] * d[0] + s[1] * d[1] + s[2] * d[2], Y = s[3] * d[0] + s[4] * d[1] + s[5] * d[2],
                  Z = s[6] * d[0] + s[7] * d[1] + s[8] * d[2];
     if (Z < 0.1)
@@ -222,22 +241,6 @@ static double photo_at(const double s[9], const double d[3])
     const unsigned char *p = photo + iy * TEXW + ix;
     const double t0 = p[0] + ax * (p[1] - p[0]), t1 = p[TEXW] + ax * (p[TEXW + 1] - p[TEXW]);
     return t0 + ay * (t1 - t0);
-}
-
-static void render_photo(const lens *l, const double r[9], const double s[9], unsigned char *img, unsigned seed)
-{
-    unsigned g = seed;
-    for (int y = 0; y < PH; y++)
-        for (int x = 0; x < PW; x++) {
-            double acc = 0;
-            for (int k = 0; k < 4; k++) {
-                double d[3];
-                ray(l, r, x - 0.25 + 0.5 * (k & 1), y - 0.25 + 0.5 * (k >> 1), d);
-                acc += photo_at(s, d);
-            }
-            const double val = acc / 4 + ti_gauss(&g);
-            img[(size_t)y * PW + x] = (unsigned char)(val < 0 ? 0 : val > 255 ? 255 : val + 0.5);
-        }
 }
 
 /* The refined fx and fy's relative errors for one scene placement, the
@@ -253,7 +256,7 @@ static void photo_scene(int scene, int field_pass, double *efx, double *efy)
     const double poses[4][2] = {{8, 0}, {0, 6}, {-8, 0}, {0, -6}};
     double r[5][9];
     memcpy(r[0], id, sizeof id);
-    render_photo(&l, id, s, frames[0], 11u + (unsigned)scene);
+    render_scene(&l, id, PW, PH, photo_at, s, 1.0, frames[0], 11u + (unsigned)scene);
     ptcal_real hs[4 * 9];
     int nm = 0;
     const ptcal_image a = {PW, PH, PW, frames[0]};
@@ -262,7 +265,8 @@ static void photo_scene(int scene, int field_pass, double *efx, double *efy)
             m3_rot((double[3]){0.02, 1, -0.015}, poses[i][0] * M_PI / 180, r[i + 1]);
         else
             m3_rot((double[3]){1, 0.015, 0.02}, poses[i][1] * M_PI / 180, r[i + 1]);
-        render_photo(&l, r[i + 1], s, frames[i + 1], 101u * (unsigned)(i + 1) + (unsigned)scene);
+        render_scene(&l, r[i + 1], PW, PH, photo_at, s, 1.0, frames[i + 1],
+                     101u * (unsigned)(i + 1) + (unsigned)scene);
         const ptcal_image b = {PW, PH, PW, frames[i + 1]};
         double h0[9];
         m3_conj(l.k, r[i + 1], h0);

@@ -235,6 +235,18 @@ static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const pt
     return 0;
 }
 
+/* Level 0 of the patch at A's (x, y) from (*u, *v) under m, kept as a
+ * patch is kept: converged inside B, within max_shift of H's prediction
+ * (hu, hv), correlating at least min_ncc. */
+static int level0(const img *a0, const img *b0, ptcal_real x, ptcal_real y, const ptcal_real m[4], ptcal_real hu,
+                  ptcal_real hv, const ptcal_track_options *o, int r, float *t, float *gx, float *gy, float *grid,
+                  ptcal_real *u, ptcal_real *v)
+{
+    ptcal_real c;
+    return lk(a0, b0, x, y, m, r, o->max_iterations, R_(1e-4), t, gx, gy, grid, u, v, &c) && c >= o->min_ncc &&
+           (*u - hu) * (*u - hu) + (*v - hv) * (*v - hv) <= o->max_shift * o->max_shift;
+}
+
 /* ---- the second pass ----
  *
  * H's local affine map m is not the frame pair's: a lens's distortion
@@ -279,15 +291,12 @@ typedef struct field {
     ptcal_real cv[FIELD_TERMS];
 } field;
 
-/* The field's deviation (du, dv) at the point q (xa, ya), and H's
- * prediction hu, hv, m; 0 when H sends q to infinity. */
-static int field_at(const field *fd, const ptcal_real h[9], const ptcal_real *q, ptcal_real *du, ptcal_real *dv,
-                    ptcal_real *hu, ptcal_real *hv, ptcal_real m[4], ptcal_real j[4])
+/* The field's deviation (du, dv) at A's (x, y), and its Jacobian j (per
+ * pixel, row-major). */
+static void field_at(const field *fd, ptcal_real x, ptcal_real y, ptcal_real *du, ptcal_real *dv, ptcal_real j[4])
 {
-    if (!map(h, q[0], q[1], hu, hv, m))
-        return 0;
     ptcal_real f[FIELD_TERMS], fx[FIELD_TERMS], fy[FIELD_TERMS];
-    field_terms((q[0] - fd->cx) * fd->sc, (q[1] - fd->cy) * fd->sc, f, fx, fy);
+    field_terms((x - fd->cx) * fd->sc, (y - fd->cy) * fd->sc, f, fx, fy);
     ptcal_real a = 0, b = 0, ax = 0, ay = 0, bx = 0, by = 0;
     for (int k = 0; k < FIELD_TERMS; k++) {
         a += fd->cu[k] * f[k];
@@ -303,7 +312,6 @@ static int field_at(const field *fd, const ptcal_real h[9], const ptcal_real *q,
     j[1] = ay * fd->sc;
     j[2] = bx * fd->sc;
     j[3] = by * fd->sc;
-    return 1;
 }
 
 /* Least squares of the points' deviation from H: every point (round 0),
@@ -320,14 +328,20 @@ static int field_fit(field *fd, const ptcal_real h[9], const ptcal_real *pts, in
             ru[k] = rv[k] = 0;
         for (int i = 0; i < n; i++) {
             const ptcal_real *q = pts + 4 * i;
-            ptcal_real du = 0, dv = 0, hu, hv, m[4], j[4];
-            if (!field_at(fd, h, q, &du, &dv, &hu, &hv, m, j))
+            ptcal_real hu, hv, m[4], f[FIELD_TERMS];
+            if (!map(h, q[0], q[1], &hu, &hv, m))
                 continue;
             const ptcal_real eu = q[2] - hu, ev = q[3] - hv;
-            if (round && (eu - du) * (eu - du) + (ev - dv) * (ev - dv) > FIELD_MAX_RESIDUAL * FIELD_MAX_RESIDUAL)
-                continue;
-            ptcal_real f[FIELD_TERMS];
             field_terms((q[0] - fd->cx) * fd->sc, (q[1] - fd->cy) * fd->sc, f, 0, 0);
+            if (round) {
+                ptcal_real du = 0, dv = 0;
+                for (int k = 0; k < FIELD_TERMS; k++) {
+                    du += fd->cu[k] * f[k];
+                    dv += fd->cv[k] * f[k];
+                }
+                if ((eu - du) * (eu - du) + (ev - dv) * (ev - dv) > FIELD_MAX_RESIDUAL * FIELD_MAX_RESIDUAL)
+                    continue;
+            }
             for (int p = 0; p < FIELD_TERMS; p++) {
                 for (int c = 0; c <= p; c++)
                     nm[FIELD_TERMS * p + c] += f[p] * f[c];
@@ -366,26 +380,26 @@ static PTCAL_NOINLINE ptcal_status field_pass(const img *a0, const img *b0, cons
     fd.cx = R_(0.5) * (ptcal_real)a0->w;
     fd.cy = R_(0.5) * (ptcal_real)a0->h;
     fd.sc = R_(2.0) / (ptcal_real)(a0->w > a0->h ? a0->w : a0->h);
-    for (int k = 0; k < FIELD_TERMS; k++)
-        fd.cu[k] = fd.cv[k] = 0;
     const int have = n >= FIELD_MIN_POINTS && field_fit(&fd, h, pts, n, nm);
     int out = 0;
     for (int i = 0; i < n; i++) {
         if ((i & 15) == 15 && o->cancel && o->cancel(o->cancel_user))
             return PTCAL_ERR_CANCELLED;
         const ptcal_real *q = pts + 4 * i;
-        ptcal_real du, dv, hu, hv, m[4], j[4];
-        if (!field_at(&fd, h, q, &du, &dv, &hu, &hv, m, j))
+        ptcal_real hu, hv, m[4], u = q[2], v = q[3];
+        if (!map(h, q[0], q[1], &hu, &hv, m))
             continue;
-        const ptcal_real eu = q[2] - hu - du, ev = q[3] - hv - dv;
-        const ptcal_real lim = FIELD_MAX_CHANGE * (RFABS(m[0]) + RFABS(m[3]));
-        if (have && eu * eu + ev * ev <= FIELD_MAX_RESIDUAL * FIELD_MAX_RESIDUAL &&
-            RFABS(j[0]) + RFABS(j[1]) + RFABS(j[2]) + RFABS(j[3]) <= lim)
-            for (int k = 0; k < 4; k++)
-                m[k] += j[k];
-        ptcal_real u = q[2], v = q[3], c;
-        if (!lk(a0, b0, q[0], q[1], m, r, o->max_iterations, R_(1e-4), t, gx, gy, grid, &u, &v, &c) ||
-            !(c >= o->min_ncc) || !((u - hu) * (u - hu) + (v - hv) * (v - hv) <= o->max_shift * o->max_shift))
+        if (have) {
+            ptcal_real du, dv, j[4];
+            field_at(&fd, q[0], q[1], &du, &dv, j);
+            const ptcal_real eu = q[2] - hu - du, ev = q[3] - hv - dv;
+            const ptcal_real lim = FIELD_MAX_CHANGE * (RFABS(m[0]) + RFABS(m[3]));
+            if (eu * eu + ev * ev <= FIELD_MAX_RESIDUAL * FIELD_MAX_RESIDUAL &&
+                RFABS(j[0]) + RFABS(j[1]) + RFABS(j[2]) + RFABS(j[3]) <= lim)
+                for (int k = 0; k < 4; k++)
+                    m[k] += j[k];
+        }
+        if (!level0(a0, b0, q[0], q[1], m, hu, hv, o, r, t, gx, gy, grid, &u, &v))
             continue;
         ptcal_real *w = pts + 4 * out++;
         w[0] = q[0];
@@ -426,7 +440,8 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
     if (!a || !b || !h || !work || !pts || !n || cap < 0 || !a->data || !b->data || ((size_t)work & 7u) ||
         o.max_points < 1 || o.max_points > 100000 || o.radius < MIN_RADIUS || o.radius > MAX_RADIUS ||
         o.max_iterations < 1 || o.max_iterations > 1000 || !(o.max_shift > 0 && o.max_shift < 1000) ||
-        !(o.min_ncc >= -1 && o.min_ncc <= 1) || (o.field_pass != 0 && o.field_pass != 1) || !ptcal__finite9(h) || a->stride < a->width || b->stride < b->width)
+        !(o.min_ncc >= -1 && o.min_ncc <= 1) || (o.field_pass != 0 && o.field_pass != 1) || !ptcal__finite9(h) ||
+        a->stride < a->width || b->stride < b->width)
         return PTCAL_ERR_ARG;
     if (a->width != b->width || a->height != b->height)
         return PTCAL_ERR_SIZE;
@@ -485,7 +500,7 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
             if (!map(h, (ptcal_real)bx, (ptcal_real)by, &u0, &v0, m))
                 continue;
             /* level 1, then level 0 from its result */
-            ptcal_real u = R_(0.5) * u0 - R_(0.25), v = R_(0.5) * v0 - R_(0.25), c;
+            ptcal_real u = R_(0.5) * u0 - R_(0.25), v = R_(0.5) * v0 - R_(0.25);
             /* level 1 to a twentieth of its pixel: level 0 takes it from there */
             if (!lk(&a1, &b1, R_(0.5) * (ptcal_real)bx - R_(0.25), R_(0.5) * (ptcal_real)by - R_(0.25), m, r,
                     o.max_iterations, R_(0.0025), t, gx, gy, grid, &u, &v, 0))
@@ -494,9 +509,7 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
             v = 2 * v + R_(0.5);
             /* with the field pass, level 0 waits for the field */
             if (!o.field_pass &&
-                (!lk(&a0, &b0, (ptcal_real)bx, (ptcal_real)by, m, r, o.max_iterations, R_(1e-4), t, gx, gy, grid, &u,
-                     &v, &c) ||
-                 !(c >= o.min_ncc) || !((u - u0) * (u - u0) + (v - v0) * (v - v0) <= o.max_shift * o.max_shift)))
+                !level0(&a0, &b0, (ptcal_real)bx, (ptcal_real)by, m, u0, v0, &o, r, t, gx, gy, grid, &u, &v))
                 continue;
             pts[4 * found] = (ptcal_real)bx;
             pts[4 * found + 1] = (ptcal_real)by;

@@ -435,8 +435,6 @@ static int poll(void *user)
     return r->progress && r->progress(r->user, r->step, r->total, r->what) != 0;
 }
 
-/* Step 2: reference, poses, alignment seeded by the command, tracking,
- * the linear calibration, the refinement. */
 /* A check of the plan's model: the same matches refitted with what the
  * plan switched off (ro), into x->check; *lr is the likelihood-ratio
  * statistic of that fit against the plan's, *moved the larger relative
@@ -458,6 +456,8 @@ static PTCAL_NOINLINE ptcal_status refit(run *r, scratch *x, size_t shared, cons
     return cs == PTCAL_ERR_CANCELLED ? cs : PTCAL_OK;
 }
 
+/* Step 2: reference, poses, alignment seeded by the command, tracking,
+ * the linear calibration, the refinement. */
 static ptcal_status rig_run(run *r, unsigned char *ref, unsigned char *cur, void *sum)
 {
     ptcal_rig_session *s = &r->s;
@@ -548,7 +548,7 @@ static ptcal_status rig_run(run *r, unsigned char *ref, unsigned char *cur, void
         /* square pixels declared and nothing refined: does a free aspect
          * say otherwise?  (the refined path asks the refinement, below) */
         co.constraints = (pl->constraints & ~PTCAL_SQUARE_PIXEL) | PTCAL_ZERO_SKEW;
-        if ((st = ptcal_calibrate(x->hs[0], r->nposes, &co, &x->cal)) == PTCAL_OK)
+        if (ptcal_calibrate(x->hs[0], r->nposes, &co, &x->cal) == PTCAL_OK)
             x->aspect_free = x->cal.K[0] / x->cal.K[4];
         co.constraints = pl->constraints;
     }
@@ -565,7 +565,6 @@ static ptcal_status rig_run(run *r, unsigned char *ref, unsigned char *cur, void
     if ((st = ptcal_refine(r->m, r->nmatch, r->nposes + 1, x->cal.K, x->hs[0], &ro, r->shared, shared, 0, &x->rr)) !=
         PTCAL_OK)
         return st;
-    x->model_lr = 0;
     if (pl->distortion == PTCAL_DISTORTION_NONE) {
         /* would a lens model fit significantly better?  Then the plan's
          * "no distortion" is wrong, and so is the K it gives */
@@ -609,10 +608,11 @@ static void carve(const ptcal_rig_plan *pl, int w, int h, void *work, unsigned c
     *cur = p + al8(px);
     p += 2 * al8(px);
     r->x = (scratch *)(void *)p;
-    r->x->aspect_free = 1; /* the model checks: not measured */
-    r->x->aspect_lr = 0;
-    r->x->aspect_moved = 0;
+    /* the model checks: not measured (the square-pixel ones are read
+     * only when they ran) */
+    r->x->model_lr = 0;
     r->x->model_moved = 0;
+    r->x->aspect_free = 1;
     p += al8(sizeof(scratch));
     r->m = (ptcal_match *)(void *)p;
     p += al8((size_t)np * (size_t)tn * sizeof(ptcal_match));

@@ -62,14 +62,10 @@ static uint64_t ticks(void) { return 0; }
 /* the scene's placement and the noise's seed (the firmware's: identity, 0) */
 static float scene_rot[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
 static unsigned scene_seed;
-static int quiet;
-#define say(...)                                                                                                       \
-    do {                                                                                                               \
-        if (!quiet)                                                                                                    \
-            printf(__VA_ARGS__);                                                                                       \
-    } while (0)
+static int quiet;                 /* the scenes print one line each, no report */
 static double last_efx, last_efy; /* the last run's signed focal errors, % */
 #else
+#define quiet 0
 static uint64_t ticks(void)
 {
     uint32_t w, v;
@@ -79,8 +75,12 @@ static uint64_t ticks(void)
     } while (w != wraps);
     return (uint64_t)w * 0x1000000u + (0xFFFFFFu - v);
 }
-#define say printf
 #endif
+#define say(...)                                                                                                       \
+    do {                                                                                                               \
+        if (!quiet)                                                                                                    \
+            printf(__VA_ARGS__);                                                                                       \
+    } while (0)
 
 /* ticks -> instructions: one instruction is 2^shift ns of virtual time */
 static double insns(uint64_t t) { return (double)t / SYSCLK_HZ * 1e9 / (double)(1u << ICOUNT_SHIFT); }
@@ -162,7 +162,8 @@ static void render(sim *s)
         float t[9];
         for (int i = 0; i < 3; i++)
             for (int j = 0; j < 3; j++)
-                t[3 * i + j] = scene_rot[3 * i] * r[j] + scene_rot[3 * i + 1] * r[3 + j] + scene_rot[3 * i + 2] * r[6 + j];
+                t[3 * i + j] =
+                    scene_rot[3 * i] * r[j] + scene_rot[3 * i + 1] * r[3 + j] + scene_rot[3 * i + 2] * r[6 + j];
         memcpy(r, t, sizeof t);
     }
 #endif
@@ -413,7 +414,7 @@ static int run(int w, int h, double max_insns, size_t max_work, size_t max_stack
         say(" (%d, %d, %d, %.3f)", res.align[i].levels, res.align[i].points, res.align[i].iterations,
                (double)res.align[i].corner_sigma);
     say("; refinement iterations %d\n", res.refine.iterations);
-    {
+    if (!quiet) {
         /* the last pose's step again, apart: the alignment and the
          * tracking of the camera's last frame against the reference */
         static uint64_t diag[(300 * 1024) / 8];
@@ -441,7 +442,8 @@ static int run(int w, int h, double max_insns, size_t max_work, size_t max_stack
             const ptcal_status stt = sa == PTCAL_OK ? ptcal_track(&a, &b, hh, &to, diag, sizeof diag, pts, 200, &nt)
                                                     : sa;
             uint64_t a2 = ticks();
-            say("mcu rig %dx%d: ncc %.3f, path %d, feature matches %d\n", w, h, (double)q.ncc, q.path, q.feature_matches);
+            say("mcu rig %dx%d: ncc %.3f, path %d, feature matches %d\n", w, h, (double)q.ncc, q.path,
+                q.feature_matches);
             say("mcu rig %dx%d: the last pose again: align %.1f M (%d iterations, %d levels), track %.1f M "
                    "(%d patches), status %d %d\n",
                    w, h, insns(a1 - a0) / 1e6, q.iterations, q.levels, insns(a2 - a1) / 1e6, nt, sa, stt);
