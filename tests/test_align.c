@@ -248,6 +248,51 @@ static void test_handheld_motion(void **state)
     }
 }
 
+/* Vignetting: each frame darkened towards its own corners (1 - V r^2, r = 1
+ * at the corners), so a scene point near A's edge and B's centre changes
+ * brightness by up to V across the overlap, which a global gain and tone
+ * curve cannot follow.  The default model's spatial gain must; the locked
+ * exposure's gain and bias (photometric 2) are shown for contrast. */
+static void vignette(unsigned char *img, double v)
+{
+    const double cx = (W - 1) / 2.0, cy = (HH - 1) / 2.0, r2max = cx * cx + cy * cy;
+    for (int y = 0; y < HH; y++)
+        for (int x = 0; x < W; x++) {
+            const double r2 = ((x - cx) * (x - cx) + (y - cy) * (y - cy)) / r2max;
+            img[y * W + x] = (unsigned char)(img[y * W + x] * (1 - v * r2) + 0.5);
+        }
+}
+
+static void test_vignetting(void **state)
+{
+    (void)state;
+    const tcam cam = {600, 600, 0, 319.5, 239.5};
+    static const double pan[] = {12, 25};
+    for (size_t i = 0; i < sizeof pan / sizeof pan[0]; i++) {
+        double r[9], h[9], hinv[9];
+        t_rot(0.03, 1, 0.02, pan[i] * DEG, r);
+        conj_h(cam, r, h, hinv);
+        ti_render(img_a, W, HH, W, ID, 1, 0, 1, 71, 5);
+        ti_render(img_b, W, HH, W, hinv, 1.1, -5, 1, 73 + (unsigned)i, 5);
+        vignette(img_a, 0.35);
+        vignette(img_b, 0.35);
+        ptcal_image a = {W, HH, W, img_a}, b = {W, HH, W, img_b};
+        double e[2];
+        for (int k = 0; k < 2; k++) {
+            ptcal_align_options o;
+            ptcal_align_options_default(&o);
+            o.photometric = k ? 2 : 1;
+            ptcal_real he[9];
+            const ptcal_status st = ptcal_align(&a, &b, &o, work, sizeof work, he, NULL);
+            e[k] = st == PTCAL_OK ? overlap_error(h, he) : 1e9;
+        }
+        print_message("pan %.0f, vignetting 0.35 in both: overlap error %.4f px (gain and bias only: %.4f px)\n",
+                      pan[i], e[0], e[1]);
+        assert_true(e[0] < 0.05);
+        assert_true(e[0] < e[1]);
+    }
+}
+
 /* A scale change of 1.3 with an in-plane rotation of 20 degrees (what a
  * zoom or a rotation's edge stretch does locally), without a guess. */
 static void test_scale_change(void **state)
@@ -457,6 +502,7 @@ int main(void)
         cmocka_unit_test(test_occluder),  cmocka_unit_test(test_initial_guess_large_motion),
         cmocka_unit_test(test_feature_fallback), cmocka_unit_test(test_errors), cmocka_unit_test(test_qqvga),
         cmocka_unit_test(test_no_convergence_and_singular), cmocka_unit_test(test_handheld_motion),
+        cmocka_unit_test(test_vignetting),
         cmocka_unit_test(test_scale_change), cmocka_unit_test(test_no_wrong_h),
     };
     return cmocka_run_group_tests_name(IS_FLOAT ? "align (float)" : "align (double)", tests, NULL, NULL);

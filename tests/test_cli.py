@@ -488,27 +488,34 @@ def overlap_median_error(ht, he, w, h, nx=32, ny=24):
     return errs[len(errs) // 2] if errs else math.inf
 
 
+def render_handheld(d, seed, near, poses, texture="astronaut.pgm"):
+    """ptcal-render's hand-held sequence (the bench's settings) into d; the
+    manifest's true homographies by frame name."""
+    render = os.path.join(os.path.dirname(PTCAL), "ptcal-render")
+    args = [render, "--texture", os.path.join(DATA, "textures", texture), "--out", d, "--size",
+            "1020x768", "--K", "800,803,0,512,381", "--tex-scale", "0.6", "--jpeg", "85", "--noise", "2",
+            "--vignette", "0.2", "--seed", str(seed), "--near", "2,0.3,0.25," + near, "--mover", "50"]
+    args += ["--pose", poses[0]]
+    for i in range(2, len(poses), 5):
+        pose, centre, photo, tone, blur = poses[i:i + 5]
+        args += ["--pose", pose, "--centre", centre, "--photometric", photo, "--tone", tone, "--motion-blur", blur]
+    r = subprocess.run(args, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    truth = {}
+    for line in open(os.path.join(d, "manifest.txt")):
+        w = line.split()
+        if w and w[0] == "H":
+            truth[w[1]] = [float(x) for x in w[2:]]
+    return truth
+
+
 @test
 def align_refuses_a_near_object_lock():
     # the frame is refused (or, were it aligned, right): never a wrong H
     # as success; ptcal frames calibrates the sequence within 1 %
-    render = os.path.join(os.path.dirname(PTCAL), "ptcal-render")
     with tempfile.TemporaryDirectory() as t:
         d = os.path.join(t, "hh")
-        args = [render, "--texture", os.path.join(DATA, "textures", "astronaut.pgm"), "--out", d, "--size",
-                "1020x768", "--K", "800,803,0,512,381", "--tex-scale", "0.6", "--jpeg", "85", "--noise", "2",
-                "--vignette", "0.2", "--seed", "9", "--near", "2,0.3,0.25,0.1,0.1", "--mover", "50"]
-        args += ["--pose", HANDHELD16[0]]
-        for i in range(2, len(HANDHELD16), 5):
-            pose, centre, photo, tone, blur = HANDHELD16[i:i + 5]
-            args += ["--pose", pose, "--centre", centre, "--photometric", photo, "--tone", tone, "--motion-blur", blur]
-        r = subprocess.run(args, capture_output=True, text=True)
-        assert r.returncode == 0, r.stderr
-        truth = {}
-        for line in open(os.path.join(d, "manifest.txt")):
-            w = line.split()
-            if w and w[0] == "H":
-                truth[w[1]] = [float(x) for x in w[2:]]
+        truth = render_handheld(d, 9, "0.1,0.1", HANDHELD16)
         r = run(["align", os.path.join(d, "ref.jpg"), os.path.join(d, "frame14.jpg")])
         if r.returncode == 0:
             e = overlap_median_error(truth["frame14.jpg"], json.loads(r.stdout)["H"], 1020, 768)
@@ -520,6 +527,42 @@ def align_refuses_a_near_object_lock():
         j = json.loads(r.stdout)
         for k in ("fx", "fy"):
             assert abs(j[k] / j["truth"][k] - 1) < 0.01, (k, j[k], j["truth"][k])
+
+
+# host/bench/bench_handheld.py's first hand-held sequence (seed 20), whose
+# frame 10 (a 37 % overlap that the near object mostly fills) the aligner
+# once refused although it had reached the true H: its convergence check
+# re-estimated the robust scale, a new cost function whose optimum the near
+# object's points half inside the blocks moved by 0.9 px.
+HANDHELD_SEQ0 = [
+    "0,0,0", None,
+    "22.9621,-13.8441,16.5411", "-0.0274793,-0.0199834,0.0186777", "0.503663,6.42457", "1.25795,0.233967", "2,50.1166",
+    "-16.6057,4.77555,0.272896", "0.00534974,0.04955,0.0146331", "1.18457,9.7792", "0.850716,0.080106", "0,110.257",
+    "11.035,2.01295,0.893329", "-0.0033794,0.0417168,0.00646131", "1.01976,-0.0625313", "0.87326,0.00589701", "0,124.566",
+    "-10.9311,9.36693,-29.7759", "0.0330048,-0.0345539,-0.01162", "1.69427,0.195816", "1.29301,0.319859", "0,133.519",
+    "-12.3214,-2.60652,0.466334", "0.0371339,-0.0138736,0.0049092", "0.542804,-2.24736", "0.926125,0.0750999", "0,68.3003",
+    "-33.2359,-16.8718,6.30338", "0.0137997,0.017645,-0.0174606", "0.920588,-5.20872", "0.981749,0.048352", "2,174.209",
+    "-7.76454,-11.6019,-11.9748", "0.0374077,0.0162215,-0.0184192", "1.61345,8.89896", "1.33274,0.28486", "0,34.6434",
+    "-35.8105,-9.77367,-19.1669", "0.0384057,0.0141572,0.00348471", "0.842399,-1.78089", "0.867642,0.0190286", "0,157.719",
+    "-22.9635,-5.66869,-10.6702", "0.0251325,-0.0474803,-0.00639074", "0.521486,-7.54216", "1.377,0.32888", "1,94.2732",
+    "-20.1899,24.0223,5.41746", "0.0183684,-0.0144586,0.000954924", "1.44442,8.18359", "0.805744,0.46671", "0,0.932196",
+    "12.0972,-24.2087,-21.7942", "-0.00810963,0.0315256,-0.0242864", "1.19493,5.86047", "1.0591,0.362925", "0,35.7338",
+    "8.96664,15.0976,-9.23631", "0.0448124,0.00733327,-0.0079966", "0.728524,9.04079", "1.01113,0.490197", "0,92.7941",
+    "20.4067,-12.4121,14.566", "0.00806529,-0.00733505,0.0189094", "0.88472,8.45519", "0.748101,0.214998", "0,171.169",
+    "6.04563,-13.1636,10.5883", "0.0217086,0.0129622,0.023578", "0.792984,-2.03449", "0.842038,0.025352", "1,38.3235",
+    "20.1077,-25.2884,-23.2557", "0.0103779,-0.00208035,0.00473424", "1.24708,-3.86681", "1.37295,0.23292", "0,114.341",
+]
+
+
+@test
+def align_beside_a_near_object():
+    with tempfile.TemporaryDirectory() as t:
+        d = os.path.join(t, "hh")
+        truth = render_handheld(d, 20, "-0.189666,-0.262881", HANDHELD_SEQ0)
+        r = run(["align", os.path.join(d, "ref.jpg"), os.path.join(d, "frame10.jpg")])
+        assert r.returncode == 0, r.stderr
+        e = overlap_median_error(truth["frame10.jpg"], json.loads(r.stdout)["H"], 1020, 768)
+        assert e < 0.3, e
 
 
 @test

@@ -62,9 +62,11 @@ typedef struct ptcal_align_options {
      * default: PTCAL_ALIGN_DEFAULT_POINTS); each coarser level uses half as
      * many.  Bounds the workspace (24 bytes a point). */
     int max_points;
-    /* The photometric model: 1 (default) gain, bias and a cubic tone curve
-     * (auto exposure, phone tone mapping); 2 gain and bias only (an
-     * exposure locked for the run: fewer unknowns, less work); 0 none. */
+    /* The photometric model: 1 (default) gain, bias, a cubic tone curve
+     * (auto exposure, phone tone mapping) and a smooth gain across the
+     * frame (linear and radial: the two frames' vignetting); 2 gain and
+     * bias only (an exposure locked for the run: fewer unknowns, less
+     * work); 0 none. */
     int photometric;
     /* When the direct path fails (no convergence, no overlap: large motion
      * without a guess), start it again from a feature-based H (corners,
@@ -133,7 +135,7 @@ size_t ptcal_align_workspace_size(int width, int height, int max_points);
      128u * ((size_t)(width) * (size_t)(height) / 100u + 1u < 1024u                              \
                  ? (size_t)(width) * (size_t)(height) / 100u + 1u                                \
                  : 1024u) +                                                                      \
-     2048u + 64u)
+     600u * sizeof(double) + 2048u + 64u)
 
 /*
  * Estimate h (row-major 3x3, h[8] = 1) with x_B ~ h x_A.  opt may be NULL

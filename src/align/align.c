@@ -10,8 +10,10 @@
  * centre, s = max(w, h) / 2, where the 8 parameters of
  * dP = [[p0 p1 p2] [p3 p4 p5] [p6 p7 0]] are well scaled.
  *
- * Workspace layout: A's and B's pyramid levels 1.. (level 0 is the caller's
- * images), then the template points, 12 reals each: u, v, A, J[8], residual.
+ * Workspace layout: the solver's state (normal equations, factor, block
+ * weights: off the stack, which a microcontroller keeps small), A's and
+ * B's pyramid levels 1.. (level 0 is the caller's images), then the
+ * template points (PT_STRIDE floats each), then the feature path's area.
  */
 #include "align/align_int.h"
 #include "ptcal/align.h"
@@ -31,8 +33,9 @@
  * multiplies, where storing it took 8 more floats a point). */
 #define PT_STRIDE 6
 #define PT_RES 5
-/* Unknowns: 8 of the warp, then gain, bias and the tone curve's two. */
-#define NP_MAX 12
+/* Unknowns: 8 of the warp, then gain, bias, the tone curve's two and the
+ * spatial gain's three. */
+#define NP_MAX 15
 /* Template point records are stored as float whatever the real type: half
  * the workspace of double, and ample precision for coordinates, grey
  * values and gradients; all sums are accumulated in ptcal_real. */
@@ -93,6 +96,7 @@ void ptcal_align_options_default(ptcal_align_options *opt)
 }
 
 static size_t align8(size_t n) { return (n + 7u) & ~(size_t)7u; }
+static size_t state_bytes(void); /* the direct path's state, first in the workspace */
 
 static int auto_levels(int w, int h)
 {
@@ -118,7 +122,7 @@ size_t ptcal_align_workspace_size(int width, int height, int max_points)
         return 0;
     if (max_points == 0)
         max_points = PTCAL_ALIGN_DEFAULT_POINTS;
-    size_t n = 0;
+    size_t n = align8(state_bytes());
     int w = width, h = height;
     for (int l = 1; l < PTCAL_ALIGN_MAX_LEVELS; l++) {
         w /= 2;
@@ -415,10 +419,11 @@ static int spd_solve(ptcal_real *m, int n, ptcal_real *b)
 }
 
 /* dp = (M + lambda diag M)^-1 rhs for the np x np normal matrix m (left
- * as it is); 0 when the damped matrix is not positive definite. */
-static int solve_damped(const ptcal_real *m, const ptcal_real *rhs, int np, ptcal_real lambda, ptcal_real *dp)
+ * as it is; mm, np x np, receives the factor); 0 when the damped matrix is
+ * not positive definite. */
+static int solve_damped(const ptcal_real *m, const ptcal_real *rhs, int np, ptcal_real lambda, ptcal_real *dp,
+                        ptcal_real *mm)
 {
-    ptcal_real mm[NP_MAX * NP_MAX];
     for (int i = 0; i < np * np; i++)
         mm[i] = m[i];
     for (int i = 0; i < np; i++) {
@@ -457,30 +462,47 @@ typedef struct gn_state {
     ptcal_real hn[9];
     ptcal_real gain, bias;
     ptcal_real c2, c3; /* tone curve: grey levels at t^2 and t^3, t = (A - 128) / 128 */
+    ptcal_real su, sv, sr; /* spatial gain: A (su u + sv v + sr (u^2 + v^2)) */
+    int spatial;           /* whether it is estimated (not: no work on it) */
 } gn_state;
 
 /* Unknowns for the photometric option: the warp's 8, then gain and bias
- * (2: a locked exposure), then the tone curve's two (1, the default). */
+ * (2: a locked exposure), then the tone curve's two and the spatial gain's
+ * three (1, the default). */
 static int n_params(const ptcal_align_options *o)
 {
     return o->photometric == 2 ? 10 : o->photometric ? NP_MAX : 8;
 }
 
-/* The photometric model: B ~ gain A + bias + c2 t^2 + c3 t^3 with
- * t = (A - 128) / 128 -- an affine exposure change bent by a gamma or an
- * S-curve, as auto exposure and tone mapping do. */
-static ptcal_real tone_model(const gn_state *st, ptcal_real a)
+/* The photometric model at a template point q (A's value a at u, v):
+ * B ~ gain A + bias + c2 t^2 + c3 t^3 + A s(u, v) with t = (A - 128) / 128
+ * -- an affine exposure change bent by a gamma or an S-curve, as auto
+ * exposure and tone mapping do -- and s = su u + sv v + sr (u^2 + v^2), a
+ * smooth gain across the frame: vignetting darkens each frame towards its
+ * own corners, so a scene point seen near A's corner and B's centre
+ * changes by up to the lens's falloff (10-40 %), which no global tone
+ * curve follows. */
+static ptcal_real spatial_gain(const gn_state *st, const pt_t *q)
 {
-    const ptcal_real t = (a - R_(128.0)) * R_(0.0078125);
-    return st->gain * a + st->bias + (st->c2 + st->c3 * t) * t * t;
+    if (!st->spatial)
+        return 0;
+    const ptcal_real u = (ptcal_real)q[0], v = (ptcal_real)q[1];
+    return st->su * u + st->sv * v + st->sr * (u * u + v * v);
+}
+
+static ptcal_real tone_model(const gn_state *st, const pt_t *q)
+{
+    const ptcal_real a = (ptcal_real)q[2], t = (a - R_(128.0)) * R_(0.0078125);
+    return (st->gain + spatial_gain(st, q)) * a + st->bias + (st->c2 + st->c3 * t) * t * t;
 }
 
 /* Its slope dB/dA, which scales A's gradients in the warp's Jacobian (kept
  * positive: a tone curve is monotonic). */
-static ptcal_real tone_slope(const gn_state *st, ptcal_real a)
+static ptcal_real tone_slope(const gn_state *st, const pt_t *q)
 {
-    const ptcal_real t = (a - R_(128.0)) * R_(0.0078125);
-    const ptcal_real d = st->gain + (R_(2.0) * st->c2 + R_(3.0) * st->c3 * t) * t * R_(0.0078125);
+    const ptcal_real a = (ptcal_real)q[2], t = (a - R_(128.0)) * R_(0.0078125);
+    const ptcal_real d =
+        st->gain + spatial_gain(st, q) + (R_(2.0) * st->c2 + R_(3.0) * st->c3 * t) * t * R_(0.0078125);
     return d > R_(0.05) * st->gain ? d : R_(0.05) * st->gain;
 }
 
@@ -504,7 +526,7 @@ static int residuals(const level *lv, const gn_state *st, pt_t *pts, int n)
                 const ptcal_real fx = x - (ptcal_real)ix, fy = y - (ptcal_real)iy;
                 const ptcal_real t = (ptcal_real)p00 + fx * ((ptcal_real)p01 - (ptcal_real)p00);
                 const ptcal_real u = (ptcal_real)p10 + fx * ((ptcal_real)p11 - (ptcal_real)p10);
-                q[PT_RES] = (pt_t)(t + fy * (u - t) - tone_model(st, (ptcal_real)q[2]));
+                q[PT_RES] = (pt_t)(t + fy * (u - t) - tone_model(st, q));
             }
             inside++;
         } else {
@@ -606,7 +628,7 @@ static ptcal_real normal_equations(const gn_state *st, const pt_t *pts, int n, p
         if (w == 0)
             continue;
         ptcal_real phi[NP_MAX];
-        const ptcal_real a = (ptcal_real)q[2], slope = tone_slope(st, a), t = (a - R_(128.0)) * R_(0.0078125);
+        const ptcal_real a = (ptcal_real)q[2], slope = tone_slope(st, q), t = (a - R_(128.0)) * R_(0.0078125);
         {
             const ptcal_real u = (ptcal_real)q[0], v = (ptcal_real)q[1];
             const ptcal_real dx = slope * (ptcal_real)q[3], dy = slope * (ptcal_real)q[4], g = -(dx * u + dy * v);
@@ -623,6 +645,12 @@ static ptcal_real normal_equations(const gn_state *st, const pt_t *pts, int n, p
         phi[9] = 1;
         phi[10] = t * t;
         phi[11] = t * t * t;
+        if (np == NP_MAX) {
+            const ptcal_real u = (ptcal_real)q[0], v = (ptcal_real)q[1];
+            phi[12] = a * u;
+            phi[13] = a * v;
+            phi[14] = a * (u * u + v * v);
+        }
         for (int a = 0; a < np; a++) {
             const ptcal_real wa = w * phi[a];
             b[a] += wa * r;
@@ -834,13 +862,13 @@ static int options_ok(const ptcal_align_options *o)
 
 /* Covariance of the 8 warp parameters, sigma^2 M^-1 with sigma^2 = cost /
  * (wsum - np), into cov (8 x 8); 0 when M is singular. */
-static int warp_cov(const ptcal_real *m, int np, ptcal_real cost, ptcal_real wsum, ptcal_real *cov)
+static int warp_cov(const ptcal_real *m, int np, ptcal_real cost, ptcal_real wsum, ptcal_real *cov, ptcal_real *mm)
 {
     const ptcal_real s2 = wsum > (ptcal_real)np ? cost / (wsum - (ptcal_real)np) : 0;
     for (int c = 0; c < 8; c++) {
         ptcal_real e[NP_MAX] = {0}, col[NP_MAX];
         e[c] = 1;
-        if (!solve_damped(m, e, np, 0, col))
+        if (!solve_damped(m, e, np, 0, col, mm))
             return 0;
         for (int r = 0; r < 8; r++)
             cov[8 * r + c] = s2 * col[r];
@@ -864,10 +892,11 @@ static ptcal_real corners_sigma(const level *l0, const ptcal_real *cov)
     return RSQRT(acc / 4) * l0->s;
 }
 
-static ptcal_real corner_sigma(const level *l0, const ptcal_real *m, int np, ptcal_real cost, ptcal_real wsum)
+static ptcal_real corner_sigma(const level *l0, const ptcal_real *m, int np, ptcal_real cost, ptcal_real wsum,
+                               ptcal_real *mm)
 {
     ptcal_real cov[64];
-    return warp_cov(m, np, cost, wsum, cov) ? corners_sigma(l0, cov) : 0;
+    return warp_cov(m, np, cost, wsum, cov, mm) ? corners_sigma(l0, cov) : 0;
 }
 
 /* Everything the direct path leaves for the quality report. */
@@ -876,8 +905,13 @@ typedef struct direct_out {
     ptcal_real hp[9]; /* level-0 pixels */
     int n, inside, total_it;
     ptcal_real m[NP_MAX * NP_MAX], rhs[NP_MAX], cost, wsum, scale, ncc;
+    ptcal_real mm[NP_MAX * NP_MAX]; /* the solver's factor */
     ptcal_real bw[BLOCKS * BLOCKS]; /* the block weights of the result */
 } direct_out;
+
+static size_t state_bytes(void) { return sizeof(direct_out); }
+/* PTCAL_ALIGN_WORKSPACE_SIZE counts 600 doubles for it */
+typedef char ptcal__state_bound[sizeof(direct_out) <= 600u * sizeof(double) ? 1 : -1];
 
 /* Photometric verification: the correlation of A's template values with
  * B's samples under the result, over every point inside B, weighted only
@@ -892,7 +926,7 @@ static ptcal_real overlap_ncc(const pt_t *pts, int n, const gn_state *st, const 
         const ptcal_real r = (ptcal_real)q[PT_RES];
         if (IS_UNUSABLE(r))
             continue;
-        const ptcal_real w = bw[block_of(q)], va = (ptcal_real)q[2], vb = r + tone_model(st, va);
+        const ptcal_real w = bw[block_of(q)], va = (ptcal_real)q[2], vb = r + tone_model(st, q);
         sw += w;
         sa += w * va;
         sb += w * vb;
@@ -928,6 +962,8 @@ static int direct_align(const level *lv, int top, const ptcal_align_options *o, 
     st.gain = 1;
     st.bias = 0;
     st.c2 = st.c3 = 0;
+    st.su = st.sv = st.sr = 0;
+    st.spatial = n_params(o) == NP_MAX;
     for (int c = 0; c < BLOCKS * BLOCKS; c++)
         d->bw[c] = 1;
     int total_it = 0, started = 0, n = 0, inside = 0;
@@ -1007,7 +1043,7 @@ static int direct_align(const level *lv, int top, const ptcal_align_options *o, 
                 prev = st;
             }
             ptcal_real dp[NP_MAX];
-            if (!solve_damped(m, rhs, np, lambda, dp))
+            if (!solve_damped(m, rhs, np, lambda, dp, d->mm))
                 return PTCAL_ERR_SINGULAR;
             ptcal_real move = compose_inverse(cur, st.hn, dp);
             if (np >= 10) {
@@ -1017,6 +1053,9 @@ static int direct_align(const level *lv, int top, const ptcal_align_options *o, 
             if (np == NP_MAX) {
                 st.c2 += dp[10];
                 st.c3 += dp[11];
+                st.su += dp[12];
+                st.sv += dp[13];
+                st.sr += dp[14];
             }
             if (!ptcal__finite9(st.hn) || !(move < R_(1e6)))
                 return PTCAL_ERR_NO_CONVERGENCE;
@@ -1043,21 +1082,21 @@ static int direct_align(const level *lv, int top, const ptcal_align_options *o, 
     inside = residuals(&lv[0], &st, pts, n);
     if (inside < n / 4 || inside < 16)
         return PTCAL_ERR_NO_OVERLAP;
-    scale = robust_scale(pts, n);
-    /* under the block weights level 0 settled with (new ones would be a
-     * new cost function, whose next step says nothing of convergence) */
+    /* under the robust scale and block weights level 0 settled with (new
+     * ones would be a new cost function, whose next step says nothing of
+     * convergence: a near object half in a block moves its optimum) */
     cost = normal_equations(&st, pts, n, scale, 1, d->bw, np, m, rhs, &wsum);
     {
         /* converged means the next Gauss-Newton step is negligible */
         ptcal_real dp[NP_MAX];
-        if (!solve_damped(m, rhs, np, 0, dp))
+        if (!solve_damped(m, rhs, np, 0, dp, d->mm))
             return PTCAL_ERR_SINGULAR;
         gn_state t = st;
         const ptcal_real fin = compose_inverse(&lv[0], t.hn, dp), lim = SETTLED_STEPS * o->tol + R_(0.01);
         /* negligible: within the tolerance, or within the estimate's own
          * uncertainty (a lens the homography cannot follow leaves a misfit
          * whose reweighting moves the optimum by about that much) */
-        if (!(fin <= lim) && !(fin <= lim + R_(3.0) * corner_sigma(&lv[0], m, np, cost, wsum)))
+        if (!(fin <= lim) && !(fin <= lim + R_(3.0) * corner_sigma(&lv[0], m, np, cost, wsum, d->mm)))
             return PTCAL_ERR_NO_CONVERGENCE;
     }
     d->ncc = overlap_ncc(pts, n, &st, d->bw);
@@ -1103,7 +1142,7 @@ static ptcal_status align_validate(const ptcal_image *a, const ptcal_image *b, c
  * returns where the template points go. */
 static pt_t *build_pyramids(const ptcal_image *a, const ptcal_image *b, int nl, void *work, level *lv)
 {
-    unsigned char *wp = (unsigned char *)work;
+    unsigned char *wp = (unsigned char *)work + align8(state_bytes());
     lv[0].w = a->width;
     lv[0].h = a->height;
     lv[0].sa = a->stride;
@@ -1196,6 +1235,23 @@ static int supported(const ptcal_real *h, int lf, const void *fwork, int cap, co
     return in > 0 && 2 * ok >= in;
 }
 
+/* The direct fit from a feature H (level 0), from the feature level down
+ * (the coarser levels would blend a near object's parallax into the
+ * background's motion), verified: it must keep the consensus's support,
+ * and correlate over the overlap as a right H does (RANSAC can lock onto
+ * one plane of a scene with depth, a near object under parallax, whose H
+ * its own inliers support; over the whole overlap such an H correlates
+ * less). */
+static ptcal_status from_features(const level *lv, int lf, const ptcal_align_options *o, const ptcal_real *hf,
+                                  pt_t *pts, int maxp, direct_out *d, const void *fwork, int cap,
+                                  const align_path *ap)
+{
+    ptcal_status st = (ptcal_status)direct_align(lv, lf, o, hf, 2, pts, maxp, d);
+    if (st == PTCAL_OK && (!supported(d->hp, lf, fwork, cap, ap) || !(d->ncc >= FEATURE_MIN_NCC)))
+        st = PTCAL_ERR_NO_CONVERGENCE;
+    return st;
+}
+
 /* Step 2: the direct path; on failure (or when its result is doubtful and
  * the features contradict it) features for a start, then direct again from
  * the feature level; or a feature cross-check of a direct success. */
@@ -1240,26 +1296,15 @@ static ptcal_status align_run(const level *lv, int nl, const ptcal_align_options
         if (!doubtful || supported(d->hp, lf, fwork, cap, ap))
             return st;
     }
-    /* from the feature H, refined from the feature level down (the coarser
-     * levels would blend a near object's parallax into the background's
-     * motion); the result must keep the features' support */
     ap->path = 1;
     ap->agree = -1;
-    st = (ptcal_status)direct_align(lv, lf, o, hf, 2, pts, maxp, d);
-    if (st == PTCAL_OK && !supported(d->hp, lf, fwork, cap, ap))
-        st = PTCAL_ERR_NO_CONVERGENCE; /* left the features' support */
-    /* RANSAC can lock onto one plane of a scene with depth (a near object
-     * under parallax), whose H its own inliers support; over the whole
-     * overlap such an H correlates less than a right one does */
-    if (st == PTCAL_OK && !(d->ncc >= FEATURE_MIN_NCC))
-        st = PTCAL_ERR_NO_CONVERGENCE;
-    return st;
+    return from_features(lv, lf, o, hf, pts, maxp, d, fwork, cap, ap);
 }
 
 /* Step 3: the quality report: inliers, photometric RMS, covariance sigma^2
  * M^-1 with sigma^2 = cost / (wsum - np), and the corners' uncertainty. */
 static PTCAL_NOINLINE ptcal_status align_report(const level *lv, int nl, const ptcal_align_options *o,
-                                                 const pt_t *pts, const direct_out *d, const align_path *ap,
+                                                 const pt_t *pts, direct_out *d, const align_path *ap,
                                                  ptcal_align_quality *q)
 {
     /* filled here, copied out whole: q untouched on error, and this frame
@@ -1285,7 +1330,7 @@ static PTCAL_NOINLINE ptcal_status align_report(const level *lv, int nl, const p
     qq->feature_inliers = ap->f_in;
     qq->feature_matches = ap->f_match;
     qq->feature_agreement = ap->agree;
-    if (!warp_cov(d->m, np, cost, wsum, qq->cov))
+    if (!warp_cov(d->m, np, cost, wsum, qq->cov, d->mm))
         return PTCAL_ERR_SINGULAR;
     qq->corner_sigma = corners_sigma(&lv[0], qq->cov);
     qq->ncc = d->ncc;
@@ -1308,15 +1353,15 @@ ptcal_status ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal
      * gain collapse to 0 and "explain" it) */
     if (count_textured(b->data, b->width, b->height, b->stride, MIN_POINTS_L0) < MIN_POINTS_L0)
         return PTCAL_ERR_NO_TEXTURE;
-    direct_out d;
+    direct_out *d = (direct_out *)work;
     align_path ap;
-    if ((st = align_run(lv, nl, &o, pts, maxp, &d, &ap)) != PTCAL_OK)
+    if ((st = align_run(lv, nl, &o, pts, maxp, d, &ap)) != PTCAL_OK)
         return st;
-    if (!plausible(&lv[0], d.hp))
+    if (!plausible(&lv[0], d->hp))
         return PTCAL_ERR_NO_CONVERGENCE; /* a warp no camera rotation makes: not an H to report */
-    if (q && (st = align_report(lv, nl, &o, pts, &d, &ap, q)) != PTCAL_OK)
+    if (q && (st = align_report(lv, nl, &o, pts, d, &ap, q)) != PTCAL_OK)
         return st;
     for (int i = 0; i < 9; i++)
-        h[i] = d.hp[i];
+        h[i] = d->hp[i];
     return PTCAL_OK;
 }
