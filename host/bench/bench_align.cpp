@@ -90,12 +90,16 @@ Pair make_pair(const cv::Mat &tex, double deg, std::mt19937 &rng)
     return p;
 }
 
-bool run_ptcal(const Pair &p, std::vector<unsigned char> &work, cv::Matx33d *out, const cv::Matx33d *guess)
+// photometric: the model (1, the default; 2, gain and bias: the startup
+// routine's locked exposure)
+bool run_ptcal(const Pair &p, std::vector<unsigned char> &work, cv::Matx33d *out, const cv::Matx33d *guess,
+               int photometric = 1)
 {
     ptcal_image a = {W, H, (int)p.a.step, p.a.data}, b = {W, H, (int)p.b.step, p.b.data};
     ptcal_real h[9], g[9];
     ptcal_align_options o;
     ptcal_align_options_default(&o);
+    o.photometric = photometric;
     if (guess) {
         for (int i = 0; i < 9; i++) g[i] = (ptcal_real)guess->val[i];
         o.initial = g;
@@ -222,6 +226,8 @@ int main(int argc, char **argv)
         row("ptcal_align", deg, pairs, [&](const Pair &p, cv::Matx33d *h) { return run_ptcal(p, work, h, nullptr); });
         row("ptcal_align, commanded guess", deg, pairs,
             [&](const Pair &p, cv::Matx33d *h) { return run_ptcal(p, work, h, &p.guess); });
+        row("ptcal_align, guess, locked exposure (the rig's)", deg, pairs,
+            [&](const Pair &p, cv::Matx33d *h) { return run_ptcal(p, work, h, &p.guess, 2); });
         row("OpenCV ECC (4 levels)", deg, pairs, run_ecc);
         row("OpenCV ORB + RANSAC", deg, pairs, run_orb);
     }
