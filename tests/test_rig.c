@@ -503,6 +503,30 @@ static void test_square_pixels(void **state)
     print_message("127 x 93, fy/fx 0.9, square declared: f %.2f, gate %u\n", (double)r.fx, r.gate);
     assert_false(r.pass);
     assert_true(r.gate & PTCAL_GATE_ASPECT);
+    /* fuzz_rig again, linear only on a small noisy frame: 92 x 76, fy / fx
+     * 1.06, noise 2.8, a tilt servo at 0.73.  The free-aspect linear K said
+     * 0.968 (itself 4 % off) and f = 123.2 passed with fy 6 % short: the
+     * check must count the linear K's own spread */
+    camera(&s, 92, 76, (const double[5]){123.62, 131.06, 0.094, 46.0, 38.0}, 0, 0);
+    memcpy(s.pan_axis, (const double[3]){0.0081, 0.9938, -0.0106}, sizeof s.pan_axis);
+    memcpy(s.tilt_axis, (const double[3]){0.9938, 0.0364, 0.0288}, sizeof s.tilt_axis);
+    s.tilt_gain = 0.73;
+    s.noise = 2.81;
+    s.seed = 120;
+    ptcal_rig_plan_default(&p);
+    p.constraints = PTCAL_SQUARE_PIXEL | PTCAL_ZERO_SKEW;
+    p.track_points = 0;
+    p.distortion = PTCAL_DISTORTION_NONE;
+    p.method = PTCAL_METHOD_HARTLEY;
+    p.pan_deg = 9.1f;
+    p.tilt_deg = 7.6f;
+    p.frames_per_pose = 1;
+    p.settle_ms = 39;
+    assert_int_equal(run(&s, &p, &r, sizeof work), PTCAL_OK);
+    print_message("92 x 76, fy/fx 1.06, noise 2.8, linear, square declared: f %.2f, gate %u\n", (double)r.fx, r.gate);
+    assert_true(fabs(r.fy / 131.06 - 1) > 0.05); /* the constrained K is wrong ... */
+    assert_false(r.pass);                        /* ... so it must not pass */
+    assert_true(r.gate & PTCAL_GATE_ASPECT);
 }
 
 /* The capture session on its own, as a recorder uses it: exposure locked

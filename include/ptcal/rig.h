@@ -177,10 +177,14 @@ int ptcal_rig_align_points(const ptcal_rig_plan *plan, int width, int height);
  * while a free aspect (zero skew kept) fits significantly better, with its
  * fx / fy more than max_focal_sigma from 1, or gives an fx or fy more than
  * max_focal_sigma from the plan's (refined: likelihood ratio; linear only:
- * a free-aspect linear K more than 4 % from square) */
+ * a free-aspect linear K whose fx / fy, plus three times its spread, is
+ * more than 4 % from 1) */
 #define PTCAL_GATE_ASPECT   8u
 #define PTCAL_GATE_RMS      16u /* refined: reprojection RMS above max_rms_px */
-#define PTCAL_GATE_SIGMA    32u /* refined: focal length too uncertain (max_focal_sigma) */
+/* focal length too uncertain (max_focal_sigma): refined, the refinement's
+ * sigma; linear only, the linear K's spread when each alignment's H is
+ * moved by its corner sigma */
+#define PTCAL_GATE_SIGMA    32u
 /* refined without a distortion model: a k1 k2 model fits the same matches
  * significantly better (likelihood ratio), so the lens does distort, or
  * gives an fx or fy more than max_focal_sigma from the plan's (the data
@@ -242,8 +246,8 @@ size_t ptcal_rig_workspace_size(const ptcal_rig_plan *plan, int width, int heigh
      : (size_t)(w) * (size_t)(h) / 1536u > 200u ? 200u                                                           \
                                                 : (size_t)(w) * (size_t)(h) / 1536u)
 #define PTCAL_RIG_WORKSPACE_SIZE(w, h)                                                                            \
-    (2u * ((size_t)(w) * (size_t)(h) + 8u) + sizeof(ptcal_result) + 2u * sizeof(ptcal_refine_result) +          \
-     PTCAL_RIG_MAX_POSES * (sizeof(ptcal_align_quality) + 24u * sizeof(ptcal_real)) + 256u +                    \
+    (2u * ((size_t)(w) * (size_t)(h) + 8u) + 2u * sizeof(ptcal_result) + 2u * sizeof(ptcal_refine_result) +     \
+     PTCAL_RIG_MAX_POSES * (sizeof(ptcal_align_quality) + 33u * sizeof(ptcal_real)) + 288u +                    \
      PTCAL__RIG_TRACK(w, h) * (PTCAL_RIG_MAX_POSES * sizeof(ptcal_match) + 4u * sizeof(ptcal_real)) +         \
      PTCAL__MAX(PTCAL__MAX(PTCAL_ALIGN_WORKSPACE_SIZE(w, h, PTCAL__RIG_POINTS(w, h)),                          \
                            2u * ((size_t)(w) / 2u * ((size_t)(h) / 2u) + 8u) + 4096u),                          \

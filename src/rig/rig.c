@@ -106,6 +106,12 @@ typedef struct scratch {
     ptcal_real model_moved, aspect_moved;
     /* per pose: the tracked patches did not confirm the alignment */
     int unverified[PTCAL_RIG_MAX_POSES];
+    /* without a refinement: the linear K's spread under the alignments'
+     * uncertainty (relative, fx and fy; the free-aspect fit's fx / fy),
+     * and the draws' homographies and results */
+    ptcal_real lin_sigma[2], aspect_sigma;
+    ptcal_real hd[PTCAL_RIG_MAX_POSES][9];
+    ptcal_result draw;
 } scratch;
 
 /* The alignment's independent check when the routine tracks: at least 12
@@ -404,9 +410,13 @@ void ptcal_rig_commanded_h(ptcal_real f, int w, int h, ptcal_real pan_deg, ptcal
 /* The same for one degree of freedom (the aspect): p ~ 5e-5. */
 #define ASPECT_LR_LIMIT R_(16.5)
 /* Without a refinement there is no likelihood: a free-aspect linear K
- * whose fx / fy is this far from 1 contradicts square pixels (the
- * constrained K is then off by about half of it in fx and fy). */
+ * whose fx / fy is this far from 1, three times its spread included,
+ * contradicts square pixels or cannot confirm them (the constrained K is
+ * then off by up to that much in fx or fy). */
 #define LINEAR_ASPECT_LIMIT R_(0.04)
+
+/* Draws of the linear K's spread (see linear_spread). */
+#define LINEAR_DRAWS 8
 
 typedef struct run {
     ptcal_rig_session s;
@@ -433,6 +443,66 @@ static int poll(void *user)
 {
     const run *r = user;
     return r->progress && r->progress(r->user, r->step, r->total, r->what) != 0;
+}
+
+/* Without a refinement the gate has no covariance, so the linear K's
+ * spread is measured: each pose's H moved by its alignment's corner sigma
+ * (a random +-a on each of the 8 parameters in normalised coordinates,
+ * which moves the corners by about 3a), K solved again, LINEAR_DRAWS
+ * times; the RMS relative change of fx and fy, and (square pixels
+ * declared) of the free-aspect fit's fx / fy.  A small noisy frame's
+ * linear K can be off by several per cent with nothing else to say so
+ * (fuzz_rig: 92 x 76, noise 2.8, a free-aspect fy 4 % off let a 6 %
+ * non-square camera pass as square). */
+static PTCAL_NOINLINE void linear_spread(run *r, scratch *x, ptcal_options *co, int w, int h, int square)
+{
+    const ptcal_real cx = R_(0.5) * (ptcal_real)(w - 1), cy = R_(0.5) * (ptcal_real)(h - 1);
+    const ptcal_real sc = R_(0.5) * (ptcal_real)(w > h ? w : h);
+    const ptcal_real f0[2] = {x->cal.K[0], x->cal.K[4]};
+    ptcal_real acc[3] = {0, 0, 0};
+    unsigned seed = 2463534242u;
+    int ok = 0;
+    const unsigned keep = co->constraints;
+    for (int k = 0; k < LINEAR_DRAWS; k++) {
+        for (int i = 0; i < r->nposes; i++) {
+            /* Hn = T H T^-1, T: x -> (x - c) / sc; then (I + E) Hn */
+            const ptcal_real *hh = x->hs[i];
+            ptcal_real hn[9], e[9], t[9];
+            const ptcal_real ti[9] = {sc, 0, cx, 0, sc, cy, 0, 0, 1}, tn[9] = {1 / sc, 0, -cx / sc, 0, 1 / sc, -cy / sc, 0, 0, 1};
+            ptcal_mat3_mul(tn, hh, t);
+            ptcal_mat3_mul(t, ti, hn);
+            const ptcal_real a = x->aq[i].corner_sigma / (R_(3.0) * sc);
+            for (int j = 0; j < 9; j++) {
+                seed ^= seed << 13;
+                seed ^= seed >> 17;
+                seed ^= seed << 5;
+                e[j] = (j % 4 == 0 ? R_(1.0) : 0) + (j < 8 ? ((seed >> 31) ? a : -a) : 0);
+            }
+            ptcal_mat3_mul(e, hn, t);
+            ptcal_mat3_mul(ti, t, hn);
+            ptcal_mat3_mul(hn, tn, x->hd[i]);
+        }
+        co->constraints = keep;
+        if (ptcal_calibrate(x->hd[0], r->nposes, co, &x->draw) != PTCAL_OK)
+            continue;
+        const ptcal_real dx = x->draw.K[0] / f0[0] - 1, dy = x->draw.K[4] / f0[1] - 1;
+        ptcal_real da = 0;
+        if (square) {
+            co->constraints = (keep & ~PTCAL_SQUARE_PIXEL) | PTCAL_ZERO_SKEW;
+            if (ptcal_calibrate(x->hd[0], r->nposes, co, &x->draw) != PTCAL_OK)
+                continue;
+            da = x->draw.K[0] / x->draw.K[4] - x->aspect_free;
+        }
+        acc[0] += dx * dx;
+        acc[1] += dy * dy;
+        acc[2] += da * da;
+        ok++;
+    }
+    co->constraints = keep;
+    /* draws that fail to solve say the K is not determined: no spread */
+    for (int j = 0; j < 2; j++)
+        x->lin_sigma[j] = ok == LINEAR_DRAWS ? RSQRT(acc[j] / (ptcal_real)ok) : R_(1e30);
+    x->aspect_sigma = ok == LINEAR_DRAWS ? RSQRT(acc[2] / (ptcal_real)ok) : R_(1e30);
 }
 
 /* A check of the plan's model: the same matches refitted with what the
@@ -552,8 +622,12 @@ static ptcal_status rig_run(run *r, unsigned char *ref, unsigned char *cur, void
             x->aspect_free = x->cal.K[0] / x->cal.K[4];
         co.constraints = pl->constraints;
     }
-    if ((st = ptcal_calibrate(x->hs[0], r->nposes, &co, &x->cal)) != PTCAL_OK || pl->track_points == 0)
+    if ((st = ptcal_calibrate(x->hs[0], r->nposes, &co, &x->cal)) != PTCAL_OK)
         return st;
+    if (pl->track_points == 0) {
+        linear_spread(r, x, &co, w, h, (pl->constraints & PTCAL_SQUARE_PIXEL) != 0);
+        return st;
+    }
     ptcal_refine_options ro;
     ptcal_refine_options_default(&ro);
     ro.distortion = pl->distortion;
@@ -613,6 +687,7 @@ static void carve(const ptcal_rig_plan *pl, int w, int h, void *work, unsigned c
     r->x->model_lr = 0;
     r->x->model_moved = 0;
     r->x->aspect_free = 1;
+    r->x->lin_sigma[0] = r->x->lin_sigma[1] = r->x->aspect_sigma = 0;
     p += al8(sizeof(scratch));
     r->m = (ptcal_match *)(void *)p;
     p += al8((size_t)np * (size_t)tn * sizeof(ptcal_match));
@@ -734,7 +809,7 @@ static void rig_report(const run *r, ptcal_rig_result *out)
         const ptcal_real d = RFABS(x->aspect_free - 1);
         if (refined ? (x->aspect_lr > ASPECT_LR_LIMIT && d > plan->max_focal_sigma) ||
                           x->aspect_moved > plan->max_focal_sigma
-                    : !(d <= LINEAR_ASPECT_LIMIT))
+                    : !(d + R_(3.0) * x->aspect_sigma <= LINEAR_ASPECT_LIMIT))
             out->gate |= PTCAL_GATE_ASPECT;
     }
     if (refined && !(x->rr.rms_px <= plan->max_rms_px))
@@ -748,8 +823,9 @@ static void rig_report(const run *r, ptcal_rig_result *out)
     if ((refined && (x->model_lr > MODEL_LR_LIMIT || x->model_moved > plan->max_focal_sigma)) ||
         (!refined && plan->distortion != PTCAL_DISTORTION_NONE))
         out->gate |= PTCAL_GATE_MODEL;
-    if (refined && !(x->rr.sigma[PTCAL_P_FX] <= plan->max_focal_sigma * out->fx &&
-                     x->rr.sigma[PTCAL_P_FY] <= plan->max_focal_sigma * out->fy))
+    if (refined ? !(x->rr.sigma[PTCAL_P_FX] <= plan->max_focal_sigma * out->fx &&
+                    x->rr.sigma[PTCAL_P_FY] <= plan->max_focal_sigma * out->fy)
+                : !(x->lin_sigma[0] <= plan->max_focal_sigma && x->lin_sigma[1] <= plan->max_focal_sigma))
         out->gate |= PTCAL_GATE_SIGMA;
     out->pass = out->gate == 0;
 }
