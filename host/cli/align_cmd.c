@@ -28,7 +28,7 @@ static void align_usage(FILE *f)
                "  --max-points N        template pixels at the finest level (default 10000)\n"
                "  --search R            coarse search radius, top-level pixels (default 12, 6 with\n"
                "                        --initial; 0 = none)\n"
-               "  --no-photometric      do not estimate gain and bias\n");
+               "  --no-photometric      no gain, bias, tone or vignetting model\n");
 }
 
 static int parse_int(const char *s, int lo, int hi, int *out)
