@@ -132,7 +132,7 @@ size_t ptcal_align_workspace_size(int width, int height, int max_points);
     (2u * ((size_t)(width) * (size_t)(height) / 3u + 2u * (size_t)(width) + 2u * (size_t)(height) + \
            16u * PTCAL_ALIGN_MAX_LEVELS) +                                                       \
      (size_t)(max_points) * 6u * sizeof(float) +                                                 \
-     128u * ((size_t)(width) * (size_t)(height) / 100u + 1u < 1024u                              \
+     144u * ((size_t)(width) * (size_t)(height) / 100u + 1u < 1024u                              \
                  ? (size_t)(width) * (size_t)(height) / 100u + 1u                                \
                  : 1024u) +                                                                      \
      600u * sizeof(double) + 2048u + 64u)

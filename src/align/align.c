@@ -1286,9 +1286,11 @@ static ptcal_status align_run(const level *lv, int nl, const ptcal_align_options
     if (!(((st == PTCAL_ERR_NO_CONVERGENCE || st == PTCAL_ERR_NO_OVERLAP) && o->fallback) || doubtful ||
           (st == PTCAL_OK && o->cross_check)))
         return st;
-    ptcal_real hf[9];
-    if (ptcal__feature_h(fl, nfl, cap, fwork, hf, &ap->f_in, &ap->f_match) != PTCAL_OK)
+    ptcal_real hf[9], h1[9];
+    if (ptcal__feature_h(fl, nfl, cap, fwork, h1, &ap->f_in, &ap->f_match) != PTCAL_OK)
         return st; /* no independent evidence: the direct result stands or falls alone */
+    for (int i = 0; i < 9; i++)
+        hf[i] = h1[i];
     for (int l = lf; l > 0; l--)
         level_down(hf, 1);
     if (st == PTCAL_OK) {
@@ -1298,7 +1300,17 @@ static ptcal_status align_run(const level *lv, int nl, const ptcal_align_options
     }
     ap->path = 1;
     ap->agree = -1;
-    return from_features(lv, lf, o, hf, pts, maxp, d, fwork, cap, ap);
+    st = from_features(lv, lf, o, hf, pts, maxp, d, fwork, cap, ap);
+    /* not verified: RANSAC's consensus may mix a near object with the
+     * background (a compromise the fit then carries to the near object);
+     * once more from the matches again under it, through a rotation */
+    if ((st == PTCAL_ERR_NO_CONVERGENCE || st == PTCAL_ERR_NO_OVERLAP) &&
+        ptcal__feature_again(fwork, cap, h1, lv[lf].w, lv[lf].h, hf, &ap->f_in, &ap->f_match) == PTCAL_OK) {
+        for (int l = lf; l > 0; l--)
+            level_down(hf, 1);
+        st = from_features(lv, lf, o, hf, pts, maxp, d, fwork, cap, ap);
+    }
+    return st;
 }
 
 /* Step 3: the quality report: inliers, photometric RMS, covariance sigma^2

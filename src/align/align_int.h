@@ -26,6 +26,18 @@ size_t ptcal__feature_bytes(int cap);
  * few matches or inliers). */
 int ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_real hout[9], int *n_inliers,
                      int *n_matches);
+/* After ptcal__feature_h on work (cap): the corners matched again under h
+ * (feature-level pixels), each of a's against b's within reach of where h
+ * puts it (nearest, ratio test, one a a b), RANSAC over those at a tighter
+ * bound, and in hout the camera rotation's H through its inliers (the
+ * principal point at the centre of the w x hgt level, square pixels, the
+ * focal length searched), or their DLT when no rotation carries them.  A
+ * start for the direct fit when the first consensus mixed a near object
+ * with the background.  *n_inliers and *n_matches: the new support, which
+ * ptcal__feature_support then reads.  PTCAL_ERR_NO_CONVERGENCE when too
+ * few match or agree. */
+int ptcal__feature_again(void *work, int cap, const ptcal_real h[9], int w, int hgt, ptcal_real hout[9],
+                         int *n_inliers, int *n_matches);
 /* After ptcal__feature_h on work (its nm matches, cap): how many of its
  * RANSAC inliers h (level-0-of-lv pixels) carries within tol; *n_in, how
  * many inliers there are.  Independent support for a direct result. */

@@ -22,6 +22,13 @@
 #define MIN_RESPONSE (9.0f * 36.0f) /* ~ a gradient of 3 grey levels in every direction */
 #define ANGLE_BINS 36
 #define MAX_HAMMING 96
+/* Matching again under a first H (ptcal__feature_again): b's corners within
+ * this many pixels of where it puts a's (a near object's parallax and a
+ * compromise fit are a few to a dozen off), and RANSAC's squared bound for
+ * those matches, which are many: 1.5 px, half the distance a near
+ * object's parallax puts between two planes' matches */
+#define AGAIN_RADIUS 24.0f
+#define AGAIN_TOL2 R_(2.25)
 
 typedef struct corner {
     float x, y, score, c, s; /* position (level-lf px), response, orientation cos/sin */
@@ -48,7 +55,7 @@ size_t ptcal__feature_bytes(int cap_)
 {
     const size_t cap = (size_t)cap_;
     return 2 * cap * sizeof(corner) + 2 * cap * DESC_WORDS * sizeof(unsigned) + cap * 2 * sizeof(short) + cap +
-           NPAIRS * 4 + ANGLE_BINS * sizeof(int) + 2 * cap * sizeof(int) + 64;
+           NPAIRS * 4 + (ANGLE_BINS + 2) * sizeof(int) + 2 * cap * sizeof(int) + cap * 4 * sizeof(float) + 64;
 }
 
 /* Shi-Tomasi response: the smaller eigenvalue of the structure tensor
@@ -547,7 +554,8 @@ typedef struct feat_work {
     unsigned char *use; /* orientation bins, then the RANSAC inlier flags */
     signed char *pat;
     int *hist, *bestb;  /* ANGLE_BINS, then 2 cap ints: b's nearest a */
-    float (*pm)[4];     /* the matches (xa, ya, xb, yb), over a's descriptors */
+    int *count;         /* the corners of a and of b */
+    float (*pm)[4];     /* the matches (xa, ya, xb, yb) */
 } feat_work;
 
 static feat_work layout(void *work, int cap)
@@ -562,7 +570,8 @@ static feat_work layout(void *work, int cap)
     f.pat = (signed char *)(f.use + cap);
     f.hist = (int *)(void *)(((size_t)(f.pat + NPAIRS * 4) + 7u) & ~(size_t)7u);
     f.bestb = f.hist + ANGLE_BINS;
-    f.pm = (float(*)[4])(void *)f.da;
+    f.count = f.bestb + 2 * cap;
+    f.pm = (float(*)[4])(void *)(f.count + 2);
     return f;
 }
 
@@ -583,6 +592,8 @@ int ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_
         detect(&lv[l], 0, l, last ? cap : na + (cap - na) * 3 / 4, ca, &na);
         detect(&lv[l], 1, l, last ? cap : nb + (cap - nb) * 3 / 4, cb, &nb);
     }
+    f.count[0] = na;
+    f.count[1] = nb;
     if (na < 12 || nb < 12)
         return PTCAL_ERR_NO_TEXTURE;
     make_pattern(f.pat);
@@ -593,8 +604,8 @@ int ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_
     *n_matches = nm;
     if (nm < 12)
         return PTCAL_ERR_NO_CONVERGENCE;
-    /* the correspondences as (xa, ya, xb, yb), over a's descriptors (no
-     * longer needed) */
+    /* the correspondences as (xa, ya, xb, yb) (a's descriptors stay, for
+     * ptcal__feature_again) */
     for (int k = 0; k < nm; k++) {
         pm[k][0] = ca[mi[2 * k]].x;
         pm[k][1] = ca[mi[2 * k]].y;
@@ -638,4 +649,152 @@ int ptcal__feature_support(const void *work, int cap, int nm, const ptcal_real h
         }
     *n_in = in;
     return ok;
+}
+
+/* The camera rotation's H (principal point at the frame's centre, square
+ * pixels, focal length fl) that best carries the inlier matches' rays
+ * (Horn's quaternion: the top eigenvector of a 4 x 4 symmetric matrix,
+ * found as the null vector of n I - N); the inliers' mean squared transfer
+ * error under it, or 1e30. */
+static ptcal_real rotation_h(const feat_work *f, int nm, ptcal_real fl, ptcal_real cx, ptcal_real cy, ptcal_real h[9])
+{
+    ptcal_real s[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+    int n = 0;
+    for (int k = 0; k < nm; k++) {
+        if (!f->use[k])
+            continue;
+        const ptcal_real a[3] = {((ptcal_real)f->pm[k][0] - cx) / fl, ((ptcal_real)f->pm[k][1] - cy) / fl, 1};
+        const ptcal_real b[3] = {((ptcal_real)f->pm[k][2] - cx) / fl, ((ptcal_real)f->pm[k][3] - cy) / fl, 1};
+        const ptcal_real w = 1 / (RSQRT(a[0] * a[0] + a[1] * a[1] + 1) * RSQRT(b[0] * b[0] + b[1] * b[1] + 1));
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++)
+                s[3 * i + j] += w * a[i] * b[j];
+        n++;
+    }
+    if (n < 4)
+        return R_(1e30);
+    const ptcal_real xx = s[0], xy = s[1], xz = s[2], yx = s[3], yy = s[4], yz = s[5], zx = s[6], zy = s[7], zz = s[8];
+    ptcal_real m[16] = {xx + yy + zz, yz - zy,      zx - xz,       xy - yx,       /* Horn's N */
+                        yz - zy,      xx - yy - zz, xy + yx,       zx + xz,       /**/
+                        zx - xz,      xy + yx,      -xx + yy - zz, yz + zy,       /**/
+                        xy - yx,      zx + xz,      yz + zy,       -xx - yy + zz};
+    for (int i = 0; i < 16; i++)
+        m[i] = (i % 5 == 0 ? (ptcal_real)n : 0) - m[i]; /* N's eigenvalues are at most n */
+    ptcal_real q[4];
+    if (ptcal_psd_null(m, 4, q, 0) != PTCAL_OK)
+        return R_(1e30);
+    const ptcal_real w = q[0], x = q[1], y = q[2], z = q[3];
+    const ptcal_real r[9] = {w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y),
+                             2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x),
+                             2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z};
+    const ptcal_real kk[9] = {fl, 0, cx, 0, fl, cy, 0, 0, 1}, ki[9] = {1 / fl, 0, -cx / fl, 0, 1 / fl, -cy / fl, 0, 0, 1};
+    ptcal_real t[9];
+    ptcal_mat3_mul(kk, r, t);
+    ptcal_mat3_mul(t, ki, h);
+    ptcal_real e = 0;
+    for (int k = 0; k < nm; k++)
+        if (f->use[k])
+            e += transfer2(h, f->pm[k]);
+    return e / (ptcal_real)n;
+}
+
+int ptcal__feature_again(void *work, int cap, const ptcal_real h[9], int w, int hgt, ptcal_real hout[9],
+                         int *n_inliers, int *n_matches)
+{
+    const feat_work f = layout(work, cap);
+    const int na = f.count[0], nb = f.count[1];
+    const float r2 = AGAIN_RADIUS * AGAIN_RADIUS;
+    /* b's best a within reach, packed (distance << 11 | a) as in
+     * mutual_matches; a's best b in mi's second half until paired */
+    for (int j = 0; j < nb; j++)
+        f.bestb[j] = 1 << 30;
+    short *aj = f.mi + cap;
+    for (int i = 0; i < na; i++) {
+        aj[i] = -1;
+        const ptcal_real x = (ptcal_real)f.ca[i].x, y = (ptcal_real)f.ca[i].y, z = h[6] * x + h[7] * y + h[8];
+        if (!(z > 0))
+            continue;
+        const float u = (float)((h[0] * x + h[1] * y + h[2]) / z), v = (float)((h[3] * x + h[4] * y + h[5]) / z);
+        int best = 1 << 20, second = 1 << 20, bj = -1;
+        for (int j = 0; j < nb; j++) {
+            const float du = f.cb[j].x - u, dv = f.cb[j].y - v;
+            if (!(du * du + dv * dv <= r2))
+                continue;
+            const int d = hamming(&f.da[(size_t)i * DESC_WORDS], &f.db[(size_t)j * DESC_WORDS]);
+            if (d < best) {
+                second = best;
+                best = d;
+                bj = j;
+            } else if (d < second) {
+                second = d;
+            }
+            const int packed = (d << 11) | i;
+            if (packed < f.bestb[j])
+                f.bestb[j] = packed;
+        }
+        if (bj >= 0 && best <= MAX_HAMMING && (float)best < 0.85f * (float)second)
+            aj[i] = (short)bj;
+    }
+    /* the pairs whose b has no nearer a within reach (mi's pair k is
+     * written at 2k + 1 <= 2i + 1 < cap + i: before aj's unread entries) */
+    int nm = 0;
+    for (int i = 0; i < na; i++)
+        if (aj[i] >= 0 && (f.bestb[aj[i]] & 2047) == i) {
+            const short j = aj[i];
+            f.mi[2 * nm] = (short)i;
+            f.mi[2 * nm + 1] = j;
+            nm++;
+        }
+    for (int k = 0; k < nm; k++)
+        f.use[k] = 0;
+    *n_matches = nm;
+    if (nm < 12)
+        return PTCAL_ERR_NO_CONVERGENCE;
+    for (int k = 0; k < nm; k++) {
+        f.pm[k][0] = f.ca[f.mi[2 * k]].x;
+        f.pm[k][1] = f.ca[f.mi[2 * k]].y;
+        f.pm[k][2] = f.cb[f.mi[2 * k + 1]].x;
+        f.pm[k][3] = f.cb[f.mi[2 * k + 1]].y;
+    }
+    ptcal_real hd[9];
+    const int st = ransac((const float(*)[4])f.pm, nm, AGAIN_TOL2, 4000, 8, f.use, hd, n_inliers);
+    if (st != PTCAL_OK)
+        return st;
+    /* the start: the camera rotation's H through those inliers, over focal
+     * lengths from a quarter to 4 widths (49 steps, then a golden-section
+     * search between the best one's neighbours).  An 8-parameter fit of
+     * matches that cover part of the overlap extrapolates: on a rendered
+     * 40 % overlap with a near object, 4.3 px off over the overlap, where
+     * the rotation's H, whose few unknowns do not bend, was 1.1 px off.
+     * The DLT H when no rotation carries the inliers within 2 bounds */
+    const ptcal_real cx = R_(0.5) * (ptcal_real)(w - 1), cy = R_(0.5) * (ptcal_real)(hgt - 1);
+    const ptcal_real step = R_(1.0594631); /* 16^(1/48) */
+    ptcal_real best = R_(1e30), bf = 0, hr[9], fl = R_(0.25) * (ptcal_real)w;
+    for (int i = 0; i <= 48; i++, fl *= step) {
+        const ptcal_real e = rotation_h(&f, nm, fl, cx, cy, hr);
+        if (e < best) {
+            best = e;
+            bf = fl;
+        }
+    }
+    if (bf > 0) {
+        ptcal_real lo = bf / step, hi = bf * step;
+        for (int it = 0; it < 24; it++) {
+            const ptcal_real m1 = lo + R_(0.381966) * (hi - lo), m2 = lo + R_(0.618034) * (hi - lo);
+            if (rotation_h(&f, nm, m1, cx, cy, hr) < rotation_h(&f, nm, m2, cx, cy, hr))
+                hi = m2;
+            else
+                lo = m1;
+        }
+        const ptcal_real e = rotation_h(&f, nm, R_(0.5) * (lo + hi), cx, cy, hr);
+        if (e < best) {
+            best = e;
+            bf = R_(0.5) * (lo + hi);
+        }
+        rotation_h(&f, nm, bf, cx, cy, hr);
+    }
+    const int rot = best <= R_(4.0) * AGAIN_TOL2;
+    for (int i = 0; i < 9; i++)
+        hout[i] = rot ? hr[i] : hd[i];
+    return PTCAL_OK;
 }
