@@ -253,34 +253,77 @@ def bench_robust(scenes):
                 hs2 = [h.copy() for h in hs]
                 bad = rng.choice(len(hs2), int(round(frac * len(hs2))), replace=False)
                 for i in bad:
-                    an = np.radians(rng.uniform(2, 5)) * rng.choice([-1, 1])
-                    sc = 1 + rng.uniform(0.02, 0.05) * rng.choice([-1, 1])
-                    t = rng.uniform(20, 60) * np.array([np.cos(rng.uniform(0, 6.3)), np.sin(rng.uniform(0, 6.3))])
-                    c = np.array([shape[1] / 2, shape[0] / 2])
-                    s = np.array([[sc * np.cos(an), -sc * np.sin(an), 0], [sc * np.sin(an), sc * np.cos(an), 0],
-                                  [0, 0, 1]])
-                    tc = np.array([[1, 0, c[0] + t[0]], [0, 1, c[1] + t[1]], [0, 0, 1]])
-                    tci = np.array([[1, 0, -c[0]], [0, 1, -c[1]], [0, 0, 1]])
-                    hs2[i] = tc @ s @ tci @ hs2[i]
+                    hs2[i] = bent(rng, hs2[i], shape)
                 good = [hs[i] for i in range(len(hs)) if i not in set(bad)]
-                try:
-                    o = ptcal.calibrate(good, shape[1], shape[0], robust=False, zero_skew=True)
-                    oracle.append(abs(o["fx"] / k[0] - 1) * 100)
-                except ptcal.Error:
-                    oracle.append(np.inf)
-                try:
-                    r = ptcal.calibrate(hs2, shape[1], shape[0], zero_skew=True)
-                except ptcal.Error:
-                    errs.append(np.inf)
-                    continue
-                errs.append(abs(r["fx"] / k[0] - 1) * 100)
-                left.append(len(set(bad) - set(r["excluded"])))
-                lost.append(len(set(r["excluded"]) - set(bad)))
+                oracle.append(focal_error(good, k, shape, robust=False))
+                e, lf, lo = robust_run(hs2, set(bad), k, shape)
+                errs.append(e)
+                if lf is not None:
+                    left.append(lf)
+                    lost.append(lo)
         med, omed = float(np.median(errs)), float(np.median(oracle))
         base = med if base is None else base
         print("| %d %% | %.3f %% | %.3f %% | %.2f | %.3f %% | %.2f | %d | %d |" % (
             100 * frac, med, np.percentile(errs, 90), med / base, omed, med / omed,
             int(np.median(left)) if left else -1, int(np.median(lost)) if lost else -1))
+    # the same outliers added to the whole set instead: the outlier-free
+    # solve is then one set, all 15 good, under either reading
+    print("\nThe same wrong homographies added to the whole set instead (n good and m wrong, m / (n + m) the "
+          "fraction; each a bent copy of a random good one): the outlier-free solve is then the n good ones "
+          "under either reading.\n")
+    print("| outliers | median focal error | p90 | ratio to the outlier-free solve | outliers left in (median) "
+          "| good ones left out (median) |")
+    print("|---|---|---|---|---|---|")
+    base = None
+    for frac in (0.0, 0.1, 0.2, 0.3):
+        errs, left, lost = [], [], []
+        n0 = len(sets[0][1])
+        nb = int(round(frac * n0 / (1 - frac)))
+        for k, hs, shape in sets:
+            m = int(round(frac * len(hs) / (1 - frac)))
+            for _ in range(30 if m else 1):
+                extra = [bent(rng, hs[i], shape) for i in rng.choice(len(hs), m)]
+                e, lf, lo = robust_run(list(hs) + extra, set(range(len(hs), len(hs) + m)), k, shape)
+                errs.append(e)
+                if lf is not None:
+                    left.append(lf)
+                    lost.append(lo)
+        med = float(np.median(errs))
+        base = med if base is None else base
+        print("| %.0f %% (%d of %d) | %.3f %% | %.3f %% | %.2f | %d | %d |" % (
+            100 * nb / (n0 + nb), nb, n0 + nb, med, np.percentile(errs, 90), med / base,
+            int(np.median(left)) if left else -1, int(np.median(lost)) if lost else -1))
+
+
+def bent(rng, h, shape):
+    """A wrong homography as a misregistered pair gives: h bent by a 20-60
+    px, 2-5 deg, 2-5 % similarity about the frame's centre."""
+    an = np.radians(rng.uniform(2, 5)) * rng.choice([-1, 1])
+    sc = 1 + rng.uniform(0.02, 0.05) * rng.choice([-1, 1])
+    t = rng.uniform(20, 60) * np.array([np.cos(rng.uniform(0, 6.3)), np.sin(rng.uniform(0, 6.3))])
+    c = np.array([shape[1] / 2, shape[0] / 2])
+    s = np.array([[sc * np.cos(an), -sc * np.sin(an), 0], [sc * np.sin(an), sc * np.cos(an), 0], [0, 0, 1]])
+    tc = np.array([[1, 0, c[0] + t[0]], [0, 1, c[1] + t[1]], [0, 0, 1]])
+    tci = np.array([[1, 0, -c[0]], [0, 1, -c[1]], [0, 0, 1]])
+    return tc @ s @ tci @ h
+
+
+def focal_error(hs, k, shape, robust):
+    try:
+        r = ptcal.calibrate(hs, shape[1], shape[0], robust=robust, zero_skew=True)
+    except ptcal.Error:
+        return np.inf
+    return abs(r["fx"] / k[0] - 1) * 100
+
+
+def robust_run(hs, bad, k, shape):
+    """The robust solve's focal error (%), the wrong ones it kept and the
+    good ones it left out (None, None when it failed)."""
+    try:
+        r = ptcal.calibrate(hs, shape[1], shape[0], zero_skew=True)
+    except ptcal.Error:
+        return np.inf, None, None
+    return abs(r["fx"] / k[0] - 1) * 100, len(bad - set(r["excluded"])), len(set(r["excluded"]) - bad)
 
 
 def bench_frames(tmp):
