@@ -232,6 +232,18 @@ static int hamming(const unsigned *a, const unsigned *b)
     return s;
 }
 
+/* The nearest and second nearest distance so far, and the nearest's index. */
+static void nearest_two(int d, int j, int *best, int *second, int *bj)
+{
+    if (d < *best) {
+        *second = *best;
+        *best = d;
+        *bj = j;
+    } else if (d < *second) {
+        *second = d;
+    }
+}
+
 /* Mutual nearest neighbours of the two descriptor sets in one pass over
  * the distance matrix, each passing a Lowe-style ratio test (best < 0.8
  * second best) and an absolute bound; mi receives the pairs. */
@@ -248,13 +260,7 @@ static int mutual_matches(const unsigned *da, int na, const unsigned *db, int nb
         const unsigned *x = &da[(size_t)i * DESC_WORDS];
         for (int j = 0; j < nb; j++) {
             const int d = hamming(x, &db[(size_t)j * DESC_WORDS]);
-            if (d < best) {
-                second = best;
-                best = d;
-                bj = j;
-            } else if (d < second) {
-                second = d;
-            }
+            nearest_two(d, j, &best, &second, &bj);
             /* b's best and second: bestb[2j] = (d << 11) | i, bestb[2j+1] = second d */
             const int packed = (d << 11) | i;
             if (packed < bestb[2 * j]) {
@@ -721,13 +727,7 @@ int ptcal__feature_again(void *work, int cap, const ptcal_real h[9], int w, int 
             if (!(du * du + dv * dv <= r2))
                 continue;
             const int d = hamming(&f.da[(size_t)i * DESC_WORDS], &f.db[(size_t)j * DESC_WORDS]);
-            if (d < best) {
-                second = best;
-                best = d;
-                bj = j;
-            } else if (d < second) {
-                second = d;
-            }
+            nearest_two(d, j, &best, &second, &bj);
             const int packed = (d << 11) | i;
             if (packed < f.bestb[j])
                 f.bestb[j] = packed;
