@@ -581,6 +581,17 @@ static feat_work layout(void *work, int cap)
     return f;
 }
 
+/* The matched pairs (mi) as (xa, ya, xb, yb), for RANSAC and the fits. */
+static void positions(const feat_work *f, int nm)
+{
+    for (int k = 0; k < nm; k++) {
+        f->pm[k][0] = f->ca[f->mi[2 * k]].x;
+        f->pm[k][1] = f->ca[f->mi[2 * k]].y;
+        f->pm[k][2] = f->cb[f->mi[2 * k + 1]].x;
+        f->pm[k][3] = f->cb[f->mi[2 * k + 1]].y;
+    }
+}
+
 int ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_real hout[9], int *n_inliers,
                      int *n_matches)
 {
@@ -610,14 +621,8 @@ int ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_
     *n_matches = nm;
     if (nm < 12)
         return PTCAL_ERR_NO_CONVERGENCE;
-    /* the correspondences as (xa, ya, xb, yb) (a's descriptors stay, for
-     * ptcal__feature_again) */
-    for (int k = 0; k < nm; k++) {
-        pm[k][0] = ca[mi[2 * k]].x;
-        pm[k][1] = ca[mi[2 * k]].y;
-        pm[k][2] = cb[mi[2 * k + 1]].x;
-        pm[k][3] = cb[mi[2 * k + 1]].y;
-    }
+    /* a's descriptors stay, for ptcal__feature_again */
+    positions(&f, nm);
     /* RANSAC, 3 px at the finest feature level; an eighth of the matches
      * may carry it (large motion leaves many unmatched corners; the direct
      * path verifies what this starts) */
@@ -750,12 +755,7 @@ int ptcal__feature_again(void *work, int cap, const ptcal_real h[9], int w, int 
     *n_matches = nm;
     if (nm < 12)
         return PTCAL_ERR_NO_CONVERGENCE;
-    for (int k = 0; k < nm; k++) {
-        f.pm[k][0] = f.ca[f.mi[2 * k]].x;
-        f.pm[k][1] = f.ca[f.mi[2 * k]].y;
-        f.pm[k][2] = f.cb[f.mi[2 * k + 1]].x;
-        f.pm[k][3] = f.cb[f.mi[2 * k + 1]].y;
-    }
+    positions(&f, nm);
     ptcal_real hd[9];
     const int st = ransac((const float(*)[4])f.pm, nm, AGAIN_TOL2, 4000, 8, f.use, hd, n_inliers);
     if (st != PTCAL_OK)
@@ -778,14 +778,24 @@ int ptcal__feature_again(void *work, int cap, const ptcal_real h[9], int w, int 
         }
     }
     if (bf > 0) {
+        /* one new evaluation a step: the kept inner point is the next one's */
         ptcal_real lo = bf / step, hi = bf * step;
-        for (int it = 0; it < 24; it++) {
-            const ptcal_real m1 = lo + R_(0.381966) * (hi - lo), m2 = lo + R_(0.618034) * (hi - lo);
-            if (rotation_h(&f, nm, m1, cx, cy, hr) < rotation_h(&f, nm, m2, cx, cy, hr))
+        ptcal_real m1 = hi - R_(0.618034) * (hi - lo), m2 = lo + R_(0.618034) * (hi - lo);
+        ptcal_real e1 = rotation_h(&f, nm, m1, cx, cy, hr), e2 = rotation_h(&f, nm, m2, cx, cy, hr);
+        for (int it = 0; it < 24; it++)
+            if (e1 < e2) {
                 hi = m2;
-            else
+                m2 = m1;
+                e2 = e1;
+                m1 = hi - R_(0.618034) * (hi - lo);
+                e1 = rotation_h(&f, nm, m1, cx, cy, hr);
+            } else {
                 lo = m1;
-        }
+                m1 = m2;
+                e1 = e2;
+                m2 = lo + R_(0.618034) * (hi - lo);
+                e2 = rotation_h(&f, nm, m2, cx, cy, hr);
+            }
         const ptcal_real e = rotation_h(&f, nm, R_(0.5) * (lo + hi), cx, cy, hr);
         if (e < best) {
             best = e;

@@ -418,6 +418,10 @@ void ptcal_rig_commanded_h(ptcal_real f, int w, int h, ptcal_real pan_deg, ptcal
 /* Draws of the linear K's spread (see linear_spread). */
 #define LINEAR_DRAWS 8
 
+/* The plan's constraints with a free aspect (zero skew kept): the check of
+ * a square-pixel declaration. */
+static unsigned free_aspect(unsigned constraints) { return (constraints & ~PTCAL_SQUARE_PIXEL) | PTCAL_ZERO_SKEW; }
+
 typedef struct run {
     ptcal_rig_session s;
     ptcal_progress_fn progress;
@@ -465,22 +469,20 @@ static PTCAL_NOINLINE void linear_spread(run *r, scratch *x, ptcal_options *co, 
     const unsigned keep = co->constraints;
     for (int k = 0; k < LINEAR_DRAWS; k++) {
         for (int i = 0; i < r->nposes; i++) {
-            /* Hn = T H T^-1, T: x -> (x - c) / sc; then (I + E) Hn */
-            const ptcal_real *hh = x->hs[i];
-            ptcal_real hn[9], e[9], t[9];
+            /* H' = T^-1 (I + E) T H, T: x -> (x - c) / sc (the perturbation
+             * in normalised coordinates, B's side) */
             const ptcal_real ti[9] = {sc, 0, cx, 0, sc, cy, 0, 0, 1}, tn[9] = {1 / sc, 0, -cx / sc, 0, 1 / sc, -cy / sc, 0, 0, 1};
-            ptcal_mat3_mul(tn, hh, t);
-            ptcal_mat3_mul(t, ti, hn);
             const ptcal_real a = x->aq[i].corner_sigma / (R_(3.0) * sc);
+            ptcal_real e[9], t[9], pt[9];
             for (int j = 0; j < 9; j++) {
                 seed ^= seed << 13;
                 seed ^= seed >> 17;
                 seed ^= seed << 5;
                 e[j] = (j % 4 == 0 ? R_(1.0) : 0) + (j < 8 ? ((seed >> 31) ? a : -a) : 0);
             }
-            ptcal_mat3_mul(e, hn, t);
-            ptcal_mat3_mul(ti, t, hn);
-            ptcal_mat3_mul(hn, tn, x->hd[i]);
+            ptcal_mat3_mul(ti, e, t);
+            ptcal_mat3_mul(t, tn, pt);
+            ptcal_mat3_mul(pt, x->hs[i], x->hd[i]);
         }
         co->constraints = keep;
         if (ptcal_calibrate(x->hd[0], r->nposes, co, &x->draw) != PTCAL_OK)
@@ -488,7 +490,7 @@ static PTCAL_NOINLINE void linear_spread(run *r, scratch *x, ptcal_options *co, 
         const ptcal_real dx = x->draw.K[0] / f0[0] - 1, dy = x->draw.K[4] / f0[1] - 1;
         ptcal_real da = 0;
         if (square) {
-            co->constraints = (keep & ~PTCAL_SQUARE_PIXEL) | PTCAL_ZERO_SKEW;
+            co->constraints = free_aspect(keep);
             if (ptcal_calibrate(x->hd[0], r->nposes, co, &x->draw) != PTCAL_OK)
                 continue;
             da = x->draw.K[0] / x->draw.K[4] - x->aspect_free;
@@ -617,7 +619,7 @@ static ptcal_status rig_run(run *r, unsigned char *ref, unsigned char *cur, void
     if ((pl->constraints & PTCAL_SQUARE_PIXEL) && pl->track_points == 0) {
         /* square pixels declared and nothing refined: does a free aspect
          * say otherwise?  (the refined path asks the refinement, below) */
-        co.constraints = (pl->constraints & ~PTCAL_SQUARE_PIXEL) | PTCAL_ZERO_SKEW;
+        co.constraints = free_aspect(pl->constraints);
         if (ptcal_calibrate(x->hs[0], r->nposes, &co, &x->cal) == PTCAL_OK)
             x->aspect_free = x->cal.K[0] / x->cal.K[4];
         co.constraints = pl->constraints;
@@ -651,7 +653,7 @@ static ptcal_status rig_run(run *r, unsigned char *ref, unsigned char *cur, void
         /* square pixels declared: would a free aspect fit significantly
          * better?  fx = fy forced on a camera whose pixels are not square
          * passes the aspect check by construction */
-        ro.constraints = (pl->constraints & ~PTCAL_SQUARE_PIXEL) | PTCAL_ZERO_SKEW;
+        ro.constraints = free_aspect(pl->constraints);
         if ((st = refit(r, x, shared, &ro, &x->aspect_lr, &x->aspect_moved)) != PTCAL_OK)
             return st;
         if (x->aspect_lr > 0)
