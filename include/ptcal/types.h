@@ -38,6 +38,11 @@ extern const int PTCAL_ABI_REAL;
 __attribute__((used)) static const int *const ptcal__abi_check = &PTCAL_ABI_REAL;
 #endif
 
+/* The frame sizes every image call accepts (ptcal_align, ptcal_track, the
+ * startup routine): width and height in PTCAL_FRAME_SIDE_MIN..MAX pixels. */
+#define PTCAL_FRAME_SIDE_MIN 16
+#define PTCAL_FRAME_SIDE_MAX 32768
+
 /* A complex number of the real type (no <complex.h>: not every embedded
  * libc ships it, and the layout is fixed here). */
 typedef struct ptcal_complex {

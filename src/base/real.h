@@ -88,6 +88,35 @@ static inline int ptcal_isfinite_r(ptcal_real x)
 
 static inline ptcal_real ptcal_sq(ptcal_real x) { return x * x; }
 
+/* Named constants shared by the subsystems. */
+/* A frame's side in pixels: the aligner, the tracker and the rig accept
+ * PTCAL_FRAME_SIDE_MIN..PTCAL_FRAME_SIDE_MAX (include/ptcal/types.h). */
+static inline int ptcal__frame_size_ok(int width, int height)
+{
+    return width >= PTCAL_FRAME_SIDE_MIN && height >= PTCAL_FRAME_SIDE_MIN && width <= PTCAL_FRAME_SIDE_MAX &&
+           height <= PTCAL_FRAME_SIDE_MAX;
+}
+/* "No value yet" or "out of reach": larger than any cost, distance or sigma
+ * the core computes, and finite in both real types. */
+#define PTCAL__BIG R_(1e30)
+/* Lowe's ratio test: a match is kept when its distance is under this share
+ * of the second-best one. */
+#define PTCAL__RATIO_TEST 0.85f
+
+/* The core's one pseudo-random generator (Numerical Recipes' 32-bit LCG):
+ * fixed sequences for the BRIEF pattern, RANSAC's draws and the rig's
+ * perturbations, the same on every target.  The high bits are the good
+ * ones: take bits from the top. */
+static inline uint32_t ptcal__rand_next(uint32_t *state)
+{
+    *state = *state * 1664525u + 1013904223u;
+    return *state;
+}
+
+/* A compile-time check (C99 has no _Static_assert): a negative array size
+ * when cond is false. */
+#define PTCAL__STATIC_ASSERT(cond, name) typedef char ptcal__static_assert_##name[(cond) ? 1 : -1]
+
 /* Workspace arithmetic that cannot wrap (size_t is 32 bits on a Cortex-M):
  * SIZE_MAX stands for "too large" and stays so; the size queries turn it
  * into 0, their "invalid" answer. */
