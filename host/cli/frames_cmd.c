@@ -20,6 +20,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include "calflags.h"
 #include "cmds.h"
 #include "refine_host.h"
 #include "image.h"
@@ -52,18 +53,51 @@ static void frames_usage(FILE *f)
 }
 
 
-int cmd_frames(int argc, char **argv)
-{
-    static manifest s;
-    memset(&s, 0, sizeof s);
+/* The link step's product, the seam between the frames and the solve:
+ * every frame i >= 1 tied to the reference by hs[i - 1] (x_i ~ H x_0),
+ * directly (via[i] == 0) or through the frame via[i], its H composed; a
+ * frame that cannot be tied has via[i] == -1.  used[i] says the frame
+ * takes part (the solve may drop more), why[i] the status that left it
+ * out.  Frame 0 is the reference. */
+typedef struct frame_links {
+    ptcal_real hs[PTCAL_MAX_HOMOGRAPHIES][9];
+    ptcal_align_quality qs[PTCAL_MAX_HOMOGRAPHIES];
+    int used[MAXF], via[MAXF], why[MAXF];
+} frame_links;
+
+/* One run of ptcal frames: parse, load, link, solve and print each read
+ * what the steps before them left here. */
+typedef struct frames_run {
+    /* parse */
+    calflags cal;
+    int linear, strict;
+    const char *report;
+    double nominal_f;
+    manifest s;
+    /* load */
+    pgm_image img[MAXF];
+    int loaded;
+    /* link */
+    frame_links ln;
+    /* solve: the linear K over the linked frames ... */
     ptcal_options co;
-    ptcal_options_default(&co);
-    co.constraints = PTCAL_ZERO_SKEW;
+    ptcal_result r;
+    ptcal_motion mot[MAXF]; /* by input frame */
+    /* ... and the refinement over the frames it sees (the reference and
+     * the used ones): fmap[k] is refinement frame k's input frame, fidx
+     * the reverse */
     ptcal_refine_options ro;
-    ptcal_refine_options_default(&ro);
-    int linear = 0, strict = 0;
-    const char *report = NULL;
-    double nominal_f = 0;
+    int nf, fmap[MAXF], fidx[MAXF];
+    char fname[MAXF][256];
+    ptcal_real fh[PTCAL_MAX_HOMOGRAPHIES][9];
+    ptcal_refine_result rr;
+    int nmatch;
+} frames_run;
+
+/* The options into x: 0; 1 after --help (printed); 2 after a usage error
+ * (printed). */
+static int parse_options(frames_run *x, int argc, char **argv, cli_opts *it)
+{
     static const struct option table[] = {
         {"help", no_argument, NULL, 0},
         {"method", required_argument, NULL, 0},
@@ -77,302 +111,369 @@ int cmd_frames(int argc, char **argv)
         {"nominal-f", required_argument, NULL, 0},
         {NULL, 0, NULL, 0},
     };
-    cli_opts it;
-    cli_opts_init(&it, "frames", argc, argv, table);
+    cli_opts_init(it, "frames", argc, argv, table);
     const char *a, *v;
     int got;
-    while ((got = cli_opts_next(&it, &a, &v)) > 0) {
+    while ((got = cli_opts_next(it, &a, &v)) > 0) {
+        const calflag_result cf = calflags_option(&x->cal, a, v);
+        if (cf == CALFLAG_BAD) {
+            calflags_complain(a, v);
+            return 2;
+        }
+        if (cf == CALFLAG_OK)
+            continue;
         if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
             frames_usage(stdout);
-            return 0;
-        } else if (!strcmp(a, "--method")) {
-            if (!v || ptcal_method_from_name(v) < 0) {
-                fprintf(stderr, "ptcal: --method: unknown method '%s'\n", v ? v : "");
-                return 2;
-            }
-            co.method = (ptcal_method)ptcal_method_from_name(v);
-        } else if (!strcmp(a, "--zero-skew")) {
-            co.constraints |= PTCAL_ZERO_SKEW;
-        } else if (!strcmp(a, "--free-skew")) {
-            co.constraints &= ~PTCAL_ZERO_SKEW;
+            return 1;
         } else if (!strcmp(a, "--linear")) {
-            linear = 1;
+            x->linear = 1;
         } else if (!strcmp(a, "--strict")) {
-            strict = 1;
+            x->strict = 1;
         } else if (!strcmp(a, "--report")) {
             if (!v || !*v) {
                 fprintf(stderr, "ptcal: --report: expected a file name\n");
                 return 2;
             }
-            report = v;
-        } else if (!strcmp(a, "--distortion")) {
-            if (!v || parse_distortion(v, &ro.distortion) != 0) {
-                fprintf(stderr, "ptcal: --distortion: expected none, k1 or k1k2\n");
-                return 2;
-            }
-        } else if (!strcmp(a, "--square")) {
-            co.constraints |= PTCAL_SQUARE_PIXEL | PTCAL_ZERO_SKEW;
+            x->report = v;
         } else if (!strcmp(a, "--nominal-f")) {
             char *end;
-            nominal_f = v ? strtod(v, &end) : 0;
-            if (!v || *end || !(nominal_f > 0) || !isfinite(nominal_f)) {
+            x->nominal_f = v ? strtod(v, &end) : 0;
+            if (!v || *end || !(x->nominal_f > 0) || !isfinite(x->nominal_f)) {
                 fprintf(stderr, "ptcal: --nominal-f: expected a focal length in pixels\n");
                 return 2;
             }
         }
     }
-    if (got < 0)
-        return 2;
+    return got < 0 ? 2 : 0;
+}
+
+/* The command line into x (the frames named, or a sequence's manifest):
+ * 0; -1 after --help; 1 or 2 after printing an error or a usage error. */
+static int frames_parse(frames_run *x, int argc, char **argv)
+{
+    ptcal_options_default(&x->co);
+    x->co.constraints = PTCAL_ZERO_SKEW;
+    ptcal_refine_options_default(&x->ro);
+    x->cal = (calflags){x->co.method, x->co.constraints, x->ro.distortion, 0};
+    cli_opts it;
+    const int rc = parse_options(x, argc, argv, &it);
+    if (rc)
+        return rc == 1 ? -1 : rc;
+    x->co.method = x->cal.method;
+    x->co.constraints = x->cal.constraints;
+    x->ro.distortion = x->cal.distortion;
     if (it.npos > MAXF) {
         fprintf(stderr, "ptcal: frames: more than %d frames\n", MAXF);
         return 2;
     }
-    const int nargs = it.npos;
-    char *const *args = it.pos;
+    manifest *s = &x->s;
     struct stat sb;
-    if (nargs == 1 && stat(args[0], &sb) == 0 && S_ISDIR(sb.st_mode)) {
-        if (manifest_read(args[0], &s) != 0)
+    if (it.npos == 1 && stat(it.pos[0], &sb) == 0 && S_ISDIR(sb.st_mode)) {
+        if (manifest_read(it.pos[0], s) != 0)
             return 1;
-    } else if (nargs >= 2) {
-        for (int i = 0; i < nargs; i++) {
-            snprintf(s.path[i], sizeof s.path[0], "%s", args[i]);
-            snprintf(s.name[i], sizeof s.name[0], "%s", manifest_base_name(args[i]));
+    } else if (it.npos >= 2) {
+        for (int i = 0; i < it.npos; i++) {
+            snprintf(s->path[i], sizeof s->path[0], "%s", it.pos[i]);
+            snprintf(s->name[i], sizeof s->name[0], "%s", manifest_base_name(it.pos[i]));
         }
-        s.n = nargs;
+        s->n = it.npos;
     } else {
         fprintf(stderr, "ptcal: frames: expected a sequence directory or a reference and at least one frame\n");
         return 2;
     }
-    if (report && linear) {
+    if (x->report && x->linear) {
         fprintf(stderr, "ptcal: --report needs the refinement (not --linear)\n");
         return 2;
     }
-    if (nominal_f > 0 && !s.has_cmd) {
+    if (x->nominal_f > 0 && !s->has_cmd) {
         fprintf(stderr, "ptcal: --nominal-f needs commanded pan/tilt for every frame (a manifest)\n");
         return 2;
     }
-    static pgm_image img[MAXF];
+    return 0;
+}
+
+/* Read every frame, all of the reference's size: 0, or 1 after printing
+ * the error.  x->loaded counts the images to free. */
+static int frames_load(frames_run *x)
+{
+    const manifest *s = &x->s;
     char err[256];
-    int loaded = 0, rc = 1;
-    void *work = NULL;
-    static ptcal_real hs[PTCAL_MAX_HOMOGRAPHIES][9];
-    static ptcal_align_quality qs[PTCAL_MAX_HOMOGRAPHIES];
-    for (int i = 0; i < s.n; i++, loaded++)
-        if (image_read(s.path[i], &img[i], err, sizeof err) != 0) {
-            fprintf(stderr, "ptcal: frame %s: %s\n", s.name[i], err);
-            goto out;
+    for (int i = 0; i < s->n; i++, x->loaded++)
+        if (image_read(s->path[i], &x->img[i], err, sizeof err) != 0) {
+            fprintf(stderr, "ptcal: frame %s: %s\n", s->name[i], err);
+            return 1;
         }
-    for (int i = 1; i < s.n; i++)
+    const pgm_image *img = x->img;
+    for (int i = 1; i < s->n; i++)
         if (img[i].width != img[0].width || img[i].height != img[0].height) {
-            fprintf(stderr, "ptcal: frame %s: %dx%d, but the reference is %dx%d\n", s.name[i], img[i].width,
+            fprintf(stderr, "ptcal: frame %s: %dx%d, but the reference is %dx%d\n", s->name[i], img[i].width,
                     img[i].height, img[0].width, img[0].height);
-            goto out;
+            return 1;
         }
+    return 0;
+}
+
+static ptcal_image view_of(const pgm_image *im) { return (ptcal_image){im->width, im->height, im->width, im->gray8}; }
+
+/* The aligner's state over the link step. */
+typedef struct aligner {
     ptcal_align_options ao;
-    ptcal_align_options_default(&ao);
-    size_t need = ptcal_align_workspace_size(img[0].width, img[0].height, ao.max_points);
-    if (!need || !(work = malloc(need))) {
-        fprintf(stderr, "ptcal: frame %s: cannot align frames of %dx%d\n", s.name[0], img[0].width, img[0].height);
-        goto out;
+    void *work;
+    size_t need;
+} aligner;
+
+/* Align frame a to frame b (x_b ~ H x_a), started, with --nominal-f, from
+ * the commanded rotation between them. */
+static ptcal_status align_pair(const frames_run *x, aligner *al, int a, int b, ptcal_real h[9],
+                               ptcal_align_quality *q)
+{
+    const manifest *s = &x->s;
+    const ptcal_image fa = view_of(&x->img[a]), fb = view_of(&x->img[b]);
+    ptcal_real init[9];
+    al->ao.initial = NULL;
+    if (x->nominal_f > 0) {
+        ptcal_rig_commanded_h((ptcal_real)x->nominal_f, x->img[0].width, x->img[0].height,
+                              (ptcal_real)(s->pan[b] - s->pan[a]), (ptcal_real)(s->tilt[b] - s->tilt[a]), init);
+        al->ao.initial = init;
     }
-    ptcal_image ref = {img[0].width, img[0].height, img[0].width, img[0].gray8};
-    /* every frame linked to the reference: directly, else (not --strict)
-     * through the nearest frame already linked, its H composed; a frame
-     * that cannot be linked is left out and reported */
-    static int used[MAXF], via[MAXF], why[MAXF];
-    used[0] = 1;
-    via[0] = -1;
-    for (int i = 1; i < s.n; i++) {
-        ptcal_image fi = {img[i].width, img[i].height, img[i].width, img[i].gray8};
-        ptcal_real init[9];
-        ao.initial = NULL;
-        if (nominal_f > 0) {
-            ptcal_rig_commanded_h((ptcal_real)nominal_f, ref.width, ref.height, (ptcal_real)(s.pan[i] - s.pan[0]),
-                                  (ptcal_real)(s.tilt[i] - s.tilt[0]), init);
-            ao.initial = init;
-        }
-        const int st = ptcal_align(&ref, &fi, &ao, work, need, hs[i - 1], &qs[i - 1]);
-        used[i] = st == PTCAL_OK;
-        via[i] = st == PTCAL_OK ? 0 : -1;
-        why[i] = st;
-        if (st != PTCAL_OK && strict) {
-            fprintf(stderr, "ptcal: frame %s: aligning to %s: %s\n", s.name[i], s.name[0], ptcal_strerror(st));
-            goto out;
-        }
-    }
-    for (int progress = 1; progress && !strict;) {
-        progress = 0;
-        for (int i = 1; i < s.n; i++) {
-            if (used[i])
+    return ptcal_align(&fa, &fb, &al->ao, al->work, al->need, h, q);
+}
+
+/* Frame i through the nearest frame already linked (the lower first at
+ * each distance), its H composed: 1 when linked. */
+static int link_through(const frames_run *x, aligner *al, frame_links *ln, int i)
+{
+    const int n = x->s.n;
+    for (int d = 1; d < n; d++)
+        for (int sg = -1; sg <= 1; sg += 2) {
+            const int k = i + sg * d;
+            if (k < 1 || k >= n || !ln->used[k])
                 continue;
-            for (int d = 1; d < s.n && !used[i]; d++)
-                for (int sg = -1; sg <= 1 && !used[i]; sg += 2) {
-                    const int k = i + sg * d;
-                    if (k < 1 || k >= s.n || !used[k])
-                        continue;
-                    ptcal_image fk = {img[k].width, img[k].height, img[k].width, img[k].gray8};
-                    ptcal_image fi = {img[i].width, img[i].height, img[i].width, img[i].gray8};
-                    ptcal_real init[9], hki[9];
-                    ao.initial = NULL;
-                    if (nominal_f > 0) {
-                        ptcal_rig_commanded_h((ptcal_real)nominal_f, ref.width, ref.height,
-                                              (ptcal_real)(s.pan[i] - s.pan[k]), (ptcal_real)(s.tilt[i] - s.tilt[k]),
-                                              init);
-                        ao.initial = init;
-                    }
-                    if (ptcal_align(&fk, &fi, &ao, work, need, hki, &qs[i - 1]) != PTCAL_OK)
-                        continue;
-                    ptcal_mat3_mul(hki, hs[k - 1], hs[i - 1]); /* ref -> k -> i */
-                    for (int e = 0; e < 9; e++)
-                        hs[i - 1][e] /= hs[i - 1][8];
-                    used[i] = 1;
-                    via[i] = k;
-                    progress = 1;
-                }
+            ptcal_real hki[9];
+            if (align_pair(x, al, k, i, hki, &ln->qs[i - 1]) != PTCAL_OK)
+                continue;
+            ptcal_mat3_mul(hki, ln->hs[k - 1], ln->hs[i - 1]); /* ref -> k -> i */
+            for (int e = 0; e < 9; e++)
+                ln->hs[i - 1][e] /= ln->hs[i - 1][8];
+            ln->used[i] = 1;
+            ln->via[i] = k;
+            return 1;
+        }
+    return 0;
+}
+
+/* The link step: every frame tied to the reference, directly, else (not
+ * --strict) through the nearest frame already tied, until no frame more
+ * can be; a frame that cannot be is left out and reported.  0, or 1 after
+ * printing the error.  (A graph of frames would replace this function.) */
+static int frames_link(const frames_run *x, frame_links *ln)
+{
+    const manifest *s = &x->s;
+    aligner al;
+    ptcal_align_options_default(&al.ao);
+    al.need = ptcal_align_workspace_size(x->img[0].width, x->img[0].height, al.ao.max_points);
+    if (!al.need || !(al.work = malloc(al.need))) {
+        fprintf(stderr, "ptcal: frame %s: cannot align frames of %dx%d\n", s->name[0], x->img[0].width,
+                x->img[0].height);
+        return 1;
+    }
+    int rc = 0;
+    ln->used[0] = 1;
+    ln->via[0] = -1;
+    for (int i = 1; i < s->n && !rc; i++) {
+        const ptcal_status st = align_pair(x, &al, 0, i, ln->hs[i - 1], &ln->qs[i - 1]);
+        ln->used[i] = st == PTCAL_OK;
+        ln->via[i] = st == PTCAL_OK ? 0 : -1;
+        ln->why[i] = st;
+        if (st != PTCAL_OK && x->strict) {
+            fprintf(stderr, "ptcal: frame %s: aligning to %s: %s\n", s->name[i], s->name[0], ptcal_strerror(st));
+            rc = 1;
         }
     }
-    co.width = (ptcal_real)ref.width;
-    co.height = (ptcal_real)ref.height;
-    /* the linear start over the linked frames (robust with three or more,
-     * unless --strict), compacted */
+    for (int progress = 1; progress && !x->strict && !rc;) {
+        progress = 0;
+        for (int i = 1; i < s->n; i++)
+            if (!ln->used[i] && link_through(x, &al, ln, i))
+                progress = 1;
+    }
+    free(al.work);
+    return rc;
+}
+
+/* The linear start over the linked frames (robust with three or more,
+ * unless --strict), compacted; the frames it excludes are left out.  0,
+ * or 1 after printing the error. */
+static int solve_linear(frames_run *x)
+{
+    frame_links *ln = &x->ln;
     static ptcal_real uh[PTCAL_MAX_HOMOGRAPHIES][9];
-    static int map[MAXF];
-    int nu = 0;
-    for (int i = 1; i < s.n; i++)
-        if (used[i]) {
+    int map[MAXF], nu = 0;
+    for (int i = 1; i < x->s.n; i++)
+        if (ln->used[i]) {
             map[nu] = i;
-            memcpy(uh[nu++], hs[i - 1], sizeof uh[0]);
+            memcpy(uh[nu++], ln->hs[i - 1], sizeof uh[0]);
         }
     if (nu == 0) {
-        fprintf(stderr, "ptcal: no frame could be linked to %s (frame %s: %s)\n", s.name[0], s.name[1],
-                ptcal_strerror(why[1]));
-        goto out;
+        fprintf(stderr, "ptcal: no frame could be linked to %s (frame %s: %s)\n", x->s.name[0], x->s.name[1],
+                ptcal_strerror(ln->why[1]));
+        return 1;
     }
-    static ptcal_result r;
-    int st = strict || nu < 3 ? ptcal_calibrate(uh[0], nu, &co, &r) : ptcal_calibrate_robust(uh[0], nu, &co, &r);
+    x->co.width = (ptcal_real)x->img[0].width;
+    x->co.height = (ptcal_real)x->img[0].height;
+    const ptcal_status st = x->strict || nu < 3 ? ptcal_calibrate(uh[0], nu, &x->co, &x->r)
+                                                : ptcal_calibrate_robust(uh[0], nu, &x->co, &x->r);
     if (st != PTCAL_OK) {
         fprintf(stderr, "ptcal: calibrating from %d homographies: %s\n", nu, ptcal_strerror(st));
-        goto out;
+        return 1;
     }
-    static ptcal_motion mot[MAXF];
     for (int k = 0; k < nu; k++) {
-        mot[map[k]] = r.motion[k];
-        if (r.excluded & (1ul << k)) {
-            used[map[k]] = 0;
-            why[map[k]] = r.motion[k].status;
+        x->mot[map[k]] = x->r.motion[k];
+        if (x->r.excluded & (1ul << k)) {
+            ln->used[map[k]] = 0;
+            ln->why[map[k]] = x->r.motion[k].status;
         }
     }
-    /* the frames the refinement sees: the reference and the used ones */
-    static int fmap[MAXF];
-    static char fname[MAXF][256];
-    static ptcal_real fh[PTCAL_MAX_HOMOGRAPHIES][9];
-    int nf = 0;
-    for (int i = 0; i < s.n; i++)
-        if (used[i]) {
-            fmap[nf] = i;
-            memcpy(fname[nf], s.name[i], sizeof fname[0]);
-            if (nf > 0)
-                memcpy(fh[nf - 1], hs[i - 1], sizeof fh[0]);
-            nf++;
+    return 0;
+}
+
+/* The solve step: the linear K, then (not --linear) patches tracked over
+ * the used frames and K, the lens and the rotations refined from them.
+ * 0, or 1 after printing the error. */
+static int frames_solve(frames_run *x)
+{
+    if (solve_linear(x) != 0)
+        return 1;
+    for (int i = 0; i < x->s.n; i++)
+        if (x->ln.used[i]) {
+            x->fmap[x->nf] = i;
+            x->fidx[i] = x->nf;
+            memcpy(x->fname[x->nf], x->s.name[i], sizeof x->fname[0]);
+            if (x->nf > 0)
+                memcpy(x->fh[x->nf - 1], x->ln.hs[i - 1], sizeof x->fh[0]);
+            x->nf++;
         }
-    static ptcal_refine_result rr;
-    int nmatch = 0;
-    if (!linear) {
-        if (nf < 3 && !(co.constraints & PTCAL_SQUARE_PIXEL)) {
-            fprintf(stderr, "ptcal: refining: %s (use --linear or --square with one frame)\n",
-                    ptcal_strerror(PTCAL_ERR_FRAMES));
-            goto out;
-        }
-        frame_view fv[MAXF];
-        for (int k = 0; k < nf; k++) {
-            const pgm_image *im = &img[fmap[k]];
-            fv[k] = (frame_view){im->width, im->height, im->width, im->gray8};
-        }
-        ro.constraints = co.constraints;
-        ro.width = co.width;
-        ro.height = co.height;
-        st = track_and_refine(fv, nf, fh[0], r.K, &ro, &rr, &nmatch, fname, report);
-        if (st != PTCAL_OK)
-            goto out;
+    if (x->linear)
+        return 0;
+    if (x->nf < 3 && !(x->co.constraints & PTCAL_SQUARE_PIXEL)) {
+        fprintf(stderr, "ptcal: refining: %s (use --linear or --square with one frame)\n",
+                ptcal_strerror(PTCAL_ERR_FRAMES));
+        return 1;
     }
-    static int fidx[MAXF]; /* input frame -> the refinement's frame */
-    for (int k = 0; k < nf; k++)
-        fidx[fmap[k]] = k;
-    const ptcal_real *K = linear ? r.K : rr.K;
+    frame_view fv[MAXF];
+    for (int k = 0; k < x->nf; k++)
+        fv[k] = view_of(&x->img[x->fmap[k]]);
+    x->ro.constraints = x->co.constraints;
+    x->ro.width = x->co.width;
+    x->ro.height = x->co.height;
+    const ptcal_status st =
+        track_and_refine(fv, x->nf, x->fh[0], x->r.K, &x->ro, &x->rr, &x->nmatch, x->fname, x->report);
+    return st == PTCAL_OK ? 0 : 1;
+}
+
+/* Input frame i's entry of the "homographies" array. */
+static void print_frame(json_out *j, const frames_run *x, int i)
+{
+    const frame_links *ln = &x->ln;
+    json_object_inline(j, NULL);
+    json_str(j, "frame", x->s.name[i]);
+    json_bool(j, "used", ln->used[i]);
+    if (!ln->used[i])
+        json_str(j, "reason", ptcal_strerror(ln->why[i]));
+    if (ln->via[i] > 0)
+        json_str(j, "linked_through", x->s.name[ln->via[i]]);
+    if (ln->via[i] >= 0) {
+        const ptcal_real *h = ln->hs[i - 1];
+        const ptcal_align_quality *q = &ln->qs[i - 1];
+        const ptcal_motion *m = &x->mot[i];
+        double hd[9];
+        for (int k = 0; k < 9; k++)
+            hd[k] = (double)h[k];
+        json_nums(j, "H", hd, 9, 10);
+        json_object_inline(j, "quality");
+        json_num_p(j, "rms", (double)q->rms, 5);
+        json_num_p(j, "overlap", (double)q->overlap, 4);
+        json_int(j, "points", q->points);
+        json_int(j, "inliers", q->inliers);
+        json_int(j, "iterations", q->iterations);
+        json_num_p(j, "gain", (double)q->gain, 5);
+        json_num_p(j, "bias", (double)q->bias, 5);
+        json_num_p(j, "corner_sigma", (double)q->corner_sigma, 4);
+        json_end(j);
+        if (!x->linear && ln->used[i]) {
+            json_num_p(j, "rms_px", (double)x->rr.frame_rms_px[x->fidx[i]], 4);
+            json_int(j, "observations", x->rr.frame_points[x->fidx[i]]);
+        }
+        json_num_p(j, "angle_deg", (double)m->angle * 180 / M_PI, 6);
+        const double ax[3] = {(double)m->axis[0], (double)m->axis[1], (double)m->axis[2]};
+        json_nums(j, "axis", ax, 3, 6);
+        json_num_p(j, "rotation_error", (double)m->rotation_error, 4);
+    }
+    json_end(j);
+}
+
+/* The rendered truth from the manifest, beside the estimate. */
+static void print_truth(json_out *j, const manifest *s)
+{
+    json_object_inline(j, "truth");
+    json_num(j, "fx", s->truth[0]);
+    json_num(j, "fy", s->truth[1]);
+    json_num(j, "skew", s->truth[2]);
+    json_num(j, "cx", s->truth[3]);
+    json_num(j, "cy", s->truth[4]);
+    const double td[5] = {s->has_dist ? s->dist[0] : 0.0, s->has_dist ? s->dist[1] : 0.0, 0, 0, 0};
+    json_nums(j, "distortion", td, 5, 8);
+    json_end(j);
+}
+
+/* The print step: the JSON on standard output. */
+static void frames_print(const frames_run *x)
+{
+    const int linear = x->linear;
+    const ptcal_real *K = linear ? x->r.K : x->rr.K;
     json_out j;
     json_begin(&j, stdout);
     json_object(&j, NULL);
     double Kd[9];
     for (int k = 0; k < 9; k++)
         Kd[k] = (double)K[k];
-    const double d[2] = {linear ? 0.0 : (double)rr.k1, linear ? 0.0 : (double)rr.k2};
-    json_camera(&j, Kd, d, ref.width, ref.height);
+    const double d[2] = {linear ? 0.0 : (double)x->rr.k1, linear ? 0.0 : (double)x->rr.k2};
+    json_camera(&j, Kd, d, x->img[0].width, x->img[0].height);
     if (!linear) {
-        json_int(&j, "matches", nmatch);
-        json_refined(&j, &rr);
-        json_linear(&j, NULL, (double)r.fx, (double)r.fy, (double)r.skew, (double)r.cx, (double)r.cy);
+        json_int(&j, "matches", x->nmatch);
+        json_refined(&j, &x->rr);
+        json_linear(&j, NULL, (double)x->r.fx, (double)x->r.fy, (double)x->r.skew, (double)x->r.cx,
+                    (double)x->r.cy);
     }
     json_bool(&j, "refined", !linear);
-    json_str(&j, "distortion_model", linear ? "none" : distortion_name(ro.distortion));
-    json_num_p(&j, "rms_rotation_error", (double)r.rms_rotation_error, 6); /* of the linear K, as solve says */
-    json_str(&j, "method", ptcal_method_name(r.method));
-    json_str(&j, "reference", s.name[0]);
-    json_int(&j, "frames_used", nf);
-    if (s.has_truth) {
-        json_object_inline(&j, "truth");
-        json_num(&j, "fx", s.truth[0]);
-        json_num(&j, "fy", s.truth[1]);
-        json_num(&j, "skew", s.truth[2]);
-        json_num(&j, "cx", s.truth[3]);
-        json_num(&j, "cy", s.truth[4]);
-        const double td[5] = {s.has_dist ? s.dist[0] : 0.0, s.has_dist ? s.dist[1] : 0.0, 0, 0, 0};
-        json_nums(&j, "distortion", td, 5, 8);
-        json_end(&j);
-    }
+    json_str(&j, "distortion_model", linear ? "none" : distortion_name(x->ro.distortion));
+    json_num_p(&j, "rms_rotation_error", (double)x->r.rms_rotation_error, 6); /* of the linear K, as solve says */
+    json_str(&j, "method", ptcal_method_name(x->r.method));
+    json_str(&j, "reference", x->s.name[0]);
+    json_int(&j, "frames_used", x->nf);
+    if (x->s.has_truth)
+        print_truth(&j, &x->s);
     json_array(&j, "homographies");
-    for (int i = 1; i < s.n; i++) {
-        const ptcal_real *h = hs[i - 1];
-        const ptcal_align_quality *q = &qs[i - 1];
-        json_object_inline(&j, NULL);
-        json_str(&j, "frame", s.name[i]);
-        json_bool(&j, "used", used[i]);
-        if (!used[i])
-            json_str(&j, "reason", ptcal_strerror(why[i]));
-        if (via[i] > 0)
-            json_str(&j, "linked_through", s.name[via[i]]);
-        if (via[i] >= 0) {
-            const ptcal_motion *m = &mot[i];
-            double hd[9];
-            for (int k = 0; k < 9; k++)
-                hd[k] = (double)h[k];
-            json_nums(&j, "H", hd, 9, 10);
-            json_object_inline(&j, "quality");
-            json_num_p(&j, "rms", (double)q->rms, 5);
-            json_num_p(&j, "overlap", (double)q->overlap, 4);
-            json_int(&j, "points", q->points);
-            json_int(&j, "inliers", q->inliers);
-            json_int(&j, "iterations", q->iterations);
-            json_num_p(&j, "gain", (double)q->gain, 5);
-            json_num_p(&j, "bias", (double)q->bias, 5);
-            json_num_p(&j, "corner_sigma", (double)q->corner_sigma, 4);
-            json_end(&j);
-            if (!linear && used[i]) {
-                json_num_p(&j, "rms_px", (double)rr.frame_rms_px[fidx[i]], 4);
-                json_int(&j, "observations", rr.frame_points[fidx[i]]);
-            }
-            json_num_p(&j, "angle_deg", (double)m->angle * 180 / M_PI, 6);
-            const double ax[3] = {(double)m->axis[0], (double)m->axis[1], (double)m->axis[2]};
-            json_nums(&j, "axis", ax, 3, 6);
-            json_num_p(&j, "rotation_error", (double)m->rotation_error, 4);
-        }
-        json_end(&j);
-    }
+    for (int i = 1; i < x->s.n; i++)
+        print_frame(&j, x, i);
     json_end(&j);
     json_end(&j);
-    rc = 0;
-out:
-    free(work);
-    for (int i = 0; i < loaded; i++)
-        pgm_free(&img[i]);
+}
+
+int cmd_frames(int argc, char **argv)
+{
+    static frames_run run; /* large (the manifest's paths, the images' table): not on the stack */
+    memset(&run, 0, sizeof run);
+    int rc = frames_parse(&run, argc, argv);
+    if (rc)
+        return rc < 0 ? 0 : rc;
+    rc = frames_load(&run);
+    if (!rc)
+        rc = frames_link(&run, &run.ln);
+    if (!rc)
+        rc = frames_solve(&run);
+    if (!rc)
+        frames_print(&run);
+    for (int i = 0; i < run.loaded; i++)
+        pgm_free(&run.img[i]);
     return rc;
 }

@@ -9,6 +9,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include "calflags.h"
 #include "numlist.h"
 #include "opts.h"
 #include "refine_host.h"
@@ -167,6 +168,18 @@ static int parse_config(const char *path, rig_cfg *c, int record, int depth)
  * printing a usage error; -1 for --help (printed). */
 static int rig_option(rig_cfg *c, int record, int depth, const char *a, const char *v)
 {
+    calflags cal = {c->plan.method, c->plan.constraints, c->plan.distortion, 0};
+    const calflag_result cf = calflags_option(&cal, a, v);
+    if (cf == CALFLAG_BAD) {
+        fprintf(stderr, "ptcal: %s%s: bad value for %s\n", where, record ? "record" : "rig", a);
+        return 2;
+    }
+    if (cf == CALFLAG_OK) {
+        c->plan.method = cal.method;
+        c->plan.constraints = cal.constraints;
+        c->plan.distortion = cal.distortion;
+        return 0;
+    }
     {
         double d[5] = {0, 0, 0, 0, 0};
         int ok = 1, takes = 1;
@@ -222,22 +235,6 @@ static int rig_option(rig_cfg *c, int record, int depth, const char *a, const ch
         } else if (!strcmp(a, "--hfov")) {
             ok = parse_doubles(v, d, 1);
             c->plan.nominal_hfov_deg = (ptcal_real)d[0];
-        } else if (!strcmp(a, "--distortion")) {
-            ok = v && parse_distortion(v, &c->plan.distortion) == 0;
-        } else if (!strcmp(a, "--zero-skew")) {
-            c->plan.constraints |= PTCAL_ZERO_SKEW; /* the default, said explicitly */
-            takes = 0;
-        } else if (!strcmp(a, "--free-skew")) {
-            c->plan.constraints &= ~PTCAL_ZERO_SKEW;
-            takes = 0;
-        } else if (!strcmp(a, "--square")) {
-            c->plan.constraints |= PTCAL_SQUARE_PIXEL;
-            takes = 0;
-        } else if (!strcmp(a, "--method")) {
-            const int m = v ? ptcal_method_from_name(v) : -1;
-            ok = m >= 0;
-            if (ok)
-                c->plan.method = (ptcal_method)m;
         } else if (!strcmp(a, "--track")) {
             ok = parse_doubles(v, d, 1) && d[0] >= 0 && d[0] <= PTCAL_RIG_MAX_TRACK;
             c->plan.track_points = ok ? (int)d[0] : 0;

@@ -13,6 +13,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "calflags.h"
 #include "cmds.h"
 #include "json.h"
 #include "opts.h"
@@ -196,8 +197,9 @@ int cmd_solve(int argc, char **argv)
     ptcal_options o;
     ptcal_options_default(&o);
     static ptcal_axis axes[PTCAL_MAX_HOMOGRAPHIES];
-    int naxes = 0, matches = 0, dist_set = 0, strict = 0;
-    ptcal_distortion dist = PTCAL_DISTORTION_NONE;
+    int naxes = 0, matches = 0, strict = 0;
+    /* no constraint by default; --distortion only with --matches */
+    calflags cal = {o.method, o.constraints, PTCAL_DISTORTION_NONE, 0};
     static const struct option table[] = {
         {"help", no_argument, NULL, 0},        {"method", required_argument, NULL, 0},
         {"size", required_argument, NULL, 0},  {"zero-skew", no_argument, NULL, 0},
@@ -211,15 +213,16 @@ int cmd_solve(int argc, char **argv)
     const char *a, *val;
     int got;
     while ((got = cli_opts_next(&it, &a, &val)) > 0) {
+        const calflag_result cf = calflags_option(&cal, a, val);
+        if (cf == CALFLAG_BAD) {
+            calflags_complain(a, val);
+            return 2;
+        }
+        if (cf == CALFLAG_OK)
+            continue;
         if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
             solve_usage(stdout);
             return 0;
-        } else if (!strcmp(a, "--method")) {
-            if (!val || ptcal_method_from_name(val) < 0) {
-                fprintf(stderr, "ptcal: --method: unknown method '%s'\n", val ? val : "");
-                return 2;
-            }
-            o.method = (ptcal_method)ptcal_method_from_name(val);
         } else if (!strcmp(a, "--size")) {
             double w, h;
             char x;
@@ -231,20 +234,10 @@ int cmd_solve(int argc, char **argv)
             }
             o.width = (ptcal_real)w;
             o.height = (ptcal_real)h;
-        } else if (!strcmp(a, "--zero-skew")) {
-            o.constraints |= PTCAL_ZERO_SKEW;
-        } else if (!strcmp(a, "--square")) {
-            o.constraints |= PTCAL_SQUARE_PIXEL | PTCAL_ZERO_SKEW;
         } else if (!strcmp(a, "--matches")) {
             matches = 1;
         } else if (!strcmp(a, "--strict")) {
             strict = 1;
-        } else if (!strcmp(a, "--distortion")) {
-            if (!val || parse_distortion(val, &dist) != 0) {
-                fprintf(stderr, "ptcal: --distortion: expected none, k1 or k1k2\n");
-                return 2;
-            }
-            dist_set = 1;
         } else if (!strcmp(a, "--pp")) {
             double cx, cy;
             char c;
@@ -254,7 +247,7 @@ int cmd_solve(int argc, char **argv)
                 fprintf(stderr, "ptcal: --pp: expected CX,CY\n");
                 return 2;
             }
-            o.constraints |= PTCAL_KNOWN_PP;
+            cal.constraints |= PTCAL_KNOWN_PP;
             o.cx = (ptcal_real)cx;
             o.cy = (ptcal_real)cy;
         } else if (!strcmp(a, "--axes")) {
@@ -274,6 +267,8 @@ int cmd_solve(int argc, char **argv)
     }
     if (got < 0)
         return 2;
+    o.method = cal.method;
+    o.constraints = cal.constraints;
     if (it.npos > 1) {
         fprintf(stderr, "ptcal: solve: more than one input file\n");
         return 2;
@@ -289,14 +284,14 @@ int cmd_solve(int argc, char **argv)
         }
         name = file;
     }
-    if (dist_set && !matches) {
+    if (cal.distortion_given && !matches) {
         if (in != stdin)
             fclose(in);
         fprintf(stderr, "ptcal: --distortion needs --matches (homographies cannot show the lens)\n");
         return 2;
     }
     if (matches) {
-        const int rc = solve_matches(in, name, &o, dist);
+        const int rc = solve_matches(in, name, &o, cal.distortion);
         if (in != stdin)
             fclose(in);
         if (rc == 0 && (fflush(stdout) != 0 || ferror(stdout))) {
