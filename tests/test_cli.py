@@ -1299,6 +1299,140 @@ def record_then_frames_and_replay_with_a_config_file():
         fails(["record", "--config", cfg, "--out", seq], "", "unknown key 'bogus'", 2)
 
 
+# ---- the calibration flags: one parser (host/cli/calflags.c) behind frames, rig and solve ----
+# Each command must accept the same spellings of --method and --distortion
+# and refuse the same ones (exit 2, one line, nothing on stdout), and give
+# --zero-skew, --free-skew and --square the same meaning: checked on what
+# each command's JSON reports of the calibration it made.
+CAL_METHODS = ("auto", "hartley", "formula", "alg1", "alg2")
+CAL_BAD_METHODS = ("bogus", "Hartley", "HARTLEY", "", " hartley", "hartley ", "alg", "alg12")
+CAL_DISTORTIONS = ("none", "k1", "k1k2")
+CAL_BAD_DISTORTIONS = ("K1", "k2", "", "k1k2k3", "none ", "k1,k2", "0")
+CAL_SEQ = os.path.join(DATA, "seq_coffee")  # rendered: K 380 380 0 151.5 128.5, no lens
+# two rotations about the camera's y and x axes, with a skewed K (exact)
+CAL_CAM = (650.0, 640.0, 3.0, 300.0, 250.0)
+CAL_HS = "%s\n%s\n" % (line(homog(CAL_CAM, (0, 1, 0), 12)), line(homog(CAL_CAM, (1, 0, 0), 9)))
+CAL_SQUARE_SIM = ["--sim-K", "300,300,0,165,118"]  # square pixels, so that --square passes the gate
+
+
+def cal_run(cmd, flags, t):
+    """One calibration by cmd ("frames", "solve" or "rig") with flags: the
+    completed process."""
+    if cmd == "frames":
+        return run(["frames"] + flags + [CAL_SEQ])
+    if cmd == "solve":
+        return run(["solve", "--size", "640x480", "--axes", "y,x"] + flags, CAL_HS)
+    return run(SIM_RIG + ["--out", os.path.join(t, "calib.yaml")] + flags)
+
+
+def cal_json(cmd, flags, t):
+    r = cal_run(cmd, flags, t)
+    assert r.returncode == 0, (cmd, flags, r.returncode, r.stderr)
+    return json.loads(r.stdout)
+
+
+def cal_bad(cmd, flags, t, needle):
+    r = cal_run(cmd, flags, t)
+    assert r.returncode == 2 and r.stdout == "", (cmd, flags, r.returncode, r.stdout)
+    lines = r.stderr.strip().split("\n")
+    assert len(lines) == 1 and needle in lines[0], (cmd, flags, r.stderr)
+
+
+@test
+def calibration_flags_methods_alike():
+    with tempfile.TemporaryDirectory() as t:
+        for m in CAL_METHODS:
+            for cmd, extra in (("frames", ["--linear"]), ("solve", []), ("rig", ["--track", "0", "--distortion", "none"])):
+                for spelling in (["--method", m], ["--method=" + m]):
+                    j = cal_json(cmd, extra + spelling, t)
+                    # auto picks one of the methods and says which
+                    assert j["method"] == m if m != "auto" else j["method"] in CAL_METHODS[1:], (cmd, m, j["method"])
+                if cmd == "solve" and m != "auto":
+                    check_k(json.dumps(j), CAL_CAM, max(TOL, 1e-4))  # the method named was the one that solved
+        for m in CAL_BAD_METHODS:
+            cal_bad("frames", ["--linear", "--method", m], t, "--method: unknown method '%s'" % m)
+            cal_bad("solve", ["--method", m], t, "--method: unknown method '%s'" % m)
+            cal_bad("rig", ["--method", m], t, "rig: bad value for --method")
+            cal_bad("rig", ["--method=" + m], t, "rig: bad value for --method")
+        # a config file's key goes through the same parser, its line named
+        cfg = os.path.join(t, "rig.conf")
+        for m in ("Hartley", "bogus"):
+            with open(cfg, "w") as f:
+                f.write("method %s\n" % m)
+            cal_bad("rig", ["--config", cfg], t, "rig.conf:1: rig: bad value for --method")
+        with open(cfg, "w") as f:
+            f.write("method alg2\ntrack 0\ndistortion none\n")
+        assert cal_json("rig", ["--config", cfg], t)["method"] == "alg2"
+
+
+@test
+def calibration_flags_distortion_alike():
+    with tempfile.TemporaryDirectory() as t:
+        for d in CAL_DISTORTIONS:
+            j = cal_json("frames", ["--distortion", d], t)
+            assert j["distortion_model"] == d and j["refined"], (d, j["distortion_model"])
+            # the model's free terms: k2 only with k1k2, nothing with none
+            assert (j["distortion"][0] == 0) == (d == "none") and (j["distortion"][1] == 0) == (d != "k1k2"), (d, j)
+            j = cal_json("rig", ["--distortion=" + d], t)
+            assert (j["distortion"][0] == 0) == (d == "none") and (j["distortion"][1] == 0) == (d != "k1k2"), (d, j)
+            # solve: a lens model only from point matches
+            cal_bad("solve", ["--distortion", d], t, "--distortion needs --matches")
+        # solve --matches: the model asked for is the one fitted
+        rnd = __import__("random").Random(7)
+        rows = []
+        for f, (axis, deg) in enumerate((((0, 1, 0), 8), ((1, 0, 0), 6), ((0.1, 1, 0.1), -7)), 1):
+            h = homog(CAL_CAM, axis, deg)
+            for _ in range(80):
+                u, v = rnd.uniform(100, 540), rnd.uniform(80, 400)
+                w = h[2][0] * u + h[2][1] * v + h[2][2]
+                rows.append("%d %.6f %.6f %.6f %.6f" % (f, u, v, (h[0][0] * u + h[0][1] * v + h[0][2]) / w,
+                                                        (h[1][0] * u + h[1][1] * v + h[1][2]) / w))
+        matches = "\n".join(rows) + "\n"
+        for d in CAL_DISTORTIONS:
+            r = run(["solve", "--matches", "--size", "640x480", "--distortion", d], matches)
+            assert r.returncode == 0, (d, r.stderr)
+            assert json.loads(r.stdout)["distortion_model"] == d
+        for d in CAL_BAD_DISTORTIONS:
+            cal_bad("frames", ["--distortion", d], t, "--distortion: expected none, k1 or k1k2")
+            cal_bad("rig", ["--distortion", d], t, "rig: bad value for --distortion")
+            r = run(["solve", "--matches", "--size", "640x480", "--distortion", d], matches)
+            assert r.returncode == 2 and r.stdout == "" and "--distortion: expected none, k1 or k1k2" in r.stderr, \
+                (d, r.returncode, r.stderr)
+
+
+@test
+def calibration_flags_constraints_alike():
+    with tempfile.TemporaryDirectory() as t:
+        # solve: free by default (the skew of CAL_CAM found), --zero-skew and
+        # --square constrain, and the JSON says so
+        j = cal_json("solve", [], t)
+        assert abs(j["skew"] - CAL_CAM[2]) < 1e-3 and not j["constraints"]["zero_skew"]
+        j = cal_json("solve", ["--zero-skew"], t)
+        assert j["skew"] == 0 and j["fx"] != j["fy"] and j["constraints"]["zero_skew"]
+        assert not j["constraints"]["square_pixels"]
+        j = cal_json("solve", ["--square"], t)
+        assert j["skew"] == 0 and j["fx"] == j["fy"] and j["constraints"]["zero_skew"]
+        assert j["constraints"]["square_pixels"]
+        # solve has no --free-skew: free skew is its default
+        cal_bad("solve", ["--free-skew"], t, "unknown option '--free-skew'")
+        # frames and rig: zero skew by default and with --zero-skew, estimated
+        # with --free-skew; --square (either side of --free-skew) fx = fy, skew 0
+        for cmd, extra in (("frames", []), ("rig", [])):
+            for flags in ([], ["--zero-skew"], ["--free-skew", "--zero-skew"]):
+                j = cal_json(cmd, extra + flags, t)
+                assert j["skew"] == 0 and j["fx"] != j["fy"], (cmd, flags, j["skew"])
+            j = cal_json(cmd, extra + ["--free-skew"], t)
+            assert j["skew"] != 0 and abs(j["skew"]) < 2, (cmd, j["skew"])
+            sq = CAL_SQUARE_SIM if cmd == "rig" else []
+            for flags in (["--square"], ["--square", "--free-skew"], ["--free-skew", "--square"]):
+                j = cal_json(cmd, sq + flags, t)
+                assert j["skew"] == 0 and j["fx"] == j["fy"], (cmd, flags, j["fx"], j["fy"], j["skew"])
+            # the flags take no value
+            r = cal_run(cmd, ["--square=1"], t)
+            assert r.returncode == 2 and "option '--square' takes no value" in r.stderr, (cmd, r.stderr)
+# ---- end of the calibration flags ----
+
+
 def main():
     passed = failed = 0
     only = os.environ.get("CLI_ONLY")  # a name: run that test alone
