@@ -71,7 +71,11 @@ all: lib cli $(B)/libptcal_drivers.so.$(VERSION)
 lib: $(B)/libptcal.a $(B)/libptcal.so.$(VERSION)
 
 # Drivers (host/Linux): serial servo controllers, ...
-DRV_SRC := $(wildcard drivers/*.c)
+# The stepper's GPIO layer for the libgpiod that pkg-config finds: from 2.0
+# the v2 API (gpio_v2.c, Debian 13), else v1 (gpio_v1.c, Debian 12).
+GPIOD_MAJOR := $(firstword $(subst ., ,$(shell pkg-config --modversion libgpiod 2>/dev/null)))
+GPIOD_API := $(if $(filter-out 0 1,$(GPIOD_MAJOR)),2,1)
+DRV_SRC := $(filter-out drivers/gpio_v$(if $(filter 2,$(GPIOD_API)),1,2).c,$(wildcard drivers/*.c))
 DRV_OBJ := $(patsubst drivers/%.c,$(B)/drivers/%.o,$(DRV_SRC))
 $(B)/drivers/%.o: drivers/%.c $(wildcard drivers/*.h) $(HDRS)
 	@mkdir -p $(dir $@)
@@ -152,9 +156,13 @@ GPIOD_WRAP := -Wl,--wrap=gpiod_line_find,--wrap=gpiod_line_request_output,--wrap
               -Wl,--wrap=gpiod_line_get_value,--wrap=gpiod_line_request_falling_edge_events_flags \
               -Wl,--wrap=gpiod_line_event_wait,--wrap=gpiod_line_event_read,--wrap=gpiod_line_release \
               -Wl,--wrap=gpiod_line_close_chip
-$(B)/tests/test_stepper: tests/test_stepper.c tests/testutil.h $(B)/drivers/stepper.o $(B)/drivers/errmap.o $(B)/libptcal.a
+# the stepper against a simulated motor: under v1 through gpio_v1.c with
+# libgpiod's calls wrapped; under v2 the test stands in for gpio_line.h
+STEPPER_MOCK := $(if $(filter 1,$(GPIOD_API)),$(B)/drivers/gpio_v1.o,)
+$(B)/tests/test_stepper: tests/test_stepper.c tests/testutil.h $(B)/drivers/stepper.o $(STEPPER_MOCK) $(B)/drivers/errmap.o $(B)/libptcal.a
 	@mkdir -p $(dir $@)
-	$(CC) $(HOST_CFLAGS) -Itests -Idrivers -o $@ $< $(B)/drivers/stepper.o $(B)/drivers/errmap.o $(B)/libptcal.a $(GPIOD_WRAP) -lcmocka $(LDLIBS)
+	$(CC) $(HOST_CFLAGS) $(if $(STEPPER_MOCK),,-DTEST_GPIO_LAYER) -Itests -Idrivers -o $@ $< $(B)/drivers/stepper.o \
+	    $(STEPPER_MOCK) $(B)/drivers/errmap.o $(B)/libptcal.a $(if $(STEPPER_MOCK),$(GPIOD_WRAP)) -lcmocka $(LDLIBS)
 
 $(B)/tests/test_pca9685: tests/test_pca9685.c tests/testutil.h $(B)/libptcal_drivers.a $(B)/libptcal.a
 	@mkdir -p $(dir $@)

@@ -1,13 +1,14 @@
 /* SPDX-License-Identifier: MIT */
-/* Step/dir stepper on libgpiod 1.6 lines. */
+/* Step/dir stepper on GPIO lines (gpio_line.h: libgpiod v1 or v2). */
 #define _DEFAULT_SOURCE
 #include "stepper.h"
 
 #include <errno.h>
-#include <gpiod.h>
 #include <math.h>
 #include <string.h>
 #include <time.h>
+
+#include "gpio_line.h"
 
 #define CONSUMER "ptcal"
 
@@ -33,14 +34,6 @@ static void sleep_ns(long ns)
     }
 }
 
-static ptcal_status request_out(struct gpiod_line **l, const char *name, int value)
-{
-    *l = gpiod_line_find(name);
-    if (!*l)
-        return PTCAL_ERR_NO_DEVICE;
-    return gpiod_line_request_output(*l, CONSUMER, value) == 0 ? PTCAL_OK : PTCAL_ERR_DEVICE;
-}
-
 ptcal_status ptcal_stepper_open(const ptcal_stepper_config *cfg, ptcal_stepper *s)
 {
     if (!s || !cfg || !cfg->step_line || !cfg->dir_line || !(cfg->steps_per_deg > 0) || !(cfg->max_speed > 0) ||
@@ -48,18 +41,13 @@ ptcal_status ptcal_stepper_open(const ptcal_stepper_config *cfg, ptcal_stepper *
         return PTCAL_ERR_ARG;
     memset(s, 0, sizeof *s);
     s->cfg = *cfg;
-    ptcal_status st = request_out(&s->step, cfg->step_line, 0);
+    ptcal_status st = ptcal__gpio_output(cfg->step_line, CONSUMER, 0, &s->step);
     if (st == PTCAL_OK)
-        st = request_out(&s->dir, cfg->dir_line, 0);
+        st = ptcal__gpio_output(cfg->dir_line, CONSUMER, 0, &s->dir);
     if (st == PTCAL_OK && cfg->enable_line)
-        st = request_out(&s->enable, cfg->enable_line, cfg->enable_active_low ? 1 : 0); /* disabled */
-    if (st == PTCAL_OK && cfg->home_line) {
-        s->home = gpiod_line_find(cfg->home_line);
-        if (!s->home)
-            st = PTCAL_ERR_NO_DEVICE;
-        else if (gpiod_line_request_falling_edge_events_flags(s->home, CONSUMER, GPIOD_LINE_REQUEST_FLAG_BIAS_PULL_UP) != 0)
-            st = PTCAL_ERR_DEVICE;
-    }
+        st = ptcal__gpio_output(cfg->enable_line, CONSUMER, cfg->enable_active_low ? 1 : 0, &s->enable); /* disabled */
+    if (st == PTCAL_OK && cfg->home_line)
+        st = ptcal__gpio_falling_input(cfg->home_line, CONSUMER, &s->home); /* a switch to ground */
     if (st != PTCAL_OK)
         ptcal_stepper_close(s);
     return st;
@@ -67,15 +55,13 @@ ptcal_status ptcal_stepper_open(const ptcal_stepper_config *cfg, ptcal_stepper *
 
 void ptcal_stepper_close(ptcal_stepper *s)
 {
-    struct gpiod_line **ls[4] = {&s->step, &s->dir, &s->enable, &s->home};
+    ptcal__gpio_line **ls[4] = {&s->step, &s->dir, &s->enable, &s->home};
     if (s->enable)
-        gpiod_line_set_value(s->enable, s->cfg.enable_active_low ? 1 : 0);
-    for (int i = 0; i < 4; i++)
-        if (*ls[i]) {
-            gpiod_line_release(*ls[i]);
-            gpiod_line_close_chip(*ls[i]);
-            *ls[i] = NULL;
-        }
+        ptcal__gpio_set(s->enable, s->cfg.enable_active_low ? 1 : 0);
+    for (int i = 0; i < 4; i++) {
+        ptcal__gpio_release(*ls[i]);
+        *ls[i] = NULL;
+    }
 }
 
 static ptcal_status set_enable(ptcal_stepper *s, int on)
@@ -83,15 +69,15 @@ static ptcal_status set_enable(ptcal_stepper *s, int on)
     if (!s->enable)
         return PTCAL_OK;
     int v = s->cfg.enable_active_low ? !on : on;
-    return gpiod_line_set_value(s->enable, v) == 0 ? PTCAL_OK : PTCAL_ERR_DEVICE;
+    return ptcal__gpio_set(s->enable, v) == 0 ? PTCAL_OK : PTCAL_ERR_DEVICE;
 }
 
 static ptcal_status pulse(ptcal_stepper *s, long period_ns)
 {
-    if (gpiod_line_set_value(s->step, 1) != 0)
+    if (ptcal__gpio_set(s->step, 1) != 0)
         return PTCAL_ERR_DEVICE;
     sleep_ns(2000); /* >= 2 us high: DRV8825 1.9 us */
-    if (gpiod_line_set_value(s->step, 0) != 0)
+    if (ptcal__gpio_set(s->step, 0) != 0)
         return PTCAL_ERR_DEVICE;
     sleep_ns(period_ns > 4000 ? period_ns - 2000 : 2000);
     return PTCAL_OK;
@@ -112,7 +98,7 @@ ptcal_status ptcal_stepper_steps(ptcal_stepper *s, long n)
     if (n == 0)
         return PTCAL_OK;
     int up = n > 0;
-    if (gpiod_line_set_value(s->dir, up == s->cfg.dir_positive ? 1 : 0) != 0)
+    if (ptcal__gpio_set(s->dir, up == s->cfg.dir_positive ? 1 : 0) != 0)
         return PTCAL_ERR_DEVICE;
     sleep_ns(1000); /* DIR set-up before the edge: 650 ns on a DRV8825 */
     long m = n < 0 ? -n : n;
@@ -158,7 +144,7 @@ static ptcal_status st_home(void *ctx)
     ptcal_status st = set_enable(s, 1);
     if (st != PTCAL_OK)
         return st;
-    if (gpiod_line_set_value(s->dir, s->cfg.dir_positive ? 0 : 1) != 0)
+    if (ptcal__gpio_set(s->dir, s->cfg.dir_positive ? 0 : 1) != 0)
         return PTCAL_ERR_DEVICE;
     const long slow = (long)(1e9 / ((double)s->cfg.max_speed / 4));
     int contact = 0; /* an edge was seen: confirm the level after each step */
@@ -166,22 +152,17 @@ static ptcal_status st_home(void *ctx)
         st = pulse(s, slow);
         if (st != PTCAL_OK)
             return st;
-        struct timespec zero = {0, 0};
-        int ev = gpiod_line_event_wait(s->home, &zero);
+        const int ev = ptcal__gpio_edge(s->home);
         if (ev < 0)
             return PTCAL_ERR_DEVICE;
-        if (ev > 0) {
-            struct gpiod_line_event e;
-            if (gpiod_line_event_read(s->home, &e) != 0)
-                return PTCAL_ERR_DEVICE;
+        if (ev > 0)
             contact = 1;
-        }
         if (!contact)
             continue;
         /* debounce: the switch must read closed (low) once the delay passed;
          * after a bounce keep stepping and checking */
         sleep_ns((long)s->cfg.debounce_ms * 1000000L);
-        int v = gpiod_line_get_value(s->home);
+        int v = ptcal__gpio_get(s->home);
         if (v < 0)
             return PTCAL_ERR_DEVICE;
         if (v == 0) {

@@ -1,9 +1,10 @@
 /* SPDX-License-Identifier: MIT */
 /*
- * A step/dir stepper axis on GPIO lines through libgpiod 1.6 (API v1),
- * behind ptcal_axis_ops: an enable line, a home switch (falling edge, pull-up,
- * software debounce), a trapezoidal acceleration ramp, steps per degree and
- * angle limits.  Lines are found by name (gpiod_line_find), never by number.
+ * A step/dir stepper axis on GPIO lines through libgpiod (gpio_line.h: the
+ * v1 API of Debian 12 or the v2 API of Debian 13), behind ptcal_axis_ops:
+ * an enable line, a home switch (falling edge, pull-up, software debounce),
+ * a trapezoidal acceleration ramp, steps per degree and angle limits.
+ * Lines are found by name, never by number.
  * The driver timing (STEP high/low, DIR set-up) covers A4988, DRV8825 and
  * TMC2209 (2 us / 650 ns minimum).  Host code (Linux, user space).
  */
@@ -16,7 +17,7 @@
 extern "C" {
 #endif
 
-struct gpiod_line;
+struct ptcal__gpio_line; /* gpio_line.h */
 
 typedef struct ptcal_stepper_config {
     const char *step_line, *dir_line, *enable_line, *home_line; /* line names */
@@ -33,7 +34,7 @@ typedef struct ptcal_stepper_config {
 
 typedef struct ptcal_stepper {
     ptcal_stepper_config cfg;
-    struct gpiod_line *step, *dir, *enable, *home;
+    struct ptcal__gpio_line *step, *dir, *enable, *home;
     long position;          /* steps from home */
     int homed;
 } ptcal_stepper;

@@ -1,9 +1,11 @@
 /* SPDX-License-Identifier: MIT */
-/* The stepper axis against a simulated stepper: libgpiod 1.6 replaced with
- * -Wl,--wrap; steps counted from the STEP edges and DIR, a home switch that
- * closes at a known position and bounces once. */
+/* The stepper axis against a simulated stepper: steps counted from the STEP
+ * edges and DIR, a home switch that closes at a known position and bounces
+ * once.  With libgpiod v1 the driver runs through its v1 backend
+ * (gpio_v1.c) with libgpiod's calls replaced by -Wl,--wrap; with
+ * TEST_GPIO_LAYER (the Makefile's choice under libgpiod v2) the simulation
+ * stands in for gpio_line.h itself. */
 #define _DEFAULT_SOURCE
-#include <gpiod.h>
 #include <string.h>
 
 #include "testutil.h"
@@ -21,43 +23,22 @@ static struct {
     long steps_total;
 } sim;
 
-static struct gpiod_line *fake(int id) { return (struct gpiod_line *)(size_t)(0x1000 + id); }
-static int id_of(struct gpiod_line *l) { return (int)((size_t)l - 0x1000); }
-
-struct gpiod_line *__wrap_gpiod_line_find(const char *name)
+/* The line called name (0: none). */
+static int sim_find(const char *name)
 {
-    if (sim.missing_line)
-        return NULL;
-    if (!strcmp(name, "PAN_STEP"))
-        return fake(L_STEP);
-    if (!strcmp(name, "PAN_DIR"))
-        return fake(L_DIR);
-    if (!strcmp(name, "PAN_EN"))
-        return fake(L_EN);
-    if (!strcmp(name, "PAN_HOME"))
-        return fake(L_HOME);
-    return NULL;
-}
-
-int __wrap_gpiod_line_request_output(struct gpiod_line *l, const char *consumer, int v)
-{
-    (void)consumer;
-    if (id_of(l) == L_EN)
-        sim.en_level = v;
+    static const char *const names[] = {NULL, "PAN_STEP", "PAN_DIR", "PAN_EN", "PAN_HOME"};
+    for (int id = L_STEP; id <= L_HOME && !sim.missing_line; id++)
+        if (!strcmp(name, names[id]))
+            return id;
     return 0;
-}
-
-int __wrap_gpiod_line_request_falling_edge_events_flags(struct gpiod_line *l, const char *c, int flags)
-{
-    (void)l, (void)c;
-    return (flags & GPIOD_LINE_REQUEST_FLAG_BIAS_PULL_UP) ? 0 : -1;
 }
 
 static int switch_closed(void) { return sim.pos <= sim.switch_at; }
 
-int __wrap_gpiod_line_set_value(struct gpiod_line *l, int v)
+/* Line id driven to v: 0, or -1 for a line that is not an output. */
+static int sim_set(int id, int v)
 {
-    switch (id_of(l)) {
+    switch (id) {
     case L_STEP:
         if (v && !sim.step_level && sim.en_level == 0) { /* rising edge, enabled (active low) */
             int was = switch_closed();
@@ -79,9 +60,10 @@ int __wrap_gpiod_line_set_value(struct gpiod_line *l, int v)
     }
 }
 
-int __wrap_gpiod_line_get_value(struct gpiod_line *l)
+/* The switch's level (low: closed), -1 for another line. */
+static int sim_get(int id)
 {
-    if (id_of(l) != L_HOME)
+    if (id != L_HOME)
         return -1;
     if (sim.bounce) {
         sim.bounce = 0;
@@ -89,6 +71,77 @@ int __wrap_gpiod_line_get_value(struct gpiod_line *l)
     }
     return switch_closed() ? 0 : 1;
 }
+
+#ifdef TEST_GPIO_LAYER
+#include "gpio_line.h"
+
+struct ptcal__gpio_line {
+    int id;
+};
+static ptcal__gpio_line lines[] = {{0}, {L_STEP}, {L_DIR}, {L_EN}, {L_HOME}};
+
+ptcal_status ptcal__gpio_output(const char *name, const char *consumer, int value, ptcal__gpio_line **out)
+{
+    (void)consumer;
+    const int id = sim_find(name);
+    *out = id && id != L_HOME ? &lines[id] : NULL;
+    if (id == L_EN)
+        sim.en_level = value;
+    return *out ? PTCAL_OK : id ? PTCAL_ERR_DEVICE : PTCAL_ERR_NO_DEVICE;
+}
+
+ptcal_status ptcal__gpio_falling_input(const char *name, const char *consumer, ptcal__gpio_line **out)
+{
+    (void)consumer;
+    const int id = sim_find(name);
+    *out = id == L_HOME ? &lines[id] : NULL;
+    return *out ? PTCAL_OK : id ? PTCAL_ERR_DEVICE : PTCAL_ERR_NO_DEVICE;
+}
+
+int ptcal__gpio_set(ptcal__gpio_line *l, int value) { return sim_set(l->id, value); }
+int ptcal__gpio_get(ptcal__gpio_line *l) { return sim_get(l->id); }
+
+int ptcal__gpio_edge(ptcal__gpio_line *l)
+{
+    const int e = l->id == L_HOME ? sim.pending_edge : -1;
+    sim.pending_edge = 0;
+    return e;
+}
+
+void ptcal__gpio_release(ptcal__gpio_line *l)
+{
+    if (l)
+        sim.released++;
+}
+#else
+#include <gpiod.h>
+
+static struct gpiod_line *fake(int id) { return (struct gpiod_line *)(size_t)(0x1000 + id); }
+static int id_of(struct gpiod_line *l) { return (int)((size_t)l - 0x1000); }
+
+struct gpiod_line *__wrap_gpiod_line_find(const char *name)
+{
+    const int id = sim_find(name);
+    return id ? fake(id) : NULL;
+}
+
+int __wrap_gpiod_line_request_output(struct gpiod_line *l, const char *consumer, int v)
+{
+    (void)consumer;
+    if (id_of(l) == L_EN)
+        sim.en_level = v;
+    return 0;
+}
+
+int __wrap_gpiod_line_request_falling_edge_events_flags(struct gpiod_line *l, const char *c, int flags)
+{
+    (void)l, (void)c;
+    return (flags & GPIOD_LINE_REQUEST_FLAG_BIAS_PULL_UP) ? 0 : -1;
+}
+
+int __wrap_gpiod_line_set_value(struct gpiod_line *l, int v) { return sim_set(id_of(l), v); }
+
+int __wrap_gpiod_line_get_value(struct gpiod_line *l) { return sim_get(id_of(l)); }
 
 int __wrap_gpiod_line_event_wait(struct gpiod_line *l, const struct timespec *t)
 {
@@ -112,6 +165,7 @@ void __wrap_gpiod_line_release(struct gpiod_line *l)
 }
 
 void __wrap_gpiod_line_close_chip(struct gpiod_line *l) { (void)l; }
+#endif
 
 static void config(ptcal_stepper_config *c)
 {
