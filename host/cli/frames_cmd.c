@@ -79,7 +79,8 @@ typedef struct frames_run {
     int loaded;
     /* link */
     frame_links ln;
-    /* solve: the linear K over the linked frames ... */
+    /* solve (co and ro hold the flags from parse): the linear K over the
+     * linked frames ... */
     ptcal_options co;
     ptcal_result r;
     ptcal_motion mot[MAXF]; /* by input frame */

@@ -192,14 +192,74 @@ static int parse_axes(const char *s, ptcal_axis *axes, int cap, int *count)
     return n > 0;
 }
 
-int cmd_solve(int argc, char **argv)
-{
+/* What the command line asks of ptcal solve. */
+typedef struct solve_args {
     ptcal_options o;
-    ptcal_options_default(&o);
-    static ptcal_axis axes[PTCAL_MAX_HOMOGRAPHIES];
-    int naxes = 0, matches = 0, strict = 0;
+    calflags cal;
+    ptcal_axis axes[PTCAL_MAX_HOMOGRAPHIES];
+    int naxes, matches, strict;
+    const char *file; /* NULL or "-": standard input */
+} solve_args;
+
+/* One option other than a calibration flag: 0; 1 after --help (printed);
+ * 2 after a usage error (printed). */
+static int solve_option(solve_args *s, const char *a, const char *val)
+{
+    ptcal_options *o = &s->o;
+    if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
+        solve_usage(stdout);
+        return 1;
+    } else if (!strcmp(a, "--size")) {
+        double w, h;
+        char x;
+        int used = 0;
+        if (!val || sscanf(val, "%lf%c%lf%n", &w, &x, &h, &used) != 3 || val[used] || (x != 'x' && x != 'X') ||
+            !(w >= 2) || !(h >= 2) || w > 1e6 || h > 1e6) {
+            fprintf(stderr, "ptcal: --size: expected WxH, e.g. 640x480\n");
+            return 2;
+        }
+        o->width = (ptcal_real)w;
+        o->height = (ptcal_real)h;
+    } else if (!strcmp(a, "--matches")) {
+        s->matches = 1;
+    } else if (!strcmp(a, "--strict")) {
+        s->strict = 1;
+    } else if (!strcmp(a, "--pp")) {
+        double cx, cy;
+        char c;
+        int used = 0;
+        if (!val || sscanf(val, "%lf%c%lf%n", &cx, &c, &cy, &used) != 3 || val[used] || c != ',' || !isfinite(cx) ||
+            !isfinite(cy)) {
+            fprintf(stderr, "ptcal: --pp: expected CX,CY\n");
+            return 2;
+        }
+        s->cal.constraints |= PTCAL_KNOWN_PP;
+        o->cx = (ptcal_real)cx;
+        o->cy = (ptcal_real)cy;
+    } else if (!strcmp(a, "--axes")) {
+        if (!val || !parse_axes(val, s->axes, PTCAL_MAX_HOMOGRAPHIES, &s->naxes)) {
+            fprintf(stderr, "ptcal: --axes: expected a comma list of x, y, z, auto\n");
+            return 2;
+        }
+    } else if (!strcmp(a, "--min-angle")) {
+        char *end;
+        double d = val ? strtod(val, &end) : -1;
+        if (!val || end == val || *end || !(d >= 0) || d > 90) {
+            fprintf(stderr, "ptcal: --min-angle: expected degrees in [0, 90]\n");
+            return 2;
+        }
+        o->min_angle = (ptcal_real)(d / RAD2DEG);
+    }
+    return 0;
+}
+
+/* The command line into s: 0; -1 after --help; 2 after a usage error
+ * (printed). */
+static int solve_parse(solve_args *s, int argc, char **argv)
+{
+    ptcal_options_default(&s->o);
     /* no constraint by default; --distortion only with --matches */
-    calflags cal = {o.method, o.constraints, PTCAL_DISTORTION_NONE, 0};
+    s->cal = (calflags){s->o.method, s->o.constraints, PTCAL_DISTORTION_NONE, 0};
     static const struct option table[] = {
         {"help", no_argument, NULL, 0},        {"method", required_argument, NULL, 0},
         {"size", required_argument, NULL, 0},  {"zero-skew", no_argument, NULL, 0},
@@ -213,118 +273,55 @@ int cmd_solve(int argc, char **argv)
     const char *a, *val;
     int got;
     while ((got = cli_opts_next(&it, &a, &val)) > 0) {
-        const calflag_result cf = calflags_option(&cal, a, val);
+        const calflag_result cf = calflags_option(&s->cal, a, val);
         if (cf == CALFLAG_BAD) {
             calflags_complain(a, val);
             return 2;
         }
-        if (cf == CALFLAG_OK)
-            continue;
-        if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
-            solve_usage(stdout);
-            return 0;
-        } else if (!strcmp(a, "--size")) {
-            double w, h;
-            char x;
-            int used = 0;
-            if (!val || sscanf(val, "%lf%c%lf%n", &w, &x, &h, &used) != 3 || val[used] || (x != 'x' && x != 'X') ||
-                !(w >= 2) || !(h >= 2) || w > 1e6 || h > 1e6) {
-                fprintf(stderr, "ptcal: --size: expected WxH, e.g. 640x480\n");
-                return 2;
-            }
-            o.width = (ptcal_real)w;
-            o.height = (ptcal_real)h;
-        } else if (!strcmp(a, "--matches")) {
-            matches = 1;
-        } else if (!strcmp(a, "--strict")) {
-            strict = 1;
-        } else if (!strcmp(a, "--pp")) {
-            double cx, cy;
-            char c;
-            int used = 0;
-            if (!val || sscanf(val, "%lf%c%lf%n", &cx, &c, &cy, &used) != 3 || val[used] || c != ',' ||
-                !isfinite(cx) || !isfinite(cy)) {
-                fprintf(stderr, "ptcal: --pp: expected CX,CY\n");
-                return 2;
-            }
-            cal.constraints |= PTCAL_KNOWN_PP;
-            o.cx = (ptcal_real)cx;
-            o.cy = (ptcal_real)cy;
-        } else if (!strcmp(a, "--axes")) {
-            if (!val || !parse_axes(val, axes, PTCAL_MAX_HOMOGRAPHIES, &naxes)) {
-                fprintf(stderr, "ptcal: --axes: expected a comma list of x, y, z, auto\n");
-                return 2;
-            }
-        } else if (!strcmp(a, "--min-angle")) {
-            char *end;
-            double d = val ? strtod(val, &end) : -1;
-            if (!val || end == val || *end || !(d >= 0) || d > 90) {
-                fprintf(stderr, "ptcal: --min-angle: expected degrees in [0, 90]\n");
-                return 2;
-            }
-            o.min_angle = (ptcal_real)(d / RAD2DEG);
-        }
+        const int rc = cf == CALFLAG_OK ? 0 : solve_option(s, a, val);
+        if (rc)
+            return rc == 1 ? -1 : rc;
     }
     if (got < 0)
         return 2;
-    o.method = cal.method;
-    o.constraints = cal.constraints;
+    s->o.method = s->cal.method;
+    s->o.constraints = s->cal.constraints;
     if (it.npos > 1) {
         fprintf(stderr, "ptcal: solve: more than one input file\n");
         return 2;
     }
-    const char *file = it.npos ? it.pos[0] : NULL;
-    FILE *in = stdin;
-    const char *name = "<stdin>";
-    if (file && strcmp(file, "-")) {
-        in = fopen(file, "r");
-        if (!in) {
-            fprintf(stderr, "ptcal: cannot open %s: %s\n", file, strerror(errno));
-            return 1;
-        }
-        name = file;
-    }
-    if (cal.distortion_given && !matches) {
-        if (in != stdin)
-            fclose(in);
-        fprintf(stderr, "ptcal: --distortion needs --matches (homographies cannot show the lens)\n");
-        return 2;
-    }
-    if (matches) {
-        const int rc = solve_matches(in, name, &o, cal.distortion);
-        if (in != stdin)
-            fclose(in);
-        if (rc == 0 && (fflush(stdout) != 0 || ferror(stdout))) {
-            fprintf(stderr, "ptcal: write error\n");
-            return 1;
-        }
-        return rc;
-    }
+    s->file = it.npos ? it.pos[0] : NULL;
+    return 0;
+}
+
+/* Calibrate from the homographies in `in` and print the JSON: 0, 1 after
+ * an error, 2 after a usage error (printed). */
+static int solve_homographies(solve_args *s, FILE *in, const char *name)
+{
     static double hd[PTCAL_MAX_HOMOGRAPHIES][9];
     static ptcal_real hr[PTCAL_MAX_HOMOGRAPHIES][9];
-    int n = read_homographies(in, name, hd, PTCAL_MAX_HOMOGRAPHIES);
-    if (in != stdin)
-        fclose(in);
+    const int n = read_homographies(in, name, hd, PTCAL_MAX_HOMOGRAPHIES);
     if (n < 0)
         return 1;
     for (int i = 0; i < n; i++)
         for (int j = 0; j < 9; j++)
             hr[i][j] = (ptcal_real)hd[i][j];
-    if (naxes) {
-        if (naxes != n) {
-            fprintf(stderr, "ptcal: --axes names %d axes for %d homographies\n", naxes, n);
+    ptcal_options *o = &s->o;
+    if (s->naxes) {
+        if (s->naxes != n) {
+            fprintf(stderr, "ptcal: --axes names %d axes for %d homographies\n", s->naxes, n);
             return 2;
         }
-        o.axes = axes;
+        o->axes = s->axes;
     }
     static ptcal_result r;
-    int st = strict || n < 3 ? ptcal_calibrate(hr[0], n, &o, &r) : ptcal_calibrate_robust(hr[0], n, &o, &r);
+    int st = s->strict || n < 3 ? ptcal_calibrate(hr[0], n, o, &r) : ptcal_calibrate_robust(hr[0], n, o, &r);
     if (st != PTCAL_OK) {
         /* name the homography at fault when it is one homography's own error */
         if (st == PTCAL_ERR_NONFINITE || st == PTCAL_ERR_SINGULAR || st == PTCAL_ERR_NOT_ROTATION ||
             st == PTCAL_ERR_STATIONARY) {
             for (int i = 0; i < n; i++) {
-                int s1 = ptcal_analyze(hr[i], &o, NULL, NULL, NULL);
+                int s1 = ptcal_analyze(hr[i], o, NULL, NULL, NULL);
                 if (s1 != PTCAL_OK) {
                     fprintf(stderr, "ptcal: homography %d: %s\n", i + 1, ptcal_strerror(s1));
                     return 1;
@@ -334,11 +331,40 @@ int cmd_solve(int argc, char **argv)
         fprintf(stderr, "ptcal: %s\n", ptcal_strerror(st));
         return 1;
     }
-    print_json(&r, (const double(*)[9])hd, &o);
-    if (fflush(stdout) != 0 || ferror(stdout)) {
-        fprintf(stderr, "ptcal: write error\n");
-        return 1;
-    }
+    print_json(&r, (const double(*)[9])hd, o);
     return 0;
 }
 
+int cmd_solve(int argc, char **argv)
+{
+    static solve_args s;
+    memset(&s, 0, sizeof s);
+    int rc = solve_parse(&s, argc, argv);
+    if (rc)
+        return rc < 0 ? 0 : rc;
+    FILE *in = stdin;
+    const char *name = "<stdin>";
+    if (s.file && strcmp(s.file, "-")) {
+        in = fopen(s.file, "r");
+        if (!in) {
+            fprintf(stderr, "ptcal: cannot open %s: %s\n", s.file, strerror(errno));
+            return 1;
+        }
+        name = s.file;
+    }
+    if (s.cal.distortion_given && !s.matches) {
+        fprintf(stderr, "ptcal: --distortion needs --matches (homographies cannot show the lens)\n");
+        rc = 2;
+    } else if (s.matches) {
+        rc = solve_matches(in, name, &s.o, s.cal.distortion);
+    } else {
+        rc = solve_homographies(&s, in, name);
+    }
+    if (in != stdin)
+        fclose(in);
+    if (rc == 0 && (fflush(stdout) != 0 || ferror(stdout))) {
+        fprintf(stderr, "ptcal: write error\n");
+        return 1;
+    }
+    return rc;
+}
