@@ -50,6 +50,11 @@ CORE_SRC := $(wildcard src/*/*.c)
 CORE_OBJ := $(patsubst src/%.c,$(B)/core/%.o,$(CORE_SRC))
 CLI_SRC  := $(wildcard host/cli/*.c)
 CLI_OBJ  := $(patsubst host/cli/%.c,$(B)/cli/%.o,$(CLI_SRC))
+# The host's file readers (PGM/PNG/JPEG frames, the sequence manifest, strict
+# text lines, number lists): an archive the CLI, the ports and the tools link.
+IO_SRC   := $(wildcard host/io/*.c)
+IO_OBJ   := $(patsubst host/io/%.c,$(B)/io/%.o,$(IO_SRC))
+IO_HDRS  := $(wildcard host/io/*.h)
 # The non-hardware ports (replay, the rig emulator's camera; the simulated
 # rig is header-only), beside drivers/.
 PORT_SRC := $(wildcard ports/*.c)
@@ -109,10 +114,16 @@ $(B)/python/ptcal/_cdef.h: $(wildcard include/ptcal/*.h) host/python/stub/stddef
 	$(CC) -E -P -nostdinc -Ihost/python/stub -Iinclude $(REALDEF) include/ptcal/ptcal.h | grep -v __attribute__ > $@.tmp
 	mv $@.tmp $@
 
-$(B)/ptcal-render: host/tools/render.c host/cli/pgm.c host/cli/pgm.h host/cli/numlist.c host/cli/numlist.h \
-                  $(HDRS) $(wildcard host/util/*.h)
+$(B)/ptcal-render: host/tools/render.c $(B)/libptcal_io.a $(IO_HDRS) $(HDRS) $(wildcard host/util/*.h)
 	@mkdir -p $(dir $@)
-	$(CC) $(HOST_CFLAGS) -Ihost/cli -o $@ host/tools/render.c host/cli/pgm.c host/cli/numlist.c -ljpeg -lm
+	$(CC) $(HOST_CFLAGS) -Ihost/io -o $@ host/tools/render.c $(B)/libptcal_io.a -ljpeg -lm
+
+$(B)/io/%.o: host/io/%.c $(IO_HDRS) $(HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(HOST_CFLAGS) -Ihost/io -c $< -o $@
+$(B)/libptcal_io.a: $(IO_OBJ)
+	rm -f $@
+	$(AR) rcs $@ $^
 
 $(B)/core/%.o: src/%.c $(HDRS)
 	@mkdir -p $(dir $@)
@@ -127,16 +138,17 @@ $(B)/libptcal.so.$(VERSION): $(CORE_OBJ) host/ptcal.map
 	ln -sf libptcal.so.$(VERSION) $(B)/libptcal.so.$(SOVER)
 	ln -sf libptcal.so.$(SOVER) $(B)/libptcal.so
 
-$(B)/cli/%.o: host/cli/%.c $(HDRS) $(wildcard host/cli/*.h host/util/*.h) $(wildcard ports/*.h ports/sim/*.h) \
+$(B)/cli/%.o: host/cli/%.c $(HDRS) $(wildcard host/cli/*.h host/util/*.h) $(IO_HDRS) $(wildcard ports/*.h ports/sim/*.h) \
               $(wildcard drivers/*.h)
 	@mkdir -p $(dir $@)
-	$(CC) $(HOST_CFLAGS) -Iports -Iports/sim -Idrivers -Ihost/cli -c $< -o $@
-$(B)/ports/%.o: ports/%.c $(HDRS) $(wildcard ports/*.h) host/cli/pgm.h host/cli/image.h
+	$(CC) $(HOST_CFLAGS) -Iports -Iports/sim -Idrivers -Ihost/io -Ihost/cli -c $< -o $@
+$(B)/ports/%.o: ports/%.c $(HDRS) $(wildcard ports/*.h) $(IO_HDRS)
 	@mkdir -p $(dir $@)
-	$(CC) $(HOST_CFLAGS) -Iports -Ihost/cli -c $< -o $@
+	$(CC) $(HOST_CFLAGS) -Iports -Ihost/io -c $< -o $@
 
-$(B)/ptcal: $(CLI_OBJ) $(PORT_OBJ) $(B)/libptcal_drivers.a $(B)/libptcal.a
-	$(CC) $(SAN) -o $@ $(CLI_OBJ) $(PORT_OBJ) $(B)/libptcal_drivers.a $(B)/libptcal.a -lv4l2 -lgpiod -lpng -ljpeg $(LDLIBS)
+$(B)/ptcal: $(CLI_OBJ) $(PORT_OBJ) $(B)/libptcal_io.a $(B)/libptcal_drivers.a $(B)/libptcal.a
+	$(CC) $(SAN) -o $@ $(CLI_OBJ) $(PORT_OBJ) $(B)/libptcal_io.a $(B)/libptcal_drivers.a $(B)/libptcal.a \
+	    -lv4l2 -lgpiod -lpng -ljpeg $(LDLIBS)
 
 $(B)/tests/%: tests/%.c tests/testutil.h ports/sim/texture.h ports/sim/simrig.h $(B)/libptcal.a
 	@mkdir -p $(dir $@)
@@ -168,9 +180,9 @@ test-one: $(TEST_BIN) $(DRV_TESTS)
 $(B)/tests/mkpair: tests/mkpair.c ports/sim/texture.h $(HDRS) $(B)/libptcal.a
 	@mkdir -p $(dir $@)
 	$(CC) $(HOST_CFLAGS) -Iports/sim -o $@ $< $(B)/libptcal.a -lm
-$(B)/tests/test_pgm: tests/test_pgm.c host/cli/pgm.c host/cli/pgm.h
+$(B)/tests/test_pgm: tests/test_pgm.c host/io/pgm.c host/io/pgm.h
 	@mkdir -p $(dir $@)
-	$(CC) $(HOST_CFLAGS) -Ihost/cli -o $@ tests/test_pgm.c host/cli/pgm.c -lcmocka
+	$(CC) $(HOST_CFLAGS) -Ihost/io -o $@ tests/test_pgm.c host/io/pgm.c -lcmocka
 $(B)/tests/test_json: tests/test_json.c tests/json_check.h host/cli/json.c host/cli/json.h $(HDRS) $(B)/libptcal.a
 	@mkdir -p $(dir $@)
 	$(CC) $(HOST_CFLAGS) -Ihost/cli -Itests -o $@ tests/test_json.c host/cli/json.c $(B)/libptcal.a -lcmocka -lm
@@ -191,7 +203,9 @@ FUZZ_CC      ?= clang
 FB           := build/fuzz
 FUZZ_OPT     := -O1
 FUZZ_FLAGS   = -g $(FUZZ_OPT) -fsanitize=fuzzer,address,undefined,float-cast-overflow -fno-sanitize-recover=all \
-                -D_POSIX_C_SOURCE=200809L -Iinclude -Isrc -Ihost/cli -Ihost -Itests -Iports -Iports/sim -Idrivers
+                -D_POSIX_C_SOURCE=200809L -Iinclude -Isrc -Ihost/io -Ihost -Itests -Iports -Iports/sim -Idrivers
+# the harnesses of the CLI's own files (json, solve, matches, options)
+FUZZ_CLI_I   := -Ihost/cli
 FUZZERS      := calibrate align refine rig pgm image lines manifest json solve matches options camera
 FUZZ_CORE    := $(patsubst src/%.c,$(FB)/core/%.o,$(CORE_SRC))
 # clang's optimiser takes two minutes over the PSD null vector's unrolled
@@ -207,34 +221,36 @@ $(FB)/core/%.o: src/%.c $(HDRS)
 	$(FUZZ_CC) $(subst fuzzer,fuzzer-no-link,$(FUZZ_FLAGS)) $(FUZZ_COV) -c $< -o $@
 $(FB)/fuzz_calibrate $(FB)/fuzz_align $(FB)/fuzz_refine: $(FB)/fuzz_%: tests/fuzz/fuzz_%.c $(FUZZ_CORE)
 	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< $(FUZZ_CORE) -lm
-$(FB)/fuzz_pgm: tests/fuzz/fuzz_pgm.c host/cli/pgm.c host/cli/pgm.h
+$(FB)/fuzz_pgm: tests/fuzz/fuzz_pgm.c host/io/pgm.c host/io/pgm.h
 	@mkdir -p $(FB)
-	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< host/cli/pgm.c
-$(FB)/fuzz_lines: tests/fuzz/fuzz_lines.c host/cli/lines.c host/cli/lines.h host/cli/numlist.c host/cli/numlist.h
+	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< host/io/pgm.c
+$(FB)/fuzz_lines: tests/fuzz/fuzz_lines.c host/io/lines.c host/io/lines.h host/io/numlist.c host/io/numlist.h
 	@mkdir -p $(FB)
-	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< host/cli/lines.c host/cli/numlist.c
+	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< host/io/lines.c host/io/numlist.c
 $(FB)/fuzz_rig: tests/fuzz/fuzz_rig.c ports/sim/simrig.h $(FUZZ_CORE)
 	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< $(FUZZ_CORE) -lm
-$(FB)/fuzz_image: tests/fuzz/fuzz_image.c host/cli/image.c host/cli/image.h host/cli/pgm.c host/cli/pgm.h
+$(FB)/fuzz_image: tests/fuzz/fuzz_image.c host/io/image.c host/io/image.h host/io/pgm.c host/io/pgm.h
 	@mkdir -p $(FB)
-	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< host/cli/image.c host/cli/pgm.c -lpng -ljpeg
+	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< host/io/image.c host/io/pgm.c -lpng -ljpeg
 $(FB)/fuzz_json: tests/fuzz/fuzz_json.c host/cli/json.c host/cli/json.h tests/json_check.h $(FUZZ_CORE)
-	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< host/cli/json.c $(FUZZ_CORE) -lm
+	$(FUZZ_CC) $(FUZZ_FLAGS) $(FUZZ_CLI_I) -o $@ $< host/cli/json.c $(FUZZ_CORE) -lm
 $(FB)/fuzz_camera: tests/fuzz/fuzz_camera.c ports/harness_cam.c ports/harness_cam.h $(FUZZ_CORE)
 	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< ports/harness_cam.c $(FUZZ_CORE) -lm
 # the CLI's own files behind `ptcal solve` and the rig options
 FUZZ_CLI := host/cli/json.c host/cli/opts.c host/cli/refine_host.c host/cli/report.c host/cli/atomic.c \
-            host/cli/numlist.c host/cli/lines.c
+            host/io/numlist.c host/io/lines.c
 $(FB)/fuzz_solve: tests/fuzz/fuzz_solve.c host/cli/solve_cmd.c host/cli/matches.c $(FUZZ_CLI) $(FUZZ_CORE) \
-                  $(wildcard host/cli/*.h)
-	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< host/cli/solve_cmd.c host/cli/matches.c $(FUZZ_CLI) $(FUZZ_CORE) -lm
-$(FB)/fuzz_manifest: tests/fuzz/fuzz_manifest.c host/cli/manifest.c host/cli/manifest.h host/cli/lines.c $(FUZZ_CORE)
-	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< host/cli/manifest.c host/cli/lines.c $(FUZZ_CORE) -lm
+                  $(wildcard host/cli/*.h) $(IO_HDRS)
+	$(FUZZ_CC) $(FUZZ_FLAGS) $(FUZZ_CLI_I) -o $@ $< host/cli/solve_cmd.c host/cli/matches.c $(FUZZ_CLI) $(FUZZ_CORE) -lm
+$(FB)/fuzz_manifest: tests/fuzz/fuzz_manifest.c host/io/manifest.c host/io/manifest.h host/io/lines.c $(FUZZ_CORE)
+	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< host/io/manifest.c host/io/lines.c $(FUZZ_CORE) -lm
 $(FB)/fuzz_matches: tests/fuzz/fuzz_solve.c host/cli/solve_cmd.c host/cli/matches.c $(FUZZ_CLI) $(FUZZ_CORE) \
-                    $(wildcard host/cli/*.h)
-	$(FUZZ_CC) $(FUZZ_FLAGS) -DFUZZ_MATCHES=1 -o $@ $< host/cli/solve_cmd.c host/cli/matches.c $(FUZZ_CLI) $(FUZZ_CORE) -lm
-$(FB)/fuzz_options: tests/fuzz/fuzz_options.c host/cli/rig_opts.c $(FUZZ_CLI) $(FUZZ_CORE) $(wildcard host/cli/*.h)
-	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< host/cli/rig_opts.c $(FUZZ_CLI) $(FUZZ_CORE) -lm
+                    $(wildcard host/cli/*.h) $(IO_HDRS)
+	$(FUZZ_CC) $(FUZZ_FLAGS) $(FUZZ_CLI_I) -DFUZZ_MATCHES=1 -o $@ $< host/cli/solve_cmd.c host/cli/matches.c $(FUZZ_CLI) \
+	    $(FUZZ_CORE) -lm
+$(FB)/fuzz_options: tests/fuzz/fuzz_options.c host/cli/rig_opts.c $(FUZZ_CLI) $(FUZZ_CORE) $(wildcard host/cli/*.h) \
+                    $(IO_HDRS)
+	$(FUZZ_CC) $(FUZZ_FLAGS) $(FUZZ_CLI_I) -o $@ $< host/cli/rig_opts.c $(FUZZ_CLI) $(FUZZ_CORE) -lm
 fuzz: $(addprefix $(FB)/fuzz_,$(FUZZERS))
 	@sh tests/fuzz/run.sh $(FB) $(FUZZ_SECONDS) $(FUZZERS)
 

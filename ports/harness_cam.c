@@ -13,8 +13,6 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "pgm.h"
-
 static long now_ms(void)
 {
     struct timespec t;
