@@ -45,7 +45,33 @@ CORE_CFLAGS := -std=c99 $(WARN) $(CORE_OPT) -fno-math-errno $(REALDEF) $(SHAPEDE
 HOST_CFLAGS := -std=c11 $(WARN) $(OPT) $(REALDEF) -Iinclude -Ihost -D_POSIX_C_SOURCE=200809L $(SAN)
 LDLIBS  := -lm
 
-# The core, one folder a layer: base <- linalg <- calib, align <- rig.
+# layers.txt: begin (sh host/tools/layers.sh --update writes this block)
+# The layer map, generated from host/tools/layers.txt (make check holds every
+# #include "..." to it): each folder <- the folders it may include from.
+#   include/        <- (only itself)
+#   src/base/       <- include/
+#   src/linalg/     <- include/ src/base/
+#   src/lens/       <- include/ src/base/
+#   src/calib/      <- include/ src/base/ src/linalg/
+#   src/consensus/  <- include/ src/base/ src/linalg/ src/calib/
+#   src/align/      <- include/ src/base/ src/linalg/
+#   src/refine/     <- include/ src/base/ src/linalg/ src/calib/ src/lens/
+#   src/rig/        <- include/ src/base/ src/linalg/ src/lens/ src/calib/ src/consensus/ src/align/ src/refine/
+#   drivers/        <- include/
+#   host/util/      <- (only itself)
+#   host/io/        <- include/
+#   ports/          <- include/ host/util/ host/io/
+#   host/cli/       <- include/ drivers/ host/util/ host/io/ ports/
+#   host/tools/     <- include/ host/util/ host/io/
+#   host/harness/   <- (only itself)
+#   host/bench/     <- include/
+#   host/python/    <- include/
+#   host/data/      <- (only itself)
+#   examples/       <- include/ drivers/
+#   tests/          <- any folder
+#   docs/           <- (only itself)
+#   .ci/            <- (only itself)
+# layers.txt: end
 CORE_SRC := $(wildcard src/*/*.c)
 CORE_OBJ := $(patsubst src/%.c,$(B)/core/%.o,$(CORE_SRC))
 CLI_SRC  := $(wildcard host/cli/*.c)
@@ -294,6 +320,9 @@ test-arm64:
 # The core must not allocate or do I/O; report the Cortex-M4F footprint.
 check: lib
 	@sh tests/test_check_core.sh
+	@sh host/tools/layers.sh --check
+	@sh host/tools/check_layers.sh
+	@sh tests/test_layers.sh
 	@sh tests/test_spdx.sh
 	@sh tests/test_abi.sh $(B)/libptcal.a $(REAL)
 	@sh host/tools/check_core.sh $(B)/libptcal.a

@@ -1,9 +1,8 @@
 /* SPDX-License-Identifier: MIT */
 /* The core's base layer: math-function selection for the real type, the
  * build's shape (speed or size), and the fast scalar helpers every subsystem
- * may use.  Not installed.  Layers: base <- linalg <- calib, align <- rig;
- * a subsystem includes its own *_int.h and the ones below it, never a
- * sibling's. */
+ * may use.  Not installed.  Who may include whom: the one layer map,
+ * host/tools/layers.txt (make check holds every include to it). */
 #ifndef PTCAL_BASE_REAL_H
 #define PTCAL_BASE_REAL_H
 
