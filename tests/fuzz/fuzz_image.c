@@ -1,5 +1,5 @@
 /* SPDX-License-Identifier: MIT */
-/* libFuzzer: the frame readers (host/cli/image.c: PNG through libpng,
+/* libFuzzer: the frame readers (host/io/image.c: PNG through libpng,
  * JPEG through libjpeg-turbo with its EXIF orientation, PGM), chosen by the
  * input's magic bytes as for a file.  Invariants: on error the image is
  * untouched and there is a message; on success the size is within the

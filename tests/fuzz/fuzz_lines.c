@@ -1,5 +1,5 @@
 /* SPDX-License-Identifier: MIT */
-/* libFuzzer: the host's strict text input (host/cli/lines.c, numlist.c):
+/* libFuzzer: the host's strict text input (host/io/lines.c, numlist.c):
  * line reading, tokens and numbers.  Invariants: a line read is whole and
  * NUL-free, tokens lie inside it, numbers are finite. */
 #include <math.h>

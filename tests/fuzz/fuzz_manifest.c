@@ -1,5 +1,5 @@
 /* SPDX-License-Identifier: MIT */
-/* libFuzzer: the sequence manifest reader (host/cli/manifest.c) that
+/* libFuzzer: the sequence manifest reader (host/io/manifest.c) that
  * ptcal frames and the replay rig share, on the input as DIR/manifest.txt.
  * Invariants: success means at least two frames, at most MAXF, each named
  * without a '/' and with its path inside DIR, every commanded pose and

@@ -1,5 +1,5 @@
 /* SPDX-License-Identifier: MIT */
-/* libFuzzer: the PGM parser (host/cli/pgm.c).  Invariants: a parsed image
+/* libFuzzer: the PGM parser (host/io/pgm.c).  Invariants: a parsed image
  * has sizes within the limits and its pixels were all read; the output
  * struct is untouched on error. */
 #include <stdlib.h>
