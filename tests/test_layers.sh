@@ -2,16 +2,14 @@
 # SPDX-License-Identifier: MIT
 # check_layers.sh and layers.sh --check on a copy of the tree's sources:
 # the copy as it is passes; each planted include that goes up, sideways or
-# to a CLI header from a port, a source file outside the map, and a README
-# whose layer table is not the list's must fail (and a planted include
-# the map allows must not).
+# to a CLI header from a port, a source file or a folder outside the map, a
+# listed folder gone, and a README or Makefile whose layer map is not the
+# list's must fail (and a planted include the map allows must not).
 set -u
 root=$(cd "$(dirname "$0")/.." && pwd)
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-(cd "$root" && find . \( -name build -o -name .git \) -prune -o -type f \
-    \( -name '*.[ch]' -o -name '*.[ch]pp' -o -name layers.txt -o -name README.md -o -name Makefile \) -print |
-    tar -cf - -T -) | tar -C "$tmp" -xf -
+tar -C "$root" --exclude=./build --exclude=./.git --exclude=__pycache__ -cf - . | tar -C "$tmp" -xf -
 pass=0 fail=0
 try() { # name, expect (0 pass / 1 fail), file, change ("" none, "s,..,..," an edit, else a line to add), check
     case $4 in
@@ -23,9 +21,10 @@ try() { # name, expect (0 pass / 1 fail), file, change ("" none, "s,..,..," an e
     elif [ "$5" = layers ]; then sh "$root/host/tools/check_layers.sh" "$tmp" > "$tmp/out" 2>&1; got=$?
     else sh "$root/host/tools/layers.sh" --check "$tmp" > "$tmp/out" 2>&1; got=$?; fi
     [ -z "$4" ] || mv "$tmp/saved" "$tmp/$3"
-    # a failure must be the planted one: the check's verdict, and for an include the file named
+    # a failure must be the planted one: the check's verdict naming the file (an include's at the line's start)
     if [ "$got" = "$2" ] && { [ "$2" -eq 0 ] || { grep -q "^\[FAIL\]" "$tmp/out" &&
-         { [ "$5" = copies ] || grep -q "^$3: " "$tmp/out"; }; }; }; then pass=$((pass + 1)); else
+         { [ "$5" = copies ] || grep -q "^$3: " "$tmp/out"; } && { [ "$5" = layers ] || grep -qF -- "$3" "$tmp/out"; }; }; }
+    then pass=$((pass + 1)); else
         echo "[FAIL] test_layers: $1: $got, want $2: $(cat "$tmp/out")"; fail=$((fail + 1)); fi
 }
 try tree 0 - "" layers
@@ -45,5 +44,12 @@ rm -r "$tmp/src/extra"
 try readme_edited 1 README.md 's,^\(| `ports/` .*\) |$,\1 `host/cli/` |,' copies
 try makefile_edited 1 Makefile 's,^\(#   ports/ .*\)$,\1 host/cli/,' copies
 try list_edited 1 host/tools/layers.txt 's,^ports/: ,ports/: host/cli/ ,' copies
+mkdir -p "$tmp/mk" && echo 'X := 1' > "$tmp/mk/style.mk"
+try unlisted_folder 1 "folder mk/ is not in" "" copies
+rm -r "$tmp/mk"
+mv "$tmp/docs" "$tmp/host/data/docs"
+try listed_folder_gone 1 "docs/ in host/tools/layers.txt holds no file" "" copies
+mv "$tmp/host/data/docs" "$tmp/docs"
+try copies_again 0 - "" copies
 echo "test_layers: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]

@@ -3,7 +3,8 @@
 # The layer map's two copies, written from its one list (host/tools/layers.txt):
 #   layers.sh --readme [ROOT]     the README's table (between its "layers.txt: begin/end" lines)
 #   layers.sh --makefile [ROOT]   the Makefile's comment (the same)
-#   layers.sh --check [ROOT]      fail when either copy differs from the list (make check)
+#   layers.sh --check [ROOT]      fail when either copy differs from the list, or the list
+#                                 misses a folder of the tree or names one without files (make check)
 #   layers.sh --update [ROOT]     rewrite both copies
 set -eu
 mode=${1:-}
@@ -55,8 +56,22 @@ case $mode in
             cat "$tmp/diff"; bad=1
         fi
     done
+    # and the list names every folder: each listed one holds a file, each file is in a listed one
+    if [ "$mode" = --check ]; then
+        { git -C "$root" ls-files 2>/dev/null | grep . ||
+          (cd "$root" && find . \( -name build -o -name .git -o -name __pycache__ \) -prune -o -type f -print |
+           sed 's|^\./||'); } |
+        awk 'NR == FNR { if ($0 ~ /^[^# \t]/) { sub(/:$/, "", $1); d[++n] = $1 } next }
+             { p = $0; sub(/[^\/]*$/, "", p); if (p == "") next; ok = 0
+               for (i = 1; i <= n; i++) if (index(p, d[i]) == 1) { ok = 1; used[i] = 1 } else if (index(d[i], p) == 1) ok = 1
+               if (!ok && !(p in told)) { told[p]; print "[FAIL] layers: folder " p " is not in host/tools/layers.txt"; bad = 1 } }
+             END { for (i = 1; i <= n; i++) if (!used[i]) { print "[FAIL] layers: " d[i] " in host/tools/layers.txt holds no file"; bad = 1 }
+                   exit bad }' "$map" - || bad=1
+    fi
     [ $bad -eq 0 ] || exit 1
-    if [ "$mode" = --check ]; then echo "layers: the README's and the Makefile's layer maps are host/tools/layers.txt's"; fi
+    if [ "$mode" = --check ]; then
+        echo "layers: host/tools/layers.txt names every folder; the README's and the Makefile's maps are its own"
+    fi
     ;;
 *) echo "usage: layers.sh --readme|--makefile|--check|--update [ROOT]" >&2; exit 2 ;;
 esac
