@@ -79,6 +79,8 @@ for mode in ("", " (file system without RENAME_EXCHANGE: the hard-link fallback)
         r = subprocess.run(args(d), env=env(d, 0), capture_output=True)
         assert r.returncode == 0, r.stderr
         calls = int(open(log).read().split()[1])
+        # the shim must see the writer's calls (relative to its directory's descriptor too)
+        check(calls >= 10, "only %d file-system calls counted in a write" % calls)
         new = contents(d)
         assert new != OLD and all(b.endswith(b"\n") for b in new.values())
         check(all(os.stat(os.path.join(d, n)).st_mode & 0o777 == MODE for n in OLD), "the old mode was not kept")

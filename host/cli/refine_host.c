@@ -4,6 +4,7 @@
 #include "report.h"
 
 #include <errno.h>
+#include <limits.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -89,8 +90,9 @@ ptcal_status track_and_refine(const frame_view *f, int n, const ptcal_real *hs, 
     if (report) {
         char title[400];
         snprintf(title, sizeof title, "ptcal frames: %d frames from %s", n, names[0]);
-        if (report_svg(report, title, &f[0], rr, m, nm) != 0) {
-            fprintf(stderr, "ptcal: cannot write %s: %s\n", report, strerror(errno));
+        char err[PATH_MAX + 256];
+        if (report_svg(report, title, &f[0], rr, m, nm, err, sizeof err) != 0) {
+            fprintf(stderr, "ptcal: %s\n", err);
             st = PTCAL_ERR_DEVICE;
         }
     }

@@ -89,11 +89,14 @@ static const char *const colours[] = {"#e6194b", "#3cb44b", "#4363d8", "#f58231"
                                       "#42d4f4", "#f032e6", "#bfef45", "#469990", "#9a6324"};
 
 int report_svg(const char *path, const char *title, const ptcal_image *ref, const ptcal_refine_result *r,
-               const ptcal_match *m, int n)
+               const ptcal_match *m, int n, char *err, size_t errlen)
 {
     buf b = {malloc(65536), 0, 65536, 0};
-    if (!b.p)
+    if (!b.p) {
+        errno = ENOMEM;
+        snprintf(err, errlen, "cannot write %s: %s", path, strerror(errno));
         return -1;
+    }
     const int w = ref->width, h = ref->height, pw = 420, ph = 260, left = w > 420 ? w : 420, W = left + pw + 60;
     const int H = (h + 40 > ph + 300 ? h + 40 : ph + 300) + 60;
     const double mag = 50; /* residual magnification */
@@ -176,10 +179,10 @@ int report_svg(const char *path, const char *title, const ptcal_image *ref, cons
     if (b.bad) {
         free(b.p);
         errno = ENOMEM;
+        snprintf(err, errlen, "cannot write %s: %s", path, strerror(errno));
         return -1;
     }
-    char err[256];
-    const int rc = atomic_write_text(path, b.p, err, sizeof err);
+    const int rc = atomic_write_text(path, b.p, err, errlen);
     free(b.p);
     return rc;
 }

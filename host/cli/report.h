@@ -7,8 +7,9 @@
 
 #include "ptcal/ptcal.h"
 
-/* Write the report to path (atomically); 0, or -1 with errno set. */
+/* Write the report to path (atomically); 0, or -1 with errno set and a
+ * message naming the path and the reason in err (errlen bytes). */
 int report_svg(const char *path, const char *title, const ptcal_image *ref, const ptcal_refine_result *r,
-               const ptcal_match *m, int n);
+               const ptcal_match *m, int n, char *err, size_t errlen);
 
 #endif

@@ -86,6 +86,15 @@ int cmd_rig(int argc, char **argv)
     if (rc)
         return rc < 0 ? 0 : rc;
     rc = 1;
+    {
+        /* what the writes at the end would refuse, refused before the run */
+        const char *const paths[3] = {c.out, c.ros, c.report}, *const labels[3] = {"--out", "--ros", "--report"};
+        char err[3 * PATH_MAX + 128];
+        if (atomic_check(3, paths, labels, err, sizeof err) != 0) {
+            fprintf(stderr, "ptcal: rig: %s; nothing written\n", err);
+            goto out;
+        }
+    }
     /* the camera's size before it streams where it says (V4L2, the
      * simulation, a replay), else room for frames up to 1280 x 960 */
     int fw = 1280, fh = 960;
@@ -114,8 +123,9 @@ int cmd_rig(int argc, char **argv)
         const ptcal_image ref = {view.width, view.height, view.width, view.reference};
         char title[400];
         snprintf(title, sizeof title, "ptcal rig: %d poses, camera %s, %s", r.n, c.camera, r.pass ? "pass" : "gate failed");
-        if (report_svg(c.report, title, &ref, &r.refine, view.matches, view.n) != 0)
-            fprintf(stderr, "ptcal: rig: cannot write the report %s: %s\n", c.report, strerror(errno));
+        char err[PATH_MAX + 256];
+        if (report_svg(c.report, title, &ref, &r.refine, view.matches, view.n, err, sizeof err) != 0)
+            fprintf(stderr, "ptcal: rig: the report: %s\n", err);
     }
     free(work);
     if (st != PTCAL_OK) {

@@ -7,7 +7,8 @@
  * PTCAL_FAULT_KILL the process is killed just before it.  The count and
  * what failed go to PTCAL_FAULT_LOG at exit: "calls N failed NAME".
  * Counted: open openat write fsync fdatasync close fchmod fchown rename
- * renameat renameat2 link linkat unlink unlinkat.  PTCAL_FAULT_NOEXCHANGE
+ * renameat renameat2 link linkat unlink unlinkat (a name relative to a
+ * directory descriptor by that directory's path).  PTCAL_FAULT_NOEXCHANGE
  * makes renameat2(RENAME_EXCHANGE) fail with EINVAL, uncounted, as on a
  * file system without it (the writer's fallback path).
  */
@@ -50,6 +51,22 @@ static int under(const char *path)
 {
     init();
     return dir && path && strncmp(path, dir, dirlen) == 0 && (path[dirlen] == '/' || path[dirlen] == 0);
+}
+
+/* A name relative to a directory descriptor (the writer works through
+ * one): under the directory when the descriptor's own path is. */
+static int under_at(int dfd, const char *path)
+{
+    if (!path || path[0] == '/' || dfd == AT_FDCWD)
+        return under(path);
+    char proc[64], full[8192];
+    snprintf(proc, sizeof proc, "/proc/self/fd/%d", dfd);
+    const ssize_t n = readlink(proc, full, sizeof full - 1);
+    if (n <= 0 || (size_t)n + 1 + strlen(path) >= sizeof full)
+        return 0;
+    full[n] = '/';
+    strcpy(full + n + 1, path);
+    return under(full);
 }
 
 static int fd_tracked(int fd) { return fd >= 0 && fd < MAXFD && tracked[fd]; }
@@ -95,7 +112,7 @@ int openat(int dfd, const char *path, int flags, ...)
     va_start(ap, flags);
     const mode_t mode = (flags & (O_CREAT | O_TMPFILE)) ? (mode_t)va_arg(ap, int) : 0;
     va_end(ap);
-    const int u = under(path);
+    const int u = under_at(dfd, path);
     if (u && fault("openat", EIO))
         return -1;
     const int fd = real_openat(dfd, path, flags, mode);
@@ -169,7 +186,7 @@ int rename(const char *a, const char *b)
 int renameat(int da, const char *a, int db, const char *b)
 {
     REAL(int, renameat, int, const char *, int, const char *);
-    if ((under(a) || under(b)) && fault("renameat", EIO))
+    if ((under_at(da, a) || under_at(db, b)) && fault("renameat", EIO))
         return -1;
     return real_renameat(da, a, db, b);
 }
@@ -177,11 +194,11 @@ int renameat(int da, const char *a, int db, const char *b)
 int renameat2(int da, const char *a, int db, const char *b, unsigned flags)
 {
     REAL(int, renameat2, int, const char *, int, const char *, unsigned);
-    if ((flags & RENAME_EXCHANGE) && (under(a) || under(b)) && getenv("PTCAL_FAULT_NOEXCHANGE")) {
+    if ((flags & RENAME_EXCHANGE) && (under_at(da, a) || under_at(db, b)) && getenv("PTCAL_FAULT_NOEXCHANGE")) {
         errno = EINVAL;
         return -1;
     }
-    if ((under(a) || under(b)) && fault("renameat2", EIO))
+    if ((under_at(da, a) || under_at(db, b)) && fault("renameat2", EIO))
         return -1;
     return real_renameat2(da, a, db, b, flags);
 }
@@ -197,7 +214,7 @@ int link(const char *a, const char *b)
 int linkat(int da, const char *a, int db, const char *b, int flags)
 {
     REAL(int, linkat, int, const char *, int, const char *, int);
-    if ((under(a) || under(b)) && fault("linkat", EIO))
+    if ((under_at(da, a) || under_at(db, b)) && fault("linkat", EIO))
         return -1;
     return real_linkat(da, a, db, b, flags);
 }
@@ -213,7 +230,7 @@ int unlink(const char *p)
 int unlinkat(int d, const char *p, int flags)
 {
     REAL(int, unlinkat, int, const char *, int);
-    if (under(p) && fault("unlinkat", EIO))
+    if (under_at(d, p) && fault("unlinkat", EIO))
         return -1;
     return real_unlinkat(d, p, flags);
 }
