@@ -7,12 +7,14 @@
  * (ptcal_rig_begin / home / capture / end): the routine's own steps.
  */
 #include <errno.h>
+#include <limits.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "atomic.h"
 #include "cmds.h"
 #include "pgm.h"
 #include "rig_common.h"
@@ -47,6 +49,17 @@ int cmd_record(int argc, char **argv)
     if (rc)
         return rc < 0 ? 0 : rc;
     rc = 1;
+    {
+        /* no directory on the way to DIR reached through another user's
+         * link (the writer's rule, atomic.h), checked before the run */
+        const char *const paths[1] = {c.out}, *const labels[1] = {"--out"};
+        char err[PATH_MAX + 256];
+        if (atomic_check(1, paths, labels, err, sizeof err) != 0) {
+            fprintf(stderr, "ptcal: record: %s; nothing written\n", err);
+            close_backends(&b);
+            return 1;
+        }
+    }
     ptcal_rig_session ses;
     ptcal_status st = ptcal_rig_begin(&ses, &b.rig, &c.plan);
     void *sum = NULL;
