@@ -164,6 +164,28 @@ def own_links(base):
           "nobody through root's directory link: exit %d: %s" % (r_.returncode, r_.stderr))
 
 
+def third_user(base):
+    """An unprivileged caller is protected too: uid 65533 (no account
+    needed with setpriv) plants a link in a sticky directory to nobody's
+    file; ptcal run as nobody refuses it."""
+    s = os.path.join(base, "s")
+    os.mkdir(s)
+    os.chmod(s, 0o1777)
+    home = os.path.join(base, "home")
+    os.mkdir(home, 0o755)
+    os.chown(home, 65534, 65534)
+    mine = os.path.join(home, "nobody.yaml")
+    with open(mine, "w") as f:
+        f.write("nobody's\n")
+    os.chown(mine, 65534, 65534)
+    link = os.path.join(s, "calib.yaml")
+    subprocess.run(["setpriv", "--reuid=65533", "--regid=65533", "--clear-groups", "ln", "-s", mine, link], check=True)
+    r_ = run(RIG + ["--out", link], as_nobody=True)
+    check(r_.returncode == 1 and "symbolic link of another user (uid 65533; you are uid 65534)" in r_.stderr,
+          "a third user's link, ptcal as nobody: exit %d, %r" % (r_.returncode, r_.stderr))
+    check(open(mine).read() == "nobody's\n", "a third user's link: nobody's file changed")
+
+
 def same_file(base):
     """--out, --ros and --report naming one file: refused before the run."""
     x = os.path.join(base, "x.yaml")
@@ -224,9 +246,10 @@ def main():
             if writable:
                 with open(PROC, "w") as f:
                     f.write(orig)
-        with tempfile.TemporaryDirectory() as t:
-            os.chmod(t, 0o755)
-            own_links(t)
+        for f in (own_links, third_user):
+            with tempfile.TemporaryDirectory() as t:
+                os.chmod(t, 0o755)
+                f(t)
     print("safety: %d checks, %s" % (passed + failed, "ok" if not failed else "%d FAILED" % failed))
     return 1 if failed else 0
 

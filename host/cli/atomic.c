@@ -101,7 +101,10 @@ static int follow(int fd, const struct stat *ls, int cur, const char *shown, con
 /* Walk path to the directory that holds the file to write and that file's
  * name in it, one component at a time, never through a link that is not
  * trusted (see atomic.h).  0; -2 (EACCES) a link refused, the message in
- * err; -1 otherwise, errno set (no message). */
+ * err; -1 otherwise, errno set (no message).  Not openat2(RESOLVE_NO_SYMLINKS):
+ * it refuses every link, the user's own ~/calib.yaml and root's /var/run
+ * alike, and an owner rule needs each link seen; O_PATH | O_NOFOLLOW (Linux
+ * 2.6.39) does that on any kernel, with no seccomp or ENOSYS fallback. */
 static int resolve(const char *path, item *it, char *err, size_t errlen)
 {
     char rest[PATH_MAX], walked[PATH_MAX], shown[PATH_MAX], comp[NAME_CAP];
