@@ -590,6 +590,79 @@ static void test_session(void **state)
     assert_true(fabs(x - (159.5 - 300 * tan(10 * M_PI / 180))) < 1e-3);
 }
 
+/* The static-size macro is an upper bound of the query over frame sizes and
+ * over the plans within its assumptions (the frame-size defaults of points
+ * or fewer patches, either pose pattern, up to two frames a pose: more need
+ * the capture's sums, 2 w h bytes, which the macro leaves out; any lens
+ * model, constraints and pyramid), and the
+ * query is the sum of the parts the workspace holds (independent of the
+ * routine's layout: two frames, the matches and points of the default
+ * patches, at least the aligner's workspace). */
+static void test_static_size_bounds_query(void **state)
+{
+    (void)state;
+    static const int sz[][2] = {{16, 16},   {33, 17},   {64, 48},    {92, 76},    {127, 84},    {160, 120},
+                                {240, 180}, {320, 240}, {333, 222},  {640, 480},  {800, 600},   {1280, 960},
+                                {1920, 1080}, {2592, 1944}, {4000, 3000}, {17, 4096}, {4096, 17}};
+    int checked = 0;
+    for (size_t i = 0; i < sizeof sz / sizeof sz[0]; i++) {
+        const int w = sz[i][0], h = sz[i][1];
+        for (int v = 0; v < 2 * 2 * 3 * 3; v++) {
+            ptcal_rig_plan p;
+            ptcal_rig_plan_default(&p);
+            p.both_directions = v % 2;
+            p.frames_per_pose = 1 + v / 2 % 2;
+            p.track_points = (int[]){PTCAL_RIG_TRACK_AUTO, 0, 50}[v / 4 % 3];
+            p.distortion = v / 12 == 1 ? PTCAL_DISTORTION_NONE : PTCAL_DISTORTION_K1K2;
+            p.constraints = v / 12 == 2 ? PTCAL_ZERO_SKEW | PTCAL_SQUARE_PIXEL : PTCAL_ZERO_SKEW;
+            p.align_levels = v / 12;
+            const size_t q = ptcal_rig_workspace_size(&p, w, h), m = PTCAL_RIG_WORKSPACE_SIZE(w, h);
+            const size_t px = (size_t)w * (size_t)h;
+            const size_t tn = (size_t)ptcal_rig_track_points(&p, w, h), np = p.both_directions ? 4 : 2;
+            const size_t parts = 2 * px + tn * (np * sizeof(ptcal_match) + 4 * sizeof(ptcal_real)) +
+                                 ptcal_align_workspace_size(w, h, ptcal_rig_align_points(&p, w, h));
+            if (!(q >= parts && q <= m))
+                fail_msg("%dx%d plan %d: the query %zu, its parts %zu, the macro %zu", w, h, v, q, parts, m);
+            checked++;
+        }
+    }
+    print_message("static size >= query: %d sizes and plans\n", checked);
+}
+
+/* ptcal_rig_workspace_view reads the workspace of a run and writes
+ * nothing into it (the square-pixel plans' records differ from a fresh
+ * run's starting values, so a re-initialising view would show). */
+static void test_view_writes_nothing(void **state)
+{
+    (void)state;
+    static unsigned char before[1u << 20];
+    for (int linear = 0; linear < 2; linear++) {
+        simrig s;
+        simrig_default(&s);
+        ptcal_rig_plan p;
+        ptcal_rig_plan_default(&p);
+        p.constraints |= PTCAL_SQUARE_PIXEL;
+        if (linear) {
+            p.track_points = 0;
+            p.distortion = PTCAL_DISTORTION_NONE;
+        }
+        const size_t need = ptcal_rig_workspace_size(&p, s.w, s.h);
+        assert_true(need > 0 && need <= sizeof before);
+        ptcal_rig_result r;
+        assert_int_equal(run(&s, &p, &r, need), PTCAL_OK);
+        memcpy(before, work, need);
+        ptcal_rig_view v;
+        assert_int_equal(ptcal_rig_workspace_view(&p, &r, work, &v), PTCAL_OK);
+        assert_memory_equal(before, work, need);
+        /* and what it shows is the run's: the reference inside the
+         * workspace, the tracked matches between the reference and a pose */
+        assert_true(v.reference >= work && v.reference + (size_t)s.w * (size_t)s.h <= work + need);
+        assert_int_equal(v.n, linear ? 0 : r.refine.n);
+        for (int k = 0; k < v.n; k++)
+            assert_true(v.matches[k].a == 0 && v.matches[k].b >= 1 && v.matches[k].b <= r.n);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -598,6 +671,8 @@ int main(void)
         cmocka_unit_test(test_gate),
         cmocka_unit_test(test_gate_checks),
         cmocka_unit_test(test_plan_budget),
+        cmocka_unit_test(test_static_size_bounds_query),
+        cmocka_unit_test(test_view_writes_nothing),
         cmocka_unit_test(test_size_before_streaming),
         cmocka_unit_test(test_cancel),
         cmocka_unit_test(test_session),

@@ -104,8 +104,6 @@ int ptcal_rig_track_points(const ptcal_rig_plan *plan, int width, int height)
     return n < 100 ? 100 : n > 200 ? 200 : (int)n;
 }
 
-static size_t al8(size_t n) { return (n + 7u) & ~(size_t)7u; }
-
 /* The tracker's patch half-size: its default 7 (15 x 15) keeps a border
  * and a grid that leave only about 28 cells in a 160 x 120 frame; below
  * 240 x 180, 4 (9 x 9) gives the patches the plan asks for. */
@@ -157,6 +155,34 @@ size_t ptcal__rig_shared_size(const ptcal_rig_plan *p, int w, int h)
     return m > c ? m : c;
 }
 
+/* The workspace, described once: the sizing pass totals it (the size
+ * query), the carving pass lays it out in the caller's buffer (the run),
+ * and the offsets alone give the view.  ref and cur: the reference and the
+ * current frame; x: the records; m: the matches; pts: one pose's tracked
+ * points; shared: the capture's sums, then the aligner, tracker and
+ * refinement, one after the other (shared_size bytes). */
+static size_t slice(ptcal__arena *a, size_t n)
+{
+    (void)ptcal__take(a, n, 8);
+    return a->used - n; /* where it starts (meaningless once saturated, when the size is 0) */
+}
+
+static void layout(ptcal__arena *a, const ptcal_rig_plan *p, int w, int h, size_t shared, ptcal__rig_slices *s)
+{
+    const size_t px = ptcal__sz_mul((size_t)w, (size_t)h);
+    const size_t np = (size_t)ptcal__rig_pose_count(p), tn = (size_t)ptcal_rig_track_points(p, w, h);
+    s->ref = slice(a, px);
+    s->cur = slice(a, px);
+    s->x = slice(a, sizeof(ptcal__rig_scratch));
+    s->m = slice(a, ptcal__sz_mul(np * tn, sizeof(ptcal_match)));
+    s->pts = slice(a, ptcal__sz_mul(tn * 4u, sizeof(ptcal_real)));
+    s->shared = slice(a, shared);
+    /* 8 bytes of slack after the shared area, as the layout always had:
+     * the published sizes (README, PTCAL_RIG_WORKSPACE_SIZE's margin)
+     * stand */
+    (void)ptcal__take(a, 8, 1);
+}
+
 size_t ptcal_rig_workspace_size(const ptcal_rig_plan *plan, int width, int height)
 {
     ptcal_rig_plan def;
@@ -166,42 +192,31 @@ size_t ptcal_rig_workspace_size(const ptcal_rig_plan *plan, int width, int heigh
     }
     if (!ptcal__rig_size_is_ok(width, height) || !ptcal__rig_plan_is_valid(plan))
         return 0;
-    const size_t px = ptcal__sz_mul((size_t)width, (size_t)height);
     const size_t sh = ptcal__rig_shared_size(plan, width, height);
-    const int np = ptcal__rig_pose_count(plan), tn = ptcal_rig_track_points(plan, width, height);
     if (!sh)
         return 0;
-    size_t n = ptcal__sz_mul(2, ptcal__sz_al8(px));
-    n = ptcal__sz_add(n, al8(sizeof(ptcal__rig_scratch)));
-    n = ptcal__sz_add(n, al8((size_t)np * (size_t)tn * sizeof(ptcal_match)));
-    n = ptcal__sz_add(n, al8((size_t)tn * 4u * sizeof(ptcal_real)));
-    return ptcal__sz_done(ptcal__sz_add(n, ptcal__sz_add(sh, 8)));
+    ptcal__arena a = ptcal__arena_sizing();
+    ptcal__rig_slices s;
+    layout(&a, plan, width, height, sh, &s);
+    return ptcal__arena_size(&a);
 }
 
-/* ptcal_rig_workspace_size adds the same up. */
-void ptcal__rig_carve(const ptcal_rig_plan *pl, int w, int h, void *work, unsigned char **ref, unsigned char **cur,
-                      void **sum, ptcal__rig_run *r)
+ptcal_status ptcal__rig_carve(const ptcal_rig_plan *pl, int w, int h, void *work, size_t work_size, ptcal__rig_run *r)
 {
-    const size_t px = (size_t)w * (size_t)h;
-    const int np = ptcal__rig_pose_count(pl), tn = ptcal_rig_track_points(pl, w, h);
-    unsigned char *p = (unsigned char *)work;
-    *ref = p;
-    *cur = p + al8(px);
-    p += 2 * al8(px);
-    r->x = (ptcal__rig_scratch *)(void *)p;
-    /* the model checks: not measured (the square-pixel ones are read
-     * only when they ran) */
-    r->x->model_lr = 0;
-    r->x->model_moved = 0;
-    r->x->aspect_free = 1;
-    r->x->lin_sigma[0] = r->x->lin_sigma[1] = r->x->aspect_sigma = 0;
-    p += al8(sizeof(ptcal__rig_scratch));
-    r->m = (ptcal_match *)(void *)p;
-    p += al8((size_t)np * (size_t)tn * sizeof(ptcal_match));
-    r->pts = (ptcal_real *)(void *)p;
-    p += al8((size_t)tn * 4u * sizeof(ptcal_real));
-    r->shared = p;
-    *sum = p; /* a pose's capture is done before its alignment starts */
+    const size_t sh = ptcal__rig_shared_size(pl, w, h);
+    ptcal__arena a = ptcal__arena_carving(work, work_size);
+    ptcal__rig_slices s;
+    layout(&a, pl, w, h, sh, &s);
+    if (!sh || !ptcal__arena_fits(&a))
+        return PTCAL_ERR_WORKSPACE;
+    unsigned char *base = (unsigned char *)work;
+    r->ref = base + s.ref;
+    r->cur = base + s.cur;
+    r->x = (ptcal__rig_scratch *)(void *)(base + s.x);
+    r->m = (ptcal_match *)(void *)(base + s.m);
+    r->pts = (ptcal_real *)(void *)(base + s.pts);
+    r->shared = base + s.shared; /* also the capture's sums: a pose's capture is done before its alignment */
+    return PTCAL_OK;
 }
 
 ptcal_status ptcal_rig_workspace_view(const ptcal_rig_plan *plan, const ptcal_rig_result *res, const void *work,
@@ -215,14 +230,16 @@ ptcal_status ptcal_rig_workspace_view(const ptcal_rig_plan *plan, const ptcal_ri
     if (!res || !work || !view || ((size_t)work & 7u) || !ptcal__rig_plan_is_valid(plan) ||
         !ptcal__rig_size_is_ok(res->width, res->height))
         return PTCAL_ERR_ARG;
-    ptcal__rig_run r;
-    unsigned char *ref, *cur;
-    void *sum;
-    ptcal__rig_carve(plan, res->width, res->height, (void *)(size_t)work, &ref, &cur, &sum, &r);
-    view->reference = ref;
+    /* the offsets of the run's layout, from the sizing pass: nothing is
+     * written to the workspace */
+    ptcal__arena a = ptcal__arena_sizing();
+    ptcal__rig_slices s;
+    layout(&a, plan, res->width, res->height, ptcal__rig_shared_size(plan, res->width, res->height), &s);
+    const unsigned char *base = (const unsigned char *)work;
+    view->reference = base + s.ref;
     view->width = res->width;
     view->height = res->height;
-    view->matches = r.m;
+    view->matches = (const ptcal_match *)(const void *)(base + s.m);
     view->n = res->refined ? res->refine.n : 0;
     return PTCAL_OK;
 }

@@ -12,6 +12,7 @@
 #ifndef PTCAL_RIG_INT_H
 #define PTCAL_RIG_INT_H
 
+#include "base/arena.h"
 #include "base/real.h"
 #include "ptcal/rig.h"
 
@@ -80,16 +81,22 @@ typedef struct ptcal__rig_run {
     void *user;
     int step, total, nposes, nmatch;
     const char *what; /* the step under way, for the polls inside it */
+    unsigned char *ref, *cur; /* the reference and the current frame */
     ptcal__rig_scratch *x;
     ptcal_match *m;
     ptcal_real *pts;
     void *shared;
 } ptcal__rig_run;
 
-/* The workspace: ref, cur, records, matches, track points, shared (the
- * capture's sums, then the aligner, tracker and refinement). */
-void ptcal__rig_carve(const ptcal_rig_plan *pl, int w, int h, void *work, unsigned char **ref, unsigned char **cur,
-                      void **sum, ptcal__rig_run *r);
+/* Where each part of the workspace starts (plan.c's layout). */
+typedef struct ptcal__rig_slices {
+    size_t ref, cur, x, m, pts, shared;
+} ptcal__rig_slices;
+
+/* The run's parts in work (work_size bytes, 8-aligned), by the layout the
+ * size query totals: PTCAL_OK, or PTCAL_ERR_WORKSPACE when they do not
+ * fit.  Writes nothing into work. */
+ptcal_status ptcal__rig_carve(const ptcal_rig_plan *pl, int w, int h, void *work, size_t work_size, ptcal__rig_run *r);
 
 /* ---- session.c ---- */
 
@@ -101,7 +108,7 @@ ptcal_status ptcal__rig_move(ptcal_rig_session *s, ptcal_real pan, ptcal_real ti
 /* ---- routine.c ---- */
 
 /* Step 2: home, reference, poses, linear calibration, refinement. */
-ptcal_status ptcal__rig_routine(ptcal__rig_run *r, unsigned char *ref, unsigned char *cur, void *sum);
+ptcal_status ptcal__rig_routine(ptcal__rig_run *r);
 
 /* ---- gate.c ---- */
 

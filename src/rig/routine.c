@@ -94,8 +94,7 @@ static ptcal_status track_pose(ptcal__rig_run *r, int i, const ptcal_image *ia, 
  * rotation (f0: the nominal focal length), track.  Not inlined: the
  * alignment is the routine's deepest path, and the pose loop's frame
  * should not add the calibration's options to it. */
-static PTCAL_NOINLINE ptcal_status pose_step(ptcal__rig_run *r, int i, ptcal_real f0, unsigned char *ref,
-                                             unsigned char *cur, void *sum, size_t shared)
+static PTCAL_NOINLINE ptcal_status pose_step(ptcal__rig_run *r, int i, ptcal_real f0, size_t shared)
 {
     ptcal_rig_session *s = &r->s;
     const ptcal_rig_plan *pl = &s->plan;
@@ -104,7 +103,7 @@ static PTCAL_NOINLINE ptcal_status pose_step(ptcal__rig_run *r, int i, ptcal_rea
     ptcal_status st;
     if ((st = tick(r, q.axis == PTCAL_AXIS_Y ? "panning" : "tilting")) != PTCAL_OK)
         return st;
-    if ((st = ptcal_rig_capture(s, q.pan, q.tilt, sum, shared, cur)) != PTCAL_OK)
+    if ((st = ptcal_rig_capture(s, q.pan, q.tilt, r->shared, shared, r->cur)) != PTCAL_OK)
         return st;
     if ((st = tick(r, "aligning and tracking")) != PTCAL_OK)
         return st;
@@ -129,7 +128,7 @@ static PTCAL_NOINLINE ptcal_status pose_step(ptcal__rig_run *r, int i, ptcal_rea
          * hundredth of a pixel is enough to seed them */
         ao.tol = R_(0.01);
     }
-    const ptcal_image ia = {w, h, w, ref}, ib = {w, h, w, cur};
+    const ptcal_image ia = {w, h, w, r->ref}, ib = {w, h, w, r->cur};
     if ((st = ptcal_align(&ia, &ib, &ao, r->shared, shared, r->x->hs[i], &r->x->aq[i])) != PTCAL_OK)
         return st;
     return pl->track_points > 0 ? track_pose(r, i, &ia, &ib, shared) : PTCAL_OK;
@@ -295,7 +294,7 @@ static PTCAL_NOINLINE ptcal_status refine(ptcal__rig_run *r, size_t shared)
     return PTCAL_OK;
 }
 
-ptcal_status ptcal__rig_routine(ptcal__rig_run *r, unsigned char *ref, unsigned char *cur, void *sum)
+ptcal_status ptcal__rig_routine(ptcal__rig_run *r)
 {
     ptcal_rig_session *s = &r->s;
     const ptcal_rig_plan *pl = &s->plan;
@@ -304,19 +303,29 @@ ptcal_status ptcal__rig_routine(ptcal__rig_run *r, unsigned char *ref, unsigned 
     if ((st = tick(r, "homing the axes")) != PTCAL_OK || (st = ptcal_rig_home(s)) != PTCAL_OK)
         return st;
     if ((st = tick(r, "capturing the reference")) != PTCAL_OK ||
-        (st = ptcal_rig_capture(s, 0, 0, sum, shared, ref)) != PTCAL_OK)
+        (st = ptcal_rig_capture(s, 0, 0, r->shared, shared, r->ref)) != PTCAL_OK)
         return st;
     const ptcal_real half = pl->nominal_hfov_deg * RPI / R_(360.0);
     const ptcal_real f0 = R_(0.5) * (ptcal_real)s->width / RSIN(half) * RCOS(half);
     r->nmatch = 0;
     for (int i = 0; i < r->nposes; i++)
-        if ((st = pose_step(r, i, f0, ref, cur, sum, shared)) != PTCAL_OK)
+        if ((st = pose_step(r, i, f0, shared)) != PTCAL_OK)
             return st;
     if ((st = tick(r, "returning home")) != PTCAL_OK || (st = ptcal__rig_move(s, 0, 0)) != PTCAL_OK)
         return st;
     if ((st = tick(r, "calibrating")) != PTCAL_OK || (st = linear(r)) != PTCAL_OK)
         return st;
     return pl->track_points == 0 ? PTCAL_OK : refine(r, shared);
+}
+
+/* The model checks: not measured (the square-pixel ones are read only
+ * when they ran). */
+static void init_records(ptcal__rig_scratch *x)
+{
+    x->model_lr = 0;
+    x->model_moved = 0;
+    x->aspect_free = 1;
+    x->lin_sigma[0] = x->lin_sigma[1] = x->aspect_sigma = 0;
 }
 
 ptcal_status ptcal_rig_calibrate(const ptcal_rig *rig, const ptcal_rig_plan *plan, ptcal_progress_fn progress,
@@ -359,10 +368,12 @@ ptcal_status ptcal_rig_calibrate(const ptcal_rig *rig, const ptcal_rig_plan *pla
         ptcal_rig_end(&r.s);
         return PTCAL_ERR_WORKSPACE;
     }
-    unsigned char *ref, *cur;
-    void *sum;
-    ptcal__rig_carve(&r.s.plan, w, h, work, &ref, &cur, &sum, &r);
-    st = ptcal__rig_routine(&r, ref, cur, sum);
+    if ((st = ptcal__rig_carve(&r.s.plan, w, h, work, work_size, &r)) != PTCAL_OK) {
+        ptcal_rig_end(&r.s);
+        return st;
+    }
+    init_records(r.x);
+    st = ptcal__rig_routine(&r);
     if (st != PTCAL_OK) {
         if (st == PTCAL_ERR_CANCELLED)
             (void)ptcal_rig_home(&r.s); /* a cancel leaves the rig at home (best effort) */
