@@ -79,7 +79,7 @@ ptcal_real ptcal__rig_pose_deg(const ptcal__rig_pose *q) { return q->axis == PTC
 
 int ptcal_rig_align_points(const ptcal_rig_plan *plan, int width, int height)
 {
-    if (width < 16 || height < 16 || width > 32768 || height > 32768)
+    if (!ptcal__frame_size_ok(width, height))
         return 0;
     if (plan && plan->align_points > 0)
         return plan->align_points;
@@ -93,7 +93,7 @@ int ptcal_rig_align_points(const ptcal_rig_plan *plan, int width, int height)
 
 int ptcal_rig_track_points(const ptcal_rig_plan *plan, int width, int height)
 {
-    if (width < 16 || height < 16 || width > 32768 || height > 32768)
+    if (!ptcal__frame_size_ok(width, height))
         return 0;
     if (plan && plan->track_points >= 0)
         return plan->track_points;
@@ -109,16 +109,16 @@ int ptcal_rig_track_points(const ptcal_rig_plan *plan, int width, int height)
  * 240 x 180, 4 (9 x 9) gives the patches the plan asks for. */
 int ptcal__rig_track_radius(int w, int h) { return w < 240 || h < 180 ? 4 : 0; }
 
-int ptcal__rig_size_is_ok(int w, int h) { return ptcal_align_workspace_size(w, h, 0) != 0; }
+int ptcal__rig_is_size_ok(int w, int h) { return ptcal_align_workspace_size(w, h, 0) != 0; }
 
 size_t ptcal_rig_capture_size(int width, int height)
 {
-    return ptcal__rig_size_is_ok(width, height)
+    return ptcal__rig_is_size_ok(width, height)
                ? ptcal__sz_done(ptcal__sz_mul(2, ptcal__sz_mul((size_t)width, (size_t)height)))
                : 0;
 }
 
-int ptcal__rig_plan_is_valid(const ptcal_rig_plan *p)
+int ptcal__rig_is_plan_valid(const ptcal_rig_plan *p)
 {
     return ptcal_isfinite_r(p->pan_deg) && ptcal_isfinite_r(p->tilt_deg) && RFABS(p->pan_deg) >= R_(0.5) &&
            RFABS(p->tilt_deg) >= R_(0.5) && RFABS(p->pan_deg) <= 45 && RFABS(p->tilt_deg) <= 45 &&
@@ -190,7 +190,7 @@ size_t ptcal_rig_workspace_size(const ptcal_rig_plan *plan, int width, int heigh
         ptcal_rig_plan_default(&def);
         plan = &def;
     }
-    if (!ptcal__rig_size_is_ok(width, height) || !ptcal__rig_plan_is_valid(plan))
+    if (!ptcal__rig_is_size_ok(width, height) || !ptcal__rig_is_plan_valid(plan))
         return 0;
     const size_t sh = ptcal__rig_shared_size(plan, width, height);
     if (!sh)
@@ -227,8 +227,8 @@ ptcal_status ptcal_rig_workspace_view(const ptcal_rig_plan *plan, const ptcal_ri
         ptcal_rig_plan_default(&def);
         plan = &def;
     }
-    if (!res || !work || !view || ((size_t)work & 7u) || !ptcal__rig_plan_is_valid(plan) ||
-        !ptcal__rig_size_is_ok(res->width, res->height))
+    if (!res || !work || !view || ((size_t)work & 7u) || !ptcal__rig_is_plan_valid(plan) ||
+        !ptcal__rig_is_size_ok(res->width, res->height))
         return PTCAL_ERR_ARG;
     /* the offsets of the run's layout, from the sizing pass: nothing is
      * written to the workspace */

@@ -32,9 +32,9 @@ ptcal__rig_pose ptcal__rig_pose_at(const ptcal_rig_plan *p, int i);
 /* The angle pose i commands on its own axis. */
 ptcal_real ptcal__rig_pose_deg(const ptcal__rig_pose *q);
 
-int ptcal__rig_plan_is_valid(const ptcal_rig_plan *p);
+int ptcal__rig_is_plan_valid(const ptcal_rig_plan *p);
 /* Frame sizes the routine takes: the aligner's own limits. */
-int ptcal__rig_size_is_ok(int w, int h);
+int ptcal__rig_is_size_ok(int w, int h);
 /* The tracker's patch half-size for w x h frames (0: its default). */
 int ptcal__rig_track_radius(int w, int h);
 /* The shared area's bytes (0: too large). */

@@ -38,8 +38,9 @@ static ptcal_status tick(ptcal__rig_run *r, const char *what)
     return ptcal__rig_deadline(&r->s);
 }
 
-/* The polls inside a long step: the same step again. */
-static int poll(void *user)
+/* The polls inside a long step: the same step again; 1 when the progress
+ * callback asks to cancel. */
+static int is_cancelled(void *user)
 {
     const ptcal__rig_run *r = user;
     return r->progress && r->progress(r->user, r->step, r->total, r->what) != 0;
@@ -74,7 +75,7 @@ static ptcal_status track_pose(ptcal__rig_run *r, int i, const ptcal_image *ia, 
     ptcal_track_options to;
     ptcal_track_options_default(&to);
     to.max_points = pl->track_points;
-    to.cancel = poll;
+    to.cancel = is_cancelled;
     to.cancel_user = r;
     if (ptcal__rig_track_radius(ia->width, ia->height))
         to.radius = ptcal__rig_track_radius(ia->width, ia->height);
@@ -118,7 +119,7 @@ static PTCAL_NOINLINE ptcal_status pose_step(ptcal__rig_run *r, int i, ptcal_rea
     /* the routine locks the exposure: gain and bias cover what drift is
      * left, without the tone curve's two unknowns */
     ao.photometric = 2;
-    ao.cancel = poll;
+    ao.cancel = is_cancelled;
     ao.cancel_user = r;
     /* with tracking, the tracked patches check the alignment (below): the
      * feature path's own check, and its work, are not needed */
@@ -136,7 +137,7 @@ static PTCAL_NOINLINE ptcal_status pose_step(ptcal__rig_run *r, int i, ptcal_rea
 
 /* One draw of the spread: each pose's H moved by a random +-a on each of
  * its 8 parameters in normalised coordinates, into x->hd. */
-static void perturb(ptcal__rig_scratch *x, int nposes, int w, int h, unsigned *seed)
+static void perturb(ptcal__rig_scratch *x, int nposes, int w, int h, uint32_t *seed)
 {
     const ptcal_real cx = R_(0.5) * (ptcal_real)(w - 1), cy = R_(0.5) * (ptcal_real)(h - 1);
     const ptcal_real sc = R_(0.5) * (ptcal_real)(w > h ? w : h);
@@ -148,10 +149,8 @@ static void perturb(ptcal__rig_scratch *x, int nposes, int w, int h, unsigned *s
         const ptcal_real a = x->aq[i].corner_sigma / (R_(3.0) * sc);
         ptcal_real e[9], t[9], pt[9];
         for (int j = 0; j < 9; j++) {
-            *seed ^= *seed << 13;
-            *seed ^= *seed >> 17;
-            *seed ^= *seed << 5;
-            e[j] = (j % 4 == 0 ? R_(1.0) : 0) + (j < 8 ? ((*seed >> 31) ? a : -a) : 0);
+            const uint32_t bit = ptcal__rand_next(seed) >> 31;
+            e[j] = (j % 4 == 0 ? R_(1.0) : 0) + (j < 8 ? (bit ? a : -a) : 0);
         }
         ptcal_mat3_mul(ti, e, t);
         ptcal_mat3_mul(t, tn, pt);
@@ -174,7 +173,7 @@ static PTCAL_NOINLINE void linear_spread(const ptcal__rig_run *r, const ptcal_op
     ptcal__rig_scratch *x = r->x;
     const ptcal_real f0[2] = {x->cal.K[0], x->cal.K[4]};
     ptcal_real acc[3] = {0, 0, 0};
-    unsigned seed = 2463534242u;
+    uint32_t seed = 2463534242u;
     int ok = 0;
     for (int k = 0; k < LINEAR_DRAWS; k++) {
         perturb(x, r->nposes, r->s.width, r->s.height, &seed);
@@ -194,8 +193,8 @@ static PTCAL_NOINLINE void linear_spread(const ptcal__rig_run *r, const ptcal_op
     }
     /* draws that fail to solve say the K is not determined: no spread */
     for (int j = 0; j < 2; j++)
-        x->lin_sigma[j] = ok == LINEAR_DRAWS ? RSQRT(acc[j] / (ptcal_real)ok) : R_(1e30);
-    x->aspect_sigma = ok == LINEAR_DRAWS ? RSQRT(acc[2] / (ptcal_real)ok) : R_(1e30);
+        x->lin_sigma[j] = ok == LINEAR_DRAWS ? RSQRT(acc[j] / (ptcal_real)ok) : PTCAL__BIG;
+    x->aspect_sigma = ok == LINEAR_DRAWS ? RSQRT(acc[2] / (ptcal_real)ok) : PTCAL__BIG;
 }
 
 /* The linear calibration from the poses' homographies into x->cal, with
@@ -266,7 +265,7 @@ static PTCAL_NOINLINE ptcal_status refine(ptcal__rig_run *r, size_t shared)
     ro.constraints = pl->constraints;
     ro.width = (ptcal_real)r->s.width;
     ro.height = (ptcal_real)r->s.height;
-    ro.cancel = poll;
+    ro.cancel = is_cancelled;
     ro.cancel_user = r;
     ptcal_status st =
         ptcal_refine(r->m, r->nmatch, r->nposes + 1, x->cal.K, x->hs[0], &ro, r->shared, shared, 0, &x->rr);

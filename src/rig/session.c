@@ -50,7 +50,7 @@ ptcal_status ptcal_rig_begin(ptcal_rig_session *s, const ptcal_rig *rig, const p
         s->plan = *plan;
     else
         ptcal_rig_plan_default(&s->plan);
-    if (!has_mandatory_ops(rig) || !ptcal__rig_plan_is_valid(&s->plan))
+    if (!has_mandatory_ops(rig) || !ptcal__rig_is_plan_valid(&s->plan))
         return PTCAL_ERR_ARG;
     s->rig = rig;
     s->t0 = now(s);
@@ -62,7 +62,7 @@ ptcal_status ptcal_rig_begin(ptcal_rig_session *s, const ptcal_rig *rig, const p
         st = c->lock_exposure(ctx);
     if (st == PTCAL_OK) {
         st = c->start(ctx, &w, &h);
-        if (st == PTCAL_OK && !ptcal__rig_size_is_ok(w, h)) {
+        if (st == PTCAL_OK && !ptcal__rig_is_size_ok(w, h)) {
             c->stop(ctx);
             st = PTCAL_ERR_DEVICE;
         }
@@ -207,7 +207,7 @@ ptcal_status ptcal_rig_frame_size(const ptcal_rig *rig, int *width, int *height)
     const ptcal_status st = rig->camera.ops->size(rig->camera.ctx, &w, &h);
     if (st != PTCAL_OK)
         return st;
-    if (!ptcal__rig_size_is_ok(w, h))
+    if (!ptcal__rig_is_size_ok(w, h))
         return PTCAL_ERR_DEVICE;
     *width = w;
     *height = h;
