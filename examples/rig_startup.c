@@ -105,7 +105,10 @@ int main(int argc, char **argv)
     const size_t need = ptcal_rig_workspace_size(&plan, fw, fh);
     void *work = need ? malloc(need) : NULL;
     int rc = 1;
-    ptcal_rig_result r;
+    /* static: the full result is 7 KiB in double (see ptcal/rig.h), too
+     * much for a small stack; firmware that needs only K and the gate
+     * takes ptcal_rig_summary from ptcal_rig_calibrate_summary */
+    static ptcal_rig_result r;
     int last_step = 0;
     if (!work) {
         fprintf(stderr, "rig_startup: no memory for the %zu-byte workspace\n", need);

@@ -663,6 +663,62 @@ static void test_view_writes_nothing(void **state)
     }
 }
 
+/* The compact result: the same routine, the same bits as the full result's
+ * fields, and the rest (per-pose reports, the linear and refined results)
+ * in the workspace through the view; refined and linear. */
+static void test_summary(void **state)
+{
+    (void)state;
+    static ptcal_rig_result r;
+    assert_true(sizeof(ptcal_rig_summary) <= 200 && sizeof(ptcal_rig_summary) * 16 < sizeof r);
+    for (int linear = 0; linear < 2; linear++) {
+        ptcal_rig_plan p;
+        ptcal_rig_plan_default(&p);
+        if (linear) {
+            p.track_points = 0;
+            p.distortion = PTCAL_DISTORTION_NONE;
+        }
+        simrig s;
+        simrig_default(&s);
+        assert_int_equal(run(&s, &p, &r, sizeof work), PTCAL_OK);
+        simrig_default(&s);
+        ptcal_rig rig;
+        simrig_rig(&s, &rig);
+        ptcal_rig_summary sm;
+        assert_int_equal(ptcal_rig_calibrate_summary(&rig, &p, NULL, NULL, work, sizeof work, &sm), PTCAL_OK);
+        /* against the simulated truth, then against the full result */
+        assert_true(fabs(sm.K[0] - 300) < 1.5 && fabs(sm.K[4] - 305) < 1.5 && sm.K[8] == 1);
+        assert_true(fabs(sm.pan_gain - 1.07) < 0.01 && fabs(sm.tilt_gain - 0.95) < 0.01);
+        assert_true(sm.pass && sm.gate == 0 && sm.refined == !linear && sm.n == 4);
+        assert_true(s.stopped == 1 && s.pan_cmd == 0 && s.tilt_cmd == 0);
+        assert_memory_equal(sm.K, r.K, sizeof r.K);
+        assert_true(sm.k1 == r.k1 && sm.k2 == r.k2 && sm.pan_gain == r.pan_gain && sm.tilt_gain == r.tilt_gain);
+        assert_true(sm.width == r.width && sm.height == r.height && sm.pass == r.pass && sm.gate == r.gate);
+        ptcal_rig_view v;
+        assert_int_equal(ptcal_rig_summary_view(&p, &sm, work, &v), PTCAL_OK);
+        assert_int_equal(v.poses, r.n);
+        assert_memory_equal(v.calib, &r.calib, sizeof r.calib);
+        for (int i = 0; i < r.n; i++) {
+            assert_true(v.commanded_deg[i] == r.commanded_deg[i] && v.measured_deg[i] == r.measured_deg[i]);
+            assert_memory_equal(&v.align[i], &r.align[i], sizeof r.align[i]);
+        }
+        if (linear) {
+            assert_null(v.refine);
+            assert_int_equal(v.n, 0);
+            /* the linear K's spread: small on clean frames, but measured */
+            assert_true(sm.sigma[PTCAL_P_FX] > 0 && sm.sigma[PTCAL_P_FX] < 0.01 * sm.K[0]);
+            assert_true(sm.sigma[PTCAL_P_FY] > 0 && sm.sigma[PTCAL_P_FY] < 0.01 * sm.K[4] && sm.rms_px == 0);
+        } else {
+            assert_non_null(v.refine);
+            assert_memory_equal(v.refine, &r.refine, sizeof r.refine);
+            assert_memory_equal(sm.sigma, r.refine.sigma, sizeof sm.sigma);
+            assert_true(sm.rms_px == r.refine.rms_px && v.n == r.refine.n);
+        }
+    }
+    assert_int_equal(ptcal_rig_calibrate_summary(NULL, NULL, NULL, NULL, work, sizeof work, NULL), PTCAL_ERR_ARG);
+    assert_int_equal(ptcal_rig_summary_view(NULL, NULL, work, &(ptcal_rig_view){0}), PTCAL_ERR_ARG);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -673,6 +729,7 @@ int main(void)
         cmocka_unit_test(test_plan_budget),
         cmocka_unit_test(test_static_size_bounds_query),
         cmocka_unit_test(test_view_writes_nothing),
+        cmocka_unit_test(test_summary),
         cmocka_unit_test(test_size_before_streaming),
         cmocka_unit_test(test_cancel),
         cmocka_unit_test(test_session),

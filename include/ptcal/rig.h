@@ -194,6 +194,13 @@ int ptcal_rig_align_points(const ptcal_rig_plan *plan, int width, int height);
  * (a linear-only plan passes only for a lens declared distortion-free) */
 #define PTCAL_GATE_MODEL    64u
 
+/* The full result: 3,944 bytes with float reals on a 64-bit host (3,932 on
+ * a Cortex-M), 7,344 with double, most of it the linear and refined results
+ * with their per-frame rotations and the per-pose alignment reports: as
+ * large as the routine's whole stack budget, so keep it static (or in the
+ * heap on a host), never on a small stack.  Firmware that wants only the
+ * calibration takes the compact ptcal_rig_summary below and finds the rest
+ * in the workspace (ptcal_rig_summary_view). */
 typedef struct ptcal_rig_result {
     /* The calibration: the refined K and distortion when the plan tracks
      * points (refined = 1), else the linear K with zero distortion. */
@@ -213,6 +220,29 @@ typedef struct ptcal_rig_result {
     int pass;                                   /* 1 when every gate check held */
     unsigned gate;                              /* PTCAL_GATE_* that failed */
 } ptcal_rig_result;
+
+/* The compact result for firmware (108 bytes with float reals): what a
+ * device stores and uses.  The per-pose reports, the linear and refined
+ * results (rotations, per-frame errors) stay in the workspace, reachable
+ * through ptcal_rig_summary_view until the workspace is reused. */
+typedef struct ptcal_rig_summary {
+    /* The calibration: the refined K and distortion when the plan tracks
+     * points (refined = 1), else the linear K with zero distortion.  K is
+     * row-major: fx skew cx, 0 fy cy, 0 0 1. */
+    ptcal_real K[9];
+    ptcal_real k1, k2;
+    ptcal_real pan_gain, tilt_gain; /* servo's real degrees per commanded degree */
+    /* 1-sigma of fx, fy, skew, cx, cy, k1, k2 (PTCAL_P_*): refined, the
+     * refinement's; linear only, fx and fy from the linear K's spread under
+     * the alignments' uncertainty (what PTCAL_GATE_SIGMA judges), the rest 0 */
+    ptcal_real sigma[PTCAL_P_COUNT];
+    ptcal_real rms_px;              /* refined: reprojection RMS, pixels (0 when linear) */
+    int width, height;
+    int n;                          /* rotations measured */
+    int refined;
+    int pass;                       /* 1 when every gate check held */
+    unsigned gate;                  /* PTCAL_GATE_* that failed */
+} ptcal_rig_summary;
 
 void ptcal_rig_plan_default(ptcal_rig_plan *plan);
 
@@ -285,20 +315,39 @@ ptcal_status ptcal_rig_frame_size(const ptcal_rig *rig, int *width, int *height)
 ptcal_status ptcal_rig_calibrate(const ptcal_rig *rig, const ptcal_rig_plan *plan, ptcal_progress_fn progress,
                                  void *user, void *work, size_t work_size, ptcal_rig_result *res);
 
-/* What the workspace of a successful ptcal_rig_calibrate still holds (until
- * it is reused): the reference frame (stride width) and the tracked
- * matches (frame a = 0, b = pose + 1), for reports. */
+/* The same routine with the compact result: *res as ptcal_rig_calibrate
+ * would fill the matching fields of a ptcal_rig_result (the same bits), the
+ * rest left in the workspace for ptcal_rig_summary_view.  The same
+ * statuses, work and workspace; *res untouched on error. */
+ptcal_status ptcal_rig_calibrate_summary(const ptcal_rig *rig, const ptcal_rig_plan *plan, ptcal_progress_fn progress,
+                                         void *user, void *work, size_t work_size, ptcal_rig_summary *res);
+
+/* What the workspace of a successful ptcal_rig_calibrate (or
+ * ptcal_rig_calibrate_summary) still holds, until it is reused: the
+ * reference frame (stride width) and the tracked matches (frame a = 0,
+ * b = pose + 1), for reports; and the records the summary leaves out. */
 typedef struct ptcal_rig_view {
     const unsigned char *reference;
     int width, height;
     const ptcal_match *matches;
     int n; /* 0 when the routine did not refine */
+    /* per pose (poses of them, as ptcal_rig_result's n): the commanded and
+     * measured angles (degrees, signed) and the alignment's report */
+    int poses;
+    const ptcal_real *commanded_deg, *measured_deg;
+    const ptcal_align_quality *align;
+    const ptcal_result *calib;         /* the linear start: K and per-rotation motion */
+    const ptcal_refine_result *refine; /* sigmas, RMS, rotations; NULL when not refined */
 } ptcal_rig_view;
 
 /* plan as given to ptcal_rig_calibrate (NULL: the defaults), res its
- * result.  PTCAL_ERR_ARG for NULL pointers, a bad plan or result size. */
+ * result.  PTCAL_ERR_ARG for NULL pointers, a bad plan or result size.
+ * Reads the workspace only. */
 ptcal_status ptcal_rig_workspace_view(const ptcal_rig_plan *plan, const ptcal_rig_result *res, const void *work,
                                       ptcal_rig_view *view);
+/* The same after ptcal_rig_calibrate_summary (res its result). */
+ptcal_status ptcal_rig_summary_view(const ptcal_rig_plan *plan, const ptcal_rig_summary *res, const void *work,
+                                    ptcal_rig_view *view);
 
 /* ---- the capture session (the routine's own steps, for recorders) ---- */
 

@@ -167,37 +167,71 @@ static void measure(const ptcal__rig_run *r, int refined, ptcal_real gains[2], p
     }
 }
 
-void ptcal__rig_report(const ptcal__rig_run *r, ptcal_rig_result *out)
+/* The figures both results share into sm (the gate included), the rig
+ * axes into pan_axis and tilt_axis. */
+static void summarise(const ptcal__rig_run *r, ptcal_rig_summary *sm, ptcal_real pan_axis[3], ptcal_real tilt_axis[3])
 {
     const ptcal__rig_scratch *x = r->x;
     const int refined = r->s.plan.track_points > 0; /* resolved by ptcal_rig_calibrate */
     const ptcal_real *k = refined ? x->rr.K : x->cal.K;
     for (int i = 0; i < 9; i++)
-        out->K[i] = k[i];
-    out->fx = k[0];
-    out->fy = k[4];
-    out->skew = k[1];
-    out->cx = k[2];
-    out->cy = k[5];
-    out->k1 = refined ? x->rr.k1 : 0;
-    out->k2 = refined ? x->rr.k2 : 0;
-    out->refined = refined;
-    if (refined)
+        sm->K[i] = k[i];
+    sm->k1 = refined ? x->rr.k1 : 0;
+    sm->k2 = refined ? x->rr.k2 : 0;
+    ptcal_real gains[2];
+    measure(r, refined, gains, pan_axis, tilt_axis);
+    sm->pan_gain = gains[0];
+    sm->tilt_gain = gains[1];
+    for (int i = 0; i < PTCAL_P_COUNT; i++)
+        sm->sigma[i] = refined ? x->rr.sigma[i] : 0;
+    if (!refined) {
+        sm->sigma[PTCAL_P_FX] = x->lin_sigma[0] * k[0];
+        sm->sigma[PTCAL_P_FY] = x->lin_sigma[1] * k[4];
+    }
+    sm->rms_px = refined ? x->rr.rms_px : 0;
+    sm->width = r->s.width;
+    sm->height = r->s.height;
+    sm->n = r->nposes;
+    sm->refined = refined;
+    const judged j = {&r->s.plan, x, r->nposes, refined, k[0], k[4], gains[0], gains[1]};
+    sm->gate = gate(&j);
+    sm->pass = sm->gate == 0;
+}
+
+void ptcal__rig_summary(const ptcal__rig_run *r, ptcal_rig_summary *out)
+{
+    ptcal_real pan_axis[3], tilt_axis[3];
+    summarise(r, out, pan_axis, tilt_axis);
+}
+
+void ptcal__rig_report(const ptcal__rig_run *r, ptcal_rig_result *out)
+{
+    const ptcal__rig_scratch *x = r->x;
+    ptcal_rig_summary sm;
+    summarise(r, &sm, out->pan_axis, out->tilt_axis);
+    for (int i = 0; i < 9; i++)
+        out->K[i] = sm.K[i];
+    out->fx = sm.K[0];
+    out->fy = sm.K[4];
+    out->skew = sm.K[1];
+    out->cx = sm.K[2];
+    out->cy = sm.K[5];
+    out->k1 = sm.k1;
+    out->k2 = sm.k2;
+    out->refined = sm.refined;
+    if (sm.refined)
         out->refine = x->rr;
     out->calib = x->cal;
     out->n = r->nposes;
     out->width = r->s.width;
     out->height = r->s.height;
-    ptcal_real gains[2];
-    measure(r, refined, gains, out->pan_axis, out->tilt_axis);
-    out->pan_gain = gains[0];
-    out->tilt_gain = gains[1];
+    out->pan_gain = sm.pan_gain;
+    out->tilt_gain = sm.tilt_gain;
     for (int i = 0; i < r->nposes; i++) {
         out->commanded_deg[i] = x->commanded_deg[i];
         out->measured_deg[i] = x->measured_deg[i];
         out->align[i] = x->aq[i];
     }
-    const judged j = {&r->s.plan, x, r->nposes, refined, out->fx, out->fy, out->pan_gain, out->tilt_gain};
-    out->gate = gate(&j);
-    out->pass = out->gate == 0;
+    out->gate = sm.gate;
+    out->pass = sm.pass;
 }

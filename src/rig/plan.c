@@ -219,27 +219,46 @@ ptcal_status ptcal__rig_carve(const ptcal_rig_plan *pl, int w, int h, void *work
     return PTCAL_OK;
 }
 
-ptcal_status ptcal_rig_workspace_view(const ptcal_rig_plan *plan, const ptcal_rig_result *res, const void *work,
-                                      ptcal_rig_view *view)
+/* The view of the run's workspace for a w x h run under plan (NULL: the
+ * defaults): the offsets of its layout, from the sizing pass, so nothing
+ * is written to the workspace. */
+static ptcal_status view_of(const ptcal_rig_plan *plan, int w, int h, const void *work, ptcal_rig_view *view)
 {
     ptcal_rig_plan def;
     if (!plan) {
         ptcal_rig_plan_default(&def);
         plan = &def;
     }
-    if (!res || !work || !view || ((size_t)work & 7u) || !ptcal__rig_is_plan_valid(plan) ||
-        !ptcal__rig_is_size_ok(res->width, res->height))
+    if (!work || !view || ((size_t)work & 7u) || !ptcal__rig_is_plan_valid(plan) || !ptcal__rig_is_size_ok(w, h))
         return PTCAL_ERR_ARG;
-    /* the offsets of the run's layout, from the sizing pass: nothing is
-     * written to the workspace */
     ptcal__arena a = ptcal__arena_sizing();
     ptcal__rig_slices s;
-    layout(&a, plan, res->width, res->height, ptcal__rig_shared_size(plan, res->width, res->height), &s);
+    layout(&a, plan, w, h, ptcal__rig_shared_size(plan, w, h), &s);
     const unsigned char *base = (const unsigned char *)work;
+    const ptcal__rig_scratch *x = (const ptcal__rig_scratch *)(const void *)(base + s.x);
+    const int refined = ptcal_rig_track_points(plan, w, h) > 0;
     view->reference = base + s.ref;
-    view->width = res->width;
-    view->height = res->height;
+    view->width = w;
+    view->height = h;
     view->matches = (const ptcal_match *)(const void *)(base + s.m);
-    view->n = res->refined ? res->refine.n : 0;
+    view->n = refined ? x->rr.n : 0;
+    view->poses = ptcal__rig_pose_count(plan);
+    view->commanded_deg = x->commanded_deg;
+    view->measured_deg = x->measured_deg;
+    view->align = x->aq;
+    view->calib = &x->cal;
+    view->refine = refined ? &x->rr : NULL;
     return PTCAL_OK;
+}
+
+ptcal_status ptcal_rig_workspace_view(const ptcal_rig_plan *plan, const ptcal_rig_result *res, const void *work,
+                                      ptcal_rig_view *view)
+{
+    return res ? view_of(plan, res->width, res->height, work, view) : PTCAL_ERR_ARG;
+}
+
+ptcal_status ptcal_rig_summary_view(const ptcal_rig_plan *plan, const ptcal_rig_summary *res, const void *work,
+                                    ptcal_rig_view *view)
+{
+    return res ? view_of(plan, res->width, res->height, work, view) : PTCAL_ERR_ARG;
 }

@@ -114,5 +114,7 @@ ptcal_status ptcal__rig_routine(ptcal__rig_run *r);
 
 /* Step 3: the result from the run's records, the gate included. */
 void ptcal__rig_report(const ptcal__rig_run *r, ptcal_rig_result *out);
+/* The same into the compact result. */
+void ptcal__rig_summary(const ptcal__rig_run *r, ptcal_rig_summary *out);
 
 #endif

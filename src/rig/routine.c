@@ -327,16 +327,15 @@ static void init_records(ptcal__rig_scratch *x)
     x->lin_sigma[0] = x->lin_sigma[1] = x->aspect_sigma = 0;
 }
 
-ptcal_status ptcal_rig_calibrate(const ptcal_rig *rig, const ptcal_rig_plan *plan, ptcal_progress_fn progress,
-                                 void *user, void *work, size_t work_size, ptcal_rig_result *res)
+/* Steps 1 and 2 into r, the camera stopped after: on PTCAL_OK the records
+ * are ready for the report. */
+static ptcal_status run(const ptcal_rig *rig, const ptcal_rig_plan *plan, void *work, size_t work_size,
+                        ptcal__rig_run *r)
 {
     /* Step 1: arguments, then the session (camera started) and its size */
-    if (!work || !res || ((size_t)work & 7u))
+    if (!work || ((size_t)work & 7u))
         return PTCAL_ERR_ARG;
-    ptcal__rig_run r;
-    r.progress = progress;
-    r.user = user;
-    r.step = 0;
+    r->step = 0;
     /* the size first, where the camera knows it: a workspace too small is
      * refused before the camera streams or an axis moves */
     int pw = 0, ph = 0;
@@ -350,37 +349,59 @@ ptcal_status ptcal_rig_calibrate(const ptcal_rig *rig, const ptcal_rig_plan *pla
         if (work_size < pneed)
             return PTCAL_ERR_WORKSPACE;
     }
-    ptcal_status st = ptcal_rig_begin(&r.s, rig, plan);
+    ptcal_status st = ptcal_rig_begin(&r->s, rig, plan);
     if (st != PTCAL_OK)
         return st;
-    if (pw && (r.s.width != pw || r.s.height != ph)) {
-        ptcal_rig_end(&r.s);
+    if (pw && (r->s.width != pw || r->s.height != ph)) {
+        ptcal_rig_end(&r->s);
         return PTCAL_ERR_DEVICE; /* started at another size than it said */
     }
-    r.nposes = ptcal__rig_pose_count(&r.s.plan);
-    r.total = 4 + 2 * r.nposes;
-    const int w = r.s.width, h = r.s.height;
+    r->nposes = ptcal__rig_pose_count(&r->s.plan);
+    r->total = 4 + 2 * r->nposes;
+    const int w = r->s.width, h = r->s.height;
     /* the frame-size defaults, now that the size is known (the workspace
      * size of the resolved plan is that of the caller's) */
-    r.s.plan.track_points = ptcal_rig_track_points(&r.s.plan, w, h);
-    if (work_size < ptcal_rig_workspace_size(&r.s.plan, w, h)) {
-        ptcal_rig_end(&r.s);
+    r->s.plan.track_points = ptcal_rig_track_points(&r->s.plan, w, h);
+    if (work_size < ptcal_rig_workspace_size(&r->s.plan, w, h) ||
+        ptcal__rig_carve(&r->s.plan, w, h, work, work_size, r) != PTCAL_OK) {
+        ptcal_rig_end(&r->s);
         return PTCAL_ERR_WORKSPACE;
     }
-    if ((st = ptcal__rig_carve(&r.s.plan, w, h, work, work_size, &r)) != PTCAL_OK) {
-        ptcal_rig_end(&r.s);
-        return st;
-    }
-    init_records(r.x);
-    st = ptcal__rig_routine(&r);
+    init_records(r->x);
+    st = ptcal__rig_routine(r);
     if (st != PTCAL_OK) {
         if (st == PTCAL_ERR_CANCELLED)
-            (void)ptcal_rig_home(&r.s); /* a cancel leaves the rig at home (best effort) */
-        ptcal_rig_end(&r.s);
+            (void)ptcal_rig_home(&r->s); /* a cancel leaves the rig at home (best effort) */
+        ptcal_rig_end(&r->s);
         return st;
     }
-    if ((st = ptcal_rig_end(&r.s)) != PTCAL_OK)
-        return st;
-    ptcal__rig_report(&r, res);
-    return PTCAL_OK;
+    return ptcal_rig_end(&r->s);
+}
+
+ptcal_status ptcal_rig_calibrate(const ptcal_rig *rig, const ptcal_rig_plan *plan, ptcal_progress_fn progress,
+                                 void *user, void *work, size_t work_size, ptcal_rig_result *res)
+{
+    if (!res)
+        return PTCAL_ERR_ARG;
+    ptcal__rig_run r;
+    r.progress = progress;
+    r.user = user;
+    const ptcal_status st = run(rig, plan, work, work_size, &r);
+    if (st == PTCAL_OK)
+        ptcal__rig_report(&r, res);
+    return st;
+}
+
+ptcal_status ptcal_rig_calibrate_summary(const ptcal_rig *rig, const ptcal_rig_plan *plan, ptcal_progress_fn progress,
+                                         void *user, void *work, size_t work_size, ptcal_rig_summary *res)
+{
+    if (!res)
+        return PTCAL_ERR_ARG;
+    ptcal__rig_run r;
+    r.progress = progress;
+    r.user = user;
+    const ptcal_status st = run(rig, plan, work, work_size, &r);
+    if (st == PTCAL_OK)
+        ptcal__rig_summary(&r, res);
+    return st;
 }
