@@ -198,7 +198,7 @@ static int cancelling(void *user, int step, int total, const char *what)
 static void test_cancel(void **state)
 {
     (void)state;
-    static unsigned char work[1 << 20];
+    static unsigned char mb[1 << 20] __attribute__((aligned(8))); /* a workspace of its own */
     int total = 0, inner = 0, in_refine = 0;
     for (int k = 1; k <= 12; k++)
         for (int poll = 0; poll <= 2; poll += 2) {
@@ -214,7 +214,7 @@ static void test_cancel(void **state)
             cancel_poll = poll;
             seen = polls_in_step = polls_at = 0;
             cancel_what = "";
-            const ptcal_status st = ptcal_rig_calibrate(&rig, NULL, cancelling, NULL, work, sizeof work, &r);
+            const ptcal_status st = ptcal_rig_calibrate(&rig, NULL, cancelling, NULL, mb, sizeof mb, &r);
             if (seen < k) /* past the last step: nothing to cancel */
                 continue;
             if (poll > 0 && polls_at < poll) { /* a step without polls: it ran through */
@@ -251,7 +251,7 @@ static ptcal_status size_wrong(void *ctx, int *w, int *h)
 static void test_size_before_streaming(void **state)
 {
     (void)state;
-    static unsigned char work[1 << 20];
+    static unsigned char mb[1 << 20] __attribute__((aligned(8))); /* a workspace of its own */
     simrig s;
     simrig_default(&s);
     s.pan_cmd = 7; /* homing would zero it */
@@ -264,14 +264,14 @@ static void test_size_before_streaming(void **state)
     ptcal_rig_result r, keep;
     memset(&r, 0x5a, sizeof r);
     keep = r;
-    assert_int_equal(ptcal_rig_calibrate(&rig, NULL, NULL, NULL, work, need - 1, &r), PTCAL_ERR_WORKSPACE);
+    assert_int_equal(ptcal_rig_calibrate(&rig, NULL, NULL, NULL, mb, need - 1, &r), PTCAL_ERR_WORKSPACE);
     assert_false(s.started);
     assert_true(s.pan_cmd == 7);
     assert_memory_equal(&r, &keep, sizeof r);
     ptcal_camera_ops wrong = *rig.camera.ops;
     wrong.size = size_wrong;
     rig.camera.ops = &wrong;
-    assert_int_equal(ptcal_rig_calibrate(&rig, NULL, NULL, NULL, work, sizeof work, &r), PTCAL_ERR_DEVICE);
+    assert_int_equal(ptcal_rig_calibrate(&rig, NULL, NULL, NULL, mb, sizeof mb, &r), PTCAL_ERR_DEVICE);
     assert_true(s.started && s.stopped == 1);
     assert_memory_equal(&r, &keep, sizeof r);
     wrong.size = NULL; /* no size op: the routine learns it from start */
