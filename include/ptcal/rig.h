@@ -261,11 +261,16 @@ int ptcal_rig_track_points(const ptcal_rig_plan *plan, int width, int height);
 size_t ptcal_rig_workspace_size(const ptcal_rig_plan *plan, int width, int height);
 
 /* For a static buffer: a constant expression at least
- * ptcal_rig_workspace_size(NULL, width, height) (the default plan, either
- * real type, either shape): the two frames, the records, the matches and
- * tracked points of the default patches a pose, and the largest of the
- * aligner (its frame-size default of points), the tracker (15 x 15
- * patches) and the refinement (5 frames, 4 poses of patches). */
+ * ptcal_rig_workspace_size(plan, width, height) for the default plan and
+ * any plan that keeps the frame-size default of template points, tracks at
+ * most the default patches and averages at most two frames a pose (more
+ * add the capture's sums, 2 w h bytes), either real type, either shape:
+ * an upper bound, the query the exact figure (tests/test_rig.c checks the
+ * one against the other over sizes and plans).  It adds the two frames,
+ * the records, the matches and tracked points of the default patches a
+ * pose, and the largest of the aligner (its frame-size default of points),
+ * the tracker (15 x 15 patches) and the refinement (5 frames, 4 poses of
+ * patches). */
 #define PTCAL__MAX(a, b) ((a) > (b) ? (a) : (b))
 #define PTCAL__RIG_POINTS(w, h)                                                                                   \
     ((size_t)(w) * (size_t)(h) / 96u < 500u     ? 500u                                                           \

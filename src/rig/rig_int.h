@@ -112,7 +112,9 @@ ptcal_status ptcal__rig_routine(ptcal__rig_run *r);
 
 /* ---- gate.c ---- */
 
-/* Step 3: the result from the run's records, the gate included. */
+/* Step 3: the result from the run's records, the gate included (the
+ * per-pose commanded and measured angles also go into the records, where
+ * the view finds them). */
 void ptcal__rig_report(const ptcal__rig_run *r, ptcal_rig_result *out);
 /* The same into the compact result. */
 void ptcal__rig_summary(const ptcal__rig_run *r, ptcal_rig_summary *out);
