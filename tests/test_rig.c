@@ -198,7 +198,7 @@ static int cancelling(void *user, int step, int total, const char *what)
 static void test_cancel(void **state)
 {
     (void)state;
-    static unsigned char work[1 << 20];
+    static unsigned char mb[1 << 20] __attribute__((aligned(8))); /* a workspace of its own */
     int total = 0, inner = 0, in_refine = 0;
     for (int k = 1; k <= 12; k++)
         for (int poll = 0; poll <= 2; poll += 2) {
@@ -214,7 +214,7 @@ static void test_cancel(void **state)
             cancel_poll = poll;
             seen = polls_in_step = polls_at = 0;
             cancel_what = "";
-            const ptcal_status st = ptcal_rig_calibrate(&rig, NULL, cancelling, NULL, work, sizeof work, &r);
+            const ptcal_status st = ptcal_rig_calibrate(&rig, NULL, cancelling, NULL, mb, sizeof mb, &r);
             if (seen < k) /* past the last step: nothing to cancel */
                 continue;
             if (poll > 0 && polls_at < poll) { /* a step without polls: it ran through */
@@ -251,7 +251,7 @@ static ptcal_status size_wrong(void *ctx, int *w, int *h)
 static void test_size_before_streaming(void **state)
 {
     (void)state;
-    static unsigned char work[1 << 20];
+    static unsigned char mb[1 << 20] __attribute__((aligned(8))); /* a workspace of its own */
     simrig s;
     simrig_default(&s);
     s.pan_cmd = 7; /* homing would zero it */
@@ -264,14 +264,14 @@ static void test_size_before_streaming(void **state)
     ptcal_rig_result r, keep;
     memset(&r, 0x5a, sizeof r);
     keep = r;
-    assert_int_equal(ptcal_rig_calibrate(&rig, NULL, NULL, NULL, work, need - 1, &r), PTCAL_ERR_WORKSPACE);
+    assert_int_equal(ptcal_rig_calibrate(&rig, NULL, NULL, NULL, mb, need - 1, &r), PTCAL_ERR_WORKSPACE);
     assert_false(s.started);
     assert_true(s.pan_cmd == 7);
     assert_memory_equal(&r, &keep, sizeof r);
     ptcal_camera_ops wrong = *rig.camera.ops;
     wrong.size = size_wrong;
     rig.camera.ops = &wrong;
-    assert_int_equal(ptcal_rig_calibrate(&rig, NULL, NULL, NULL, work, sizeof work, &r), PTCAL_ERR_DEVICE);
+    assert_int_equal(ptcal_rig_calibrate(&rig, NULL, NULL, NULL, mb, sizeof mb, &r), PTCAL_ERR_DEVICE);
     assert_true(s.started && s.stopped == 1);
     assert_memory_equal(&r, &keep, sizeof r);
     wrong.size = NULL; /* no size op: the routine learns it from start */
@@ -590,6 +590,135 @@ static void test_session(void **state)
     assert_true(fabs(x - (159.5 - 300 * tan(10 * M_PI / 180))) < 1e-3);
 }
 
+/* The static-size macro is an upper bound of the query over frame sizes and
+ * over the plans within its assumptions (the frame-size defaults of points
+ * or fewer patches, either pose pattern, up to two frames a pose: more need
+ * the capture's sums, 2 w h bytes, which the macro leaves out; any lens
+ * model, constraints and pyramid), and the
+ * query is the sum of the parts the workspace holds (independent of the
+ * routine's layout: two frames, the matches and points of the default
+ * patches, at least the aligner's workspace). */
+static void test_static_size_bounds_query(void **state)
+{
+    (void)state;
+    static const int sz[][2] = {{16, 16},   {33, 17},   {64, 48},    {92, 76},    {127, 84},    {160, 120},
+                                {240, 180}, {320, 240}, {333, 222},  {640, 480},  {800, 600},   {1280, 960},
+                                {1920, 1080}, {2592, 1944}, {4000, 3000}, {17, 4096}, {4096, 17}};
+    int checked = 0;
+    for (size_t i = 0; i < sizeof sz / sizeof sz[0]; i++) {
+        const int w = sz[i][0], h = sz[i][1];
+        for (int v = 0; v < 2 * 2 * 3 * 3; v++) {
+            ptcal_rig_plan p;
+            ptcal_rig_plan_default(&p);
+            p.both_directions = v % 2;
+            p.frames_per_pose = 1 + v / 2 % 2;
+            p.track_points = (int[]){PTCAL_RIG_TRACK_AUTO, 0, 50}[v / 4 % 3];
+            p.distortion = v / 12 == 1 ? PTCAL_DISTORTION_NONE : PTCAL_DISTORTION_K1K2;
+            p.constraints = v / 12 == 2 ? PTCAL_ZERO_SKEW | PTCAL_SQUARE_PIXEL : PTCAL_ZERO_SKEW;
+            p.align_levels = v / 12;
+            const size_t q = ptcal_rig_workspace_size(&p, w, h), m = PTCAL_RIG_WORKSPACE_SIZE(w, h);
+            const size_t px = (size_t)w * (size_t)h;
+            const size_t tn = (size_t)ptcal_rig_track_points(&p, w, h), np = p.both_directions ? 4 : 2;
+            const size_t parts = 2 * px + tn * (np * sizeof(ptcal_match) + 4 * sizeof(ptcal_real)) +
+                                 ptcal_align_workspace_size(w, h, ptcal_rig_align_points(&p, w, h));
+            if (!(q >= parts && q <= m))
+                fail_msg("%dx%d plan %d: the query %zu, its parts %zu, the macro %zu", w, h, v, q, parts, m);
+            checked++;
+        }
+    }
+    print_message("static size >= query: %d sizes and plans\n", checked);
+}
+
+/* ptcal_rig_workspace_view reads the workspace of a run and writes
+ * nothing into it (the square-pixel plans' records differ from a fresh
+ * run's starting values, so a re-initialising view would show). */
+static void test_view_writes_nothing(void **state)
+{
+    (void)state;
+    static unsigned char before[1u << 20];
+    for (int linear = 0; linear < 2; linear++) {
+        simrig s;
+        simrig_default(&s);
+        ptcal_rig_plan p;
+        ptcal_rig_plan_default(&p);
+        p.constraints |= PTCAL_SQUARE_PIXEL;
+        if (linear) {
+            p.track_points = 0;
+            p.distortion = PTCAL_DISTORTION_NONE;
+        }
+        const size_t need = ptcal_rig_workspace_size(&p, s.w, s.h);
+        assert_true(need > 0 && need <= sizeof before);
+        ptcal_rig_result r;
+        assert_int_equal(run(&s, &p, &r, need), PTCAL_OK);
+        memcpy(before, work, need);
+        ptcal_rig_view v;
+        assert_int_equal(ptcal_rig_workspace_view(&p, &r, work, &v), PTCAL_OK);
+        assert_memory_equal(before, work, need);
+        /* and what it shows is the run's: the reference inside the
+         * workspace, the tracked matches between the reference and a pose */
+        assert_true(v.reference >= work && v.reference + (size_t)s.w * (size_t)s.h <= work + need);
+        assert_int_equal(v.n, linear ? 0 : r.refine.n);
+        for (int k = 0; k < v.n; k++)
+            assert_true(v.matches[k].a == 0 && v.matches[k].b >= 1 && v.matches[k].b <= r.n);
+    }
+}
+
+/* The compact result: the same routine, the same bits as the full result's
+ * fields, and the rest (per-pose reports, the linear and refined results)
+ * in the workspace through the view; refined and linear. */
+static void test_summary(void **state)
+{
+    (void)state;
+    static ptcal_rig_result r;
+    assert_true(sizeof(ptcal_rig_summary) <= 200 && sizeof(ptcal_rig_summary) * 16 < sizeof r);
+    for (int linear = 0; linear < 2; linear++) {
+        ptcal_rig_plan p;
+        ptcal_rig_plan_default(&p);
+        if (linear) {
+            p.track_points = 0;
+            p.distortion = PTCAL_DISTORTION_NONE;
+        }
+        simrig s;
+        simrig_default(&s);
+        assert_int_equal(run(&s, &p, &r, sizeof work), PTCAL_OK);
+        simrig_default(&s);
+        ptcal_rig rig;
+        simrig_rig(&s, &rig);
+        ptcal_rig_summary sm;
+        assert_int_equal(ptcal_rig_calibrate_summary(&rig, &p, NULL, NULL, work, sizeof work, &sm), PTCAL_OK);
+        /* against the simulated truth, then against the full result */
+        assert_true(fabs(sm.K[0] - 300) < 1.5 && fabs(sm.K[4] - 305) < 1.5 && sm.K[8] == 1);
+        assert_true(fabs(sm.pan_gain - 1.07) < 0.01 && fabs(sm.tilt_gain - 0.95) < 0.01);
+        assert_true(sm.pass && sm.gate == 0 && sm.refined == !linear && sm.n == 4);
+        assert_true(s.stopped == 1 && s.pan_cmd == 0 && s.tilt_cmd == 0);
+        assert_memory_equal(sm.K, r.K, sizeof r.K);
+        assert_true(sm.k1 == r.k1 && sm.k2 == r.k2 && sm.pan_gain == r.pan_gain && sm.tilt_gain == r.tilt_gain);
+        assert_true(sm.width == r.width && sm.height == r.height && sm.pass == r.pass && sm.gate == r.gate);
+        ptcal_rig_view v;
+        assert_int_equal(ptcal_rig_summary_view(&p, &sm, work, &v), PTCAL_OK);
+        assert_int_equal(v.poses, r.n);
+        assert_memory_equal(v.calib, &r.calib, sizeof r.calib);
+        for (int i = 0; i < r.n; i++) {
+            assert_true(v.commanded_deg[i] == r.commanded_deg[i] && v.measured_deg[i] == r.measured_deg[i]);
+            assert_memory_equal(&v.align[i], &r.align[i], sizeof r.align[i]);
+        }
+        if (linear) {
+            assert_null(v.refine);
+            assert_int_equal(v.n, 0);
+            /* the linear K's spread: small on clean frames, but measured */
+            assert_true(sm.sigma[PTCAL_P_FX] > 0 && sm.sigma[PTCAL_P_FX] < 0.01 * sm.K[0]);
+            assert_true(sm.sigma[PTCAL_P_FY] > 0 && sm.sigma[PTCAL_P_FY] < 0.01 * sm.K[4] && sm.rms_px == 0);
+        } else {
+            assert_non_null(v.refine);
+            assert_memory_equal(v.refine, &r.refine, sizeof r.refine);
+            assert_memory_equal(sm.sigma, r.refine.sigma, sizeof sm.sigma);
+            assert_true(sm.rms_px == r.refine.rms_px && v.n == r.refine.n);
+        }
+    }
+    assert_int_equal(ptcal_rig_calibrate_summary(NULL, NULL, NULL, NULL, work, sizeof work, NULL), PTCAL_ERR_ARG);
+    assert_int_equal(ptcal_rig_summary_view(NULL, NULL, work, &(ptcal_rig_view){0}), PTCAL_ERR_ARG);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -598,6 +727,9 @@ int main(void)
         cmocka_unit_test(test_gate),
         cmocka_unit_test(test_gate_checks),
         cmocka_unit_test(test_plan_budget),
+        cmocka_unit_test(test_static_size_bounds_query),
+        cmocka_unit_test(test_view_writes_nothing),
+        cmocka_unit_test(test_summary),
         cmocka_unit_test(test_size_before_streaming),
         cmocka_unit_test(test_cancel),
         cmocka_unit_test(test_session),
