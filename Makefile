@@ -56,7 +56,7 @@ PORT_SRC := $(wildcard ports/*.c)
 PORT_OBJ := $(patsubst ports/%.c,$(B)/ports/%.o,$(PORT_SRC))
 HDRS     := $(wildcard include/ptcal/*.h) $(wildcard src/*/*.h)
 
-TESTS    := test_linalg test_calib test_align test_track test_refine test_rig
+TESTS    := test_linalg test_calib test_focal test_align test_track test_refine test_rig
 TEST_BIN := $(addprefix $(B)/tests/,$(TESTS))
 PY       := /usr/bin/python3
 # where the Python binding installs: Debian's python3 searches

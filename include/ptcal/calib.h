@@ -182,6 +182,36 @@ ptcal_status ptcal_family_k(const ptcal_real h[9], ptcal_real a, ptcal_real k[9]
 ptcal_status ptcal_formula_family(const ptcal_real h[9], ptcal_axis axis, const ptcal_options *opt,
                          ptcal_real k1[9], ptcal_real *theta);
 
+/*
+ * The focal length from one homography x_b ~ H x_a between two frames of a
+ * camera with square pixels, zero skew and the principal point (cx, cy)
+ * (Szeliski and Shum 1997): from the orthonormal rows of R (frame a's f)
+ * and its columns (frame b's), their geometric mean when both are defined.
+ * One rotation about any axis but the optical one is enough, so it serves
+ * a panorama's one-axis motion, where the linear methods cannot separate
+ * the intrinsics.  scale: the image's size in pixels (e.g. (width +
+ * height) / 2), for conditioning.  Returns PTCAL_OK with *f, or (*f
+ * untouched) PTCAL_ERR_ARG (NULL, scale <= 0), PTCAL_ERR_NONFINITE,
+ * PTCAL_ERR_SINGULAR (H = 0), PTCAL_ERR_DEGENERATE (no focal information:
+ * no rotation, a roll about the optical axis, or no positive estimate).
+ */
+ptcal_status ptcal_focal_from_homography(const ptcal_real h[9], ptcal_real cx, ptcal_real cy, ptcal_real scale,
+                                         ptcal_real *f);
+
+/*
+ * The median of the estimates of n homographies (9 reals each, row-major),
+ * leaving out those without one and those outside 0.005 .. 1000 scale (a
+ * field of view from about 179 to 0.1 degrees): robust to a minority of
+ * wrong homographies.  scratch: n reals of the caller's.  *used (may be
+ * NULL) receives the estimates counted.  Returns PTCAL_OK with *f, or (*f,
+ * *used untouched) PTCAL_ERR_ARG (NULL, n < 1, scale <= 0),
+ * PTCAL_ERR_NONFINITE (a non-finite entry, cx, cy or scale),
+ * PTCAL_ERR_DEGENERATE (no homography gave an estimate).  Work: n
+ * estimates and a heap sort of them.
+ */
+ptcal_status ptcal_focal_median(const ptcal_real *h, int n, ptcal_real cx, ptcal_real cy, ptcal_real scale,
+                                ptcal_real *scratch, ptcal_real *f, int *used);
+
 /* Name <-> method ("auto", "hartley", "formula", "alg1", "alg2").
  * ptcal_method_from_name returns -1 for an unknown name. */
 const char *ptcal_method_name(ptcal_method m);
