@@ -118,8 +118,7 @@ static void test_seed_experiment1(void **state)
     ptcal_real h[2][9];
     t_homog_axis(SEED, 1, 0, 0, 15.0, h[0]);
     t_homog_axis(SEED, 0, 1, 0, 20.0, h[1]);
-    const ptcal_method ms[] = {PTCAL_METHOD_FORMULA, PTCAL_METHOD_ALG1, PTCAL_METHOD_ALG2,
-                               PTCAL_METHOD_HARTLEY};
+    const ptcal_method ms[] = {PTCAL_METHOD_FORMULA, PTCAL_METHOD_ALG1, PTCAL_METHOD_ALG2, PTCAL_METHOD_HARTLEY};
     for (size_t i = 0; i < 4; i++) {
         ptcal_options o = opts(ms[i], 0);
         o.width = 752;
@@ -292,8 +291,8 @@ static void test_family(void **state)
                 e[j] = 1e300;
                 continue;
             }
-            e[j] = fabs(k[0] - CAM.fx) + fabs(k[4] - CAM.fy) + fabs(k[1] - CAM.s) +
-                   fabs(k[2] - CAM.cx) + fabs(k[5] - CAM.cy);
+            e[j] = fabs(k[0] - CAM.fx) + fabs(k[4] - CAM.fy) + fabs(k[1] - CAM.s) + fabs(k[2] - CAM.cx) +
+                   fabs(k[5] - CAM.cy);
         }
         if (e[0] < e[1])
             hi = m2;
@@ -412,8 +411,8 @@ static void test_robust(void **state)
 {
     (void)state;
     ptcal_real h[10][9];
-    const double ax[10][3] = {{0.03, 1, 0.02}, {1, 0.02, -0.03}, {0.1, 1, 0}, {1, -0.1, 0.02}, {0.2, 1, 0.1},
-                              {1, 0.2, 0.1},   {0.05, 1, 0.3}, {1, 0.05, 0.3}, {0, 1, 0},    {1, 0, 0}};
+    const double ax[10][3] = {{0.03, 1, 0.02}, {1, 0.02, -0.03}, {0.1, 1, 0},    {1, -0.1, 0.02}, {0.2, 1, 0.1},
+                              {1, 0.2, 0.1},   {0.05, 1, 0.3},   {1, 0.05, 0.3}, {0, 1, 0},       {1, 0, 0}};
     for (int i = 0; i < 10; i++)
         t_homog_axis(CAM, ax[i][0], ax[i][1], ax[i][2], 6 + i, h[i]);
     for (int j = 0; j < 9; j++) /* 3: stretched off the unit circle */
@@ -579,12 +578,19 @@ static void test_names(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_linear_methods_exact),  cmocka_unit_test(test_many_homographies),
-        cmocka_unit_test(test_seed_experiment1),      cmocka_unit_test(test_known_axis_pairs),
-        cmocka_unit_test(test_corrected_formulas),    cmocka_unit_test(test_family),
-        cmocka_unit_test(test_constraints),           cmocka_unit_test(test_diagnostics_and_scale),
-        cmocka_unit_test(test_robust), cmocka_unit_test(test_bad_input),             cmocka_unit_test(test_random_input_never_nan),
-        cmocka_unit_test(test_names),                 cmocka_unit_test(test_borderline_rotations),
+        cmocka_unit_test(test_linear_methods_exact),
+        cmocka_unit_test(test_many_homographies),
+        cmocka_unit_test(test_seed_experiment1),
+        cmocka_unit_test(test_known_axis_pairs),
+        cmocka_unit_test(test_corrected_formulas),
+        cmocka_unit_test(test_family),
+        cmocka_unit_test(test_constraints),
+        cmocka_unit_test(test_diagnostics_and_scale),
+        cmocka_unit_test(test_robust),
+        cmocka_unit_test(test_bad_input),
+        cmocka_unit_test(test_random_input_never_nan),
+        cmocka_unit_test(test_names),
+        cmocka_unit_test(test_borderline_rotations),
     };
     return cmocka_run_group_tests_name(IS_FLOAT ? "calib (float)" : "calib (double)", tests, NULL, NULL);
 }

@@ -81,8 +81,8 @@ static void test_eig_real_spectrum(void **state)
     /* similar to diag(3, 2, -1) */
     double s[9] = {1, 2, 0, 0, 1, 1, 1, 0, 1}, d[9] = {3, 0, 0, 0, 2, 0, 0, 0, -1}, t[9], a[9];
     double si[9]; /* inverse of s by cofactors */
-    double det = s[0] * (s[4] * s[8] - s[5] * s[7]) - s[1] * (s[3] * s[8] - s[5] * s[6]) +
-                 s[2] * (s[3] * s[7] - s[4] * s[6]);
+    double det =
+        s[0] * (s[4] * s[8] - s[5] * s[7]) - s[1] * (s[3] * s[8] - s[5] * s[6]) + s[2] * (s[3] * s[7] - s[4] * s[6]);
     si[0] = (s[4] * s[8] - s[5] * s[7]) / det;
     si[1] = (s[2] * s[7] - s[1] * s[8]) / det;
     si[2] = (s[1] * s[5] - s[2] * s[4]) / det;
@@ -282,12 +282,12 @@ static void test_lsq(void **state)
  * preparation routes are eig3), so those tests skip. ---- */
 #include "calib/calib_int.h"
 
-#define SPEED_ONLY()                                                                                   \
-    do {                                                                                               \
-        if (!PTCAL_SPEED) {                                                                            \
-            print_message("size shape: no fast path to test\n");                                       \
-            skip();                                                                                    \
-        }                                                                                              \
+#define SPEED_ONLY()                                                                                                   \
+    do {                                                                                                               \
+        if (!PTCAL_SPEED) {                                                                                            \
+            print_message("size shape: no fast path to test\n");                                                       \
+            skip();                                                                                                    \
+        }                                                                                                              \
     } while (0)
 
 static void test_cbrt(void **state)
@@ -453,8 +453,10 @@ static void test_strerror(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_eig_angles),     cmocka_unit_test(test_eig_real_spectrum),
-        cmocka_unit_test(test_eig_bad_input),  cmocka_unit_test(test_rq_and_chol),
+        cmocka_unit_test(test_eig_angles),
+        cmocka_unit_test(test_eig_real_spectrum),
+        cmocka_unit_test(test_eig_bad_input),
+        cmocka_unit_test(test_rq_and_chol),
         cmocka_unit_test(test_lsq),
         cmocka_unit_test(test_strerror),
         cmocka_unit_test(test_cbrt),

@@ -55,14 +55,14 @@ typedef enum ptcal_axis {
 } ptcal_axis;
 
 /* Constraints the user knows (bit flags). */
-#define PTCAL_ZERO_SKEW    1u /* skew = 0 */
+#define PTCAL_ZERO_SKEW 1u    /* skew = 0 */
 #define PTCAL_SQUARE_PIXEL 2u /* fx = fy (implies zero skew) */
-#define PTCAL_KNOWN_PP     4u /* principal point = (options.cx, options.cy) */
+#define PTCAL_KNOWN_PP 4u     /* principal point = (options.cx, options.cy) */
 
 typedef struct ptcal_options {
     ptcal_method method;
-    unsigned constraints;       /* PTCAL_ZERO_SKEW | ... */
-    ptcal_real cx, cy;          /* the known principal point (PTCAL_KNOWN_PP) */
+    unsigned constraints; /* PTCAL_ZERO_SKEW | ... */
+    ptcal_real cx, cy;    /* the known principal point (PTCAL_KNOWN_PP) */
     /* Image size in pixels for the normalisation, each 2 .. 1e6.  0 x 0:
      * the library estimates centre and scale from the homographies (a
      * first solve). */
@@ -87,19 +87,26 @@ typedef struct ptcal_options {
 
 /* Per-homography diagnostics. */
 typedef struct ptcal_motion {
-    ptcal_real angle;        /* rotation angle, radians, >= 0 */
-    ptcal_real axis[3];      /* unit axis in the camera frame (K^{-1} t3) */
+    ptcal_real angle;   /* rotation angle, radians, >= 0 */
+    ptcal_real axis[3]; /* unit axis in the camera frame (K^{-1} t3) */
     /* || Q^T Q - I ||_F for Q = K^{-1} H K scaled to det 1: 0 for a rotation. */
     ptcal_real rotation_error;
-    ptcal_axis camera_axis;  /* nearest camera axis (X, Y or Z) */
-    int status;              /* PTCAL_OK, or why this homography was bad */
+    ptcal_axis camera_axis; /* nearest camera axis (X, Y or Z) */
+    /* PTCAL_OK, or why this homography was bad.  Laid out as the int it
+     * was (NEWS): where the compiler packs enums (arm-none-eabi GCC's
+     * default) it stays an int holding a ptcal_status. */
+#if defined(__ARM_SIZEOF_MINIMAL_ENUM) && __ARM_SIZEOF_MINIMAL_ENUM != 4
+    int status;
+#else
+    ptcal_status status;
+#endif
 } ptcal_motion;
 
 typedef struct ptcal_result {
     ptcal_real fx, fy, skew, cx, cy;
-    ptcal_real K[9];         /* row-major, K[8] = 1 */
-    ptcal_method method;     /* the method that produced K (never AUTO) */
-    int n;                   /* homographies, = motion entries filled */
+    ptcal_real K[9];     /* row-major, K[8] = 1 */
+    ptcal_method method; /* the method that produced K (never AUTO) */
+    int n;               /* homographies, = motion entries filled */
     ptcal_motion motion[PTCAL_MAX_HOMOGRAPHIES];
     /* RMS of rotation_error over the homographies. */
     ptcal_real rms_rotation_error;
@@ -131,8 +138,7 @@ void ptcal_options_default(ptcal_options *opt);
  *   PTCAL_ERR_DEGENERATE the equations have no unique solution;
  *   PTCAL_ERR_NOT_POSDEF the solution is not a camera (noise too large).
  */
-ptcal_status ptcal_calibrate(const ptcal_real *h, int n, const ptcal_options *opt,
-                    ptcal_result *res);
+ptcal_status ptcal_calibrate(const ptcal_real *h, int n, const ptcal_options *opt, ptcal_result *res);
 
 /*
  * The same, robust to bad homographies (for n >= 3; fewer: as
@@ -158,8 +164,8 @@ ptcal_status ptcal_calibrate_robust(const ptcal_real *h, int n, const ptcal_opti
  * (NONFINITE, SINGULAR, NOT_ROTATION, STATIONARY) with the same tolerances
  * as ptcal_calibrate.  Outputs may be NULL.
  */
-ptcal_status ptcal_analyze(const ptcal_real h[9], const ptcal_options *opt, ptcal_real *angle,
-                  ptcal_real t3[3], ptcal_complex f[3]);
+ptcal_status ptcal_analyze(const ptcal_real h[9], const ptcal_options *opt, ptcal_real *angle, ptcal_real t3[3],
+                           ptcal_complex f[3]);
 
 /*
  * One homography's family of cameras (Props 4-5): C(a) = T diag(a, a, 1) T^T
@@ -179,8 +185,8 @@ ptcal_status ptcal_family_k(const ptcal_real h[9], ptcal_real a, ptcal_real k[9]
  * the errors of ptcal_analyze.  theta may be NULL; k1 and theta are
  * untouched on error.
  */
-ptcal_status ptcal_formula_family(const ptcal_real h[9], ptcal_axis axis, const ptcal_options *opt,
-                         ptcal_real k1[9], ptcal_real *theta);
+ptcal_status ptcal_formula_family(const ptcal_real h[9], ptcal_axis axis, const ptcal_options *opt, ptcal_real k1[9],
+                                  ptcal_real *theta);
 
 /* Name <-> method ("auto", "hartley", "formula", "alg1", "alg2").
  * ptcal_method_from_name returns -1 for an unknown name. */

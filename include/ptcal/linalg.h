@@ -102,8 +102,8 @@ ptcal_status ptcal_chol_upper3(const ptcal_real c[9], ptcal_real k[9]);
  * equations).  Caller-owned; initialise with ptcal_lsq_init.
  */
 typedef struct ptcal_lsq {
-    int n;                                         /* unknowns */
-    long rows;                                     /* rows added */
+    int n;                                                   /* unknowns */
+    long rows;                                               /* rows added */
     ptcal_real r[(PTCAL_LSQ_MAX + 1) * (PTCAL_LSQ_MAX + 1)]; /* triangular */
 } ptcal_lsq;
 
@@ -124,8 +124,8 @@ ptcal_status ptcal_lsq_add(ptcal_lsq *ls, const ptcal_real *a, ptcal_real b, ptc
  * 1e-4 for float).  PTCAL_ERR_NOT_POSDEF... is not returned here: a solution
  * on a bound is reported through *active.  PTCAL_ERR_ARG for bad arguments.
  */
-ptcal_status ptcal_lsq_solve(const ptcal_lsq *ls, unsigned bounded, const ptcal_real *lower,
-                    ptcal_real rcond, ptcal_real *x, ptcal_real *resid, unsigned *active);
+ptcal_status ptcal_lsq_solve(const ptcal_lsq *ls, unsigned bounded, const ptcal_real *lower, ptcal_real rcond,
+                             ptcal_real *x, ptcal_real *resid, unsigned *active);
 
 /*
  * Homogeneous problem: the unit x minimising ||A x|| for a symmetric positive

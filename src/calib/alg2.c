@@ -33,7 +33,7 @@ static void sym_vec(const ptcal_real s[9], ptcal_real v[6])
 
 /* The family's two generators M = t1 t1^T + t2 t2^T and N = t3 t3^T (in
  * omega: the columns of T^{-T} instead), in isometric coordinates. */
-static int family_generators(const ptcal_prep *p, int use_omega, ptcal_real gm[6], ptcal_real gn[6])
+static ptcal_status family_generators(const ptcal_prep *p, int use_omega, ptcal_real gm[6], ptcal_real gn[6])
 {
     ptcal_real t[9];
     for (int i = 0; i < 3; i++) {
@@ -63,11 +63,11 @@ static int family_generators(const ptcal_prep *p, int use_omega, ptcal_real gm[6
 
 /* Orthonormal basis (q1, q2) of homography i's family span, isometric
  * coordinates, in C or omega. */
-static int family_basis(ptcal_src *src, int i, int use_omega, ptcal_real q1[6], ptcal_real q2[6],
-                        ptcal_real *si)
+static ptcal_status family_basis(ptcal_src *src, int i, int use_omega, ptcal_real q1[6], ptcal_real q2[6],
+                                 ptcal_real *si)
 {
     ptcal_prep pp;
-    int st = ptcal__get(src, i, &pp);
+    ptcal_status st = ptcal__get(src, i, &pp);
     if (st != PTCAL_OK)
         return st;
     st = family_generators(&pp, use_omega, q1, q2);
@@ -107,10 +107,10 @@ static int family_basis(ptcal_src *src, int i, int use_omega, ptcal_real q1[6], 
  * Q1^T Q2, whose singular values are the cosines of the principal angles
  * between the two spans; C is the bisector Q1 u + Q2 v.  The second
  * principal angle measures uniqueness (0 when both spans coincide). */
-static PTCAL_NOINLINE int alg2_pair(ptcal_src *src, ptcal_real k[9])
+static PTCAL_NOINLINE ptcal_status alg2_pair(ptcal_src *src, ptcal_real k[9])
 {
     ptcal_real a1[6], a2[6], b1[6], b2[6], sa, sbv;
-    int st = family_basis(src, 0, 0, a1, a2, &sa);
+    ptcal_status st = family_basis(src, 0, 0, a1, a2, &sa);
     if (st != PTCAL_OK)
         return st;
     st = family_basis(src, 1, 0, b1, b2, &sbv);
@@ -155,7 +155,7 @@ static PTCAL_NOINLINE int alg2_pair(ptcal_src *src, ptcal_real k[9])
 }
 
 /* N families and/or constraints: the projector normal matrix. */
-static PTCAL_NOINLINE int alg2_many(ptcal_src *src, unsigned constraints, ptcal_real k[9])
+static PTCAL_NOINLINE ptcal_status alg2_many(ptcal_src *src, unsigned constraints, ptcal_real k[9])
 {
     ptcal_symbasis sb;
     ptcal__symbasis(constraints, &sb);
@@ -178,7 +178,7 @@ static PTCAL_NOINLINE int alg2_many(ptcal_src *src, unsigned constraints, ptcal_
         }
     for (int i = 0; i < src->n; i++) {
         ptcal_real q1[6], q2[6], si;
-        int st = family_basis(src, i, sb.use_omega, q1, q2, &si);
+        const ptcal_status st = family_basis(src, i, sb.use_omega, q1, q2, &si);
         if (st != PTCAL_OK)
             return st;
         ptcal_real u1[6], u2[6];
@@ -202,7 +202,7 @@ static PTCAL_NOINLINE int alg2_many(ptcal_src *src, unsigned constraints, ptcal_
     return ptcal__solve_sym(&sb, nrm, constraints, k);
 }
 
-int ptcal__alg2(ptcal_src *src, unsigned constraints, ptcal_real k[9])
+ptcal_status ptcal__alg2(ptcal_src *src, unsigned constraints, ptcal_real k[9])
 {
     if (constraints == 0 && src->n == 2)
         return alg2_pair(src, k);
@@ -218,7 +218,7 @@ ptcal_status ptcal_family_k(const ptcal_real h[9], ptcal_real a, ptcal_real k[9]
     ptcal_norm nm;
     ptcal__scale_guess(h, 1, &nm);
     ptcal_prep pp;
-    int st = ptcal__prepare(h, &nm, &opt, &pp);
+    ptcal_status st = ptcal__prepare(h, &nm, &opt, &pp);
     if (st != PTCAL_OK)
         return st;
     ptcal_real gm[6], gn[6], c[9], kk[9];

@@ -9,11 +9,10 @@
  * S = sum t3 t3^T (signs do not matter): with c2 the sum of S's principal
  * 2x2 minors, asin(2 sqrt(c2) / tr S) is exactly the angle between the
  * axes for two homographies (up to 90 deg), 0 when all share one axis. */
-int ptcal__one_axis(const ptcal_real s[9], ptcal_real min_axis_angle)
+int ptcal__is_one_axis(const ptcal_real s[9], ptcal_real min_axis_angle)
 {
     const ptcal_real tr = s[0] + s[4] + s[8];
-    const ptcal_real c2 = (s[0] * s[4] - s[1] * s[3]) + (s[0] * s[8] - s[2] * s[6]) +
-                          (s[4] * s[8] - s[5] * s[7]);
+    const ptcal_real c2 = (s[0] * s[4] - s[1] * s[3]) + (s[0] * s[8] - s[2] * s[6]) + (s[4] * s[8] - s[5] * s[7]);
     /* sin(a) <= a: the sine is needed only when the angle itself does not
      * already clear the test */
     if (R_(4.0) * c2 > tr * tr * min_axis_angle * min_axis_angle)
@@ -22,7 +21,7 @@ int ptcal__one_axis(const ptcal_real s[9], ptcal_real min_axis_angle)
     return !(R_(4.0) * c2 > tr * tr * sm * sm);
 }
 
-static int run_method(ptcal_method m, ptcal_src *src, unsigned constraints, ptcal_real kn[9])
+static ptcal_status run_method(ptcal_method m, ptcal_src *src, unsigned constraints, ptcal_real kn[9])
 {
     switch (m) {
     case PTCAL_METHOD_HARTLEY: return ptcal__hartley(src, constraints, kn);
@@ -63,8 +62,42 @@ static PTCAL_NOINLINE void denormalise(const ptcal_norm *nm, const ptcal_real kn
 #define DIAG_H_BOUND R_(1e9)
 #else
 #define DIAG_K_BOUND R_(1e9)
-#define DIAG_H_BOUND R_(1e30)
+/* "very large": Q's entries then stay below 1e9 * 1e10, their squares far
+ * inside double's range */
+#define DIAG_H_BOUND PTCAL__BIG
 #endif
+
+/* diagnose()'s last step: each lane's unit axis, from Q's skew part ax
+ * (2 sin(angle) n, of norm vn) or, near pi (cos cs <= -1/2), from its
+ * symmetric part. */
+PTCAL__STEP void diagnose_axes(const ptcal_real (*q)[9], int nb, ptcal_real (*ax)[3], const ptcal_real *vn,
+                               const ptcal_real *cs, ptcal_motion *mo)
+{
+    PTCAL_UNROLL
+    for (int l = 0; l < nb; l++) {
+        const ptcal_real *ql = q[l];
+        ptcal_real *al = ax[l], an = vn[l];
+        if (!(cs[l] > R_(-0.5) && an > 0)) {
+            /* Q + Q^T = 2 cos I + 2 (1 - cos) n n^T: the largest column of n n^T */
+            const ptcal_real vee[3] = {al[0], al[1], al[2]};
+            int j = 0;
+            for (int i = 1; i < 3; i++)
+                if (ql[4 * i] > ql[4 * j])
+                    j = i;
+            for (int i = 0; i < 3; i++)
+                al[i] = R_(0.5) * (ql[3 * i + j] + ql[3 * j + i]) - (i == j ? cs[l] : 0);
+            if (ptcal_vec3_dot(al, vee) < 0)
+                for (int i = 0; i < 3; i++)
+                    al[i] = -al[i];
+            an = ptcal_vec3_norm(al);
+        }
+        const ptcal_real ia = R_(1.0) / an;
+        for (int i = 0; i < 3; i++)
+            mo[l].axis[i] = al[i] * ia;
+        mo[l].camera_axis = ptcal__nearest_axis(mo[l].axis);
+        mo[l].status = PTCAL_OK;
+    }
+}
 
 /* Diagnostics of nb <= PTCAL_LANES homographies under K: Q = K^{-1} H K
  * scaled to det 1; angle and axis of Q (axis from the skew part, or near pi
@@ -73,7 +106,7 @@ static PTCAL_NOINLINE void denormalise(const ptcal_norm *nm, const ptcal_real kn
  * runs over the lanes before the next, so in a speed build (two lanes) the
  * two homographies' latency chains overlap. */
 PTCAL_SHAPED_FN void diagnose(const ptcal_real *h, int nb, const ptcal_real *scale, const ptcal_real k[9],
-                           const ptcal_real ki[9], ptcal_motion *mo)
+                              const ptcal_real ki[9], ptcal_motion *mo)
 {
     ptcal_real d[PTCAL_LANES], q[PTCAL_LANES][9], ax[PTCAL_LANES][3], vn[PTCAL_LANES], cs[PTCAL_LANES];
     PTCAL_UNROLL
@@ -113,12 +146,13 @@ PTCAL_SHAPED_FN void diagnose(const ptcal_real *h, int nb, const ptcal_real *sca
         /* || Q^T Q - I ||_F over the symmetric product */
         ptcal_real err = 0;
         PTCAL_UNROLL
-        for (int a = 0; a < 3; a++)
+        for (int a = 0; a < 3; a++) {
             PTCAL_UNROLL
             for (int b = a; b < 3; b++) {
                 ptcal_real v = ql[a] * ql[b] + ql[3 + a] * ql[3 + b] + ql[6 + a] * ql[6 + b] - (a == b);
                 err += (a == b ? R_(1.0) : R_(2.0)) * v * v;
             }
+        }
         mo[l].rotation_error = RSQRT(err);
         ax[l][0] = ql[7] - ql[5]; /* 2 sin(angle) n */
         ax[l][1] = ql[2] - ql[6];
@@ -129,30 +163,7 @@ PTCAL_SHAPED_FN void diagnose(const ptcal_real *h, int nb, const ptcal_real *sca
     PTCAL_UNROLL
     for (int l = 0; l < nb; l++)
         mo[l].angle = ptcal__atan2_pos(R_(0.5) * vn[l], cs[l]);
-    PTCAL_UNROLL
-    for (int l = 0; l < nb; l++) {
-        const ptcal_real *ql = q[l];
-        ptcal_real *al = ax[l], an = vn[l];
-        if (!(cs[l] > R_(-0.5) && an > 0)) {
-            /* Q + Q^T = 2 cos I + 2 (1 - cos) n n^T: the largest column of n n^T */
-            const ptcal_real vee[3] = {al[0], al[1], al[2]};
-            int j = 0;
-            for (int i = 1; i < 3; i++)
-                if (ql[4 * i] > ql[4 * j])
-                    j = i;
-            for (int i = 0; i < 3; i++)
-                al[i] = R_(0.5) * (ql[3 * i + j] + ql[3 * j + i]) - (i == j ? cs[l] : 0);
-            if (ptcal_vec3_dot(al, vee) < 0)
-                for (int i = 0; i < 3; i++)
-                    al[i] = -al[i];
-            an = ptcal_vec3_norm(al);
-        }
-        const ptcal_real ia = R_(1.0) / an;
-        for (int i = 0; i < 3; i++)
-            mo[l].axis[i] = al[i] * ia;
-        mo[l].camera_axis = ptcal__nearest_axis(mo[l].axis);
-        mo[l].status = PTCAL_OK;
-    }
+    diagnose_axes((const ptcal_real(*)[9])q, nb, ax, vn, cs, mo);
 }
 
 /* Step 1: arguments and options; o receives the options in force. */
@@ -167,7 +178,7 @@ static ptcal_status calib_validate(const ptcal_real *h, int n, const ptcal_optio
         *o = *opt;
     else
         ptcal_options_default(o);
-    if (!ptcal__options_valid(o))
+    if (!ptcal__are_options_valid(o))
         return PTCAL_ERR_ARG;
     if (o->constraints & PTCAL_SQUARE_PIXEL)
         o->constraints |= PTCAL_ZERO_SKEW;
@@ -228,21 +239,21 @@ static ptcal_status calib_run(ptcal_src *src, const ptcal_options *o, ptcal_meth
     src->need_f = method == PTCAL_METHOD_ALG2                                     ? PTCAL_NEED_F
                   : method == PTCAL_METHOD_FORMULA || method == PTCAL_METHOD_ALG1 ? PTCAL_NEED_ANGLE
                                                                                   : PTCAL_NEED_CLASS;
-    const int mst = run_method(method, src, cons, kn);
+    const ptcal_status mst = run_method(method, src, cons, kn);
     src->need_f = PTCAL_NEED_F;
     if (mst != PTCAL_OK || src->seen < src->n) {
         ptcal__src_reset(src);
         for (int i = 0; i < src->n; i++) {
             ptcal_prep p;
-            st = (ptcal_status)ptcal__get(src, i, &p);
+            st = ptcal__get(src, i, &p);
             if (st != PTCAL_OK)
                 return st;
         }
     }
-    if (ptcal__one_axis(src->scatter, o->min_axis_angle) && !(cons & PTCAL_SQUARE_PIXEL))
+    if (ptcal__is_one_axis(src->scatter, o->min_axis_angle) && !(cons & PTCAL_SQUARE_PIXEL))
         return PTCAL_ERR_ONE_AXIS;
     if (mst != PTCAL_OK)
-        return (ptcal_status)mst;
+        return mst;
     denormalise(&src->nm, kn, k);
     if (cons & PTCAL_KNOWN_PP) {
         k[2] = o->cx;
@@ -260,8 +271,7 @@ static ptcal_status calib_run(ptcal_src *src, const ptcal_options *o, ptcal_meth
  * 0), so they can only fail to be finite by overflow.  When the magnitudes
  * rule that out they are written in one pass; otherwise a first pass checks
  * them all before anything is written to *res. */
-static ptcal_status calib_report(const ptcal_src *src, const ptcal_real k[9], ptcal_method method,
-                                 ptcal_result *res)
+static ptcal_status calib_report(const ptcal_src *src, const ptcal_real k[9], ptcal_method method, ptcal_result *res)
 {
     const ptcal_real *h = src->h;
     const int n = src->n;
@@ -352,3 +362,6 @@ ptcal_status ptcal_calibrate(const ptcal_real *h, int n, const ptcal_options *op
         return st;
     return calib_report(&src, k, method, res);
 }
+
+/* ptcal_motion.status was an int and keeps its layout (NEWS). */
+PTCAL__STATIC_ASSERT(sizeof(((ptcal_motion *)0)->status) == sizeof(int), motion_status_is_int_sized);

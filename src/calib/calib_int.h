@@ -6,6 +6,15 @@
 
 #include "linalg/linalg_int.h"
 
+/* A step of a longer function, split out to be read apart: always inlined,
+ * so the code is the same as written in place (and the speed shape's
+ * constant lane counts still fold into it). */
+#if defined(__GNUC__)
+#define PTCAL__STEP static inline __attribute__((always_inline))
+#else
+#define PTCAL__STEP static inline
+#endif
+
 /* Normalising similarity N = [[1/s,0,-cx/s],[0,1/s,-cy/s],[0,0,1]]. */
 typedef struct ptcal_norm {
     ptcal_real cx, cy, s;
@@ -14,11 +23,11 @@ typedef struct ptcal_norm {
 /* One homography prepared for the solvers: normalised (N H N^-1), scaled to
  * det 1, with its eigen-structure. */
 typedef struct ptcal_prep {
-    ptcal_real p[9];     /* N H N^{-1} / cbrt(det) */
-    ptcal_real ik;       /* 1 / cbrt(det H) */
-    ptcal_real co, si;   /* cos and sin (>= 0) of the rotation angle */
-    ptcal_real t3[3];    /* unit real eigenvector (fixed axis, image of K n) */
-    ptcal_complex f[3];  /* unit eigenvector for e^{-i theta} */
+    ptcal_real p[9];    /* N H N^{-1} / cbrt(det) */
+    ptcal_real ik;      /* 1 / cbrt(det H) */
+    ptcal_real co, si;  /* cos and sin (>= 0) of the rotation angle */
+    ptcal_real t3[3];   /* unit real eigenvector (fixed axis, image of K n) */
+    ptcal_complex f[3]; /* unit eigenvector for e^{-i theta} */
 } ptcal_prep;
 
 /* Which symmetric unknown the linear methods solve for and its basis.
@@ -26,8 +35,8 @@ typedef struct ptcal_prep {
  * (a = b: the single entry), named by upper-triangle index 0..5 =
  * (00, 01, 02, 11, 12, 22); term2[j] = 255 when there is one. */
 typedef struct ptcal_symbasis {
-    int use_omega;       /* 0: C = K K^T (DIAC); 1: omega = C^{-1} (IAC) */
-    int m;               /* number of basis matrices */
+    int use_omega; /* 0: C = K K^T (DIAC); 1: omega = C^{-1} (IAC) */
+    int m;         /* number of basis matrices */
     unsigned char term1[6], term2[6];
 } ptcal_symbasis;
 
@@ -48,8 +57,7 @@ static inline ptcal_real ptcal__basis_at(const ptcal_symbasis *sb, int j, int r,
     return v;
 }
 
-int ptcal__prepare(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_options *opt,
-                   ptcal_prep *out);
+ptcal_status ptcal__prepare(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_options *opt, ptcal_prep *out);
 /* What a solver needs of a prepared homography (need_f below): the
  * classification, p and the fixed axis to the accuracy of the thresholds
  * (speed builds may take a shortcut around eig3: Hartley), co / si / t3 to
@@ -57,8 +65,8 @@ int ptcal__prepare(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_opti
 enum { PTCAL_NEED_CLASS = 0, PTCAL_NEED_F = 1, PTCAL_NEED_ANGLE = 2 };
 /* The same; need_f (a PTCAL_NEED_*) other than PTCAL_NEED_F leaves out->f
  * zero. */
-int ptcal__prepare_ex(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_options *opt, int need_f,
-                      ptcal_prep *out);
+ptcal_status ptcal__prepare_ex(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_options *opt, int need_f,
+                               ptcal_prep *out);
 
 /* The homographies as the solvers see them: prepared one at a time, on
  * demand, so no method keeps an array of N prepared homographies (stack use
@@ -80,7 +88,7 @@ typedef struct ptcal_src {
 } ptcal_src;
 
 /* Prepare homography i and record it in src (scatter, seen, scale). */
-int ptcal__get(ptcal_src *src, int i, ptcal_prep *out);
+ptcal_status ptcal__get(ptcal_src *src, int i, ptcal_prep *out);
 
 #if PTCAL_SPEED
 /* Homographies i and i + 1 prepared side by side for a method that needs no
@@ -104,26 +112,27 @@ static inline void ptcal__src_reset(ptcal_src *src)
 
 /* Do the unit axes whose scatter S = sum t t^T is s spread less than
  * min_axis_angle (calib.c; the refinement's test too)? */
-int ptcal__one_axis(const ptcal_real s[9], ptcal_real min_axis_angle);
-/* 1 when every option is in range (options.c). */
-int ptcal__options_valid(const ptcal_options *o);
+int ptcal__is_one_axis(const ptcal_real s[9], ptcal_real min_axis_angle);
+/* The name src/refine still calls it by (until it switches). */
+#define ptcal__one_axis ptcal__is_one_axis
+/* Is every option in range (options.c)? */
+int ptcal__are_options_valid(const ptcal_options *o);
 /* Centre 0 and a scale ~ f from the homographies themselves. */
 void ptcal__scale_guess(const ptcal_real *h, int n, ptcal_norm *nm);
 void ptcal__symbasis(unsigned constraints, ptcal_symbasis *sb);
-int ptcal__k_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, unsigned constraints,
-                      ptcal_real k[9]);
+ptcal_status ptcal__k_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, unsigned constraints, ptcal_real k[9]);
 /* The unit null vector of the normal matrix nrm (sb->m square), checked for
  * a one-dimensional null space, then K from it. */
-int ptcal__solve_sym(const ptcal_symbasis *sb, const ptcal_real *nrm, unsigned constraints, ptcal_real k[9]);
+ptcal_status ptcal__solve_sym(const ptcal_symbasis *sb, const ptcal_real *nrm, unsigned constraints, ptcal_real k[9]);
 /* Prepare one raw homography with a scale guessed from it (the public
  * single-homography functions). */
-int ptcal__prepare_single(const ptcal_real h[9], const ptcal_options *opt, ptcal_norm *nm, ptcal_prep *pp);
-int ptcal__hartley(ptcal_src *src, unsigned constraints, ptcal_real k[9]);
-int ptcal__alg2(ptcal_src *src, unsigned constraints, ptcal_real k[9]);
-int ptcal__known_axis(ptcal_src *src, int use_alg1, unsigned constraints, ptcal_real k[9]);
+ptcal_status ptcal__prepare_single(const ptcal_real h[9], const ptcal_options *opt, ptcal_norm *nm, ptcal_prep *pp);
+ptcal_status ptcal__hartley(ptcal_src *src, unsigned constraints, ptcal_real k[9]);
+ptcal_status ptcal__alg2(ptcal_src *src, unsigned constraints, ptcal_real k[9]);
+ptcal_status ptcal__known_axis(ptcal_src *src, int use_alg1, unsigned constraints, ptcal_real k[9]);
 ptcal_axis ptcal__nearest_axis(const ptcal_real t3[3]);
-int ptcal__axis_family(const ptcal_real p[9], ptcal_real co, ptcal_real si, ptcal_axis axis, int use_alg1,
-                       ptcal_real k1[9], ptcal_real *theta);
+ptcal_status ptcal__axis_family(const ptcal_real p[9], ptcal_real co, ptcal_real sa, ptcal_axis axis, int use_alg1,
+                                ptcal_real k1[9], ptcal_real *theta);
 /* Smallest (second-smallest eigenvalue / trace) of a normal matrix for a
  * null space accepted as one-dimensional. */
 ptcal_real ptcal__gap_tol(void);

@@ -15,7 +15,7 @@
  * arithmetic where the loops unroll, so it folds to constants). */
 #if PTCAL_SPEED
 #define UT_R(u) ((u) < 3 ? 0 : ((u) < 5 ? 1 : 2))
-#define UT_C(u) ((u) < 3 ? (u) : ((u) < 5 ? (u) - 2 : 2))
+#define UT_C(u) ((u) < 3 ? (u) : ((u) < 5 ? (u)-2 : 2))
 #else
 #define UT_R(u) ptcal__ut_r[u]
 #define UT_C(u) ptcal__ut_c[u]
@@ -46,7 +46,7 @@ PTCAL_SHAPED_FN void rows(const ptcal_real g[9], ptcal_real (*row)[6])
 PTCAL_SHAPED_FN void accumulate(const ptcal_real (*row)[6], int nr, ptcal_real n6[36])
 {
     PTCAL_UNROLL
-    for (int a = 0; a < 6; a++)
+    for (int a = 0; a < 6; a++) {
         PTCAL_UNROLL
         for (int b = a; b < 6; b++) {
             ptcal_real v = 0;
@@ -57,13 +57,14 @@ PTCAL_SHAPED_FN void accumulate(const ptcal_real (*row)[6], int nr, ptcal_real n
             if (b != a)
                 n6[6 * b + a] += v;
         }
+    }
 }
 
 /* The normal matrix of all the homographies in the full basis (both
  * triangles) into n6.  pairs = 1 (speed builds) prepares two at a time and
  * leaves *clear = 0 if one of them was not a clear rotation (the caller then
  * starts over with pairs = 0). */
-static int normal_matrix(ptcal_src *src, const ptcal_symbasis *sb, int pairs, ptcal_real n6[36], int *clear)
+static ptcal_status normal_matrix(ptcal_src *src, const ptcal_symbasis *sb, int pairs, ptcal_real n6[36], int *clear)
 {
 #if !PTCAL_SPEED
     (void)pairs; /* one at a time only */
@@ -82,7 +83,7 @@ static int normal_matrix(ptcal_src *src, const ptcal_symbasis *sb, int pairs, pt
         } else
 #endif
         {
-            int st = ptcal__get(src, i, &pp[0]);
+            const ptcal_status st = ptcal__get(src, i, &pp[0]);
             if (st != PTCAL_OK)
                 return st;
         }
@@ -107,7 +108,8 @@ static int normal_matrix(ptcal_src *src, const ptcal_symbasis *sb, int pairs, pt
     return PTCAL_OK;
 }
 
-static int solve_reduced(const ptcal_symbasis *sb, const ptcal_real n6[36], unsigned constraints, ptcal_real k[9])
+static ptcal_status solve_reduced(const ptcal_symbasis *sb, const ptcal_real n6[36], unsigned constraints,
+                                  ptcal_real k[9])
 {
     /* reduce: N_m[a][b] = sum over the unit terms of B_a and B_b (the full
      * basis is the identity) */
@@ -131,12 +133,13 @@ static int solve_reduced(const ptcal_symbasis *sb, const ptcal_real n6[36], unsi
     return ptcal__solve_sym(sb, nrm, constraints, k);
 }
 
-int ptcal__hartley(ptcal_src *src, unsigned constraints, ptcal_real k[9])
+ptcal_status ptcal__hartley(ptcal_src *src, unsigned constraints, ptcal_real k[9])
 {
     ptcal_symbasis sb;
     ptcal__symbasis(constraints, &sb);
     ptcal_real n6[36];
-    int clear, st = normal_matrix(src, &sb, PTCAL_SPEED, n6, &clear);
+    int clear;
+    ptcal_status st = normal_matrix(src, &sb, PTCAL_SPEED, n6, &clear);
     if (st != PTCAL_OK)
         return st;
     st = solve_reduced(&sb, n6, constraints, k);

@@ -18,13 +18,22 @@ static void axis_rotation(ptcal_axis axis, ptcal_real co, ptcal_real si, ptcal_r
     ptcal_mat3_identity(r);
     switch (axis) {
     case PTCAL_AXIS_Z:
-        r[0] = co; r[1] = -si; r[3] = si; r[4] = co;
+        r[0] = co;
+        r[1] = -si;
+        r[3] = si;
+        r[4] = co;
         break;
     case PTCAL_AXIS_Y:
-        r[0] = co; r[2] = si; r[6] = -si; r[8] = co;
+        r[0] = co;
+        r[2] = si;
+        r[6] = -si;
+        r[8] = co;
         break;
     default: /* X */
-        r[4] = co; r[5] = -si; r[7] = si; r[8] = co;
+        r[4] = co;
+        r[5] = -si;
+        r[7] = si;
+        r[8] = co;
         break;
     }
 }
@@ -47,8 +56,8 @@ static void k1_from_x(ptcal_axis axis, const ptcal_real x[4], ptcal_real k[9])
  * K1(x) = K1(0) + sum_j x_j E_j with unit matrices E_j at (a_j, b_j), so
  * column j of the system is P E_j - E_j R, entry (r, c) =
  * P[r][a] [c = b] - [r = a] R[b][c], and the constant is P K1(0) - K1(0) R. */
-static PTCAL_NOINLINE int alg1_family(const ptcal_real p[9], ptcal_axis axis, ptcal_real co,
-                                      ptcal_real si, ptcal_real x[4])
+static PTCAL_NOINLINE ptcal_status alg1_family(const ptcal_real p[9], ptcal_axis axis, ptcal_real co, ptcal_real si,
+                                               ptcal_real x[4])
 {
     ptcal_real r[9], k0[9], a[9], b[9], zero[4] = {0, 0, 0, 0};
     axis_rotation(axis, co, si, r);
@@ -65,20 +74,20 @@ static PTCAL_NOINLINE int alg1_family(const ptcal_real p[9], ptcal_axis axis, pt
         ptcal_real row[4];
         for (int j = 0; j < 4; j++)
             row[j] = (cc == pb[j] ? p[3 * rr + pa[j]] : 0) - (rr == pa[j] ? r[3 * pb[j] + cc] : 0);
-        int st = ptcal_lsq_add(&ls, row, b[q] - a[q], 1);
+        const ptcal_status st = ptcal_lsq_add(&ls, row, b[q] - a[q], 1);
         if (st != PTCAL_OK)
             return st;
     }
     const ptcal_real lower[4] = {R_(1e-6), 0, 0, 0};
     unsigned act = 0;
-    int st = ptcal_lsq_solve(&ls, 1u, lower, 0, x, 0, &act);
+    const ptcal_status st = ptcal_lsq_solve(&ls, 1u, lower, 0, x, 0, &act);
     if (st != PTCAL_OK)
         return st;
     return act ? PTCAL_ERR_NOT_POSDEF : PTCAL_OK;
 }
 
-int ptcal__axis_family(const ptcal_real p[9], ptcal_real co, ptcal_real sa, ptcal_axis axis, int use_alg1,
-                       ptcal_real k1[9], ptcal_real *theta)
+ptcal_status ptcal__axis_family(const ptcal_real p[9], ptcal_real co, ptcal_real sa, ptcal_axis axis, int use_alg1,
+                                ptcal_real k1[9], ptcal_real *theta)
 {
     ptcal_real sgn;
     switch (axis) {
@@ -114,7 +123,7 @@ int ptcal__axis_family(const ptcal_real p[9], ptcal_real co, ptcal_real sa, ptca
             break;
         }
     } else {
-        int st = alg1_family(p, axis, co, si, x);
+        const ptcal_status st = alg1_family(p, axis, co, si, x);
         if (st != PTCAL_OK)
             return st;
     }
@@ -131,7 +140,7 @@ int ptcal__axis_family(const ptcal_real p[9], ptcal_real co, ptcal_real sa, ptca
 
 /* Does the homography's structure fit rotation about this camera axis?
  * X: t3 ~ (1,0,0); Y: t3 ~ (s, fy, 0); Z: p31 = p32 = 0. */
-static int axis_fits(const ptcal_prep *p, ptcal_axis axis, ptcal_real tol)
+static int is_about_axis(const ptcal_prep *p, ptcal_axis axis, ptcal_real tol)
 {
     switch (axis) {
     case PTCAL_AXIS_X: return RFABS(p->t3[1]) <= tol && RFABS(p->t3[2]) <= tol;
@@ -144,17 +153,14 @@ static int axis_fits(const ptcal_prep *p, ptcal_axis axis, ptcal_real tol)
 }
 
 /* Columns of K that the family's free parameter scales (bit c = column c). */
-static unsigned family_cols(ptcal_axis axis)
-{
-    return axis == PTCAL_AXIS_Z ? 3u : axis == PTCAL_AXIS_Y ? 2u : 1u;
-}
+static unsigned family_cols(ptcal_axis axis) { return axis == PTCAL_AXIS_Z ? 3u : axis == PTCAL_AXIS_Y ? 2u : 1u; }
 
 /* Algorithm I step 3 for two families a, b:
  *   min over lambda, alpha, beta > 0 of || Ka D_a(alpha) - lambda Kb D_b(beta) ||_F,
  * linear in (alpha, lambda, mu = lambda beta).  Step 4: the two members are
  * averaged and scaled to K33 = 1. */
-static PTCAL_NOINLINE int combine_two(const ptcal_real ka[9], ptcal_axis aa, const ptcal_real kb[9], ptcal_axis ab,
-                       ptcal_real k[9])
+static PTCAL_NOINLINE ptcal_status combine_two(const ptcal_real ka[9], ptcal_axis aa, const ptcal_real kb[9],
+                                               ptcal_axis ab, ptcal_real k[9])
 {
     const unsigned fa = family_cols(aa), fb = family_cols(ab);
     ptcal_lsq ls;
@@ -171,13 +177,13 @@ static PTCAL_NOINLINE int combine_two(const ptcal_real ka[9], ptcal_axis aa, con
                 row[2] = -vb;
             else
                 row[1] = -vb;
-            int st = ptcal_lsq_add(&ls, row, rhs, 1);
+            const ptcal_status st = ptcal_lsq_add(&ls, row, rhs, 1);
             if (st != PTCAL_OK)
                 return st;
         }
     ptcal_real x[3], lower[3] = {R_(1e-6), R_(1e-6), R_(1e-6)};
     unsigned act = 0;
-    int st = ptcal_lsq_solve(&ls, 7u, lower, 0, x, 0, &act);
+    const ptcal_status st = ptcal_lsq_solve(&ls, 7u, lower, 0, x, 0, &act);
     if (st != PTCAL_OK)
         return st;
     if (act)
@@ -197,26 +203,63 @@ static PTCAL_NOINLINE int combine_two(const ptcal_real ka[9], ptcal_axis aa, con
 
 /* Prepare homography i, choose its axis, check it fits, and compute its
  * family representative K1. */
-static PTCAL_NOINLINE int get_family(ptcal_src *src, int i, int use_alg1, ptcal_axis *axis, ptcal_real k1[9])
+static PTCAL_NOINLINE ptcal_status get_family(ptcal_src *src, int i, int use_alg1, ptcal_axis *axis, ptcal_real k1[9])
 {
     ptcal_prep p;
-    int st = ptcal__get(src, i, &p);
+    const ptcal_status st = ptcal__get(src, i, &p);
     if (st != PTCAL_OK)
         return st;
     const ptcal_axis *axes = src->opt->axes;
     ptcal_axis ax = (axes && axes[i] != PTCAL_AXIS_AUTO) ? axes[i] : ptcal__nearest_axis(p.t3);
     if (ax != PTCAL_AXIS_X && ax != PTCAL_AXIS_Y && ax != PTCAL_AXIS_Z)
         return PTCAL_ERR_ARG;
-    if (!axis_fits(&p, ax, src->opt->axis_tol))
+    if (!is_about_axis(&p, ax, src->opt->axis_tol))
         return PTCAL_ERR_AXIS;
     *axis = ax;
     return ptcal__axis_family(p.p, p.co, p.si, ax, use_alg1, k1, 0);
 }
 
+/* Equation e (0..3) of a family's four, a . (fx, fy, s, cx, cy) = *b, from
+ * its representative q (a zeroed by the caller). */
+PTCAL__STEP void family_equation(ptcal_axis ax, int e, const ptcal_real q[9], ptcal_real a[5], ptcal_real *b)
+{
+    *b = 0;
+    if (e == 0) { /* cx = pu */
+        a[3] = 1;
+        *b = q[2];
+    } else if (e == 1) { /* cy = pv */
+        a[4] = 1;
+        *b = q[5];
+    } else if (ax == PTCAL_AXIS_Z) {
+        if (e == 2) { /* s = (s/fx) fx */
+            a[2] = 1;
+            a[0] = -q[1];
+        } else { /* fy = (fy/fx) fx */
+            a[1] = 1;
+            a[0] = -q[4];
+        }
+    } else if (ax == PTCAL_AXIS_Y) {
+        if (e == 2) { /* fx */
+            a[0] = 1;
+            *b = q[0];
+        } else { /* s = (s/fy) fy */
+            a[2] = 1;
+            a[1] = -q[1];
+        }
+    } else {
+        if (e == 2) { /* fy */
+            a[1] = 1;
+            *b = q[4];
+        } else { /* s */
+            a[2] = 1;
+            *b = q[1];
+        }
+    }
+}
+
 /* N families (or constraints): each family fixes 4 linear equations on
  * k = (fx, fy, s, cx, cy); the constraints substitute unknowns away. */
-static PTCAL_NOINLINE int combine_many(ptcal_src *src, int use_alg1, unsigned constraints,
-                                       ptcal_real k[9])
+static PTCAL_NOINLINE ptcal_status combine_many(ptcal_src *src, int use_alg1, unsigned constraints, ptcal_real k[9])
 {
     /* unknowns y: fx, then fy unless square, then s unless zero skew, then
      * cx, cy unless known (index -1: not an unknown; fy -> fx when square) */
@@ -235,26 +278,13 @@ static PTCAL_NOINLINE int combine_many(ptcal_src *src, int use_alg1, unsigned co
     for (int i = 0; i < src->n; i++) {
         ptcal_real q[9];
         ptcal_axis ax;
-        int st = get_family(src, i, use_alg1, &ax, q);
+        ptcal_status st = get_family(src, i, use_alg1, &ax, q);
         if (st != PTCAL_OK)
             return st;
         /* four equations  a . (fx, fy, s, cx, cy) = b  per family */
         for (int e = 0; e < 4; e++) {
-            ptcal_real a[5] = {0, 0, 0, 0, 0}, b = 0, row[5] = {0, 0, 0, 0, 0};
-            if (e == 0) {
-                a[3] = 1; b = q[2];               /* cx = pu */
-            } else if (e == 1) {
-                a[4] = 1; b = q[5];               /* cy = pv */
-            } else if (ax == PTCAL_AXIS_Z) {
-                if (e == 2) { a[2] = 1; a[0] = -q[1]; }   /* s = (s/fx) fx */
-                else { a[1] = 1; a[0] = -q[4]; }          /* fy = (fy/fx) fx */
-            } else if (ax == PTCAL_AXIS_Y) {
-                if (e == 2) { a[0] = 1; b = q[0]; }       /* fx */
-                else { a[2] = 1; a[1] = -q[1]; }          /* s = (s/fy) fy */
-            } else {
-                if (e == 2) { a[1] = 1; b = q[4]; }       /* fy */
-                else { a[2] = 1; b = q[1]; }              /* s */
-            }
+            ptcal_real a[5] = {0, 0, 0, 0, 0}, b, row[5] = {0, 0, 0, 0, 0};
+            family_equation(ax, e, q, a, &b);
             for (int c = 0; c < 5; c++)
                 if (col[c] >= 0)
                     row[(int)col[c]] += a[c];
@@ -267,7 +297,7 @@ static PTCAL_NOINLINE int combine_many(ptcal_src *src, int use_alg1, unsigned co
     lower[(int)col[0]] = R_(1e-6);
     lower[(int)col[1]] = R_(1e-6);
     unsigned act = 0;
-    int st = ptcal_lsq_solve(&ls, (1u << col[0]) | (1u << col[1]), lower, 0, y, 0, &act);
+    const ptcal_status st = ptcal_lsq_solve(&ls, (1u << col[0]) | (1u << col[1]), lower, 0, y, 0, &act);
     if (st != PTCAL_OK)
         return st;
     if (act)
@@ -281,7 +311,7 @@ static PTCAL_NOINLINE int combine_many(ptcal_src *src, int use_alg1, unsigned co
     return PTCAL_OK;
 }
 
-int ptcal__known_axis(ptcal_src *src, int use_alg1, unsigned constraints, ptcal_real k[9])
+ptcal_status ptcal__known_axis(ptcal_src *src, int use_alg1, unsigned constraints, ptcal_real k[9])
 {
     ptcal_real k1[2][9];
     ptcal_axis ax[2] = {PTCAL_AXIS_AUTO, PTCAL_AXIS_AUTO};
@@ -289,7 +319,7 @@ int ptcal__known_axis(ptcal_src *src, int use_alg1, unsigned constraints, ptcal_
     for (int i = 0; i < src->n; i++) {
         ptcal_real q[9];
         ptcal_axis a;
-        int st = get_family(src, i, use_alg1, &a, q);
+        const ptcal_status st = get_family(src, i, use_alg1, &a, q);
         if (st != PTCAL_OK)
             return st;
         if (i < 2) {
@@ -307,8 +337,8 @@ int ptcal__known_axis(ptcal_src *src, int use_alg1, unsigned constraints, ptcal_
     return combine_many(src, use_alg1, constraints, k);
 }
 
-ptcal_status ptcal_formula_family(const ptcal_real h[9], ptcal_axis axis, const ptcal_options *opt,
-                         ptcal_real k1[9], ptcal_real *theta)
+ptcal_status ptcal_formula_family(const ptcal_real h[9], ptcal_axis axis, const ptcal_options *opt, ptcal_real k1[9],
+                                  ptcal_real *theta)
 {
     if (!h || !k1 || (axis != PTCAL_AXIS_X && axis != PTCAL_AXIS_Y && axis != PTCAL_AXIS_Z))
         return PTCAL_ERR_ARG;
@@ -319,10 +349,10 @@ ptcal_status ptcal_formula_family(const ptcal_real h[9], ptcal_axis axis, const 
     }
     ptcal_norm nm;
     ptcal_prep p;
-    int st = ptcal__prepare_single(h, opt, &nm, &p);
+    ptcal_status st = ptcal__prepare_single(h, opt, &nm, &p);
     if (st != PTCAL_OK)
         return st;
-    if (!axis_fits(&p, axis, opt->axis_tol))
+    if (!is_about_axis(&p, axis, opt->axis_tol))
         return PTCAL_ERR_AXIS;
     ptcal_real kn[9], th = 0;
     st = ptcal__axis_family(p.p, p.co, p.si, axis, 0, kn, &th);

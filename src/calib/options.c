@@ -36,7 +36,7 @@ const char *ptcal_method_name(ptcal_method m)
     return method_names[m];
 }
 
-static int str_eq(const char *a, const char *b)
+static int is_same_string(const char *a, const char *b)
 {
     while (*a && *a == *b) {
         a++;
@@ -50,31 +50,31 @@ int ptcal_method_from_name(const char *name)
     if (!name)
         return -1;
     for (int i = 0; i < (int)(sizeof method_names / sizeof method_names[0]); i++)
-        if (str_eq(name, method_names[i]))
+        if (is_same_string(name, method_names[i]))
             return i;
     return -1;
 }
 
 /* lo <= x <= hi (false for NaN; with finite bounds, for infinities too). */
-static PTCAL_NOINLINE int in(ptcal_real x, ptcal_real lo, ptcal_real hi) { return x >= lo && x <= hi; }
+static PTCAL_NOINLINE int is_in(ptcal_real x, ptcal_real lo, ptcal_real hi) { return x >= lo && x <= hi; }
 
 /* Image sizes beyond this are not a camera (and would make the
  * normalisation's scale meaningless). */
 #define MAX_SIDE R_(1e6)
-/* Finite-tolerance bound (below float's largest). */
-#define BIG R_(1e30)
 
-int ptcal__options_valid(const ptcal_options *o)
+int ptcal__are_options_valid(const ptcal_options *o)
 {
     if ((unsigned)o->method > (unsigned)PTCAL_METHOD_ALG2)
         return 0;
     if (o->constraints & ~(PTCAL_ZERO_SKEW | PTCAL_SQUARE_PIXEL | PTCAL_KNOWN_PP))
         return 0;
     /* both 0 (unknown), or both a real image size */
-    if (!(o->width == 0 && o->height == 0) && !(in(o->width, 2, MAX_SIDE) && in(o->height, 2, MAX_SIDE)))
+    if (!(o->width == 0 && o->height == 0) && !(is_in(o->width, 2, MAX_SIDE) && is_in(o->height, 2, MAX_SIDE)))
         return 0;
-    if ((o->constraints & PTCAL_KNOWN_PP) && !(in(o->cx, -BIG, BIG) && in(o->cy, -BIG, BIG)))
+    /* the tolerances and a known principal point: finite */
+    const ptcal_real big = PTCAL__BIG;
+    if ((o->constraints & PTCAL_KNOWN_PP) && !(is_in(o->cx, -big, big) && is_in(o->cy, -big, big)))
         return 0;
-    return in(o->min_angle, 0, R_(1.5)) && o->min_angle < R_(1.5) && in(o->rotation_tol, RTINY, BIG) &&
-           in(o->min_axis_angle, 0, BIG) && in(o->axis_tol, RTINY, BIG);
+    return is_in(o->min_angle, 0, R_(1.5)) && o->min_angle < R_(1.5) && is_in(o->rotation_tol, RTINY, big) &&
+           is_in(o->min_axis_angle, 0, big) && is_in(o->axis_tol, RTINY, big);
 }

@@ -5,8 +5,7 @@
  */
 #include "calib/calib_int.h"
 
-int ptcal__prepare(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_options *opt,
-                   ptcal_prep *out)
+ptcal_status ptcal__prepare(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_options *opt, ptcal_prep *out)
 {
     return ptcal__prepare_ex(h, nm, opt, PTCAL_NEED_F, out);
 }
@@ -17,7 +16,8 @@ int ptcal__prepare(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_opti
  * cx col0 + cy col1 + col2, before scaling); st[l] is lane l's status.
  * Every lane is computed in full (non-finite values only propagate) and
  * judged at the end. */
-PTCAL_SHAPED_FN void scale_n(const ptcal_real *const *h, int nb, const ptcal_norm *nm, ptcal_prep *out, int *st)
+PTCAL_SHAPED_FN void scale_n(const ptcal_real *const *h, int nb, const ptcal_norm *nm, ptcal_prep *out,
+                             ptcal_status *st)
 {
     const ptcal_real s = nm->s, cx = nm->cx, cy = nm->cy, is = R_(1.0) / s;
     ptcal_real g[PTCAL_LANES][9], det[PTCAL_LANES];
@@ -42,10 +42,9 @@ PTCAL_SHAPED_FN void scale_n(const ptcal_real *const *h, int nb, const ptcal_nor
     PTCAL_UNROLL
     for (int l = 0; l < nb; l++) {
         const ptcal_real ad = RFABS(det[l]);
-        st[l] = !ptcal__finite9(h[l]) ? PTCAL_ERR_NONFINITE
-                : (!(ad > RTINY) || !(ad > R_(1e3) * PTCAL_REAL_EPSILON * ptcal__hadamard(g[l])))
-                    ? PTCAL_ERR_SINGULAR
-                    : PTCAL_OK;
+        st[l] = !ptcal__finite9(h[l])                                                             ? PTCAL_ERR_NONFINITE
+                : (!(ad > RTINY) || !(ad > R_(1e3) * PTCAL_REAL_EPSILON * ptcal__hadamard(g[l]))) ? PTCAL_ERR_SINGULAR
+                                                                                                  : PTCAL_OK;
         const ptcal_real ik = det[l] < 0 ? -ptcal__rcbrt(-det[l]) : ptcal__rcbrt(ad);
         out[l].ik = ik;
         PTCAL_UNROLL
@@ -55,60 +54,13 @@ PTCAL_SHAPED_FN void scale_n(const ptcal_real *const *h, int nb, const ptcal_nor
 }
 
 #if PTCAL_SPEED
-/* The common case of a linear method's preparation without ptcal__eig3 (a
- * speed build's shortcut; size builds always take the full route).  With
- * B = p - I the eigenvalues of p are 1 + those of B, roots of
- * x^3 - t x^2 + m x - d (t, m, d: trace, principal minors, det of B; for a
- * rotation d = 0 and the pair is e^{+-i theta} - 1).  The real root near 0
- * comes from Newton steps started at 0, the pair from the deflated
- * quadratic, the fixed axis from a column of B^2 + beta B + gamma I (zero on
- * the pair's eigenspace; computed as adj(B - x I)).  B is O(theta), so small
- * angles keep their relative accuracy as in eig3.  ok[l] = 1 only when lane l is clearly a
- * rotation (well within rotation_tol, a clearly complex pair, an angle
- * clearly above min_angle, a well-defined axis), with co, si, t3 set; 0
- * leaves every other case, borderline ones included, to the full
- * decomposition, so both routes classify alike.  Lanes as in scale_n. */
-PTCAL_SHAPED_FN void clear_rotation_n(ptcal_prep *out, int nb, const ptcal_options *opt, int *ok)
+/* clear_rotation_n()'s second step: the fixed axis of each lane from
+ * B = p - I (b), its real root xr and minor sum mm; ok[l] drops to 0 when
+ * the axis is not well defined. */
+PTCAL__STEP void clear_axis_n(ptcal_prep *out, int nb, const ptcal_real (*b)[9], const ptcal_real *xr,
+                              const ptcal_real *mm, int *ok)
 {
-    const ptcal_real tol = R_(0.5) * opt->rotation_tol, amin = R_(1.05) * opt->min_angle;
-    ptcal_real b[PTCAL_LANES][9], q[PTCAL_LANES][9], beta[PTCAL_LANES], gamma[PTCAL_LANES], mm[PTCAL_LANES],
-        xr[PTCAL_LANES];
-    PTCAL_UNROLL
-    for (int l = 0; l < nb; l++) {
-        ptcal_real *bl = b[l];
-        PTCAL_UNROLL
-        for (int i = 0; i < 9; i++)
-            bl[i] = out[l].p[i];
-        bl[0] -= 1;
-        bl[4] -= 1;
-        bl[8] -= 1;
-        const ptcal_real t = bl[0] + bl[4] + bl[8];
-        const ptcal_real m =
-            (bl[0] * bl[4] - bl[1] * bl[3]) + (bl[0] * bl[8] - bl[2] * bl[6]) + (bl[4] * bl[8] - bl[5] * bl[7]);
-        const ptcal_real d = ptcal_mat3_det(bl);
-        mm[l] = m;
-        /* Newton from 0 (x = d / m), then one more step with the slope
-         * kept at m (the slope is m + O(x)); the rest of the error is
-         * O(dx^2 / m), far below what the thresholds resolve.  Few
-         * divisions and roots: they share one unit with the solve's. */
-        const ptcal_real im = R_(1.0) / m;
-        ptcal_real x = d * im;
-        const ptcal_real f = ((x - t) * x + m) * x - d, df = (R_(3.0) * x - R_(2.0) * t) * x + m;
-        const ptcal_real dx = f * im;
-        x -= dx;
-        xr[l] = x;
-        beta[l] = x - t;
-        gamma[l] = m + x * beta[l];
-        const ptcal_real im2 = gamma[l] - R_(0.25) * beta[l] * beta[l], mod2 = R_(1.0) - beta[l] + gamma[l];
-        const ptcal_real rmag = R_(1.0) / RSQRT(mod2); /* 1 / |pair| */
-        const ptcal_real co = (R_(1.0) - R_(0.5) * beta[l]) * rmag, si = RSQRT(im2) * rmag;
-        out[l].co = co;
-        out[l].si = si;
-        /* |pair| - 1 within tol, on the square */
-        ok[l] = m > 0 && df > 0 && RFABS(dx) <= R_(1e-3) * m && im2 > R_(1e-3) * gamma[l] && RFABS(x) < tol &&
-                mod2 > (R_(1.0) - tol) * (R_(1.0) - tol) && mod2 < (R_(1.0) + tol) * (R_(1.0) + tol) &&
-                (co <= 0 || si > amin); /* sin(min_angle) <= min_angle */
-    }
+    ptcal_real q[PTCAL_LANES][9];
     PTCAL_UNROLL
     for (int l = 0; l < nb; l++) {
         /* B^2 + beta B + gamma I = adj(B - x I) (Cayley-Hamilton): its
@@ -157,12 +109,69 @@ PTCAL_SHAPED_FN void clear_rotation_n(ptcal_prep *out, int nb, const ptcal_optio
     }
 }
 
+/* The common case of a linear method's preparation without ptcal__eig3 (a
+ * speed build's shortcut; size builds always take the full route).  With
+ * B = p - I the eigenvalues of p are 1 + those of B, roots of
+ * x^3 - t x^2 + m x - d (t, m, d: trace, principal minors, det of B; for a
+ * rotation d = 0 and the pair is e^{+-i theta} - 1).  The real root near 0
+ * comes from Newton steps started at 0, the pair from the deflated
+ * quadratic, the fixed axis from a column of B^2 + beta B + gamma I (zero on
+ * the pair's eigenspace; computed as adj(B - x I)).  B is O(theta), so small
+ * angles keep their relative accuracy as in eig3.  ok[l] = 1 only when lane l is clearly a
+ * rotation (well within rotation_tol, a clearly complex pair, an angle
+ * clearly above min_angle, a well-defined axis), with co, si, t3 set; 0
+ * leaves every other case, borderline ones included, to the full
+ * decomposition, so both routes classify alike.  Lanes as in scale_n. */
+PTCAL_SHAPED_FN void clear_rotation_n(ptcal_prep *out, int nb, const ptcal_options *opt, int *ok)
+{
+    const ptcal_real tol = R_(0.5) * opt->rotation_tol, amin = R_(1.05) * opt->min_angle;
+    ptcal_real b[PTCAL_LANES][9], beta[PTCAL_LANES], gamma[PTCAL_LANES], mm[PTCAL_LANES], xr[PTCAL_LANES];
+    PTCAL_UNROLL
+    for (int l = 0; l < nb; l++) {
+        ptcal_real *bl = b[l];
+        PTCAL_UNROLL
+        for (int i = 0; i < 9; i++)
+            bl[i] = out[l].p[i];
+        bl[0] -= 1;
+        bl[4] -= 1;
+        bl[8] -= 1;
+        const ptcal_real t = bl[0] + bl[4] + bl[8];
+        const ptcal_real m =
+            (bl[0] * bl[4] - bl[1] * bl[3]) + (bl[0] * bl[8] - bl[2] * bl[6]) + (bl[4] * bl[8] - bl[5] * bl[7]);
+        const ptcal_real d = ptcal_mat3_det(bl);
+        mm[l] = m;
+        /* Newton from 0 (x = d / m), then one more step with the slope
+         * kept at m (the slope is m + O(x)); the rest of the error is
+         * O(dx^2 / m), far below what the thresholds resolve.  Few
+         * divisions and roots: they share one unit with the solve's. */
+        const ptcal_real im = R_(1.0) / m;
+        ptcal_real x = d * im;
+        const ptcal_real f = ((x - t) * x + m) * x - d, df = (R_(3.0) * x - R_(2.0) * t) * x + m;
+        const ptcal_real dx = f * im;
+        x -= dx;
+        xr[l] = x;
+        beta[l] = x - t;
+        gamma[l] = m + x * beta[l];
+        const ptcal_real im2 = gamma[l] - R_(0.25) * beta[l] * beta[l], mod2 = R_(1.0) - beta[l] + gamma[l];
+        const ptcal_real rmag = R_(1.0) / RSQRT(mod2); /* 1 / |pair| */
+        const ptcal_real co = (R_(1.0) - R_(0.5) * beta[l]) * rmag, si = RSQRT(im2) * rmag;
+        out[l].co = co;
+        out[l].si = si;
+        /* |pair| - 1 within tol, on the square */
+        ok[l] = m > 0 && df > 0 && RFABS(dx) <= R_(1e-3) * m && im2 > R_(1e-3) * gamma[l] && RFABS(x) < tol &&
+                mod2 > (R_(1.0) - tol) * (R_(1.0) - tol) && mod2 < (R_(1.0) + tol) * (R_(1.0) + tol) &&
+                (co <= 0 || si > amin); /* sin(min_angle) <= min_angle */
+    }
+    clear_axis_n(out, nb, (const ptcal_real(*)[9])b, xr, mm, ok);
+}
+
 int ptcal__get_pair(ptcal_src *src, int i, ptcal_prep out[2], int *clear)
 {
     if (src->need_f != PTCAL_NEED_CLASS)
         return 0;
     const ptcal_real *h[2] = {src->h + 9 * i, src->h + 9 * (i + 1)};
-    int st[2], ok[2];
+    ptcal_status st[2];
+    int ok[2];
     scale_n(h, 2, &src->nm, out, st);
     if (st[0] != PTCAL_OK || st[1] != PTCAL_OK)
         return 0;
@@ -183,10 +192,10 @@ int ptcal__get_pair(ptcal_src *src, int i, ptcal_prep out[2], int *clear)
 }
 #endif
 
-int ptcal__prepare_ex(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_options *opt, int need_f,
-                      ptcal_prep *out)
+ptcal_status ptcal__prepare_ex(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_options *opt, int need_f,
+                               ptcal_prep *out)
 {
-    int st;
+    ptcal_status st;
     scale_n(&h, 1, nm, out, &st);
     if (st != PTCAL_OK)
         return st;
@@ -230,9 +239,9 @@ int ptcal__prepare_ex(const ptcal_real h[9], const ptcal_norm *nm, const ptcal_o
     return PTCAL_OK;
 }
 
-int ptcal__get(ptcal_src *src, int i, ptcal_prep *out)
+ptcal_status ptcal__get(ptcal_src *src, int i, ptcal_prep *out)
 {
-    int st = ptcal__prepare_ex(src->h + 9 * i, &src->nm, src->opt, src->need_f, out);
+    const ptcal_status st = ptcal__prepare_ex(src->h + 9 * i, &src->nm, src->opt, src->need_f, out);
     if (st == PTCAL_OK) {
         for (int r = 0; r < 3; r++)
             for (int c = 0; c < 3; c++)

@@ -50,10 +50,10 @@ void ptcal__symbasis(unsigned constraints, ptcal_symbasis *sb)
     }
 }
 
-int ptcal__solve_sym(const ptcal_symbasis *sb, const ptcal_real *nrm, unsigned constraints, ptcal_real k[9])
+ptcal_status ptcal__solve_sym(const ptcal_symbasis *sb, const ptcal_real *nrm, unsigned constraints, ptcal_real k[9])
 {
     ptcal_real x[6], gap;
-    int st = ptcal__psd_null_ata(nrm, sb->m, x, &gap);
+    const ptcal_status st = ptcal__psd_null_ata(nrm, sb->m, x, &gap);
     if (st != PTCAL_OK)
         return st;
     if (sb->m >= 2 && !(gap > ptcal__gap_tol()))
@@ -62,8 +62,8 @@ int ptcal__solve_sym(const ptcal_symbasis *sb, const ptcal_real *nrm, unsigned c
 }
 
 /* C = K K^T (up to scale) from the solved basis coefficients x, with
- * C33 > 0; 0 when the IAC cannot be inverted. */
-static int diac_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, ptcal_real c[9])
+ * C33 > 0; PTCAL_ERR_NOT_POSDEF when the IAC cannot be inverted. */
+static ptcal_status diac_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, ptcal_real c[9])
 {
 #if PTCAL_SPEED
     if (sb->m == 6) { /* the full DIAC basis: C is x's symmetric matrix */
@@ -74,7 +74,7 @@ static int diac_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, ptcal_re
         c[4] = sg * x[3];
         c[5] = c[7] = sg * x[4];
         c[8] = sg * x[5];
-        return 1;
+        return PTCAL_OK;
     }
 #endif
     ptcal_real s[9] = {0};
@@ -90,7 +90,7 @@ static int diac_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, ptcal_re
         }
     if (sb->use_omega) {
         if (ptcal_mat3_inverse(s, c) != PTCAL_OK)
-            return 0;
+            return PTCAL_ERR_NOT_POSDEF;
     } else {
         for (int i = 0; i < 9; i++)
             c[i] = s[i];
@@ -98,14 +98,13 @@ static int diac_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, ptcal_re
     if (c[8] < 0)
         for (int i = 0; i < 9; i++)
             c[i] = -c[i];
-    return 1;
+    return PTCAL_OK;
 }
 
-int ptcal__k_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, unsigned constraints,
-                      ptcal_real k[9])
+ptcal_status ptcal__k_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, unsigned constraints, ptcal_real k[9])
 {
     ptcal_real c[9];
-    if (!diac_from_sym(sb, x, c))
+    if (diac_from_sym(sb, x, c) != PTCAL_OK)
         return PTCAL_ERR_NOT_POSDEF;
     ptcal_real kk[9];
 #if PTCAL_SPEED
@@ -130,7 +129,7 @@ int ptcal__k_from_sym(const ptcal_symbasis *sb, const ptcal_real *x, unsigned co
     kk[5] = k23;
     kk[8] = 1;
 #else
-    int st = ptcal_chol_upper3(c, kk);
+    const ptcal_status st = ptcal_chol_upper3(c, kk);
     if (st != PTCAL_OK)
         return st;
     for (int i = 0; i < 9; i++)

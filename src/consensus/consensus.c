@@ -14,7 +14,7 @@ static ptcal_real rotation_error(const ptcal_real ki[9], const ptcal_real k[9], 
     ptcal_mat3_mul(t, k, q);
     const ptcal_real d = ptcal_mat3_det(q);
     if (!(d > RTINY) || !ptcal__finite9(q))
-        return R_(1e30);
+        return PTCAL__BIG;
     const ptcal_real sc = R_(1.0) / RCBRT(d);
     ptcal_real e = 0;
     for (int a = 0; a < 3; a++)

@@ -40,7 +40,7 @@ ptcal_status ptcal_undistort(ptcal_real k1, ptcal_real k2, const ptcal_real pd[2
  * positive up to t_max?  A lens model that folds back is not a lens.  (A
  * convex slope is least at its vertex -3 k1 / (10 k2) clamped to the range,
  * any other at an end; t = 0 gives 1.) */
-int ptcal__lens_monotonic(ptcal_real k1, ptcal_real k2, ptcal_real tmax)
+int ptcal__is_lens_monotonic(ptcal_real k1, ptcal_real k2, ptcal_real tmax)
 {
     ptcal_real t = tmax;
     if (k2 > 0) {

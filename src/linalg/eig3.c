@@ -74,10 +74,10 @@ static int best_column(const ptcal_real m[9], ptcal_real *n2)
 /* Real eigenvalue r of unit-norm b with the other two eigenvalues z2, z3
  * (a conjugate pair a +- ib, or two reals): the columns of
  * (b - z2 I)(b - z3 I) all lie along r's eigenvector (Cayley-Hamilton), and
- * the largest one is the best conditioned.  Returns 0 when the product has
- * no column clear of rounding (a repeated eigenvalue). */
-static int real_vector(const ptcal_real b[9], ptcal_real a, ptcal_real im, ptcal_real re2, int pair,
-                       ptcal_complex v[3])
+ * the largest one is the best conditioned.  PTCAL_ERR_DEGENERATE when the
+ * product has no column clear of rounding (a repeated eigenvalue). */
+static ptcal_status real_vector(const ptcal_real b[9], ptcal_real a, ptcal_real im, ptcal_real re2, int pair,
+                                ptcal_complex v[3])
 {
     ptcal_real m[9];
     if (pair) {
@@ -91,7 +91,7 @@ static int real_vector(const ptcal_real b[9], ptcal_real a, ptcal_real im, ptcal
     ptcal_real n2;
     int c = best_column(m, &n2);
     if (!(n2 > R_(1e6) * PTCAL_REAL_EPSILON * PTCAL_REAL_EPSILON))
-        return 0;
+        return PTCAL_ERR_DEGENERATE;
     ptcal_real f = R_(1.0) / RSQRT(n2);
     ptcal_real sg = 1;
     int big = 0;
@@ -102,7 +102,7 @@ static int real_vector(const ptcal_real b[9], ptcal_real a, ptcal_real im, ptcal
         sg = -1;
     for (int i = 0; i < 3; i++)
         v[i] = cplx(sg * f * m[3 * i + c], 0);
-    return 1;
+    return PTCAL_OK;
 }
 
 static ptcal_real newton_cubic(ptcal_real x, ptcal_real p, ptcal_real q)
@@ -120,9 +120,107 @@ static ptcal_real newton_cubic(ptcal_real x, ptcal_real p, ptcal_real q)
     return x;
 }
 
+/* The vector for mu = a - i im (a = -r / 2) of unit-norm b with real
+ * eigenvalue r: the columns of (b - conj(mu) I)(b - r I) lie in mu's
+ * eigenspace (the factor b - r I removes the real eigenvector, b - conj(mu) I
+ * the conjugate one); column j is that of m1 - i im m2 below. */
+static ptcal_status pair_vector(const ptcal_real b[9], ptcal_real r, ptcal_real im, ptcal_complex v[3])
+{
+    ptcal_real m1[9], m2[9];
+    const ptcal_real ar = -r / R_(2.0);
+    shifted_product(b, ar, r, m1); /* (b - a I)(b - r I) */
+    for (int i = 0; i < 9; i++)
+        m2[i] = b[i];
+    for (int i = 0; i < 3; i++)
+        m2[4 * i] -= r; /* b - r I */
+    int best = 0;
+    ptcal_real bn = -1;
+    for (int c = 0; c < 3; c++) {
+        ptcal_real w = 0;
+        for (int i = 0; i < 3; i++)
+            w += m1[3 * i + c] * m1[3 * i + c] + im * im * m2[3 * i + c] * m2[3 * i + c];
+        if (w > bn) {
+            bn = w;
+            best = c;
+        }
+    }
+    if (!(bn > R_(1e6) * PTCAL_REAL_EPSILON * PTCAL_REAL_EPSILON))
+        return PTCAL_ERR_DEGENERATE;
+    for (int i = 0; i < 3; i++)
+        v[i] = cplx(m1[3 * i + best], -im * m2[3 * i + best]);
+    normalise_phase(v);
+    return PTCAL_OK;
+}
+
+/* One real root and a complex pair of l^3 + p l + q (disc = h^2 + t^3 > 0,
+ * h = q / 2, t = p / 3): Cardano's formula without cancellation. */
+static ptcal_status eig_pair(const ptcal_real b[9], ptcal_real p, ptcal_real q, ptcal_real h, ptcal_real t,
+                             ptcal_real disc, int pair_vectors, ptcal_eigen3 *e)
+{
+    ptcal_real sq = RSQRT(disc);
+    ptcal_real w = (h > 0) ? -h - sq : -h + sq; /* |w| = |h| + sq: no cancellation */
+    ptcal_real u = ptcal__cbrt(w);
+    ptcal_real r = (u != 0) ? u - t / u : 0;
+    r = newton_cubic(r, p, q);
+    ptcal_real c = p + r * r;
+    ptcal_real im2 = c - r * r / R_(4.0);
+    ptcal_real im = im2 > 0 ? RSQRT(im2) : 0;
+    e->n_real = 1;
+    e->value[0] = cplx(r, 0);
+    e->value[1] = cplx(-r / R_(2.0), -im);
+    e->value[2] = cplx(-r / R_(2.0), im);
+    if (!(im > 0) || real_vector(b, -r / R_(2.0), im, 0, 1, e->vector[0]) != PTCAL_OK)
+        return PTCAL_ERR_DEGENERATE;
+    if (pair_vectors) {
+        if (pair_vector(b, r, im, e->vector[1]) != PTCAL_OK)
+            return PTCAL_ERR_DEGENERATE;
+    } else {
+        for (int i = 0; i < 3; i++)
+            e->vector[1][i] = cplx(0, 0);
+    }
+    for (int i = 0; i < 3; i++)
+        e->vector[2][i] = ptcal_c_conj(e->vector[1][i]);
+    return PTCAL_OK;
+}
+
+/* Three real roots of l^3 + p l + q (disc <= 0): the trigonometric form,
+ * sorted descending. */
+static ptcal_status eig_real3(const ptcal_real b[9], ptcal_real p, ptcal_real q, ptcal_real h, ptcal_real t,
+                              ptcal_eigen3 *e)
+{
+    ptcal_real r[3];
+    if (t >= 0) {
+        r[0] = r[1] = r[2] = 0; /* p = q = 0: triple root (nilpotent b) */
+    } else {
+        ptcal_real m = R_(2.0) * RSQRT(-t);
+        ptcal_real arg = -h / (-t * RSQRT(-t));
+        if (arg > 1)
+            arg = 1;
+        if (arg < -1)
+            arg = -1;
+        ptcal_real phi = RACOS(arg) / R_(3.0);
+        for (int k = 0; k < 3; k++)
+            r[k] = newton_cubic(m * RCOS(phi - R_(2.0) * RPI * (ptcal_real)k / R_(3.0)), p, q);
+    }
+    for (int i = 0; i < 2; i++)
+        for (int j = i + 1; j < 3; j++)
+            if (r[j] > r[i]) {
+                ptcal_real tmp = r[i];
+                r[i] = r[j];
+                r[j] = tmp;
+            }
+    e->n_real = 3;
+    for (int k = 0; k < 3; k++) {
+        e->value[k] = cplx(r[k], 0);
+        if (real_vector(b, r[(k + 1) % 3], 0, r[(k + 2) % 3], 0, e->vector[k]) != PTCAL_OK)
+            return PTCAL_ERR_DEGENERATE;
+    }
+    return PTCAL_OK;
+}
+
 ptcal_status ptcal_eig3(const ptcal_real a[9], ptcal_eigen3 *out) { return ptcal__eig3(a, out, 1); }
 
-int ptcal__eig3(const ptcal_real a[9], ptcal_eigen3 *out, int pair_vectors)
+ptcal_status ptcal__eig3(const ptcal_real a[9], ptcal_eigen3 *out, int pair_vectors)
 {
     if (!a || !out)
         return PTCAL_ERR_ARG;
@@ -145,92 +243,14 @@ int ptcal__eig3(const ptcal_real a[9], ptcal_eigen3 *out, int pair_vectors)
     for (int i = 0; i < 9; i++)
         b[i] *= isb;
     /* det(l I - b) = l^3 + p l + q  (tr b = 0) */
-    ptcal_real p = (b[0] * b[4] - b[1] * b[3]) + (b[0] * b[8] - b[2] * b[6]) +
-                   (b[4] * b[8] - b[5] * b[7]);
+    ptcal_real p = (b[0] * b[4] - b[1] * b[3]) + (b[0] * b[8] - b[2] * b[6]) + (b[4] * b[8] - b[5] * b[7]);
     ptcal_real q = -ptcal_mat3_det(b);
     ptcal_real h = q / R_(2.0), t = p / R_(3.0);
     ptcal_real disc = h * h + t * t * t;
     ptcal_eigen3 e;
-    if (disc > 0) {
-        ptcal_real sq = RSQRT(disc);
-        ptcal_real w = (h > 0) ? -h - sq : -h + sq; /* |w| = |h| + sq: no cancellation */
-        ptcal_real u = ptcal__cbrt(w);
-        ptcal_real r = (u != 0) ? u - t / u : 0;
-        r = newton_cubic(r, p, q);
-        ptcal_real c = p + r * r;
-        ptcal_real im2 = c - r * r / R_(4.0);
-        ptcal_real im = im2 > 0 ? RSQRT(im2) : 0;
-        e.n_real = 1;
-        e.value[0] = cplx(r, 0);
-        e.value[1] = cplx(-r / R_(2.0), -im);
-        e.value[2] = cplx(-r / R_(2.0), im);
-        if (!(im > 0) || !real_vector(b, -r / R_(2.0), im, 0, 1, e.vector[0]))
-            return PTCAL_ERR_DEGENERATE;
-        if (pair_vectors) /* vector for mu = a - i im: the columns of (b - conj(mu) I)(b - r I)
-         * lie in mu's eigenspace (the factor b - r I removes the real
-         * eigenvector, b - conj(mu) I the conjugate one) */
-        {
-            ptcal_real m1[9], m2[9], n2;
-            const ptcal_real ar = -r / R_(2.0);
-            shifted_product(b, ar, r, m1); /* (b - a I)(b - r I) */
-            for (int i = 0; i < 9; i++)
-                m2[i] = b[i];
-            for (int i = 0; i < 3; i++)
-                m2[4 * i] -= r; /* b - r I */
-            /* column j of m1 - i im m2 */
-            int best = 0;
-            ptcal_real bn = -1;
-            for (int c = 0; c < 3; c++) {
-                ptcal_real v = 0;
-                for (int i = 0; i < 3; i++)
-                    v += m1[3 * i + c] * m1[3 * i + c] + im * im * m2[3 * i + c] * m2[3 * i + c];
-                if (v > bn) {
-                    bn = v;
-                    best = c;
-                }
-            }
-            n2 = bn;
-            if (!(n2 > R_(1e6) * PTCAL_REAL_EPSILON * PTCAL_REAL_EPSILON))
-                return PTCAL_ERR_DEGENERATE;
-            for (int i = 0; i < 3; i++)
-                e.vector[1][i] = cplx(m1[3 * i + best], -im * m2[3 * i + best]);
-            normalise_phase(e.vector[1]);
-        }
-        else
-            for (int i = 0; i < 3; i++)
-                e.vector[1][i] = cplx(0, 0);
-        for (int i = 0; i < 3; i++)
-            e.vector[2][i] = ptcal_c_conj(e.vector[1][i]);
-    } else {
-        ptcal_real r[3];
-        if (t >= 0) {
-            r[0] = r[1] = r[2] = 0; /* p = q = 0: triple root (nilpotent b) */
-        } else {
-            ptcal_real m = R_(2.0) * RSQRT(-t);
-            ptcal_real arg = -h / (-t * RSQRT(-t));
-            if (arg > 1)
-                arg = 1;
-            if (arg < -1)
-                arg = -1;
-            ptcal_real phi = RACOS(arg) / R_(3.0);
-            for (int k = 0; k < 3; k++)
-                r[k] = newton_cubic(m * RCOS(phi - R_(2.0) * RPI * (ptcal_real)k / R_(3.0)), p, q);
-        }
-        /* sort descending */
-        for (int i = 0; i < 2; i++)
-            for (int j = i + 1; j < 3; j++)
-                if (r[j] > r[i]) {
-                    ptcal_real tmp = r[i];
-                    r[i] = r[j];
-                    r[j] = tmp;
-                }
-        e.n_real = 3;
-        for (int k = 0; k < 3; k++) {
-            e.value[k] = cplx(r[k], 0);
-            if (!real_vector(b, r[(k + 1) % 3], 0, r[(k + 2) % 3], 0, e.vector[k]))
-                return PTCAL_ERR_DEGENERATE;
-        }
-    }
+    const ptcal_status st = disc > 0 ? eig_pair(b, p, q, h, t, disc, pair_vectors, &e) : eig_real3(b, p, q, h, t, &e);
+    if (st != PTCAL_OK)
+        return st;
     for (int k = 0; k < 3; k++) {
         e.value[k].re = mu + sb * e.value[k].re;
         e.value[k].im = sb * e.value[k].im;

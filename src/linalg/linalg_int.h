@@ -11,11 +11,11 @@
 ptcal_real ptcal__hadamard(const ptcal_real a[9]);
 
 /* ptcal_eig3; pair_vectors = 0 leaves the complex pair's vectors zero. */
-int ptcal__eig3(const ptcal_real a[9], ptcal_eigen3 *out, int pair_vectors);
+ptcal_status ptcal__eig3(const ptcal_real a[9], ptcal_eigen3 *out, int pair_vectors);
 
 /* ptcal_psd_null for a normal matrix the core accumulated itself as a sum
  * of outer products (a finite trace then bounds every entry). */
-int ptcal__psd_null_ata(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio);
+ptcal_status ptcal__psd_null_ata(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio);
 
 /* The nearest rotation to a (scaled to det 1 first) by Bjorck's polar
  * iteration; 0 when det a <= 0 or the iteration fails (a too far from a

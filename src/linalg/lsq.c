@@ -59,11 +59,11 @@ static ptcal_real default_rcond(void)
 /* Minimise ||R[:, F] x_F - (R[:, n] - R[:, S] lower_S)|| over the free set F
  * (S = fixed): the free columns of the triangular factor plus the adjusted
  * right-hand side are re-triangularised by Givens rotations in one small
- * copy, then back-substituted.  Returns 1 and fills x (all n entries) and
- * *res, or 0 when the free columns are rank-deficient (a pivot below rcond
- * times the largest). */
-static PTCAL_NOINLINE int solve_face(const ptcal_lsq *ls, unsigned fixed, const ptcal_real *lower,
-                                     ptcal_real rcond, ptcal_real *x, ptcal_real *res)
+ * copy, then back-substituted.  PTCAL_OK with x (all n entries) and *res
+ * filled, or PTCAL_ERR_DEGENERATE when the free columns are rank-deficient
+ * (a pivot below rcond times the largest). */
+static PTCAL_NOINLINE ptcal_status solve_face(const ptcal_lsq *ls, unsigned fixed, const ptcal_real *lower,
+                                              ptcal_real rcond, ptcal_real *x, ptcal_real *res)
 {
     const int n = ls->n, m = n + 1;
     int free_idx[PTCAL_LSQ_MAX], nf = 0;
@@ -103,7 +103,7 @@ static PTCAL_NOINLINE int solve_face(const ptcal_lsq *ls, unsigned fixed, const 
             dmax = RFABS(t[k * w + k]);
     for (int k = 0; k < nf; k++)
         if (!(RFABS(t[k * w + k]) > rcond * dmax))
-            return 0;
+            return PTCAL_ERR_DEGENERATE;
     for (int k = nf - 1; k >= 0; k--) {
         ptcal_real v = t[k * w + nf];
         for (int j = k + 1; j < nf; j++)
@@ -114,11 +114,11 @@ static PTCAL_NOINLINE int solve_face(const ptcal_lsq *ls, unsigned fixed, const 
     for (int i = nf; i < m; i++)
         rr += t[i * w + nf] * t[i * w + nf];
     *res = RSQRT(rr);
-    return 1;
+    return PTCAL_OK;
 }
 
-ptcal_status ptcal_lsq_solve(const ptcal_lsq *ls, unsigned bounded, const ptcal_real *lower,
-                    ptcal_real rcond, ptcal_real *x, ptcal_real *resid, unsigned *active)
+ptcal_status ptcal_lsq_solve(const ptcal_lsq *ls, unsigned bounded, const ptcal_real *lower, ptcal_real rcond,
+                             ptcal_real *x, ptcal_real *resid, unsigned *active)
 {
     if (!ls || !x || ls->n < 1 || ls->n > PTCAL_LSQ_MAX)
         return PTCAL_ERR_ARG;
@@ -131,12 +131,12 @@ ptcal_status ptcal_lsq_solve(const ptcal_lsq *ls, unsigned bounded, const ptcal_
     ptcal_real cand[PTCAL_LSQ_MAX], best[PTCAL_LSQ_MAX], res, best_res = 0;
     unsigned best_set = 0;
     int have = 0;
-    if (!solve_face(ls, 0, lower, rcond, cand, &res))
+    if (solve_face(ls, 0, lower, rcond, cand, &res) != PTCAL_OK)
         return PTCAL_ERR_DEGENERATE;
     /* every subset of the bounded unknowns, the empty one first */
     unsigned sub = 0;
     do {
-        if (sub == 0 || solve_face(ls, sub, lower, rcond, cand, &res)) {
+        if (sub == 0 || solve_face(ls, sub, lower, rcond, cand, &res) == PTCAL_OK) {
             int feasible = 1;
             for (int j = 0; j < n; j++)
                 if ((bounded & (1u << j)) && !(sub & (1u << j)) && cand[j] < lower[j])

@@ -24,8 +24,7 @@ void ptcal_mat3_transpose(const ptcal_real a[9], ptcal_real out[9])
 
 ptcal_real ptcal_mat3_det(const ptcal_real a[9])
 {
-    return a[0] * (a[4] * a[8] - a[5] * a[7]) - a[1] * (a[3] * a[8] - a[5] * a[6]) +
-           a[2] * (a[3] * a[7] - a[4] * a[6]);
+    return a[0] * (a[4] * a[8] - a[5] * a[7]) - a[1] * (a[3] * a[8] - a[5] * a[6]) + a[2] * (a[3] * a[7] - a[4] * a[6]);
 }
 
 ptcal_real ptcal_mat3_trace(const ptcal_real a[9]) { return a[0] + a[4] + a[8]; }

@@ -15,11 +15,11 @@
 
 /* m + shift I = L D L^T: l holds L's strict lower part (row-major, unit
  * diagonal implied) and, in its strict upper part, W = L D transposed
- * (l[k][i] = L[i][k] D[k], k < i); d holds the reciprocals of D.  0 on a
- * non-positive pivot.  Each sum ends with the newest pivot's term, so the
+ * (l[k][i] = L[i][k] D[k], k < i); d holds the reciprocals of D.
+ * PTCAL_ERR_NOT_POSDEF on a non-positive pivot.  Each sum ends with the newest pivot's term, so the
  * dependency chain from one pivot to the next is one division and a few
  * multiply-adds. */
-PTCAL_SHAPED_FN int ldlt(const ptcal_real *m, int n, ptcal_real shift, ptcal_real *l, ptcal_real *d)
+PTCAL_SHAPED_FN ptcal_status ldlt(const ptcal_real *m, int n, ptcal_real shift, ptcal_real *l, ptcal_real *d)
 {
     PTCAL_UNROLL
     for (int j = 0; j < n; j++) {
@@ -28,7 +28,7 @@ PTCAL_SHAPED_FN int ldlt(const ptcal_real *m, int n, ptcal_real shift, ptcal_rea
         for (int k = 0; k < j; k++) /* W_jk L_jk = W_jk^2 / D_k: the square is ready before 1 / D_k */
             piv -= (l[k * n + j] * l[k * n + j]) * d[k];
         if (!(piv > 0))
-            return 0;
+            return PTCAL_ERR_NOT_POSDEF;
         const ptcal_real r = R_(1.0) / piv;
         d[j] = r;
         PTCAL_UNROLL
@@ -41,7 +41,7 @@ PTCAL_SHAPED_FN int ldlt(const ptcal_real *m, int n, ptcal_real shift, ptcal_rea
             l[i * n + j] = s * r;
         }
     }
-    return 1;
+    return PTCAL_OK;
 }
 
 /* x <- (L D L^T)^{-1} x and y <- (L D L^T)^{-1} y together (two independent
@@ -105,14 +105,15 @@ PTCAL_SHAPED_FN ptcal_real inv_norm(const ptcal_real *v, int n)
     return nn > 0 && ptcal_isfinite_r(nn) ? R_(1.0) / RSQRT(nn) : 0;
 }
 
-/* Scale v to unit length; 0 if it vanished or overflowed. */
-PTCAL_SHAPED_FN int unit(ptcal_real *v, int n)
+/* Scale v to unit length; PTCAL_ERR_DEGENERATE if it vanished or
+ * overflowed. */
+PTCAL_SHAPED_FN ptcal_status unit(ptcal_real *v, int n)
 {
     const ptcal_real f = inv_norm(v, n);
     PTCAL_UNROLL
     for (int i = 0; i < n; i++)
         v[i] *= f;
-    return f > 0;
+    return f > 0 ? PTCAL_OK : PTCAL_ERR_DEGENERATE;
 }
 
 /* y <- y - (y . x) x / xx, xx = x . x. */
@@ -146,7 +147,7 @@ PTCAL_SHAPED_FN void deflate(ptcal_real *y, const ptcal_real *x, int n, ptcal_re
 #endif
 /* checked = 0: m is a sum of outer products A^T A computed by the caller, so
  * a finite trace bounds every entry (Cauchy-Schwarz) and one test serves. */
-PTCAL_SHAPED_FN int psd_null_n(const ptcal_real *m, int n, ptcal_real *xout, ptcal_real *ratio, int checked)
+PTCAL_SHAPED_FN ptcal_status psd_null_n(const ptcal_real *m, int n, ptcal_real *xout, ptcal_real *ratio, int checked)
 {
     ptcal_real x[NMAX]; /* local: the sweeps keep it in registers */
     ptcal_real z = 0, tr = 0;
@@ -164,12 +165,12 @@ PTCAL_SHAPED_FN int psd_null_n(const ptcal_real *m, int n, ptcal_real *xout, ptc
         return PTCAL_ERR_DEGENERATE;
     /* factor m + shift I (a larger shift if rounding left m indefinite) */
     ptcal_real l[NMAX * NMAX], dr[NMAX], shift = SHIFT * tr;
-    int ok = ldlt(m, n, shift, l, dr);
-    for (int t = 0; t < 5 && !ok; t++) {
+    ptcal_status st = ldlt(m, n, shift, l, dr);
+    for (int t = 0; t < 5 && st != PTCAL_OK; t++) {
         shift *= 100;
-        ok = ldlt(m, n, shift, l, dr);
+        st = ldlt(m, n, shift, l, dr);
     }
-    if (!ok)
+    if (st != PTCAL_OK)
         return PTCAL_ERR_DEGENERATE;
     /* Start vectors with no special alignment; stop once a step no longer
      * turns x (y gets at least two steps).  Each new iterate is scaled by
@@ -207,7 +208,7 @@ PTCAL_SHAPED_FN int psd_null_n(const ptcal_real *m, int n, ptcal_real *xout, ptc
         if (it > 0 && d * d > keep * xx)
             break;
     }
-    if (!unit(x, n))
+    if (unit(x, n) != PTCAL_OK)
         return PTCAL_ERR_DEGENERATE;
     PTCAL_UNROLL
     for (int i = 0; i < n; i++)
@@ -222,7 +223,7 @@ PTCAL_SHAPED_FN int psd_null_n(const ptcal_real *m, int n, ptcal_real *xout, ptc
 #pragma GCC diagnostic pop
 #endif
 
-static int psd_null(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio, int checked)
+static ptcal_status psd_null(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio, int checked)
 {
     if (!m || !x || n < 1 || n > NMAX)
         return PTCAL_ERR_ARG;
@@ -238,12 +239,12 @@ static int psd_null(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio
     return psd_null_n(m, n, x, ratio, checked);
 }
 
-ptcal_status ptcal_psd_null(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio)
+ptcal_status ptcal_psd_null(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *gap)
 {
-    return psd_null(m, n, x, ratio, 1);
+    return psd_null(m, n, x, gap, 1);
 }
 
-int ptcal__psd_null_ata(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio)
+ptcal_status ptcal__psd_null_ata(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio)
 {
     return psd_null(m, n, x, ratio, 0);
 }
