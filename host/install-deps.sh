@@ -22,7 +22,7 @@ esac
 if [ "$1" = "--minimal" ]; then
     pkgs="$device"
 else
-    pkgs="$device libcmocka-dev python3 python3-opencv python3-yaml python3-serial python3-cffi clang libclang-rt-14-dev binutils gcc-arm-none-eabi binutils-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm gcc-riscv64-unknown-elf picolibc-riscv64-unknown-elf"
+    pkgs="$device libcmocka-dev python3 python3-opencv python3-yaml python3-serial python3-cffi clang libclang-rt-14-dev clang-format clang-tidy binutils gcc-arm-none-eabi binutils-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm gcc-riscv64-unknown-elf picolibc-riscv64-unknown-elf"
 fi
 # make test-arm64 (the Raspberry Pi build) from an amd64 machine: the
 # cross compiler, the device libraries for arm64, and qemu-user to run it
