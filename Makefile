@@ -71,9 +71,11 @@ LDLIBS  := -lm
 #   tests/          <- any folder
 #   docs/           <- (only itself)
 #   .ci/            <- (only itself)
+#   mk/             <- (only itself)
 # layers.txt: end
 CORE_SRC := $(wildcard src/*/*.c)
 CORE_OBJ := $(patsubst src/%.c,$(B)/core/%.o,$(CORE_SRC))
+include mk/style.mk
 CLI_SRC  := $(wildcard host/cli/*.c)
 CLI_OBJ  := $(patsubst host/cli/%.c,$(B)/cli/%.o,$(CLI_SRC))
 # The host's file readers (PGM/PNG/JPEG frames, the sequence manifest, strict
@@ -368,7 +370,10 @@ XTEXT   := $(if $(filter float,$(REAL)),16384,0)
 XALIGN  := $(filter $(XB)/align/%,$(XOBJ))
 XRIG    := $(filter $(XB)/rig/%,$(XOBJ))
 XBASE   := $(filter $(XB)/base/%,$(XOBJ))
-XCALIB  := $(filter $(XB)/linalg/% $(XB)/calib/%,$(XOBJ))
+# the calibration core's budget is ptcal_calibrate's: the panorama start's
+# focal estimator (calib/focal.c, not called by it) is reported apart
+XFOCAL  := $(filter $(XB)/calib/focal.o,$(XOBJ))
+XCALIB  := $(filter-out $(XFOCAL),$(filter $(XB)/linalg/% $(XB)/calib/%,$(XOBJ)))
 XREFINE := $(filter $(XB)/refine/%,$(XOBJ))
 XLENS   := $(filter $(XB)/lens/%,$(XOBJ))
 XCONS   := $(filter $(XB)/consensus/%,$(XOBJ))
@@ -378,6 +383,7 @@ XRTEXT  := $(if $(filter float,$(REAL)),8192,0)
 cross: $(XB)/libptcal.a
 	@$(CROSS_COMPILE)size -t $(XCALIB) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): calibration core .text %d bytes (%.1f KiB), .data %d, .bss %d\n", $$1, $$1/1024, $$2, $$3; \
 	    if ($(XTEXT) > 0 && $$1 > $(XTEXT)) { print "cross: calibration .text exceeds $(XTEXT) bytes"; exit 1 } }'
+	@$(CROSS_COMPILE)size -t $(XFOCAL) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): focal from single homographies (calib/focal.c) .text %d bytes\n", $$1}'
 	@$(CROSS_COMPILE)size -t $(XBASE) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): base (statuses, build record) .text %d bytes\n", $$1}'
 	@$(CROSS_COMPILE)size -t $(XCONS) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): robust solve (consensus) .text %d bytes\n", $$1}'
 	@$(CROSS_COMPILE)size -t $(XLENS) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): lens model (distort, undistort) .text %d bytes\n", $$1}'
