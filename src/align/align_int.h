@@ -49,11 +49,6 @@ int ptcal__feature_support(const void *work, int cap, int nm, const ptcal_real h
  * position in *bx, *by.  The window must lie inside the image. */
 float ptcal__cell_corner(const unsigned char *img, int st, int x0, int y0, int cell, int stride, int r, int step,
                          int *bx, int *by);
-/* Cholesky of the n x n symmetric a (row-major; its lower triangle read and
- * overwritten by the factor L): 0 when a pivot is not above floor; then
- * b = (L L^T)^-1 b in place.  The aligner's and the tracker's solves. */
-int ptcal__spd_factor(int n, ptcal_real *a, ptcal_real floor);
-void ptcal__spd_subst(int n, const ptcal_real *l, ptcal_real *b);
 
 /* ---- the direct path: pyramid.c, select.c, search.c, gn.c, align.c ---- */
 

@@ -22,47 +22,10 @@
  * most this many tolerances (plus a hundredth of a pixel). */
 #define SETTLED_STEPS R_(20.0)
 
-/* Cholesky of the n x n symmetric a (row-major; the lower triangle read
- * and overwritten by the factor L); 0 when a pivot is not above floor. */
-int ptcal__spd_factor(int n, ptcal_real *a, ptcal_real floor)
-{
-    for (int i = 0; i < n; i++)
-        for (int j = 0; j <= i; j++) {
-            ptcal_real s = a[i * n + j];
-            for (int k = 0; k < j; k++)
-                s -= a[i * n + k] * a[j * n + k];
-            if (i == j) {
-                if (!(s > floor))
-                    return 0;
-                a[i * n + i] = RSQRT(s);
-            } else {
-                a[i * n + j] = s / a[j * n + j];
-            }
-        }
-    return 1;
-}
-
-/* b = (L L^T)^-1 b for ptcal__spd_factor's L. */
-void ptcal__spd_subst(int n, const ptcal_real *l, ptcal_real *b)
-{
-    for (int i = 0; i < n; i++) {
-        ptcal_real s = b[i];
-        for (int k = 0; k < i; k++)
-            s -= l[i * n + k] * b[k];
-        b[i] = s / l[i * n + i];
-    }
-    for (int i = n - 1; i >= 0; i--) {
-        ptcal_real s = b[i];
-        for (int k = i + 1; k < n; k++)
-            s -= l[k * n + i] * b[k];
-        b[i] = s / l[i * n + i];
-    }
-}
-
 /* Solve the SPD system m x = b (n x n, n <= NP_MAX) by Cholesky; 0 if not SPD. */
 static int spd_solve(ptcal_real *m, int n, ptcal_real *b)
 {
-    if (!ptcal__spd_factor(n, m, 0))
+    if (ptcal__spd_factor(n, m, 0) != PTCAL_OK)
         return 0;
     ptcal__spd_subst(n, m, b);
     return 1;

@@ -212,7 +212,7 @@ static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const pt
         rhs[1] = g * ry;
         rhs[2] = rt;
         rhs[3] = r1;
-        if (!ptcal__spd_factor(4, hh, R_(1e-9) * (hh[0] + hh[5] + 1)))
+        if (ptcal__spd_factor(4, hh, R_(1e-9) * (hh[0] + hh[5] + 1)) != PTCAL_OK)
             return 0;
         ptcal__spd_subst(4, hh, rhs);
         /* inverse compositional: the template moved by d, the warp by -m d */
@@ -356,7 +356,8 @@ static int field_fit(field *fd, const ptcal_real h[9], const ptcal_real *pts, in
          * to it instead of to noise (the field is used where they are) */
         for (int p = 0; p < FIELD_TERMS; p++)
             nm[FIELD_TERMS * p + p] += R_(1e-3) * (ptcal_real)used;
-        if (!ptcal__spd_factor(FIELD_TERMS, nm, R_(1e-9) * (nm[0] + nm[FIELD_TERMS + 1] + 1)))
+        const ptcal_real pivot_min = R_(1e-9) * (nm[0] + nm[FIELD_TERMS + 1] + 1);
+        if (ptcal__spd_factor(FIELD_TERMS, nm, pivot_min) != PTCAL_OK)
             return 0;
         ptcal__spd_subst(FIELD_TERMS, nm, ru);
         ptcal__spd_subst(FIELD_TERMS, nm, rv);

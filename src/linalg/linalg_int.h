@@ -22,4 +22,11 @@ int ptcal__psd_null_ata(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *r
  * rotation). */
 int ptcal__nearest_rotation(const ptcal_real a[9], ptcal_real r[9]);
 
+/* Cholesky of the n x n symmetric a (row-major; its lower triangle read and
+ * overwritten by the factor L): PTCAL_ERR_SINGULAR when a pivot is not
+ * above pivot_min (a then part overwritten).  ptcal__spd_subst then solves
+ * b = (L L^T)^-1 b in place.  The aligner's and the tracker's solves. */
+ptcal_status ptcal__spd_factor(int n, ptcal_real *a, ptcal_real pivot_min);
+void ptcal__spd_subst(int n, const ptcal_real *l, ptcal_real *b);
+
 #endif
