@@ -1,5 +1,6 @@
 /* SPDX-License-Identifier: MIT */
 /* Alignment tests on rendered pairs against the true homography. */
+#include <stdlib.h>
 #include <string.h>
 #include "testutil.h"
 #include "texture.h"
@@ -495,6 +496,66 @@ static void test_qqvga(void **state)
     assert_true(e < 0.05);
 }
 
+/* The workspace query over sizes: within the static macro (an upper bound
+ * a static buffer may use), and at least what the documentation counts:
+ * A's and B's levels 1.. (every halving down to PTCAL_ALIGN_MAX_LEVELS)
+ * and 24 bytes a template point.  0 outside 16..32768 pixels a side. */
+static void test_workspace_bounds(void **state)
+{
+    (void)state;
+    static const int sides[] = {16, 17, 31, 64, 99, 120, 160, 161, 240, 320, 479, 480, 640, 1080, 1920, 4095, 32768};
+    static const int points[] = {0, 1, 96, 500, 1000, 10000, 123457};
+    const int ns = (int)(sizeof sides / sizeof sides[0]);
+    for (int i = 0; i < ns; i++)
+        for (int j = 0; j < ns; j++)
+            for (int k = 0; k < (int)(sizeof points / sizeof points[0]); k++) {
+                const int w = sides[i], h = sides[j], p = points[k], pp = p ? p : PTCAL_ALIGN_DEFAULT_POINTS;
+                const size_t need = ptcal_align_workspace_size(w, h, p);
+                size_t floor_bytes = (size_t)pp * 24u;
+                for (int l = 1, lw = w / 2, lh = h / 2; l < PTCAL_ALIGN_MAX_LEVELS; l++, lw /= 2, lh /= 2)
+                    floor_bytes += 2u * (size_t)lw * (size_t)lh;
+                assert_true(need >= floor_bytes);
+                assert_true(need <= PTCAL_ALIGN_WORKSPACE_SIZE(w, h, pp));
+            }
+    assert_int_equal(ptcal_align_workspace_size(15, 100, 0), 0);
+    assert_int_equal(ptcal_align_workspace_size(100, 15, 0), 0);
+    assert_int_equal(ptcal_align_workspace_size(32769, 100, 0), 0);
+    assert_int_equal(ptcal_align_workspace_size(100, 100, -1), 0);
+}
+
+/* The carve stays inside the query: an alignment in a heap buffer of
+ * exactly the queried size (ASan's builds see a byte beyond it), over
+ * a few sizes with their pyramids of 1 to 4 levels; one byte less is
+ * PTCAL_ERR_WORKSPACE. */
+static void test_workspace_exact(void **state)
+{
+    (void)state;
+    static const int sizes[][2] = {{48, 40}, {97, 61}, {160, 120}, {321, 243}};
+    for (int i = 0; i < 4; i++) {
+        const int w = sizes[i][0], hh = sizes[i][1];
+        const double s4[9] = {2, 0, 0, 0, 2, 0, 0, 0, 1}, t[9] = {2, 0, 1.5, 0, 2, -1, 0, 0, 1};
+        ti_render(img_a, w, hh, w, s4, 1, 0, 0.5, 3, 7);
+        ti_render(img_b, w, hh, w, t, 1, 0, 0.5, 4, 7);
+        const ptcal_image a = {w, hh, w, img_a}, b = {w, hh, w, img_b};
+        ptcal_align_options o;
+        ptcal_align_options_default(&o);
+        o.max_points = 2000;
+        const size_t need = ptcal_align_workspace_size(w, hh, o.max_points);
+        unsigned char *buf = malloc(need);
+        assert_non_null(buf);
+        ptcal_real h[9];
+        assert_int_equal(ptcal_align(&a, &b, &o, buf, need - 1, h, NULL), PTCAL_ERR_WORKSPACE);
+        const int st = ptcal_align(&a, &b, &o, buf, need, h, NULL);
+        /* B is A shifted by (-0.75, 0.5) px (the texture at twice the density) */
+        const double truth[9] = {1, 0, -0.75, 0, 1, 0.5, 0, 0, 1};
+        if (w >= 97) {
+            assert_int_equal(st, PTCAL_OK);
+            assert_true(ti_corner_error(truth, h, w, hh) < 0.1);
+        }
+        free(buf);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -502,7 +563,7 @@ int main(void)
         cmocka_unit_test(test_occluder),  cmocka_unit_test(test_initial_guess_large_motion),
         cmocka_unit_test(test_feature_fallback), cmocka_unit_test(test_errors), cmocka_unit_test(test_qqvga),
         cmocka_unit_test(test_no_convergence_and_singular), cmocka_unit_test(test_handheld_motion),
-        cmocka_unit_test(test_vignetting),
+        cmocka_unit_test(test_vignetting), cmocka_unit_test(test_workspace_bounds), cmocka_unit_test(test_workspace_exact),
         cmocka_unit_test(test_scale_change), cmocka_unit_test(test_no_wrong_h),
     };
     return cmocka_run_group_tests_name(IS_FLOAT ? "align (float)" : "align (double)", tests, NULL, NULL);

@@ -335,9 +335,42 @@ static void test_field_pass(void **state)
     assert_int_equal(ptcal_track(&a, &a, h, &to, twork, sizeof twork, pts, 100, &n), PTCAL_ERR_ARG);
 }
 
+/* The tracker's and the homography fit's workspace queries over sizes: at
+ * least what they hold (the tracker: A's and B's half-size level and a
+ * patch's template, two gradients and its grid with a rim, as floats; the
+ * fit: the correspondences as 4 floats and a flag each), 0 outside their
+ * ranges; the exact size works and one byte less does not (the first
+ * pair's tests). */
+static void test_workspace_sizes(void **state)
+{
+    (void)state;
+    static const int sides[] = {16, 17, 33, 160, 161, 320, 641, 1920, 32768};
+    const int ns = (int)(sizeof sides / sizeof sides[0]);
+    for (int i = 0; i < ns; i++)
+        for (int j = 0; j < ns; j++)
+            for (int r = 2; r <= 15; r++) {
+                const int w = sides[i], h = sides[j];
+                const size_t side = 2u * (size_t)r + 1u;
+                const size_t hold = 2u * (size_t)(w / 2) * (size_t)(h / 2) +
+                                    sizeof(float) * (3u * side * side + (side + 2u) * (side + 2u));
+                assert_true(ptcal_track_workspace_size(w, h, r) >= hold);
+                if (r == 7)
+                    assert_int_equal(ptcal_track_workspace_size(w, h, 0), ptcal_track_workspace_size(w, h, 7));
+            }
+    assert_int_equal(ptcal_track_workspace_size(15, 100, 0), 0);
+    assert_int_equal(ptcal_track_workspace_size(32769, 100, 0), 0);
+    assert_int_equal(ptcal_track_workspace_size(100, 100, 1), 0);
+    assert_int_equal(ptcal_track_workspace_size(100, 100, 16), 0);
+    for (int n = 1; n <= PTCAL_FIT_MAX_POINTS; n = n * 3 + 1)
+        assert_true(ptcal_fit_homography_workspace_size(n) >= (size_t)n * (4u * sizeof(float) + 1u));
+    assert_true(ptcal_fit_homography_workspace_size(PTCAL_FIT_MAX_POINTS) > 0);
+    assert_int_equal(ptcal_fit_homography_workspace_size(0), 0);
+    assert_int_equal(ptcal_fit_homography_workspace_size(PTCAL_FIT_MAX_POINTS + 1), 0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {cmocka_unit_test(test_distorted_pair), cmocka_unit_test(test_fit_homography),
-                                       cmocka_unit_test(test_field_pass)};
+                                       cmocka_unit_test(test_field_pass), cmocka_unit_test(test_workspace_sizes)};
     return cmocka_run_group_tests_name("track", tests, NULL, NULL);
 }

@@ -11,6 +11,7 @@
  * template points (PT_STRIDE floats each), then the feature path's area.
  */
 #include "align/align_int.h"
+#include "base/arena.h"
 #include "ptcal/align.h"
 
 /* A direct result whose overlap correlation is below this is checked
@@ -50,21 +51,57 @@ static int feature_cap(int width, int height)
     return ptcal__feature_cap(width >> lf, height >> lf);
 }
 
+/* The workspace, one description for the size query (a sizing arena,
+ * lvl NULL) and the carve: the direct path's state, A's and B's levels
+ * 1.. (all PTCAL_ALIGN_MAX_LEVELS - 1 of them: the size does not know how
+ * many the pyramid uses) into lvl[2 l], lvl[2 l + 1], the template points,
+ * the feature path's area (after the points: its matches outlive a direct
+ * run from them, to check its support). */
+typedef struct align_work {
+    ptcal__direct_out *d;
+    pt_t *pts;
+    void *fwork;
+} align_work;
+
+static PTCAL_NOINLINE align_work align_layout(ptcal__arena *ar, int width, int height, int maxp, unsigned char **lvl)
+{
+    align_work w;
+    w.d = (ptcal__direct_out *)ptcal__take(ar, sizeof(ptcal__direct_out), 8);
+    int lw = width, lh = height;
+    for (int l = 1; l < PTCAL_ALIGN_MAX_LEVELS; l++) {
+        lw /= 2;
+        lh /= 2;
+        for (int k = 0; k < 2; k++) {
+            unsigned char *p = (unsigned char *)ptcal__take(ar, ptcal__sz_mul((size_t)lw, (size_t)lh), 8);
+            if (lvl)
+                lvl[2 * l + k] = p;
+        }
+    }
+    w.pts = (pt_t *)ptcal__take(ar, ptcal__sz_mul((size_t)maxp, PT_STRIDE * sizeof(pt_t)), 8);
+    w.fwork = ptcal__take(ar, ptcal__feature_bytes(feature_cap(width, height)), 8);
+    (void)ptcal__take(ar, 8, 8); /* slack the published totals have always counted */
+    return w;
+}
+
 size_t ptcal_align_workspace_size(int width, int height, int max_points)
 {
-    if (width < 16 || height < 16 || max_points < 0 || width > 32768 || height > 32768)
+    if (!ptcal__frame_size_ok(width, height) || max_points < 0)
         return 0;
-    if (max_points == 0)
-        max_points = PTCAL_ALIGN_DEFAULT_POINTS;
-    size_t n = ptcal__sz_al8(sizeof(ptcal__direct_out)); /* the direct path's state, first */
-    int w = width, h = height;
-    for (int l = 1; l < PTCAL_ALIGN_MAX_LEVELS; l++) {
-        w /= 2;
-        h /= 2;
-        n = ptcal__sz_add(n, ptcal__sz_mul(2, ptcal__sz_al8(ptcal__sz_mul((size_t)w, (size_t)h))));
-    }
-    n = ptcal__sz_add(n, ptcal__sz_al8(ptcal__sz_mul((size_t)max_points, PT_STRIDE * sizeof(pt_t))));
-    return ptcal__sz_done(ptcal__sz_add(n, ptcal__sz_al8(ptcal__feature_bytes(feature_cap(width, height))) + 8));
+    ptcal__arena ar = ptcal__arena_sizing();
+    (void)align_layout(&ar, width, height, max_points ? max_points : PTCAL_ALIGN_DEFAULT_POINTS, 0);
+    return ptcal__arena_size(&ar);
+}
+
+/* The carve (work_size checked) and both pyramids in it; the level
+ * pointers in this frame only, gone before the feature path's. */
+static PTCAL_NOINLINE align_work align_carve(const ptcal_image *a, const ptcal_image *b, int nl, int maxp, void *work,
+                                             size_t work_size, ptcal__level *lv)
+{
+    unsigned char *lvl[2 * PTCAL_ALIGN_MAX_LEVELS];
+    ptcal__arena ar = ptcal__arena_carving(work, work_size);
+    const align_work w = align_layout(&ar, a->width, a->height, maxp, lvl);
+    ptcal__build_pyramids(a, b, nl, lvl, lv);
+    return w;
 }
 
 static int options_ok(const ptcal_align_options *o)
@@ -89,7 +126,8 @@ static ptcal_status align_validate(const ptcal_image *a, const ptcal_image *b, c
         ptcal_align_options_default(o);
     if (!a || !b || !h || !work || !a->data || !b->data || !options_ok(o))
         return PTCAL_ERR_ARG;
-    if (a->width < 16 || a->height < 16 || a->stride < a->width || b->stride < b->width)
+    if (a->width < PTCAL_FRAME_SIDE_MIN || a->height < PTCAL_FRAME_SIDE_MIN || a->stride < a->width ||
+        b->stride < b->width)
         return PTCAL_ERR_ARG;
     if (a->width != b->width || a->height != b->height)
         return PTCAL_ERR_SIZE;
@@ -190,9 +228,11 @@ static ptcal_status from_features(const ptcal__level *lv, int lf, const ptcal_al
 /* Step 2: the direct path; on failure (or when its result is doubtful and
  * the features contradict it) features for a start, then direct again from
  * the feature level; or a feature cross-check of a direct success. */
-static ptcal_status align_run(const ptcal__level *lv, int nl, const ptcal_align_options *o, pt_t *pts, int maxp,
-                              ptcal__direct_out *d, align_path *ap)
+static ptcal_status align_run(const ptcal__level *lv, int nl, const ptcal_align_options *o, const align_work *w,
+                              int maxp, align_path *ap)
 {
+    pt_t *pts = w->pts;
+    ptcal__direct_out *d = w->d;
     ap->path = ap->f_in = ap->f_match = 0;
     ap->agree = -1;
     /* the automatic search: wide without a guess, the guess's own
@@ -214,9 +254,7 @@ static ptcal_status align_run(const ptcal__level *lv, int nl, const ptcal_align_
         fl[nfl].h = lv[l].h;
     }
     const int cap = feature_cap(lv[0].w, lv[0].h);
-    /* the feature work area follows the template points: the matches
-     * outlive a direct run from them, to check its support */
-    void *fwork = pts + (size_t)maxp * PT_STRIDE;
+    void *fwork = w->fwork;
     const int doubtful = st == PTCAL_OK && o->fallback && d->ncc < DOUBT_NCC;
     if (!(((st == PTCAL_ERR_NO_CONVERGENCE || st == PTCAL_ERR_NO_OVERLAP) && o->fallback) || doubtful ||
           (st == PTCAL_OK && o->cross_check)))
@@ -295,18 +333,18 @@ ptcal_status ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal
         return st;
     const int nl = o.levels ? o.levels : ptcal__auto_levels(a->width, a->height);
     ptcal__level lv[PTCAL_ALIGN_MAX_LEVELS];
-    pt_t *pts = ptcal__build_pyramids(a, b, nl, work, lv);
+    const align_work w = align_carve(a, b, nl, maxp, work, work_size, lv);
     /* B must have texture too (aligning to a blank frame would let the
      * gain collapse to 0 and "explain" it) */
     if (ptcal__count_textured(b->data, b->width, b->height, b->stride, MIN_POINTS_L0) < MIN_POINTS_L0)
         return PTCAL_ERR_NO_TEXTURE;
-    ptcal__direct_out *d = (ptcal__direct_out *)work;
+    ptcal__direct_out *d = w.d;
     align_path ap;
-    if ((st = align_run(lv, nl, &o, pts, maxp, d, &ap)) != PTCAL_OK)
+    if ((st = align_run(lv, nl, &o, &w, maxp, &ap)) != PTCAL_OK)
         return st;
     if (!plausible(&lv[0], d->hp))
         return PTCAL_ERR_NO_CONVERGENCE; /* a warp no camera rotation makes: not an H to report */
-    if (q && (st = align_report(lv, nl, &o, pts, d, &ap, q)) != PTCAL_OK)
+    if (q && (st = align_report(lv, nl, &o, w.pts, d, &ap, q)) != PTCAL_OK)
         return st;
     for (int i = 0; i < 9; i++)
         h[i] = d->hp[i];

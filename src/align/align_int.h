@@ -148,12 +148,13 @@ ALIGN_HOT int warp_point(const ptcal__level *lv, const ptcal_real hn[9], ptcal_r
     return *x >= 0 && *y >= 0 && *x < (ptcal_real)(lv->w - 1) && *y < (ptcal_real)(lv->h - 1);
 }
 
-/* pyramid.c: levels while the short side allows; both pyramids in the
- * workspace (level 0 is the caller's images), returning where the template
- * points go; pixel homographies one level down (H_l = D H_{l-1} D^-1) or
+/* pyramid.c: levels while the short side allows; both pyramids, level l
+ * of A in lvl[2 l] and of B in lvl[2 l + 1] (level 0 is the caller's
+ * images); pixel homographies one level down (H_l = D H_{l-1} D^-1) or
  * up; pixel <-> normalised homographies of a level. */
 int ptcal__auto_levels(int w, int h);
-pt_t *ptcal__build_pyramids(const ptcal_image *a, const ptcal_image *b, int nl, void *work, ptcal__level *lv);
+void ptcal__build_pyramids(const ptcal_image *a, const ptcal_image *b, int nl, unsigned char *const *lvl,
+                           ptcal__level *lv);
 void ptcal__level_down(ptcal_real h[9], int up);
 void ptcal__renormalise(const ptcal__level *lv, const ptcal_real in[9], ptcal_real out[9], int to_pixels);
 

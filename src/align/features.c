@@ -12,6 +12,7 @@
  * workspace (see ptcal__feature_bytes).
  */
 #include "align/align_int.h"
+#include "base/arena.h"
 
 #define CELL 12
 #define PATCH 12      /* descriptor pairs within a disc of radius PATCH */
@@ -474,9 +475,29 @@ static int ransac(const float (*pm)[4], int nm, ptcal_real thr2, int max_iters, 
     return PTCAL_OK;
 }
 
+/* ptcal_fit_homography's workspace, one description for the size query
+ * and the carve: the correspondences as floats, the inlier flags. */
+typedef struct fit_work {
+    float (*pm)[4];
+    unsigned char *use;
+} fit_work;
+
+static PTCAL_NOINLINE fit_work fit_layout(ptcal__arena *ar, int n)
+{
+    fit_work w;
+    w.pm = (float(*)[4])ptcal__take(ar, (size_t)n * 4u * sizeof(float), 8);
+    w.use = (unsigned char *)ptcal__take(ar, (size_t)n, 1);
+    (void)ptcal__take(ar, 16, 1); /* slack the published totals have always counted */
+    return w;
+}
+
 size_t ptcal_fit_homography_workspace_size(int n)
 {
-    return n >= 1 && n <= PTCAL_FIT_MAX_POINTS ? (size_t)n * (4u * sizeof(float) + 1u) + 16u : 0;
+    if (n < 1 || n > PTCAL_FIT_MAX_POINTS)
+        return 0;
+    ptcal__arena ar = ptcal__arena_sizing();
+    (void)fit_layout(&ar, n);
+    return ptcal__arena_size(&ar);
 }
 
 ptcal_status ptcal_fit_homography(const ptcal_real *pts, int n, ptcal_real tol, void *work, size_t work_size,
@@ -489,8 +510,10 @@ ptcal_status ptcal_fit_homography(const ptcal_real *pts, int n, ptcal_real tol, 
         return PTCAL_ERR_WORKSPACE;
     if (n < 12)
         return PTCAL_ERR_TOO_FEW_POINTS;
-    float(*pm)[4] = (float(*)[4])work;
-    unsigned char *use = (unsigned char *)(pm + n);
+    ptcal__arena ar = ptcal__arena_carving(work, work_size);
+    const fit_work fw = fit_layout(&ar, n);
+    float(*pm)[4] = fw.pm;
+    unsigned char *use = fw.use;
     for (int i = 0; i < n; i++)
         for (int j = 0; j < 4; j++) {
             const ptcal_real v = pts[4 * i + j];

@@ -26,11 +26,9 @@ static void downsample(const unsigned char *src, int sstride, unsigned char *dst
     }
 }
 
-/* Both pyramids in the workspace (level 0 is the caller's images);
- * returns where the template points go. */
-pt_t *ptcal__build_pyramids(const ptcal_image *a, const ptcal_image *b, int nl, void *work, ptcal__level *lv)
+void ptcal__build_pyramids(const ptcal_image *a, const ptcal_image *b, int nl, unsigned char *const *lvl,
+                           ptcal__level *lv)
 {
-    unsigned char *wp = (unsigned char *)work + ptcal__sz_al8(sizeof(ptcal__direct_out));
     lv[0].w = a->width;
     lv[0].h = a->height;
     lv[0].sa = a->stride;
@@ -41,9 +39,7 @@ pt_t *ptcal__build_pyramids(const ptcal_image *a, const ptcal_image *b, int nl, 
         lv[l].w = lv[l - 1].w / 2;
         lv[l].h = lv[l - 1].h / 2;
         lv[l].sa = lv[l].sb = lv[l].w;
-        size_t sz = ptcal__sz_al8((size_t)lv[l].w * (size_t)lv[l].h);
-        unsigned char *pa = wp, *pb = wp + sz;
-        wp += 2 * sz;
+        unsigned char *pa = lvl[2 * l], *pb = lvl[2 * l + 1];
         downsample(lv[l - 1].a, lv[l - 1].sa, pa, lv[l].w, lv[l].h);
         downsample(lv[l - 1].b, lv[l - 1].sb, pb, lv[l].w, lv[l].h);
         lv[l].a = pa;
@@ -54,7 +50,6 @@ pt_t *ptcal__build_pyramids(const ptcal_image *a, const ptcal_image *b, int nl, 
         lv[l].c[1] = R_(0.5) * (ptcal_real)(lv[l].h - 1);
         lv[l].s = R_(0.5) * (ptcal_real)(lv[l].w > lv[l].h ? lv[l].w : lv[l].h);
     }
-    return (pt_t *)(void *)wp;
 }
 
 /* Pixel -> normalised (N H N^-1) or normalised -> pixel (N^-1 H N)

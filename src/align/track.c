@@ -10,6 +10,7 @@
  * template, its gradients and the warped offsets, (2r + 1)^2 floats each.
  */
 #include "align/align_int.h"
+#include "base/arena.h"
 
 #define MIN_EIG_GREY 3.0f /* the texture a patch needs: gradients of ~3 grey levels both ways (noise gives ~1) */
 #define MIN_RADIUS 2
@@ -30,22 +31,40 @@ void ptcal_track_options_default(ptcal_track_options *o)
     o->cancel_user = 0;
 }
 
-static size_t al8(size_t n) { return (n + 7u) & ~(size_t)7u; }
+/* The workspace, one description for the size query and the carve: A's
+ * and B's level 1, the patch template, its two gradients, the template's
+ * grid with a one-pixel rim (the gradients' neighbours), and the second
+ * pass's normal matrix. */
+typedef struct track_work {
+    unsigned char *pa, *pb;
+    float *t, *gx, *gy, *grid;
+    ptcal_real *fit;
+} track_work;
+
+static PTCAL_NOINLINE track_work track_layout(ptcal__arena *ar, int width, int height, int radius)
+{
+    const size_t side = 2u * (size_t)radius + 1u, lv = ptcal__sz_mul((size_t)(width / 2), (size_t)(height / 2));
+    track_work w;
+    w.pa = (unsigned char *)ptcal__take(ar, lv, 8);
+    w.pb = (unsigned char *)ptcal__take(ar, lv, 8);
+    w.t = (float *)ptcal__take(ar, side * side * sizeof(float), 8);
+    w.gx = (float *)ptcal__take(ar, side * side * sizeof(float), 4);
+    w.gy = (float *)ptcal__take(ar, side * side * sizeof(float), 4);
+    w.grid = (float *)ptcal__take(ar, (side + 2u) * (side + 2u) * sizeof(float), 4);
+    w.fit = (ptcal_real *)ptcal__take(ar, FIELD_TERMS * FIELD_TERMS * sizeof(ptcal_real), 8);
+    (void)ptcal__take(ar, 8, 8); /* slack the published totals have always counted */
+    return w;
+}
 
 size_t ptcal_track_workspace_size(int width, int height, int radius)
 {
     if (radius == 0)
         radius = 7;
-    if (width < 16 || height < 16 || width > 32768 || height > 32768 || radius < MIN_RADIUS || radius > MAX_RADIUS)
+    if (!ptcal__frame_size_ok(width, height) || radius < MIN_RADIUS || radius > MAX_RADIUS)
         return 0;
-    const size_t side = 2u * (size_t)radius + 1u;
-    const size_t lv = ptcal__sz_mul(2, ptcal__sz_al8(ptcal__sz_mul((size_t)(width / 2), (size_t)(height / 2))));
-    /* the template, its two gradients, and the template's grid with a
-     * one-pixel rim (the gradients' neighbours) */
-    const size_t pf = 3u * side * side + (side + 2u) * (side + 2u);
-    /* and the second pass's normal matrix */
-    return ptcal__sz_done(
-        ptcal__sz_add(lv, al8(pf * sizeof(float)) + FIELD_TERMS * FIELD_TERMS * sizeof(ptcal_real) + 8u));
+    ptcal__arena ar = ptcal__arena_sizing();
+    (void)track_layout(&ar, width, height, radius);
+    return ptcal__arena_size(&ar);
 }
 
 typedef struct img {
@@ -452,13 +471,13 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
     if (work_size < need)
         return PTCAL_ERR_WORKSPACE;
     const int w = a->width, hh = a->height, r = o.radius, side = 2 * r + 1;
+    ptcal__arena ar = ptcal__arena_carving(work, work_size);
+    const track_work tw = track_layout(&ar, w, hh, r);
+    unsigned char *pa = tw.pa, *pb = tw.pb;
+    float *t = tw.t, *gx = tw.gx, *gy = tw.gy, *grid = tw.grid;
+    ptcal_real *fit = tw.fit;
     /* the levels */
     const int w1 = w / 2, h1 = hh / 2;
-    unsigned char *pa = (unsigned char *)work, *pb = pa + al8((size_t)w1 * (size_t)h1);
-    float *t = (float *)(void *)(pb + al8((size_t)w1 * (size_t)h1));
-    float *gx = t + side * side, *gy = gx + side * side, *grid = gy + side * side;
-    ptcal_real *fit = (ptcal_real *)(void *)((unsigned char *)t +
-                                            al8((size_t)(3 * side * side + (side + 2) * (side + 2)) * sizeof(float)));
     half(a->data, a->stride, pa, w1, h1);
     half(b->data, b->stride, pb, w1, h1);
     const img a0 = {a->data, w, hh, a->stride}, b0 = {b->data, w, hh, b->stride};
