@@ -556,6 +556,23 @@ static void test_workspace_exact(void **state)
     }
 }
 
+/* The enums that replaced ints keep their values and the int's size (the
+ * structs' layout: callers built against the int fields). */
+static void test_enums_keep_the_abi(void **state)
+{
+    (void)state;
+    assert_int_equal(sizeof(ptcal_photometric), sizeof(int));
+    assert_int_equal(sizeof(ptcal_align_path), sizeof(int));
+    assert_int_equal(PTCAL_PHOTOMETRIC_NONE, 0);
+    assert_int_equal(PTCAL_PHOTOMETRIC_FULL, 1);
+    assert_int_equal(PTCAL_PHOTOMETRIC_EXPOSURE, 2);
+    assert_int_equal(PTCAL_ALIGN_PATH_DIRECT, 0);
+    assert_int_equal(PTCAL_ALIGN_PATH_FEATURES, 1);
+    ptcal_align_options o;
+    ptcal_align_options_default(&o);
+    assert_int_equal(o.photometric, PTCAL_PHOTOMETRIC_FULL);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -564,6 +581,7 @@ int main(void)
         cmocka_unit_test(test_feature_fallback), cmocka_unit_test(test_errors), cmocka_unit_test(test_qqvga),
         cmocka_unit_test(test_no_convergence_and_singular), cmocka_unit_test(test_handheld_motion),
         cmocka_unit_test(test_vignetting), cmocka_unit_test(test_workspace_bounds), cmocka_unit_test(test_workspace_exact),
+        cmocka_unit_test(test_enums_keep_the_abi),
         cmocka_unit_test(test_scale_change), cmocka_unit_test(test_no_wrong_h),
     };
     return cmocka_run_group_tests_name(IS_FLOAT ? "align (float)" : "align (double)", tests, NULL, NULL);

@@ -42,6 +42,28 @@ typedef struct ptcal_image {
 /* Template points per level when ptcal_align_options.max_points is 0. */
 #define PTCAL_ALIGN_DEFAULT_POINTS 10000
 
+/* ptcal_align_options.photometric: how B's grey levels follow A's.  The
+ * last member keeps the type int-sized where enums are short
+ * (-fshort-enums, arm-none-eabi's default): the field's size and values
+ * are those of the int it was. */
+typedef enum ptcal_photometric {
+    /* none: B ~ A */
+    PTCAL_PHOTOMETRIC_NONE = 0,
+    /* gain, bias, a cubic tone curve and a smooth gain across the frame */
+    PTCAL_PHOTOMETRIC_FULL = 1,
+    /* gain and bias only (an exposure locked for the run) */
+    PTCAL_PHOTOMETRIC_EXPOSURE = 2,
+    PTCAL__PHOTOMETRIC_INT = 0x7fffffff
+} ptcal_photometric;
+
+/* ptcal_align_quality.path: how the result was reached (int-sized as
+ * ptcal_photometric). */
+typedef enum ptcal_align_path {
+    PTCAL_ALIGN_PATH_DIRECT = 0,   /* direct from the start (or the caller's guess) */
+    PTCAL_ALIGN_PATH_FEATURES = 1, /* from a feature-based H, then direct */
+    PTCAL__ALIGN_PATH_INT = 0x7fffffff
+} ptcal_align_path;
+
 typedef struct ptcal_align_options {
     /* Pyramid levels; 0 = automatic (halve until the short side is below
      * 64 px, at most PTCAL_ALIGN_MAX_LEVELS). */
@@ -62,12 +84,13 @@ typedef struct ptcal_align_options {
      * default: PTCAL_ALIGN_DEFAULT_POINTS); each coarser level uses half as
      * many.  Bounds the workspace (24 bytes a point). */
     int max_points;
-    /* The photometric model: 1 (default) gain, bias, a cubic tone curve
-     * (auto exposure, phone tone mapping) and a smooth gain across the
-     * frame (linear and radial: the two frames' vignetting); 2 gain and
-     * bias only (an exposure locked for the run: fewer unknowns, less
-     * work); 0 none. */
-    int photometric;
+    /* The photometric model: PTCAL_PHOTOMETRIC_FULL (1, default) gain,
+     * bias, a cubic tone curve (auto exposure, phone tone mapping) and a
+     * smooth gain across the frame (linear and radial: the two frames'
+     * vignetting); PTCAL_PHOTOMETRIC_EXPOSURE (2) gain and bias only (an
+     * exposure locked for the run: fewer unknowns, less work);
+     * PTCAL_PHOTOMETRIC_NONE (0) none.  Any other value is taken as 1. */
+    ptcal_photometric photometric;
     /* When the direct path fails (no convergence, no overlap: large motion
      * without a guess), start it again from a feature-based H (corners,
      * binary descriptors, RANSAC, DLT).  Default 1. */
@@ -90,7 +113,7 @@ typedef struct ptcal_align_quality {
     int iterations;          /* Gauss-Newton iterations, all levels */
     int levels;              /* pyramid levels used */
     ptcal_real gain, bias;   /* B ~ gain * A + bias */
-    int path;                /* 0: direct from the start; 1: features, then direct */
+    ptcal_align_path path;   /* PTCAL_ALIGN_PATH_DIRECT (0) or _FEATURES (1) */
     int feature_matches;     /* feature path: mutual matches (0 if not run) */
     int feature_inliers;     /* feature path: RANSAC inliers */
     /* cross_check: mean corner distance (px) between the feature H and the

@@ -24,6 +24,10 @@
 /* Quality report: an inlier's residual is within this many robust sigmas. */
 #define INLIER_SIGMAS R_(2.5)
 
+/* The enums replaced ints: the same size (the ABI) on every target. */
+PTCAL__STATIC_ASSERT(sizeof(ptcal_photometric) == sizeof(int), photometric_is_int_sized);
+PTCAL__STATIC_ASSERT(sizeof(ptcal_align_path) == sizeof(int), align_path_is_int_sized);
+
 void ptcal_align_options_default(ptcal_align_options *opt)
 {
     if (!opt)
@@ -34,7 +38,7 @@ void ptcal_align_options_default(ptcal_align_options *opt)
     opt->initial = 0;
     opt->search = PTCAL_ALIGN_SEARCH_AUTO;
     opt->max_points = PTCAL_ALIGN_DEFAULT_POINTS;
-    opt->photometric = 1;
+    opt->photometric = PTCAL_PHOTOMETRIC_FULL;
     opt->fallback = 1;
     opt->cross_check = 0;
     opt->cancel = 0;
@@ -104,7 +108,7 @@ static PTCAL_NOINLINE align_work align_carve(const ptcal_image *a, const ptcal_i
     return w;
 }
 
-static int options_ok(const ptcal_align_options *o)
+static int options_are_valid(const ptcal_align_options *o)
 {
     if (o->levels < 0 || o->levels > PTCAL_ALIGN_MAX_LEVELS || o->max_iterations < 1 ||
         o->max_iterations > 1000 || !(o->tol > 0) || !ptcal_isfinite_r(o->tol) || o->search < PTCAL_ALIGN_SEARCH_AUTO ||
@@ -124,7 +128,7 @@ static ptcal_status align_validate(const ptcal_image *a, const ptcal_image *b, c
         *o = *opt;
     else
         ptcal_align_options_default(o);
-    if (!a || !b || !h || !work || !a->data || !b->data || !options_ok(o))
+    if (!a || !b || !h || !work || !a->data || !b->data || !options_are_valid(o))
         return PTCAL_ERR_ARG;
     if (a->width < PTCAL_FRAME_SIDE_MIN || a->height < PTCAL_FRAME_SIDE_MIN || a->stride < a->width ||
         b->stride < b->width)
@@ -148,7 +152,7 @@ static ptcal_status align_validate(const ptcal_image *a, const ptcal_image *b, c
  * any lens up to a 120 degree diagonal field.  A converged warp that does
  * not (a mirrored or collapsed fit), or that keeps no grid point of A
  * inside B, is a false optimum, never a result.  Checked on a 9 x 9 grid. */
-static int plausible(const ptcal__level *l0, const ptcal_real *h)
+static int is_plausible(const ptcal__level *l0, const ptcal_real *h)
 {
     const ptcal_real det = ptcal_mat3_det(h);
     if (!(det > 0))
@@ -174,7 +178,8 @@ static int plausible(const ptcal__level *l0, const ptcal_real *h)
 
 /* How the result was reached, for the quality report. */
 typedef struct align_path {
-    int path, f_in, f_match;
+    ptcal_align_path path;
+    int f_in, f_match;
     ptcal_real agree;
 } align_path;
 
@@ -196,7 +201,7 @@ static ptcal_real corner_distance(const ptcal__level *l0, const ptcal_real *h1, 
  * 0): half of them within 1.5 px of the feature level (their RANSAC
  * bound is 3 px; a correct H keeps most of them within a pixel, a fit a few
  * pixels off does not). */
-static int supported(const ptcal_real *h, int lf, const void *fwork, int cap, const align_path *ap)
+static int is_supported(const ptcal_real *h, int lf, const void *fwork, int cap, const align_path *ap)
 {
     ptcal_real hl[9];
     for (int i = 0; i < 9; i++)
@@ -220,7 +225,7 @@ static ptcal_status from_features(const ptcal__level *lv, int lf, const ptcal_al
                                   const align_path *ap)
 {
     ptcal_status st = ptcal__direct_align(lv, lf, o, hf, 2, pts, maxp, d);
-    if (st == PTCAL_OK && (!supported(d->hp, lf, fwork, cap, ap) || !(d->ncc >= FEATURE_MIN_NCC)))
+    if (st == PTCAL_OK && (!is_supported(d->hp, lf, fwork, cap, ap) || !(d->ncc >= FEATURE_MIN_NCC)))
         st = PTCAL_ERR_NO_CONVERGENCE;
     return st;
 }
@@ -233,7 +238,8 @@ static ptcal_status align_run(const ptcal__level *lv, int nl, const ptcal_align_
 {
     pt_t *pts = w->pts;
     ptcal__direct_out *d = w->d;
-    ap->path = ap->f_in = ap->f_match = 0;
+    ap->path = PTCAL_ALIGN_PATH_DIRECT;
+    ap->f_in = ap->f_match = 0;
     ap->agree = -1;
     /* the automatic search: wide without a guess, the guess's own
      * uncertainty with one */
@@ -268,10 +274,10 @@ static ptcal_status align_run(const ptcal__level *lv, int nl, const ptcal_align_
         ptcal__level_down(hf, 1);
     if (st == PTCAL_OK) {
         ap->agree = corner_distance(&lv[0], d->hp, hf);
-        if (!doubtful || supported(d->hp, lf, fwork, cap, ap))
+        if (!doubtful || is_supported(d->hp, lf, fwork, cap, ap))
             return st;
     }
-    ap->path = 1;
+    ap->path = PTCAL_ALIGN_PATH_FEATURES;
     ap->agree = -1;
     st = from_features(lv, lf, o, hf, pts, maxp, d, fwork, cap, ap);
     /* not verified: RANSAC's consensus may mix a near object with the
@@ -315,8 +321,9 @@ static PTCAL_NOINLINE ptcal_status align_report(const ptcal__level *lv, int nl, 
     qq->feature_inliers = ap->f_in;
     qq->feature_matches = ap->f_match;
     qq->feature_agreement = ap->agree;
-    if (!ptcal__warp_cov(d->m, np, cost, wsum, qq->cov, d->mm))
-        return PTCAL_ERR_SINGULAR;
+    const ptcal_status st = ptcal__warp_cov(d->m, np, cost, wsum, qq->cov, d->mm);
+    if (st != PTCAL_OK)
+        return st;
     qq->corner_sigma = ptcal__corners_sigma(&lv[0], qq->cov);
     qq->ncc = d->ncc;
     *q = qb;
@@ -342,7 +349,7 @@ ptcal_status ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal
     align_path ap;
     if ((st = align_run(lv, nl, &o, &w, maxp, &ap)) != PTCAL_OK)
         return st;
-    if (!plausible(&lv[0], d->hp))
+    if (!is_plausible(&lv[0], d->hp))
         return PTCAL_ERR_NO_CONVERGENCE; /* a warp no camera rotation makes: not an H to report */
     if (q && (st = align_report(lv, nl, &o, w.pts, d, &ap, q)) != PTCAL_OK)
         return st;

@@ -25,8 +25,8 @@ size_t ptcal__feature_bytes(int cap);
  * *n_matches report the support.  work: ptcal__feature_bytes(cap), 8-aligned.
  * PTCAL_ERR_NO_TEXTURE (too few corners), PTCAL_ERR_NO_CONVERGENCE (too
  * few matches or inliers). */
-int ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_real hout[9], int *n_inliers,
-                     int *n_matches);
+ptcal_status ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_real hout[9],
+                              int *n_inliers, int *n_matches);
 /* After ptcal__feature_h on work (cap): the corners matched again under h
  * (feature-level pixels), each of a's against b's within reach of where h
  * puts it (nearest, ratio test, one a a b), RANSAC over those at a tighter
@@ -37,8 +37,8 @@ int ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_
  * with the background.  *n_inliers and *n_matches: the new support, which
  * ptcal__feature_support then reads.  PTCAL_ERR_NO_CONVERGENCE when too
  * few match or agree. */
-int ptcal__feature_again(void *work, int cap, const ptcal_real h[9], int w, int hgt, ptcal_real hout[9],
-                         int *n_inliers, int *n_matches);
+ptcal_status ptcal__feature_again(void *work, int cap, const ptcal_real h[9], int w, int hgt, ptcal_real hout[9],
+                                  int *n_inliers, int *n_matches);
 /* After ptcal__feature_h on work (its nm matches, cap): how many of its
  * RANSAC inliers h (level-0-of-lv pixels) carries within tol; *n_in, how
  * many inliers there are.  Independent support for a direct result. */
@@ -132,7 +132,9 @@ typedef struct ptcal__direct_out {
  * three (1, the default). */
 static inline int ptcal__n_params(const ptcal_align_options *o)
 {
-    return o->photometric == 2 ? NP_EXPOSURE : o->photometric ? NP_MAX : NP_WARP;
+    return o->photometric == PTCAL_PHOTOMETRIC_EXPOSURE ? NP_EXPOSURE
+           : o->photometric != PTCAL_PHOTOMETRIC_NONE  ? NP_MAX
+                                                       : NP_WARP;
 }
 
 /* Warp a normalised point by hn into level pixel coordinates; 0 if outside. */
@@ -174,7 +176,8 @@ void ptcal__coarse_search(const ptcal__level *lv, ptcal__gn_state *st, const pt_
  * parameters; the corners' RMS 1-sigma under it. */
 ptcal_status ptcal__direct_align(const ptcal__level *lv, int top, const ptcal_align_options *o, const ptcal_real *h0,
                                  int search, pt_t *pts, int maxp, ptcal__direct_out *d);
-int ptcal__warp_cov(const ptcal_real *m, int np, ptcal_real cost, ptcal_real wsum, ptcal_real *cov, ptcal_real *mm);
+ptcal_status ptcal__warp_cov(const ptcal_real *m, int np, ptcal_real cost, ptcal_real wsum, ptcal_real *cov,
+                             ptcal_real *mm);
 ptcal_real ptcal__corners_sigma(const ptcal__level *l0, const ptcal_real *cov);
 
 #endif

@@ -415,8 +415,8 @@ static int keeps_orientation(const ptcal_real h[9], const float (*q)[4])
  * max_iters samples), then a normalised DLT over the inliers, re-selected,
  * twice.  use receives the inlier flags.  PTCAL_ERR_NO_CONVERGENCE when
  * fewer than 12 (or 1/min_den of the matches) agree. */
-static int ransac(const float (*pm)[4], int nm, ptcal_real thr2, int max_iters, int min_den, unsigned char *use,
-                  ptcal_real bh[9], int *n_inliers)
+static ptcal_status ransac(const float (*pm)[4], int nm, ptcal_real thr2, int max_iters, int min_den,
+                           unsigned char *use, ptcal_real bh[9], int *n_inliers)
 {
     unsigned s = 12345u;
     int best = 0, iters = max_iters;
@@ -523,9 +523,9 @@ ptcal_status ptcal_fit_homography(const ptcal_real *pts, int n, ptcal_real tol, 
         }
     ptcal_real hh[9];
     int ni = 0;
-    const int st = ransac((const float(*)[4])pm, n, tol * tol, 1000, 4, use, hh, &ni);
+    const ptcal_status st = ransac((const float(*)[4])pm, n, tol * tol, 1000, 4, use, hh, &ni);
     if (st != PTCAL_OK)
-        return (ptcal_status)st;
+        return st;
     for (int i = 0; i < 9; i++)
         h[i] = hh[i];
     if (inlier)
@@ -615,8 +615,8 @@ static void positions(const feat_work *f, int nm)
     }
 }
 
-int ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_real hout[9], int *n_inliers,
-                     int *n_matches)
+ptcal_status ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_real hout[9],
+                              int *n_inliers, int *n_matches)
 {
     const feat_work f = layout(work, cap);
     corner *ca = f.ca, *cb = f.cb;
@@ -650,7 +650,7 @@ int ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_
      * may carry it (large motion leaves many unmatched corners; the direct
      * path verifies what this starts) */
     ptcal_real bh[9];
-    const int st = ransac((const float(*)[4])pm, nm, R_(9.0), 4000, 8, use, bh, n_inliers);
+    const ptcal_status st = ransac((const float(*)[4])pm, nm, R_(9.0), 4000, 8, use, bh, n_inliers);
     if (st == PTCAL_OK) {
         /* the final fit from the finest level's inliers alone when they
          * suffice: the coarser corners are positioned 2-4x less finely */
@@ -732,8 +732,8 @@ static ptcal_real rotation_h(const feat_work *f, int nm, ptcal_real fl, ptcal_re
     return e / (ptcal_real)n;
 }
 
-int ptcal__feature_again(void *work, int cap, const ptcal_real h[9], int w, int hgt, ptcal_real hout[9],
-                         int *n_inliers, int *n_matches)
+ptcal_status ptcal__feature_again(void *work, int cap, const ptcal_real h[9], int w, int hgt, ptcal_real hout[9],
+                                  int *n_inliers, int *n_matches)
 {
     const feat_work f = layout(work, cap);
     const int na = f.count[0], nb = f.count[1];
@@ -780,7 +780,7 @@ int ptcal__feature_again(void *work, int cap, const ptcal_real h[9], int w, int 
         return PTCAL_ERR_NO_CONVERGENCE;
     positions(&f, nm);
     ptcal_real hd[9];
-    const int st = ransac((const float(*)[4])f.pm, nm, AGAIN_TOL2, 4000, 8, f.use, hd, n_inliers);
+    const ptcal_status st = ransac((const float(*)[4])f.pm, nm, AGAIN_TOL2, 4000, 8, f.use, hd, n_inliers);
     if (st != PTCAL_OK)
         return st;
     /* the start: the camera rotation's H through those inliers, over focal

@@ -22,20 +22,11 @@
  * most this many tolerances (plus a hundredth of a pixel). */
 #define SETTLED_STEPS R_(20.0)
 
-/* Solve the SPD system m x = b (n x n, n <= NP_MAX) by Cholesky; 0 if not SPD. */
-static int spd_solve(ptcal_real *m, int n, ptcal_real *b)
-{
-    if (ptcal__spd_factor(n, m, 0) != PTCAL_OK)
-        return 0;
-    ptcal__spd_subst(n, m, b);
-    return 1;
-}
-
 /* dp = (M + lambda diag M)^-1 rhs for the np x np normal matrix m (left
- * as it is; mm, np x np, receives the factor); 0 when the damped matrix is
- * not positive definite. */
-static int solve_damped(const ptcal_real *m, const ptcal_real *rhs, int np, ptcal_real lambda, ptcal_real *dp,
-                        ptcal_real *mm)
+ * as it is; mm, np x np, receives the factor), by Cholesky;
+ * PTCAL_ERR_SINGULAR when the damped matrix is not positive definite. */
+static ptcal_status solve_damped(const ptcal_real *m, const ptcal_real *rhs, int np, ptcal_real lambda,
+                                 ptcal_real *dp, ptcal_real *mm)
 {
     for (int i = 0; i < np * np; i++)
         mm[i] = m[i];
@@ -43,7 +34,11 @@ static int solve_damped(const ptcal_real *m, const ptcal_real *rhs, int np, ptca
         mm[i * np + i] *= R_(1.0) + lambda;
         dp[i] = rhs[i];
     }
-    return spd_solve(mm, np, dp);
+    const ptcal_status st = ptcal__spd_factor(np, mm, 0);
+    if (st != PTCAL_OK)
+        return st;
+    ptcal__spd_subst(np, mm, dp);
+    return PTCAL_OK;
 }
 
 /* Robust scale: 1.4826 x the median |residual| of the inside points, from a
@@ -287,19 +282,20 @@ static ptcal_real compose_inverse(const ptcal__level *lv, ptcal_real hn[9], cons
 }
 
 /* Covariance of the 8 warp parameters, sigma^2 M^-1 with sigma^2 = cost /
- * (wsum - np), into cov (8 x 8); 0 when M is singular. */
-int ptcal__warp_cov(const ptcal_real *m, int np, ptcal_real cost, ptcal_real wsum, ptcal_real *cov, ptcal_real *mm)
+ * (wsum - np), into cov (8 x 8); PTCAL_ERR_SINGULAR when M is. */
+ptcal_status ptcal__warp_cov(const ptcal_real *m, int np, ptcal_real cost, ptcal_real wsum, ptcal_real *cov,
+                             ptcal_real *mm)
 {
     const ptcal_real s2 = wsum > (ptcal_real)np ? cost / (wsum - (ptcal_real)np) : 0;
     for (int c = 0; c < 8; c++) {
         ptcal_real e[NP_MAX] = {0}, col[NP_MAX];
         e[c] = 1;
-        if (!solve_damped(m, e, np, 0, col, mm))
-            return 0;
+        if (solve_damped(m, e, np, 0, col, mm) != PTCAL_OK)
+            return PTCAL_ERR_SINGULAR;
         for (int r = 0; r < 8; r++)
             cov[8 * r + c] = s2 * col[r];
     }
-    return 1;
+    return PTCAL_OK;
 }
 
 /* RMS over the four image corners of their 1-sigma (pixels) under cov:
@@ -322,7 +318,7 @@ static ptcal_real corner_sigma(const ptcal__level *l0, const ptcal_real *m, int 
                                ptcal_real *mm)
 {
     ptcal_real cov[64];
-    return ptcal__warp_cov(m, np, cost, wsum, cov, mm) ? ptcal__corners_sigma(l0, cov) : 0;
+    return ptcal__warp_cov(m, np, cost, wsum, cov, mm) == PTCAL_OK ? ptcal__corners_sigma(l0, cov) : 0;
 }
 
 /* PTCAL_ALIGN_WORKSPACE_SIZE counts 600 doubles for it */
@@ -376,8 +372,9 @@ static ptcal_status gn_step(const gn_run *r, const ptcal__level *cur, ptcal_real
                             ptcal_real *move)
 {
     ptcal_real dp[NP_MAX];
-    if (!solve_damped(r->d->m, r->d->rhs, r->np, lambda, dp, r->d->mm))
-        return PTCAL_ERR_SINGULAR;
+    const ptcal_status s = solve_damped(r->d->m, r->d->rhs, r->np, lambda, dp, r->d->mm);
+    if (s != PTCAL_OK)
+        return s;
     *move = compose_inverse(cur, st->hn, dp);
     if (r->np >= NP_EXPOSURE) {
         st->gain += dp[P_GAIN];
@@ -503,8 +500,9 @@ static ptcal_status gn_settled(gn_run *r, const ptcal__level *l0, const ptcal__g
     ptcal__direct_out *d = r->d;
     r->cost = normal_equations(st, r->pts, r->n, r->scale, 1, d->bw, r->np, d->m, d->rhs, &r->wsum);
     ptcal_real dp[NP_MAX];
-    if (!solve_damped(d->m, d->rhs, r->np, 0, dp, d->mm))
-        return PTCAL_ERR_SINGULAR;
+    const ptcal_status s = solve_damped(d->m, d->rhs, r->np, 0, dp, d->mm);
+    if (s != PTCAL_OK)
+        return s;
     ptcal__gn_state t = *st;
     const ptcal_real fin = compose_inverse(l0, t.hn, dp), lim = SETTLED_STEPS * r->o->tol + R_(0.01);
     if (!(fin <= lim) && !(fin <= lim + R_(3.0) * corner_sigma(l0, d->m, r->np, r->cost, r->wsum, d->mm)))

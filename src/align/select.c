@@ -16,7 +16,7 @@ ALIGN_HOT int grad_l1(const unsigned char *p, int st)
  * B under hn, decided for its 4 x 4 block (the residuals test every point
  * exactly later); all of A when its corners all land inside (the image of
  * a rectangle in front is convex). */
-static int all_inside(const ptcal__level *lv, const ptcal_real hn[9])
+static int are_corners_inside(const ptcal__level *lv, const ptcal_real hn[9])
 {
     for (int k = 0; k < 4; k++) {
         const ptcal_real x = (k & 1) ? (ptcal_real)(lv->w - 1) : 0, y = (k & 2) ? (ptcal_real)(lv->h - 1) : 0;
@@ -79,7 +79,7 @@ static void row_span(const ptcal_real *qx, const ptcal_real *qy, int y, int *x0,
     *x1 = ih - ((ptcal_real)ih > hi);
 }
 
-static int block_inside(const ptcal__level *lv, const ptcal_real hn[9], int x, int y)
+static int is_block_inside(const ptcal__level *lv, const ptcal_real hn[9], int x, int y)
 {
     ptcal_real bx, by;
     const ptcal_real u = ((ptcal_real)((x & ~3) + 2) - lv->c[0]) / lv->s;
@@ -102,7 +102,7 @@ static void mask_init(overlap_mask *m, const ptcal__level *lv, const ptcal_real 
 {
     m->lv = lv;
     m->hn = hn;
-    m->mode = all_inside(lv, hn) ? 0 : overlap_quad(lv, hn, m->qx, m->qy) ? 1 : 2;
+    m->mode = are_corners_inside(lv, hn) ? 0 : overlap_quad(lv, hn, m->qx, m->qy) ? 1 : 2;
 }
 
 static void mask_row(overlap_mask *m, int y)
@@ -120,7 +120,7 @@ ALIGN_HOT int mask_in(overlap_mask *m, int x)
     if (m->mode == 1)
         return x >= m->x0 && x <= m->x1;
     if (x == 2 || (x & 3) == 0)
-        m->in = block_inside(m->lv, m->hn, x, m->y);
+        m->in = is_block_inside(m->lv, m->hn, x, m->y);
     return m->in;
 }
 

@@ -83,7 +83,7 @@ static ptcal_real at(const img *m, ptcal_real x, ptcal_real y)
     return t + fy * (u - t);
 }
 
-static int inside(const img *m, ptcal_real x, ptcal_real y, ptcal_real margin)
+static int is_inside(const img *m, ptcal_real x, ptcal_real y, ptcal_real margin)
 {
     return x >= margin && y >= margin && x < (ptcal_real)(m->w - 1) - margin && y < (ptcal_real)(m->h - 1) - margin;
 }
@@ -112,8 +112,8 @@ static int patch_template(const img *a, ptcal_real ca, ptcal_real cb, int r, flo
                           float *grid)
 {
     const int side = 2 * r + 1, gs = side + 2;
-    if (!inside(a, ca - (ptcal_real)r - 1, cb - (ptcal_real)r - 1, 0) ||
-        !inside(a, ca + (ptcal_real)r + 1, cb + (ptcal_real)r + 1, 0))
+    if (!is_inside(a, ca - (ptcal_real)r - 1, cb - (ptcal_real)r - 1, 0) ||
+        !is_inside(a, ca + (ptcal_real)r + 1, cb + (ptcal_real)r + 1, 0))
         return 0;
     {
         /* every template sample is the centre plus whole pixels: one set
@@ -200,7 +200,7 @@ static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const pt
     /* the lower triangle of (gx, gy, t, 1)'s normal matrix */
     const ptcal_real h1[16] = {sxx, 0, 0, 0, sxy, syy, 0, 0, sxt, syt, stt, 0, sx, sy, st, (ptcal_real)np};
     for (int it = 0; it < iters; it++) {
-        if (!inside(b, *u, *v, reach))
+        if (!is_inside(b, *u, *v, reach))
             return 0;
         ptcal_real hh[16], rhs[4];
         const ptcal_real dg[4] = {g, g, 1, 1};
@@ -243,7 +243,7 @@ static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const pt
         if (!ptcal_isfinite_r(*u + *v + g + o) || !(g > R_(0.2) && g < R_(5.0)))
             return 0;
         if (du * du + dv * dv < eps2) {
-            if (!inside(b, *u, *v, reach))
+            if (!is_inside(b, *u, *v, reach))
                 return 0;
             if (!ncc)
                 return 1;
@@ -432,10 +432,10 @@ static PTCAL_NOINLINE ptcal_status field_pass(const img *a0, const img *b0, cons
 }
 
 /* Whether H sends A's (x, y) in front of B and inside it. */
-static int lands_in(const ptcal_real h[9], const img *b, ptcal_real x, ptcal_real y)
+static int is_mapped_inside(const ptcal_real h[9], const img *b, ptcal_real x, ptcal_real y)
 {
     ptcal_real u, v, m[4];
-    return h[6] * x + h[7] * y + h[8] > 0 && map(h, x, y, &u, &v, m) && inside(b, u, v, 0);
+    return h[6] * x + h[7] * y + h[8] > 0 && map(h, x, y, &u, &v, m) && is_inside(b, u, v, 0);
 }
 
 static void half(const unsigned char *src, int sst, unsigned char *dst, int dw, int dh)
@@ -488,7 +488,7 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
     int in_b = 0;
     for (int gy = 0; gy < 16; gy++)
         for (int gx = 0; gx < 16; gx++)
-            in_b += lands_in(h, &b0, ((ptcal_real)gx + R_(0.5)) * (ptcal_real)w / 16,
+            in_b += is_mapped_inside(h, &b0, ((ptcal_real)gx + R_(0.5)) * (ptcal_real)w / 16,
                              ((ptcal_real)gy + R_(0.5)) * (ptcal_real)hh / 16);
     if (in_b == 0) {
         *n = 0;
@@ -507,7 +507,7 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
              * grey levels (half differences: the raw response over 4) */
             int bx, by;
             /* a cell whose centre H sends outside B has nothing to track */
-            if (!lands_in(h, &b0, (ptcal_real)(cx + cell / 2), (ptcal_real)(cy + cell / 2)))
+            if (!is_mapped_inside(h, &b0, (ptcal_real)(cx + cell / 2), (ptcal_real)(cy + cell / 2)))
                 continue;
             /* candidates on a 4 x 4 lattice of the cell (every second
              * pixel at most): any well-textured spot tracks, the best one
