@@ -170,18 +170,16 @@ static int box3(const unsigned char *img, int st, int x, int y)
     return p[0] + p[1] + p[2] + p[st] + p[st + 1] + p[st + 2] + p[2 * st] + p[2 * st + 1] + p[2 * st + 2];
 }
 
-/* The BRIEF pattern: 256 pseudo-random pairs in the disc (fixed LCG), the
- * same for every call. */
+/* The BRIEF pattern: 256 pseudo-random pairs in the disc (base's LCG from
+ * a fixed seed), the same for every call. */
 static void make_pattern(signed char *pat)
 {
-    unsigned s = 0x9e3779b9u;
+    uint32_t s = 0x9e3779b9u;
     for (int k = 0; k < NPAIRS * 2; k++) {
         int x, y;
         do {
-            s = s * 1664525u + 1013904223u;
-            x = (int)((s >> 16) % (2 * PATCH + 1)) - PATCH;
-            s = s * 1664525u + 1013904223u;
-            y = (int)((s >> 16) % (2 * PATCH + 1)) - PATCH;
+            x = (int)((ptcal__rand_next(&s) >> 16) % (2 * PATCH + 1)) - PATCH;
+            y = (int)((ptcal__rand_next(&s) >> 16) % (2 * PATCH + 1)) - PATCH;
         } while (x * x + y * y > PATCH * PATCH);
         pat[2 * k] = (signed char)x;
         pat[2 * k + 1] = (signed char)y;
@@ -233,6 +231,17 @@ static int hamming(const unsigned *a, const unsigned *b)
     return s;
 }
 
+/* A Hamming distance and a corner's index in one int that orders by the
+ * distance first: the index in the low PACK_BITS bits (every corner of a
+ * PTCAL_FEAT_MAX budget), the distance (at most NPAIRS) above, all of it
+ * below NO_MATCH, the "none yet" that any pair beats. */
+#define PACK_BITS 11
+#define PACK_INDEX ((1 << PACK_BITS) - 1)
+#define NO_MATCH (1 << 20)
+PTCAL__STATIC_ASSERT(PTCAL_FEAT_MAX - 1 <= PACK_INDEX, pack_holds_every_corner);
+PTCAL__STATIC_ASSERT(((NPAIRS << PACK_BITS) | PACK_INDEX) < NO_MATCH, pack_stays_below_no_match);
+static int pack(int d, int i) { return (d << PACK_BITS) | i; }
+
 /* The nearest and second nearest distance so far, and the nearest's index. */
 static void nearest_two(int d, int j, int *best, int *second, int *bj)
 {
@@ -253,34 +262,34 @@ static int mutual_matches(const unsigned *da, int na, const unsigned *db, int nb
     /* bestb[j]: the nearest a of b's descriptor j, with distance (low 9
      * bits) and whether it passed the ratio test, packed */
     for (int j = 0; j < nb; j++)
-        bestb[2 * j] = bestb[2 * j + 1] = 1 << 20;
+        bestb[2 * j] = bestb[2 * j + 1] = NO_MATCH;
     int nm = 0;
     short *ai = mi; /* a's nearest b per a, kept in mi's second half until paired */
     for (int i = 0; i < na; i++) {
-        int best = 1 << 20, second = 1 << 20, bj = -1;
+        int best = NO_MATCH, second = NO_MATCH, bj = -1;
         const unsigned *x = &da[(size_t)i * DESC_WORDS];
         for (int j = 0; j < nb; j++) {
             const int d = hamming(x, &db[(size_t)j * DESC_WORDS]);
             nearest_two(d, j, &best, &second, &bj);
-            /* b's best and second: bestb[2j] = (d << 11) | i, bestb[2j+1] = second d */
-            const int packed = (d << 11) | i;
+            /* b's best and second: bestb[2j] = pack(d, i), bestb[2j+1] = second d */
+            const int packed = pack(d, i);
             if (packed < bestb[2 * j]) {
-                if ((bestb[2 * j] >> 11) < bestb[2 * j + 1])
-                    bestb[2 * j + 1] = bestb[2 * j] >> 11;
+                if ((bestb[2 * j] >> PACK_BITS) < bestb[2 * j + 1])
+                    bestb[2 * j + 1] = bestb[2 * j] >> PACK_BITS;
                 bestb[2 * j] = packed;
             } else if (d < bestb[2 * j + 1]) {
                 bestb[2 * j + 1] = d;
             }
         }
-        const int ok = bj >= 0 && best <= MAX_HAMMING && (float)best < 0.85f * (float)second;
+        const int ok = bj >= 0 && best <= MAX_HAMMING && (float)best < PTCAL__RATIO_TEST * (float)second;
         ai[na + i] = (short)(ok ? bj : -1);
     }
     for (int i = 0; i < na; i++) {
         const int j = ai[na + i];
         if (j < 0)
             continue;
-        const int bi = bestb[2 * j] & 2047, bd = bestb[2 * j] >> 11;
-        if (bi != i || !((float)bd < 0.85f * (float)bestb[2 * j + 1]))
+        const int bi = bestb[2 * j] & PACK_INDEX, bd = bestb[2 * j] >> PACK_BITS;
+        if (bi != i || !((float)bd < PTCAL__RATIO_TEST * (float)bestb[2 * j + 1]))
             continue;
         mi[2 * nm] = (short)i;
         mi[2 * nm + 1] = (short)j;
@@ -332,7 +341,7 @@ static ptcal_real transfer2(const ptcal_real h[9], const float *m)
 {
     ptcal_real z = h[6] * m[0] + h[7] * m[1] + h[8];
     if (!(RFABS(z) > R_(1e-12)))
-        return R_(1e30);
+        return PTCAL__BIG;
     ptcal_real u = (h[0] * m[0] + h[1] * m[1] + h[2]) / z - m[2], v = (h[3] * m[0] + h[4] * m[1] + h[5]) / z - m[3];
     return u * u + v * v;
 }
@@ -418,15 +427,14 @@ static int keeps_orientation(const ptcal_real h[9], const float (*q)[4])
 static ptcal_status ransac(const float (*pm)[4], int nm, ptcal_real thr2, int max_iters, int min_den,
                            unsigned char *use, ptcal_real bh[9], int *n_inliers)
 {
-    unsigned s = 12345u;
+    uint32_t s = 12345u;
     int best = 0, iters = max_iters;
     for (int it = 0; it < iters; it++) {
         int idx[4];
         for (int i = 0; i < 4; i++) {
             int again;
             do {
-                s = s * 1664525u + 1013904223u;
-                idx[i] = (int)((s >> 8) % (unsigned)nm);
+                idx[i] = (int)((ptcal__rand_next(&s) >> 8) % (uint32_t)nm);
                 again = 0;
                 for (int j = 0; j < i; j++)
                     again |= idx[j] == idx[i];
@@ -689,7 +697,7 @@ int ptcal__feature_support(const void *work, int cap, int nm, const ptcal_real h
  * pixels, focal length fl) that best carries the inlier matches' rays
  * (Horn's quaternion: the top eigenvector of a 4 x 4 symmetric matrix,
  * found as the null vector of n I - N); the inliers' mean squared transfer
- * error under it, or 1e30. */
+ * error under it, or PTCAL__BIG. */
 static ptcal_real rotation_h(const feat_work *f, int nm, ptcal_real fl, ptcal_real cx, ptcal_real cy, ptcal_real h[9])
 {
     ptcal_real s[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
@@ -706,7 +714,7 @@ static ptcal_real rotation_h(const feat_work *f, int nm, ptcal_real fl, ptcal_re
         n++;
     }
     if (n < 4)
-        return R_(1e30);
+        return PTCAL__BIG;
     const ptcal_real xx = s[0], xy = s[1], xz = s[2], yx = s[3], yy = s[4], yz = s[5], zx = s[6], zy = s[7], zz = s[8];
     ptcal_real m[16] = {xx + yy + zz, yz - zy,      zx - xz,       xy - yx,       /* Horn's N */
                         yz - zy,      xx - yy - zz, xy + yx,       zx + xz,       /**/
@@ -716,7 +724,7 @@ static ptcal_real rotation_h(const feat_work *f, int nm, ptcal_real fl, ptcal_re
         m[i] = (i % 5 == 0 ? (ptcal_real)n : 0) - m[i]; /* N's eigenvalues are at most n */
     ptcal_real q[4];
     if (ptcal_psd_null(m, 4, q, 0) != PTCAL_OK)
-        return R_(1e30);
+        return PTCAL__BIG;
     const ptcal_real w = q[0], x = q[1], y = q[2], z = q[3];
     const ptcal_real r[9] = {w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y),
                              2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x),
@@ -738,10 +746,10 @@ ptcal_status ptcal__feature_again(void *work, int cap, const ptcal_real h[9], in
     const feat_work f = layout(work, cap);
     const int na = f.count[0], nb = f.count[1];
     const float r2 = AGAIN_RADIUS * AGAIN_RADIUS;
-    /* b's best a within reach, packed (distance << 11 | a) as in
+    /* b's best a within reach, packed (pack(distance, a)) as in
      * mutual_matches; a's best b in mi's second half until paired */
     for (int j = 0; j < nb; j++)
-        f.bestb[j] = 1 << 30;
+        f.bestb[j] = NO_MATCH;
     short *aj = f.mi + cap;
     for (int i = 0; i < na; i++) {
         aj[i] = -1;
@@ -749,25 +757,25 @@ ptcal_status ptcal__feature_again(void *work, int cap, const ptcal_real h[9], in
         if (!(z > 0))
             continue;
         const float u = (float)((h[0] * x + h[1] * y + h[2]) / z), v = (float)((h[3] * x + h[4] * y + h[5]) / z);
-        int best = 1 << 20, second = 1 << 20, bj = -1;
+        int best = NO_MATCH, second = NO_MATCH, bj = -1;
         for (int j = 0; j < nb; j++) {
             const float du = f.cb[j].x - u, dv = f.cb[j].y - v;
             if (!(du * du + dv * dv <= r2))
                 continue;
             const int d = hamming(&f.da[(size_t)i * DESC_WORDS], &f.db[(size_t)j * DESC_WORDS]);
             nearest_two(d, j, &best, &second, &bj);
-            const int packed = (d << 11) | i;
+            const int packed = pack(d, i);
             if (packed < f.bestb[j])
                 f.bestb[j] = packed;
         }
-        if (bj >= 0 && best <= MAX_HAMMING && (float)best < 0.85f * (float)second)
+        if (bj >= 0 && best <= MAX_HAMMING && (float)best < PTCAL__RATIO_TEST * (float)second)
             aj[i] = (short)bj;
     }
     /* the pairs whose b has no nearer a within reach (mi's pair k is
      * written at 2k + 1 <= 2i + 1 < cap + i: before aj's unread entries) */
     int nm = 0;
     for (int i = 0; i < na; i++)
-        if (aj[i] >= 0 && (f.bestb[aj[i]] & 2047) == i) {
+        if (aj[i] >= 0 && (f.bestb[aj[i]] & PACK_INDEX) == i) {
             const short j = aj[i];
             f.mi[2 * nm] = (short)i;
             f.mi[2 * nm + 1] = j;
@@ -792,7 +800,7 @@ ptcal_status ptcal__feature_again(void *work, int cap, const ptcal_real h[9], in
      * The DLT H when no rotation carries the inliers within 2 bounds */
     const ptcal_real cx = R_(0.5) * (ptcal_real)(w - 1), cy = R_(0.5) * (ptcal_real)(hgt - 1);
     const ptcal_real step = R_(1.0594631); /* 16^(1/48) */
-    ptcal_real best = R_(1e30), bf = 0, hr[9], fl = R_(0.25) * (ptcal_real)w;
+    ptcal_real best = PTCAL__BIG, bf = 0, hr[9], fl = R_(0.25) * (ptcal_real)w;
     for (int i = 0; i <= 48; i++, fl *= step) {
         const ptcal_real e = rotation_h(&f, nm, fl, cx, cy, hr);
         if (e < best) {

@@ -263,7 +263,7 @@ static ptcal_real compose_inverse(const ptcal__level *lv, ptcal_real hn[9], cons
 {
     ptcal_real d[9] = {1 + p[0], p[1], p[2], p[3], 1 + p[4], p[5], p[6], p[7], 1}, di[9], t[9];
     if (ptcal_mat3_inverse(d, di) != PTCAL_OK)
-        return R_(1e30);
+        return PTCAL__BIG;
     ptcal_mat3_mul(hn, di, t);
     for (int i = 0; i < 9; i++)
         hn[i] = t[i] / t[8];

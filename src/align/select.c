@@ -55,7 +55,7 @@ static int overlap_quad(const ptcal__level *lv, const ptcal_real hn[9], ptcal_re
  * a pixel in from its edges. */
 static void row_span(const ptcal_real *qx, const ptcal_real *qy, int y, int *x0, int *x1)
 {
-    ptcal_real lo = R_(1e30), hi = R_(-1e30);
+    ptcal_real lo = PTCAL__BIG, hi = -PTCAL__BIG;
     const ptcal_real fy = (ptcal_real)y;
     for (int k = 0; k < 4; k++) {
         const int j = (k + 1) & 3;
