@@ -160,7 +160,8 @@ static int is_plausible(const ptcal__level *l0, const ptcal_real *h)
     int inside = 0;
     for (int gy = 0; gy < 9; gy++)
         for (int gx = 0; gx < 9; gx++) {
-            const ptcal_real x = (ptcal_real)gx * (ptcal_real)(l0->w - 1) / 8, y = (ptcal_real)gy * (ptcal_real)(l0->h - 1) / 8;
+            const ptcal_real x = (ptcal_real)gx * (ptcal_real)(l0->w - 1) / 8;
+            const ptcal_real y = (ptcal_real)gy * (ptcal_real)(l0->h - 1) / 8;
             const ptcal_real z = h[6] * x + h[7] * y + h[8];
             if (!(z > 0))
                 continue;

@@ -43,6 +43,16 @@ ptcal_status ptcal__feature_again(void *work, int cap, const ptcal_real h[9], in
  * RANSAC inliers h (level-0-of-lv pixels) carries within tol; *n_in, how
  * many inliers there are.  Independent support for a direct result. */
 int ptcal__feature_support(const void *work, int cap, int nm, const ptcal_real h[9], ptcal_real tol, int *n_in);
+/* homography.c: the squared transfer error of the match m (xa, ya, xb, yb)
+ * under h (PTCAL__BIG behind the camera); the normalised DLT over the
+ * flagged matches (0 when they do not determine one); RANSAC over nm
+ * matches with the squared tolerance thr2, at most max_iters samples, use
+ * receiving the inlier flags: PTCAL_ERR_NO_CONVERGENCE when fewer than 12
+ * (or 1/min_den of them) agree. */
+ptcal_real ptcal__transfer2(const ptcal_real h[9], const float *m);
+int ptcal__dlt(const float (*pm)[4], const unsigned char *use, int n, ptcal_real h[9]);
+ptcal_status ptcal__ransac(const float (*pm)[4], int nm, ptcal_real thr2, int max_iters, int min_den,
+                           unsigned char *use, ptcal_real bh[9], int *n_inliers);
 /* The best Shi-Tomasi corner of the cell x cell cell at (x0, y0), tried
  * every stride pixels: its response (0: none; the structure tensor of the
  * window of radius r sampled every step pixels, central differences), its

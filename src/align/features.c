@@ -8,11 +8,10 @@
  * what auto exposure and phone tone mapping apply.  Mutual-nearest Hamming
  * matches with a ratio test, an orientation-consistency vote, RANSAC on
  * 4-point homographies that keep the image's orientation, then a
- * normalised DLT over the inliers, twice.  Everything lives in the caller's
- * workspace (see ptcal__feature_bytes).
+ * normalised DLT over the inliers, twice (homography.c).  Everything lives
+ * in the caller's workspace (see ptcal__feature_bytes).
  */
 #include "align/align_int.h"
-#include "base/arena.h"
 
 #define CELL 12
 #define PATCH 12      /* descriptor pairs within a disc of radius PATCH */
@@ -148,8 +147,10 @@ static void detect(const ptcal__fimg *im, int which, int level, int cap, corner 
                 corner *k = &c[*n];
                 orient(img, st, bx, by, &k->c, &k->s);
                 /* sub-pixel, per axis */
-                float x = (float)bx + parabola(min_eig(img, st, bx - 1, by, 2, 1), best, min_eig(img, st, bx + 1, by, 2, 1));
-                float y = (float)by + parabola(min_eig(img, st, bx, by - 1, 2, 1), best, min_eig(img, st, bx, by + 1, 2, 1));
+                float x = (float)bx +
+                          parabola(min_eig(img, st, bx - 1, by, 2, 1), best, min_eig(img, st, bx + 1, by, 2, 1));
+                float y = (float)by +
+                          parabola(min_eig(img, st, bx, by - 1, 2, 1), best, min_eig(img, st, bx, by + 1, 2, 1));
                 /* to level-lf pixels: x_{l-1} = 2 x_l + 1/2 */
                 for (int l = level; l > 0; l--) {
                     x = 2 * x + 0.5f;
@@ -298,252 +299,6 @@ static int mutual_matches(const unsigned *da, int na, const unsigned *db, int nb
     return nm;
 }
 
-/* Homography from 4 correspondences (h33 = 1), Gaussian elimination. */
-static int h4(const float (*p)[4], ptcal_real h[9])
-{
-    ptcal_real m[8][9];
-    for (int i = 0; i < 4; i++) {
-        const ptcal_real x = p[i][0], y = p[i][1], u = p[i][2], v = p[i][3];
-        ptcal_real r0[9] = {x, y, 1, 0, 0, 0, -u * x, -u * y, u};
-        ptcal_real r1[9] = {0, 0, 0, x, y, 1, -v * x, -v * y, v};
-        for (int j = 0; j < 9; j++) {
-            m[2 * i][j] = r0[j];
-            m[2 * i + 1][j] = r1[j];
-        }
-    }
-    for (int c = 0; c < 8; c++) {
-        int piv = c;
-        for (int r = c + 1; r < 8; r++)
-            if (RFABS(m[r][c]) > RFABS(m[piv][c]))
-                piv = r;
-        if (!(RFABS(m[piv][c]) > R_(1e-9)))
-            return 0;
-        for (int j = 0; j < 9; j++) {
-            ptcal_real t = m[c][j];
-            m[c][j] = m[piv][j];
-            m[piv][j] = t;
-        }
-        for (int r = 0; r < 8; r++) {
-            if (r == c)
-                continue;
-            ptcal_real f = m[r][c] / m[c][c];
-            for (int j = c; j < 9; j++)
-                m[r][j] -= f * m[c][j];
-        }
-    }
-    for (int i = 0; i < 8; i++)
-        h[i] = m[i][8] / m[i][i];
-    h[8] = 1;
-    return ptcal__finite9(h);
-}
-
-static ptcal_real transfer2(const ptcal_real h[9], const float *m)
-{
-    ptcal_real z = h[6] * m[0] + h[7] * m[1] + h[8];
-    if (!(RFABS(z) > R_(1e-12)))
-        return PTCAL__BIG;
-    ptcal_real u = (h[0] * m[0] + h[1] * m[1] + h[2]) / z - m[2], v = (h[3] * m[0] + h[4] * m[1] + h[5]) / z - m[3];
-    return u * u + v * v;
-}
-
-/* Normalised DLT over the flagged correspondences. */
-static int dlt(const float (*pm)[4], const unsigned char *use, int n, ptcal_real h[9])
-{
-    ptcal_real ca[2] = {0, 0}, cb[2] = {0, 0}, sa = 0, sb = 0;
-    int k = 0;
-    for (int i = 0; i < n; i++)
-        if (use[i]) {
-            ca[0] += pm[i][0];
-            ca[1] += pm[i][1];
-            cb[0] += pm[i][2];
-            cb[1] += pm[i][3];
-            k++;
-        }
-    if (k < 4)
-        return 0;
-    for (int j = 0; j < 2; j++) {
-        ca[j] /= (ptcal_real)k;
-        cb[j] /= (ptcal_real)k;
-    }
-    for (int i = 0; i < n; i++)
-        if (use[i]) {
-            sa += RHYPOT(pm[i][0] - ca[0], pm[i][1] - ca[1]);
-            sb += RHYPOT(pm[i][2] - cb[0], pm[i][3] - cb[1]);
-        }
-    if (!(sa > 0) || !(sb > 0))
-        return 0;
-    sa = R_(1.41421356) * (ptcal_real)k / sa;
-    sb = R_(1.41421356) * (ptcal_real)k / sb;
-    ptcal_real nm[81];
-    for (int i = 0; i < 81; i++)
-        nm[i] = 0;
-    for (int i = 0; i < n; i++) {
-        if (!use[i])
-            continue;
-        const ptcal_real x = (pm[i][0] - ca[0]) * sa, y = (pm[i][1] - ca[1]) * sa;
-        const ptcal_real u = (pm[i][2] - cb[0]) * sb, v = (pm[i][3] - cb[1]) * sb;
-        const ptcal_real r[2][9] = {{x, y, 1, 0, 0, 0, -u * x, -u * y, -u}, {0, 0, 0, x, y, 1, -v * x, -v * y, -v}};
-        for (int e = 0; e < 2; e++)
-            for (int a = 0; a < 9; a++)
-                for (int b = a; b < 9; b++)
-                    nm[9 * a + b] += r[e][a] * r[e][b];
-    }
-    for (int a = 0; a < 9; a++)
-        for (int b = 0; b < a; b++)
-            nm[9 * a + b] = nm[9 * b + a];
-    ptcal_real hn[9];
-    if (ptcal_psd_null(nm, 9, hn, 0) != PTCAL_OK)
-        return 0;
-    /* h = Tb^-1 hn Ta */
-    ptcal_real ta[9] = {sa, 0, -sa * ca[0], 0, sa, -sa * ca[1], 0, 0, 1};
-    ptcal_real tbi[9] = {R_(1.0) / sb, 0, cb[0], 0, R_(1.0) / sb, cb[1], 0, 0, 1}, t[9];
-    ptcal_mat3_mul(tbi, hn, t);
-    ptcal_mat3_mul(t, ta, h);
-    if (!(RFABS(h[8]) > 0))
-        return 0;
-    for (int i = 0; i < 9; i++)
-        h[i] /= h[8];
-    return ptcal__finite9(h);
-}
-
-/* A camera rotation keeps the image's orientation: at the four sample
- * points the warp is in front (z > 0) with a positive Jacobian. */
-static int keeps_orientation(const ptcal_real h[9], const float (*q)[4])
-{
-    const ptcal_real det = ptcal_mat3_det(h);
-    for (int i = 0; i < 4; i++) {
-        const ptcal_real z = h[6] * q[i][0] + h[7] * q[i][1] + h[8];
-        if (!(z > 0) || !(det > 0))
-            return 0;
-    }
-    return 1;
-}
-
-/* RANSAC over nm correspondences (xa, ya, xb, yb) with the squared
- * transfer tolerance thr2, adaptive stopping at 99.9 % confidence (at most
- * max_iters samples), then a normalised DLT over the inliers, re-selected,
- * twice.  use receives the inlier flags.  PTCAL_ERR_NO_CONVERGENCE when
- * fewer than 12 (or 1/min_den of the matches) agree. */
-static ptcal_status ransac(const float (*pm)[4], int nm, ptcal_real thr2, int max_iters, int min_den,
-                           unsigned char *use, ptcal_real bh[9], int *n_inliers)
-{
-    uint32_t s = 12345u;
-    int best = 0, iters = max_iters;
-    for (int it = 0; it < iters; it++) {
-        int idx[4];
-        for (int i = 0; i < 4; i++) {
-            int again;
-            do {
-                idx[i] = (int)((ptcal__rand_next(&s) >> 8) % (uint32_t)nm);
-                again = 0;
-                for (int j = 0; j < i; j++)
-                    again |= idx[j] == idx[i];
-            } while (again);
-        }
-        float q[4][4];
-        for (int i = 0; i < 4; i++)
-            for (int j = 0; j < 4; j++)
-                q[i][j] = pm[idx[i]][j];
-        ptcal_real hh[9];
-        if (!h4((const float(*)[4])q, hh) || !keeps_orientation(hh, (const float(*)[4])q))
-            continue;
-        int cnt = 0;
-        for (int k = 0; k < nm; k++)
-            cnt += transfer2(hh, pm[k]) < thr2;
-        if (cnt > best) {
-            best = cnt;
-            for (int i = 0; i < 9; i++)
-                bh[i] = hh[i];
-            const ptcal_real wr = (ptcal_real)cnt / (ptcal_real)nm, w4 = wr * wr * wr * wr;
-            if (w4 > R_(0.999999))
-                iters = it + 1;
-            else {
-                ptcal_real need = R_(-6.9077553) / RLOG1P(-w4); /* log(1 - 0.999) / log(1 - w^4) */
-                if (need < (ptcal_real)iters)
-                    iters = (int)need + 1;
-            }
-        }
-    }
-    if (best < 12 || best * min_den < nm)
-        return PTCAL_ERR_NO_CONVERGENCE;
-    *n_inliers = best;
-    for (int round = 0; round < 2; round++) {
-        int cnt = 0;
-        for (int k = 0; k < nm; k++)
-            cnt += use[k] = transfer2(bh, pm[k]) < thr2;
-        ptcal_real hr[9];
-        if (cnt < 12 || !dlt(pm, use, nm, hr))
-            break;
-        for (int i = 0; i < 9; i++)
-            bh[i] = hr[i];
-        *n_inliers = cnt;
-    }
-    for (int k = 0; k < nm; k++)
-        use[k] = transfer2(bh, pm[k]) < thr2;
-    return PTCAL_OK;
-}
-
-/* ptcal_fit_homography's workspace, one description for the size query
- * and the carve: the correspondences as floats, the inlier flags. */
-typedef struct fit_work {
-    float (*pm)[4];
-    unsigned char *use;
-} fit_work;
-
-static PTCAL_NOINLINE fit_work fit_layout(ptcal__arena *ar, int n)
-{
-    fit_work w;
-    w.pm = (float(*)[4])ptcal__take(ar, (size_t)n * 4u * sizeof(float), 8);
-    w.use = (unsigned char *)ptcal__take(ar, (size_t)n, 1);
-    (void)ptcal__take(ar, 16, 1); /* slack the published totals have always counted */
-    return w;
-}
-
-size_t ptcal_fit_homography_workspace_size(int n)
-{
-    if (n < 1 || n > PTCAL_FIT_MAX_POINTS)
-        return 0;
-    ptcal__arena ar = ptcal__arena_sizing();
-    (void)fit_layout(&ar, n);
-    return ptcal__arena_size(&ar);
-}
-
-ptcal_status ptcal_fit_homography(const ptcal_real *pts, int n, ptcal_real tol, void *work, size_t work_size,
-                                  ptcal_real h[9], unsigned char *inlier, int *n_inliers)
-{
-    if (!pts || !work || !h || n < 1 || n > PTCAL_FIT_MAX_POINTS || ((size_t)work & 7u) || !(tol > 0) ||
-        !ptcal_isfinite_r(tol))
-        return PTCAL_ERR_ARG;
-    if (work_size < ptcal_fit_homography_workspace_size(n))
-        return PTCAL_ERR_WORKSPACE;
-    if (n < 12)
-        return PTCAL_ERR_TOO_FEW_POINTS;
-    ptcal__arena ar = ptcal__arena_carving(work, work_size);
-    const fit_work fw = fit_layout(&ar, n);
-    float(*pm)[4] = fw.pm;
-    unsigned char *use = fw.use;
-    for (int i = 0; i < n; i++)
-        for (int j = 0; j < 4; j++) {
-            const ptcal_real v = pts[4 * i + j];
-            if (!(RFABS(v) < R_(1e7)))
-                return v == v && v - v == v - v ? PTCAL_ERR_ARG : PTCAL_ERR_NONFINITE;
-            pm[i][j] = (float)v;
-        }
-    ptcal_real hh[9];
-    int ni = 0;
-    const ptcal_status st = ransac((const float(*)[4])pm, n, tol * tol, 1000, 4, use, hh, &ni);
-    if (st != PTCAL_OK)
-        return st;
-    for (int i = 0; i < 9; i++)
-        h[i] = hh[i];
-    if (inlier)
-        for (int i = 0; i < n; i++)
-            inlier[i] = use[i];
-    if (n_inliers)
-        *n_inliers = ni;
-    return PTCAL_OK;
-}
-
 /* Keep the matches whose orientation change agrees with the majority's
  * (within +-3 bins of 10 degrees: a rotation's local roll varies little
  * over the overlap). */
@@ -658,7 +413,7 @@ ptcal_status ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *wor
      * may carry it (large motion leaves many unmatched corners; the direct
      * path verifies what this starts) */
     ptcal_real bh[9];
-    const ptcal_status st = ransac((const float(*)[4])pm, nm, R_(9.0), 4000, 8, use, bh, n_inliers);
+    const ptcal_status st = ptcal__ransac((const float(*)[4])pm, nm, R_(9.0), 4000, 8, use, bh, n_inliers);
     if (st == PTCAL_OK) {
         /* the final fit from the finest level's inliers alone when they
          * suffice: the coarser corners are positioned 2-4x less finely */
@@ -667,7 +422,7 @@ ptcal_status ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *wor
         for (int k = 0; k < nm; k++)
             fine += fine_use[k] = use[k] && ca[mi[2 * k]].level == 0 && cb[mi[2 * k + 1]].level == 0;
         ptcal_real hr[9];
-        if (fine >= 16 && dlt((const float(*)[4])pm, fine_use, nm, hr))
+        if (fine >= 16 && ptcal__dlt((const float(*)[4])pm, fine_use, nm, hr))
             for (int i = 0; i < 9; i++)
                 bh[i] = hr[i];
     }
@@ -687,7 +442,7 @@ int ptcal__feature_support(const void *work, int cap, int nm, const ptcal_real h
     for (int k = 0; k < nm; k++)
         if (use[k]) {
             in++;
-            ok += transfer2(h, pm[k]) <= tol * tol;
+            ok += ptcal__transfer2(h, pm[k]) <= tol * tol;
         }
     *n_in = in;
     return ok;
@@ -729,44 +484,47 @@ static ptcal_real rotation_h(const feat_work *f, int nm, ptcal_real fl, ptcal_re
     const ptcal_real r[9] = {w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y),
                              2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x),
                              2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z};
-    const ptcal_real kk[9] = {fl, 0, cx, 0, fl, cy, 0, 0, 1}, ki[9] = {1 / fl, 0, -cx / fl, 0, 1 / fl, -cy / fl, 0, 0, 1};
+    const ptcal_real kk[9] = {fl, 0, cx, 0, fl, cy, 0, 0, 1};
+    const ptcal_real ki[9] = {1 / fl, 0, -cx / fl, 0, 1 / fl, -cy / fl, 0, 0, 1};
     ptcal_real t[9];
     ptcal_mat3_mul(kk, r, t);
     ptcal_mat3_mul(t, ki, h);
     ptcal_real e = 0;
     for (int k = 0; k < nm; k++)
         if (f->use[k])
-            e += transfer2(h, f->pm[k]);
+            e += ptcal__transfer2(h, f->pm[k]);
     return e / (ptcal_real)n;
 }
 
-ptcal_status ptcal__feature_again(void *work, int cap, const ptcal_real h[9], int w, int hgt, ptcal_real hout[9],
-                                  int *n_inliers, int *n_matches)
+/* a's corners matched again under h (feature-level pixels): each against
+ * b's within AGAIN_RADIUS of where h puts it (nearest, ratio test), and
+ * kept when no other a is nearer that b.  The pairs in f->mi, their
+ * inlier flags cleared; returns how many. */
+static int match_again(const feat_work *f, int cap, const ptcal_real h[9])
 {
-    const feat_work f = layout(work, cap);
-    const int na = f.count[0], nb = f.count[1];
+    const int na = f->count[0], nb = f->count[1];
     const float r2 = AGAIN_RADIUS * AGAIN_RADIUS;
     /* b's best a within reach, packed (pack(distance, a)) as in
      * mutual_matches; a's best b in mi's second half until paired */
     for (int j = 0; j < nb; j++)
-        f.bestb[j] = NO_MATCH;
-    short *aj = f.mi + cap;
+        f->bestb[j] = NO_MATCH;
+    short *aj = f->mi + cap;
     for (int i = 0; i < na; i++) {
         aj[i] = -1;
-        const ptcal_real x = (ptcal_real)f.ca[i].x, y = (ptcal_real)f.ca[i].y, z = h[6] * x + h[7] * y + h[8];
+        const ptcal_real x = (ptcal_real)f->ca[i].x, y = (ptcal_real)f->ca[i].y, z = h[6] * x + h[7] * y + h[8];
         if (!(z > 0))
             continue;
         const float u = (float)((h[0] * x + h[1] * y + h[2]) / z), v = (float)((h[3] * x + h[4] * y + h[5]) / z);
         int best = NO_MATCH, second = NO_MATCH, bj = -1;
         for (int j = 0; j < nb; j++) {
-            const float du = f.cb[j].x - u, dv = f.cb[j].y - v;
+            const float du = f->cb[j].x - u, dv = f->cb[j].y - v;
             if (!(du * du + dv * dv <= r2))
                 continue;
-            const int d = hamming(&f.da[(size_t)i * DESC_WORDS], &f.db[(size_t)j * DESC_WORDS]);
+            const int d = hamming(&f->da[(size_t)i * DESC_WORDS], &f->db[(size_t)j * DESC_WORDS]);
             nearest_two(d, j, &best, &second, &bj);
             const int packed = pack(d, i);
-            if (packed < f.bestb[j])
-                f.bestb[j] = packed;
+            if (packed < f->bestb[j])
+                f->bestb[j] = packed;
         }
         if (bj >= 0 && best <= MAX_HAMMING && (float)best < PTCAL__RATIO_TEST * (float)second)
             aj[i] = (short)bj;
@@ -775,66 +533,84 @@ ptcal_status ptcal__feature_again(void *work, int cap, const ptcal_real h[9], in
      * written at 2k + 1 <= 2i + 1 < cap + i: before aj's unread entries) */
     int nm = 0;
     for (int i = 0; i < na; i++)
-        if (aj[i] >= 0 && (f.bestb[aj[i]] & PACK_INDEX) == i) {
+        if (aj[i] >= 0 && (f->bestb[aj[i]] & PACK_INDEX) == i) {
             const short j = aj[i];
-            f.mi[2 * nm] = (short)i;
-            f.mi[2 * nm + 1] = j;
+            f->mi[2 * nm] = (short)i;
+            f->mi[2 * nm + 1] = j;
             nm++;
         }
     for (int k = 0; k < nm; k++)
-        f.use[k] = 0;
-    *n_matches = nm;
-    if (nm < 12)
-        return PTCAL_ERR_NO_CONVERGENCE;
-    positions(&f, nm);
-    ptcal_real hd[9];
-    const ptcal_status st = ransac((const float(*)[4])f.pm, nm, AGAIN_TOL2, 4000, 8, f.use, hd, n_inliers);
-    if (st != PTCAL_OK)
-        return st;
-    /* the start: the camera rotation's H through those inliers, over focal
-     * lengths from a quarter to 4 widths (49 steps, then a golden-section
-     * search between the best one's neighbours).  An 8-parameter fit of
-     * matches that cover part of the overlap extrapolates: on a rendered
-     * 40 % overlap with a near object, 4.3 px off over the overlap, where
-     * the rotation's H, whose few unknowns do not bend, was 1.1 px off.
-     * The DLT H when no rotation carries the inliers within 2 bounds */
+        f->use[k] = 0;
+    return nm;
+}
+
+/* The camera rotation's H through the inliers of f's nm matches into hr,
+ * over focal lengths from a quarter to 4 widths of the w x hgt level (49
+ * steps, then a golden-section search between the best one's
+ * neighbours); its mean squared transfer error, PTCAL__BIG when no focal
+ * length gives one. */
+static ptcal_real rotation_start(const feat_work *f, int nm, int w, int hgt, ptcal_real hr[9])
+{
     const ptcal_real cx = R_(0.5) * (ptcal_real)(w - 1), cy = R_(0.5) * (ptcal_real)(hgt - 1);
     const ptcal_real step = R_(1.0594631); /* 16^(1/48) */
-    ptcal_real best = PTCAL__BIG, bf = 0, hr[9], fl = R_(0.25) * (ptcal_real)w;
+    ptcal_real best = PTCAL__BIG, bf = 0, fl = R_(0.25) * (ptcal_real)w;
     for (int i = 0; i <= 48; i++, fl *= step) {
-        const ptcal_real e = rotation_h(&f, nm, fl, cx, cy, hr);
+        const ptcal_real e = rotation_h(f, nm, fl, cx, cy, hr);
         if (e < best) {
             best = e;
             bf = fl;
         }
     }
-    if (bf > 0) {
-        /* one new evaluation a step: the kept inner point is the next one's */
-        ptcal_real lo = bf / step, hi = bf * step;
-        ptcal_real m1 = hi - R_(0.618034) * (hi - lo), m2 = lo + R_(0.618034) * (hi - lo);
-        ptcal_real e1 = rotation_h(&f, nm, m1, cx, cy, hr), e2 = rotation_h(&f, nm, m2, cx, cy, hr);
-        for (int it = 0; it < 24; it++)
-            if (e1 < e2) {
-                hi = m2;
-                m2 = m1;
-                e2 = e1;
-                m1 = hi - R_(0.618034) * (hi - lo);
-                e1 = rotation_h(&f, nm, m1, cx, cy, hr);
-            } else {
-                lo = m1;
-                m1 = m2;
-                e1 = e2;
-                m2 = lo + R_(0.618034) * (hi - lo);
-                e2 = rotation_h(&f, nm, m2, cx, cy, hr);
-            }
-        const ptcal_real e = rotation_h(&f, nm, R_(0.5) * (lo + hi), cx, cy, hr);
-        if (e < best) {
-            best = e;
-            bf = R_(0.5) * (lo + hi);
+    if (!(bf > 0))
+        return best;
+    /* one new evaluation a step: the kept inner point is the next one's */
+    ptcal_real lo = bf / step, hi = bf * step;
+    ptcal_real m1 = hi - R_(0.618034) * (hi - lo), m2 = lo + R_(0.618034) * (hi - lo);
+    ptcal_real e1 = rotation_h(f, nm, m1, cx, cy, hr), e2 = rotation_h(f, nm, m2, cx, cy, hr);
+    for (int it = 0; it < 24; it++)
+        if (e1 < e2) {
+            hi = m2;
+            m2 = m1;
+            e2 = e1;
+            m1 = hi - R_(0.618034) * (hi - lo);
+            e1 = rotation_h(f, nm, m1, cx, cy, hr);
+        } else {
+            lo = m1;
+            m1 = m2;
+            e1 = e2;
+            m2 = lo + R_(0.618034) * (hi - lo);
+            e2 = rotation_h(f, nm, m2, cx, cy, hr);
         }
-        rotation_h(&f, nm, bf, cx, cy, hr);
+    const ptcal_real e = rotation_h(f, nm, R_(0.5) * (lo + hi), cx, cy, hr);
+    if (e < best) {
+        best = e;
+        bf = R_(0.5) * (lo + hi);
     }
-    const int rot = best <= R_(4.0) * AGAIN_TOL2;
+    rotation_h(f, nm, bf, cx, cy, hr);
+    return best;
+}
+
+ptcal_status ptcal__feature_again(void *work, int cap, const ptcal_real h[9], int w, int hgt, ptcal_real hout[9],
+                                  int *n_inliers, int *n_matches)
+{
+    const feat_work f = layout(work, cap);
+    const int nm = match_again(&f, cap, h);
+    *n_matches = nm;
+    if (nm < 12)
+        return PTCAL_ERR_NO_CONVERGENCE;
+    positions(&f, nm);
+    ptcal_real hd[9];
+    const ptcal_status st = ptcal__ransac((const float(*)[4])f.pm, nm, AGAIN_TOL2, 4000, 8, f.use, hd, n_inliers);
+    if (st != PTCAL_OK)
+        return st;
+    /* the start: the camera rotation's H through those inliers.  An
+     * 8-parameter fit of matches that cover part of the overlap
+     * extrapolates: on a rendered 40 % overlap with a near object, 4.3 px
+     * off over the overlap, where the rotation's H, whose few unknowns do
+     * not bend, was 1.1 px off.  The DLT H when no rotation carries the
+     * inliers within 2 bounds */
+    ptcal_real hr[9];
+    const int rot = rotation_start(&f, nm, w, hgt, hr) <= R_(4.0) * AGAIN_TOL2;
     for (int i = 0; i < 9; i++)
         hout[i] = rot ? hr[i] : hd[i];
     return PTCAL_OK;

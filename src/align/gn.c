@@ -153,7 +153,8 @@ ALIGN_HOT ptcal_real weight(ptcal_real r, ptcal_real scale, int tukey)
 
 ALIGN_HOT int block_of(const pt_t *q)
 {
-    int bx = (int)(((ptcal_real)q[0] + 1) * (ptcal_real)(BLOCKS / 2)), by = (int)(((ptcal_real)q[1] + 1) * (ptcal_real)(BLOCKS / 2));
+    int bx = (int)(((ptcal_real)q[0] + 1) * (ptcal_real)(BLOCKS / 2));
+    int by = (int)(((ptcal_real)q[1] + 1) * (ptcal_real)(BLOCKS / 2));
     bx = bx < 0 ? 0 : bx >= BLOCKS ? BLOCKS - 1 : bx;
     by = by < 0 ? 0 : by >= BLOCKS ? BLOCKS - 1 : by;
     return by * BLOCKS + bx;

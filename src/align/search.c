@@ -53,6 +53,24 @@ static ptcal_real shift_ncc(const ptcal__level *lv, const ptcal_real hn[9], cons
     return (va > 0 && vb > 0) ? cov / RSQRT(va * vb) : -2;
 }
 
+/* Every step-th point warped by hn into xy (level pixels; a point behind
+ * the camera never inside). */
+static void warp_subset(const ptcal__level *lv, const ptcal_real hn[9], const pt_t *pts, int n, int step, pt_t *xy)
+{
+    for (int i = 0, k = 0; i < n; i += step, k++) {
+        const pt_t *q = &pts[(size_t)i * PT_STRIDE];
+        const ptcal_real z = hn[6] * (ptcal_real)q[0] + hn[7] * (ptcal_real)q[1] + hn[8];
+        if (!(z > 0)) {
+            xy[2 * k] = -1e9f; /* never inside */
+            xy[2 * k + 1] = 0;
+            continue;
+        }
+        const ptcal_real iz = R_(1.0) / z;
+        xy[2 * k] = (pt_t)((hn[0] * (ptcal_real)q[0] + hn[1] * (ptcal_real)q[1] + hn[2]) * iz * lv->s + lv->c[0]);
+        xy[2 * k + 1] = (pt_t)((hn[3] * (ptcal_real)q[0] + hn[4] * (ptcal_real)q[1] + hn[5]) * iz * lv->s + lv->c[1]);
+    }
+}
+
 /* Coarse translation search at the top level: the shift (top-level pixels,
  * applied after the start warp) maximising the normalised cross-correlation
  * of a subset of the points.  The warp does not depend on the shift: each
@@ -65,20 +83,7 @@ PTCAL_NOINLINE void ptcal__coarse_search(const ptcal__level *lv, ptcal__gn_state
     const int step = n > 400 ? n / 400 : 1, m = (n + step - 1) / step;
     const int hoist = nscratch >= 2u * (size_t)m;
     if (hoist)
-        for (int i = 0, k = 0; i < n; i += step, k++) {
-            const pt_t *q = &pts[(size_t)i * PT_STRIDE];
-            const ptcal_real z = st->hn[6] * (ptcal_real)q[0] + st->hn[7] * (ptcal_real)q[1] + st->hn[8];
-            if (!(z > 0)) {
-                scratch[2 * k] = -1e9f; /* never inside */
-                scratch[2 * k + 1] = 0;
-                continue;
-            }
-            const ptcal_real iz = R_(1.0) / z;
-            scratch[2 * k] = (pt_t)((st->hn[0] * (ptcal_real)q[0] + st->hn[1] * (ptcal_real)q[1] + st->hn[2]) * iz *
-                                        lv->s + lv->c[0]);
-            scratch[2 * k + 1] = (pt_t)((st->hn[3] * (ptcal_real)q[0] + st->hn[4] * (ptcal_real)q[1] + st->hn[5]) *
-                                            iz * lv->s + lv->c[1]);
-        }
+        warp_subset(lv, st->hn, pts, n, step, scratch);
     const pt_t *xy = hoist ? scratch : 0;
     /* every shift on about 48 of the points (enough to tell the peak from
      * the rest: a wrong shift's correlation over 48 points is within

@@ -62,7 +62,8 @@ static void row_span(const ptcal_real *qx, const ptcal_real *qy, int y, int *x0,
         const ptcal_real ya = qy[k], yb = qy[j];
         if ((fy < ya && fy < yb) || (fy > ya && fy > yb))
             continue;
-        const ptcal_real x = ya == yb ? (qx[k] < qx[j] ? qx[k] : qx[j]) : qx[k] + (fy - ya) * (qx[j] - qx[k]) / (yb - ya);
+        const ptcal_real x =
+            ya == yb ? (qx[k] < qx[j] ? qx[k] : qx[j]) : qx[k] + (fy - ya) * (qx[j] - qx[k]) / (yb - ya);
         const ptcal_real x2 = ya == yb ? (qx[k] > qx[j] ? qx[k] : qx[j]) : x;
         lo = x < lo ? x : lo;
         hi = x2 > hi ? x2 : hi;

@@ -166,6 +166,28 @@ static ptcal_real patch_ncc(const img *b, ptcal_real u, ptcal_real v, const ptca
     return va > 0 && vb > 0 ? (sab - sa * sb / n) / RSQRT(va * vb) : 0;
 }
 
+/* The lower triangle of (gx, gy, t, 1)'s normal matrix over the np
+ * template samples, into h1 (4 x 4). */
+static void template_normal(const float *t, const float *gx, const float *gy, int np, ptcal_real h1[16])
+{
+    ptcal_real sxx = 0, sxy = 0, syy = 0, sxt = 0, syt = 0, stt = 0, sx = 0, sy = 0, st = 0;
+    for (int k = 0; k < np; k++) { /* nine sums in registers, not a 4 x 4 loop nest through memory */
+        const ptcal_real x = (ptcal_real)gx[k], y = (ptcal_real)gy[k], z = (ptcal_real)t[k];
+        sxx += x * x;
+        sxy += x * y;
+        syy += y * y;
+        sxt += x * z;
+        syt += y * z;
+        stt += z * z;
+        sx += x;
+        sy += y;
+        st += z;
+    }
+    const ptcal_real m[16] = {sxx, 0, 0, 0, sxy, syy, 0, 0, sxt, syt, stt, 0, sx, sy, st, (ptcal_real)np};
+    for (int k = 0; k < 16; k++)
+        h1[k] = m[k];
+}
+
 /* The patch of A at (ca, cb: level coordinates) found in B starting at
  * (*u, *v), warped by m; the template and its gradients go in t, gx, gy.
  * 1 when it converged (a step below sqrt(eps2) px) inside B; then its
@@ -184,21 +206,8 @@ static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const pt
     /* The Jacobian is (g gx, g gy, t, 1): its normal matrix is D H1 D with
      * D = diag(g, g, 1, 1) and H1 that of (gx, gy, t, 1), which depends on
      * the template alone (inverse compositional): formed once. */
-    ptcal_real sxx = 0, sxy = 0, syy = 0, sxt = 0, syt = 0, stt = 0, sx = 0, sy = 0, st = 0;
-    for (int k = 0; k < np; k++) { /* nine sums in registers, not a 4 x 4 loop nest through memory */
-        const ptcal_real x = (ptcal_real)gx[k], y = (ptcal_real)gy[k], z = (ptcal_real)t[k];
-        sxx += x * x;
-        sxy += x * y;
-        syy += y * y;
-        sxt += x * z;
-        syt += y * z;
-        stt += z * z;
-        sx += x;
-        sy += y;
-        st += z;
-    }
-    /* the lower triangle of (gx, gy, t, 1)'s normal matrix */
-    const ptcal_real h1[16] = {sxx, 0, 0, 0, sxy, syy, 0, 0, sxt, syt, stt, 0, sx, sy, st, (ptcal_real)np};
+    ptcal_real h1[16];
+    template_normal(t, gx, gy, np, h1);
     for (int it = 0; it < iters; it++) {
         if (!is_inside(b, *u, *v, reach))
             return 0;
@@ -448,28 +457,59 @@ static void half(const unsigned char *src, int sst, unsigned char *dst, int dw, 
     }
 }
 
+/* The grid cell's side: about max_points cells over the part of A that
+ * H maps into B (counted on a 16 x 16 grid: a large rotation leaves only a
+ * fraction), no smaller than a patch (side + 2); 0 when none of A lands
+ * in B. */
+static int cell_side(const ptcal_real h[9], const img *b0, int max_points, int side)
+{
+    const int w = b0->w, hh = b0->h;
+    int in_b = 0;
+    for (int iy = 0; iy < 16; iy++)
+        for (int ix = 0; ix < 16; ix++)
+            in_b += is_mapped_inside(h, b0, ((ptcal_real)ix + R_(0.5)) * (ptcal_real)w / 16,
+                                     ((ptcal_real)iy + R_(0.5)) * (ptcal_real)hh / 16);
+    if (in_b == 0)
+        return 0;
+    const int cell =
+        (int)RSQRT((ptcal_real)w * (ptcal_real)hh * (ptcal_real)in_b / (R_(256.0) * (ptcal_real)max_points));
+    return cell < side + 2 ? side + 2 : cell;
+}
+
+/* The arguments, the options (into *o: the caller's or the defaults) and
+ * the workspace. */
+static ptcal_status track_validate(const ptcal_image *a, const ptcal_image *b, const ptcal_real h[9],
+                                   const ptcal_track_options *opt, const void *work, size_t work_size,
+                                   const ptcal_real *pts, int cap, const int *n, ptcal_track_options *o)
+{
+    if (opt)
+        *o = *opt;
+    else
+        ptcal_track_options_default(o);
+    if (!a || !b || !h || !work || !pts || !n || cap < 0 || !a->data || !b->data || ((size_t)work & 7u) ||
+        o->max_points < 1 || o->max_points > 100000 || o->radius < MIN_RADIUS || o->radius > MAX_RADIUS ||
+        o->max_iterations < 1 || o->max_iterations > 1000 || !(o->max_shift > 0 && o->max_shift < 1000) ||
+        !(o->min_ncc >= -1 && o->min_ncc <= 1) || (o->field_pass != 0 && o->field_pass != 1) ||
+        !ptcal__finite9(h) || a->stride < a->width || b->stride < b->width)
+        return PTCAL_ERR_ARG;
+    if (a->width != b->width || a->height != b->height)
+        return PTCAL_ERR_SIZE;
+    const size_t need = ptcal_track_workspace_size(a->width, a->height, o->radius);
+    if (need == 0)
+        return PTCAL_ERR_ARG;
+    if (work_size < need)
+        return PTCAL_ERR_WORKSPACE;
+    return PTCAL_OK;
+}
+
 ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal_real h[9],
                          const ptcal_track_options *opt, void *work, size_t work_size, ptcal_real *pts, int cap,
                          int *n)
 {
     ptcal_track_options o;
-    if (opt)
-        o = *opt;
-    else
-        ptcal_track_options_default(&o);
-    if (!a || !b || !h || !work || !pts || !n || cap < 0 || !a->data || !b->data || ((size_t)work & 7u) ||
-        o.max_points < 1 || o.max_points > 100000 || o.radius < MIN_RADIUS || o.radius > MAX_RADIUS ||
-        o.max_iterations < 1 || o.max_iterations > 1000 || !(o.max_shift > 0 && o.max_shift < 1000) ||
-        !(o.min_ncc >= -1 && o.min_ncc <= 1) || (o.field_pass != 0 && o.field_pass != 1) || !ptcal__finite9(h) ||
-        a->stride < a->width || b->stride < b->width)
-        return PTCAL_ERR_ARG;
-    if (a->width != b->width || a->height != b->height)
-        return PTCAL_ERR_SIZE;
-    const size_t need = ptcal_track_workspace_size(a->width, a->height, o.radius);
-    if (need == 0)
-        return PTCAL_ERR_ARG;
-    if (work_size < need)
-        return PTCAL_ERR_WORKSPACE;
+    const ptcal_status vs = track_validate(a, b, h, opt, work, work_size, pts, cap, n, &o);
+    if (vs != PTCAL_OK)
+        return vs;
     const int w = a->width, hh = a->height, r = o.radius, side = 2 * r + 1;
     ptcal__arena ar = ptcal__arena_carving(work, work_size);
     const track_work tw = track_layout(&ar, w, hh, r);
@@ -482,21 +522,11 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
     half(b->data, b->stride, pb, w1, h1);
     const img a0 = {a->data, w, hh, a->stride}, b0 = {b->data, w, hh, b->stride};
     const img a1 = {pa, w1, h1, w1}, b1 = {pb, w1, h1, w1};
-    /* grid cells: about max_points of them over the part of A that H maps
-     * into B (a large rotation leaves only a fraction), no smaller than a
-     * patch */
-    int in_b = 0;
-    for (int gy = 0; gy < 16; gy++)
-        for (int gx = 0; gx < 16; gx++)
-            in_b += is_mapped_inside(h, &b0, ((ptcal_real)gx + R_(0.5)) * (ptcal_real)w / 16,
-                             ((ptcal_real)gy + R_(0.5)) * (ptcal_real)hh / 16);
-    if (in_b == 0) {
+    const int cell = cell_side(h, &b0, o.max_points, side);
+    if (cell == 0) {
         *n = 0;
         return PTCAL_OK;
     }
-    int cell = (int)RSQRT((ptcal_real)w * (ptcal_real)hh * (ptcal_real)in_b / (R_(256.0) * (ptcal_real)o.max_points));
-    if (cell < side + 2)
-        cell = side + 2;
     const int border = 2 * r + 4; /* level 1 needs r + 2 of its own pixels */
     int found = 0;
     for (int cy = border; cy + cell <= hh - border && found < cap; cy += cell) {
@@ -512,7 +542,8 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
             /* candidates on a 4 x 4 lattice of the cell (every second
              * pixel at most): any well-textured spot tracks, the best one
              * of every pixel is not worth 4-20 times the work */
-            const float best = ptcal__cell_corner(a0.p, a0.st, cx, cy, cell, cell / 4 > 2 ? cell / 4 : 2, r, 2, &bx, &by) /
+            const int every = cell / 4 > 2 ? cell / 4 : 2;
+            const float best = ptcal__cell_corner(a0.p, a0.st, cx, cy, cell, every, r, 2, &bx, &by) /
                                (4.0f * (float)((r + 1) * (r + 1)));
             if (!(best > MIN_EIG_GREY * MIN_EIG_GREY))
                 continue;
