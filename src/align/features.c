@@ -350,20 +350,30 @@ typedef struct feat_work {
     float (*pm)[4];     /* the matches (xa, ya, xb, yb) */
 } feat_work;
 
+/* Where the inlier flags and the matches' positions lie in the area (8
+ * aligned): the support check reads them through a const pointer. */
+static size_t use_offset(int cap)
+{
+    return (size_t)cap * (2 * sizeof(corner) + 2 * DESC_WORDS * sizeof(unsigned) + 2 * sizeof(short));
+}
+static size_t hist_offset(int cap) { return ptcal__sz_al8(use_offset(cap) + (size_t)cap + NPAIRS * 4); }
+static size_t pm_offset(int cap) { return hist_offset(cap) + (ANGLE_BINS + 2 * (size_t)cap + 2) * sizeof(int); }
+
 static feat_work layout(void *work, int cap)
 {
+    unsigned char *base = (unsigned char *)work;
     feat_work f;
     f.ca = (corner *)work;
     f.cb = f.ca + cap;
     f.da = (unsigned *)(void *)(f.cb + cap);
     f.db = f.da + (size_t)cap * DESC_WORDS;
     f.mi = (short *)(void *)(f.db + (size_t)cap * DESC_WORDS);
-    f.use = (unsigned char *)(f.mi + 2 * cap);
+    f.use = base + use_offset(cap);
     f.pat = (signed char *)(f.use + cap);
-    f.hist = (int *)(void *)(((size_t)(f.pat + NPAIRS * 4) + 7u) & ~(size_t)7u);
+    f.hist = (int *)(void *)(base + hist_offset(cap));
     f.bestb = f.hist + ANGLE_BINS;
     f.count = f.bestb + 2 * cap;
-    f.pm = (float(*)[4])(void *)(f.count + 2);
+    f.pm = (float(*)[4])(void *)(base + pm_offset(cap));
     return f;
 }
 
@@ -435,14 +445,14 @@ ptcal_status ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *wor
 
 int ptcal__feature_support(const void *work, int cap, int nm, const ptcal_real h[9], ptcal_real tol, int *n_in)
 {
-    const feat_work f = layout((void *)work, cap); /* read only here */
-    const float(*pm)[4] = (const float(*)[4])f.pm;
-    const unsigned char *use = f.use;
+    const unsigned char *use = (const unsigned char *)work + use_offset(cap);
+    /* the matches' (xa, ya, xb, yb), 4 floats each */
+    const float *pm = (const float *)(const void *)((const unsigned char *)work + pm_offset(cap));
     int in = 0, ok = 0;
     for (int k = 0; k < nm; k++)
         if (use[k]) {
             in++;
-            ok += ptcal__transfer2(h, pm[k]) <= tol * tol;
+            ok += ptcal__transfer2(h, pm + 4 * k) <= tol * tol;
         }
     *n_in = in;
     return ok;

@@ -243,11 +243,11 @@ static ptcal_real normal_equations(const ptcal__gn_state *st, const pt_t *pts, i
             phi[P_SPATIAL_V] = a * v;
             phi[P_SPATIAL_R] = a * (u * u + v * v);
         }
-        for (int a = 0; a < np; a++) {
-            const ptcal_real wa = w * phi[a];
-            b[a] += wa * r;
-            for (int c = a; c < np; c++)
-                m[a * np + c] += wa * phi[c];
+        for (int j = 0; j < np; j++) {
+            const ptcal_real wj = w * phi[j];
+            b[j] += wj * r;
+            for (int c = j; c < np; c++)
+                m[j * np + c] += wj * phi[c];
         }
         cost += w * r * r;
         ws += w;
