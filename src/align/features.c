@@ -12,6 +12,7 @@
  * in the caller's workspace (see ptcal__feature_bytes).
  */
 #include "align/align_int.h"
+#include "base/arena.h"
 
 #define CELL 12
 #define PATCH 12      /* descriptor pairs within a disc of radius PATCH */
@@ -49,13 +50,6 @@ int ptcal__feature_cap(int w, int h)
     for (int l = 0; l < PTCAL_FEAT_LEVELS; l++)
         n += cells_of(w >> l, h >> l);
     return n > PTCAL_FEAT_MAX ? PTCAL_FEAT_MAX : (int)n;
-}
-
-size_t ptcal__feature_bytes(int cap_)
-{
-    const size_t cap = (size_t)cap_;
-    return 2 * cap * sizeof(corner) + 2 * cap * DESC_WORDS * sizeof(unsigned) + cap * 2 * sizeof(short) + cap +
-           NPAIRS * 4 + (ANGLE_BINS + 2) * sizeof(int) + 2 * cap * sizeof(int) + cap * 4 * sizeof(float) + 64;
 }
 
 /* Shi-Tomasi response: the smaller eigenvalue of the structure tensor
@@ -350,30 +344,58 @@ typedef struct feat_work {
     float (*pm)[4];     /* the matches (xa, ya, xb, yb) */
 } feat_work;
 
-/* Where the inlier flags and the matches' positions lie in the area (8
- * aligned): the support check reads them through a const pointer. */
-static size_t use_offset(int cap)
+/* The area's one description: each part's offset from its start (8
+ * aligned), by a sizing pass over the parts in turn (the widest-aligned
+ * first: no padding between them), and its total, ptcal__feature_bytes. */
+typedef struct feat_offsets {
+    size_t ca, cb, da, db, hist, bestb, count, pm, mi, use, pat, total;
+} feat_offsets;
+
+static size_t part(ptcal__arena *ar, size_t n, size_t align)
 {
-    return (size_t)cap * (2 * sizeof(corner) + 2 * DESC_WORDS * sizeof(unsigned) + 2 * sizeof(short));
+    (void)ptcal__take(ar, n, align);
+    return ar->used - n; /* where it starts: the budget is far from saturating */
 }
-static size_t hist_offset(int cap) { return ptcal__sz_al8(use_offset(cap) + (size_t)cap + NPAIRS * 4); }
-static size_t pm_offset(int cap) { return hist_offset(cap) + (ANGLE_BINS + 2 * (size_t)cap + 2) * sizeof(int); }
+
+static feat_offsets offsets(int cap_)
+{
+    const size_t cap = (size_t)cap_;
+    ptcal__arena ar = ptcal__arena_sizing();
+    feat_offsets o;
+    o.ca = part(&ar, cap * sizeof(corner), 4);
+    o.cb = part(&ar, cap * sizeof(corner), 4);
+    o.da = part(&ar, cap * DESC_WORDS * sizeof(unsigned), 4);
+    o.db = part(&ar, cap * DESC_WORDS * sizeof(unsigned), 4);
+    o.hist = part(&ar, ANGLE_BINS * sizeof(int), 4);
+    o.bestb = part(&ar, 2 * cap * sizeof(int), 4);
+    o.count = part(&ar, 2 * sizeof(int), 4);
+    o.pm = part(&ar, cap * 4 * sizeof(float), 4);
+    o.mi = part(&ar, 2 * cap * sizeof(short), 2);
+    o.use = part(&ar, cap, 1);
+    o.pat = part(&ar, NPAIRS * 4, 1);
+    (void)ptcal__take(&ar, 64, 1); /* slack the published totals have always counted */
+    o.total = ptcal__arena_size(&ar);
+    return o;
+}
+
+size_t ptcal__feature_bytes(int cap) { return offsets(cap).total; }
 
 static feat_work layout(void *work, int cap)
 {
     unsigned char *base = (unsigned char *)work;
+    const feat_offsets o = offsets(cap);
     feat_work f;
-    f.ca = (corner *)work;
-    f.cb = f.ca + cap;
-    f.da = (unsigned *)(void *)(f.cb + cap);
-    f.db = f.da + (size_t)cap * DESC_WORDS;
-    f.mi = (short *)(void *)(f.db + (size_t)cap * DESC_WORDS);
-    f.use = base + use_offset(cap);
-    f.pat = (signed char *)(f.use + cap);
-    f.hist = (int *)(void *)(base + hist_offset(cap));
-    f.bestb = f.hist + ANGLE_BINS;
-    f.count = f.bestb + 2 * cap;
-    f.pm = (float(*)[4])(void *)(base + pm_offset(cap));
+    f.ca = (corner *)(void *)(base + o.ca);
+    f.cb = (corner *)(void *)(base + o.cb);
+    f.da = (unsigned *)(void *)(base + o.da);
+    f.db = (unsigned *)(void *)(base + o.db);
+    f.mi = (short *)(void *)(base + o.mi);
+    f.use = base + o.use;
+    f.pat = (signed char *)(base + o.pat);
+    f.hist = (int *)(void *)(base + o.hist);
+    f.bestb = (int *)(void *)(base + o.bestb);
+    f.count = (int *)(void *)(base + o.count);
+    f.pm = (float(*)[4])(void *)(base + o.pm);
     return f;
 }
 
@@ -445,9 +467,10 @@ ptcal_status ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *wor
 
 int ptcal__feature_support(const void *work, int cap, int nm, const ptcal_real h[9], ptcal_real tol, int *n_in)
 {
-    const unsigned char *use = (const unsigned char *)work + use_offset(cap);
+    const feat_offsets o = offsets(cap);
+    const unsigned char *use = (const unsigned char *)work + o.use;
     /* the matches' (xa, ya, xb, yb), 4 floats each */
-    const float *pm = (const float *)(const void *)((const unsigned char *)work + pm_offset(cap));
+    const float *pm = (const float *)(const void *)((const unsigned char *)work + o.pm);
     int in = 0, ok = 0;
     for (int k = 0; k < nm; k++)
         if (use[k]) {
