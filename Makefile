@@ -371,8 +371,9 @@ XALIGN  := $(filter $(XB)/align/%,$(XOBJ))
 XRIG    := $(filter $(XB)/rig/%,$(XOBJ))
 XBASE   := $(filter $(XB)/base/%,$(XOBJ))
 # the calibration core's budget is ptcal_calibrate's: the panorama start's
-# focal estimator (calib/focal.c, not called by it) is reported apart
-XFOCAL  := $(filter $(XB)/calib/focal.o,$(XOBJ))
+# focal estimator (calib/focal.c) and the aligner's n x n Cholesky
+# (linalg/spd.c), which it does not call, are reported apart
+XFOCAL  := $(filter $(XB)/calib/focal.o $(XB)/linalg/spd.o,$(XOBJ))
 XCALIB  := $(filter-out $(XFOCAL),$(filter $(XB)/linalg/% $(XB)/calib/%,$(XOBJ)))
 XREFINE := $(filter $(XB)/refine/%,$(XOBJ))
 XLENS   := $(filter $(XB)/lens/%,$(XOBJ))
@@ -383,7 +384,7 @@ XRTEXT  := $(if $(filter float,$(REAL)),8192,0)
 cross: $(XB)/libptcal.a
 	@$(CROSS_COMPILE)size -t $(XCALIB) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): calibration core .text %d bytes (%.1f KiB), .data %d, .bss %d\n", $$1, $$1/1024, $$2, $$3; \
 	    if ($(XTEXT) > 0 && $$1 > $(XTEXT)) { print "cross: calibration .text exceeds $(XTEXT) bytes"; exit 1 } }'
-	@$(CROSS_COMPILE)size -t $(XFOCAL) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): focal from single homographies (calib/focal.c) .text %d bytes\n", $$1}'
+	@$(CROSS_COMPILE)size -t $(XFOCAL) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): focal from single homographies, n x n Cholesky (calib/focal.c, linalg/spd.c) .text %d bytes\n", $$1}'
 	@$(CROSS_COMPILE)size -t $(XBASE) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): base (statuses, build record) .text %d bytes\n", $$1}'
 	@$(CROSS_COMPILE)size -t $(XCONS) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): robust solve (consensus) .text %d bytes\n", $$1}'
 	@$(CROSS_COMPILE)size -t $(XLENS) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): lens model (distort, undistort) .text %d bytes\n", $$1}'

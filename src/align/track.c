@@ -10,6 +10,7 @@
  * template, its gradients and the warped offsets, (2r + 1)^2 floats each.
  */
 #include "align/align_int.h"
+#include "base/arena.h"
 
 #define MIN_EIG_GREY 3.0f /* the texture a patch needs: gradients of ~3 grey levels both ways (noise gives ~1) */
 #define MIN_RADIUS 2
@@ -30,22 +31,40 @@ void ptcal_track_options_default(ptcal_track_options *o)
     o->cancel_user = 0;
 }
 
-static size_t al8(size_t n) { return (n + 7u) & ~(size_t)7u; }
+/* The workspace, one description for the size query and the carve: A's
+ * and B's level 1, the patch template, its two gradients, the template's
+ * grid with a one-pixel rim (the gradients' neighbours), and the second
+ * pass's normal matrix. */
+typedef struct track_work {
+    unsigned char *pa, *pb;
+    float *t, *gx, *gy, *grid;
+    ptcal_real *fit;
+} track_work;
+
+static PTCAL_NOINLINE track_work track_layout(ptcal__arena *ar, int width, int height, int radius)
+{
+    const size_t side = 2u * (size_t)radius + 1u, lv = ptcal__sz_mul((size_t)(width / 2), (size_t)(height / 2));
+    track_work w;
+    w.pa = (unsigned char *)ptcal__take(ar, lv, 8);
+    w.pb = (unsigned char *)ptcal__take(ar, lv, 8);
+    w.t = (float *)ptcal__take(ar, side * side * sizeof(float), 8);
+    w.gx = (float *)ptcal__take(ar, side * side * sizeof(float), 4);
+    w.gy = (float *)ptcal__take(ar, side * side * sizeof(float), 4);
+    w.grid = (float *)ptcal__take(ar, (side + 2u) * (side + 2u) * sizeof(float), 4);
+    w.fit = (ptcal_real *)ptcal__take(ar, FIELD_TERMS * FIELD_TERMS * sizeof(ptcal_real), 8);
+    (void)ptcal__take(ar, 8, 8); /* slack the published totals have always counted */
+    return w;
+}
 
 size_t ptcal_track_workspace_size(int width, int height, int radius)
 {
     if (radius == 0)
         radius = 7;
-    if (width < 16 || height < 16 || width > 32768 || height > 32768 || radius < MIN_RADIUS || radius > MAX_RADIUS)
+    if (!ptcal__frame_size_ok(width, height) || radius < MIN_RADIUS || radius > MAX_RADIUS)
         return 0;
-    const size_t side = 2u * (size_t)radius + 1u;
-    const size_t lv = ptcal__sz_mul(2, ptcal__sz_al8(ptcal__sz_mul((size_t)(width / 2), (size_t)(height / 2))));
-    /* the template, its two gradients, and the template's grid with a
-     * one-pixel rim (the gradients' neighbours) */
-    const size_t pf = 3u * side * side + (side + 2u) * (side + 2u);
-    /* and the second pass's normal matrix */
-    return ptcal__sz_done(
-        ptcal__sz_add(lv, al8(pf * sizeof(float)) + FIELD_TERMS * FIELD_TERMS * sizeof(ptcal_real) + 8u));
+    ptcal__arena ar = ptcal__arena_sizing();
+    (void)track_layout(&ar, width, height, radius);
+    return ptcal__arena_size(&ar);
 }
 
 typedef struct img {
@@ -64,7 +83,7 @@ static ptcal_real at(const img *m, ptcal_real x, ptcal_real y)
     return t + fy * (u - t);
 }
 
-static int inside(const img *m, ptcal_real x, ptcal_real y, ptcal_real margin)
+static int is_inside(const img *m, ptcal_real x, ptcal_real y, ptcal_real margin)
 {
     return x >= margin && y >= margin && x < (ptcal_real)(m->w - 1) - margin && y < (ptcal_real)(m->h - 1) - margin;
 }
@@ -93,8 +112,8 @@ static int patch_template(const img *a, ptcal_real ca, ptcal_real cb, int r, flo
                           float *grid)
 {
     const int side = 2 * r + 1, gs = side + 2;
-    if (!inside(a, ca - (ptcal_real)r - 1, cb - (ptcal_real)r - 1, 0) ||
-        !inside(a, ca + (ptcal_real)r + 1, cb + (ptcal_real)r + 1, 0))
+    if (!is_inside(a, ca - (ptcal_real)r - 1, cb - (ptcal_real)r - 1, 0) ||
+        !is_inside(a, ca + (ptcal_real)r + 1, cb + (ptcal_real)r + 1, 0))
         return 0;
     {
         /* every template sample is the centre plus whole pixels: one set
@@ -147,6 +166,28 @@ static ptcal_real patch_ncc(const img *b, ptcal_real u, ptcal_real v, const ptca
     return va > 0 && vb > 0 ? (sab - sa * sb / n) / RSQRT(va * vb) : 0;
 }
 
+/* The lower triangle of (gx, gy, t, 1)'s normal matrix over the np
+ * template samples, into h1 (4 x 4). */
+static void template_normal(const float *t, const float *gx, const float *gy, int np, ptcal_real h1[16])
+{
+    ptcal_real sxx = 0, sxy = 0, syy = 0, sxt = 0, syt = 0, stt = 0, sx = 0, sy = 0, st = 0;
+    for (int k = 0; k < np; k++) { /* nine sums in registers, not a 4 x 4 loop nest through memory */
+        const ptcal_real x = (ptcal_real)gx[k], y = (ptcal_real)gy[k], z = (ptcal_real)t[k];
+        sxx += x * x;
+        sxy += x * y;
+        syy += y * y;
+        sxt += x * z;
+        syt += y * z;
+        stt += z * z;
+        sx += x;
+        sy += y;
+        st += z;
+    }
+    const ptcal_real m[16] = {sxx, 0, 0, 0, sxy, syy, 0, 0, sxt, syt, stt, 0, sx, sy, st, (ptcal_real)np};
+    for (int k = 0; k < 16; k++)
+        h1[k] = m[k];
+}
+
 /* The patch of A at (ca, cb: level coordinates) found in B starting at
  * (*u, *v), warped by m; the template and its gradients go in t, gx, gy.
  * 1 when it converged (a step below sqrt(eps2) px) inside B; then its
@@ -165,23 +206,10 @@ static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const pt
     /* The Jacobian is (g gx, g gy, t, 1): its normal matrix is D H1 D with
      * D = diag(g, g, 1, 1) and H1 that of (gx, gy, t, 1), which depends on
      * the template alone (inverse compositional): formed once. */
-    ptcal_real sxx = 0, sxy = 0, syy = 0, sxt = 0, syt = 0, stt = 0, sx = 0, sy = 0, st = 0;
-    for (int k = 0; k < np; k++) { /* nine sums in registers, not a 4 x 4 loop nest through memory */
-        const ptcal_real x = (ptcal_real)gx[k], y = (ptcal_real)gy[k], z = (ptcal_real)t[k];
-        sxx += x * x;
-        sxy += x * y;
-        syy += y * y;
-        sxt += x * z;
-        syt += y * z;
-        stt += z * z;
-        sx += x;
-        sy += y;
-        st += z;
-    }
-    /* the lower triangle of (gx, gy, t, 1)'s normal matrix */
-    const ptcal_real h1[16] = {sxx, 0, 0, 0, sxy, syy, 0, 0, sxt, syt, stt, 0, sx, sy, st, (ptcal_real)np};
+    ptcal_real h1[16];
+    template_normal(t, gx, gy, np, h1);
     for (int it = 0; it < iters; it++) {
-        if (!inside(b, *u, *v, reach))
+        if (!is_inside(b, *u, *v, reach))
             return 0;
         ptcal_real hh[16], rhs[4];
         const ptcal_real dg[4] = {g, g, 1, 1};
@@ -212,7 +240,7 @@ static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const pt
         rhs[1] = g * ry;
         rhs[2] = rt;
         rhs[3] = r1;
-        if (!ptcal__spd_factor(4, hh, R_(1e-9) * (hh[0] + hh[5] + 1)))
+        if (ptcal__spd_factor(4, hh, R_(1e-9) * (hh[0] + hh[5] + 1)) != PTCAL_OK)
             return 0;
         ptcal__spd_subst(4, hh, rhs);
         /* inverse compositional: the template moved by d, the warp by -m d */
@@ -224,7 +252,7 @@ static int lk(const img *a, const img *b, ptcal_real ca, ptcal_real cb, const pt
         if (!ptcal_isfinite_r(*u + *v + g + o) || !(g > R_(0.2) && g < R_(5.0)))
             return 0;
         if (du * du + dv * dv < eps2) {
-            if (!inside(b, *u, *v, reach))
+            if (!is_inside(b, *u, *v, reach))
                 return 0;
             if (!ncc)
                 return 1;
@@ -356,7 +384,8 @@ static int field_fit(field *fd, const ptcal_real h[9], const ptcal_real *pts, in
          * to it instead of to noise (the field is used where they are) */
         for (int p = 0; p < FIELD_TERMS; p++)
             nm[FIELD_TERMS * p + p] += R_(1e-3) * (ptcal_real)used;
-        if (!ptcal__spd_factor(FIELD_TERMS, nm, R_(1e-9) * (nm[0] + nm[FIELD_TERMS + 1] + 1)))
+        const ptcal_real pivot_min = R_(1e-9) * (nm[0] + nm[FIELD_TERMS + 1] + 1);
+        if (ptcal__spd_factor(FIELD_TERMS, nm, pivot_min) != PTCAL_OK)
             return 0;
         ptcal__spd_subst(FIELD_TERMS, nm, ru);
         ptcal__spd_subst(FIELD_TERMS, nm, rv);
@@ -412,10 +441,10 @@ static PTCAL_NOINLINE ptcal_status field_pass(const img *a0, const img *b0, cons
 }
 
 /* Whether H sends A's (x, y) in front of B and inside it. */
-static int lands_in(const ptcal_real h[9], const img *b, ptcal_real x, ptcal_real y)
+static int is_mapped_inside(const ptcal_real h[9], const img *b, ptcal_real x, ptcal_real y)
 {
     ptcal_real u, v, m[4];
-    return h[6] * x + h[7] * y + h[8] > 0 && map(h, x, y, &u, &v, m) && inside(b, u, v, 0);
+    return h[6] * x + h[7] * y + h[8] > 0 && map(h, x, y, &u, &v, m) && is_inside(b, u, v, 0);
 }
 
 static void half(const unsigned char *src, int sst, unsigned char *dst, int dw, int dh)
@@ -428,55 +457,76 @@ static void half(const unsigned char *src, int sst, unsigned char *dst, int dw, 
     }
 }
 
+/* The grid cell's side: about max_points cells over the part of A that
+ * H maps into B (counted on a 16 x 16 grid: a large rotation leaves only a
+ * fraction), no smaller than a patch (side + 2); 0 when none of A lands
+ * in B. */
+static int cell_side(const ptcal_real h[9], const img *b0, int max_points, int side)
+{
+    const int w = b0->w, hh = b0->h;
+    int in_b = 0;
+    for (int iy = 0; iy < 16; iy++)
+        for (int ix = 0; ix < 16; ix++)
+            in_b += is_mapped_inside(h, b0, ((ptcal_real)ix + R_(0.5)) * (ptcal_real)w / 16,
+                                     ((ptcal_real)iy + R_(0.5)) * (ptcal_real)hh / 16);
+    if (in_b == 0)
+        return 0;
+    const int cell =
+        (int)RSQRT((ptcal_real)w * (ptcal_real)hh * (ptcal_real)in_b / (R_(256.0) * (ptcal_real)max_points));
+    return cell < side + 2 ? side + 2 : cell;
+}
+
+/* The arguments, the options (into *o: the caller's or the defaults) and
+ * the workspace. */
+static ptcal_status track_validate(const ptcal_image *a, const ptcal_image *b, const ptcal_real h[9],
+                                   const ptcal_track_options *opt, const void *work, size_t work_size,
+                                   const ptcal_real *pts, int cap, const int *n, ptcal_track_options *o)
+{
+    if (opt)
+        *o = *opt;
+    else
+        ptcal_track_options_default(o);
+    if (!a || !b || !h || !work || !pts || !n || cap < 0 || !a->data || !b->data || ((size_t)work & 7u) ||
+        o->max_points < 1 || o->max_points > 100000 || o->radius < MIN_RADIUS || o->radius > MAX_RADIUS ||
+        o->max_iterations < 1 || o->max_iterations > 1000 || !(o->max_shift > 0 && o->max_shift < 1000) ||
+        !(o->min_ncc >= -1 && o->min_ncc <= 1) || (o->field_pass != 0 && o->field_pass != 1) ||
+        !ptcal__finite9(h) || a->stride < a->width || b->stride < b->width)
+        return PTCAL_ERR_ARG;
+    if (a->width != b->width || a->height != b->height)
+        return PTCAL_ERR_SIZE;
+    const size_t need = ptcal_track_workspace_size(a->width, a->height, o->radius);
+    if (need == 0)
+        return PTCAL_ERR_ARG;
+    if (work_size < need)
+        return PTCAL_ERR_WORKSPACE;
+    return PTCAL_OK;
+}
+
 ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal_real h[9],
                          const ptcal_track_options *opt, void *work, size_t work_size, ptcal_real *pts, int cap,
                          int *n)
 {
     ptcal_track_options o;
-    if (opt)
-        o = *opt;
-    else
-        ptcal_track_options_default(&o);
-    if (!a || !b || !h || !work || !pts || !n || cap < 0 || !a->data || !b->data || ((size_t)work & 7u) ||
-        o.max_points < 1 || o.max_points > 100000 || o.radius < MIN_RADIUS || o.radius > MAX_RADIUS ||
-        o.max_iterations < 1 || o.max_iterations > 1000 || !(o.max_shift > 0 && o.max_shift < 1000) ||
-        !(o.min_ncc >= -1 && o.min_ncc <= 1) || (o.field_pass != 0 && o.field_pass != 1) || !ptcal__finite9(h) ||
-        a->stride < a->width || b->stride < b->width)
-        return PTCAL_ERR_ARG;
-    if (a->width != b->width || a->height != b->height)
-        return PTCAL_ERR_SIZE;
-    const size_t need = ptcal_track_workspace_size(a->width, a->height, o.radius);
-    if (need == 0)
-        return PTCAL_ERR_ARG;
-    if (work_size < need)
-        return PTCAL_ERR_WORKSPACE;
+    const ptcal_status vs = track_validate(a, b, h, opt, work, work_size, pts, cap, n, &o);
+    if (vs != PTCAL_OK)
+        return vs;
     const int w = a->width, hh = a->height, r = o.radius, side = 2 * r + 1;
+    ptcal__arena ar = ptcal__arena_carving(work, work_size);
+    const track_work tw = track_layout(&ar, w, hh, r);
+    unsigned char *pa = tw.pa, *pb = tw.pb;
+    float *t = tw.t, *gx = tw.gx, *gy = tw.gy, *grid = tw.grid;
+    ptcal_real *fit = tw.fit;
     /* the levels */
     const int w1 = w / 2, h1 = hh / 2;
-    unsigned char *pa = (unsigned char *)work, *pb = pa + al8((size_t)w1 * (size_t)h1);
-    float *t = (float *)(void *)(pb + al8((size_t)w1 * (size_t)h1));
-    float *gx = t + side * side, *gy = gx + side * side, *grid = gy + side * side;
-    ptcal_real *fit = (ptcal_real *)(void *)((unsigned char *)t +
-                                            al8((size_t)(3 * side * side + (side + 2) * (side + 2)) * sizeof(float)));
     half(a->data, a->stride, pa, w1, h1);
     half(b->data, b->stride, pb, w1, h1);
     const img a0 = {a->data, w, hh, a->stride}, b0 = {b->data, w, hh, b->stride};
     const img a1 = {pa, w1, h1, w1}, b1 = {pb, w1, h1, w1};
-    /* grid cells: about max_points of them over the part of A that H maps
-     * into B (a large rotation leaves only a fraction), no smaller than a
-     * patch */
-    int in_b = 0;
-    for (int gy = 0; gy < 16; gy++)
-        for (int gx = 0; gx < 16; gx++)
-            in_b += lands_in(h, &b0, ((ptcal_real)gx + R_(0.5)) * (ptcal_real)w / 16,
-                             ((ptcal_real)gy + R_(0.5)) * (ptcal_real)hh / 16);
-    if (in_b == 0) {
+    const int cell = cell_side(h, &b0, o.max_points, side);
+    if (cell == 0) {
         *n = 0;
         return PTCAL_OK;
     }
-    int cell = (int)RSQRT((ptcal_real)w * (ptcal_real)hh * (ptcal_real)in_b / (R_(256.0) * (ptcal_real)o.max_points));
-    if (cell < side + 2)
-        cell = side + 2;
     const int border = 2 * r + 4; /* level 1 needs r + 2 of its own pixels */
     int found = 0;
     for (int cy = border; cy + cell <= hh - border && found < cap; cy += cell) {
@@ -487,12 +537,13 @@ ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal
              * grey levels (half differences: the raw response over 4) */
             int bx, by;
             /* a cell whose centre H sends outside B has nothing to track */
-            if (!lands_in(h, &b0, (ptcal_real)(cx + cell / 2), (ptcal_real)(cy + cell / 2)))
+            if (!is_mapped_inside(h, &b0, (ptcal_real)(cx + cell / 2), (ptcal_real)(cy + cell / 2)))
                 continue;
             /* candidates on a 4 x 4 lattice of the cell (every second
              * pixel at most): any well-textured spot tracks, the best one
              * of every pixel is not worth 4-20 times the work */
-            const float best = ptcal__cell_corner(a0.p, a0.st, cx, cy, cell, cell / 4 > 2 ? cell / 4 : 2, r, 2, &bx, &by) /
+            const int every = cell / 4 > 2 ? cell / 4 : 2;
+            const float best = ptcal__cell_corner(a0.p, a0.st, cx, cy, cell, every, r, 2, &bx, &by) /
                                (4.0f * (float)((r + 1) * (r + 1)));
             if (!(best > MIN_EIG_GREY * MIN_EIG_GREY))
                 continue;
