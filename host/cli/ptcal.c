@@ -124,7 +124,7 @@ int main(int argc, char **argv)
     for (int i = 0; i < NCOMMANDS; i++)
         if (!strcmp(name, commands[i].name)) {
             if (help) { /* ptcal help CMD: what ptcal CMD --help prints */
-                char *h[] = {(char *)commands[i].name, "--help", NULL};
+                char *h[] = {argv[2], "--help", NULL}; /* argv[2] is the name */
                 return commands[i].run(2, h);
             }
             /* argv[0] of the command is its name, as getopt expects */

@@ -252,8 +252,8 @@ static int rig_option(rig_cfg *c, int record, int depth, const char *a, const ch
             c->quiet = 1;
             takes = 0;
         } else if (!strcmp(a, "--sim-size")) {
-            int used = 0;
-            ok = v && sscanf(v, "%dx%d%n", &c->sim.w, &c->sim.h, &used) == 2 && !v[used] && c->sim.w >= 32 && c->sim.h >= 32 &&
+            int nread = 0;
+            ok = v && sscanf(v, "%dx%d%n", &c->sim.w, &c->sim.h, &nread) == 2 && !v[nread] && c->sim.w >= 32 && c->sim.h >= 32 &&
                  c->sim.w <= 4096 && c->sim.h <= 4096;
         } else if (!strcmp(a, "--sim-K")) {
             ok = parse_doubles(v, c->sim.k, 5) && c->sim.k[0] > 0 && c->sim.k[1] > 0;

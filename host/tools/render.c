@@ -24,6 +24,7 @@
  */
 #include <errno.h>
 #include <math.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -154,7 +155,8 @@ static int write_jpeg(const char *path, const unsigned char *g, int w, int h, in
     jpeg_set_quality(&c, quality, TRUE);
     jpeg_start_compress(&c, TRUE);
     while (c.next_scanline < c.image_height) {
-        JSAMPROW row = (JSAMPROW)(g + (size_t)c.next_scanline * (size_t)w);
+        /* libjpeg takes rows as non-const and only reads them */
+        JSAMPROW row = (JSAMPROW)(uintptr_t)(g + (size_t)c.next_scanline * (size_t)w);
         jpeg_write_scanlines(&c, &row, 1);
     }
     jpeg_finish_compress(&c);
