@@ -316,10 +316,6 @@ static void test_degenerate(void **state)
     /* workspace one byte short, then the exact size */
     const size_t need = ptcal_refine_workspace_size(NF, n);
     assert_true(need > 0 && need <= sizeof work);
-    /* the macro for static buffers covers the function (either shape) */
-    for (int f = 2; f <= PTCAL_REFINE_MAX_FRAMES; f++)
-        for (int m = 1; m <= 4096; m = m * 3 + 1)
-            assert_true(ptcal_refine_workspace_size(f, m) <= PTCAL_REFINE_WORKSPACE_SIZE(f, m));
     expect(n, NF, k0, h0[0], &o, need - 1, PTCAL_ERR_WORKSPACE);
     ptcal_refine_result r;
     assert_int_equal(ptcal_refine(mt, n, NF, k0, h0[0], &o, work, need, NULL, &r), PTCAL_OK);
@@ -372,6 +368,31 @@ static void test_degenerate(void **state)
     expect(n, NF, ks, h0[0], &o, sizeof work, PTCAL_ERR_SINGULAR);
 }
 
+/* The static-size macro is an upper bound of the query over every frame
+ * count and matches from one to the most; the query holds at least what
+ * refine.h documents (39 reals a match and the reduced system of
+ * 3 (frames - 1) + 7 unknowns), and is 0 out of range. */
+static void test_workspace_macro(void **state)
+{
+    (void)state;
+    for (int f = 2; f <= PTCAL_REFINE_MAX_FRAMES; f++) {
+        for (int m = 1;; m = m < 64 ? m + 1 : m * 3 + 1) {
+            if (m > PTCAL_REFINE_MAX_MATCHES)
+                m = PTCAL_REFINE_MAX_MATCHES;
+            const size_t q = ptcal_refine_workspace_size(f, m);
+            const size_t nt = 3 * (size_t)(f - 1) + PTCAL_P_COUNT;
+            assert_true(q >= ((size_t)m * 39 + nt * nt) * sizeof(ptcal_real));
+            assert_true(q <= PTCAL_REFINE_WORKSPACE_SIZE(f, m));
+            if (m == PTCAL_REFINE_MAX_MATCHES)
+                break;
+        }
+        assert_int_equal(ptcal_refine_workspace_size(f, 0), 0);
+        assert_int_equal(ptcal_refine_workspace_size(f, PTCAL_REFINE_MAX_MATCHES + 1), 0);
+    }
+    assert_int_equal(ptcal_refine_workspace_size(1, 10), 0);
+    assert_int_equal(ptcal_refine_workspace_size(PTCAL_REFINE_MAX_FRAMES + 1, 10), 0);
+}
+
 /* Honest sigma: over noisy trials the errors divided by the reported sigma
  * have an RMS near 1. */
 static void test_honest_sigma(void **state)
@@ -407,6 +428,7 @@ int main(void)
         cmocka_unit_test(test_exact),        cmocka_unit_test(test_constraints_and_models),
         cmocka_unit_test(test_outliers),     cmocka_unit_test(test_degenerate),
         cmocka_unit_test(test_honest_sigma), cmocka_unit_test(test_cancel),
+        cmocka_unit_test(test_workspace_macro),
     };
     return cmocka_run_group_tests_name("refine", tests, NULL, NULL);
 }

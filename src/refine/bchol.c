@@ -9,7 +9,7 @@
 #define OFF(b) (3 * (b))
 #define END(s, b) ((b) + 1 < (s)->nb ? 3 * (b) + 3 : (s)->n)
 
-int ptcal__bchol(ptcal__bsys *s)
+ptcal_status ptcal__bchol(ptcal__bsys *s)
 {
     const int nb = s->nb, n = s->n;
     ptcal_real *a = s->a;
@@ -40,14 +40,14 @@ int ptcal__bchol(ptcal__bsys *s)
                     }
                     if (i == j) {
                         if (!(v > 0) || !ptcal_isfinite_r(v))
-                            return 0;
+                            return PTCAL_ERR_NOT_POSDEF;
                         a[(size_t)j * (size_t)n + (size_t)j] = RSQRT(v);
                     } else {
                         a[(size_t)i * (size_t)n + (size_t)j] = v / a[(size_t)j * (size_t)n + (size_t)j];
                     }
                 }
             }
-    return 1;
+    return PTCAL_OK;
 }
 
 void ptcal__bsolve(const ptcal__bsys *s, ptcal_real *x)

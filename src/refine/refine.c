@@ -10,10 +10,10 @@
  * [w_1 .. w_{F-1} | c]: three rotation parameters a frame, then the active
  * intrinsics c (a map from the raw seven under the constraints and model).
  *
- * Workspace: per match the ray, the trial ray, the weight and the error
- * (8 reals; the speed shape adds the ray block of the build, 31); the
- * reduced matrix; its block mask; per frame the rotations,
- * the trial rotations, the right-hand side and the step.
+ * Workspace: per match the ray, the trial ray, the weight, the error and
+ * the ray block of the build (8 + 31 reals); the reduced matrix; its block
+ * mask; per frame the rotations, the trial rotations and the right-hand
+ * side (which the solve turns into the step).
  */
 #include "refine/refine_int.h"
 #include "lens/lens_int.h"
@@ -34,6 +34,11 @@ typedef char ptcal__refine_layout[offsetof(ptcal_refine_result, frame_rms_px) > 
                                               offsetof(ptcal_refine_result, frame_rms_px)
                                       ? 1
                                       : -1];
+/* report() copies fx .. cy and k1 k2 as runs of the parameters */
+PTCAL__STATIC_ASSERT(offsetof(ptcal_refine_result, cy) == offsetof(ptcal_refine_result, fx) + 4 * sizeof(ptcal_real) &&
+                         offsetof(ptcal_refine_result, k2) == offsetof(ptcal_refine_result, k1) + sizeof(ptcal_real) &&
+                         PTCAL_P_FX == 0 && PTCAL_P_CY == 4 && PTCAL_P_K2 == PTCAL_P_K1 + 1,
+                     refine_result_runs);
 /* Huber's threshold (robust sigmas) of the first stage. */
 #define HUBER_K R_(1.5)
 /* median |e| / sigma of a match's error after its ray is fitted (chi with
@@ -63,6 +68,20 @@ typedef char ptcal__refine_layout[offsetof(ptcal_refine_result, frame_rms_px) > 
 #define PROBE_MATCHES 32
 #define PROBE_PER_FRAME 8
 #define ROUNDS 6
+/* Levenberg-Marquardt's damping: where every fit starts, the factors after
+ * an accepted and after a failed step (the floor lets it leave 0), and the
+ * failed steps in a row that end a fit. */
+#define LAMBDA_START R_(1e-3)
+#define LAMBDA_DOWN R_(0.2)
+#define LAMBDA_UP R_(10.0)
+#define LAMBDA_FLOOR R_(1e-6)
+#define MAX_DAMPS 12
+/* A step whose largest component is below this changes nothing to working
+ * precision: the fit has converged. */
+#define STEP_TINY (R_(64.0) * PTCAL_REAL_EPSILON)
+/* A match's |e|^2 below this: seen in both frames (errors() gives the
+ * others PTCAL__BIG). */
+#define SEEN_BELOW R_(1e29)
 /* Each match's ray block (U^-1, g_d and E on the columns that reach the
  * reduced system) is kept from the build for the step's back substitution,
  * instead of evaluating the Jacobian again: a third of an iteration's work
@@ -124,9 +143,9 @@ PTCAL_SHAPED_FN ptcal_real sq4(const ptcal_real e[4])
     return v;
 }
 
-/* Residuals e (4) of match i under (cam, rot, ray); 0 when a ray is behind
- * a camera. */
-static int match_eval(const state *s, const ptcal__cam *cam, const ptcal_real *rot, const ptcal_real *d, int i,
+/* Is match i's ray d seen by both its cameras under (cam, rot)?  If so, e
+ * gets its four residuals. */
+static int match_seen(const state *s, const ptcal__cam *cam, const ptcal_real *rot, const ptcal_real *d, int i,
                       ptcal_real e[4])
 {
     const ptcal_match *mm = &s->m[i];
@@ -163,7 +182,9 @@ static int columns(const state *s, int i, int *gl)
     return n;
 }
 
-static int linearise(const state *s, int i, ptcal_real w, local *lc)
+/* Match i linearised (local's comment); PTCAL_ERR_NOT_POSDEF when its ray
+ * is behind a camera or its ray block is singular. */
+static ptcal_status linearise(const state *s, int i, ptcal_real w, local *lc)
 {
     const ptcal_match *mm = &s->m[i];
     const ptcal_real *d = s->ray + 3 * i;
@@ -175,7 +196,7 @@ static int linearise(const state *s, int i, ptcal_real w, local *lc)
     for (int o = 0; o < 2; o++)
         if (!ptcal__observe(&s->cam, fr[o] ? s->rot + 9 * fr[o] : 0, d, t, uv[2 * o], uv[2 * o + 1], lc->e + 2 * o,
                             jd[2 * o], jw[o], jq[o]))
-            return 0;
+            return PTCAL_ERR_NOT_POSDEF;
     memset(lc->z, 0, sizeof lc->z);
     int n = 0;
     for (int o = 0; o < 2; o++)
@@ -215,11 +236,11 @@ static int linearise(const state *s, int i, ptcal_real w, local *lc)
     u01 *= w;
     const ptcal_real det = u00 * u11 - u01 * u01;
     if (!(det > RTINY))
-        return 0;
+        return PTCAL_ERR_NOT_POSDEF;
     lc->ui[0] = u11 / det;
     lc->ui[1] = -u01 / det;
     lc->ui[2] = u00 / det;
-    return 1;
+    return PTCAL_OK;
 }
 
 /* One pass over the matches at the current parameters.  Without dt: the
@@ -257,7 +278,7 @@ static ptcal_real pass(state *s, const ptcal_real *dt)
         local lc;
         lc.ui = cc;
         if (!dt) {
-            if (!linearise(s, i, w, &lc))
+            if (linearise(s, i, w, &lc) != PTCAL_OK)
                 return -1;
             cost += w * sq4(lc.e);
             const int fa = s->m[i].a, fb = s->m[i].b;
@@ -298,7 +319,7 @@ static ptcal_real pass(state *s, const ptcal_real *dt)
         const ptcal_real in = R_(1.0) / ptcal_vec3_norm(td);
         for (int k = 0; k < 3; k++)
             td[k] *= in;
-        if (!match_eval(s, &s->tcam, s->trot, td, i, e))
+        if (!match_seen(s, &s->tcam, s->trot, td, i, e))
             return -1;
         cost += w * sq4(e);
     }
@@ -306,6 +327,19 @@ static ptcal_real pass(state *s, const ptcal_real *dt)
         for (int i = 0; i < nt; i++)
             a[(size_t)i * (size_t)nt + (size_t)i] *= R_(1.0) + s->lambda;
     return cost;
+}
+
+/* Take the trial: its camera, rotations and rays become the current ones. */
+static void accept(state *s)
+{
+    ptcal_real *t = s->rot;
+    s->cam = s->tcam;
+    s->rot = s->trot;
+    s->trot = t;
+    t = s->ray;
+    s->ray = s->tray;
+    s->tray = t;
+    s->lambda *= LAMBDA_DOWN;
 }
 
 /* Levenberg-Marquardt with the weights fixed, until the cost settles.
@@ -323,43 +357,36 @@ static ptcal_status lm(state *s)
             return PTCAL_ERR_NOT_POSDEF;
         }
         ptcal_real *dt = s->rhs;
-        const int chol = ptcal__bchol(&s->sys);
-        if (!chol)
-            goto damp;
-        ptcal__bsolve(&s->sys, dt);
-        s->iterations++;
-        DBG("it %d cost %.6e lambda %.2e q %.6f %.6f %.6f %.6f %.6f %.6f %.6f\n", s->iterations, (double)cost,
-            (double)s->lambda, (double)s->cam.q[0], (double)s->cam.q[1], (double)s->cam.q[2], (double)s->cam.q[3],
-            (double)s->cam.q[4], (double)s->cam.q[5], (double)s->cam.q[6]);
-        ptcal_real step = 0;
-        for (int i = 0; i < nt; i++)
-            step = RFABS(dt[i]) > step ? RFABS(dt[i]) : step;
-        const ptcal_real tc = pass(s, dt);
-        if (tc >= 0 && tc <= cost) {
-            /* accept */
-            s->cam = s->tcam;
-            ptcal_real *t = s->rot;
-            s->rot = s->trot;
-            s->trot = t;
-            t = s->ray;
-            s->ray = s->tray;
-            s->tray = t;
-            s->lambda *= R_(0.2);
-            fails = 0;
-            if (cost - tc <= s->tol * cost || step <= R_(64.0) * PTCAL_REAL_EPSILON)
+        const int factored = ptcal__bchol(&s->sys) == PTCAL_OK;
+        if (factored) {
+            ptcal__bsolve(&s->sys, dt);
+            s->iterations++;
+            DBG("it %d cost %.6e lambda %.2e q %.6f %.6f %.6f %.6f %.6f %.6f %.6f\n", s->iterations, (double)cost,
+                (double)s->lambda, (double)s->cam.q[0], (double)s->cam.q[1], (double)s->cam.q[2], (double)s->cam.q[3],
+                (double)s->cam.q[4], (double)s->cam.q[5], (double)s->cam.q[6]);
+            ptcal_real step = 0;
+            for (int i = 0; i < nt; i++)
+                step = RFABS(dt[i]) > step ? RFABS(dt[i]) : step;
+            const ptcal_real tc = pass(s, dt);
+            const int better = tc >= 0 && tc <= cost;
+            if (better)
+                accept(s);
+            /* settled: an accepted step that lowered the cost by less than
+             * the tolerance, a trial no better (to the tolerance) than where
+             * it started (a minimum to working precision), or a step too
+             * small to change anything */
+            if ((better ? cost - tc <= s->tol * cost : tc >= 0 && tc - cost <= s->tol * cost) || step <= STEP_TINY)
                 return PTCAL_OK;
-            continue;
+            if (better) {
+                fails = 0;
+                continue;
+            }
         }
-        /* a trial no better (to the tolerance) than where it started is
-         * a minimum to working precision */
-        if ((tc >= 0 && tc - cost <= s->tol * cost) || step <= R_(64.0) * PTCAL_REAL_EPSILON)
-            return PTCAL_OK;
-    damp:
         /* no step (the damped system not positive definite), or a worse
-         * one: more damping; twelve in a row end the fit */
-        s->lambda = s->lambda * 10 + R_(1e-6);
-        if (++fails > 12)
-            return chol ? PTCAL_OK : PTCAL_ERR_NOT_POSDEF;
+         * one: more damping; MAX_DAMPS in a row end the fit */
+        s->lambda = s->lambda * LAMBDA_UP + LAMBDA_FLOOR;
+        if (++fails > MAX_DAMPS)
+            return factored ? PTCAL_OK : PTCAL_ERR_NOT_POSDEF;
     }
     return PTCAL_OK;
 }
@@ -374,10 +401,10 @@ static ptcal_real errors(state *s)
     for (int i = 0; i < s->n; i++) {
         ptcal_real e[4];
         /* a weight of -1: out of the probe's subset, left out */
-        s->err[i] = s->w[i] >= 0 && match_eval(s, &s->cam, s->rot, s->ray + 3 * i, i, e)
+        s->err[i] = s->w[i] >= 0 && match_seen(s, &s->cam, s->rot, s->ray + 3 * i, i, e)
                         ? sq4(e)
-                        : R_(1e30);
-        if (s->err[i] < R_(1e29)) {
+                        : PTCAL__BIG;
+        if (s->err[i] < SEEN_BELOW) {
             hi = s->err[i] > hi ? s->err[i] : hi;
             k++;
         }
@@ -400,7 +427,7 @@ static ptcal_real errors(state *s)
 }
 
 /* lo <= x <= hi (false for NaN). */
-static PTCAL_NOINLINE int in(ptcal_real x, ptcal_real lo, ptcal_real hi) { return x >= lo && x <= hi; }
+static PTCAL_NOINLINE int is_in(ptcal_real x, ptcal_real lo, ptcal_real hi) { return x >= lo && x <= hi; }
 
 /* 0 unless all n values are finite (x - x is NaN for NaN and inf). */
 static PTCAL_NOINLINE ptcal_real nonfinite(const ptcal_real *v, int n)
@@ -416,9 +443,9 @@ static ptcal_status check_input(const ptcal_match *m, int n, int frames, const p
                                 const ptcal_refine_options *o)
 {
     if ((unsigned)o->distortion > (unsigned)PTCAL_DISTORTION_K1K2 ||
-        (o->constraints & ~(PTCAL_ZERO_SKEW | PTCAL_SQUARE_PIXEL | PTCAL_KNOWN_PP)) || !in(o->width, 16, R_(1e6)) ||
-        !in(o->height, 16, R_(1e6)) || o->max_iterations < 1 || o->max_iterations > 100000 ||
-        !in(o->outlier_sigmas, 2, 100) || !in(o->min_axis_angle, 0, R_(0.99)))
+        (o->constraints & ~(PTCAL_ZERO_SKEW | PTCAL_SQUARE_PIXEL | PTCAL_KNOWN_PP)) || !is_in(o->width, 16, R_(1e6)) ||
+        !is_in(o->height, 16, R_(1e6)) || o->max_iterations < 1 || o->max_iterations > 100000 ||
+        !is_in(o->outlier_sigmas, 2, 100) || !is_in(o->min_axis_angle, 0, R_(0.99)))
         return PTCAL_ERR_ARG;
     ptcal_real z = nonfinite(k0, 9) + nonfinite(h0, 9 * (frames - 1)) + nonfinite(&o->cx, 2);
     for (int i = 0; i < n; i++) {
@@ -434,8 +461,9 @@ static ptcal_status check_input(const ptcal_match *m, int n, int frames, const p
     return PTCAL_OK;
 }
 
-/* Matches (with nonzero weight) per frame, and whether there are enough. */
-static int enough_points(const state *s)
+/* Has every frame enough matches (with nonzero weight), and are there
+ * more observations than unknowns? */
+static int has_enough_points(const state *s)
 {
     int cnt[MAXF] = {0}, used = 0;
     for (int i = 0; i < s->n; i++)
@@ -453,7 +481,7 @@ static int enough_points(const state *s)
 
 /* Are all rotation axes within min_axis_angle of one axis?  (The test of
  * ptcal_calibrate, on the rotations' own axes.) */
-static int one_axis(const state *s, ptcal_real min_axis_angle)
+static int is_one_axis(const state *s, ptcal_real min_axis_angle)
 {
     ptcal_real sc[9] = {0};
     for (int f = 1; f < s->nf; f++) {
@@ -571,20 +599,20 @@ static ptcal_status robust_fit(state *s, ptcal_real tau)
     int hard = 0;
     /* the damping carries over between rounds: each starts near the last
      * one's minimum, where Gauss-Newton converges fast */
-    s->lambda = R_(1e-3);
+    s->lambda = LAMBDA_START;
     for (int round = 0; round < 2 * ROUNDS; round++) {
         const ptcal_real sig = errors(s);
         int changed = 0;
         for (int i = 0; i < s->n; i++) {
             const ptcal_real rho = RSQRT(R_(0.5) * s->err[i]);
-            const ptcal_real w = !(s->err[i] < R_(1e29)) ? 0
+            const ptcal_real w = !(s->err[i] < SEEN_BELOW) ? 0
                                  : hard                  ? (rho <= tau * sig ? R_(1.0) : 0)
                                  : rho <= HUBER_K * sig  ? R_(1.0)
                                                          : HUBER_K * sig / rho;
             changed |= w != s->w[i];
             s->w[i] = w;
         }
-        if (hard && !enough_points(s))
+        if (hard && !has_enough_points(s))
             return PTCAL_ERR_TOO_FEW_POINTS;
         /* the inlier set settled: one last fit to working precision */
         const int final = hard > 1 && !changed;
@@ -632,7 +660,7 @@ static ptcal_status report(state *s, const ptcal_refine_options *o, unsigned cha
      * is the intrinsics' covariance (rays and rotations marginalised) */
     s->lambda = 0;
     const ptcal_real cost = pass(s, 0);
-    if (!(cost >= 0) || !ptcal__bchol(&s->sys))
+    if (!(cost >= 0) || ptcal__bchol(&s->sys) != PTCAL_OK)
         return PTCAL_ERR_NOT_POSDEF;
     int nin = 0;
     for (int i = 0; i < s->n; i++)
@@ -649,13 +677,8 @@ static ptcal_status report(state *s, const ptcal_refine_options *o, unsigned cha
     if (z != 0) /* a non-finite value: not a result */
         return PTCAL_ERR_NOT_POSDEF;
     /* nothing fails from here: fill the caller's result */
-    res->fx = p[PTCAL_P_FX];
-    res->fy = p[PTCAL_P_FY];
-    res->skew = p[PTCAL_P_SKEW];
-    res->cx = p[PTCAL_P_CX];
-    res->cy = p[PTCAL_P_CY];
-    res->k1 = p[PTCAL_P_K1];
-    res->k2 = p[PTCAL_P_K2];
+    memcpy(&res->fx, p, 5 * sizeof *p); /* fx fy skew cx cy */
+    memcpy(&res->k1, p + PTCAL_P_K1, 2 * sizeof *p);
     memcpy(res->sigma, sg, sizeof sg);
     memcpy(res->K, kk, sizeof kk);
     /* RMS per frame and overall (2-D errors, pixels); the sums go in
@@ -671,7 +694,7 @@ static ptcal_status report(state *s, const ptcal_refine_options *o, unsigned cha
         if (!(s->w[i] > 0))
             continue;
         ptcal_real e[4];
-        match_eval(s, &s->cam, s->rot, s->ray + 3 * i, i, e);
+        match_seen(s, &s->cam, s->rot, s->ray + 3 * i, i, e);
         const int fr[2] = {s->m[i].a, s->m[i].b};
         for (int o2 = 0; o2 < 2; o2++) {
             const ptcal_real e2 = e[2 * o2] * e[2 * o2] + e[2 * o2 + 1] * e[2 * o2 + 1];
@@ -722,15 +745,16 @@ ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_r
      * are smallest (robust scale), then fit from it in full. */
     static const ptcal_real scales[] = {1, R_(0.7), R_(0.5), R_(0.35), R_(0.25)};
     const int nstart = opt->distortion != PTCAL_DISTORTION_NONE ? 5 : 1;
-    ptcal_real best = R_(1e30), bestq[PTCAL_P_COUNT] = {0};
+    ptcal_real best = PTCAL__BIG, bestq[PTCAL_P_COUNT] = {0};
     int pick = 0, have_best = 0;
     for (int k = 0; k <= nstart; k++) {
         const int last = k == nstart;
         s.iterations = 0;
         s.max_iterations = last ? opt->max_iterations : PROBE_ITERATIONS;
         /* the full fit starts where the best probe ended (its K, the
-         * rotations and rays set up again under it, its lens) rather than
-         * from its start: most of the way already done */
+         * rotations and rays set up again under it; the lens starts again
+         * from zero) rather than from its start: most of the way already
+         * done */
         const int warm = last && have_best;
         ptcal_real pb[PTCAL_P_COUNT], kb[9];
         if (warm)
@@ -744,9 +768,9 @@ ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_r
         if (last)
             break;
         if (k == 0) {
-            if (!sq && one_axis(&s, opt->min_axis_angle))
+            if (!sq && is_one_axis(&s, opt->min_axis_angle))
                 return PTCAL_ERR_ONE_AXIS;
-            if (!enough_points(&s))
+            if (!has_enough_points(&s))
                 return PTCAL_ERR_TOO_FEW_POINTS;
             if (opt->distortion != PTCAL_DISTORTION_NONE && s.reach < MIN_DISTORTION_RADIUS)
                 return PTCAL_ERR_DISTORTION;
@@ -760,7 +784,7 @@ ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_r
         for (int i = 0; i < n; i++)
             if (i % step)
                 s.w[i] = -1;
-        s.lambda = R_(1e-3);
+        s.lambda = LAMBDA_START;
         s.tol = LOOSE_TOL;
         if ((st = lm(&s)) == PTCAL_ERR_CANCELLED)
             return st;

@@ -38,8 +38,9 @@ typedef struct ptcal__bsys {
 } ptcal__bsys;
 
 /* In-place Cholesky of a's lower triangle, skipping structurally zero
- * blocks (the mask gains the fill-in).  0 when not positive definite. */
-int ptcal__bchol(ptcal__bsys *s);
+ * blocks (the mask gains the fill-in).  PTCAL_OK, or PTCAL_ERR_NOT_POSDEF
+ * (a pivot not positive or not finite; a is then partly overwritten). */
+ptcal_status ptcal__bchol(ptcal__bsys *s);
 /* x <- L^-T L^-1 x with the factor of ptcal__bchol. */
 void ptcal__bsolve(const ptcal__bsys *s, ptcal_real *x);
 /* diag of (L_kk L_kk^T)^-1 for the last block (its covariance). */
