@@ -24,29 +24,31 @@ ptcal_status ptcal__bchol(ptcal__bsys *s)
                     }
     /* numeric, left-looking by block column */
     for (int bj = 0; bj < nb; bj++)
-        for (int j = OFF(bj); j < END(s, bj); j++)
+        for (int j = OFF(bj); j < END(s, bj); j++) {
+            const ptcal_real *lj = a + (size_t)j * (size_t)n;
             for (int bi = bj; bi < nb; bi++) {
                 if (!NZ(s, bi, bj))
                     continue;
                 for (int i = bi == bj ? j : OFF(bi); i < END(s, bi); i++) {
-                    ptcal_real v = a[(size_t)i * (size_t)n + (size_t)j];
+                    ptcal_real *li = a + (size_t)i * (size_t)n;
+                    ptcal_real v = li[j];
                     for (int bk = 0; bk <= bj; bk++) {
                         if (!NZ(s, bi, bk) || !NZ(s, bj, bk))
                             continue;
                         const int k1 = bk == bj ? j : END(s, bk);
-                        const ptcal_real *li = &a[(size_t)i * (size_t)n], *lj = &a[(size_t)j * (size_t)n];
                         for (int k = OFF(bk); k < k1; k++)
                             v -= li[k] * lj[k];
                     }
                     if (i == j) {
                         if (!(v > 0) || !ptcal_isfinite_r(v))
                             return PTCAL_ERR_NOT_POSDEF;
-                        a[(size_t)j * (size_t)n + (size_t)j] = RSQRT(v);
+                        li[j] = RSQRT(v);
                     } else {
-                        a[(size_t)i * (size_t)n + (size_t)j] = v / a[(size_t)j * (size_t)n + (size_t)j];
+                        li[j] = v / lj[j];
                     }
                 }
             }
+        }
     return PTCAL_OK;
 }
 
@@ -57,10 +59,11 @@ void ptcal__bsolve(const ptcal__bsys *s, ptcal_real *x)
     const int n = s->n;
     const ptcal_real *a = s->a;
     for (int i = 0; i < n; i++) {
+        const ptcal_real *li = a + (size_t)i * (size_t)n;
         ptcal_real v = x[i];
         for (int k = 0; k < i; k++)
-            v -= a[(size_t)i * (size_t)n + (size_t)k] * x[k];
-        x[i] = v / a[(size_t)i * (size_t)n + (size_t)i];
+            v -= li[k] * x[k];
+        x[i] = v / li[i];
     }
     for (int i = n - 1; i >= 0; i--) {
         ptcal_real v = x[i];
@@ -80,10 +83,11 @@ void ptcal__blast_inverse_diag(const ptcal__bsys *s, ptcal_real *diag)
     for (int c = 0; c < m; c++) {
         ptcal_real y[PTCAL_P_COUNT];
         for (int i = 0; i < m; i++) {
+            const ptcal_real *li = a + (size_t)(o + i) * (size_t)n + (size_t)o; /* row o + i from column o */
             ptcal_real v = i == c ? R_(1.0) : 0;
             for (int k = c; k < i; k++)
-                v -= a[(size_t)(o + i) * (size_t)n + (size_t)(o + k)] * y[k];
-            y[i] = i < c ? 0 : v / a[(size_t)(o + i) * (size_t)n + (size_t)(o + i)];
+                v -= li[k] * y[k];
+            y[i] = i < c ? 0 : v / li[i];
         }
         for (int i = c; i < m; i++)
             diag[c] += y[i] * y[i];

@@ -82,6 +82,8 @@ PTCAL__STATIC_ASSERT(offsetof(ptcal_refine_result, cy) == offsetof(ptcal_refine_
 /* A match's |e|^2 below this: seen in both frames (errors() gives the
  * others PTCAL__BIG). */
 #define SEEN_BELOW R_(1e29)
+/* Focal-length scales of the probe starts (the first is K0 itself). */
+#define NSTART 5
 /* Each match's ray block (U^-1, g_d and E on the columns that reach the
  * reduced system) is kept from the build for the step's back substitution,
  * instead of evaluating the Jacobian again: a third of an iteration's work
@@ -494,10 +496,11 @@ static int is_one_axis(const state *s, ptcal_real min_axis_angle)
     return ptcal__one_axis(sc, min_axis_angle);
 }
 
-/* Set up: the active map, the normalisation, the start. */
-static ptcal_status setup(state *s, const ptcal_real k0[9], const ptcal_real *h0, const ptcal_refine_options *o,
-                          ptcal_real fscale)
+/* Set up: the active map, the normalisation, the start from K0 with its
+ * focal lengths (and skew) scaled by fscale. */
+static ptcal_status setup(state *s, const ptcal_real k0[9], const ptcal_real *h0, ptcal_real fscale)
 {
+    const ptcal_refine_options *o = s->opt;
     const unsigned cons = o->constraints;
     const int sq = (cons & PTCAL_SQUARE_PIXEL) != 0, zs = sq || (cons & PTCAL_ZERO_SKEW) != 0;
     const int pp = (cons & PTCAL_KNOWN_PP) != 0;
@@ -510,6 +513,9 @@ static ptcal_status setup(state *s, const ptcal_real k0[9], const ptcal_real *h0
     if (sq)
         s->act[PTCAL_P_FY] = 0;
     s->na = na;
+    /* frames - 1 rotation blocks and the intrinsics */
+    s->sys.nb = s->nf;
+    s->sys.n = 3 * (s->nf - 1) + na;
     s->c0x = R_(0.5) * (o->width - 1);
     s->c0y = R_(0.5) * (o->height - 1);
     s->s0 = R_(0.5) * (o->width + o->height);
@@ -714,6 +720,78 @@ static ptcal_status report(state *s, const ptcal_refine_options *o, unsigned cha
     return PTCAL_OK;
 }
 
+/* The checks that need the start (setup from K0): the rotations' axes,
+ * the matches a frame, the points' reach for a distortion model. */
+static ptcal_status check_observable(state *s, const ptcal_real k0[9], const ptcal_real *h0)
+{
+    const ptcal_refine_options *o = s->opt;
+    const ptcal_status st = setup(s, k0, h0, R_(1.0));
+    if (st != PTCAL_OK)
+        return st;
+    if (!(o->constraints & PTCAL_SQUARE_PIXEL) && is_one_axis(s, o->min_axis_angle))
+        return PTCAL_ERR_ONE_AXIS;
+    if (!has_enough_points(s))
+        return PTCAL_ERR_TOO_FEW_POINTS;
+    if (o->distortion != PTCAL_DISTORTION_NONE && s->reach < MIN_DISTORTION_RADIUS)
+        return PTCAL_ERR_DISTORTION;
+    return PTCAL_OK;
+}
+
+/* A probe: a few iterations from the set-up start on a strided subset,
+ * enough to rank the starts (the full fit starts again from setup, every
+ * match weighted). */
+static ptcal_status probe(state *s)
+{
+    const int n = s->n, pf = PROBE_PER_FRAME * (s->nf - 1), pm = pf > PROBE_MATCHES ? pf : PROBE_MATCHES;
+    const int step = n > pm ? n / pm : 1;
+    for (int i = 0; i < n; i++)
+        if (i % step)
+            s->w[i] = -1;
+    s->iterations = 0;
+    s->max_iterations = PROBE_ITERATIONS;
+    s->lambda = LAMBDA_START;
+    s->tol = LOOSE_TOL;
+    return lm(s);
+}
+
+/* Distortion biases the linear methods' focal length (+20 % at k1 = -0.1,
+ * several times at -0.3), and from too long a focal length the iteration
+ * can settle in a false minimum.  With a distortion model, probe starts at
+ * shorter focal lengths and keep the one whose errors are smallest (robust
+ * scale).  kstart gets the full fit's start: the K where the best probe
+ * ended (most of the way already done; the lens starts again from zero),
+ * or K0 when no probe ran or none ended.  The first probe starts from
+ * check_observable's setup.  PTCAL_OK or PTCAL_ERR_CANCELLED. */
+static ptcal_status probe_starts(state *s, const ptcal_real k0[9], const ptcal_real *h0, ptcal_real kstart[9])
+{
+    static const ptcal_real scales[NSTART] = {1, R_(0.7), R_(0.5), R_(0.35), R_(0.25)};
+    const int nstart = s->opt->distortion != PTCAL_DISTORTION_NONE ? NSTART : 0;
+    ptcal_real best = PTCAL__BIG, p[PTCAL_P_COUNT];
+    int pick = 0;
+    memcpy(kstart, k0, 9 * sizeof *k0);
+    for (int k = 0; k < nstart; k++) {
+        /* a start too far from a camera (no rotation near K0^-1 H K0): skip it */
+        if (k > 0 && setup(s, k0, h0, scales[k]) != PTCAL_OK)
+            continue;
+        const ptcal_status st = probe(s);
+        if (st == PTCAL_ERR_CANCELLED)
+            return st;
+        if (st != PTCAL_OK)
+            continue;
+        const ptcal_real sig = errors(s);
+        if (sig < best) {
+            best = sig;
+            pick = k;
+            pixels(s, s->cam.q, p, kstart);
+        } else if (k > pick + 1) {
+            /* past the best start and getting worse: the error over the
+             * scales has one valley, the rest would only climb it */
+            break;
+        }
+    }
+    return PTCAL_OK;
+}
+
 ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_real k0[9], const ptcal_real *h0,
                           const ptcal_refine_options *opt, void *work, size_t work_size, unsigned char *inlier,
                           ptcal_refine_result *res)
@@ -727,8 +805,7 @@ ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_r
         return st;
     if (work_size < ptcal_refine_workspace_size(frames, n))
         return PTCAL_ERR_WORKSPACE;
-    const int sq = (opt->constraints & PTCAL_SQUARE_PIXEL) != 0;
-    if (frames == 2 && !sq)
+    if (frames == 2 && !(opt->constraints & PTCAL_SQUARE_PIXEL))
         return PTCAL_ERR_FRAMES;
     state s;
     s.opt = opt;
@@ -736,74 +813,12 @@ ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_r
     s.n = n;
     s.nf = frames;
     carve(&s, work);
-    /* frames - 1 rotation blocks and the intrinsics */
-    s.sys.nb = frames;
-    /* Distortion biases the linear methods' focal length (+20 % at k1 =
-     * -0.1, several times at -0.3), and from too long a focal length the
-     * iteration can settle in a false minimum.  With a distortion model,
-     * probe starts at shorter focal lengths and keep the one whose errors
-     * are smallest (robust scale), then fit from it in full. */
-    static const ptcal_real scales[] = {1, R_(0.7), R_(0.5), R_(0.35), R_(0.25)};
-    const int nstart = opt->distortion != PTCAL_DISTORTION_NONE ? 5 : 1;
-    ptcal_real best = PTCAL__BIG, bestq[PTCAL_P_COUNT] = {0};
-    int pick = 0, have_best = 0;
-    for (int k = 0; k <= nstart; k++) {
-        const int last = k == nstart;
-        s.iterations = 0;
-        s.max_iterations = last ? opt->max_iterations : PROBE_ITERATIONS;
-        /* the full fit starts where the best probe ended (its K, the
-         * rotations and rays set up again under it; the lens starts again
-         * from zero) rather than from its start: most of the way already
-         * done */
-        const int warm = last && have_best;
-        ptcal_real pb[PTCAL_P_COUNT], kb[9];
-        if (warm)
-            pixels(&s, bestq, pb, kb);
-        st = setup(&s, warm ? kb : k0, h0, opt, warm ? 1 : scales[last ? pick : k]);
-        if (st != PTCAL_OK && k > 0 && !last)
-            continue; /* a start too far from a camera (no rotation near K0^-1 H K0): skip it */
-        if (st != PTCAL_OK)
-            return st;
-        s.sys.n = 3 * (frames - 1) + s.na;
-        if (last)
-            break;
-        if (k == 0) {
-            if (!sq && is_one_axis(&s, opt->min_axis_angle))
-                return PTCAL_ERR_ONE_AXIS;
-            if (!has_enough_points(&s))
-                return PTCAL_ERR_TOO_FEW_POINTS;
-            if (opt->distortion != PTCAL_DISTORTION_NONE && s.reach < MIN_DISTORTION_RADIUS)
-                return PTCAL_ERR_DISTORTION;
-            if (nstart == 1)
-                continue;
-        }
-        /* a probe fits and scores a strided subset (the full fit below
-         * starts again from setup, every match weighted) */
-        const int pm = PROBE_PER_FRAME * (frames - 1) > PROBE_MATCHES ? PROBE_PER_FRAME * (frames - 1) : PROBE_MATCHES;
-        const int step = n > pm ? n / pm : 1;
-        for (int i = 0; i < n; i++)
-            if (i % step)
-                s.w[i] = -1;
-        s.lambda = LAMBDA_START;
-        s.tol = LOOSE_TOL;
-        if ((st = lm(&s)) == PTCAL_ERR_CANCELLED)
-            return st;
-        if (st != PTCAL_OK)
-            continue;
-        const ptcal_real sig = errors(&s);
-        if (sig < best) {
-            best = sig;
-            pick = k;
-            for (int p = 0; p < PTCAL_P_COUNT; p++)
-                bestq[p] = s.cam.q[p];
-            have_best = 1;
-        } else if (k > pick + 1) {
-            /* past the best start and getting worse: the error over the
-             * scales has one valley, the rest would only climb it */
-            k = nstart - 1;
-        }
-    }
+    ptcal_real kstart[9];
+    if ((st = check_observable(&s, k0, h0)) != PTCAL_OK || (st = probe_starts(&s, k0, h0, kstart)) != PTCAL_OK ||
+        (st = setup(&s, kstart, h0, R_(1.0))) != PTCAL_OK)
+        return st;
     s.iterations = 0;
+    s.max_iterations = opt->max_iterations;
     if ((st = robust_fit(&s, opt->outlier_sigmas)) != PTCAL_OK)
         return st;
     return report(&s, opt, inlier, res);
