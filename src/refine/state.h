@@ -23,7 +23,7 @@
 /* A step whose largest component is below this changes nothing to working
  * precision: the fit has converged. */
 #define STEP_TINY (R_(64.0) * PTCAL_REAL_EPSILON)
-/* A match's |e|^2 below this: seen in both frames (errors() gives the
+/* A match's |e|^2 below this: seen in both frames (ptcal__refine_errors gives the
  * others PTCAL__BIG). */
 #define SEEN_BELOW R_(1e29)
 
@@ -43,7 +43,7 @@ typedef struct ptcal__rstate {
     ptcal_real *rhs;         /* nt */
     ptcal_real lambda;
     int iterations, max_iterations;
-    ptcal_real tol;          /* relative cost decrease that ends an lm() */
+    ptcal_real tol;          /* relative cost decrease that ends a ptcal__refine_lm */
     const ptcal_refine_options *opt;
 } ptcal__rstate;
 
