@@ -36,9 +36,13 @@ int ptcal__refine_seen(const ptcal__rstate *s, const ptcal__cam *cam, const ptca
                        ptcal_real e[4])
 {
     const ptcal_match *mm = &s->m[i];
-    return ptcal__observe(cam, mm->a ? rot + 9 * mm->a : 0, d, 0, ptcal__nu(s, mm->xa), ptcal__nv(s, mm->ya), e, 0, 0,
-                          0) &&
-           ptcal__observe(cam, rot + 9 * mm->b, d, 0, ptcal__nu(s, mm->xb), ptcal__nv(s, mm->yb), e + 2, 0, 0, 0);
+    const int *fr = &mm->a; /* a b */
+    const ptcal_real *xy = &mm->xa; /* xa ya xb yb */
+    for (int o = 0; o < 2; o++)
+        if (!ptcal__observe(cam, fr[o] ? rot + 9 * fr[o] : 0, d, 0, ptcal__nu(s, xy[2 * o]), ptcal__nv(s, xy[2 * o + 1]),
+                            e + 2 * o, 0, 0, 0))
+            return 0;
+    return 1;
 }
 
 /* One match linearised at the current parameters, in its own compact
@@ -60,7 +64,7 @@ typedef struct local {
 /* Match i's columns in the reduced system, in local's order; their count. */
 static int columns(const ptcal__rstate *s, int i, int *gl)
 {
-    const int fr[2] = {s->m[i].a, s->m[i].b};
+    const int *fr = &s->m[i].a; /* a b */
     int n = 0;
     for (int o = 0; o < 2; o++)
         for (int c = 0; fr[o] && c < 3; c++)
@@ -76,8 +80,11 @@ static ptcal_status linearise(const ptcal__rstate *s, int i, ptcal_real w, local
 {
     const ptcal_match *mm = &s->m[i];
     const ptcal_real *d = s->ray + 3 * i;
-    const int fr[2] = {mm->a, mm->b};
-    const ptcal_real uv[4] = {ptcal__nu(s, mm->xa), ptcal__nv(s, mm->ya), ptcal__nu(s, mm->xb), ptcal__nv(s, mm->yb)};
+    const int *fr = &mm->a; /* a b */
+    const ptcal_real *xy = &mm->xa; /* xa ya xb yb */
+    ptcal_real uv[4];
+    for (int k = 0; k < 4; k++)
+        uv[k] = k & 1 ? ptcal__nv(s, xy[k]) : ptcal__nu(s, xy[k]);
     /* jd: the four residuals' rows on the ray's two tangent directions */
     ptcal_real t[6], jd[4][2], jq[2][2 * PTCAL_P_COUNT], jw[2][6];
     ptcal__tangent(d, t);

@@ -203,11 +203,12 @@ static ptcal_status setup(ptcal__rstate *s, const ptcal_real k0[9], const ptcal_
         const ptcal_match *mm = &s->m[i];
         ptcal_real *d = s->ray + 3 * i;
         d[0] = d[1] = d[2] = 0;
+        const ptcal_real *xy = &mm->xa; /* xa ya xb yb */
         for (int o2 = 0; o2 < 2; o2++) {
-            const ptcal_real p[3] = {o2 ? mm->xb : mm->xa, o2 ? mm->yb : mm->ya, 1};
+            const ptcal_real p[3] = {xy[2 * o2], xy[2 * o2 + 1], 1};
             const ptcal_real r2 = ptcal_sq(p[0] - s->c0x) + ptcal_sq(p[1] - s->c0y);
             far = r2 > far ? r2 : far;
-            const ptcal_real *r = s->rot + 9 * (o2 ? mm->b : mm->a);
+            const ptcal_real *r = s->rot + 9 * (&mm->a)[o2]; /* a b */
             ptcal_real nr[3], rt[9];
             for (int k = 0; k < 3; k++)
                 nr[k] = ptcal_vec3_dot(ki + 3 * k, p);
@@ -355,7 +356,7 @@ static ptcal_status report(ptcal__rstate *s, const ptcal_refine_options *o, unsi
             continue;
         ptcal_real e[4];
         ptcal__refine_seen(s, &s->cam, s->rot, s->ray + 3 * i, i, e);
-        const int fr[2] = {s->m[i].a, s->m[i].b};
+        const int *fr = &s->m[i].a; /* a b */
         for (int o2 = 0; o2 < 2; o2++) {
             const ptcal_real e2 = e[2 * o2] * e[2 * o2] + e[2 * o2 + 1] * e[2 * o2 + 1];
             res->frame_rms_px[fr[o2]] += e2;

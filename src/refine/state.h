@@ -6,6 +6,8 @@
 
 #include "refine/refine_int.h"
 
+#include <stddef.h>
+
 /* Each match's ray block (U^-1, g_d and E on the columns that reach the
  * reduced system) is kept from the build for the step's back substitution,
  * instead of evaluating the Jacobian again: a third of an iteration's work
@@ -26,6 +28,11 @@
 /* A match's |e|^2 below this: seen in both frames (ptcal__refine_errors gives the
  * others PTCAL__BIG). */
 #define SEEN_BELOW R_(1e29)
+
+/* A match's frames (a b) and coordinates (xa ya xb yb) are read as runs. */
+PTCAL__STATIC_ASSERT(offsetof(ptcal_match, b) == offsetof(ptcal_match, a) + sizeof(int) &&
+                         offsetof(ptcal_match, yb) == offsetof(ptcal_match, xa) + 3 * sizeof(ptcal_real),
+                     refine_match_runs);
 
 /* Everything one run works on. */
 typedef struct ptcal__rstate {
