@@ -38,10 +38,11 @@ int ptcal__refine_seen(const ptcal__rstate *s, const ptcal__cam *cam, const ptca
     const ptcal_match *mm = &s->m[i];
     const int *fr = &mm->a; /* a b */
     const ptcal_real *xy = &mm->xa; /* xa ya xb yb */
-    for (int o = 0; o < 2; o++)
-        if (!ptcal__observe(cam, fr[o] ? rot + 9 * fr[o] : 0, d, 0, ptcal__nu(s, xy[2 * o]), ptcal__nv(s, xy[2 * o + 1]),
-                            e + 2 * o, 0, 0, 0))
+    for (int o = 0; o < 2; o++) {
+        const ptcal_real u = ptcal__nu(s, xy[2 * o]), v = ptcal__nv(s, xy[2 * o + 1]);
+        if (!ptcal__observe(cam, fr[o] ? rot + 9 * fr[o] : 0, d, 0, u, v, e + 2 * o, 0, 0, 0))
             return 0;
+    }
     return 1;
 }
 

@@ -10,13 +10,11 @@
  * [w_1 .. w_{F-1} | c]: three rotation parameters a frame, then the active
  * intrinsics c (a map from the raw seven under the constraints and model).
  *
- * Workspace: per match the ray, the trial ray, the weight, the error and
- * the ray block of the build (8 + 31 reals); the reduced matrix; its block
- * mask; per frame the rotations, the trial rotations and the right-hand
- * side (which the solve turns into the step).
+ * Workspace: layout() below, the one description of it.
  */
 #include "refine/state.h"
 #include "lens/lens_int.h"
+#include "base/arena.h"
 
 #include <stddef.h>
 #include <string.h>
@@ -67,17 +65,6 @@ void ptcal_refine_options_default(ptcal_refine_options *opt)
     opt->max_iterations = 300;
     opt->outlier_sigmas = R_(3.0);
     opt->min_axis_angle = R_(1.0) * RPI / R_(180.0);
-}
-
-static size_t al8(size_t n) { return (n + 7u) & ~(size_t)7u; }
-
-size_t ptcal_refine_workspace_size(int frames, int n)
-{
-    if (frames < 2 || frames > MAXF || n < 1 || n > PTCAL_REFINE_MAX_MATCHES)
-        return 0;
-    const size_t nt = (size_t)(frames - 1) * 3u + PTCAL_P_COUNT;
-    return al8((size_t)n * (8u + LC_CACHE) * sizeof(ptcal_real)) + al8(nt * nt * sizeof(ptcal_real)) +
-           al8((size_t)frames * (size_t)frames) + al8((size_t)frames * 40u * sizeof(ptcal_real)) + 8u;
 }
 
 /* lo <= x <= hi (false for NaN). */
@@ -229,26 +216,43 @@ static ptcal_status setup(ptcal__rstate *s, const ptcal_real k0[9], const ptcal_
 }
 
 
-/* Workspace carving; the sizes follow ptcal_refine_workspace_size. */
-static void carve(ptcal__rstate *s, void *work)
+/* The workspace, described once: the sizing pass (s NULL) totals it, the
+ * carving pass (into a buffer of at least that size) sets s's pointers.
+ * Per match the ray, the trial ray, the weight, the error and the ray
+ * block (8 + LC_CACHE reals); the reduced matrix (nt x nt); its block mask
+ * (frames x frames); per frame the rotations, the trial rotations and the
+ * right-hand side (9 + 9 reals, and nt), and room the layout no longer
+ * uses: the sizes stay as published (the startup routine's workspace
+ * figures are built on them). */
+static void layout(ptcal__arena *a, int matches, int frames, ptcal__rstate *s)
 {
-    unsigned char *p = (unsigned char *)work;
-    const size_t nt = (size_t)(s->nf - 1) * 3u + PTCAL_P_COUNT;
-    ptcal_real *pm = (ptcal_real *)(void *)p;
+    const size_t r = sizeof(ptcal_real), n = (size_t)matches, nf = (size_t)frames;
+    const size_t nt = (nf - 1u) * 3u + PTCAL_P_COUNT;
+    ptcal_real *pm = (ptcal_real *)ptcal__take(a, n * (8u + LC_CACHE) * r, 8);
+    ptcal_real *sa = (ptcal_real *)ptcal__take(a, nt * nt * r, 8);
+    unsigned char *nz = (unsigned char *)ptcal__take(a, nf * nf, 8);
+    ptcal_real *pf = (ptcal_real *)ptcal__take(a, 40u * nf * r + 8u, 8);
+    if (!s)
+        return;
     s->ray = pm;
-    s->tray = pm + 3 * (size_t)s->n;
-    s->w = pm + 6 * (size_t)s->n;
-    s->err = pm + 7 * (size_t)s->n;
-    s->lcc = pm + 8 * (size_t)s->n;
-    p += al8((size_t)s->n * (8u + LC_CACHE) * sizeof(ptcal_real));
-    s->sys.a = (ptcal_real *)(void *)p;
-    p += al8(nt * nt * sizeof(ptcal_real));
-    s->sys.nz = p;
-    p += al8((size_t)s->nf * (size_t)s->nf);
-    ptcal_real *pf = (ptcal_real *)(void *)p;
+    s->tray = pm + 3u * n;
+    s->w = pm + 6u * n;
+    s->err = pm + 7u * n;
+    s->lcc = pm + 8u * n;
+    s->sys.a = sa;
+    s->sys.nz = nz;
     s->rot = pf;
-    s->trot = pf + 9 * (size_t)s->nf;
-    s->rhs = pf + 18 * (size_t)s->nf;
+    s->trot = pf + 9u * nf;
+    s->rhs = pf + 18u * nf;
+}
+
+size_t ptcal_refine_workspace_size(int frames, int n)
+{
+    if (frames < 2 || frames > MAXF || n < 1 || n > PTCAL_REFINE_MAX_MATCHES)
+        return 0;
+    ptcal__arena a = ptcal__arena_sizing();
+    layout(&a, n, frames, NULL);
+    return ptcal__arena_size(&a);
 }
 
 /* Stage 1: Huber-weighted rounds until a round takes no step; stage 2
@@ -467,7 +471,8 @@ ptcal_status ptcal_refine(const ptcal_match *m, int n, int frames, const ptcal_r
     s.m = m;
     s.n = n;
     s.nf = frames;
-    carve(&s, work);
+    ptcal__arena a = ptcal__arena_carving(work, work_size); /* it fits: checked above */
+    layout(&a, n, frames, &s);
     ptcal_real kstart[9];
     if ((st = check_observable(&s, k0, h0)) != PTCAL_OK || (st = probe_starts(&s, k0, h0, kstart)) != PTCAL_OK ||
         (st = setup(&s, kstart, h0, R_(1.0))) != PTCAL_OK)
