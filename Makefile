@@ -30,7 +30,7 @@ OPT     ?= -O2
 CORE_OPT ?= $(patsubst -O2,-O3,$(OPT))
 SAN     ?=
 B       ?= build/$(REAL)$(if $(SAN),-san)
-WARN    := -Wall -Wextra -Werror
+WARN    := -Wall -Wextra -Werror -Wshadow -Wcast-qual
 # The core's shape (src/base/real.h): speed unrolls and specialises the hot
 # path, size keeps one compact copy of each step.
 SHAPE   ?= $(if $(findstring -Os,$(OPT)),size,speed)
@@ -252,7 +252,7 @@ $(FB)/core/linalg/symnull.o: FUZZ_OPT := -O0
 # tracing (a loop counter per multiply-add, no branch an input steers):
 # edges only there, so the matches harness runs 5x faster
 FUZZ_COV     :=
-$(FB)/core/refine/refine.o $(FB)/core/refine/model.o: FUZZ_COV := -fno-sanitize-coverage=trace-cmp
+$(FB)/core/refine/refine.o $(FB)/core/refine/model.o $(FB)/core/refine/fit.o: FUZZ_COV := -fno-sanitize-coverage=trace-cmp
 $(FB)/core/%.o: src/%.c $(HDRS)
 	@mkdir -p $(dir $@)
 	$(FUZZ_CC) $(subst fuzzer,fuzzer-no-link,$(FUZZ_FLAGS)) $(FUZZ_COV) -c $< -o $@

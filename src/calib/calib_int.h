@@ -113,8 +113,6 @@ static inline void ptcal__src_reset(ptcal_src *src)
 /* Do the unit axes whose scatter S = sum t t^T is s spread less than
  * min_axis_angle (calib.c; the refinement's test too)? */
 int ptcal__is_one_axis(const ptcal_real s[9], ptcal_real min_axis_angle);
-/* The name src/refine still calls it by (until it switches). */
-#define ptcal__one_axis ptcal__is_one_axis
 /* Is every option in range (options.c)? */
 int ptcal__are_options_valid(const ptcal_options *o);
 /* Centre 0 and a scale ~ f from the homographies themselves. */

@@ -9,7 +9,5 @@
  * r^2 = tmax, i.e. 1 + 3 k1 t + 5 k2 t^2 > 0 on [0, tmax]?  A lens model
  * that folds back is not a lens. */
 int ptcal__is_lens_monotonic(ptcal_real k1, ptcal_real k2, ptcal_real tmax);
-/* The name src/refine still calls it by (until it switches). */
-#define ptcal__lens_monotonic ptcal__is_lens_monotonic
 
 #endif

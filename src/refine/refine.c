@@ -132,7 +132,7 @@ static int is_one_axis(const ptcal__rstate *s, ptcal_real min_axis_angle)
         for (int k = 0; l2 > 0 && k < 9; k++)
             sc[k] += ax[k / 3] * ax[k % 3] / l2;
     }
-    return ptcal__one_axis(sc, min_axis_angle);
+    return ptcal__is_one_axis(sc, min_axis_angle);
 }
 
 /* Set up: the active map, the normalisation, the start from K0 with its
@@ -319,7 +319,7 @@ static ptcal_status report(ptcal__rstate *s, const ptcal_refine_options *o, unsi
     const ptcal_real ex = (R_(0.5) * o->width + RFABS(p[PTCAL_P_CX] - s->c0x)) / p[PTCAL_P_FX];
     const ptcal_real ey = (R_(0.5) * o->height + RFABS(p[PTCAL_P_CY] - s->c0y)) / p[PTCAL_P_FY];
     if (!(p[PTCAL_P_FX] > 0) || !(p[PTCAL_P_FY] > 0) ||
-        !ptcal__lens_monotonic(p[PTCAL_P_K1], p[PTCAL_P_K2], ex * ex + ey * ey))
+        !ptcal__is_lens_monotonic(p[PTCAL_P_K1], p[PTCAL_P_K2], ex * ex + ey * ey))
         return PTCAL_ERR_NOT_POSDEF;
     /* the undamped reduced system at the solution: its last block's inverse
      * is the intrinsics' covariance (rays and rotations marginalised) */
