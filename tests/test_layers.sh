@@ -12,6 +12,8 @@ trap 'rm -rf "$tmp"' EXIT
 tar -C "$root" --exclude=./build --exclude=./.git --exclude=__pycache__ -cf - . | tar -C "$tmp" -xf -
 pass=0 fail=0
 try() { # name, expect (0 pass / 1 fail), file, change ("" none, "s,..,..," an edit, else a line to add), check
+    if [ "$3" != - ] && [ ! -f "$tmp/$3" ]; then # a plant in a file that is gone tests nothing
+        echo "[FAIL] test_layers: $1: $3 does not exist"; fail=$((fail + 1)); return; fi
     case $4 in
     "") ;;
     s,*) cp "$tmp/$3" "$tmp/saved"; sed "$4" "$tmp/saved" > "$tmp/$3" ;;
@@ -35,7 +37,7 @@ try core_sideways 1 src/calib/calib.c '#include "align/align_int.h"' layers
 try core_up 1 src/base/status.c '#include "linalg/linalg_int.h"' layers
 try core_to_host 1 src/linalg/lsq.c '#include "pgm.h"' layers
 try io_up 1 host/io/pgm.c '#include "replay.h"' layers
-try rig_down 0 src/rig/rig.c '#include "align/align_int.h"' layers
+try rig_down 0 src/rig/routine.c '#include "align/align_int.h"' layers
 try cli_down 0 host/cli/ptcal.c '#include "replay.h"' layers
 try test_any 0 tests/test_pgm.c '#include "calib/calib_int.h"' layers
 mkdir -p "$tmp/src/extra" && echo 'int x;' > "$tmp/src/extra/x.c"
@@ -44,9 +46,9 @@ rm -r "$tmp/src/extra"
 try readme_edited 1 README.md 's,^\(| `ports/` .*\) |$,\1 `host/cli/` |,' copies
 try makefile_edited 1 Makefile 's,^\(#   ports/ .*\)$,\1 host/cli/,' copies
 try list_edited 1 host/tools/layers.txt 's,^ports/: ,ports/: host/cli/ ,' copies
-mkdir -p "$tmp/mk" && echo 'X := 1' > "$tmp/mk/style.mk"
-try unlisted_folder 1 "folder mk/ is not in" "" copies
-rm -r "$tmp/mk"
+mkdir -p "$tmp/planted" && echo "X := 1" > "$tmp/planted/extra.mk"
+try unlisted_folder 1 "folder planted/ is not in" "" copies
+rm -r "$tmp/planted"
 mv "$tmp/docs" "$tmp/host/data/docs"
 try listed_folder_gone 1 "docs/ in host/tools/layers.txt holds no file" "" copies
 mv "$tmp/host/data/docs" "$tmp/docs"
