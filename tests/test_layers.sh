@@ -12,7 +12,7 @@ trap 'rm -rf "$tmp"' EXIT
 tar -C "$root" --exclude=./build --exclude=./.git --exclude=__pycache__ -cf - . | tar -C "$tmp" -xf -
 pass=0 fail=0
 try() { # name, expect (0 pass / 1 fail), file, change ("" none, "s,..,..," an edit, else a line to add), check
-    if [ "$3" != - ] && [ ! -f "$tmp/$3" ]; then # a plant in a file that is gone tests nothing
+    if [ -n "$4" ] && [ ! -f "$tmp/$3" ]; then # a plant in a file that is gone tests nothing
         echo "[FAIL] test_layers: $1: $3 does not exist"; fail=$((fail + 1)); return; fi
     case $4 in
     "") ;;
