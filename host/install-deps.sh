@@ -32,7 +32,7 @@ if [ "$1" != "--minimal" ] && [ "$(dpkg --print-architecture)" = amd64 ]; then
     pkgs="$pkgs gcc-aarch64-linux-gnu qemu-user $cross64"
 fi
 if [ "$1" = "--bench" ]; then
-    pkgs="$pkgs libopencv-dev g++"
+    pkgs="$pkgs libopencv-dev g++ hugin-tools"
 fi
 missing=""
 for p in $pkgs; do

@@ -27,3 +27,11 @@ run: $(B)/bench_calib $(B)/bench_refine $(B)/bench_align
 	/usr/bin/python3 $(ROOT)/host/bench/bench_distorted.py $(B) $(ROOT)/host/data/textures $(DTRIALS)
 	$(B)/bench_align $(ROOT)/host/data/textures/astronaut.pgm $(ATRIALS)
 	/usr/bin/python3 $(ROOT)/host/bench/bench_handheld.py $(B) $(ROOT)/host/data/textures $(HSEQ)
+
+# The anchors side by side (issue 21): ptcal frames, Hugin's command-line
+# pipeline and OpenCV's stitching bundle adjustment on every real set in
+# ../shared/data/real (skipped when absent) and on rendered sequences.
+.PHONY: real
+all: real
+real:
+	/usr/bin/python3 $(ROOT)/host/bench/bench_real.py $(B) $(ROOT)/../shared/data/real $(ROOT)/host/data/textures
