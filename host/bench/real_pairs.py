@@ -144,6 +144,24 @@ def rotation_angle(h, f, w, hh):
     return float(np.degrees(np.arccos(np.clip((np.trace(r) - 1) / 2, -1, 1))))
 
 
+def closure_focal(shifts):
+    """f at which the steps of a closed chain (neighbours and the loop pair)
+    add up to one turn, each step atan(|centre shift| / f): meaningful only
+    for a 360-degree pan."""
+    if not shifts or any(x is None for x in shifts):
+        return None
+
+    def turn(f):
+        return sum(np.degrees(np.arctan(np.hypot(*x) / f)) for x in shifts)
+    lo, hi = 10.0, 1e5
+    if turn(lo) < 360 or turn(hi) > 360:
+        return None
+    for _ in range(100):
+        m = (lo + hi) / 2
+        lo, hi = (m, hi) if turn(m) > 360 else (lo, m)
+    return float((lo + hi) / 2)
+
+
 def grid(w, hh, n=32):
     xs, ys = np.meshgrid(np.linspace(0, w - 1, n), np.linspace(0, hh - 1, n))
     return np.stack([xs.ravel(), ys.ravel(), np.ones(xs.size)])
@@ -281,6 +299,7 @@ def analyse(name, files, ref):
         "f_sift_inv_median": statistics.median(fi) if fi else None,
         "f_fit_median": statistics.median(ff) if ff else None, "f_fit_n": len(ff),
         "f_fit_ptcal_median": statistics.median(fpf) if fpf else None, "f_fit_ptcal_n": len(fpf),
+        "closure_f": closure_focal([r.get("shift") for r in rows]) if rows[-1]["sift_ok"] else None,
         "reverse_ok": sum(r["reverse"] == "ok" for r in rows[:-1]),
         "turn_chain": sum(r["angle"] for r in rows[:-1] if r["angle"] is not None),
         "chain_gaps": sum(r["angle"] is None for r in rows[:-1]),
@@ -329,7 +348,8 @@ def main():
               "inliers, overlap %s.  Failed pairs aligned the other way round: %d.  Per-pair f median (Shum-Szeliski): "
               "ptcal H %s (%s, %d pairs), SIFT H %s (%s, %d pairs), SIFT H^-1 %s (%s); rotation fit on SIFT H %s "
               "(%s, %d pairs), on ptcal H %s (%s, %d pairs).  "
-              "Chain turn %.0f deg (%d gaps; steps from the reference f, else the rotation-fit median).  Strong non-neighbour pairs: %s.  Frames whose two strongest "
+              "Chain turn %.0f deg (%d gaps; steps from the reference f, else the rotation-fit median); "
+              "the f that closes the chain and loop pair to 360 deg: %s (%s).  Strong non-neighbour pairs: %s.  Frames whose two strongest "
               "partners are not both name neighbours: %s." % (
                   s["ptcal_ok"], s["neighbour_pairs"], s["sift_ok"], rows[-1]["A"], rows[-1]["B"],
                   s["loop_ptcal"], s["loop_sift_inliers"],
@@ -339,10 +359,21 @@ def main():
                   fmt(s["f_sift_inv_median"], "%.1f"), err(s["f_sift_inv_median"], s["ref"]),
                   fmt(s["f_fit_median"], "%.1f"), err(s["f_fit_median"], s["ref"]), s["f_fit_n"],
                   fmt(s["f_fit_ptcal_median"], "%.1f"), err(s["f_fit_ptcal_median"], s["ref"]), s["f_fit_ptcal_n"],
-                  s["turn_chain"], s["chain_gaps"],
+                  s["turn_chain"], s["chain_gaps"], fmt(s["closure_f"], "%.1f"), err(s["closure_f"], s["ref"]),
                   ", ".join("%d-%d (%d)" % x for x in s["strong_non_neighbours"]) or "none",
                   ", ".join("%d→%s" % (a, s["best_partners"][a]) for a in s["best_partners_not_neighbours"])
                   or "none"))
+    print("\n### Summary\n")
+    print("| set | frames | ref f | ptcal align: neighbours ok | SIFT: neighbours ok | loop pair (ptcal / SIFT "
+          "inliers) | Shum-Szeliski median (SIFT H) | rotation fit median | 360-deg closure f | failure statuses |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for o in out:
+        s = o["summary"]
+        print("| %s | %d | %s | %d/%d | %d/%d | %s / %d | %s (%s) | %s (%s) | %s (%s) | %s |" % (
+            s["set"], s["frames"], fmt(s["ref"], "%.1f"), s["ptcal_ok"], s["neighbour_pairs"], s["sift_ok"],
+            s["neighbour_pairs"], s["loop_ptcal"], s["loop_sift_inliers"], fmt(s["f_sift_median"], "%.0f"),
+            err(s["f_sift_median"], s["ref"]), fmt(s["f_fit_median"], "%.0f"), err(s["f_fit_median"], s["ref"]),
+            fmt(s["closure_f"], "%.0f"), err(s["closure_f"], s["ref"]), "; ".join(s["statuses"]) or "—"))
     if "--json" in opts:
         with open(opts["--json"], "w") as fh:
             json.dump(out, fh, indent=1, default=float)
