@@ -186,8 +186,9 @@ def disagreement(h1, h2, w, hh):
     return float(np.median(d[ok]))
 
 
-def ptcal_align(a, b):
-    r = subprocess.run([PTCAL, "align", a, b], capture_output=True, text=True, timeout=300)
+def ptcal_align(a, b, initial=None):
+    ini = [] if initial is None else ["--initial", ",".join("%.12g" % x for x in (initial / initial[2, 2]).ravel())]
+    r = subprocess.run([PTCAL, "align"] + ini + [a, b], capture_output=True, text=True, timeout=300)
     if r.returncode:
         msg = (r.stderr.strip().splitlines() or ["exit %d" % r.returncode])[-1]
         return {"ok": False, "status": msg.split(": ")[-1], "rc": r.returncode}
@@ -242,7 +243,12 @@ def analyse(name, files, ref):
             rev = "ok" if q["ok"] else q["status"]
         hs, ninl = sift.h(a, b)
         sift_ok = hs is not None and ninl >= MIN_INLIERS
-        r = {"a": a, "b": b, "A": os.path.basename(files[a]), "B": os.path.basename(files[b]),
+        seeded = None
+        if not p["ok"] and sift_ok:
+            # is it the start or the direct fit? the same pair from SIFT's H
+            q = ptcal_align(files[a], files[b], hs)
+            seeded = ("ok %.1f px" % disagreement(q["H"], hs, w, hh)) if q["ok"] else q["status"]
+        r = {"a": a, "b": b, "seeded": seeded, "A": os.path.basename(files[a]), "B": os.path.basename(files[b]),
              "ptcal": "ok" if p["ok"] else p["status"], "reverse": rev, "path": p.get("path"), "ncc": p.get("ncc"),
              "sift_inliers": ninl, "sift_ok": sift_ok}
         hv = hs if sift_ok else (p["H"] if p["ok"] else None)
@@ -300,6 +306,8 @@ def analyse(name, files, ref):
         "f_fit_median": statistics.median(ff) if ff else None, "f_fit_n": len(ff),
         "f_fit_ptcal_median": statistics.median(fpf) if fpf else None, "f_fit_ptcal_n": len(fpf),
         "closure_f": closure_focal([r.get("shift") for r in rows]) if rows[-1]["sift_ok"] else None,
+        "seeded_ok": sum(bool(r["seeded"]) and r["seeded"].startswith("ok") for r in rows[:-1]),
+        "seeded_tried": sum(r["seeded"] is not None for r in rows[:-1]),
         "reverse_ok": sum(r["reverse"] == "ok" for r in rows[:-1]),
         "turn_chain": sum(r["angle"] for r in rows[:-1] if r["angle"] is not None),
         "chain_gaps": sum(r["angle"] is None for r in rows[:-1]),
@@ -340,12 +348,13 @@ def main():
         print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
         for r in rows:
             print("| %s-%s | %s | %s | %s | %d%s | %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
-                r["A"], r["B"], r["ptcal"] + ("" if r["reverse"] is None else " (B→A: %s)" % r["reverse"]), r["path"] or "", fmt(r["ncc"], "%.2f"), r["sift_inliers"],
+                r["A"], r["B"], r["ptcal"] + ("" if r["reverse"] is None else " (B→A: %s)" % r["reverse"])
+                + ("" if r["seeded"] is None else "; from SIFT's H: %s" % r["seeded"]), r["path"] or "", fmt(r["ncc"], "%.2f"), r["sift_inliers"],
                 "" if r["sift_ok"] else " (no)", fmt(None if r["overlap"] is None else 100 * r["overlap"], "%.0f %%"),
                 fmt(r["disagree_px"], "%.1f"), fmt(r["f_ptcal"]), fmt(r["f_sift"]), fmt(r["f_sift_inv"]), fmt(r["f_fit"]), fmt(r["f_fit_ptcal"]), fmt(r["angle"], "%.1f"),
                 "—" if "shift" not in r else "%+.0f,%+.0f" % tuple(r["shift"])))
         print("\nptcal aligns %d of %d neighbour pairs (SIFT verifies %d); loop pair %s-%s: ptcal %s, SIFT %d "
-              "inliers, overlap %s.  Failed pairs aligned the other way round: %d.  Per-pair f median (Shum-Szeliski): "
+              "inliers, overlap %s.  Failed pairs aligned the other way round: %d; from SIFT's H (--initial): %d of %d.  Per-pair f median (Shum-Szeliski): "
               "ptcal H %s (%s, %d pairs), SIFT H %s (%s, %d pairs), SIFT H^-1 %s (%s); rotation fit on SIFT H %s "
               "(%s, %d pairs), on ptcal H %s (%s, %d pairs).  "
               "Chain turn %.0f deg (%d gaps; steps from the reference f, else the rotation-fit median); "
@@ -353,7 +362,7 @@ def main():
               "partners are not both name neighbours: %s." % (
                   s["ptcal_ok"], s["neighbour_pairs"], s["sift_ok"], rows[-1]["A"], rows[-1]["B"],
                   s["loop_ptcal"], s["loop_sift_inliers"],
-                  fmt(None if s["loop_overlap"] is None else 100 * s["loop_overlap"], "%.0f %%"), s["reverse_ok"],
+                  fmt(None if s["loop_overlap"] is None else 100 * s["loop_overlap"], "%.0f %%"), s["reverse_ok"], s["seeded_ok"], s["seeded_tried"],
                   fmt(s["f_ptcal_median"], "%.1f"), err(s["f_ptcal_median"], s["ref"]), s["f_ptcal_n"],
                   fmt(s["f_sift_median"], "%.1f"), err(s["f_sift_median"], s["ref"]), s["f_sift_n"],
                   fmt(s["f_sift_inv_median"], "%.1f"), err(s["f_sift_inv_median"], s["ref"]),
@@ -364,14 +373,14 @@ def main():
                   ", ".join("%d→%s" % (a, s["best_partners"][a]) for a in s["best_partners_not_neighbours"])
                   or "none"))
     print("\n### Summary\n")
-    print("| set | frames | ref f | ptcal align: neighbours ok | SIFT: neighbours ok | loop pair (ptcal / SIFT "
+    print("| set | frames | ref f | ptcal align: neighbours ok | failed ones aligned from SIFT's H | SIFT: neighbours ok | loop pair (ptcal / SIFT "
           "inliers) | Shum-Szeliski median (SIFT H) | rotation fit median | 360-deg closure f | failure statuses |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for o in out:
         s = o["summary"]
-        print("| %s | %d | %s | %d/%d | %d/%d | %s / %d | %s (%s) | %s (%s) | %s (%s) | %s |" % (
-            s["set"], s["frames"], fmt(s["ref"], "%.1f"), s["ptcal_ok"], s["neighbour_pairs"], s["sift_ok"],
-            s["neighbour_pairs"], s["loop_ptcal"], s["loop_sift_inliers"], fmt(s["f_sift_median"], "%.0f"),
+        print("| %s | %d | %s | %d/%d | %d/%d | %d/%d | %s / %d | %s (%s) | %s (%s) | %s (%s) | %s |" % (
+            s["set"], s["frames"], fmt(s["ref"], "%.1f"), s["ptcal_ok"], s["neighbour_pairs"], s["seeded_ok"],
+            s["seeded_tried"], s["sift_ok"], s["neighbour_pairs"], s["loop_ptcal"], s["loop_sift_inliers"], fmt(s["f_sift_median"], "%.0f"),
             err(s["f_sift_median"], s["ref"]), fmt(s["f_fit_median"], "%.0f"), err(s["f_fit_median"], s["ref"]),
             fmt(s["closure_f"], "%.0f"), err(s["closure_f"], s["ref"]), "; ".join(s["statuses"]) or "—"))
     if "--json" in opts:
