@@ -191,6 +191,8 @@ def ptcal_align(a, b, initial=None):
     r = subprocess.run([PTCAL, "align"] + ini + [a, b], capture_output=True, text=True, timeout=300)
     if r.returncode:
         msg = (r.stderr.strip().splitlines() or ["exit %d" % r.returncode])[-1]
+        for f in (a, b):
+            msg = msg.replace(f, os.path.basename(f))
         return {"ok": False, "status": msg.split(": ")[-1], "rc": r.returncode}
     j = json.loads(r.stdout)
     q = j["quality"]
