@@ -59,7 +59,7 @@ REAL = args[1] if len(args) > 1 else os.path.join(ROOT, "..", "shared", "data", 
 TEX = args[2] if len(args) > 2 else os.path.join(ROOT, "host", "data", "textures")
 PTCAL = os.path.join(B, "ptcal")
 RENDER = os.path.join(B, "ptcal-render")
-TIMEOUT = 900
+TIMEOUT = 1800  # per step, seconds (cpclean took 13 min on rio's 56 frames on a loaded machine)
 HUGIN_FOV0 = 50.0  # no EXIF in these frames: every set starts Hugin from the same guess
 IMG_EXT = (".jpg", ".jpeg", ".png", ".pgm", ".tif", ".tiff")
 
@@ -70,7 +70,10 @@ def cpu_children():
 
 
 def run(cmd, cwd=None):
-    return subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, timeout=TIMEOUT)
+    try:
+        return subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, timeout=TIMEOUT)
+    except subprocess.TimeoutExpired:
+        return subprocess.CompletedProcess(cmd, -1, "", "timed out after %d s" % TIMEOUT)
 
 
 # ---------------------------------------------------------------- references
