@@ -120,8 +120,15 @@ def tool_ptcal(files, w, h):
 
 
 def pto_images(path):
-    return [dict(re.findall(r"\b([a-zA-Z]+)(=?[-+0-9.e]+)", line[2:])) | {"_line": line}
-            for line in open(path) if line.startswith("i ")]
+    """The i lines' variables (the file name n"..." left out: a path can
+    look like a variable)."""
+    out = []
+    for line in open(path):
+        if line.startswith("i "):
+            line = re.sub(r'n"[^"]*"', "", line)
+            out.append(dict(m.groups() for m in (re.fullmatch(r"([a-zA-Z]+)(=?[-+0-9.eE]+)", t)
+                                                 for t in line.split()[1:]) if m))
+    return out
 
 
 def pto_value(imgs, i, key):
@@ -383,9 +390,13 @@ def main():
                    "ref_text": s["ref"]["text"] if s.get("ref") else ("truth" if s.get("truth") else None),
                    "truth": s.get("truth")}
             print("... %s (%d frames)" % (s["name"], len(files)), file=sys.stderr, flush=True)
-            row["ptcal"] = tool_ptcal(files, w, h)
-            row["Hugin"] = tool_hugin(others, w, h, tmp)
-            row["OpenCV"] = tool_opencv(others, w, h)
+            for tool, fn in (("ptcal", lambda: tool_ptcal(files, w, h)),
+                             ("Hugin", lambda: tool_hugin(others, w, h, tmp)),
+                             ("OpenCV", lambda: tool_opencv(others, w, h))):
+                try:
+                    row[tool] = fn()
+                except Exception as e:  # a benchmark row, not the run, fails
+                    row[tool] = {"error": "bench: %s: %s" % (type(e).__name__, e), "wall": 0.0, "cpu": 0.0}
             if s.get("ref") and s["ref"]["alt"]:
                 row["alt_ref"] = s["ref"]["alt"]
             results.append(row)
