@@ -27,6 +27,7 @@ machine is shared, cpfind is multi-threaded).
 
 Usage: bench_real.py BUILD_DIR [REAL_DIR] [TEXTURE_DIR] [--sets a,b,...]
                      [--no-rendered] [--no-real] [--json OUT.json]
+       bench_real.py --from-json A.json[,B.json]   (the table of earlier runs)
 """
 import glob
 import json
@@ -48,7 +49,7 @@ args = [a for a in sys.argv[1:] if not a.startswith("--")]
 opts = {}
 it = iter(sys.argv[1:])
 for a in it:
-    if a in ("--sets", "--json"):
+    if a in ("--sets", "--json", "--from-json"):
         opts[a] = next(it, "")
         args.remove(opts[a]) if opts[a] in args else None
     elif a.startswith("--"):
@@ -402,22 +403,31 @@ def main():
             results.append(row)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+    if opts.get("--json"):
+        with open(opts["--json"], "w") as fh:
+            json.dump(results, fh, indent=1)
+    print_table(results)
 
+
+def print_table(results):
     print("\n## Real and rendered rotation sequences: ptcal, Hugin and OpenCV side by side\n")
     print("Reference: the README's focal length (AutoStitch or a rotation + radial fit; a range gives its "
           "middle) for real sets, the truth for rendered ones (fx, fy mean).  ptcal: `ptcal frames` on all "
           "frames in name order.  Hugin 2022.0: pto_gen -f %g, cpfind --multirow, cpclean, autooptimiser "
           "-a -m -l -s.  OpenCV %s: SIFT, BestOf2Nearest, HomographyBasedEstimator, BundleAdjusterRay "
           "(median of its per-camera focal lengths).  Time: wall s (CPU s).\n" % (HUGIN_FOV0, cv2.__version__))
-    print("| set | frames | reference f | tool | frames used | f | f error | distortion | time |")
+    print("| set | frames | reference f (truth k1 k2) | tool | frames used | f | f error | distortion | time |")
     print("|---|---|---|---|---|---|---|---|---|")
     for r in results:
         for tool in ("ptcal", "Hugin", "OpenCV"):
             o = r[tool]
             t = "%.1f (%.1f)" % (o["wall"], o["cpu"])
             first = tool == "ptcal"
+            tr = r.get("truth") or {}
+            reft = ("%.1f" % r["ref"] if r["ref"] else "—") + (" (k1 %+.3f k2 %+.3f)" % (tr["k1"], tr.get("k2", 0))
+                                                               if "k1" in tr else "")
             lead = "| %s | %s | %s |" % (r["set"] if first else "", r["frames"] if first else "",
-                                         ("%.1f" % r["ref"] if r["ref"] else "—") if first else "")
+                                         reft if first else "")
             if "error" in o:
                 print("%s %s | 0 | — | — | failed: %s | %s |" % (lead, tool, o["error"].replace("|", "/"), t))
             else:
@@ -444,9 +454,10 @@ def main():
         sp = [r["Hugin"]["wall"] / max(r["ptcal"]["wall"], 1e-9) for r in ok]
         print("\nHugin's wall time / ptcal's where both succeed: median %.1fx, least %.1fx (%d sets)"
               % (statistics.median(sp), min(sp), len(ok)))
-    if opts.get("--json"):
-        with open(opts["--json"], "w") as fh:
-            json.dump(results, fh, indent=1)
 
 
-main()
+if opts.get("--from-json"):
+    # print the table of earlier runs (several: their rows in turn) without running anything
+    print_table([r for f in opts["--from-json"].split(",") for r in json.load(open(f))])
+else:
+    main()
