@@ -16,14 +16,27 @@ typedef ptcal_image frame_view;
 int parse_distortion(const char *s, ptcal_distortion *d);
 const char *distortion_name(ptcal_distortion d);
 
-/* Track patches from frame 0 into every frame i (under hs[i - 1], x_i ~ H
- * x_0) and from each frame into the next (under H_{i+1} H_i^-1), then
- * refine from k0.  *nmatch receives the number of correspondences; report
- * (may be NULL) is an SVG report to write (report.h).  On
- * error prints one line naming the step (frame names from names) and
- * returns the status. */
-ptcal_status track_and_refine(const frame_view *f, int n, const ptcal_real *hs, const ptcal_real k0[9],
-                              const ptcal_refine_options *ro, ptcal_refine_result *rr, int *nmatch,
-                              const char (*names)[256], const char *report);
+/* One pair of the refinement's frames a < b with x_b ~ h x_a. */
+typedef struct track_edge {
+    int a, b;
+    ptcal_real h[9];
+} track_edge;
+
+/* Track patches over every edge (frame a -> b under its h) into *m
+ * (allocated here; the caller frees it), *nm the matches.  An edge whose
+ * tracking fails adds nothing; its status goes to edge_st[k] (may be
+ * NULL), PTCAL_OK otherwise.  PTCAL_OK, or PTCAL_ERR_ARG when memory is
+ * short (printed). */
+ptcal_status track_edges(const frame_view *f, const track_edge *e, int ne, ptcal_match **m, int *nm,
+                         ptcal_status *edge_st);
+
+/* Refine from the nm matches m over n frames, started from k0 and the
+ * frames' homographies hs (n - 1, x_k ~ H x_0), under ro; then (report
+ * not NULL) write the SVG report (report.h).  Prints nothing on a
+ * refinement error (the caller may retry); prints a report's error.
+ * Returns the status. */
+ptcal_status refine_matches(const frame_view *f, int n, const ptcal_match *m, int nm, const ptcal_real *hs,
+                            const ptcal_real k0[9], const ptcal_refine_options *ro, ptcal_refine_result *rr,
+                            const char *title, const char *report);
 
 #endif
