@@ -101,6 +101,7 @@ typedef struct frames_run {
     const char *assumed[4];
     int nassumed;
     ptcal_motion mot[MAXF]; /* by input frame: its H from the reference under K0 */
+    ptcal_real rot[MAXF][9]; /* ... and that rotation, made orthonormal */
     /* ... and the refinement over the frames it sees (the reference and
      * the used ones): fmap[k] is refinement frame k's input frame, fidx
      * the reverse */
@@ -454,21 +455,97 @@ static double axis_spread(const frame_graph *g, const ptcal_real K[9])
  * linear K where it is a camera the motion determines, else the median.
  * A linear K that is used excludes the pairs it disagrees with.  0, or 1
  * after printing the error. */
+/* The median of the used pairs' focal estimates (the principal point at
+ * the centre, square pixels) into x->fmed, x->fmed_n (0: none). */
+static void focal_median(frames_run *x)
+{
+    const frame_graph *g = &x->ln.g;
+    const int w = x->img[0].width, h = x->img[0].height;
+    static ptcal_real hm[GRAPH_MAX_EDGES][9], scratch[GRAPH_MAX_EDGES];
+    int nm = 0;
+    for (int k = 0; k < g->ne; k++)
+        if (g->e[k].used)
+            memcpy(hm[nm++], g->e[k].h, sizeof hm[0]);
+    ptcal_real f;
+    x->fmed = 0;
+    if (nm == 0 || ptcal_focal_median(hm[0], nm, (ptcal_real)(w / 2.0 - 0.5), (ptcal_real)(h / 2.0 - 0.5),
+                                      (ptcal_real)((w + h) / 2.0), scratch, &f, &x->fmed_n) != PTCAL_OK)
+        x->fmed_n = 0;
+    else
+        x->fmed = (double)f;
+}
+
+/* A pair whose K^-1 H K, under the median's K, is this much farther from
+ * a rotation than the median pair (and than ROT_ERR_MIN) is a wrong
+ * alignment: the verification passes some between frames that do not
+ * overlap (a correlation just above its bound). */
+#define ROT_ERR_FACTOR 4.0
+#define ROT_ERR_MIN 0.1
+
+/* Leave out the pairs that are no rotation under K: their number, or -1
+ * after printing the error (--strict). */
+static int exclude_non_rotations(const frames_run *x, frame_graph *g, const ptcal_real K[9])
+{
+    static double err[GRAPH_MAX_EDGES], sorted[GRAPH_MAX_EDGES];
+    int n = 0, out = 0;
+    for (int k = 0; k < g->ne; k++) {
+        ptcal_real R[9], e = 0;
+        err[k] = -1;
+        if (g->e[k].used && graph_rotation(K, g->e[k].h, R, &e) == 0)
+            sorted[n++] = err[k] = (double)e;
+    }
+    if (n < 3)
+        return 0;
+    for (int i = 1; i < n; i++) /* insertion sort: a few hundred at most */
+        for (int j = i; j > 0 && sorted[j - 1] > sorted[j]; j--) {
+            const double t = sorted[j];
+            sorted[j] = sorted[j - 1];
+            sorted[j - 1] = t;
+        }
+    const double med = sorted[n / 2], bound = ROT_ERR_FACTOR * med > ROT_ERR_MIN ? ROT_ERR_FACTOR * med : ROT_ERR_MIN;
+    for (int k = 0; k < g->ne; k++)
+        if (err[k] > bound) {
+            if (x->strict) {
+                fprintf(stderr, "ptcal: frames %s and %s: not a rotation under the other pairs' focal length\n",
+                        x->s.name[g->e[k].a], x->s.name[g->e[k].b]);
+                return -1;
+            }
+            g->e[k].used = 0;
+            g->e[k].reason = "not a rotation under the other pairs' focal length";
+            out++;
+        }
+    if (out)
+        graph_build(g, 0);
+    return out;
+}
+
 static int solve_start(frames_run *x)
 {
     frame_graph *g = &x->ln.g;
     const int w = x->img[0].width, h = x->img[0].height;
     x->co.width = (ptcal_real)w;
     x->co.height = (ptcal_real)h;
+    ptcal_real Km[9];
+    focal_median(x);
+    if (x->fmed_n > 0) {
+        centred_k(x, x->fmed, Km);
+        const int out = exclude_non_rotations(x, g, Km);
+        if (out < 0)
+            return 1;
+        if (out > 0) {
+            focal_median(x);
+            if (x->fmed_n > 0)
+                centred_k(x, x->fmed, Km);
+        }
+    }
     static scored c[GRAPH_MAX_EDGES];
-    static ptcal_real hl[PTCAL_MAX_HOMOGRAPHIES][9], hm[GRAPH_MAX_EDGES][9], scratch[GRAPH_MAX_EDGES];
-    int nc = 0, nm = 0;
+    static ptcal_real hl[PTCAL_MAX_HOMOGRAPHIES][9];
+    int nc = 0;
     ptcal_status first = PTCAL_ERR_FRAMES;
     for (int k = 0; k < g->ne; k++) {
         const graph_edge *e = &g->e[k];
         if (!e->used)
             continue;
-        memcpy(hm[nm++], e->h, sizeof hm[0]);
         ptcal_real ang;
         const ptcal_status st = ptcal_analyze(e->h, &x->co, &ang, NULL, NULL);
         if (st != PTCAL_OK) {
@@ -487,14 +564,6 @@ static int solve_start(frames_run *x)
     x->lin_st = nl == 0 ? first
                 : x->strict || nl < 3 ? ptcal_calibrate(hl[0], nl, &x->co, &x->r)
                                       : ptcal_calibrate_robust(hl[0], nl, &x->co, &x->r);
-    ptcal_real f;
-    x->fmed_n = 0;
-    x->fmed = 0;
-    if (nm > 0 && ptcal_focal_median(hm[0], nm, (ptcal_real)(w / 2.0 - 0.5), (ptcal_real)(h / 2.0 - 0.5),
-                                     (ptcal_real)((w + h) / 2.0), scratch, &f, &x->fmed_n) == PTCAL_OK)
-        x->fmed = (double)f;
-    else
-        x->fmed_n = 0;
     int lin_good = x->lin_st == PTCAL_OK;
     if (lin_good && x->fmed_n > 0) {
         const double rx = (double)x->r.fx / x->fmed, ry = (double)x->r.fy / x->fmed;
@@ -502,10 +571,9 @@ static int solve_start(frames_run *x)
                    ry > 1 / LINEAR_MAX_RATIO && x->r.cx >= 0 && x->r.cx <= w - 1 && x->r.cy >= 0 &&
                    x->r.cy <= h - 1;
     }
-    ptcal_real Km[9];
-    if (x->fmed_n > 0)
-        centred_k(x, x->fmed, Km);
-    x->spread = lin_good ? axis_spread(g, x->r.K) : x->fmed_n > 0 ? axis_spread(g, Km) : 0;
+    /* the axes under the median's K: it needs no more than one rotation,
+     * where a linear K the motion does not determine bends the axes */
+    x->spread = x->fmed_n > 0 ? axis_spread(g, Km) : lin_good ? axis_spread(g, x->r.K) : 0;
     if (x->spread < SPREAD_MIN_DEG * M_PI / 180 && x->fmed_n > 0)
         lin_good = 0; /* the motion does not determine the linear K */
     if (x->linear) {
@@ -587,7 +655,72 @@ static int link_predicted(const frames_run *x, frame_graph *g)
     return added;
 }
 
-static void renumber(frames_run *x, ptcal_real (*R)[9], const ptcal_real ki[9]);
+static void renumber(frames_run *x);
+
+/* The rotation guess for aligning a to b from the thumbnails' shift s
+ * under K0: the rotation without roll that takes a's centre ray to where
+ * b shows it (c - s); across a wide lens's frame a shift is no
+ * homography, a rotation is.  1, or 0 without a shift. */
+static int rotation_guess(const frames_run *x, int a, int b, ptcal_real h[9])
+{
+    if (!(sim.sc[a][b] >= THUMB_GUESS_SCORE))
+        return 0;
+    const int st = sim.th[a].step;
+    const double f = (double)x->K0[0];
+    double v[3] = {-sim.dx[a][b] * st / f, -sim.dy[a][b] * st / f * f / (double)x->K0[4], 1};
+    const double l = sqrt(v[0] * v[0] + v[1] * v[1] + 1);
+    for (int i = 0; i < 3; i++)
+        v[i] /= l;
+    /* Rodrigues about e_z x v = (-v1, v0, 0) by acos(v2) */
+    const double ax = -v[1], ay = v[0], sn = sqrt(ax * ax + ay * ay), cs = v[2];
+    ptcal_real R[9];
+    ptcal_mat3_identity(R);
+    if (sn > 1e-12) {
+        const double ux = ax / sn, uy = ay / sn, t = 1 - cs;
+        const ptcal_real r[9] = {(ptcal_real)(cs + ux * ux * t), (ptcal_real)(ux * uy * t), (ptcal_real)(uy * sn),
+                                 (ptcal_real)(ux * uy * t), (ptcal_real)(cs + uy * uy * t), (ptcal_real)(-ux * sn),
+                                 (ptcal_real)(-uy * sn), (ptcal_real)(ux * sn), (ptcal_real)cs};
+        memcpy(R, r, sizeof R);
+    }
+    ptcal_real ki[9], t9[9];
+    if (ptcal_mat3_inverse(x->K0, ki) != PTCAL_OK)
+        return 0;
+    ptcal_mat3_mul(x->K0, R, t9);
+    ptcal_mat3_mul(t9, ki, h);
+    for (int i = 0; i < 9; i++)
+        h[i] /= h[8];
+    return 1;
+}
+
+/* The pairs that failed, aligned once more from a rotation guess (their
+ * thumbnails' shift through the start's K): the number that now align, or
+ * -1 after printing an error. */
+static int realign_failed(const frames_run *x, frame_graph *g)
+{
+    aligner al;
+    int opened = 0, got = 0;
+    for (int k = 0; k < g->ne; k++) {
+        graph_edge *e = &g->e[k];
+        ptcal_real guess[9];
+        if (!e->tried || e->st == PTCAL_OK || !rotation_guess(x, e->a, e->b, guess))
+            continue;
+        if (!opened && aligner_open(x, &al) != 0)
+            return -1;
+        opened = 1;
+        const ptcal_status st = align_pair(x, &al, e->a, e->b, guess, e->h, &e->q);
+        if (st == PTCAL_OK) {
+            e->st = st;
+            e->used = 1;
+            e->reason = NULL;
+            got++;
+        }
+    }
+    if (opened)
+        free(al.work);
+    if (got)
+        graph_build(g, 0);
+    return got;
+}
 
 /* The frames the solve takes: the largest component (today's refinement
  * takes one, with its root as the fixed reference), numbered from its
@@ -619,7 +752,7 @@ static void choose_component(frames_run *x)
         ln->why[i] = k >= 0 && g->e[k].reason ? g->e[k].reason : "no pair with it aligned";
     }
     /* every frame's rotation from its component's root under K0 */
-    static ptcal_real R[MAXF][9];
+    ptcal_real (*R)[9] = x->rot;
     for (int i = 0; i < g->n; i++) {
         ptcal_motion *m = &x->mot[i];
         memset(m, 0, sizeof *m);
@@ -630,10 +763,7 @@ static void choose_component(frames_run *x)
         }
         graph_axis_angle(R[i], m->axis, &m->angle);
     }
-    ptcal_real ki[9];
-    if (ptcal_mat3_inverse(x->K0, ki) != PTCAL_OK)
-        ptcal_mat3_identity(ki); /* cannot happen: K0 has f > 0 */
-    renumber(x, R, ki);
+    renumber(x);
 }
 
 /* The refinement's numbering of the used frames (the root first), its
@@ -641,17 +771,81 @@ static void choose_component(frames_run *x)
  * orthonormal here, so that the refinement's own projection onto the
  * rotations starts from an exact one however far the frame turned
  * under a K0 that is only near. */
-static void renumber(frames_run *x, ptcal_real (*R)[9], const ptcal_real ki[9])
+static void renumber(frames_run *x)
 {
+    ptcal_real ki[9];
+    if (ptcal_mat3_inverse(x->K0, ki) != PTCAL_OK)
+        ptcal_mat3_identity(ki); /* cannot happen: K0 has f > 0 */
     for (int k = 0; k < x->nf; k++) {
         const int i = x->fmap[k];
         x->fidx[i] = k;
         memcpy(x->fname[k], x->s.name[i], sizeof x->fname[0]);
         if (k > 0) {
             ptcal_real t[9];
-            ptcal_mat3_mul(x->K0, R[i], t);
+            ptcal_mat3_mul(x->K0, x->rot[i], t);
             ptcal_mat3_mul(t, ki, x->fh[k - 1]);
         }
+    }
+}
+
+/* A frame the refinement takes needs this many tracked patches. */
+#define MIN_FRAME_MATCHES 8
+
+/* Leave out the frames with fewer than MIN_FRAME_MATCHES patches tracked
+ * and those the patches do not tie to the reference, renumbering the
+ * rest and their matches (m, *nm). */
+static void prune_frames(frames_run *x, ptcal_match *m, int *nm)
+{
+    for (;;) {
+        int cnt[MAXF] = {0}, p[MAXF], keep[MAXF], nidx[MAXF], drop = 0;
+        for (int k = 0; k < x->nf; k++)
+            p[k] = k;
+        for (int i = 0; i < *nm; i++) {
+            cnt[m[i].a]++;
+            cnt[m[i].b]++;
+        }
+        for (int i = 0; i < *nm; i++) {
+            if (cnt[m[i].a] < MIN_FRAME_MATCHES || cnt[m[i].b] < MIN_FRAME_MATCHES)
+                continue;
+            int ra = m[i].a, rb = m[i].b;
+            while (p[ra] != ra)
+                ra = p[ra];
+            while (p[rb] != rb)
+                rb = p[rb];
+            p[ra < rb ? rb : ra] = ra < rb ? ra : rb;
+        }
+        for (int k = 0; k < x->nf; k++) {
+            int r = k;
+            while (p[r] != r)
+                r = p[r];
+            keep[k] = k == 0 || (cnt[k] >= MIN_FRAME_MATCHES && r == 0);
+            drop += !keep[k];
+        }
+        if (!drop)
+            return;
+        int nf = 0;
+        for (int k = 0; k < x->nf; k++) {
+            const int i = x->fmap[k];
+            nidx[k] = keep[k] ? nf : -1;
+            if (keep[k]) {
+                x->fmap[nf++] = i;
+                continue;
+            }
+            x->ln.used[i] = 0;
+            x->ln.via[i] = -1;
+            x->ln.why[i] = "too few patches tracked";
+        }
+        int n = 0;
+        for (int i = 0; i < *nm; i++)
+            if (keep[m[i].a] && keep[m[i].b]) {
+                m[n] = m[i];
+                m[n].a = nidx[m[i].a];
+                m[n].b = nidx[m[i].b];
+                n++;
+            }
+        *nm = n;
+        x->nf = nf;
+        renumber(x);
     }
 }
 
@@ -678,8 +872,11 @@ static int frames_solve(frames_run *x)
     }
     if (solve_start(x) != 0)
         return 1;
+    const int again = x->linear ? 0 : realign_failed(x, g);
+    if (again < 0)
+        return 1;
     const int more = x->linear ? 0 : link_predicted(x, g);
-    if (more < 0 || (more > 0 && solve_start(x) != 0))
+    if (more < 0 || ((more > 0 || again > 0) && solve_start(x) != 0))
         return 1;
     choose_component(x);
     if (x->linear)
@@ -706,6 +903,12 @@ static int frames_solve(frames_run *x)
     }
     ptcal_match *m = NULL;
     if (track_edges(fv, te, ne, &m, &x->nmatch, NULL) != PTCAL_OK) {
+        free(m);
+        return 1;
+    }
+    prune_frames(x, m, &x->nmatch);
+    if (x->nf < 2) {
+        fprintf(stderr, "ptcal: refining: no patches tracked from %s (%d matches)\n", x->fname[0], x->nmatch);
         free(m);
         return 1;
     }
