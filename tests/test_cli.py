@@ -406,8 +406,17 @@ def frames_leave_out_and_chain():
         assert r.returncode == 0, r.stderr
         j = json.loads(r.stdout)
         hs = {h["frame"]: h for h in j["homographies"]}
-        assert hs["frame04.pgm"]["used"] and hs["frame04.pgm"]["linked_through"] == "frame03.pgm", hs
+        # through a frame that overlaps it (the spanning tree's, not the chain's)
+        assert hs["frame04.pgm"]["used"] and hs["frame04.pgm"]["linked_through"] in ("frame02.pgm", "frame03.pgm"), hs
         assert abs(j["fx"] / 300 - 1) < 0.01 and abs(j["fy"] / 300 - 1) < 0.01, j
+
+
+def froms(j, a, b):
+    """Where the candidate pair (a, b) of a frames JSON came from."""
+    for p in j["pairs"]:
+        if {p["a"], p["b"]} == {a, b}:
+            return p["from"]
+    return []
 
 
 @test
@@ -427,8 +436,8 @@ def frames_handheld_and_panorama():
         for k in ("cx", "cy"):
             assert abs(j[k] - t[k]) < 3, (name, k, j[k], t[k])
         hs = {h["frame"]: h for h in j["homographies"]}
-        for f in chained:
-            assert hs[f]["used"] and "linked_through" in hs[f], (name, hs[f])
+        for f in chained:  # frame02 the graph may align to the reference directly; frame04 does not overlap it
+            assert hs[f]["used"] and ("linked_through" in hs[f] or f == "frame02.jpg"), (name, hs[f])
     # every hand-held pair aligns directly, each H within 0.5 px of the truth
     # over the overlap (the true H of the background at infinity)
     d = os.path.join(DATA, "seq_handheld")
@@ -1431,6 +1440,122 @@ def calibration_flags_constraints_alike():
             r = cal_run(cmd, ["--square=1"], t)
             assert r.returncode == 2 and "option '--square' takes no value" in r.stderr, (cmd, r.stderr)
 # ---- end of the calibration flags ----
+
+
+# ---- ptcal frames: the graph of frames and starts that survive one-axis motion (issue 21) ----
+# Sequences rendered here by ptcal-render with a known K (320 x 240,
+# f = 300, the principal point off the centre); every figure is checked
+# against that truth.
+GRAPH_K = "300,300,0,162,118"
+
+
+def render_seq(d, poses, seed=3, texture="astronaut.pgm"):
+    render = os.path.join(os.path.dirname(PTCAL), "ptcal-render")
+    args = [render, "--texture", os.path.join(DATA, "textures", texture), "--out", d, "--size", "320x240",
+            "--K", GRAPH_K, "--tex-scale", "0.45", "--noise", "1", "--seed", str(seed)]
+    for p in poses:
+        args += ["--pose", p]
+    r = subprocess.run(args, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+
+
+def check_graph_json(j, names):
+    """The graph's JSON: every pair names two frames, says whether it was
+    used and, if not, why; the components list every frame once."""
+    for p in j["pairs"]:
+        assert p["a"] in names and p["b"] in names and p["a"] != p["b"], p
+        assert isinstance(p["used"], bool) and (p["used"] or p["reason"]), p
+    listed = [f for c in j["components"] for f in c]
+    assert sorted(listed) == sorted(names), (listed, names)
+    assert len(j["components"][0]) >= max(len(c) for c in j["components"])
+
+
+@test
+def frames_graph_one_axis_pan():
+    # a pan about one axis: the linear methods cannot separate the
+    # intrinsics (it used to fail: "all rotations about one axis"); the
+    # start is the per-pair focal median, square pixels are assumed and
+    # said so, and f comes within 1 % of the truth
+    with tempfile.TemporaryDirectory() as t:
+        render_seq(t, ["%d,0" % (12 * i) for i in range(6)])
+        r = run(["frames", t])
+        assert r.returncode == 0, r.stderr
+        j = json.loads(r.stdout)
+        assert j["frames_used"] == 6, j["homographies"]
+        assert "square pixels" in j["assumed"] and j["fx"] == j["fy"], j["assumed"]
+        assert abs(j["fx"] / 300 - 1) < 0.01, j["fx"]
+        assert abs(j["cx"] - 162) < 3, j["cx"]
+        assert j["start"]["source"] == "focal median" and abs(j["start"]["fx"] / 300 - 1) < 0.1, j["start"]
+        assert j["axis_spread_deg"] < 5, j["axis_spread_deg"]
+        check_graph_json(j, ["ref.pgm"] + ["frame%02d.pgm" % i for i in range(1, 6)])
+
+
+@test
+def frames_graph_focal_prior():
+    # --focal-prior F starts the refinement there (10 % off here), the
+    # refinement still decides; a bad value is a usage error
+    with tempfile.TemporaryDirectory() as t:
+        render_seq(t, ["%d,0" % (12 * i) for i in range(6)])
+        r = run(["frames", "--focal-prior", "330", t])
+        assert r.returncode == 0, r.stderr
+        j = json.loads(r.stdout)
+        assert j["start"]["source"] == "focal prior" and j["start"]["fx"] == 330, j["start"]
+        assert abs(j["fx"] / 300 - 1) < 0.01, j["fx"]
+        for bad in ("0", "-5", "abc", "nan", "inf", ""):
+            fails(["frames", "--focal-prior", bad, t], "", "--focal-prior: expected a focal length in pixels", 2)
+
+
+@test
+def frames_graph_out_of_order():
+    # two rows of six, the files in an order that is not the capture order:
+    # neighbours in the given order mostly do not overlap, the thumbnails'
+    # similarity and the predicted overlap find the pairs that do (it used
+    # to use 7 of the 12 frames)
+    with tempfile.TemporaryDirectory() as t:
+        render_seq(t, ["%d,%d" % (20 * i, 18 * r) for r in range(2) for i in range(6)], seed=4)
+        order = ["ref", "frame09", "frame03", "frame11", "frame06", "frame01", "frame10", "frame04", "frame08",
+                 "frame02", "frame07", "frame05"]
+        files = [os.path.join(t, n + ".pgm") for n in order]
+        r = run(["frames"] + files)
+        assert r.returncode == 0, r.stderr
+        j = json.loads(r.stdout)
+        assert j["frames_used"] == 12 and all(h["used"] for h in j["homographies"]), j["homographies"]
+        for k in ("fx", "fy"):
+            assert abs(j[k] / 300 - 1) < 0.01, (k, j[k])
+        assert abs(j["cx"] - 162) < 2 and abs(j["cy"] - 118) < 2, j
+        check_graph_json(j, [n + ".pgm" for n in order])
+        assert len(j["components"]) == 1
+        assert any(p["used"] and "similar" in p["from"] and "order" not in p["from"] for p in j["pairs"])
+
+
+@test
+def frames_graph_chain_gap():
+    # a pan with a 36 degree step (frame02 -> frame03) the aligner cannot
+    # cross from its own search: it used to drop frame03 and frame04; the
+    # thumbnails' shift starts that link.  Two frames of another scene align
+    # with each other only: a component of their own, left out and said so.
+    with tempfile.TemporaryDirectory() as t:
+        render_seq(os.path.join(t, "a"), ["0,0", "15,0", "30,0", "66,2", "81,2", "0,15"], seed=6)
+        render_seq(os.path.join(t, "b"), ["0,0", "10,0"], seed=7, texture="coffee.pgm")
+        names = ["ref", "frame01", "frame02", "frame03", "frame04", "frame05"]
+        files = [os.path.join(t, "a", n + ".pgm") for n in names]
+        other = [os.path.join(t, "other%d.pgm" % i) for i in range(2)]
+        shutil.copy(os.path.join(t, "b", "ref.pgm"), other[0])
+        shutil.copy(os.path.join(t, "b", "frame01.pgm"), other[1])
+        r = run(["frames"] + files + other)
+        assert r.returncode == 0, r.stderr
+        j = json.loads(r.stdout)
+        hs = {h["frame"]: h for h in j["homographies"]}
+        assert j["frames_used"] == 6 and all(hs[n + ".pgm"]["used"] for n in names[1:]), hs
+        assert hs["frame03.pgm"]["linked_through"] == "frame02.pgm", hs["frame03.pgm"]
+        for k in ("fx", "fy"):
+            assert abs(j[k] / 300 - 1) < 0.01, (k, j[k])
+        check_graph_json(j, [n + ".pgm" for n in names] + ["other0.pgm", "other1.pgm"])
+        assert sorted(j["components"][1]) == ["other0.pgm", "other1.pgm"], j["components"]
+        for o in ("other0.pgm", "other1.pgm"):
+            assert not hs[o]["used"] and "another component" in hs[o]["reason"], hs[o]
+        p = [p for p in j["pairs"] if {p["a"], p["b"]} == {"other0.pgm", "other1.pgm"}]
+        assert p and not p[0]["used"] and "another component" in p[0]["reason"], p
 
 
 def main():

@@ -542,24 +542,28 @@ static int solve_start(frames_run *x)
     static ptcal_real hl[PTCAL_MAX_HOMOGRAPHIES][9];
     int nc = 0;
     ptcal_status first = PTCAL_ERR_FRAMES;
-    for (int k = 0; k < g->ne; k++) {
-        const graph_edge *e = &g->e[k];
-        if (!e->used)
+    /* the known-axis methods read each homography as a rotation about a
+     * camera axis from the reference: they take the frames' homographies
+     * from the root (c[].k a frame), the others every pair's (an edge) */
+    const int by_frame = x->co.method == PTCAL_METHOD_FORMULA || x->co.method == PTCAL_METHOD_ALG1;
+    for (int k = 0; k < (by_frame ? g->n : g->ne); k++) {
+        if (by_frame ? g->comp[k] != 0 || k == g->root[0] : !g->e[k].used)
             continue;
+        const ptcal_real *hk = by_frame ? g->g[k] : g->e[k].h;
         ptcal_real ang;
-        const ptcal_status st = ptcal_analyze(e->h, &x->co, &ang, NULL, NULL);
+        const ptcal_status st = ptcal_analyze(hk, &x->co, &ang, NULL, NULL);
         if (st != PTCAL_OK) {
             if (first == PTCAL_ERR_FRAMES)
                 first = st;
             continue;
         }
-        const double a = (double)ang * 180 / M_PI;
-        c[nc++] = (scored){k, (double)e->q.ncc * (a < 15 ? a : 15)};
+        const double a = (double)ang * 180 / M_PI, ncc = by_frame ? 1 : (double)g->e[k].q.ncc;
+        c[nc++] = (scored){k, ncc * (a < 15 ? a : 15)};
     }
     qsort(c, (size_t)nc, sizeof c[0], by_score);
     const int nl = nc < PTCAL_MAX_HOMOGRAPHIES ? nc : PTCAL_MAX_HOMOGRAPHIES;
     for (int i = 0; i < nl; i++)
-        memcpy(hl[i], g->e[c[i].k].h, sizeof hl[0]);
+        memcpy(hl[i], by_frame ? g->g[c[i].k] : g->e[c[i].k].h, sizeof hl[0]);
     x->lin_n = nl;
     x->lin_st = nl == 0 ? first
                 : x->strict || nl < 3 ? ptcal_calibrate(hl[0], nl, &x->co, &x->r)
@@ -596,7 +600,7 @@ static int solve_start(frames_run *x)
         fprintf(stderr, "ptcal: calibrating from %d homographies: %s\n", nl, ptcal_strerror(x->lin_st));
         return 1;
     }
-    if (lin_good && x->lin_st == PTCAL_OK && x->r.excluded) {
+    if (lin_good && x->lin_st == PTCAL_OK && x->r.excluded && !by_frame) {
         for (int i = 0; i < nl; i++)
             if (x->r.excluded & (1ul << i)) {
                 graph_edge *e = &g->e[c[i].k];
