@@ -100,7 +100,7 @@ typedef struct frames_run {
     int fmed_n;
     const char *assumed[4];
     int nassumed;
-    ptcal_motion mot[MAXF]; /* by input frame: its H from the reference under K0 */
+    ptcal_motion mot[MAXF];  /* by input frame: its H from the reference under K0 */
     ptcal_real rot[MAXF][9]; /* ... and that rotation, made orthonormal */
     /* ... and the refinement over the frames it sees (the reference and
      * the used ones): fmap[k] is refinement frame k's input frame, fidx
@@ -263,8 +263,8 @@ static int aligner_open(const frames_run *x, aligner *al)
 
 /* Align frame a to frame b (x_b ~ H x_a), started from guess (may be
  * NULL) or, with --nominal-f, from the commanded rotation between them. */
-static ptcal_status align_pair(const frames_run *x, aligner *al, int a, int b, const ptcal_real *guess,
-                               ptcal_real h[9], ptcal_align_quality *q)
+static ptcal_status align_pair(const frames_run *x, aligner *al, int a, int b, const ptcal_real *guess, ptcal_real h[9],
+                               ptcal_align_quality *q)
 {
     const manifest *s = &x->s;
     const ptcal_image fa = view_of(&x->img[a]), fb = view_of(&x->img[b]);
@@ -327,15 +327,14 @@ static void align_edge(const frames_run *x, aligner *al, frame_graph *g, int k, 
 static void propose_similar(const frames_run *x, frame_graph *g)
 {
     thumb *th = sim.th;
-    double (*sc)[MAXF] = sim.sc;
+    double(*sc)[MAXF] = sim.sc;
     const int n = x->s.n;
     for (int i = 0; i < n; i++) {
         const ptcal_image v = view_of(&x->img[i]);
         thumb_make(&v, &th[i]);
     }
     for (int i = 0; i < n; i++)
-        for (int j = i + 1; j < n; j++)
-        {
+        for (int j = i + 1; j < n; j++) {
             sc[i][j] = sc[j][i] = thumb_score(&th[i], &th[j], &sim.dx[i][j], &sim.dy[i][j]);
             sim.dx[j][i] = -sim.dx[i][j];
             sim.dy[j][i] = -sim.dy[i][j];
@@ -398,8 +397,15 @@ static int frames_link(const frames_run *x, frame_links *ln)
  * centre). */
 static void centred_k(const frames_run *x, double f, ptcal_real K[9])
 {
-    const ptcal_real k[9] = {(ptcal_real)f, 0, (ptcal_real)(x->img[0].width / 2.0 - 0.5), 0, (ptcal_real)f,
-                             (ptcal_real)(x->img[0].height / 2.0 - 0.5), 0, 0, 1};
+    const ptcal_real k[9] = {(ptcal_real)f,
+                             0,
+                             (ptcal_real)(x->img[0].width / 2.0 - 0.5),
+                             0,
+                             (ptcal_real)f,
+                             (ptcal_real)(x->img[0].height / 2.0 - 0.5),
+                             0,
+                             0,
+                             1};
     memcpy(K, k, sizeof k);
 }
 
@@ -565,15 +571,14 @@ static int solve_start(frames_run *x)
     for (int i = 0; i < nl; i++)
         memcpy(hl[i], by_frame ? g->g[c[i].k] : g->e[c[i].k].h, sizeof hl[0]);
     x->lin_n = nl;
-    x->lin_st = nl == 0 ? first
+    x->lin_st = nl == 0               ? first
                 : x->strict || nl < 3 ? ptcal_calibrate(hl[0], nl, &x->co, &x->r)
                                       : ptcal_calibrate_robust(hl[0], nl, &x->co, &x->r);
     int lin_good = x->lin_st == PTCAL_OK;
     if (lin_good && x->fmed_n > 0) {
         const double rx = (double)x->r.fx / x->fmed, ry = (double)x->r.fy / x->fmed;
         lin_good = rx < LINEAR_MAX_RATIO && rx > 1 / LINEAR_MAX_RATIO && ry < LINEAR_MAX_RATIO &&
-                   ry > 1 / LINEAR_MAX_RATIO && x->r.cx >= 0 && x->r.cx <= w - 1 && x->r.cy >= 0 &&
-                   x->r.cy <= h - 1;
+                   ry > 1 / LINEAR_MAX_RATIO && x->r.cx >= 0 && x->r.cx <= w - 1 && x->r.cy >= 0 && x->r.cy <= h - 1;
     }
     /* the axes under the median's K: it needs no more than one rotation,
      * where a linear K the motion does not determine bends the axes */
@@ -681,9 +686,9 @@ static int rotation_guess(const frames_run *x, int a, int b, ptcal_real h[9])
     ptcal_mat3_identity(R);
     if (sn > 1e-12) {
         const double ux = ax / sn, uy = ay / sn, t = 1 - cs;
-        const ptcal_real r[9] = {(ptcal_real)(cs + ux * ux * t), (ptcal_real)(ux * uy * t), (ptcal_real)(uy * sn),
-                                 (ptcal_real)(ux * uy * t), (ptcal_real)(cs + uy * uy * t), (ptcal_real)(-ux * sn),
-                                 (ptcal_real)(-uy * sn), (ptcal_real)(ux * sn), (ptcal_real)cs};
+        const ptcal_real r[9] = {(ptcal_real)(cs + ux * ux * t), (ptcal_real)(ux * uy * t),      (ptcal_real)(uy * sn),
+                                 (ptcal_real)(ux * uy * t),      (ptcal_real)(cs + uy * uy * t), (ptcal_real)(-ux * sn),
+                                 (ptcal_real)(-uy * sn),         (ptcal_real)(ux * sn),          (ptcal_real)cs};
         memcpy(R, r, sizeof R);
     }
     ptcal_real ki[9], t9[9];
@@ -756,7 +761,7 @@ static void choose_component(frames_run *x)
         ln->why[i] = k >= 0 && g->e[k].reason ? g->e[k].reason : "no pair with it aligned";
     }
     /* every frame's rotation from its component's root under K0 */
-    ptcal_real (*R)[9] = x->rot;
+    ptcal_real(*R)[9] = x->rot;
     for (int i = 0; i < g->n; i++) {
         ptcal_motion *m = &x->mot[i];
         memset(m, 0, sizeof *m);
@@ -855,8 +860,7 @@ static void prune_frames(frames_run *x, ptcal_match *m, int *nm)
 
 static int retry_square(ptcal_status st)
 {
-    return st == PTCAL_ERR_ONE_AXIS || st == PTCAL_ERR_NOT_POSDEF || st == PTCAL_ERR_FRAMES ||
-           st == PTCAL_ERR_SINGULAR;
+    return st == PTCAL_ERR_ONE_AXIS || st == PTCAL_ERR_NOT_POSDEF || st == PTCAL_ERR_FRAMES || st == PTCAL_ERR_SINGULAR;
 }
 
 /* The solve step: the start (linear K or focal estimates), the pairs it
@@ -1076,7 +1080,7 @@ static void frames_print(const frames_run *x)
     json_bool(&j, "refined", !linear);
     json_str(&j, "distortion_model", linear ? "none" : distortion_name(x->ro.distortion));
     double rre = (double)x->r.rms_rotation_error; /* of the linear K, as solve says ... */
-    if (x->lin_st != PTCAL_OK) { /* ... or, without one, of the start's over the frames */
+    if (x->lin_st != PTCAL_OK) {                  /* ... or, without one, of the start's over the frames */
         double s2 = 0;
         int n = 0;
         for (int i = 0; i < x->s.n; i++)

@@ -74,7 +74,7 @@ static void tree_from(frame_graph *g, int root, int c)
             if (e->a == u)
                 memcpy(huv, e->h, sizeof huv);
             else if (ptcal_mat3_inverse(e->h, huv) != PTCAL_OK)
-                ptcal_mat3_identity(huv); /* cannot happen for a verified H */
+                ptcal_mat3_identity(huv);          /* cannot happen for a verified H */
             ptcal_mat3_mul(huv, g->g[u], g->g[v]); /* root -> u -> v */
             /* det 1, not h[8] = 1: past 90 degrees from the root h[8] is
              * small or negative, and K^-1 H K must stay a rotation */

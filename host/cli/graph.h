@@ -22,11 +22,11 @@
 #define GRAPH_FROM_STRICT 16u   /* --strict: every frame with the reference */
 
 typedef struct graph_edge {
-    int a, b;        /* input frames, x_b ~ h x_a */
-    unsigned from;   /* GRAPH_FROM_* */
-    int tried;       /* aligned (st holds the status) */
-    ptcal_status st; /* the alignment's status */
-    int used;        /* a verified homography still in the graph */
+    int a, b;           /* input frames, x_b ~ h x_a */
+    unsigned from;      /* GRAPH_FROM_* */
+    int tried;          /* aligned (st holds the status) */
+    ptcal_status st;    /* the alignment's status */
+    int used;           /* a verified homography still in the graph */
     const char *reason; /* why not used (static text), NULL when used */
     ptcal_real h[9];
     ptcal_align_quality q;
