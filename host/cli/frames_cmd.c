@@ -298,6 +298,27 @@ static int similar_guess(int a, int b, ptcal_real h[9])
     return 1;
 }
 
+/* Align a to b from guess, and where that fails, b to a from its inverse
+ * (the aligner's template is the first frame's texture: a frame half sky
+ * makes a poor one), the result inverted. */
+static ptcal_status align_guessed(const frames_run *x, aligner *al, int a, int b, const ptcal_real guess[9],
+                                  ptcal_real h[9], ptcal_align_quality *q)
+{
+    ptcal_status st = align_pair(x, al, a, b, guess, h, q);
+    ptcal_real gi[9], hba[9];
+    if (st == PTCAL_OK || ptcal_mat3_inverse(guess, gi) != PTCAL_OK || !(gi[8] != 0))
+        return st;
+    for (int i = 0; i < 9; i++)
+        gi[i] /= gi[8];
+    ptcal_align_quality qb;
+    if (align_pair(x, al, b, a, gi, hba, &qb) != PTCAL_OK || ptcal_mat3_inverse(hba, h) != PTCAL_OK || !(h[8] != 0))
+        return st;
+    for (int i = 0; i < 9; i++)
+        h[i] /= h[8];
+    *q = qb;
+    return PTCAL_OK;
+}
+
 /* Align the candidate pair k once; only a verified homography is used. */
 static void align_edge(const frames_run *x, aligner *al, frame_graph *g, int k, const ptcal_real *guess)
 {
@@ -309,7 +330,7 @@ static void align_edge(const frames_run *x, aligner *al, frame_graph *g, int k, 
     ptcal_real shift[9];
     if (e->st != PTCAL_OK && !guess && similar_guess(e->a, e->b, shift)) {
         /* beyond the aligner's own search: from the thumbnails' shift */
-        const ptcal_status st = align_pair(x, al, e->a, e->b, shift, e->h, &e->q);
+        const ptcal_status st = align_guessed(x, al, e->a, e->b, shift, e->h, &e->q);
         if (st == PTCAL_OK)
             e->st = st;
     }
@@ -412,7 +433,7 @@ static void centred_k(const frames_run *x, double f, ptcal_real K[9])
 /* Rotation axes closer than this (degrees) do not determine the
  * intrinsics apart (fx from fy, the principal point across the axis):
  * square pixels are then assumed. */
-#define SPREAD_MIN_DEG 5.0
+#define SPREAD_MIN_DEG 10.0
 /* A linear K this far from the per-pair focal median (ratio) or with its
  * principal point outside the frame is no start. */
 #define LINEAR_MAX_RATIO 1.5
@@ -716,7 +737,7 @@ static int realign_failed(const frames_run *x, frame_graph *g)
         if (!opened && aligner_open(x, &al) != 0)
             return -1;
         opened = 1;
-        const ptcal_status st = align_pair(x, &al, e->a, e->b, guess, e->h, &e->q);
+        const ptcal_status st = align_guessed(x, &al, e->a, e->b, guess, e->h, &e->q);
         if (st == PTCAL_OK) {
             e->st = st;
             e->used = 1;

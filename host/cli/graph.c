@@ -290,10 +290,39 @@ double graph_axis_spread(const ptcal_real (*axes)[3], const double *w, int n)
         for (int i = 0; i < 3; i++)
             for (int j = 0; j < 3; j++)
                 S[3 * i + j] += w[k] * (double)axes[k][i] * (double)axes[k][j];
-    const double tr = S[0] + S[4] + S[8];
-    const double c2 = S[0] * S[4] - S[1] * S[3] + S[0] * S[8] - S[2] * S[6] + S[4] * S[8] - S[5] * S[7];
-    if (!(tr > 0))
+    /* the dominant axis: power iteration on S (positive semidefinite) */
+    double u[3] = {0, 1, 0};
+    for (int it = 0; it < 100; it++) {
+        double v[3], l = 0;
+        for (int i = 0; i < 3; i++) {
+            v[i] = S[3 * i] * u[0] + S[3 * i + 1] * u[1] + S[3 * i + 2] * u[2];
+            l += v[i] * v[i];
+        }
+        if (!(l > 0))
+            return 0;
+        for (int i = 0; i < 3; i++)
+            u[i] = v[i] / sqrt(l);
+    }
+    /* each axis's angle from it, those of rotations of GRAPH_AXIS_MIN_ANGLE
+     * and more (a small rotation's axis is mostly noise); the m-th
+     * largest, m = max(2, n / 10): one wrong pair does not make a second
+     * axis, a second row of frames does */
+    double d[GRAPH_MAX_EDGES];
+    int nd = 0;
+    for (int k = 0; k < n && nd < GRAPH_MAX_EDGES; k++) {
+        if (!(w[k] >= GRAPH_AXIS_MIN_ANGLE))
+            continue;
+        const double c = fabs(u[0] * (double)axes[k][0] + u[1] * (double)axes[k][1] + u[2] * (double)axes[k][2]);
+        d[nd++] = acos(c < 1 ? c : 1);
+    }
+    const int m = nd / 10 > 2 ? nd / 10 : 2;
+    if (nd < m)
         return 0;
-    const double s = 2 * sqrt(c2 > 0 ? c2 : 0) / tr;
-    return asin(s < 1 ? s : 1);
+    for (int i = 1; i < nd; i++) /* descending */
+        for (int j = i; j > 0 && d[j - 1] < d[j]; j--) {
+            const double t = d[j];
+            d[j] = d[j - 1];
+            d[j - 1] = t;
+        }
+    return d[m - 1];
 }

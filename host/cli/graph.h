@@ -90,9 +90,11 @@ int graph_rotation(const ptcal_real K[9], const ptcal_real H[9], ptcal_real R[9]
 /* Angle (radians) and unit axis of a rotation. */
 void graph_axis_angle(const ptcal_real R[9], ptcal_real axis[3], ptcal_real *angle);
 
-/* The spread of rotation axes (unit, n of them, weighted by w): the angle
- * asin(2 sqrt(c2) / tr S) of their scatter S = sum w t t^T (c2: the sum
- * of S's 2 x 2 principal minors), 0 for one axis.  Radians. */
+/* The spread of rotation axes (unit, n of them, w their angles in
+ * radians), robust to a wrong pair: the angle from the dominant axis that
+ * max(2, n / 10) of the rotations of at least GRAPH_AXIS_MIN_ANGLE exceed,
+ * 0 for one axis (and for fewer than two such rotations).  Radians. */
+#define GRAPH_AXIS_MIN_ANGLE 0.05
 double graph_axis_spread(const ptcal_real (*axes)[3], const double *w, int n);
 
 #endif

@@ -33,7 +33,25 @@ static ptcal_status track_pair(const frame_view *a, const frame_view *b, const p
     ptcal_track_options to;
     ptcal_track_options_default(&to);
     to.max_points = TRACK_PER_PAIR;
-    const ptcal_status st = ptcal_track(a, b, h, &to, work, wsize, pts, TRACK_PER_PAIR, &n);
+    ptcal_status st = ptcal_track(a, b, h, &to, work, wsize, pts, TRACK_PER_PAIR, &n);
+    if (st != PTCAL_OK || n < TRACK_FEW) {
+        /* a small overlap or a change of exposure between real photographs:
+         * patches that correlate less, farther from H's prediction (the
+         * refinement's robust weights and outlier test judge them) */
+        int n2 = 0;
+        to.min_ncc = TRACK_RELAXED_NCC;
+        to.max_shift = 2 * to.max_shift;
+        const ptcal_status st2 = ptcal_track(a, b, h, &to, work, wsize, pts, TRACK_PER_PAIR, &n2);
+        if (st2 == PTCAL_OK && (st != PTCAL_OK || n2 > n)) {
+            st = st2;
+            n = n2;
+        } else if (st == PTCAL_OK) {
+            to.min_ncc = 0; /* the first result again */
+            ptcal_track_options_default(&to);
+            to.max_points = TRACK_PER_PAIR;
+            st = ptcal_track(a, b, h, &to, work, wsize, pts, TRACK_PER_PAIR, &n);
+        }
+    }
     if (st != PTCAL_OK)
         return st;
     for (int k = 0; k < n; k++)

@@ -11,6 +11,10 @@ typedef ptcal_image frame_view;
 
 /* Patches tracked per frame pair. */
 #define TRACK_PER_PAIR 300
+/* A pair with fewer patches tracked is tracked again, with patches that
+ * correlate at least this much (default 0.95) and twice the shift. */
+#define TRACK_FEW 20
+#define TRACK_RELAXED_NCC 0.9
 
 /* "none" | "k1" | "k1k2": 0, or -1 for anything else. */
 int parse_distortion(const char *s, ptcal_distortion *d);
