@@ -1021,8 +1021,13 @@ static void print_graph(json_out *j, const frames_run *x)
         json_str(j, "a", x->s.name[e->a]);
         json_str(j, "b", x->s.name[e->b]);
         json_bool(j, "used", used);
+        char why[400];
+        if (!used && !e->reason) { /* verified, but a frame of it is not solved: why not */
+            const int f = x->ln.used[e->a] ? e->b : e->a;
+            snprintf(why, sizeof why, "frame %s left out: %s", x->s.name[f], x->ln.why[f] ? x->ln.why[f] : "");
+        }
         if (!used)
-            json_str(j, "reason", e->reason ? e->reason : "in another component");
+            json_str(j, "reason", e->reason ? e->reason : why);
         json_array_inline(j, "from");
         for (int b = 0; b < 5; b++)
             if (e->from & (1u << b))
