@@ -282,7 +282,7 @@ static ptcal_status align_pair(const frames_run *x, aligner *al, int a, int b, c
 static struct similar {
     thumb th[MAXF];
     double sc[MAXF][MAXF];
-    int dx[MAXF][MAXF], dy[MAXF][MAXF];
+    double dx[MAXF][MAXF], dy[MAXF][MAXF];
 } sim;
 
 /* The shift the thumbnails of a and b agree best on, as a start for

@@ -175,43 +175,85 @@ void thumb_make(const ptcal_image *im, thumb *t)
         t->v[i] = (float)((t->v[i] - mean) / sd);
 }
 
-double thumb_score(const thumb *a, const thumb *b, int *sx, int *sy)
+/* The correlation of a's (x, y) with b's (x - dx, y - dy) over their
+ * overlap, or -2 when it covers less than a quarter of the frame or is
+ * flat. */
+static double shifted_ncc(const thumb *a, const thumb *b, int dx, int dy)
+{
+    const int w = a->w, h = a->h;
+    const int x0 = dx > 0 ? dx : 0, x1 = dx > 0 ? w : w + dx;
+    const int y0 = dy > 0 ? dy : 0, y1 = dy > 0 ? h : h + dy;
+    const int n = (x1 - x0) * (y1 - y0);
+    if (x1 <= x0 || y1 <= y0 || n < w * h / 4)
+        return -2;
+    double sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
+    for (int y = y0; y < y1; y++) {
+        const float *pa = a->v + y * w, *pb = b->v + (y - dy) * w - dx;
+        for (int x = x0; x < x1; x++) {
+            const double u = pa[x], v = pb[x];
+            sa += u;
+            sb += v;
+            saa += u * u;
+            sbb += v * v;
+            sab += u * v;
+        }
+    }
+    const double va = saa - sa * sa / n, vb = sbb - sb * sb / n;
+    if (va <= 1e-9 || vb <= 1e-9)
+        return -2;
+    return (sab - sa * sb / n) / sqrt(va * vb);
+}
+
+double thumb_score(const thumb *a, const thumb *b, double *sx, double *sy)
 {
     *sx = *sy = 0;
     if (a->w != b->w || a->h != b->h || a->w < 4 || a->h < 4)
         return 0;
-    const int w = a->w, h = a->h, min_area = w * h / 4;
+    const int w = a->w, h = a->h;
     double best = -1;
+    int bx = 0, by = 0;
+    /* every shift (every second one finds a neighbour's peak on real
+     * panoramas, whose low-overlap pairs the aligner then misses) */
     for (int dy = -(h - 2); dy <= h - 2; dy++)
         for (int dx = -(w - 2); dx <= w - 2; dx++) {
-            /* a's pixel (x, y) against b's (x - dx, y - dy) */
-            const int x0 = dx > 0 ? dx : 0, x1 = dx > 0 ? w : w + dx;
-            const int y0 = dy > 0 ? dy : 0, y1 = dy > 0 ? h : h + dy;
-            const int n = (x1 - x0) * (y1 - y0);
-            if (n < min_area)
-                continue;
-            double sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
-            for (int y = y0; y < y1; y++) {
-                const float *pa = a->v + y * w, *pb = b->v + (y - dy) * w - dx;
-                for (int x = x0; x < x1; x++) {
-                    const double u = pa[x], v = pb[x];
-                    sa += u;
-                    sb += v;
-                    saa += u * u;
-                    sbb += v * v;
-                    sab += u * v;
-                }
-            }
-            const double va = saa - sa * sa / n, vb = sbb - sb * sb / n;
-            if (va <= 1e-9 || vb <= 1e-9)
-                continue;
-            const double r = (sab - sa * sb / n) / sqrt(va * vb);
+            const double r = shifted_ncc(a, b, dx, dy);
             if (r > best) {
                 best = r;
-                *sx = dx;
-                *sy = dy;
+                bx = dx;
+                by = dy;
             }
         }
+    double r3[3][3];
+    for (int pass = 0; pass < 2; pass++) { /* the best's neighbours, again if it moved */
+        const int cx = bx, cy = by;
+        for (int dy = -1; dy <= 1; dy++)
+            for (int dx = -1; dx <= 1; dx++) {
+                const double r = shifted_ncc(a, b, cx + dx, cy + dy);
+                r3[dy + 1][dx + 1] = r;
+                if (r > best) {
+                    best = r;
+                    bx = cx + dx;
+                    by = cy + dy;
+                }
+            }
+        if (bx == cx && by == cy)
+            break;
+    }
+    *sx = bx;
+    *sy = by;
+    /* to a fraction of a thumbnail pixel: the parabola through the peak
+     * and its neighbours, each way (when the peak is the centre) */
+    const double *row = r3[1];
+    if (row[0] > -2 && row[2] > -2 && row[1] == best) {
+        const double den = row[0] - 2 * row[1] + row[2];
+        if (den < 0)
+            *sx += 0.5 * (row[0] - row[2]) / den;
+    }
+    if (r3[0][1] > -2 && r3[2][1] > -2 && r3[1][1] == best) {
+        const double den = r3[0][1] - 2 * r3[1][1] + r3[2][1];
+        if (den < 0)
+            *sy += 0.5 * (r3[0][1] - r3[2][1]) / den;
+    }
     return best;
 }
 

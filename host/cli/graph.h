@@ -74,9 +74,9 @@ void thumb_make(const ptcal_image *im, thumb *t);
 /* The similarity of two thumbnails: the best normalised cross-correlation
  * over integer shifts that keep at least a quarter of the frame
  * overlapping (a pan or tilt between frames is nearly a shift).  *dx,
- * *dy receive that shift, in thumbnail pixels: a's (x, y) shows what b's
- * (x - dx, y - dy) does. */
-double thumb_score(const thumb *a, const thumb *b, int *dx, int *dy);
+ * *dy receive that shift, in thumbnail pixels to a fraction: a's (x, y)
+ * shows what b's (x - dx, y - dy) does. */
+double thumb_score(const thumb *a, const thumb *b, double *dx, double *dy);
 
 /* The fraction of frame a (w x h) that H (x_b ~ H x_a, its scale and sign
  * those of K R K^-1) maps inside frame b, in front of the camera. */
