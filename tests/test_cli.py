@@ -411,14 +411,6 @@ def frames_leave_out_and_chain():
         assert abs(j["fx"] / 300 - 1) < 0.01 and abs(j["fy"] / 300 - 1) < 0.01, j
 
 
-def froms(j, a, b):
-    """Where the candidate pair (a, b) of a frames JSON came from."""
-    for p in j["pairs"]:
-        if {p["a"], p["b"]} == {a, b}:
-            return p["from"]
-    return []
-
-
 @test
 def frames_handheld_and_panorama():
     # the bundled hand-held sequence (JPEG, 10-39 degrees with roll, parallax,
