@@ -274,7 +274,7 @@ $(FB)/fuzz_json: tests/fuzz/fuzz_json.c host/cli/json.c host/cli/json.h tests/js
 $(FB)/fuzz_camera: tests/fuzz/fuzz_camera.c ports/harness_cam.c ports/harness_cam.h $(FUZZ_CORE)
 	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $< ports/harness_cam.c $(FUZZ_CORE) -lm
 # the CLI's own files behind `ptcal solve` and the rig options
-FUZZ_CLI := host/cli/json.c host/cli/opts.c host/cli/refine_host.c host/cli/report.c host/cli/atomic.c \
+FUZZ_CLI := host/cli/json.c host/cli/opts.c host/cli/calflags.c host/cli/refine_host.c host/cli/report.c host/cli/atomic.c \
             host/io/numlist.c host/io/lines.c
 $(FB)/fuzz_solve: tests/fuzz/fuzz_solve.c host/cli/solve_cmd.c host/cli/matches.c $(FUZZ_CLI) $(FUZZ_CORE) \
                   $(wildcard host/cli/*.h) $(IO_HDRS)

@@ -105,9 +105,9 @@ int main(void)
         double s2[9] = {2, 0, 0, 0, 2, 0, 0, 0, 1}, hs[9], hinv[9];
         for (int i = 0; i < 9; i++)
             hinv[i] = hi[i];
-        for (int r = 0; r < 3; r++)
+        for (int row = 0; row < 3; row++)
             for (int c = 0; c < 3; c++)
-                hs[3 * r + c] = s2[3 * r] * hinv[c] + s2[3 * r + 1] * hinv[3 + c] + s2[3 * r + 2] * hinv[6 + c];
+                hs[3 * row + c] = s2[3 * row] * hinv[c] + s2[3 * row + 1] * hinv[3 + c] + s2[3 * row + 2] * hinv[6 + c];
         ti_render(a8, 160, 120, 160, s2, 1, 0, 0.5, 3, 7);
         ti_render(b8, 160, 120, 160, hs, 1, 0, 0.5, 4, 7);
         ptcal_image ia = {160, 120, 160, a8}, ib = {160, 120, 160, b8};
