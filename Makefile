@@ -56,6 +56,7 @@ LDLIBS  := -lm
 #   src/consensus/  <- include/ src/base/ src/linalg/ src/calib/
 #   src/align/      <- include/ src/base/ src/linalg/
 #   src/refine/     <- include/ src/base/ src/linalg/ src/calib/ src/lens/
+#   src/point/      <- include/ src/base/ src/lens/
 #   src/rig/        <- include/ src/base/ src/linalg/ src/lens/ src/calib/ src/consensus/ src/align/ src/refine/
 #   drivers/        <- include/
 #   host/util/      <- (only itself)
@@ -89,7 +90,7 @@ PORT_SRC := $(wildcard ports/*.c)
 PORT_OBJ := $(patsubst ports/%.c,$(B)/ports/%.o,$(PORT_SRC))
 HDRS     := $(wildcard include/ptcal/*.h) $(wildcard src/*/*.h)
 
-TESTS    := test_linalg test_calib test_focal test_align test_track test_refine test_rig
+TESTS    := test_linalg test_calib test_focal test_align test_track test_refine test_rig test_point
 TEST_BIN := $(addprefix $(B)/tests/,$(TESTS))
 PY       := /usr/bin/python3
 # where the Python binding installs: Debian's python3 searches
@@ -377,6 +378,10 @@ XCALIB  := $(filter-out $(XFOCAL),$(filter $(XB)/linalg/% $(XB)/calib/%,$(XOBJ))
 XREFINE := $(filter $(XB)/refine/%,$(XOBJ))
 XLENS   := $(filter $(XB)/lens/%,$(XOBJ))
 XCONS   := $(filter $(XB)/consensus/%,$(XOBJ))
+# aiming (src/point): .text <= 3 KiB (float), stack of ptcal_point <= 512 B
+XPOINT  := $(filter $(XB)/point/%,$(XOBJ))
+XPTEXT  := $(if $(filter float,$(REAL)),3072,0)
+XPLIMIT := $(if $(filter float,$(REAL)),--limit 512,)
 # the refinement (src/refine; the lens helpers of src/lens apart): .text
 # <= 8 KiB, stack of ptcal_refine <= 2 KiB (float)
 XRTEXT  := $(if $(filter float,$(REAL)),8192,0)
@@ -395,6 +400,11 @@ cross: $(XB)/libptcal.a
 	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_calibrate --label "$(REAL)" $(XLIMITS)
 	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_align --label "$(REAL)" --brief
 	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_rig_calibrate --label "$(REAL)" --brief
+	@$(CROSS_COMPILE)size -t $(XPOINT) | tail -1 | awk '{printf "cross ($(REAL), Cortex-M4F -Os): aiming (point) .text %d bytes (%.1f KiB)\n", $$1, $$1/1024; \
+	    if ($(XPTEXT) > 0 && $$1 > $(XPTEXT)) { print "cross: aiming .text exceeds $(XPTEXT) bytes"; exit 1 } }'
+	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_point --label "$(REAL)" $(XPLIMIT) --brief
+	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_project --label "$(REAL)" $(XPLIMIT) --brief
+	@$(PY) host/tools/stack_usage.py $(XB) --entry ptcal_fov --label "$(REAL)" $(XPLIMIT) --brief
 
 # The float core on an emulated Cortex-M4F (qemu mps2-an386, semihosting).
 MCU_ELF := build/mcu/ptcal_mcu.elf

@@ -15,5 +15,6 @@
 #include "ptcal/align.h"
 #include "ptcal/refine.h"
 #include "ptcal/rig.h"
+#include "ptcal/point.h"
 
 #endif /* PTCAL_PTCAL_H */

@@ -113,11 +113,14 @@ typedef enum ptcal_status {
      * camera the others agree on (a bad alignment, a moving scene). */
     PTCAL_ERR_INCONSISTENT = -22,
     /* The caller's progress or cancel callback asked to stop. */
-    PTCAL_ERR_CANCELLED = -23
+    PTCAL_ERR_CANCELLED = -23,
+    /* Aiming (ptcal/point.h): the axes cannot bring the ray to the target,
+     * or a ray leaves the view (behind the camera, past the lens's fold). */
+    PTCAL_ERR_UNREACHABLE = -24
 } ptcal_status;
 
 /* The last status, for tables and tests. */
-#define PTCAL_STATUS_LAST PTCAL_ERR_CANCELLED
+#define PTCAL_STATUS_LAST PTCAL_ERR_UNREACHABLE
 
 /* A short English description of a status ("ok", "invalid argument", ...).
  * Never NULL; unknown codes give "unknown status". */

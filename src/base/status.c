@@ -29,6 +29,7 @@ const char *ptcal_strerror(ptcal_status status)
     case PTCAL_ERR_DISTORTION: return "distortion not observable (points too central)";
     case PTCAL_ERR_INCONSISTENT: return "inconsistent with the other homographies";
     case PTCAL_ERR_CANCELLED: return "cancelled by the caller";
+    case PTCAL_ERR_UNREACHABLE: return "out of reach of the axes, or out of view";
     default: return "unknown status";
     }
 }
