@@ -1433,6 +1433,95 @@ def calibration_flags_constraints_alike():
 # ---- end of the calibration flags ----
 
 
+def _rot(axis, ang):
+    import numpy as np
+    a = np.asarray(axis, float) / np.linalg.norm(axis)
+    x = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return np.eye(3) + np.sin(ang) * x + (1 - np.cos(ang)) * x @ x
+
+
+@test
+def point_and_fov_aim_the_simulated_rig():
+    # ptcal rig on the simulated rig writes the ptcal_rig section (OpenCV
+    # reads it); ptcal point's commands, applied to the simulation's truth
+    # (ports/sim/simrig.h: R = Rot(pan_axis, 1.07 p) Rot(tilt_axis, 0.95 t),
+    # K 300 305 0.3 165 118, no lens), land pixels near all four corners on
+    # the target; ptcal fov is the pinhole's; the errors have their statuses.
+    import numpy as np
+    import cv2
+    with tempfile.TemporaryDirectory() as t:
+        out = os.path.join(t, "calib.yaml")
+        r = run(SIM_RIG + ["--out", out])
+        assert r.returncode == 0, r.stderr
+        j = json.loads(r.stdout)
+        assert j["stacking"] == "tilt_on_pan" and abs(j["fov_deg"]["horizontal"] - 56.15) < 0.3, j["fov_deg"]
+        fs = cv2.FileStorage(out, cv2.FILE_STORAGE_READ)
+        rig = fs.getNode("ptcal_rig")
+        assert rig.isMap() and rig.getNode("stacking").string() == "tilt_on_pan"
+        assert abs(rig.getNode("pan_gain").real() - 1.07) < 0.01 and abs(rig.getNode("tilt_gain").real() - 0.95) < 0.01
+        assert abs(rig.getNode("pan_axis").at(1).real() - 0.9993) < 0.001
+        assert rig.getNode("plan").getNode("pan_deg").real() == 8 and rig.getNode("calibrated_utc").string()
+        fs.release()
+        K = np.array([[300, 0.3, 165], [0, 305, 118], [0, 0, 1.0]])
+        pa, ta = [0.03, 1, -0.02], [1, 0.02, 0.035]
+        def land(x, y, p, q):
+            R = _rot(pa, np.radians(1.07 * p)) @ _rot(ta, np.radians(0.95 * q))
+            v = K @ R.T @ np.linalg.solve(K, [x, y, 1.0])
+            return v[:2] / v[2]
+        worst = 0
+        for x, y in ((5, 5), (315, 5), (5, 235), (315, 235), (100, 180)):
+            r = run(["point", "--calib", out, "--to", "160,120", str(x), str(y)])
+            assert r.returncode == 0, r.stderr
+            c = json.loads(r.stdout)
+            assert set(c) == {"pan_deg", "tilt_deg"}
+            assert max(abs(c["pan_deg"]), abs(c["tilt_deg"])) > 5  # a real move, both axes at the corners
+            worst = max(worst, np.hypot(*(land(x, y, c["pan_deg"], c["tilt_deg"]) - [160, 120])))
+        assert worst < 0.5, worst
+        # from a current pose, absolute: what (10, 200) shows at (5, -3) goes to the principal point
+        r = run(["point", "--calib", out, "--from", "5,-3", "--absolute", "10", "200"])
+        c = json.loads(r.stdout)
+        R0 = _rot(pa, np.radians(1.07 * 5)) @ _rot(ta, np.radians(0.95 * -3))
+        R1 = _rot(pa, np.radians(1.07 * c["pan_deg"])) @ _rot(ta, np.radians(0.95 * c["tilt_deg"]))
+        v = K @ R1.T @ R0 @ np.linalg.solve(K, [10, 200, 1.0])
+        assert np.hypot(v[0] / v[2] - j["cx"], v[1] / v[2] - j["cy"]) < 0.5, (c, v)
+        rel = json.loads(run(["point", "--calib", out, "--from", "5,-3", "10", "200"]).stdout)
+        assert abs(rel["pan_deg"] + 5 - c["pan_deg"]) < 1e-5 and abs(rel["tilt_deg"] - 3 - c["tilt_deg"]) < 1e-5
+        f = json.loads(run(["fov", "--calib", out]).stdout)
+        assert abs(f["horizontal_deg"] - np.degrees(np.arctan(165 / 300) + np.arctan(155 / 300))) < 0.3, f
+        assert f["width"] == 320 and f["height"] == 240
+        # a calibration from elsewhere (OpenCV's own file): nominal axes, gains 1
+        other = os.path.join(t, "opencv.yaml")
+        fs = cv2.FileStorage(other, cv2.FILE_STORAGE_WRITE)
+        fs.write("image_width", 640)
+        fs.write("image_height", 480)
+        fs.write("camera_matrix", np.array([[500, 0, 320], [0, 500, 240], [0, 0, 1.0]]))
+        fs.write("distortion_coefficients", np.zeros((1, 5)))
+        fs.release()
+        c = json.loads(run(["point", "--calib", other, "820", "240"]).stdout)
+        assert abs(c["pan_deg"] - 45) < 1e-6 and abs(c["tilt_deg"]) < 1e-6, c
+        fs = cv2.FileStorage(other, cv2.FILE_STORAGE_WRITE)
+        fs.write("camera_matrix", np.array([[500, 0, 320], [0, 500, 240], [0, 0, 1.0]]))
+        fs.write("distortion_coefficients", np.array([[-0.2, 0, 0.001, 0, 0]]))
+        fs.release()
+        fails(["point", "--calib", other, "1", "2"], "", "distortion beyond k1 k2")
+        fails(["fov", "--calib", other.replace("opencv", "missing")], "", "cannot read")
+        # a pixel past the lens's fold: no ray, out of reach
+        lens = os.path.join(t, "lens.yaml")
+        with open(lens, "w") as fh:
+            fh.write("%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\ncamera_matrix: !!opencv-matrix\n"
+                     "   rows: 3\n   cols: 3\n   dt: d\n   data: [ 500., 0., 320., 0., 500.,\n       240., 0., 0., 1. ]\n"
+                     "distortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 5\n   dt: d\n"
+                     "   data: [ -0.2, 0., 0., 0., 0. ]\nptcal_rig:\n   stacking: pan_on_tilt\n   tilt_min: -5\n   tilt_max: 5\n")
+        fails(["point", "--calib", lens, "820", "240"], "", "out of reach")
+        fails(["point", "--calib", lens, "320", "0"], "", "out of reach")  # the tilt limits
+        assert run(["point", "--calib", lens, "320", "250"]).returncode == 0
+        fails(["point", "--calib", out, "1"], "", "expected the pixel X Y", 2)
+        fails(["point", "1", "2"], "", "--calib FILE is required", 2)
+        fails(["point", "--calib", out, "--to", "1", "1", "2"], "", "--to expects U,V", 2)
+        fails(["point", "--calib", out, "--from", "1,x", "1", "2"], "", "--from expects P,T", 2)
+        fails(["fov", "--calib", out, "extra"], "", "unexpected argument", 2)
+
+
 def main():
     passed = failed = 0
     only = os.environ.get("CLI_ONLY")  # a name: run that test alone

@@ -39,7 +39,8 @@ def reset(d):
 
 
 def env(d, at, kill=False):
-    e = dict(BASE_ENV, LD_PRELOAD=SHIM, PTCAL_FAULT_DIR=d, PTCAL_FAULT_AT=str(at),
+    # SOURCE_DATE_EPOCH: the calibration's time in the file is fixed, so every run writes the same bytes
+    e = dict(BASE_ENV, SOURCE_DATE_EPOCH="1800000000", LD_PRELOAD=SHIM, PTCAL_FAULT_DIR=d, PTCAL_FAULT_AT=str(at),
              PTCAL_FAULT_LOG=os.path.join(os.path.dirname(d), "fault.log"),
              ASAN_OPTIONS="verify_asan_link_order=0:" + os.environ.get("ASAN_OPTIONS", ""))
     if kill:

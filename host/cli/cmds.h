@@ -10,6 +10,8 @@ int cmd_align(int argc, char **argv);
 int cmd_frames(int argc, char **argv);
 int cmd_rig(int argc, char **argv);
 int cmd_record(int argc, char **argv);
+int cmd_point(int argc, char **argv); /* point_cmd.c: aim at a pixel */
+int cmd_fov(int argc, char **argv);
 /* ptcal solve --matches (matches.c): 0, 1 after an error, 2 for a usage error. */
 #include <stdio.h>
 #include "ptcal/ptcal.h"

@@ -29,6 +29,9 @@ static const struct command {
      cmd_rig},
     {"record", "--camera S --pan S --tilt S --out DIR", "capture the routine's poses as a sequence for replay",
      cmd_record},
+    {"point", "--calib CALIB.yaml [--to U,V] [--from P,T] [--absolute] X Y",
+     "the pan and tilt that bring what a pixel shows to the centre (or --to)", cmd_point},
+    {"fov", "--calib CALIB.yaml", "the field of view through the lens", cmd_fov},
 };
 #define NCOMMANDS (int)(sizeof commands / sizeof commands[0])
 

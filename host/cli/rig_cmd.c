@@ -18,6 +18,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "atomic.h"
 #include "calfile.h"
@@ -54,6 +55,20 @@ static void print_result(const ptcal_rig_result *rr, int written)
     const double ta[3] = {(double)rr->tilt_axis[0], (double)rr->tilt_axis[1], (double)rr->tilt_axis[2]};
     json_nums(&j, "pan_axis", pa, 3, 6);
     json_nums(&j, "tilt_axis", ta, 3, 6);
+    /* what aiming adds (the YAML's ptcal_rig section): the stacking and
+     * the field of view through the lens */
+    json_str(&j, "stacking", "tilt_on_pan");
+    ptcal_rig_model m;
+    ptcal_real fov[3];
+    if (ptcal_rig_model_from_result(&m, rr) == PTCAL_OK && ptcal_fov(&m, &fov[0], &fov[1], &fov[2]) == PTCAL_OK) {
+        json_object_inline(&j, "fov_deg");
+        json_num_p(&j, "horizontal", (double)fov[0], 6);
+        json_num_p(&j, "vertical", (double)fov[1], 6);
+        json_num_p(&j, "diagonal", (double)fov[2], 6);
+        json_end(&j);
+    } else {
+        json_null(&j, "fov_deg");
+    }
     json_array(&j, "rotations");
     for (int i = 0; i < rr->n; i++) {
         json_object_inline(&j, NULL);
@@ -70,6 +85,23 @@ static void print_result(const ptcal_rig_result *rr, int written)
     json_int(&j, "gate", rr->gate);
     json_bool(&j, "written", written);
     json_end(&j);
+}
+
+/* The calibration's time, UTC, ISO 8601: now, or SOURCE_DATE_EPOCH's
+ * (reproducible files). */
+static void utc_now(char *buf, size_t cap)
+{
+    time_t t = time(NULL);
+    const char *e = getenv("SOURCE_DATE_EPOCH");
+    if (e && *e) {
+        char *end;
+        const long long v = strtoll(e, &end, 10);
+        if (!*end && v >= 0)
+            t = (time_t)v;
+    }
+    struct tm tm;
+    if (!gmtime_r(&t, &tm) || !strftime(buf, cap, "%Y-%m-%dT%H:%M:%SZ", &tm))
+        snprintf(buf, cap, "unknown");
 }
 
 static void on_signal(int sig)
@@ -139,7 +171,9 @@ int cmd_rig(int argc, char **argv)
         const char *paths[2] = {c.out, c.ros};
         const void *data[2] = {yaml[0], yaml[1]};
         size_t sizes[2];
-        const int n0 = calfile_opencv(yaml[0], sizeof yaml[0], &r, ptcal_method_name(r.calib.method));
+        char when[32];
+        utc_now(when, sizeof when);
+        const int n0 = calfile_opencv(yaml[0], sizeof yaml[0], &r, ptcal_method_name(r.calib.method), &c.plan, when);
         const int n1 = c.ros ? calfile_ros(yaml[1], sizeof yaml[1], &r, c.camera_name) : 0;
         char err[PATH_MAX + 128];
         if (n0 < 0 || n1 < 0) {
