@@ -119,5 +119,55 @@ def errors_raise():
             raise AssertionError("accepted %r" % bad)
 
 
+@test
+def aim_loads_and_points():
+    # a model by hand with a closed-form aim (pan about y, tilt about x,
+    # gains 1.04 and 0.96: centring the ray (dx, dy, 1) takes pan
+    # atan(dx) / 1.04 and tilt -atan2(dy, hypot(dx, 1)) / 0.96), and the
+    # same model through a file: scalars, arrays, the inverse, the fov
+    import tempfile
+    K = np.array([[500, 0, 320], [0, 500, 240], [0, 0, 1.0]])
+    with tempfile.TemporaryDirectory() as t:
+        path = os.path.join(t, "calib.yaml")
+        fs = cv2.FileStorage(path, cv2.FILE_STORAGE_WRITE)
+        fs.write("image_width", 640)
+        fs.write("image_height", 480)
+        fs.write("camera_matrix", K)
+        fs.write("distortion_coefficients", np.zeros((1, 5)))
+        fs.release()
+        with open(path, "a") as f:
+            f.write("ptcal_rig:\n   stacking: tilt_on_pan\n   pan_axis: [ 0, 1, 0 ]\n   tilt_axis: [ 1, 0, 0 ]\n"
+                    "   pan_gain: 1.04\n   tilt_gain: 0.96\n   pan_zero: 0.\n   tilt_zero: 0.\n")
+        for m in (ptcal.load(path), ptcal.Model(K, 640, 480, pan_gain=1.04, tilt_gain=0.96)):
+            xs, ys = np.array([0.0, 639, 100, 600]), np.array([0.0, 479, 300, 100])
+            p, q = m.point(xs, ys)
+            dx, dy = (xs - 320) / 500, (ys - 240) / 500
+            tol = 1e-3 if ptcal.build_info()["real_type"] == "float" else 1e-9
+            assert np.allclose(p, np.degrees(np.arctan(dx)) / 1.04, atol=tol), p
+            assert np.allclose(q, -np.degrees(np.arctan2(dy, np.hypot(dx, 1))) / 0.96, atol=tol), q
+            u, v = m.project(p, q, xs, ys)
+            assert np.allclose(u, 320, atol=1e-2) and np.allclose(v, 240, atol=1e-2)
+            p1, q1 = m.point(820, 240)
+            assert abs(p1 - 45 / 1.04) < tol and abs(q1) < tol
+            h, vv, d = m.fov()
+            assert abs(h - 2 * np.degrees(np.arctan(320 / 500))) < 1e-3 and abs(vv - 2 * np.degrees(np.arctan(240 / 500))) < 1e-3
+    # out of reach: non-orthogonal axes 45 degrees apart cannot centre a ray 50 degrees down
+    m = ptcal.Model(np.array([[200, 0, 320], [0, 200, 240], [0, 0, 1.0]]), 640, 480, tilt_axis=(1, 1, 0))
+    try:
+        m.point(320, 479)
+    except ptcal.Error as e:
+        assert e.status == ptcal.lib.PTCAL_ERR_UNREACHABLE
+    else:
+        raise AssertionError("reached the unreachable")
+    p, q = m.point([320, 320], [479, 400])
+    assert np.isnan(p[0]) and np.isfinite(p[1])
+    try:
+        ptcal.Model(np.eye(3), pan_gain=0)
+    except ptcal.Error as e:
+        assert e.status == ptcal.lib.PTCAL_ERR_ARG
+    else:
+        raise AssertionError("accepted a zero gain")
+
+
 print("python: %d failed" % failed)
 sys.exit(1 if failed else 0)

@@ -8,6 +8,11 @@
     r = ptcal.calibrate([H1, H2, H3], a.shape[1], a.shape[0])
     r["K"], r["excluded"]
 
+    model = ptcal.load("calib.yaml")            # ptcal rig's file (or OpenCV's)
+    pan, tilt = model.point(812, 143)          # centre what pixel (812, 143) shows
+    u, v = model.project(pan, tilt, 812, 143)  # where it lands (arrays too)
+    h, v, d = model.fov()
+
 Every failure raises ptcal.Error (its .status is the library's
 ptcal_status, its message ptcal_strerror's).  The declarations come from
 the public headers run through the C preprocessor at build time (_cdef.h,
@@ -21,7 +26,7 @@ import os
 import cffi
 import numpy as np
 
-__all__ = ["Error", "align", "track", "calibrate", "build_info", "version"]
+__all__ = ["Error", "align", "track", "calibrate", "build_info", "version", "Model", "load"]
 
 _here = os.path.dirname(os.path.abspath(__file__))
 ffi = cffi.FFI()
@@ -197,3 +202,140 @@ def calibrate(hs, width, height, method="auto", robust=None, zero_skew=False, sq
     return {"K": K, "fx": float(r.fx), "fy": float(r.fy), "skew": float(r.skew), "cx": float(r.cx),
             "cy": float(r.cy), "method": ffi.string(lib.ptcal_method_name(r.method)).decode(),
             "excluded": [i for i in range(r.n) if r.excluded >> i & 1], "motions": mot}
+
+
+# ---- aiming (ptcal/point.h) ----
+
+TILT_ON_PAN, PAN_ON_TILT = 0, 1  # ptcal_rig_model.stacking (macros: not in the declarations)
+
+
+class Model:
+    """The calibrated rig (ptcal_rig_model): K, the lens k1 k2, the axes in
+    the home camera's frame, the servo gains, the zeros, the stacking.
+    Conventions as include/ptcal/point.h: degrees as commanded, a positive
+    pan turns the view right, a positive tilt up; commands relative to the
+    current pose `current` = (pan, tilt) the pixel was seen at.
+
+    By hand: Model(K, width, height, k1=0, k2=0, pan_axis=(0, 1, 0),
+    tilt_axis=(1, 0, 0), pan_gain=1, tilt_gain=1, pan_zero=0, tilt_zero=0,
+    stacking="tilt_on_pan", pan_limits=None, tilt_limits=None)."""
+
+    def __init__(self, K, width=0, height=0, k1=0.0, k2=0.0, pan_axis=(0, 1, 0), tilt_axis=(1, 0, 0), pan_gain=1.0,
+                 tilt_gain=1.0, pan_zero=0.0, tilt_zero=0.0, stacking="tilt_on_pan", pan_limits=None,
+                 tilt_limits=None):
+        if stacking not in ("tilt_on_pan", "pan_on_tilt"):
+            raise ValueError("stacking: tilt_on_pan or pan_on_tilt, not %r" % (stacking,))
+        k = _mat(K, "K")
+        m = ffi.new("ptcal_rig_model *")
+        for i in range(9):
+            m.K[i] = k.reshape(-1)[i]
+        m.k1, m.k2, m.width, m.height = float(k1), float(k2), int(width), int(height)
+        for i in range(3):
+            m.pan_axis[i], m.tilt_axis[i] = float(pan_axis[i]), float(tilt_axis[i])
+        m.pan_gain, m.tilt_gain, m.pan_zero, m.tilt_zero = float(pan_gain), float(tilt_gain), float(pan_zero), \
+            float(tilt_zero)
+        m.stacking = TILT_ON_PAN if stacking == "tilt_on_pan" else PAN_ON_TILT
+        if pan_limits is not None:
+            m.pan_min, m.pan_max = float(pan_limits[0]), float(pan_limits[1])
+        if tilt_limits is not None:
+            m.tilt_min, m.tilt_max = float(tilt_limits[0]), float(tilt_limits[1])
+        _check(lib.ptcal_rig_model_check(m), "Model")
+        self._m = m
+
+    @property
+    def K(self):
+        return np.array([self._m.K[i] for i in range(9)], dtype=np.float64).reshape(3, 3)
+
+    def _each(self, fn, args, what):
+        # scalars: a tuple of floats, or ptcal.Error; arrays (broadcast): two
+        # arrays, NaN where the call fails (out of reach, out of view)
+        arrs = np.broadcast_arrays(*[np.asarray(a, dtype=np.float64) for a in args])
+        out = ffi.new("ptcal_real[2]")
+        if arrs[0].ndim == 0:
+            _check(fn(self._m, *[float(a) for a in arrs], out, out + 1), what)
+            return float(out[0]), float(out[1])
+        r0, r1 = np.full(arrs[0].shape, np.nan), np.full(arrs[0].shape, np.nan)
+        for idx in np.ndindex(arrs[0].shape):
+            if fn(self._m, *[float(a[idx]) for a in arrs], out, out + 1) == lib.PTCAL_OK:
+                r0[idx], r1[idx] = out[0], out[1]
+        return r0, r1
+
+    def point(self, x, y, to=None, current=(0.0, 0.0)):
+        """The (pan, tilt) move, degrees, that brings what pixel (x, y)
+        shows now to pixel `to` (default the principal point)."""
+        u, v = (self._m.K[2], self._m.K[5]) if to is None else to
+        return self._each(lib.ptcal_point, (current[0], current[1], x, y, u, v), "point")
+
+    def project(self, pan, tilt, x, y, current=(0.0, 0.0)):
+        """Where what pixel (x, y) shows now lands after the (pan, tilt)
+        move: (u, v)."""
+        return self._each(lib.ptcal_project, (current[0], current[1], pan, tilt, x, y), "project")
+
+    def fov(self):
+        """(horizontal, vertical, diagonal) field of view through the lens, degrees."""
+        f = ffi.new("ptcal_real[3]")
+        _check(lib.ptcal_fov(self._m, f, f + 1, f + 2), "fov")
+        return float(f[0]), float(f[1]), float(f[2])
+
+
+def _yaml_list(text, start):
+    i = text.index("[", start)
+    j = text.index("]", i)
+    return [float(x) for x in text[i + 1:j].replace(",", " ").split()]
+
+
+def load(path):
+    """A Model from an OpenCV FileStorage YAML: ptcal rig's (its ptcal_rig
+    section gives the axes, gains, zeros, stacking and limits) or any file
+    with camera_matrix and distortion_coefficients (then nominal axes and
+    gains 1).  Raises ValueError for a file that is no such calibration."""
+    import re
+    text = open(path).read()
+    top = {}  # top-level key -> offset of its value
+    sect = {}  # ptcal_rig's keys -> their values' offsets
+    cur = None
+    pos = 0
+    for line in text.splitlines(True):
+        m = re.match(r"( *)([A-Za-z_][A-Za-z0-9_]*):", line)
+        if m:
+            if not m.group(1):
+                cur = m.group(2)
+                top[cur] = pos + m.end()
+            elif cur == "ptcal_rig" and len(m.group(1)) == 3:
+                sect[m.group(2)] = pos + m.end()
+            elif m.group(2) == "data" and cur in ("camera_matrix", "distortion_coefficients"):
+                top[cur + ".data"] = pos + m.end()
+        pos += len(line)
+
+    def num(off):
+        return float(re.match(r"\s*([-+0-9.eE]+)", text[off:]).group(1))
+
+    if "camera_matrix.data" not in top:
+        raise ValueError("%s: no camera_matrix" % path)
+    K = _yaml_list(text, top["camera_matrix.data"])
+    d = _yaml_list(text, top["distortion_coefficients.data"]) if "distortion_coefficients.data" in top else [0, 0]
+    if len(K) != 9 or len(d) < 2:
+        raise ValueError("%s: camera_matrix of 9 and distortion_coefficients of at least 2 numbers expected" % path)
+    if any(d[2:]):
+        raise ValueError("%s: distortion beyond k1 k2 (p1 p2 k3 ...) is not modelled" % path)
+    kw = {"width": int(num(top["image_width"])) if "image_width" in top else 0,
+          "height": int(num(top["image_height"])) if "image_height" in top else 0, "k1": d[0], "k2": d[1]}
+    for key, name in (("pan_axis", "pan_axis"), ("tilt_axis", "tilt_axis")):
+        if key in sect:
+            kw[name] = _yaml_list(text, sect[key])
+        elif key in top:
+            kw[name] = _yaml_list(text, top[key])
+    for key, old in (("pan_gain", "pan_servo_gain"), ("tilt_gain", "tilt_servo_gain")):
+        if key in sect:
+            kw[key] = num(sect[key])
+        elif old in top:
+            kw[key] = num(top[old])
+    for key in ("pan_zero", "tilt_zero"):
+        if key in sect:
+            kw[key] = num(sect[key])
+    for ax in ("pan", "tilt"):
+        if ax + "_min" in sect and ax + "_max" in sect:
+            kw[ax + "_limits"] = (num(sect[ax + "_min"]), num(sect[ax + "_max"]))
+    if "stacking" in sect:
+        kw["stacking"] = text[sect["stacking"]:].split()[0]
+    return Model(np.array(K).reshape(3, 3), **kw)
