@@ -1520,6 +1520,38 @@ def point_and_fov_aim_the_simulated_rig():
         fails(["point", "--calib", out, "--to", "1", "1", "2"], "", "--to expects U,V", 2)
         fails(["point", "--calib", out, "--from", "1,x", "1", "2"], "", "--from expects P,T", 2)
         fails(["fov", "--calib", out, "extra"], "", "unexpected argument", 2)
+        # --move: the command goes to the axes through the Maestro driver (its
+        # emulator logs the targets: 1500 us + 10 us a degree, quarter-us units)
+        emu = os.path.join(HERE, "..", "host", "harness", "maestro_emu.py")
+        log = os.path.join(t, "maestro.log")
+        p = subprocess.Popen(["/usr/bin/python3", emu, "--log", log], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                             text=True)
+        try:
+            pty = p.stdout.readline().strip()
+            r = run(["point", "--calib", out, "--from", "2,1", "--move", "--pan", "maestro:%s:0" % pty, "--tilt",
+                     "maestro:%s:1" % pty, "40", "200"])
+            assert r.returncode == 0, r.stderr
+            c = json.loads(r.stdout)
+            assert c["moved"] is True
+            rel = json.loads(run(["point", "--calib", out, "--from", "2,1", "40", "200"]).stdout)
+            assert abs(c["pan_deg"] - 2 - rel["pan_deg"]) < 1e-6 and abs(c["tilt_deg"] - 1 - rel["tilt_deg"]) < 1e-6
+            # out of the servo's range (50 degrees): refused, exit 1
+            fails(["point", "--calib", out, "--from", "45,0", "--move", "--pan", "maestro:%s:0" % pty, "--tilt",
+                   "maestro:%s:1" % pty, "300", "120"], "", "outside the axis's range")
+        finally:
+            p.stdin.close()
+            p.wait(timeout=10)
+        targets = {}
+        for line in open(log):
+            b = bytes.fromhex(line.strip())
+            if b[0] == 0x84:
+                targets.setdefault(b[1], []).append(((b[2] | b[3] << 7) / 4 - 1500) / 10)
+        assert abs(targets[0][0] - c["pan_deg"]) < 0.03 and abs(targets[1][0] - c["tilt_deg"]) < 0.03, (targets, c)
+        fails(["point", "--calib", out, "--move", "--pan", "sim", "1", "2"], "", "--move takes --pan SPEC", 2)
+        fails(["point", "--calib", out, "--move", "--pan", "sim", "--tilt", "maestro:/dev/null:1", "1", "2"], "",
+              "sim must be used for both axes", 2)
+        r = run(["point", "--calib", out, "--move", "--pan", "sim", "--tilt", "sim", "1", "2"])
+        assert r.returncode == 0 and json.loads(r.stdout)["moved"] is True, r.stderr
 
 
 def main():

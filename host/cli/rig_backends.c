@@ -189,9 +189,14 @@ int open_backends(backends *b, rig_cfg *c)
                 c->camera);
         return 2;
     }
-    const char *specs[2] = {c->pan, c->tilt};
+    return open_axes(b, c->pan, c->tilt, c->out);
+}
+
+int open_axes(backends *b, const char *pan, const char *tilt, const char *out)
+{
+    const char *specs[2] = {pan, tilt};
     for (int k = 0; k < 2; k++) {
-        int rc = open_axis(b, k, specs[k], c->out);
+        int rc = open_axis(b, k, specs[k], out);
         if (rc == 2)
             fprintf(stderr,
                     "ptcal: unsupported axis '%s' (sim, maestro:PORT:CH[:US_PER_DEG], "

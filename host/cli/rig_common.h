@@ -49,6 +49,10 @@ int rig_parse(int argc, char **argv, rig_cfg *c, int record);
  * 1 or 2 after printing a device or usage error. */
 int rig_setup(int argc, char **argv, rig_cfg *c, backends *b, int record);
 int open_backends(backends *b, rig_cfg *c);
+/* The two axes alone (the drivers' specs, not sim or replay), for ptcal
+ * point --move: 0; 1 or 2 after printing a device or usage error (out
+ * names what is left as it was in the messages). */
+int open_axes(backends *b, const char *pan, const char *tilt, const char *out);
 void close_backends(backends *b);
 /* progress on stderr unless *(int *)user (quiet) */
 int rig_progress(void *user, int step, int total, const char *what);
