@@ -5,7 +5,8 @@
  * status; then the closed loop: the routine calibrates the simulated rig
  * (axes 2 degrees off, gains 1.04 and 0.96, k1 = -0.2, 640 x 480),
  * ptcal_point aims at pixels spread to the corners, and the simulator's
- * own projection says where each one landed. */
+ * own projection says where each one landed, and so do its rendered
+ * frames, where the test finds each point again. */
 #include "testutil.h"
 #include "simrig.h"
 
@@ -369,6 +370,98 @@ static void test_bad_input(void **state)
     assert_string_not_equal(ptcal_strerror(PTCAL_ERR_UNREACHABLE), "unknown status");
 }
 
+/* ---- finding a point again in a rendered frame: affine Lucas-Kanade ---- */
+
+static double bil(const unsigned char *g, int w, int h, double x, double y)
+{
+    if (x < 0)
+        x = 0;
+    if (y < 0)
+        y = 0;
+    if (x > w - 1.001)
+        x = w - 1.001;
+    if (y > h - 1.001)
+        y = h - 1.001;
+    const int ix = (int)x, iy = (int)y;
+    const double fx = x - ix, fy = y - iy;
+    const unsigned char *q = g + (size_t)iy * w + ix;
+    return (q[0] * (1 - fx) + q[1] * fx) * (1 - fy) + (q[w] * (1 - fx) + q[w + 1] * fx) * fy;
+}
+
+/* Where the patch of a around (x, y) is in b: the warp x' = t + M d (d the
+ * offset in a's patch), from t0 and M0, by Gauss-Newton on the grey
+ * levels; 0 when it did not converge. */
+static int find_patch(const unsigned char *a, const unsigned char *b, int w, int h, double x, double y,
+                      const double t0[2], const double m0[4], double t[2])
+{
+    enum { R = 15 };
+    double p[6] = {t0[0], t0[1], m0[0], m0[1], m0[2], m0[3]};
+    for (int it = 0; it < 50; it++) {
+        double A[36] = {0}, g[6] = {0};
+        for (int dy = -R; dy <= R; dy++)
+            for (int dx = -R; dx <= R; dx++) {
+                const double u = p[0] + p[2] * dx + p[3] * dy, v = p[1] + p[4] * dx + p[5] * dy;
+                const double r = bil(b, w, h, u, v) - bil(a, w, h, x + dx, y + dy);
+                const double gx = (bil(b, w, h, u + 0.5, v) - bil(b, w, h, u - 0.5, v));
+                const double gy = (bil(b, w, h, u, v + 0.5) - bil(b, w, h, u, v - 0.5));
+                const double J[6] = {gx, gy, gx * dx, gx * dy, gy * dx, gy * dy};
+                for (int i = 0; i < 6; i++) {
+                    g[i] += J[i] * r;
+                    for (int j = 0; j < 6; j++)
+                        A[i * 6 + j] += J[i] * J[j];
+                }
+            }
+        /* solve A s = g (Gaussian elimination, A is SPD) */
+        for (int c = 0; c < 6; c++) {
+            for (int r = c + 1; r < 6; r++) {
+                const double f = A[r * 6 + c] / A[c * 6 + c];
+                for (int k = c; k < 6; k++)
+                    A[r * 6 + k] -= f * A[c * 6 + k];
+                g[r] -= f * g[c];
+            }
+        }
+        double st[6];
+        for (int c = 5; c >= 0; c--) {
+            double v = g[c];
+            for (int k = c + 1; k < 6; k++)
+                v -= A[c * 6 + k] * st[k];
+            st[c] = v / A[c * 6 + c];
+        }
+        for (int i = 0; i < 6; i++)
+            p[i] -= st[i];
+        if (fabs(st[0]) + fabs(st[1]) < 1e-4) {
+            t[0] = p[0];
+            t[1] = p[1];
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* The simulated rig's frame at (p, q) into out (w h bytes). */
+static void render_at(simrig *s, double p, double q, unsigned char *out)
+{
+    int w, h;
+    ptcal_image f;
+    s->pan_cmd = p;
+    s->tilt_cmd = q;
+    assert_int_equal(sim_start(s, &w, &h), PTCAL_OK);
+    assert_int_equal(sim_grab(s, &f, 0), PTCAL_OK);
+    memcpy(out, f.data, (size_t)w * h);
+    sim_stop(s);
+}
+
+static double median_of(double *a, int n)
+{
+    for (int i = 1; i < n; i++)
+        for (int j = i; j > 0 && a[j] < a[j - 1]; j--) {
+            const double t = a[j];
+            a[j] = a[j - 1];
+            a[j - 1] = t;
+        }
+    return n % 2 ? a[n / 2] : (a[n / 2 - 1] + a[n / 2]) / 2;
+}
+
 /* The closed loop. */
 static void test_closed_loop(void **state)
 {
@@ -434,15 +527,8 @@ static void test_closed_loop(void **state)
         }
     double *sets[3] = {err, naive, pinhole}, med[3], worst[3];
     for (int k2 = 0; k2 < 3; k2++) {
-        double *a = sets[k2];
-        for (int i = 1; i < n; i++) /* insertion sort */
-            for (int j = i; j > 0 && a[j] < a[j - 1]; j--) {
-                const double tt = a[j];
-                a[j] = a[j - 1];
-                a[j - 1] = tt;
-            }
-        med[k2] = (a[n / 2 - 1] + a[n / 2]) / 2;
-        worst[k2] = a[n - 1];
+        med[k2] = median_of(sets[k2], n);
+        worst[k2] = sets[k2][n - 1];
     }
     print_message("closed loop, %d pixels at 640x480: ptcal_point median %.3f px, worst %.3f px; "
                   "naive deg/px median %.2f worst %.2f; pinhole median %.2f worst %.2f\n",
@@ -450,6 +536,44 @@ static void test_closed_loop(void **state)
     assert_true(med[0] <= 0.5 && worst[0] <= 1.5);
     /* the comparison has teeth: both naive aims miss by far more */
     assert_true(worst[1] > 5 && worst[2] > 5);
+
+    /* And in the images: render the frame before and after each command,
+     * find the patch again (affine Lucas-Kanade from the target, its shape
+     * from the model's local Jacobian) and measure where it landed.  Twelve
+     * pixels (rendering through the lens is the slow part), near all four
+     * corners; the patch must fit in the frame. */
+    static unsigned char fa[640 * 480], fb[640 * 480];
+    double img_err[12];
+    int ni = 0;
+    for (int i = 0; i < 12; i++) {
+        const double x = 20 + (i % 4) * 600.0 / 3, y = 20 + (i / 4) * 440.0 / 2;
+        const int far = i & 1;
+        const double p0 = far ? 6 : 0, q0 = far ? -4 : 0;
+        const double u = far ? 320 + (320 - x) * 0.5 : 320, v = far ? 240 + (240 - y) * 0.5 : 240;
+        ptcal_real dp, dq, ux, vx, uy, vy;
+        assert_int_equal(ptcal_point(&m, (ptcal_real)p0, (ptcal_real)q0, (ptcal_real)x, (ptcal_real)y, (ptcal_real)u,
+                                     (ptcal_real)v, &dp, &dq),
+                         PTCAL_OK);
+        /* the patch's expected shape: the model's mapping around (x, y) */
+        assert_int_equal(ptcal_project(&m, (ptcal_real)p0, (ptcal_real)q0, dp, dq, (ptcal_real)(x + 1), (ptcal_real)y,
+                                       &ux, &vx),
+                         PTCAL_OK);
+        assert_int_equal(ptcal_project(&m, (ptcal_real)p0, (ptcal_real)q0, dp, dq, (ptcal_real)x, (ptcal_real)(y + 1),
+                                       &uy, &vy),
+                         PTCAL_OK);
+        const double m0[4] = {ux - u, uy - u, vx - v, vy - v}, t0[2] = {u, v};
+        render_at(&s, p0, q0, fa);
+        render_at(&s, p0 + dp, q0 + dq, fb);
+        double got[2] = {0, 0};
+        if (!find_patch(fa, fb, 640, 480, x, y, t0, m0, got))
+            fail_msg("pixel %g %g: the patch was not found again", x, y);
+        img_err[ni++] = hypot(got[0] - u, got[1] - v);
+    }
+    const double img_med = median_of(img_err, ni);
+    print_message("closed loop in the rendered frames, %d pixels: landed %.3f px median, %.3f px worst from the "
+                  "target\n",
+                  ni, img_med, img_err[ni - 1]);
+    assert_true(img_med <= 0.5 && img_err[ni - 1] <= 1.5);
 }
 
 int main(void)
