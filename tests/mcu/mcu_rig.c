@@ -345,6 +345,79 @@ static __attribute__((noinline)) size_t high_water(uint32_t *top)
     return (size_t)(STACK_PAINT / 4 - k) * 4 + 128;
 }
 
+#ifndef MCU_HOST
+/* Aiming with the calibration (issue 23): ptcal_point centres pixels
+ * spread to the corners; instructions and stack per call (budgets 20,000
+ * and 512 B, the stack as painted, the 128 B under sp included), and where
+ * each lands by this rig's own truth (R = Rot(pan_axis, g_p p)
+ * Rot(tilt_axis, g_t t), the lens inverted by fixed-point steps). */
+static __attribute__((noinline)) int aim(const sim *s, const ptcal_rig_result *res, int w, int h)
+{
+    uint32_t *top = stack_base(); /* below this frame: painting must not reach it */
+    ptcal_rig_model m;
+    if (ptcal_rig_model_from_result(&m, res) != PTCAL_OK) {
+        say("[FAIL] mcu rig %dx%d: no aiming model from the result\n", w, h);
+        return 1;
+    }
+    double worst_insns = 0, worst_px = 0, sum_px = 0;
+    size_t worst_stack = 0;
+    const float u = 0.5f * (float)w, v = 0.5f * (float)h;
+    for (int i = 0; i < 8; i++) {
+        const float x = i < 4 ? ((i & 1) ? (float)w - 4 : 4) : (float)(i - 3) * (float)w / 5;
+        const float y = i < 4 ? ((i & 2) ? (float)h - 4 : 4) : (i & 1 ? 6 : (float)h - 6);
+        ptcal_real p, t;
+        paint(top);
+        const uint64_t t0 = ticks();
+        const ptcal_status st = ptcal_point(&m, 0, 0, x, y, u, v, &p, &t);
+        const uint64_t t1 = ticks();
+        const size_t stack = high_water(top);
+        if (st != PTCAL_OK) {
+            say("[FAIL] mcu rig %dx%d: ptcal_point %g %g: %s\n", w, h, (double)x, (double)y, ptcal_strerror(st));
+            return 1;
+        }
+        /* the truth: the home ray of (x, y), seen after the command */
+        const float yd = (y - s->k[4]) / s->k[1], xd = (x - s->k[3] - s->k[2] * yd) / s->k[0];
+        float xu = xd, yu = yd;
+        for (int it = 0; it < 60; it++) {
+            const float r2 = xu * xu + yu * yu, f = 1 + s->k1 * r2 + s->k2 * r2 * r2;
+            xu = xd / f;
+            yu = yd / f;
+        }
+        float rp[9], rt[9], n[3];
+        rotation(s->pan_axis, s->pan_gain * p, rp);
+        rotation(s->tilt_axis, s->tilt_gain * t, rt);
+        const float d[3] = {xu, yu, 1};
+        float e[3];
+        for (int k = 0; k < 3; k++) /* Rp^T d */
+            e[k] = rp[k] * d[0] + rp[3 + k] * d[1] + rp[6 + k] * d[2];
+        for (int k = 0; k < 3; k++) /* Rt^T Rp^T d */
+            n[k] = rt[k] * e[0] + rt[3 + k] * e[1] + rt[6 + k] * e[2];
+        const float px = n[0] / n[2], py = n[1] / n[2], r2 = px * px + py * py, g = 1 + s->k1 * r2 + s->k2 * r2 * r2;
+        const float lu = s->k[0] * px * g + s->k[2] * py * g + s->k[3], lv = s->k[1] * py * g + s->k[4];
+        const double epx = hypot((double)(lu - u), (double)(lv - v));
+        worst_px = epx > worst_px ? epx : worst_px;
+        sum_px += epx;
+        const double ni = insns(t1 - t0);
+        worst_insns = ni > worst_insns ? ni : worst_insns;
+        worst_stack = stack > worst_stack ? stack : worst_stack;
+    }
+    say("mcu rig %dx%d: aiming: ptcal_point %.0f instructions, stack %u B (worst of 8); pixels near the corners "
+        "centred to %.3f px mean, %.3f px worst\n",
+        w, h, worst_insns, (unsigned)worst_stack, sum_px / 8, worst_px);
+    int fail = 0;
+    if (worst_insns > 20000 || worst_stack > 512) {
+        say("[FAIL] mcu rig %dx%d: ptcal_point %.0f instructions, %u B stack, budget 20000 and 512 B\n", w, h,
+            worst_insns, (unsigned)worst_stack);
+        fail = 1;
+    }
+    if (worst_px > 1.5) {
+        say("[FAIL] mcu rig %dx%d: aimed pixels land %.3f px from the target, budget 1.5 px\n", w, h, worst_px);
+        fail = 1;
+    }
+    return fail;
+}
+#endif
+
 static int run(int w, int h, double max_insns, size_t max_work, size_t max_stack, double max_err_pct)
 {
     static sim s;
@@ -473,6 +546,9 @@ static int run(int w, int h, double max_insns, size_t max_work, size_t max_stack
         say("[FAIL] mcu rig %dx%d: stack %u B, budget %u B\n", w, h, (unsigned)stack, (unsigned)max_stack);
         fail = 1;
     }
+#ifndef MCU_HOST
+    fail |= aim(&s, &res, w, h);
+#endif
     return fail;
 }
 
