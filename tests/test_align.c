@@ -573,6 +573,82 @@ static void test_enums_keep_the_abi(void **state)
     assert_int_equal(o.photometric, PTCAL_PHOTOMETRIC_FULL);
 }
 
+/* The plain normalised DLT (4..11 points, no RANSAC): exact matches of a
+ * known K R K^-1 give that H to rounding; a set that does not determine H
+ * gives a status, not an h. */
+static void test_fit_homography_dlt(void **state)
+{
+    (void)state;
+    const tcam cam = {812, 798, 1.5, 371, 296};
+    double r[9], h[9], hinv[9];
+    t_rot(0.2, 1, 0.1, 17 * DEG, r);
+    conj_h(cam, r, h, hinv);
+    /* spread points in A (no 3 on a line), their exact images in B */
+    static const double xy[11][2] = {{40, 30},   {700, 55},  {690, 540}, {60, 520}, {380, 300}, {200, 140},
+                                     {530, 410}, {120, 330}, {610, 230}, {300, 470}, {450, 90}};
+    ptcal_real pts[4 * 11];
+    for (int i = 0; i < 11; i++) {
+        const double x = xy[i][0], y = xy[i][1], z = h[6] * x + h[7] * y + h[8];
+        pts[4 * i] = (ptcal_real)x;
+        pts[4 * i + 1] = (ptcal_real)y;
+        pts[4 * i + 2] = (ptcal_real)((h[0] * x + h[1] * y + h[2]) / z);
+        pts[4 * i + 3] = (ptcal_real)((h[3] * x + h[4] * y + h[5]) / z);
+    }
+    const double tol = IS_FLOAT ? 2e-3 : 1e-9;
+    static const int ns[4] = {4, 5, 8, 11};
+    for (int c = 0; c < 4; c++) {
+        ptcal_real he[9];
+        assert_int_equal(ptcal_fit_homography_dlt(pts, ns[c], he), PTCAL_OK);
+        double err = 0;
+        for (int i = 0; i < 9; i++) {
+            const double e = fabs((double)he[i] / (double)he[8] - h[i] / h[8]) / (fabs(h[i] / h[8]) + 1e-3);
+            err = e > err ? e : err;
+        }
+        assert_true(err < tol);
+        /* ptcal_fit_homography still wants 12 for its RANSAC */
+        unsigned char fwork[4096] __attribute__((aligned(8)));
+        if (ns[c] < 12)
+            assert_int_equal(ptcal_fit_homography(pts, ns[c], 2, fwork, sizeof fwork, he, NULL, NULL),
+                             PTCAL_ERR_TOO_FEW_POINTS);
+    }
+    /* degenerate: 3 of 4 on a line in A; all 5 on a line; coincident */
+    ptcal_real bad[4 * 5], keep[9] = {7, 7, 7, 7, 7, 7, 7, 7, 7}, he[9];
+    static const double line[5][2] = {{100, 100}, {200, 150}, {300, 200}, {500, 60}, {400, 380}};
+    for (int i = 0; i < 5; i++) {
+        const double x = line[i][0], y = line[i][1], z = h[6] * x + h[7] * y + h[8];
+        bad[4 * i] = (ptcal_real)x;
+        bad[4 * i + 1] = (ptcal_real)y;
+        bad[4 * i + 2] = (ptcal_real)((h[0] * x + h[1] * y + h[2]) / z);
+        bad[4 * i + 3] = (ptcal_real)((h[3] * x + h[4] * y + h[5]) / z);
+    }
+    for (int i = 0; i < 9; i++)
+        he[i] = keep[i];
+    assert_int_equal(ptcal_fit_homography_dlt(bad, 4, he), PTCAL_ERR_DEGENERATE);
+    for (int i = 0; i < 9; i++)
+        assert_true(he[i] == keep[i]);
+    /* no 3 of the 4 on a line: determined */
+    ptcal_real ok4[16];
+    memcpy(ok4, bad, 8 * sizeof(ptcal_real));
+    memcpy(ok4 + 8, bad + 12, 8 * sizeof(ptcal_real));
+    assert_int_equal(ptcal_fit_homography_dlt(ok4, 4, he), PTCAL_OK);
+    ptcal_real col[4 * 5];
+    memcpy(col, bad, sizeof col);
+    memcpy(col + 12, bad + 4, 4 * sizeof(ptcal_real)); /* two points repeated: all on the line */
+    memcpy(col + 16, bad + 8, 4 * sizeof(ptcal_real));
+    assert_int_equal(ptcal_fit_homography_dlt(col, 5, he), PTCAL_ERR_DEGENERATE);
+    ptcal_real same[16];
+    for (int i = 0; i < 16; i++)
+        same[i] = bad[i % 4];
+    assert_int_equal(ptcal_fit_homography_dlt(same, 4, he), PTCAL_ERR_DEGENERATE);
+    assert_int_equal(ptcal_fit_homography_dlt(pts, 3, he), PTCAL_ERR_TOO_FEW_POINTS);
+    assert_int_equal(ptcal_fit_homography_dlt(NULL, 4, he), PTCAL_ERR_ARG);
+    assert_int_equal(ptcal_fit_homography_dlt(pts, 0, he), PTCAL_ERR_ARG);
+    ptcal_real nanp[16];
+    memcpy(nanp, pts, sizeof nanp);
+    nanp[5] = (ptcal_real)NAN;
+    assert_int_equal(ptcal_fit_homography_dlt(nanp, 4, he), PTCAL_ERR_NONFINITE);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -583,6 +659,7 @@ int main(void)
         cmocka_unit_test(test_vignetting), cmocka_unit_test(test_workspace_bounds), cmocka_unit_test(test_workspace_exact),
         cmocka_unit_test(test_enums_keep_the_abi),
         cmocka_unit_test(test_scale_change), cmocka_unit_test(test_no_wrong_h),
+        cmocka_unit_test(test_fit_homography_dlt),
     };
     return cmocka_run_group_tests_name(IS_FLOAT ? "align (float)" : "align (double)", tests, NULL, NULL);
 }

@@ -265,11 +265,25 @@ size_t ptcal_fit_homography_workspace_size(int n);
  * pixels, then a normalised DLT over the inliers.  inlier (may be NULL)
  * receives n flags, *n_inliers (may be NULL) their count.  Returns PTCAL_OK,
  * PTCAL_ERR_ARG, PTCAL_ERR_NONFINITE, PTCAL_ERR_WORKSPACE,
- * PTCAL_ERR_TOO_FEW_POINTS (n < 12), PTCAL_ERR_NO_CONVERGENCE (fewer than
- * 12, or a quarter, agree).  Outputs untouched on error.
+ * PTCAL_ERR_TOO_FEW_POINTS (n < 12: ptcal_fit_homography_dlt fits 4..11,
+ * without outlier rejection), PTCAL_ERR_NO_CONVERGENCE (fewer than 12, or
+ * a quarter, agree).  Outputs untouched on error.
  */
 ptcal_status ptcal_fit_homography(const ptcal_real *pts, int n, ptcal_real tol, void *work, size_t work_size,
                                   ptcal_real h[9], unsigned char *inlier, int *n_inliers);
+
+/*
+ * h (x_b ~ h x_a, h[8] = 1) from n >= 4 correspondences pts (xa, ya, xb, yb
+ * each) by one normalised DLT over all of them, without RANSAC: the fit
+ * for 4..11 points, where ptcal_fit_homography refuses.  No outlier can
+ * be rejected: every point is used and one mismatch biases h (from 4
+ * points h is exact whatever they are).  No workspace.  Returns PTCAL_OK,
+ * PTCAL_ERR_ARG (NULL, n out of 1..PTCAL_FIT_MAX_POINTS, |coordinate| >=
+ * 1e7), PTCAL_ERR_NONFINITE, PTCAL_ERR_TOO_FEW_POINTS (n < 4),
+ * PTCAL_ERR_DEGENERATE (h not determined: e.g. 3 of 4 points on a line,
+ * all points on one line or coincident).  h untouched on error.
+ */
+ptcal_status ptcal_fit_homography_dlt(const ptcal_real *pts, int n, ptcal_real h[9]);
 
 #ifdef __cplusplus
 }

@@ -253,3 +253,76 @@ ptcal_status ptcal_fit_homography(const ptcal_real *pts, int n, ptcal_real tol, 
     return PTCAL_OK;
 }
 
+
+/* The same normalised DLT as ptcal__dlt, over every point and in
+ * ptcal_real (no float storage: exact data give h to rounding), with the
+ * null space's dimension checked: with no RANSAC behind it nothing else
+ * would catch a degenerate set. */
+ptcal_status ptcal_fit_homography_dlt(const ptcal_real *pts, int n, ptcal_real h[9])
+{
+    if (!pts || !h || n < 1 || n > PTCAL_FIT_MAX_POINTS)
+        return PTCAL_ERR_ARG;
+    ptcal_real ca[2] = {0, 0}, cb[2] = {0, 0}, sa = 0, sb = 0;
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < 4; j++) {
+            const ptcal_real v = pts[4 * i + j];
+            if (!(RFABS(v) < R_(1e7)))
+                return v == v && v - v == v - v ? PTCAL_ERR_ARG : PTCAL_ERR_NONFINITE;
+        }
+    if (n < 4)
+        return PTCAL_ERR_TOO_FEW_POINTS;
+    for (int i = 0; i < n; i++) {
+        ca[0] += pts[4 * i];
+        ca[1] += pts[4 * i + 1];
+        cb[0] += pts[4 * i + 2];
+        cb[1] += pts[4 * i + 3];
+    }
+    for (int j = 0; j < 2; j++) {
+        ca[j] /= (ptcal_real)n;
+        cb[j] /= (ptcal_real)n;
+    }
+    for (int i = 0; i < n; i++) {
+        sa += RHYPOT(pts[4 * i] - ca[0], pts[4 * i + 1] - ca[1]);
+        sb += RHYPOT(pts[4 * i + 2] - cb[0], pts[4 * i + 3] - cb[1]);
+    }
+    if (!(sa > 0) || !(sb > 0))
+        return PTCAL_ERR_DEGENERATE;
+    sa = R_(1.41421356) * (ptcal_real)n / sa;
+    sb = R_(1.41421356) * (ptcal_real)n / sb;
+    ptcal_real nm[81];
+    for (int i = 0; i < 81; i++)
+        nm[i] = 0;
+    for (int i = 0; i < n; i++) {
+        const ptcal_real x = (pts[4 * i] - ca[0]) * sa, y = (pts[4 * i + 1] - ca[1]) * sa;
+        const ptcal_real u = (pts[4 * i + 2] - cb[0]) * sb, v = (pts[4 * i + 3] - cb[1]) * sb;
+        const ptcal_real r[2][9] = {{x, y, 1, 0, 0, 0, -u * x, -u * y, -u}, {0, 0, 0, x, y, 1, -v * x, -v * y, -v}};
+        for (int e = 0; e < 2; e++)
+            for (int a = 0; a < 9; a++)
+                for (int b = a; b < 9; b++)
+                    nm[9 * a + b] += r[e][a] * r[e][b];
+    }
+    for (int a = 0; a < 9; a++)
+        for (int b = 0; b < a; b++)
+            nm[9 * a + b] = nm[9 * b + a];
+    ptcal_real hn[9], gap = 0;
+    if (ptcal_psd_null(nm, 9, hn, &gap) != PTCAL_OK)
+        return PTCAL_ERR_DEGENERATE;
+    /* a second null direction (3 of 4 points on a line, all on one line):
+     * its eigenvalue sits at rounding level; a well-spread set of 4
+     * normalised points has the second-smallest above 1e-4 of the trace */
+    if (!(gap > R_(100.0) * PTCAL_REAL_EPSILON))
+        return PTCAL_ERR_DEGENERATE;
+    ptcal_real ta[9] = {sa, 0, -sa * ca[0], 0, sa, -sa * ca[1], 0, 0, 1};
+    ptcal_real tbi[9] = {R_(1.0) / sb, 0, cb[0], 0, R_(1.0) / sb, cb[1], 0, 0, 1}, t[9], hh[9];
+    ptcal_mat3_mul(tbi, hn, t);
+    ptcal_mat3_mul(t, ta, hh);
+    if (!(RFABS(hh[8]) > 0))
+        return PTCAL_ERR_DEGENERATE;
+    for (int i = 0; i < 9; i++)
+        hh[i] /= hh[8];
+    if (!ptcal__finite9(hh))
+        return PTCAL_ERR_DEGENERATE;
+    for (int i = 0; i < 9; i++)
+        h[i] = hh[i];
+    return PTCAL_OK;
+}
