@@ -331,6 +331,66 @@ def solve_matches():
 
 
 @test
+def solve_matches_few_per_frame():
+    # the seed's section 5.1 set-up (752x582, a realistic K with skew, a pan
+    # and a tilt about axes up to 3 degrees off, 25-60 % of the field of
+    # view) with 8 matches a frame: below RANSAC's 12 the homography is one
+    # DLT over all of them ("fit": "dlt"); exact matches give K, noisy ones
+    # a K near it
+    import random
+    from geom import rot
+    rnd = random.Random(51)
+    w, h = 752, 582
+
+    def matches(cam, n, sigma, counts=None):
+        fx, fy, sk, cx, cy = cam
+        fov = (2 * math.atan(w / (2 * fx)), 2 * math.atan(h / (2 * fy)))
+        lines = []
+        for f, pan in ((1, True), (2, False)):
+            off = [math.radians(3) * rnd.uniform(-1, 1) for _ in range(2)]
+            axis = (off[0], 1, off[1]) if pan else (1, off[0], off[1])
+            ang = math.degrees(fov[0 if pan else 1]) * rnd.uniform(0.25, 0.6) * rnd.choice((-1, 1))
+            r, k = rot(axis, ang), 0
+            while k < (counts[f - 1] if counts else n):
+                u, v = rnd.uniform(0, w - 1), rnd.uniform(0, h - 1)
+                y = (v - cy) / fy
+                xi = project(cam, 0, 0, r, ((u - cx - sk * y) / fx, y, 1))
+                if not (0 <= xi[0] <= w - 1 and 0 <= xi[1] <= h - 1):
+                    continue
+                e = [rnd.gauss(0, sigma) for _ in range(4)]
+                lines.append("%d %.9f %.9f %.9f %.9f" % (f, u + e[0], v + e[1], xi[0] + e[2], xi[1] + e[3]))
+                k += 1
+        return "\n".join(lines) + "\n"
+
+    def solve(text):
+        r = run(["solve", "--matches", "--size", "%dx%d" % (w, h), "--distortion", "none"], text)
+        assert r.returncode == 0, r.stderr
+        return json.loads(r.stdout)
+
+    for trial in range(3):
+        f0 = rnd.uniform(600, 1200)
+        cam = (f0, f0 * rnd.uniform(0.95, 1.05), rnd.uniform(-1, 1), (w - 1) / 2 + rnd.uniform(-20, 20),
+               (h - 1) / 2 + rnd.uniform(-20, 20))
+        j = solve(matches(cam, 8, 0))
+        assert [fr["fit"] for fr in j["frames"]] == ["dlt", "dlt"] and j["matches"] == 16, j["frames"]
+        for key, t in (("fx", cam[0]), ("fy", cam[1]), ("cx", cam[3]), ("cy", cam[4])):
+            assert abs(j[key] - t) < 1e-4 * cam[0], ("exact", trial, key, j[key], t)
+        j = solve(matches(cam, 8, 0.5))
+        # 8 matches of 0.5 px: a few per cent either way (the ML limit's
+        # spread); held to 3 of its own sigma, which must itself be small
+        sig = j["sigma"]["fx"]
+        assert sig < 0.08 * cam[0] and abs(j["fx"] - cam[0]) < 3 * sig, ("sigma 0.5", trial, j["fx"], cam[0], sig)
+    # 4 (exactly determined) and 12 (RANSAC) in one set: each frame's fit named
+    j = solve(matches(cam, 0, 0, counts=(4, 12)))
+    assert [fr["fit"] for fr in j["frames"]] == ["dlt", "ransac"], j["frames"]
+    assert abs(j["fx"] / cam[0] - 1) < 1e-4, (j["fx"], cam[0])
+    # 4 points, 3 on a line: no homography, and the CLI says which frame
+    fails(["solve", "--matches", "--size", "752x582"],
+          "1 100 100 110 101\n1 200 150 210 151\n1 300 200 310 201\n1 500 60 510 61\n",
+          "frame 1: a homography from 4 matches: ")
+
+
+@test
 def frames_distorted_sequences():
     # a webcam-like lens rendered by ptcal-render: K within 0.5 %, the
     # radial displacement within 0.5 px over the image

@@ -91,6 +91,7 @@ int solve_matches(FILE *in, const char *name, const ptcal_options *o, ptcal_dist
     void *fw = malloc(fsize), *rw = NULL;
     static ptcal_real hs[PTCAL_REFINE_MAX_FRAMES][9];
     static int count[PTCAL_REFINE_MAX_FRAMES];
+    static unsigned char dlt[PTCAL_REFINE_MAX_FRAMES];
     if (!m || !pts || !fw) {
         fprintf(stderr, "ptcal: cannot allocate for the matches\n");
         goto out;
@@ -115,7 +116,11 @@ int solve_matches(FILE *in, const char *name, const ptcal_options *o, ptcal_dist
             }
         count[f] = k;
         const ptcal_real tol = (ptcal_real)(0.01 * 0.5 * (o->width + o->height));
-        const ptcal_status st = ptcal_fit_homography(pts, k, tol, fw, fsize, hs[f - 1], NULL, NULL);
+        /* RANSAC needs 12; below, one DLT over all of them (4 determine
+         * H, and no mismatch can be rejected: the JSON says which fit) */
+        dlt[f] = k >= 4 && k < 12;
+        const ptcal_status st = dlt[f] ? ptcal_fit_homography_dlt(pts, k, hs[f - 1])
+                                       : ptcal_fit_homography(pts, k, tol, fw, fsize, hs[f - 1], NULL, NULL);
         if (st != PTCAL_OK) {
             fprintf(stderr, "ptcal: frame %d: a homography from %d matches: %s\n", f, k,
                     k == 0 ? "no matches" : ptcal_strerror(st));
@@ -186,6 +191,7 @@ int solve_matches(FILE *in, const char *name, const ptcal_options *o, ptcal_dist
         json_object_inline(&j, NULL);
         json_int(&j, "frame", f);
         json_int(&j, "matches", count[f]);
+        json_str(&j, "fit", dlt[f] ? "dlt" : "ransac");
         json_int(&j, "observations", r.frame_points[f]);
         json_num_p(&j, "rms_px", (double)r.frame_rms_px[f], 4);
         json_end(&j);
