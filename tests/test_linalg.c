@@ -1,6 +1,7 @@
 /* SPDX-License-Identifier: MIT */
 /* Unit tests of the fixed-size linear algebra against independent truth. */
 #include "testutil.h"
+#include "linalg/linalg_int.h" /* ptcal__nearest_rotation */
 
 static const tcam CAM = {812.0, 790.0, 3.5, 410.0, 255.0};
 
@@ -450,6 +451,113 @@ static void test_strerror(void **state)
     assert_string_equal(b->version, ptcal_version());
 }
 
+/* r is a rotation: r^T r = I, det 1 */
+static void check_rotation(const ptcal_real r[9], double tol)
+{
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            double d = 0;
+            for (int k = 0; k < 3; k++)
+                d += (double)r[3 * k + i] * (double)r[3 * k + j];
+            assert_true(fabs(d - (i == j)) < tol);
+        }
+    const double det = (double)r[0] * ((double)r[4] * r[8] - (double)r[5] * r[7]) -
+                       (double)r[1] * ((double)r[3] * r[8] - (double)r[5] * r[6]) +
+                       (double)r[2] * ((double)r[3] * r[7] - (double)r[4] * r[6]);
+    assert_true(fabs(det - 1) < tol);
+}
+
+/* The nearest rotation is the orthogonal polar factor, from any
+ * nonsingular matrix with det > 0, including those far from orthogonal
+ * where Bjorck's iteration alone diverges. */
+static void test_nearest_rotation(void **state)
+{
+    (void)state;
+    const double tol = IS_FLOAT ? 2e-5 : 1e-12;
+    /* M = R S, S symmetric positive definite by hand: S = Q D Q^T with Q
+     * a rotation and D = diag(d); the polar factor is R, exactly */
+    static const double ds[3][3] = {{4, 1, 0.25}, {9, 0.5, 0.05}, {1.3, 1, 0.8}};
+    for (int c = 0; c < 3; c++) {
+        double r[9], q[9], qd[9], sm[9], m[9];
+        t_rot(0.3, -0.8, 0.5, (35 + 40 * c) * DEG, r);
+        t_rot(1, 0.4, -0.2, 50 * DEG, q);
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++)
+                qd[3 * i + j] = q[3 * i + j] * ds[c][j];
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++) {
+                sm[3 * i + j] = 0;
+                for (int k = 0; k < 3; k++)
+                    sm[3 * i + j] += qd[3 * i + k] * q[3 * j + k];
+            }
+        t_mul(r, sm, m);
+        ptcal_real a[9], re[9];
+        for (int i = 0; i < 9; i++)
+            a[i] = (ptcal_real)(m[i] * 2.5); /* any positive scale */
+        assert_int_equal(ptcal__nearest_rotation(a, re), PTCAL_OK);
+        check_rotation(re, tol);
+        for (int i = 0; i < 9; i++)
+            assert_true(fabs((double)re[i] - r[i]) < (IS_FLOAT ? 1e-4 : 1e-11));
+    }
+    /* the refinement's case: K0^-1 K R K^-1 K0 for 80 degrees with K0's
+     * centre displaced and its focal length 30 % long (Bjorck alone still
+     * converges: the singular values stay below sqrt 3) or half the truth
+     * (it does not: it ends on a reflection); the polar factor p makes
+     * p^T M symmetric positive definite */
+    double r[9];
+    t_rot(0.2, 1, 0.15, 80 * DEG, r);
+    ptcal_real a[9], re[9];
+    for (int c = 0; c < 2; c++) {
+        const double fs = c ? 0.5 : 1.3;
+        const tcam k0c = {CAM.fx * fs, CAM.fy * fs, 0, CAM.cx + 40, CAM.cy - 30};
+        double k[9], ki[9], k0[9], k0i[9], t[9], t2[9], m[9];
+        t_kmat(CAM, k);
+        t_kinv(CAM, ki);
+        t_kmat(k0c, k0);
+        t_kinv(k0c, k0i);
+        t_mul(k0i, k, t);
+        t_mul(t, r, t2);
+        t_mul(t2, ki, t);
+        t_mul(t, k0, m);
+        for (int i = 0; i < 9; i++)
+            a[i] = (ptcal_real)m[i];
+        assert_int_equal(ptcal__nearest_rotation(a, re), PTCAL_OK);
+        check_rotation(re, tol);
+        double pm[9];
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++) {
+                pm[3 * i + j] = 0;
+                for (int kk = 0; kk < 3; kk++)
+                    pm[3 * i + j] += (double)re[3 * kk + i] * m[3 * kk + j];
+            }
+        const double sc = fabs(pm[0]) + fabs(pm[4]) + fabs(pm[8]);
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < i; j++)
+                assert_true(fabs(pm[3 * i + j] - pm[3 * j + i]) < (IS_FLOAT ? 1e-4 : 1e-11) * sc);
+        assert_true(pm[0] > 0 && pm[0] * pm[4] - pm[1] * pm[3] > 0 &&
+                    pm[0] * (pm[4] * pm[8] - pm[5] * pm[7]) - pm[1] * (pm[3] * pm[8] - pm[5] * pm[6]) +
+                            pm[2] * (pm[3] * pm[7] - pm[4] * pm[6]) > 0);
+    }
+    /* near orthogonal (Bjorck's own case): the rotation itself */
+    for (int i = 0; i < 9; i++)
+        a[i] = (ptcal_real)(r[i] * 0.7);
+    assert_int_equal(ptcal__nearest_rotation(a, re), PTCAL_OK);
+    for (int i = 0; i < 9; i++)
+        assert_true(fabs((double)re[i] - r[i]) < tol);
+    /* no rotation: a reflection (det < 0), a singular matrix; r untouched */
+    ptcal_real keep[9];
+    for (int i = 0; i < 9; i++)
+        keep[i] = re[i];
+    for (int i = 0; i < 9; i++)
+        a[i] = (ptcal_real)(i < 3 ? -r[i] : r[i]);
+    assert_int_equal(ptcal__nearest_rotation(a, re), PTCAL_ERR_SINGULAR);
+    for (int i = 0; i < 9; i++)
+        a[i] = (ptcal_real)(i >= 6 ? r[i - 3] : r[i]);
+    assert_int_equal(ptcal__nearest_rotation(a, re), PTCAL_ERR_SINGULAR);
+    for (int i = 0; i < 9; i++)
+        assert_true(re[i] == keep[i]);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -463,6 +571,7 @@ int main(void)
         cmocka_unit_test(test_atan2),
         cmocka_unit_test(test_prepare_against_model),
         cmocka_unit_test(test_prepare_classification),
+        cmocka_unit_test(test_nearest_rotation),
     };
     return cmocka_run_group_tests_name(IS_FLOAT ? "linalg (float)" : "linalg (double)", tests, NULL, NULL);
 }

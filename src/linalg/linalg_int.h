@@ -17,10 +17,14 @@ ptcal_status ptcal__eig3(const ptcal_real a[9], ptcal_eigen3 *out, int pair_vect
  * of outer products (a finite trace then bounds every entry). */
 ptcal_status ptcal__psd_null_ata(const ptcal_real *m, int n, ptcal_real *x, ptcal_real *ratio);
 
-/* The nearest rotation to a (scaled to det 1 first) by Bjorck's polar
- * iteration; 0 when det a <= 0 or the iteration fails (a too far from a
- * rotation). */
-int ptcal__nearest_rotation(const ptcal_real a[9], ptcal_real r[9]);
+/* The nearest rotation to a (scaled to det 1 first): the orthogonal
+ * polar factor, by Bjorck's iteration where it converges from a, else by
+ * scaled Newton steps finished by Bjorck, from any nonsingular a.
+ * PTCAL_OK, or PTCAL_ERR_SINGULAR when det a <= 0 (singular, or
+ * orientation-reversing: the polar factor is then a reflection, not a
+ * rotation), a is numerically singular or has a non-finite entry (as the
+ * refinement has always reported these).  r untouched on error. */
+ptcal_status ptcal__nearest_rotation(const ptcal_real a[9], ptcal_real r[9]);
 
 /* Cholesky of the n x n symmetric a (row-major; its lower triangle read and
  * overwritten by the factor L): PTCAL_ERR_SINGULAR when a pivot is not

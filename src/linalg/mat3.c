@@ -99,36 +99,60 @@ ptcal_real ptcal_cvec3_norm(const ptcal_complex a[3])
     return RSQRT(s);
 }
 
-int ptcal__nearest_rotation(const ptcal_real a[9], ptcal_real r[9])
+ptcal_status ptcal__nearest_rotation(const ptcal_real a[9], ptcal_real r[9])
 {
     const ptcal_real det = ptcal_mat3_det(a);
     if (!(det > RTINY) || !ptcal__finite9(a))
-        return 0;
+        return PTCAL_ERR_SINGULAR;
     const ptcal_real sc = R_(1.0) / RCBRT(det);
-    ptcal_real x[9];
-    for (int i = 0; i < 9; i++)
-        x[i] = a[i] * sc;
-    /* Bjorck's iteration X <- X (3 I - X^T X) / 2 converges to the polar
-     * factor while X is near orthogonal, as rotations up to tens of degrees
-     * seen through a K off by tens of percent are */
-    for (int it = 0; it < 40; it++) {
-        ptcal_real xt[9], xtx[9], y[9], change = 0;
-        ptcal_mat3_transpose(x, xt);
-        ptcal_mat3_mul(xt, x, xtx);
+    for (int pass = 0; pass < 2; pass++) {
+        ptcal_real x[9];
         for (int i = 0; i < 9; i++)
-            xtx[i] = R_(0.5) * ((i % 4 == 0 ? R_(3.0) : 0) - xtx[i]);
-        ptcal_mat3_mul(x, xtx, y);
-        for (int i = 0; i < 9; i++) {
-            change += RFABS(y[i] - x[i]);
-            x[i] = y[i];
+            x[i] = a[i] * sc;
+        /* Far from orthogonal Bjorck diverges: the second pass first takes
+         * scaled Newton steps X <- (z X + X^-T / z) / 2, z = (|X^-1|_F /
+         * |X|_F)^(1/2), which reach the polar factor from any nonsingular
+         * X, until a step changes X by under 1/4 (singular values then
+         * within about 0.05 of 1, where Bjorck converges quadratically) */
+        for (int it = 0; pass && it < 60; it++) {
+            ptcal_real xi[9], change = 0;
+            if (ptcal_mat3_inverse(x, xi) != PTCAL_OK)
+                return PTCAL_ERR_SINGULAR;
+            const ptcal_real z = RSQRT(ptcal_mat3_norm(xi) / ptcal_mat3_norm(x));
+            for (int i = 0; i < 9; i++) {
+                const ptcal_real y = R_(0.5) * (z * x[i] + xi[3 * (i % 3) + i / 3] / z);
+                change += RFABS(y - x[i]);
+                x[i] = y;
+            }
+            if (change < R_(0.25))
+                break;
         }
-        if (!(change < R_(10.0)))
-            return 0; /* diverging: too far from a rotation */
-        if (change < R_(16.0) * PTCAL_REAL_EPSILON) {
+        /* Bjorck's iteration X <- X (3 I - X^T X) / 2 converges to the polar
+         * factor while X is near orthogonal, as rotations up to tens of
+         * degrees seen through a K off by tens of percent are; alone on the
+         * first pass, so that what it reached before it still gives, bit
+         * for bit */
+        for (int it = 0; it < 40; it++) {
+            ptcal_real xt[9], xtx[9], y[9], change = 0;
+            ptcal_mat3_transpose(x, xt);
+            ptcal_mat3_mul(xt, x, xtx);
             for (int i = 0; i < 9; i++)
-                r[i] = x[i];
-            return ptcal_mat3_det(x) > 0;
+                xtx[i] = R_(0.5) * ((i % 4 == 0 ? R_(3.0) : 0) - xtx[i]);
+            ptcal_mat3_mul(x, xtx, y);
+            for (int i = 0; i < 9; i++) {
+                change += RFABS(y[i] - x[i]);
+                x[i] = y[i];
+            }
+            if (!(change < R_(10.0)))
+                break; /* diverging: too far from a rotation */
+            if (change < R_(16.0) * PTCAL_REAL_EPSILON) {
+                if (!(ptcal_mat3_det(x) > 0))
+                    break; /* a singular value went past sqrt 3: a reflection */
+                for (int i = 0; i < 9; i++)
+                    r[i] = x[i];
+                return PTCAL_OK;
+            }
         }
     }
-    return 0;
+    return PTCAL_ERR_SINGULAR; /* numerically singular: Newton did not settle */
 }

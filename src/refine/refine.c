@@ -181,8 +181,9 @@ static ptcal_status setup(ptcal__rstate *s, const ptcal_real k0[9], const ptcal_
         ptcal_real t[9], a[9];
         ptcal_mat3_mul(ki, h0 + 9 * (f - 1), t);
         ptcal_mat3_mul(t, k0, a);
-        if (!ptcal__nearest_rotation(a, s->rot + 9 * f))
-            return PTCAL_ERR_SINGULAR;
+        const ptcal_status st = ptcal__nearest_rotation(a, s->rot + 9 * f);
+        if (st != PTCAL_OK)
+            return st;
     }
     /* rays: the mean of the two back-projections R^T K0^-1 x */
     ptcal_real far = 0;
