@@ -181,9 +181,8 @@ static ptcal_status setup(ptcal__rstate *s, const ptcal_real k0[9], const ptcal_
         ptcal_real t[9], a[9];
         ptcal_mat3_mul(ki, h0 + 9 * (f - 1), t);
         ptcal_mat3_mul(t, k0, a);
-        const ptcal_status st = ptcal__nearest_rotation(a, s->rot + 9 * f);
-        if (st != PTCAL_OK)
-            return st;
+        if (ptcal__nearest_rotation(a, s->rot + 9 * f) != PTCAL_OK)
+            return PTCAL_ERR_SINGULAR; /* its only error */
     }
     /* rays: the mean of the two back-projections R^T K0^-1 x */
     ptcal_real far = 0;
