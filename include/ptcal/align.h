@@ -277,7 +277,8 @@ ptcal_status ptcal_fit_homography(const ptcal_real *pts, int n, ptcal_real tol, 
  * each) by one normalised DLT over all of them, without RANSAC: the fit
  * for 4..11 points, where ptcal_fit_homography refuses.  No outlier can
  * be rejected: every point is used and one mismatch biases h (from 4
- * points h is exact whatever they are).  No workspace.  Returns PTCAL_OK,
+ * points h maps each onto its match, a mismatch too, and nothing shows
+ * it).  No workspace; work O(n).  Returns PTCAL_OK,
  * PTCAL_ERR_ARG (NULL, n out of 1..PTCAL_FIT_MAX_POINTS, |coordinate| >=
  * 1e7), PTCAL_ERR_NONFINITE, PTCAL_ERR_TOO_FEW_POINTS (n < 4),
  * PTCAL_ERR_DEGENERATE (h not determined: e.g. 3 of 4 points on a line,
