@@ -21,8 +21,12 @@ $(B)/bench_refine: bench_refine.cpp seed_setup.hpp $(B)/libptcal.a
 $(B)/bench_align: bench_align.cpp $(B)/libptcal.a
 	$(CXX) $(CXXFLAGS) -o $@ $< $(B)/libptcal.a $(ALIBS)
 
-run: $(B)/bench_calib $(B)/bench_refine $(B)/bench_align
+$(B)/bench_solve_matches: bench_solve_matches.cpp $(B)/libptcal.a
+	$(CXX) -std=c++17 -O2 -Wall -Wextra -I$(ROOT)/include -o $@ $< $(B)/libptcal.a -lm
+
+run: $(B)/bench_calib $(B)/bench_refine $(B)/bench_align $(B)/bench_solve_matches
 	$(B)/bench_calib $(TRIALS)
+	$(B)/bench_solve_matches $(B)/ptcal $(if $(MTRIALS),$(MTRIALS),40)
 	$(B)/bench_refine $(RTRIALS)
 	/usr/bin/python3 $(ROOT)/host/bench/bench_distorted.py $(B) $(ROOT)/host/data/textures $(DTRIALS)
 	$(B)/bench_align $(ROOT)/host/data/textures/astronaut.pgm $(ATRIALS)
