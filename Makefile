@@ -335,6 +335,8 @@ check: lib
 	@sh host/tools/layers.sh --check
 	@sh host/tools/check_layers.sh
 	@sh tests/test_layers.sh
+	@CLANG_FORMAT=$(CLANG_FORMAT) sh host/tools/check_format.sh
+	@sh tests/test_format.sh
 	@sh tests/test_spdx.sh
 	@sh tests/test_abi.sh $(B)/libptcal.a $(REAL)
 	@sh host/tools/check_core.sh $(B)/libptcal.a

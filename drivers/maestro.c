@@ -130,7 +130,8 @@ static ptcal_status cmd3(ptcal_maestro *m, unsigned char op, int channel, unsign
 {
     if (!m || channel < 0 || channel > 23 || v > 0x3FFF)
         return PTCAL_ERR_ARG;
-    const unsigned char b[4] = {op, (unsigned char)channel, (unsigned char)(v & 0x7F), (unsigned char)((v >> 7) & 0x7F)};
+    const unsigned char b[4] = {op, (unsigned char)channel, (unsigned char)(v & 0x7F),
+                                (unsigned char)((v >> 7) & 0x7F)};
     return send_all(m, b, 4);
 }
 
@@ -139,7 +140,10 @@ ptcal_status ptcal_maestro_set_target(ptcal_maestro *m, int channel, unsigned ta
     return cmd3(m, 0x84, channel, target_qus);
 }
 
-ptcal_status ptcal_maestro_set_speed(ptcal_maestro *m, int channel, unsigned speed) { return cmd3(m, 0x87, channel, speed); }
+ptcal_status ptcal_maestro_set_speed(ptcal_maestro *m, int channel, unsigned speed)
+{
+    return cmd3(m, 0x87, channel, speed);
+}
 
 ptcal_status ptcal_maestro_set_acceleration(ptcal_maestro *m, int channel, unsigned accel)
 {

@@ -14,7 +14,7 @@ extern "C" {
 typedef struct ptcal_servo_map {
     ptcal_real centre_us;  /* pulse at 0 degrees (1500) */
     ptcal_real us_per_deg; /* pulse change per degree (about 10 for hobby servos) */
-    int direction;     /* +1 or -1 */
+    int direction;         /* +1 or -1 */
     ptcal_real min_deg, max_deg;
     ptcal_real min_us, max_us; /* the servo's own pulse limits (e.g. 1000, 2000) */
 } ptcal_servo_map;

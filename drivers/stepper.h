@@ -21,21 +21,21 @@ struct ptcal__gpio_line; /* gpio_line.h */
 
 typedef struct ptcal_stepper_config {
     const char *step_line, *dir_line, *enable_line, *home_line; /* line names */
-    int enable_active_low;  /* A4988 / DRV8825 EN is active low (1) */
-    int dir_positive;       /* DIR level for positive angles (1) */
-    ptcal_real steps_per_deg;   /* full steps x microsteps / 360 x gearing */
+    int enable_active_low;                                      /* A4988 / DRV8825 EN is active low (1) */
+    int dir_positive;                                           /* DIR level for positive angles (1) */
+    ptcal_real steps_per_deg;                                   /* full steps x microsteps / 360 x gearing */
     ptcal_real min_deg, max_deg;
     ptcal_real max_speed;       /* steps per second (800) */
     ptcal_real accel;           /* steps per second^2 (2000) */
     ptcal_real home_offset_deg; /* angle of the home switch (min_deg) */
-    int debounce_ms;        /* a switch edge counts when stable this long (5) */
-    int home_max_steps;     /* give up homing after this many steps */
+    int debounce_ms;            /* a switch edge counts when stable this long (5) */
+    int home_max_steps;         /* give up homing after this many steps */
 } ptcal_stepper_config;
 
 typedef struct ptcal_stepper {
     ptcal_stepper_config cfg;
     struct ptcal__gpio_line *step, *dir, *enable, *home;
-    long position;          /* steps from home */
+    long position; /* steps from home */
     int homed;
 } ptcal_stepper;
 

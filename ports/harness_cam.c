@@ -95,8 +95,7 @@ static ptcal_status harness_cam_grab(void *ctx, ptcal_image *frame, int timeout_
     char head[17];
     memcpy(head, c->buf, 16);
     head[16] = 0;
-    if (sscanf(head, "P5 %d %d %d%n", &w, &h, &mv, &hl) != 3 || w < 16 || h < 16 || w > 8192 ||
-        h > 8192 || mv != 255)
+    if (sscanf(head, "P5 %d %d %d%n", &w, &h, &mv, &hl) != 3 || w < 16 || h < 16 || w > 8192 || h > 8192 || mv != 255)
         return PTCAL_ERR_DEVICE;
     hl++; /* the single whitespace byte */
     st = fill(c, &len, (size_t)hl + (size_t)w * h, end);

@@ -28,7 +28,8 @@ int main(int argc, char **argv)
     const int w = 640, h = 480;
     double deg = atof(argv[2]), gain = argc > 3 ? atof(argv[3]) : 1, bias = argc > 4 ? atof(argv[4]) : 0;
     double t = deg * 3.14159265358979323846 / 180, c = cos(t), s = sin(t);
-    double k[9] = {600, 0, 319.5, 0, 600, 239.5, 0, 0, 1}, ki[9] = {1 / 600.0, 0, -319.5 / 600, 0, 1 / 600.0, -239.5 / 600, 0, 0, 1};
+    double k[9] = {600, 0, 319.5, 0, 600, 239.5, 0, 0, 1},
+           ki[9] = {1 / 600.0, 0, -319.5 / 600, 0, 1 / 600.0, -239.5 / 600, 0, 0, 1};
     double r[9] = {c, 0, s, 0, 1, 0, -s, 0, c}, rt[9] = {c, 0, -s, 0, 1, 0, s, 0, c}, tmp[9], hh[9], hinv[9];
     m3_mul(k, r, tmp);
     m3_mul(tmp, ki, hh);

@@ -83,8 +83,7 @@ static void test_gain_change(void **state)
     int st;
     ptcal_align_quality q;
     double e = align_pair(5, 1.15, -12, 1.0, 0, &st, &q, NULL);
-    print_message("gain 1.15 bias -12: corner error %.4f px, gain %.3f bias %.2f\n", e, (double)q.gain,
-                  (double)q.bias);
+    print_message("gain 1.15 bias -12: corner error %.4f px, gain %.3f bias %.2f\n", e, (double)q.gain, (double)q.bias);
     assert_int_equal(st, PTCAL_OK);
     assert_true(e < 0.08);
     assert_true(fabs(q.gain - 1.15) < 0.03 && fabs(q.bias + 12) < 3);
@@ -219,9 +218,8 @@ static void test_handheld_motion(void **state)
         double pan, tilt, roll, gain, bias, gamma, s;
     } c[] = {
         {25, 0, 30, 0.5, 10, 1.0, 0.0},  {-35, 8, -20, 1.0, 0, 0.6, 0.4}, {38, 0, 0, 1.3, -10, 1.2, 0.2},
-        {30, 5, 10, 2.0, -40, 1.0, 0.0}, {10, -30, 25, 0.7, 5, 1.0, 0.0},
-        {10, -25, 25, 0.7, 5, 1.4, 0.5}, {10, -30, 0, 1, 0, 1.0, 0.0},  {0, -30, 0, 1, 0, 1.0, 0.0},
-        {0, 0, 30, 1.0, 0, 1.0, 0.6},
+        {30, 5, 10, 2.0, -40, 1.0, 0.0}, {10, -30, 25, 0.7, 5, 1.0, 0.0}, {10, -25, 25, 0.7, 5, 1.4, 0.5},
+        {10, -30, 0, 1, 0, 1.0, 0.0},    {0, -30, 0, 1, 0, 1.0, 0.0},     {0, 0, 30, 1.0, 0, 1.0, 0.6},
     };
     const tcam cam = {600, 600, 0, 319.5, 239.5};
     for (size_t i = 0; i < sizeof c / sizeof c[0]; i++) {
@@ -245,7 +243,6 @@ static void test_handheld_motion(void **state)
         assert_int_equal(st, PTCAL_OK);
         assert_true(e < 0.3);
         assert_true(q.ncc >= PTCAL_ALIGN_MIN_NCC && q.ncc <= 1);
-
     }
 }
 
@@ -584,7 +581,7 @@ static void test_fit_homography_dlt(void **state)
     t_rot(0.2, 1, 0.1, 17 * DEG, r);
     conj_h(cam, r, h, hinv);
     /* spread points in A (no 3 on a line), their exact images in B */
-    static const double xy[11][2] = {{40, 30},   {700, 55},  {690, 540}, {60, 520}, {380, 300}, {200, 140},
+    static const double xy[11][2] = {{40, 30},   {700, 55},  {690, 540}, {60, 520},  {380, 300}, {200, 140},
                                      {530, 410}, {120, 330}, {610, 230}, {300, 470}, {450, 90}};
     ptcal_real pts[4 * 11];
     for (int i = 0; i < 11; i++) {
@@ -652,13 +649,21 @@ static void test_fit_homography_dlt(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_pans),      cmocka_unit_test(test_gain_change),
-        cmocka_unit_test(test_occluder),  cmocka_unit_test(test_initial_guess_large_motion),
-        cmocka_unit_test(test_feature_fallback), cmocka_unit_test(test_errors), cmocka_unit_test(test_qqvga),
-        cmocka_unit_test(test_no_convergence_and_singular), cmocka_unit_test(test_handheld_motion),
-        cmocka_unit_test(test_vignetting), cmocka_unit_test(test_workspace_bounds), cmocka_unit_test(test_workspace_exact),
+        cmocka_unit_test(test_pans),
+        cmocka_unit_test(test_gain_change),
+        cmocka_unit_test(test_occluder),
+        cmocka_unit_test(test_initial_guess_large_motion),
+        cmocka_unit_test(test_feature_fallback),
+        cmocka_unit_test(test_errors),
+        cmocka_unit_test(test_qqvga),
+        cmocka_unit_test(test_no_convergence_and_singular),
+        cmocka_unit_test(test_handheld_motion),
+        cmocka_unit_test(test_vignetting),
+        cmocka_unit_test(test_workspace_bounds),
+        cmocka_unit_test(test_workspace_exact),
         cmocka_unit_test(test_enums_keep_the_abi),
-        cmocka_unit_test(test_scale_change), cmocka_unit_test(test_no_wrong_h),
+        cmocka_unit_test(test_scale_change),
+        cmocka_unit_test(test_no_wrong_h),
         cmocka_unit_test(test_fit_homography_dlt),
     };
     return cmocka_run_group_tests_name(IS_FLOAT ? "align (float)" : "align (double)", tests, NULL, NULL);

@@ -96,7 +96,11 @@ static void test_string_escapes(void **state)
     (void)state;
     sink s;
     sink_open(&s);
-    json_str(&s.j, NULL, "q\"b\\n\nt\tc\x01\x1f\x7f" "\xc3\xa9" "\xe2\x82\xac" "\xf0\x9f\x98\x80");
+    json_str(&s.j, NULL,
+             "q\"b\\n\nt\tc\x01\x1f\x7f"
+             "\xc3\xa9"
+             "\xe2\x82\xac"
+             "\xf0\x9f\x98\x80");
     assert_string_equal(sink_text(&s),
                         "\"q\\\"b\\\\n\\nt\\tc\\u0001\\u001f\\u007f\xc3\xa9\xe2\x82\xac\xf0\x9f\x98\x80\"");
     assert_true(json_check(s.buf, s.len));
@@ -109,12 +113,12 @@ static void test_invalid_utf8_replaced(void **state)
 {
     (void)state;
     static const char *const bad[] = {
-        "\x80",         /* stray continuation */
-        "\xc0\xaf",     /* overlong '/' */
-        "\xe0\x80\xaf", /* overlong */
-        "\xed\xa0\x80", /* surrogate */
+        "\x80",             /* stray continuation */
+        "\xc0\xaf",         /* overlong '/' */
+        "\xe0\x80\xaf",     /* overlong */
+        "\xed\xa0\x80",     /* surrogate */
         "\xf4\x90\x80\x80", /* above U+10FFFF */
-        "\xe2\x82",     /* truncated */
+        "\xe2\x82",         /* truncated */
         "\xff",
     };
     for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
@@ -187,8 +191,9 @@ static void test_depth_limit_stays_balanced(void **state)
 static void test_validator_refuses(void **state)
 {
     (void)state;
-    static const char *const bad[] = {"", "{", "[1,]", "{\"a\" 1}", "nan", "inf", "01", "1.", "\"\x01\"",
-                                      "\"\\x\"", "\"\xc3\"", "[1] x", "{\"a\":1,}", "-", "\"\\u12\""};
+    static const char *const bad[] = {"",         "{",     "[1,]",       "{\"a\" 1}", "nan",
+                                      "inf",      "01",    "1.",         "\"\x01\"",  "\"\\x\"",
+                                      "\"\xc3\"", "[1] x", "{\"a\":1,}", "-",         "\"\\u12\""};
     for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++)
         if (json_check(bad[i], strlen(bad[i])))
             fail_msg("validator accepted '%s'", bad[i]);
@@ -199,8 +204,8 @@ static void test_validator_refuses(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_known_document),       cmocka_unit_test(test_non_finite_is_null),
-        cmocka_unit_test(test_string_escapes),       cmocka_unit_test(test_invalid_utf8_replaced),
+        cmocka_unit_test(test_known_document),        cmocka_unit_test(test_non_finite_is_null),
+        cmocka_unit_test(test_string_escapes),        cmocka_unit_test(test_invalid_utf8_replaced),
         cmocka_unit_test(test_every_byte_pair_valid), cmocka_unit_test(test_depth_limit_stays_balanced),
         cmocka_unit_test(test_validator_refuses),
     };

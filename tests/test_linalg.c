@@ -536,7 +536,8 @@ static void test_nearest_rotation(void **state)
                 assert_true(fabs(pm[3 * i + j] - pm[3 * j + i]) < (IS_FLOAT ? 1e-4 : 1e-11) * sc);
         assert_true(pm[0] > 0 && pm[0] * pm[4] - pm[1] * pm[3] > 0 &&
                     pm[0] * (pm[4] * pm[8] - pm[5] * pm[7]) - pm[1] * (pm[3] * pm[8] - pm[5] * pm[6]) +
-                            pm[2] * (pm[3] * pm[7] - pm[4] * pm[6]) > 0);
+                            pm[2] * (pm[3] * pm[7] - pm[4] * pm[6]) >
+                        0);
     }
     /* near orthogonal (Bjorck's own case): the rotation itself */
     for (int i = 0; i < 9; i++)

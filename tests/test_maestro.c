@@ -100,7 +100,7 @@ static void test_protocol(void **state)
     assert_int_equal(ops->move(&ax, 60), PTCAL_ERR_ARG);
     /* with a speed limit the servo takes time, and wait follows it */
     assert_int_equal(ptcal_maestro_set_speed(&m, 1, 40), PTCAL_OK); /* 10 us per 10 ms */
-    assert_int_equal(ops->move(&ax, -10), PTCAL_OK);            /* 200 us away: ~200 ms */
+    assert_int_equal(ops->move(&ax, -10), PTCAL_OK);                /* 200 us away: ~200 ms */
     int moving = 0;
     assert_int_equal(ptcal_maestro_get_moving(&m, &moving), PTCAL_OK);
     assert_int_equal(moving, 1);
@@ -116,7 +116,7 @@ static void test_protocol(void **state)
     assert_true(logged(&e, "8400702e"));
     assert_true(logged(&e, "8401"));
     assert_false(logged(&e, "84015041")); /* 60 deg = 2100 us = 8400 qus = 50 41: never sent */
-    assert_true(logged(&e, "84010032")); /* 10 deg = 1600 us = 6400 qus = 00 32: sent */
+    assert_true(logged(&e, "84010032"));  /* 10 deg = 1600 us = 6400 qus = 00 32: sent */
     unlink(e.log);
 }
 
@@ -165,8 +165,10 @@ static void test_open_errors(void **state)
 {
     (void)state;
     ptcal_maestro m;
-    assert_int_equal(ptcal_maestro_open(&(ptcal_maestro_config){"/dev/nonexistent-maestro", 100}, &m), PTCAL_ERR_NO_DEVICE);
-    assert_int_equal(ptcal_maestro_open(&(ptcal_maestro_config){"/dev/null", 100}, &m), PTCAL_ERR_DEVICE); /* not a tty */
+    assert_int_equal(ptcal_maestro_open(&(ptcal_maestro_config){"/dev/nonexistent-maestro", 100}, &m),
+                     PTCAL_ERR_NO_DEVICE);
+    assert_int_equal(ptcal_maestro_open(&(ptcal_maestro_config){"/dev/null", 100}, &m),
+                     PTCAL_ERR_DEVICE); /* not a tty */
     assert_int_equal(ptcal_maestro_open(&(ptcal_maestro_config){NULL, 100}, &m), PTCAL_ERR_ARG);
     ptcal_servo_map sm;
     ptcal_servo_map_default(&sm);

@@ -193,9 +193,8 @@ static void test_against_forward(void **state)
             if (x < 0 || x > 639 || y < 0 || y > 479)
                 continue; /* not in the frame now */
             ptcal_real dp, dq, uu, vv;
-            const ptcal_status st =
-                ptcal_point(&m, (ptcal_real)p0, (ptcal_real)q0, (ptcal_real)x, (ptcal_real)y, (ptcal_real)u,
-                            (ptcal_real)v, &dp, &dq);
+            const ptcal_status st = ptcal_point(&m, (ptcal_real)p0, (ptcal_real)q0, (ptcal_real)x, (ptcal_real)y,
+                                                (ptcal_real)u, (ptcal_real)v, &dp, &dq);
             if (st != PTCAL_OK)
                 fail_msg("stack %d trial %d: status %d", stack, trial, st);
             const double e = fmax(fabs(dp - (p1 - p0)), fabs(dq - (q1 - q0)));
@@ -210,7 +209,8 @@ static void test_against_forward(void **state)
             const double ep = hypot(uu - u, vv - v);
             worst_px = fmax(worst_px, ep);
             if (ep > TOL_PX * 10)
-                fail_msg("stack %d trial %d: projects to %g %g, want %g %g", stack, trial, (double)uu, (double)vv, u, v);
+                fail_msg("stack %d trial %d: projects to %g %g, want %g %g", stack, trial, (double)uu, (double)vv, u,
+                         v);
             done++;
         }
         print_message("stack %d: %d aims, worst command error %.3g deg, projection %.3g px\n", stack, done, worst_deg,
@@ -284,7 +284,8 @@ static void test_fov(void **state)
     assert_true(fabs(v - (atan(250.0 / 450) + atan(230.0 / 450)) / DEG) < TOL_DEG * 10);
     /* the diagonal: the angle between the corner rays */
     const double a[3] = {-300.0 / 457, -250.0 / 450, 1}, b[3] = {340.0 / 457, 230.0 / 450, 1};
-    const double cd = (a[0] * b[0] + a[1] * b[1] + 1) / sqrt((a[0] * a[0] + a[1] * a[1] + 1) * (b[0] * b[0] + b[1] * b[1] + 1));
+    const double cd =
+        (a[0] * b[0] + a[1] * b[1] + 1) / sqrt((a[0] * a[0] + a[1] * a[1] + 1) * (b[0] * b[0] + b[1] * b[1] + 1));
     assert_true(fabs(d - acos(cd) / DEG) < TOL_DEG * 100);
     /* through the lens: a barrel lens sees wider than its pinhole */
     ptcal_rig_model_init(&m, 500, 500, 320, 240, 640, 480);
@@ -365,7 +366,8 @@ static void test_bad_input(void **state)
     r.width = 640;
     r.height = 480;
     assert_int_equal(ptcal_rig_model_from_result(&m, &r), PTCAL_OK);
-    assert_true(m.K[0] == 500 && m.K[1] == (ptcal_real)0.5 && m.K[2] == 320 && m.K[5] == 240 && m.K[8] == 1 && m.k1 == (ptcal_real)-0.1);
+    assert_true(m.K[0] == 500 && m.K[1] == (ptcal_real)0.5 && m.K[2] == 320 && m.K[5] == 240 && m.K[8] == 1 &&
+                m.k1 == (ptcal_real)-0.1);
     assert_true(m.stacking == PTCAL_TILT_ON_PAN && m.pan_zero == 0 && !(m.pan_min < m.pan_max));
     assert_string_not_equal(ptcal_strerror(PTCAL_ERR_UNREACHABLE), "unknown status");
 }
@@ -555,12 +557,12 @@ static void test_closed_loop(void **state)
                                      (ptcal_real)v, &dp, &dq),
                          PTCAL_OK);
         /* the patch's expected shape: the model's mapping around (x, y) */
-        assert_int_equal(ptcal_project(&m, (ptcal_real)p0, (ptcal_real)q0, dp, dq, (ptcal_real)(x + 1), (ptcal_real)y,
-                                       &ux, &vx),
-                         PTCAL_OK);
-        assert_int_equal(ptcal_project(&m, (ptcal_real)p0, (ptcal_real)q0, dp, dq, (ptcal_real)x, (ptcal_real)(y + 1),
-                                       &uy, &vy),
-                         PTCAL_OK);
+        assert_int_equal(
+            ptcal_project(&m, (ptcal_real)p0, (ptcal_real)q0, dp, dq, (ptcal_real)(x + 1), (ptcal_real)y, &ux, &vx),
+            PTCAL_OK);
+        assert_int_equal(
+            ptcal_project(&m, (ptcal_real)p0, (ptcal_real)q0, dp, dq, (ptcal_real)x, (ptcal_real)(y + 1), &uy, &vy),
+            PTCAL_OK);
         const double m0[4] = {ux - u, uy - u, vx - v, vy - v}, t0[2] = {u, v};
         render_at(&s, p0, q0, fa);
         render_at(&s, p0 + dp, q0 + dq, fb);
@@ -579,9 +581,8 @@ static void test_closed_loop(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_closed_form), cmocka_unit_test(test_against_forward),
-        cmocka_unit_test(test_unreachable), cmocka_unit_test(test_fov),
-        cmocka_unit_test(test_bad_input),   cmocka_unit_test(test_closed_loop),
+        cmocka_unit_test(test_closed_form), cmocka_unit_test(test_against_forward), cmocka_unit_test(test_unreachable),
+        cmocka_unit_test(test_fov),         cmocka_unit_test(test_bad_input),       cmocka_unit_test(test_closed_loop),
     };
     return cmocka_run_group_tests_name(IS_FLOAT ? "point (float)" : "point (double)", tests, NULL, NULL);
 }

@@ -425,9 +425,9 @@ static void test_honest_sigma(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_exact),        cmocka_unit_test(test_constraints_and_models),
-        cmocka_unit_test(test_outliers),     cmocka_unit_test(test_degenerate),
-        cmocka_unit_test(test_honest_sigma), cmocka_unit_test(test_cancel),
+        cmocka_unit_test(test_exact),           cmocka_unit_test(test_constraints_and_models),
+        cmocka_unit_test(test_outliers),        cmocka_unit_test(test_degenerate),
+        cmocka_unit_test(test_honest_sigma),    cmocka_unit_test(test_cancel),
         cmocka_unit_test(test_workspace_macro),
     };
     return cmocka_run_group_tests_name("refine", tests, NULL, NULL);

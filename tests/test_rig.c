@@ -57,8 +57,8 @@ static void test_recovers_rig(void **state)
     if (st != PTCAL_OK)
         fail_msg("status %d (%s)", st, ptcal_strerror(st));
     print_message("K %.2f %.2f %.3f %.2f %.2f; gains %.4f %.4f; pass %d gate %u\n", (double)r.calib.fx,
-                  (double)r.calib.fy, (double)r.calib.skew, (double)r.calib.cx, (double)r.calib.cy,
-                  (double)r.pan_gain, (double)r.tilt_gain, r.pass, r.gate);
+                  (double)r.calib.fy, (double)r.calib.skew, (double)r.calib.cx, (double)r.calib.cy, (double)r.pan_gain,
+                  (double)r.tilt_gain, r.pass, r.gate);
     assert_true(r.pass && r.gate == 0);
     assert_true(fabs(r.calib.fx - 300) < 1.5 && fabs(r.calib.fy - 305) < 1.5);
     assert_true(fabs(r.calib.cx - 165) < 1.0 && fabs(r.calib.cy - 118) < 1.0);
@@ -321,8 +321,8 @@ static void test_plan_budget(void **state)
     /* the constant expression for static buffers covers the query, and is
      * not wildly larger (its largest steps are bounded, not summed; in the
      * size shape the refinement asks a fifth of the speed shape's bound) */
-    static const int sz[][2] = {{16, 16}, {64, 48}, {160, 120}, {320, 240}, {640, 480}, {1280, 960}, {1920, 1080},
-                                {4000, 3000}, {17, 4096}};
+    static const int sz[][2] = {{16, 16},    {64, 48},     {160, 120},   {320, 240}, {640, 480},
+                                {1280, 960}, {1920, 1080}, {4000, 3000}, {17, 4096}};
     for (size_t i = 0; i < sizeof sz / sizeof sz[0]; i++) {
         const size_t q = ptcal_rig_workspace_size(NULL, sz[i][0], sz[i][1]);
         const size_t m = PTCAL_RIG_WORKSPACE_SIZE(sz[i][0], sz[i][1]);
@@ -357,7 +357,7 @@ static void test_gate_checks(void **state)
     ptcal_rig_plan p;
     ptcal_rig_plan_default(&p);
     p.max_rotation_error = (ptcal_real)1e-7;
-    p.track_points = 0; /* the linear K alone: the homographies judge */
+    p.track_points = 0;                   /* the linear K alone: the homographies judge */
     p.distortion = PTCAL_DISTORTION_NONE; /* a lens declared distortion-free */
     simrig_default(&s);
     assert_int_equal(run(&s, &p, &r, sizeof work), PTCAL_OK);
@@ -410,8 +410,8 @@ static void test_distorting_lens(void **state)
     print_message("lens k1 -0.25: K %.2f %.2f %.2f %.2f, k1 %.4f k2 %.4f (sigma f %.3f), rms %.3f px, gains %.4f %.4f, "
                   "linear fx %.1f, %d of %d matches kept, gate %u\n",
                   (double)r.fx, (double)r.fy, (double)r.cx, (double)r.cy, (double)r.k1, (double)r.k2,
-                  (double)r.refine.sigma[PTCAL_P_FX], (double)r.refine.rms_px, (double)r.pan_gain,
-                  (double)r.tilt_gain, (double)r.calib.fx, r.refine.inliers, r.refine.n, r.gate);
+                  (double)r.refine.sigma[PTCAL_P_FX], (double)r.refine.rms_px, (double)r.pan_gain, (double)r.tilt_gain,
+                  (double)r.calib.fx, r.refine.inliers, r.refine.n, r.gate);
     assert_true(r.pass && r.refined);
     assert_true(fabs(r.fx - 300) < 0.005 * 300 && fabs(r.fy - 305) < 0.005 * 305);
     assert_true(fabs(r.cx - 165) < 1.5 && fabs(r.cy - 118) < 1.5);
@@ -483,8 +483,8 @@ static void test_square_pixels(void **state)
             if (lin)
                 s.k1 = s.k2 = 0;
             assert_int_equal(run(&s, &p, &r, sizeof work), PTCAL_OK);
-            print_message("square pixels declared, %s, fy/fx %.3f: f %.2f %.2f, gate %u\n",
-                          lin ? "linear" : "refined", fys[i] / 300, (double)r.fx, (double)r.fy, r.gate);
+            print_message("square pixels declared, %s, fy/fx %.3f: f %.2f %.2f, gate %u\n", lin ? "linear" : "refined",
+                          fys[i] / 300, (double)r.fx, (double)r.fy, r.gate);
             assert_true(r.fx == r.fy);
             if (i == 0) {
                 assert_true(r.pass);
@@ -570,7 +570,7 @@ static void test_session(void **state)
     assert_true(memcmp(a, b, sizeof a) != 0);
     assert_int_equal(ptcal_rig_capture(&ses, 0, 0, sum, ss, b), PTCAL_OK);
     assert_memory_equal(a, b, sizeof a); /* noise-free: the same view */
-    s.w = 160; /* the camera now delivers another size */
+    s.w = 160;                           /* the camera now delivers another size */
     assert_int_equal(ptcal_rig_capture(&ses, 0, 0, sum, ss, b), PTCAL_ERR_DEVICE);
     assert_int_equal(ptcal_rig_end(&ses), PTCAL_OK);
     assert_int_equal(s.stopped, 1);
@@ -601,8 +601,8 @@ static void test_session(void **state)
 static void test_static_size_bounds_query(void **state)
 {
     (void)state;
-    static const int sz[][2] = {{16, 16},   {33, 17},   {64, 48},    {92, 76},    {127, 84},    {160, 120},
-                                {240, 180}, {320, 240}, {333, 222},  {640, 480},  {800, 600},   {1280, 960},
+    static const int sz[][2] = {{16, 16},     {33, 17},     {64, 48},     {92, 76},   {127, 84},  {160, 120},
+                                {240, 180},   {320, 240},   {333, 222},   {640, 480}, {800, 600}, {1280, 960},
                                 {1920, 1080}, {2592, 1944}, {4000, 3000}, {17, 4096}, {4096, 17}};
     int checked = 0;
     for (size_t i = 0; i < sizeof sz / sizeof sz[0]; i++) {

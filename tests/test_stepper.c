@@ -13,12 +13,12 @@
 
 enum { L_STEP = 1, L_DIR, L_EN, L_HOME };
 static struct {
-    long pos;            /* motor position in steps (truth) */
+    long pos; /* motor position in steps (truth) */
     int step_level, dir_level, en_level;
-    long switch_at;      /* the switch is closed (low) at pos <= switch_at */
-    int bounce;          /* the first contact reads open once */
+    long switch_at; /* the switch is closed (low) at pos <= switch_at */
+    int bounce;     /* the first contact reads open once */
     int pending_edge;
-    long max_abs_rate;   /* not measured; steps are counted */
+    long max_abs_rate; /* not measured; steps are counted */
     int released, missing_line;
     long steps_total;
 } sim;
@@ -49,14 +49,9 @@ static int sim_set(int id, int v)
         }
         sim.step_level = v;
         return 0;
-    case L_DIR:
-        sim.dir_level = v;
-        return 0;
-    case L_EN:
-        sim.en_level = v;
-        return 0;
-    default:
-        return -1;
+    case L_DIR: sim.dir_level = v; return 0;
+    case L_EN: sim.en_level = v; return 0;
+    default: return -1;
     }
 }
 

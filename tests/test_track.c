@@ -63,8 +63,8 @@ typedef double (*scene_fn)(const lens *l, const double *s, const double d[3]);
 
 /* a w x h frame of the camera rotated by r: each pixel 2 x 2 rays, then
  * noise */
-static void render_scene(const lens *l, const double r[9], int w, int h, scene_fn scene, const double *s,
-                         double noise, unsigned char *img, unsigned seed)
+static void render_scene(const lens *l, const double r[9], int w, int h, scene_fn scene, const double *s, double noise,
+                         unsigned char *img, unsigned seed)
 {
     unsigned g = seed;
     for (int y = 0; y < h; y++)
@@ -135,8 +135,8 @@ static void test_distorted_pair(void **state)
             errs[j] = errs[j - 1];
             errs[j - 1] = t;
         }
-    print_message("tracked %d patches: median error %.4f px, worst %.3f px; H alone up to %.2f px off\n", n, errs[n / 2],
-                  worst, herr);
+    print_message("tracked %d patches: median error %.4f px, worst %.3f px; H alone up to %.2f px off\n", n,
+                  errs[n / 2], worst, herr);
     assert_true(n >= 150);
     assert_true(errs[n / 2] < 0.05);
     assert_true(errs[(int)(0.95 * n)] < 0.2);
@@ -265,8 +265,7 @@ static void photo_scene(int scene, int field_pass, double *efx, double *efy)
             m3_rot((double[3]){0.02, 1, -0.015}, poses[i][0] * M_PI / 180, r[i + 1]);
         else
             m3_rot((double[3]){1, 0.015, 0.02}, poses[i][1] * M_PI / 180, r[i + 1]);
-        render_scene(&l, r[i + 1], PW, PH, photo_at, s, 1.0, frames[i + 1],
-                     101u * (unsigned)(i + 1) + (unsigned)scene);
+        render_scene(&l, r[i + 1], PW, PH, photo_at, s, 1.0, frames[i + 1], 101u * (unsigned)(i + 1) + (unsigned)scene);
         const ptcal_image b = {PW, PH, PW, frames[i + 1]};
         double h0[9];
         m3_conj(l.k, r[i + 1], h0);
@@ -293,8 +292,15 @@ static void photo_scene(int scene, int field_pass, double *efx, double *efy)
     ro.width = PW;
     ro.height = PH;
     /* started 5 % long, as from a linear K */
-    const ptcal_real k0[9] = {(ptcal_real)(1.05 * l.k[0]), 0, (ptcal_real)l.k[3], 0, (ptcal_real)(1.05 * l.k[1]),
-                              (ptcal_real)l.k[4], 0, 0, 1};
+    const ptcal_real k0[9] = {(ptcal_real)(1.05 * l.k[0]),
+                              0,
+                              (ptcal_real)l.k[3],
+                              0,
+                              (ptcal_real)(1.05 * l.k[1]),
+                              (ptcal_real)l.k[4],
+                              0,
+                              0,
+                              1};
     assert_true(ptcal_refine_workspace_size(5, nm) <= sizeof rwork);
     ptcal_refine_result rr;
     assert_int_equal(ptcal_refine(matches, nm, 5, k0, hs, &ro, rwork, sizeof rwork, NULL, &rr), PTCAL_OK);

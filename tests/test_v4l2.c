@@ -22,12 +22,12 @@ static struct {
     unsigned char mem[NB][320 * 240 * 3 / 2];
     int queued[NB];
     unsigned seq;
-    int skip_seq;     /* next frame jumps the sequence by this */
-    int eio;          /* DQBUF fails with EIO this many times */
-    int enodev_at;    /* DQBUF number that fails with ENODEV */
-    int flag_next;    /* next frame carries V4L2_BUF_FLAG_ERROR */
+    int skip_seq;  /* next frame jumps the sequence by this */
+    int eio;       /* DQBUF fails with EIO this many times */
+    int enodev_at; /* DQBUF number that fails with ENODEV */
+    int flag_next; /* next frame carries V4L2_BUF_FLAG_ERROR */
     int dq;
-    int ctrl[4];      /* exposure auto, priority, autogain, awb */
+    int ctrl[4]; /* exposure auto, priority, autogain, awb */
     int streaming, closed, unmapped;
 } dev;
 
@@ -111,18 +111,14 @@ int __wrap_v4l2_ioctl(int fd, unsigned long req, ...)
         f->fmt.pix.bytesperline = dev.w;
         return 0;
     }
-    case VIDIOC_REQBUFS:
-        ((struct v4l2_requestbuffers *)arg)->count = NB;
-        return 0;
+    case VIDIOC_REQBUFS: ((struct v4l2_requestbuffers *)arg)->count = NB; return 0;
     case VIDIOC_QUERYBUF: {
         struct v4l2_buffer *b = arg;
         b->length = sizeof dev.mem[0];
         b->m.offset = b->index;
         return 0;
     }
-    case VIDIOC_QBUF:
-        dev.queued[((struct v4l2_buffer *)arg)->index] = 1;
-        return 0;
+    case VIDIOC_QBUF: dev.queued[((struct v4l2_buffer *)arg)->index] = 1; return 0;
     case VIDIOC_DQBUF: {
         struct v4l2_buffer *b = arg;
         dev.dq++;
@@ -150,12 +146,8 @@ int __wrap_v4l2_ioctl(int fd, unsigned long req, ...)
             }
         return errno = EIO, -1; /* no buffer queued: a driver bug */
     }
-    case VIDIOC_STREAMON:
-        dev.streaming = 1;
-        return 0;
-    case VIDIOC_STREAMOFF:
-        dev.streaming = 0;
-        return 0;
+    case VIDIOC_STREAMON: dev.streaming = 1; return 0;
+    case VIDIOC_STREAMOFF: dev.streaming = 0; return 0;
     case VIDIOC_QUERYCTRL: {
         struct v4l2_queryctrl *q = arg;
         return ctrl_index(q->id) < 0 ? (errno = EINVAL, -1) : 0;
@@ -176,8 +168,7 @@ int __wrap_v4l2_ioctl(int fd, unsigned long req, ...)
         dev.ctrl[i] = c->value;
         return 0;
     }
-    default:
-        return errno = ENOTTY, -1;
+    default: return errno = ENOTTY, -1;
     }
 }
 
@@ -191,10 +182,7 @@ static void reset(void)
     dev.ctrl[3] = 1;
 }
 
-static void frame_ready(unsigned char value)
-{
-    assert_int_equal(write(dev.wfd, &value, 1), 1);
-}
+static void frame_ready(unsigned char value) { assert_int_equal(write(dev.wfd, &value, 1), 1); }
 
 static void test_stream(void **state)
 {

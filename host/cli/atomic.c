@@ -20,15 +20,15 @@
 #define NAME_CAP 256 /* NAME_MAX + 1 */
 
 typedef struct {
-    int dfd;            /* the target's directory, reached without another's link */
-    int readable;       /* dfd opened O_RDONLY (it can be listed and synced) */
-    struct stat dst;    /* that directory */
+    int dfd;             /* the target's directory, reached without another's link */
+    int readable;        /* dfd opened O_RDONLY (it can be listed and synced) */
+    struct stat dst;     /* that directory */
     char name[NAME_CAP]; /* the target's name in it (a link followed) */
-    char tmp[NAME_CAP]; /* staged new bytes; after an exchange, the old ones */
+    char tmp[NAME_CAP];  /* staged new bytes; after an exchange, the old ones */
     int have_tmp;
     int existed;
-    struct stat fst; /* the existing target */
-    int swapped;     /* 1 exchanged, 2 renamed (no old file), 3 through a link */
+    struct stat fst;     /* the existing target */
+    int swapped;         /* 1 exchanged, 2 renamed (no old file), 3 through a link */
     char keep[NAME_CAP]; /* swapped == 3: the hard link holding the old file */
 } item;
 
@@ -386,10 +386,7 @@ static int first_in_dir(const item *items, int i)
 }
 
 /* The existing file of a resolved item, if any (never through a link). */
-static void look(item *it)
-{
-    it->existed = fstatat(it->dfd, it->name, &it->fst, AT_SYMLINK_NOFOLLOW) == 0;
-}
+static void look(item *it) { it->existed = fstatat(it->dfd, it->name, &it->fst, AT_SYMLINK_NOFOLLOW) == 0; }
 
 /* Two resolved items naming one file: the same inode, or (for files yet to
  * be made) the same name in the same directory. */

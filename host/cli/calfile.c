@@ -30,26 +30,27 @@ static int rig_section(char *buf, size_t cap, const ptcal_rig_result *r, const p
     /* a fov that cannot be computed is left out: .nan would not read back */
     char fovs[160] = "";
     if (isfinite(fov[0]))
-        snprintf(fovs, sizeof fovs, "   fov_deg: { horizontal: %.6g, vertical: %.6g, diagonal: %.6g }\n", fov[0], fov[1],
-                 fov[2]);
-    const int n = snprintf(buf, cap,
-             "ptcal_rig:\n"
-             "   stacking: tilt_on_pan\n"
-             "   pan_axis: [ %.9g, %.9g, %.9g ]\n"
-             "   tilt_axis: [ %.9g, %.9g, %.9g ]\n"
-             "   pan_gain: %.9g\n"
-             "   tilt_gain: %.9g\n"
-             "   pan_zero: 0.\n"
-             "   tilt_zero: 0.\n"
-             "%s"
-             "   calibrated_utc: \"%s\"\n"
-             "   plan: { pan_deg: %.6g, tilt_deg: %.6g, both_directions: %d, settle_ms: %d, frames_per_pose: %d,\n"
-             "      track_points: %d, distortion: %s, method: %s, nominal_hfov_deg: %.6g }\n",
-             (double)r->pan_axis[0], (double)r->pan_axis[1], (double)r->pan_axis[2], (double)r->tilt_axis[0],
-             (double)r->tilt_axis[1], (double)r->tilt_axis[2], (double)r->pan_gain, (double)r->tilt_gain, fovs,
-             when ? when : "", (double)p->pan_deg, (double)p->tilt_deg, p->both_directions, p->settle_ms,
-             p->frames_per_pose, ptcal_rig_track_points(p, r->width, r->height), distortion_name(p->distortion),
-             ptcal_method_name(p->method), (double)p->nominal_hfov_deg);
+        snprintf(fovs, sizeof fovs, "   fov_deg: { horizontal: %.6g, vertical: %.6g, diagonal: %.6g }\n", fov[0],
+                 fov[1], fov[2]);
+    const int n =
+        snprintf(buf, cap,
+                 "ptcal_rig:\n"
+                 "   stacking: tilt_on_pan\n"
+                 "   pan_axis: [ %.9g, %.9g, %.9g ]\n"
+                 "   tilt_axis: [ %.9g, %.9g, %.9g ]\n"
+                 "   pan_gain: %.9g\n"
+                 "   tilt_gain: %.9g\n"
+                 "   pan_zero: 0.\n"
+                 "   tilt_zero: 0.\n"
+                 "%s"
+                 "   calibrated_utc: \"%s\"\n"
+                 "   plan: { pan_deg: %.6g, tilt_deg: %.6g, both_directions: %d, settle_ms: %d, frames_per_pose: %d,\n"
+                 "      track_points: %d, distortion: %s, method: %s, nominal_hfov_deg: %.6g }\n",
+                 (double)r->pan_axis[0], (double)r->pan_axis[1], (double)r->pan_axis[2], (double)r->tilt_axis[0],
+                 (double)r->tilt_axis[1], (double)r->tilt_axis[2], (double)r->pan_gain, (double)r->tilt_gain, fovs,
+                 when ? when : "", (double)p->pan_deg, (double)p->tilt_deg, p->both_directions, p->settle_ms,
+                 p->frames_per_pose, ptcal_rig_track_points(p, r->width, r->height), distortion_name(p->distortion),
+                 ptcal_method_name(p->method), (double)p->nominal_hfov_deg);
     return n >= 0 && (size_t)n < cap ? n : -1;
 }
 
@@ -69,25 +70,25 @@ int calfile_opencv(char *buf, size_t cap, const ptcal_rig_result *r, const char 
                  (double)f->sigma[PTCAL_P_SKEW], (double)f->sigma[PTCAL_P_CX], (double)f->sigma[PTCAL_P_CY],
                  (double)f->sigma[PTCAL_P_K1], (double)f->sigma[PTCAL_P_K2], f->n, f->inliers);
     const int n = snprintf(buf, cap,
-             "%%YAML:1.0\n---\n"
-             "image_width: %d\n"
-             "image_height: %d\n"
-             "camera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n"
-             "   data: [ %.10g, %.10g, %.10g, 0., %.10g, %.10g, 0., 0., 1. ]\n"
-             "distortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 5\n   dt: d\n"
-             "   data: [ %.10g, %.10g, 0., 0., 0. ]\n"
-             "calibration_method: \"ptcal %s%s\"\n"
-             "%s"
-             "rms_rotation_error: %.6g\n"
-             "pan_servo_gain: %.6g\n"
-             "tilt_servo_gain: %.6g\n"
-             "pan_axis: [ %.6g, %.6g, %.6g ]\n"
-             "tilt_axis: [ %.6g, %.6g, %.6g ]\n",
-             r->width, r->height, (double)r->fx, (double)r->skew, (double)r->cx, (double)r->fy, (double)r->cy,
-             (double)r->k1, (double)r->k2, method, r->refined ? ", refined" : "", extra,
-             (double)c->rms_rotation_error, (double)r->pan_gain, (double)r->tilt_gain, (double)r->pan_axis[0],
-             (double)r->pan_axis[1], (double)r->pan_axis[2], (double)r->tilt_axis[0], (double)r->tilt_axis[1],
-             (double)r->tilt_axis[2]);
+                           "%%YAML:1.0\n---\n"
+                           "image_width: %d\n"
+                           "image_height: %d\n"
+                           "camera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n"
+                           "   data: [ %.10g, %.10g, %.10g, 0., %.10g, %.10g, 0., 0., 1. ]\n"
+                           "distortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 5\n   dt: d\n"
+                           "   data: [ %.10g, %.10g, 0., 0., 0. ]\n"
+                           "calibration_method: \"ptcal %s%s\"\n"
+                           "%s"
+                           "rms_rotation_error: %.6g\n"
+                           "pan_servo_gain: %.6g\n"
+                           "tilt_servo_gain: %.6g\n"
+                           "pan_axis: [ %.6g, %.6g, %.6g ]\n"
+                           "tilt_axis: [ %.6g, %.6g, %.6g ]\n",
+                           r->width, r->height, (double)r->fx, (double)r->skew, (double)r->cx, (double)r->fy,
+                           (double)r->cy, (double)r->k1, (double)r->k2, method, r->refined ? ", refined" : "", extra,
+                           (double)c->rms_rotation_error, (double)r->pan_gain, (double)r->tilt_gain,
+                           (double)r->pan_axis[0], (double)r->pan_axis[1], (double)r->pan_axis[2],
+                           (double)r->tilt_axis[0], (double)r->tilt_axis[1], (double)r->tilt_axis[2]);
     if (n < 0 || (size_t)n >= cap)
         return -1;
     if (!plan)
@@ -98,18 +99,18 @@ int calfile_opencv(char *buf, size_t cap, const ptcal_rig_result *r, const char 
 
 int calfile_ros(char *buf, size_t cap, const ptcal_rig_result *r, const char *camera_name)
 {
-    const int n = snprintf(buf, cap,
-             "image_width: %d\n"
-             "image_height: %d\n"
-             "camera_name: %s\n"
-             "camera_matrix:\n  rows: 3\n  cols: 3\n  data: [%.10g, %.10g, %.10g, 0, %.10g, %.10g, 0, 0, 1]\n"
-             "distortion_model: plumb_bob\n"
-             "distortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [%.10g, %.10g, 0, 0, 0]\n"
-             "rectification_matrix:\n  rows: 3\n  cols: 3\n  data: [1, 0, 0, 0, 1, 0, 0, 0, 1]\n"
-             "projection_matrix:\n  rows: 3\n  cols: 4\n  data: [%.10g, %.10g, %.10g, 0, 0, %.10g, %.10g, 0, 0, 0, 1, 0]\n",
-             r->width, r->height, camera_name, (double)r->fx, (double)r->skew, (double)r->cx, (double)r->fy,
-             (double)r->cy, (double)r->k1, (double)r->k2, (double)r->fx, (double)r->skew, (double)r->cx,
-             (double)r->fy, (double)r->cy);
+    const int n = snprintf(
+        buf, cap,
+        "image_width: %d\n"
+        "image_height: %d\n"
+        "camera_name: %s\n"
+        "camera_matrix:\n  rows: 3\n  cols: 3\n  data: [%.10g, %.10g, %.10g, 0, %.10g, %.10g, 0, 0, 1]\n"
+        "distortion_model: plumb_bob\n"
+        "distortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [%.10g, %.10g, 0, 0, 0]\n"
+        "rectification_matrix:\n  rows: 3\n  cols: 3\n  data: [1, 0, 0, 0, 1, 0, 0, 0, 1]\n"
+        "projection_matrix:\n  rows: 3\n  cols: 4\n  data: [%.10g, %.10g, %.10g, 0, 0, %.10g, %.10g, 0, 0, 0, 1, 0]\n",
+        r->width, r->height, camera_name, (double)r->fx, (double)r->skew, (double)r->cx, (double)r->fy, (double)r->cy,
+        (double)r->k1, (double)r->k2, (double)r->fx, (double)r->skew, (double)r->cx, (double)r->fy, (double)r->cy);
     return n >= 0 && (size_t)n < cap ? n : -1;
 }
 

@@ -17,9 +17,9 @@
 
 typedef struct calflags {
     ptcal_method method;
-    unsigned constraints;        /* PTCAL_ZERO_SKEW | PTCAL_SQUARE_PIXEL | ... */
+    unsigned constraints; /* PTCAL_ZERO_SKEW | PTCAL_SQUARE_PIXEL | ... */
     ptcal_distortion distortion;
-    int distortion_given;        /* --distortion appeared */
+    int distortion_given; /* --distortion appeared */
 } calflags;
 
 typedef enum calflag_result {

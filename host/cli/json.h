@@ -23,7 +23,7 @@
 typedef struct json_out {
     FILE *f;
     int depth;
-    int skip; /* containers opened past JSON_MAX_DEPTH, left out */
+    int skip;                              /* containers opened past JSON_MAX_DEPTH, left out */
     unsigned char members[JSON_MAX_DEPTH]; /* 0 until the first member */
     unsigned char inl[JSON_MAX_DEPTH];
     char close[JSON_MAX_DEPTH]; /* '}' or ']' */

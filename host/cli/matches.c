@@ -59,8 +59,8 @@ static int read_matches(FILE *in, const char *name, ptcal_match *m, int cap, int
         while (ok && (*p == ' ' || *p == '\t' || *p == '\r' || *p == '\n'))
             p++;
         if (!ok || *p) {
-            fprintf(stderr, "ptcal: %s:%d: expected: FRAME X0 Y0 XI YI (frame 1..%d, finite pixel coordinates)\n",
-                    name, lineno, PTCAL_REFINE_MAX_FRAMES - 1);
+            fprintf(stderr, "ptcal: %s:%d: expected: FRAME X0 Y0 XI YI (frame 1..%d, finite pixel coordinates)\n", name,
+                    lineno, PTCAL_REFINE_MAX_FRAMES - 1);
             return -1;
         }
         if (n == cap) {
@@ -144,8 +144,8 @@ int solve_matches(FILE *in, const char *name, const ptcal_options *o, ptcal_dist
                 fprintf(stderr, "ptcal: the linear start from %d homographies: %s\n", frames - 1, ptcal_strerror(st));
                 goto out;
             }
-            const ptcal_real kn[9] = {o->width, 0, R_C(0.5) * (o->width - 1), 0, o->width, R_C(0.5) * (o->height - 1),
-                                      0, 0, 1};
+            const ptcal_real kn[9] = {
+                o->width, 0, R_C(0.5) * (o->width - 1), 0, o->width, R_C(0.5) * (o->height - 1), 0, 0, 1};
             memset(&lin, 0, sizeof lin);
             for (int i = 0; i < 9; i++)
                 lin.K[i] = kn[i];

@@ -122,11 +122,9 @@ static int move_axes(const char *pan_spec, const char *tilt_spec, double pan, do
 int cmd_point(int argc, char **argv)
 {
     static const struct option table[] = {
-        {"help", no_argument, NULL, 0},         {"calib", required_argument, NULL, 0},
-        {"to", required_argument, NULL, 0},     {"from", required_argument, NULL, 0},
-        {"absolute", no_argument, NULL, 0},     {"move", no_argument, NULL, 0},
-        {"pan", required_argument, NULL, 0},    {"tilt", required_argument, NULL, 0},
-        {NULL, 0, NULL, 0},
+        {"help", no_argument, NULL, 0},       {"calib", required_argument, NULL, 0}, {"to", required_argument, NULL, 0},
+        {"from", required_argument, NULL, 0}, {"absolute", no_argument, NULL, 0},    {"move", no_argument, NULL, 0},
+        {"pan", required_argument, NULL, 0},  {"tilt", required_argument, NULL, 0},  {NULL, 0, NULL, 0},
     };
     const char *calib = NULL, *pan_spec = NULL, *tilt_spec = NULL;
     int move = 0;

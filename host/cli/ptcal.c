@@ -23,8 +23,7 @@ static const struct command {
     {"solve", "[options] [FILE]", "K from homographies (or point matches) of a camera rotating about its centre",
      cmd_solve},
     {"align", "[options] A B", "the homography between two frames, with its quality", cmd_align},
-    {"frames", "[options] REF F1 ... | DIR", "K and the lens from frames of a rotating camera, end to end",
-     cmd_frames},
+    {"frames", "[options] REF F1 ... | DIR", "K and the lens from frames of a rotating camera, end to end", cmd_frames},
     {"rig", "--camera S --pan S --tilt S --out CALIB.yaml", "the startup routine: move, capture, calibrate, gate",
      cmd_rig},
     {"record", "--camera S --pan S --tilt S --out DIR", "capture the routine's poses as a sequence for replay",
@@ -126,7 +125,7 @@ int main(int argc, char **argv)
     const char *name = help ? argv[2] : argv[1];
     for (int i = 0; i < NCOMMANDS; i++)
         if (!strcmp(name, commands[i].name)) {
-            if (help) { /* ptcal help CMD: what ptcal CMD --help prints */
+            if (help) {                                /* ptcal help CMD: what ptcal CMD --help prints */
                 char *h[] = {argv[2], "--help", NULL}; /* argv[2] is the name */
                 return commands[i].run(2, h);
             }

@@ -85,8 +85,8 @@ int cmd_record(int argc, char **argv)
         fprintf(stderr, "ptcal: record: cannot write %s\n", path);
         goto out;
     }
-    fprintf(m, "ptcal-sequence 1\n# recorded by ptcal record (camera %s, pan %s, tilt %s)\nsize %d %d\n",
-            c.camera, c.pan, c.tilt, w, h);
+    fprintf(m, "ptcal-sequence 1\n# recorded by ptcal record (camera %s, pan %s, tilt %s)\nsize %d %d\n", c.camera,
+            c.pan, c.tilt, w, h);
     const double P = c.plan.pan_deg, T = c.plan.tilt_deg;
     const double poses[5][2] = {{0, 0}, {P, 0}, {0, T}, {-P, 0}, {0, -T}};
     const int np = c.plan.both_directions ? 5 : 3;

@@ -101,8 +101,10 @@ int report_svg(const char *path, const char *title, const ptcal_image *ref, cons
     const int H = (h + 40 > ph + 300 ? h + 40 : ph + 300) + 60;
     const double mag = 50; /* residual magnification */
     out(&b, "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
-    out(&b, "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"%d\" height=\"%d\" viewBox=\"0 0 %d %d\" "
-            "font-family=\"sans-serif\" font-size=\"13\">\n", W, H, W, H);
+    out(&b,
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"%d\" height=\"%d\" viewBox=\"0 0 %d %d\" "
+        "font-family=\"sans-serif\" font-size=\"13\">\n",
+        W, H, W, H);
     out(&b, "<rect width=\"%d\" height=\"%d\" fill=\"white\"/>\n<text x=\"20\" y=\"24\" font-size=\"16\">", W, H);
     text(&b, title);
     out(&b, "</text>\n<g transform=\"translate(20,40)\">\n");
@@ -142,8 +144,8 @@ int report_svg(const char *path, const char *title, const ptcal_image *ref, cons
             (double)m[i].xa, (double)m[i].ya, m[i].xa + mag * ex, m[i].ya + mag * ey, c);
         shown++;
     }
-    out(&b, "<text x=\"0\" y=\"%d\">reference frame: %d correspondences, error vectors x%.0f,</text>\n", h + 18,
-        shown, mag);
+    out(&b, "<text x=\"0\" y=\"%d\">reference frame: %d correspondences, error vectors x%.0f,</text>\n", h + 18, shown,
+        mag);
     out(&b, "<text x=\"0\" y=\"%d\">coloured by frame; crosses: %d beyond 5 RMS</text>\n</g>\n", h + 36, far);
     /* the distortion curve: radial displacement against radius */
     const int gx = left + 40, gy = 40;
@@ -153,8 +155,8 @@ int report_svg(const char *path, const char *title, const ptcal_image *ref, cons
         const double rr = rmax * i / 100 / fm, d = fabs(fm * rr * (r->k1 * rr * rr + r->k2 * rr * rr * rr * rr));
         dmax = d > dmax ? d : dmax;
     }
-    out(&b, "<g transform=\"translate(%d,%d)\">\n<rect width=\"%d\" height=\"%d\" fill=\"none\" stroke=\"black\"/>\n", gx,
-        gy, pw, ph);
+    out(&b, "<g transform=\"translate(%d,%d)\">\n<rect width=\"%d\" height=\"%d\" fill=\"none\" stroke=\"black\"/>\n",
+        gx, gy, pw, ph);
     out(&b, "<line x1=\"0\" y1=\"%d\" x2=\"%d\" y2=\"%d\" stroke=\"#999\"/>\n", ph / 2, pw, ph / 2);
     out(&b, "<polyline fill=\"none\" stroke=\"#4363d8\" stroke-width=\"2\" points=\"");
     for (int i = 0; i <= 100; i++) {
@@ -174,7 +176,8 @@ int report_svg(const char *path, const char *title, const ptcal_image *ref, cons
         ty + 18 * PTCAL_P_COUNT, (double)r->rms_px, r->inliers, r->n);
     for (int f = 1; f < r->frames && f < 11; f++)
         out(&b, "<text x=\"%d\" y=\"%d\" fill=\"%s\">frame %d: RMS %.3f px, %d observations</text>\n", gx,
-            ty + 18 * (PTCAL_P_COUNT + 1 + f), colours[(f - 1) % 10], f, (double)r->frame_rms_px[f], r->frame_points[f]);
+            ty + 18 * (PTCAL_P_COUNT + 1 + f), colours[(f - 1) % 10], f, (double)r->frame_rms_px[f],
+            r->frame_points[f]);
     out(&b, "</svg>\n");
     if (b.bad) {
         free(b.p);

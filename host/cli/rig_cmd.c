@@ -44,8 +44,8 @@ static void print_result(const ptcal_rig_result *rr, int written)
     if (rr->refined) {
         json_int(&j, "matches", rr->refine.n);
         json_refined(&j, &rr->refine);
-        json_linear(&j, NULL, (double)rr->calib.fx, (double)rr->calib.fy, (double)rr->calib.skew,
-                    (double)rr->calib.cx, (double)rr->calib.cy);
+        json_linear(&j, NULL, (double)rr->calib.fx, (double)rr->calib.fy, (double)rr->calib.skew, (double)rr->calib.cx,
+                    (double)rr->calib.cy);
     }
     json_str(&j, "method", ptcal_method_name(rr->calib.method));
     json_num_p(&j, "rms_rotation_error", (double)rr->calib.rms_rotation_error, 6);
@@ -154,7 +154,8 @@ int cmd_rig(int argc, char **argv)
     if (st == PTCAL_OK && c.report && r.refined && ptcal_rig_workspace_view(&c.plan, &r, work, &view) == PTCAL_OK) {
         const ptcal_image ref = {view.width, view.height, view.width, view.reference};
         char title[400];
-        snprintf(title, sizeof title, "ptcal rig: %d poses, camera %s, %s", r.n, c.camera, r.pass ? "pass" : "gate failed");
+        snprintf(title, sizeof title, "ptcal rig: %d poses, camera %s, %s", r.n, c.camera,
+                 r.pass ? "pass" : "gate failed");
         char err[PATH_MAX + 256];
         if (report_svg(c.report, title, &ref, &r.refine, view.matches, view.n, err, sizeof err) != 0)
             fprintf(stderr, "ptcal: rig: the report: %s\n", err);
@@ -183,8 +184,8 @@ int cmd_rig(int argc, char **argv)
         sizes[0] = (size_t)n0;
         sizes[1] = (size_t)n1;
         if (atomic_write(c.ros ? 2 : 1, paths, data, sizes, err, sizeof err) != 0) {
-            fprintf(stderr, "ptcal: rig: %s; %s%s%s left as %s\n", err, c.out, c.ros ? " and " : "",
-                    c.ros ? c.ros : "", c.ros ? "they were" : "it was");
+            fprintf(stderr, "ptcal: rig: %s; %s%s%s left as %s\n", err, c.out, c.ros ? " and " : "", c.ros ? c.ros : "",
+                    c.ros ? "they were" : "it was");
             goto out;
         }
     }
@@ -202,4 +203,3 @@ out:
     close_backends(&b);
     return rc;
 }
-

@@ -47,9 +47,10 @@ static void rig_usage(FILE *f, int record)
             record ? "record" : "rig", record ? "DIR" : "CALIB.yaml",
             record ? "DIR                 the recorded sequence (manifest.txt and PGM frames)"
                    : "FILE                OpenCV FileStorage YAML (camera_matrix, distortion_coefficients, ...)",
-            record ? "" : "  --ros FILE              also a ROS camera_info YAML\n"
-                          "  --camera-name NAME      its camera_name (default ptcal; letters, digits, _ and /)\n"
-                          "  --report FILE.svg       also a calibration report (residuals, coverage, distortion)\n");
+            record ? ""
+                   : "  --ros FILE              also a ROS camera_info YAML\n"
+                     "  --camera-name NAME      its camera_name (default ptcal; letters, digits, _ and /)\n"
+                     "  --report FILE.svg       also a calibration report (residuals, coverage, distortion)\n");
 }
 
 static int rig_option(rig_cfg *c, int record, int depth, const char *a, const char *v);
@@ -57,22 +58,37 @@ static int rig_option(rig_cfg *c, int record, int depth, const char *a, const ch
 /* The options of rig and record; rig's own three last (record's table
  * ends before them). */
 static const struct option rig_table[] = {
-    {"help", no_argument, NULL, 0},          {"camera", required_argument, NULL, 0},
-    {"pan", required_argument, NULL, 0},     {"tilt", required_argument, NULL, 0},
-    {"out", required_argument, NULL, 0},     {"config", required_argument, NULL, 0},
-    {"pan-deg", required_argument, NULL, 0}, {"tilt-deg", required_argument, NULL, 0},
-    {"frames", required_argument, NULL, 0},  {"settle", required_argument, NULL, 0},
-    {"deadline", required_argument, NULL, 0}, {"hfov", required_argument, NULL, 0},
-    {"distortion", required_argument, NULL, 0}, {"free-skew", no_argument, NULL, 0},
-    {"square", no_argument, NULL, 0},        {"method", required_argument, NULL, 0},
-    {"track", required_argument, NULL, 0},   {"max-rms", required_argument, NULL, 0},
-    {"sim-dist", required_argument, NULL, 0}, {"one-direction", no_argument, NULL, 0},
-    {"quiet", no_argument, NULL, 0},         {"sim-size", required_argument, NULL, 0},
-    {"sim-K", required_argument, NULL, 0},   {"sim-gains", required_argument, NULL, 0},
-    {"sim-fail", required_argument, NULL, 0}, {"zero-skew", no_argument, NULL, 0},
+    {"help", no_argument, NULL, 0},
+    {"camera", required_argument, NULL, 0},
+    {"pan", required_argument, NULL, 0},
+    {"tilt", required_argument, NULL, 0},
+    {"out", required_argument, NULL, 0},
+    {"config", required_argument, NULL, 0},
+    {"pan-deg", required_argument, NULL, 0},
+    {"tilt-deg", required_argument, NULL, 0},
+    {"frames", required_argument, NULL, 0},
+    {"settle", required_argument, NULL, 0},
+    {"deadline", required_argument, NULL, 0},
+    {"hfov", required_argument, NULL, 0},
+    {"distortion", required_argument, NULL, 0},
+    {"free-skew", no_argument, NULL, 0},
+    {"square", no_argument, NULL, 0},
+    {"method", required_argument, NULL, 0},
+    {"track", required_argument, NULL, 0},
+    {"max-rms", required_argument, NULL, 0},
+    {"sim-dist", required_argument, NULL, 0},
+    {"one-direction", no_argument, NULL, 0},
+    {"quiet", no_argument, NULL, 0},
+    {"sim-size", required_argument, NULL, 0},
+    {"sim-K", required_argument, NULL, 0},
+    {"sim-gains", required_argument, NULL, 0},
+    {"sim-fail", required_argument, NULL, 0},
+    {"zero-skew", no_argument, NULL, 0},
     {NULL, 0, NULL, 0}, /* record's end */
-    {"ros", required_argument, NULL, 0},     {"camera-name", required_argument, NULL, 0},
-    {"report", required_argument, NULL, 0},  {NULL, 0, NULL, 0},
+    {"ros", required_argument, NULL, 0},
+    {"camera-name", required_argument, NULL, 0},
+    {"report", required_argument, NULL, 0},
+    {NULL, 0, NULL, 0},
 };
 
 static const struct option *table_of(int record)
@@ -130,7 +146,8 @@ static int parse_config(const char *path, rig_cfg *c, int record, int depth)
             break;
         }
         if (strlen(tok[0]) > 200 || (n == 2 && strlen(tok[1]) >= sizeof store[0][1])) {
-            fprintf(stderr, "ptcal: %s:%d: %s longer than %zu bytes\n", path, lineno, n == 2 && strlen(tok[0]) <= 200 ? "value" : "key",
+            fprintf(stderr, "ptcal: %s:%d: %s longer than %zu bytes\n", path, lineno,
+                    n == 2 && strlen(tok[0]) <= 200 ? "value" : "key",
                     n == 2 && strlen(tok[0]) <= 200 ? sizeof store[0][1] - 1 : (size_t)200);
             rc = 2;
             break;
@@ -148,8 +165,7 @@ static int parse_config(const char *path, rig_cfg *c, int record, int depth)
             break;
         }
         if ((o->has_arg == required_argument) != (n == 2)) {
-            fprintf(stderr, "ptcal: %s:%d: %s %s\n", path, lineno, tok[0],
-                    n == 2 ? "takes no value" : "needs a value");
+            fprintf(stderr, "ptcal: %s:%d: %s %s\n", path, lineno, tok[0], n == 2 ? "takes no value" : "needs a value");
             rc = 2;
             break;
         }
@@ -253,8 +269,8 @@ static int rig_option(rig_cfg *c, int record, int depth, const char *a, const ch
             takes = 0;
         } else if (!strcmp(a, "--sim-size")) {
             int nread = 0;
-            ok = v && sscanf(v, "%dx%d%n", &c->sim.w, &c->sim.h, &nread) == 2 && !v[nread] && c->sim.w >= 32 && c->sim.h >= 32 &&
-                 c->sim.w <= 4096 && c->sim.h <= 4096;
+            ok = v && sscanf(v, "%dx%d%n", &c->sim.w, &c->sim.h, &nread) == 2 && !v[nread] && c->sim.w >= 32 &&
+                 c->sim.h >= 32 && c->sim.w <= 4096 && c->sim.h <= 4096;
         } else if (!strcmp(a, "--sim-K")) {
             ok = parse_doubles(v, c->sim.k, 5) && c->sim.k[0] > 0 && c->sim.k[1] > 0;
         } else if (!strcmp(a, "--sim-gains")) {

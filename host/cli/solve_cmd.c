@@ -24,24 +24,23 @@
 
 static void solve_usage(FILE *f)
 {
-    fprintf(f,
-            "usage: ptcal solve [options] [FILE]\n"
-            "\n"
-            "solve: intrinsics from homographies of a camera rotating about its centre.\n"
-            "  FILE            one homography per line, 9 numbers row-major ('-' or none: stdin)\n"
-            "  --method M      auto (default), hartley, formula, alg1, alg2\n"
-            "  --size WxH      image size in pixels (normalisation; default: estimated)\n"
-            "  --zero-skew     constrain skew = 0\n"
-            "  --square        constrain fx = fy and skew = 0\n"
-            "  --pp CX,CY      known principal point\n"
-            "  --axes A,B,...  camera axis of each rotation for formula/alg1: x, y, z or auto\n"
-            "  --min-angle D   smallest rotation accepted, degrees (default 0.2)\n"
-            "  --strict        any bad homography fails the solve (default with 3 or more: the robust solve\n"
-            "                  excludes the homographies the others disagree with, and lists them)\n"
-            "  --matches       FILE holds point matches instead, \"i x0 y0 xi yi\" a line (frame i >= 1;\n"
-            "                  (x0, y0) in the reference, (xi, yi) in frame i): K refined to the\n"
-            "                  maximum-likelihood estimate, with 1-sigma and RMS; needs --size\n"
-            "  --distortion D  with --matches: none (default), k1 or k1k2\n");
+    fprintf(f, "usage: ptcal solve [options] [FILE]\n"
+               "\n"
+               "solve: intrinsics from homographies of a camera rotating about its centre.\n"
+               "  FILE            one homography per line, 9 numbers row-major ('-' or none: stdin)\n"
+               "  --method M      auto (default), hartley, formula, alg1, alg2\n"
+               "  --size WxH      image size in pixels (normalisation; default: estimated)\n"
+               "  --zero-skew     constrain skew = 0\n"
+               "  --square        constrain fx = fy and skew = 0\n"
+               "  --pp CX,CY      known principal point\n"
+               "  --axes A,B,...  camera axis of each rotation for formula/alg1: x, y, z or auto\n"
+               "  --min-angle D   smallest rotation accepted, degrees (default 0.2)\n"
+               "  --strict        any bad homography fails the solve (default with 3 or more: the robust solve\n"
+               "                  excludes the homographies the others disagree with, and lists them)\n"
+               "  --matches       FILE holds point matches instead, \"i x0 y0 xi yi\" a line (frame i >= 1;\n"
+               "                  (x0, y0) in the reference, (xi, yi) in frame i): K refined to the\n"
+               "                  maximum-likelihood estimate, with 1-sigma and RMS; needs --size\n"
+               "  --distortion D  with --matches: none (default), k1 or k1k2\n");
 }
 
 /* Parse the homography file.  Returns the count, or -1 after printing an error. */
@@ -261,12 +260,18 @@ static int solve_parse(solve_args *s, int argc, char **argv)
     /* no constraint by default; --distortion only with --matches */
     s->cal = (calflags){s->o.method, s->o.constraints, PTCAL_DISTORTION_NONE, 0};
     static const struct option table[] = {
-        {"help", no_argument, NULL, 0},        {"method", required_argument, NULL, 0},
-        {"size", required_argument, NULL, 0},  {"zero-skew", no_argument, NULL, 0},
-        {"square", no_argument, NULL, 0},      {"matches", no_argument, NULL, 0},
-        {"strict", no_argument, NULL, 0},      {"distortion", required_argument, NULL, 0},
-        {"pp", required_argument, NULL, 0},    {"axes", required_argument, NULL, 0},
-        {"min-angle", required_argument, NULL, 0}, {NULL, 0, NULL, 0},
+        {"help", no_argument, NULL, 0},
+        {"method", required_argument, NULL, 0},
+        {"size", required_argument, NULL, 0},
+        {"zero-skew", no_argument, NULL, 0},
+        {"square", no_argument, NULL, 0},
+        {"matches", no_argument, NULL, 0},
+        {"strict", no_argument, NULL, 0},
+        {"distortion", required_argument, NULL, 0},
+        {"pp", required_argument, NULL, 0},
+        {"axes", required_argument, NULL, 0},
+        {"min-angle", required_argument, NULL, 0},
+        {NULL, 0, NULL, 0},
     };
     cli_opts it;
     cli_opts_init(&it, "solve", argc, argv, table);

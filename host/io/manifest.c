@@ -60,7 +60,8 @@ int manifest_read(const char *dir, manifest *s)
                 static const struct {
                     const char *name;
                     int nv;
-                } known[] = {{"pan", 1}, {"tilt", 1}, {"gain", 1}, {"bias", 1}, {"roll", 1}, {"centre", 3}, {"tone", 2}};
+                } known[] = {{"pan", 1},  {"tilt", 1},   {"gain", 1}, {"bias", 1},
+                             {"roll", 1}, {"centre", 3}, {"tone", 2}};
                 int kk = -1;
                 for (int q = 0; q < (int)(sizeof known / sizeof known[0]); q++)
                     if (!strcmp(tok[k], known[q].name))

@@ -67,7 +67,8 @@ int pgm_parse(const unsigned char *b, size_t len, pgm_image *img, char *err, siz
         return -1;
     }
     p++; /* exactly one whitespace byte before the raster */
-    if (w < 1 || h < 1 || w > PGM_MAX_SIDE || h > PGM_MAX_SIDE || (unsigned long)w * (unsigned long)h > PGM_MAX_PIXELS) {
+    if (w < 1 || h < 1 || w > PGM_MAX_SIDE || h > PGM_MAX_SIDE ||
+        (unsigned long)w * (unsigned long)h > PGM_MAX_PIXELS) {
         set_err(err, errlen, "PGM size out of range");
         return -1;
     }

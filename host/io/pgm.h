@@ -8,8 +8,8 @@
 
 typedef struct pgm_image {
     int width, height;
-    int maxval;            /* 1..65535 as read; written images use 255 or 65535 */
-    unsigned char *gray8;  /* width * height bytes, 0..255 (16-bit input scaled) */
+    int maxval;           /* 1..65535 as read; written images use 255 or 65535 */
+    unsigned char *gray8; /* width * height bytes, 0..255 (16-bit input scaled) */
 } pgm_image;
 
 /* Read a binary PGM (P5, 8- or 16-bit).  Returns 0, or -1 with a message in

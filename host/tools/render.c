@@ -49,9 +49,9 @@ typedef struct cfg {
     double pan_axis[3], tilt_axis[3];
     double pose[MAXPOSE][3]; /* pan, tilt, roll in degrees */
     double gain[MAXPOSE], bias[MAXPOSE];
-    double centre[MAXPOSE][3];  /* camera centre off the rotation centre, metres */
-    double tone[MAXPOSE][2];    /* gamma, S-curve strength */
-    double mblur[MAXPOSE][2];   /* motion blur length (px), direction (deg) */
+    double centre[MAXPOSE][3]; /* camera centre off the rotation centre, metres */
+    double tone[MAXPOSE][2];   /* gamma, S-curve strength */
+    double mblur[MAXPOSE][2];  /* motion blur length (px), direction (deg) */
     int nposes;
     double noise, vignette, blur, tex_scale;
     double near[5]; /* depth Z, half width, half height, centre x, y (metres); Z = 0: none */
@@ -62,30 +62,29 @@ typedef struct cfg {
 
 static void usage(FILE *f)
 {
-    fprintf(f,
-            "usage: ptcal-render --texture T.pgm --out DIR [options]\n"
-            "  --size WxH            frame size (default 320x240)\n"
-            "  --K fx,fy,skew,cx,cy  true intrinsics (default 300,300,0,(W-1)/2,(H-1)/2)\n"
-            "  --dist k1,k2          radial distortion (default 0,0)\n"
-            "  --pose PAN,TILT[,ROLL] a pose in degrees (roll about the optical axis);\n"
-            "                        repeat; the first is the reference\n"
-            "  --centre X,Y,Z        camera centre of the last --pose off the rotation\n"
-            "                        centre, metres (hand-held motion; default 0,0,0)\n"
-            "  --tone GAMMA,S        tone curve of the last --pose: t^GAMMA, then an\n"
-            "                        S-curve of strength S in [0,1] (default 1,0)\n"
-            "  --motion-blur L,DEG   linear motion blur of the last --pose: L px along DEG\n"
-            "  --near Z,HW,HH[,X,Y]  a textured rectangle at depth Z m (half sizes HW, HH,\n"
-            "                        centre X, Y) in front of the background at infinity\n"
-            "  --mover R             a textured disc of radius R px moving across the frames\n"
-            "  --jpeg Q              write JPEG frames at quality Q (1-100) instead of PGM\n"
-            "  --pan-axis x,y,z      rig pan axis in the camera frame (default 0.03,1,-0.02)\n"
-            "  --tilt-axis x,y,z     rig tilt axis (default 1,0.02,0.04)\n"
-            "  --photometric G,B     gain and bias of the last --pose (default 1,0)\n"
-            "  --noise SIGMA         Gaussian sensor noise, grey levels (default 1)\n"
-            "  --vignette V          brightness 1 - V r^2, r = 1 at the corners (default 0)\n"
-            "  --blur SIGMA          Gaussian blur in pixels (default 0)\n"
-            "  --tex-scale S         texture pixels per image pixel at the centre (default 1)\n"
-            "  --seed N              noise seed (default 1)\n");
+    fprintf(f, "usage: ptcal-render --texture T.pgm --out DIR [options]\n"
+               "  --size WxH            frame size (default 320x240)\n"
+               "  --K fx,fy,skew,cx,cy  true intrinsics (default 300,300,0,(W-1)/2,(H-1)/2)\n"
+               "  --dist k1,k2          radial distortion (default 0,0)\n"
+               "  --pose PAN,TILT[,ROLL] a pose in degrees (roll about the optical axis);\n"
+               "                        repeat; the first is the reference\n"
+               "  --centre X,Y,Z        camera centre of the last --pose off the rotation\n"
+               "                        centre, metres (hand-held motion; default 0,0,0)\n"
+               "  --tone GAMMA,S        tone curve of the last --pose: t^GAMMA, then an\n"
+               "                        S-curve of strength S in [0,1] (default 1,0)\n"
+               "  --motion-blur L,DEG   linear motion blur of the last --pose: L px along DEG\n"
+               "  --near Z,HW,HH[,X,Y]  a textured rectangle at depth Z m (half sizes HW, HH,\n"
+               "                        centre X, Y) in front of the background at infinity\n"
+               "  --mover R             a textured disc of radius R px moving across the frames\n"
+               "  --jpeg Q              write JPEG frames at quality Q (1-100) instead of PGM\n"
+               "  --pan-axis x,y,z      rig pan axis in the camera frame (default 0.03,1,-0.02)\n"
+               "  --tilt-axis x,y,z     rig tilt axis (default 1,0.02,0.04)\n"
+               "  --photometric G,B     gain and bias of the last --pose (default 1,0)\n"
+               "  --noise SIGMA         Gaussian sensor noise, grey levels (default 1)\n"
+               "  --vignette V          brightness 1 - V r^2, r = 1 at the corners (default 0)\n"
+               "  --blur SIGMA          Gaussian blur in pixels (default 0)\n"
+               "  --tex-scale S         texture pixels per image pixel at the centre (default 1)\n"
+               "  --seed N              noise seed (default 1)\n");
 }
 
 static void rot(const double axis[3], double deg, double r[9]) { m3_rot(axis, deg * M_PI / 180, r); }
@@ -282,7 +281,8 @@ static int render(const cfg *c, const pgm_image *tex)
                         }
                         double d[3] = {rw[0] * xu + rw[1] * yu + rw[2], rw[3] * xu + rw[4] * yu + rw[5],
                                        rw[6] * xu + rw[7] * yu + rw[8]};
-                        double val = d[2] > 1e-6 ? tex_sample(tex, tcx + tex_f * d[0] / d[2], tcy + tex_f * d[1] / d[2]) : 0;
+                        double val =
+                            d[2] > 1e-6 ? tex_sample(tex, tcx + tex_f * d[0] / d[2], tcy + tex_f * d[1] / d[2]) : 0;
                         if (c->near[0] > 0 && d[2] > 1e-6) {
                             /* the ray from the camera centre meets the near plane z = Z */
                             const double *cc = c->centre[i], lam = (c->near[0] - cc[2]) / d[2];
@@ -327,8 +327,8 @@ static int render(const cfg *c, const pgm_image *tex)
             fclose(m);
             return 1;
         }
-        fprintf(m, "frame %s pan %.9g tilt %.9g gain %.9g bias %.9g", name, c->pose[i][0], c->pose[i][1],
-                c->gain[i], c->bias[i]);
+        fprintf(m, "frame %s pan %.9g tilt %.9g gain %.9g bias %.9g", name, c->pose[i][0], c->pose[i][1], c->gain[i],
+                c->bias[i]);
         if (c->pose[i][2] != 0)
             fprintf(m, " roll %.9g", c->pose[i][2]);
         if (c->centre[i][0] != 0 || c->centre[i][1] != 0 || c->centre[i][2] != 0)

@@ -106,16 +106,16 @@ typedef struct ptcal_align_options {
 } ptcal_align_options;
 
 typedef struct ptcal_align_quality {
-    ptcal_real rms;          /* weighted photometric RMS at level 0, grey levels */
-    ptcal_real overlap;      /* fraction of template points inside B at the end */
-    int points;              /* template points at level 0 */
-    int inliers;             /* of those, residual within 2.5 robust sigmas */
-    int iterations;          /* Gauss-Newton iterations, all levels */
-    int levels;              /* pyramid levels used */
-    ptcal_real gain, bias;   /* B ~ gain * A + bias */
-    ptcal_align_path path;   /* PTCAL_ALIGN_PATH_DIRECT (0) or _FEATURES (1) */
-    int feature_matches;     /* feature path: mutual matches (0 if not run) */
-    int feature_inliers;     /* feature path: RANSAC inliers */
+    ptcal_real rms;        /* weighted photometric RMS at level 0, grey levels */
+    ptcal_real overlap;    /* fraction of template points inside B at the end */
+    int points;            /* template points at level 0 */
+    int inliers;           /* of those, residual within 2.5 robust sigmas */
+    int iterations;        /* Gauss-Newton iterations, all levels */
+    int levels;            /* pyramid levels used */
+    ptcal_real gain, bias; /* B ~ gain * A + bias */
+    ptcal_align_path path; /* PTCAL_ALIGN_PATH_DIRECT (0) or _FEATURES (1) */
+    int feature_matches;   /* feature path: mutual matches (0 if not run) */
+    int feature_inliers;   /* feature path: RANSAC inliers */
     /* cross_check: mean corner distance (px) between the feature H and the
      * result; -1 when not computed. */
     ptcal_real feature_agreement;
@@ -151,13 +151,12 @@ void ptcal_align_options_default(ptcal_align_options *opt);
 size_t ptcal_align_workspace_size(int width, int height, int max_points);
 
 /* The same as a constant expression, for static buffers (an upper bound). */
-#define PTCAL_ALIGN_WORKSPACE_SIZE(width, height, max_points)                                   \
-    (2u * ((size_t)(width) * (size_t)(height) / 3u + 2u * (size_t)(width) + 2u * (size_t)(height) + \
-           16u * PTCAL_ALIGN_MAX_LEVELS) +                                                       \
-     (size_t)(max_points) * 6u * sizeof(float) +                                                 \
-     144u * ((size_t)(width) * (size_t)(height) / 100u + 1u < 1024u                              \
-                 ? (size_t)(width) * (size_t)(height) / 100u + 1u                                \
-                 : 1024u) +                                                                      \
+#define PTCAL_ALIGN_WORKSPACE_SIZE(width, height, max_points)                                                          \
+    (2u * ((size_t)(width) * (size_t)(height) / 3u + 2u * (size_t)(width) + 2u * (size_t)(height) +                    \
+           16u * PTCAL_ALIGN_MAX_LEVELS) +                                                                             \
+     (size_t)(max_points)*6u * sizeof(float) +                                                                         \
+     144u * ((size_t)(width) * (size_t)(height) / 100u + 1u < 1024u ? (size_t)(width) * (size_t)(height) / 100u + 1u   \
+                                                                    : 1024u) +                                         \
      600u * sizeof(double) + 2048u + 64u)
 
 /*
@@ -191,7 +190,7 @@ size_t ptcal_align_workspace_size(int width, int height, int max_points);
  * instructions a point and iteration.)
  */
 ptcal_status ptcal_align(const ptcal_image *a, const ptcal_image *b, const ptcal_align_options *opt, void *work,
-                size_t work_size, ptcal_real h[9], ptcal_align_quality *q);
+                         size_t work_size, ptcal_real h[9], ptcal_align_quality *q);
 
 /* ---- point correspondences: patches tracked from A into B ----
  *

@@ -104,8 +104,8 @@ ptcal_status ptcal_rig_model_check(const ptcal_rig_model *m);
  * where the lens model folds back.  PTCAL_ERR_ARG: NULL, or a model
  * ptcal_rig_model_check refuses.  PTCAL_ERR_NONFINITE: a NaN or inf input.
  */
-ptcal_status ptcal_point(const ptcal_rig_model *m, ptcal_real pan_now, ptcal_real tilt_now, ptcal_real x,
-                         ptcal_real y, ptcal_real u, ptcal_real v, ptcal_real *dpan, ptcal_real *dtilt);
+ptcal_status ptcal_point(const ptcal_rig_model *m, ptcal_real pan_now, ptcal_real tilt_now, ptcal_real x, ptcal_real y,
+                         ptcal_real u, ptcal_real v, ptcal_real *dpan, ptcal_real *dtilt);
 
 /*
  * The inverse: where what pixel (x, y) shows at the current pose (pan_now,

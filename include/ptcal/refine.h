@@ -82,21 +82,21 @@ enum { PTCAL_P_FX, PTCAL_P_FY, PTCAL_P_SKEW, PTCAL_P_CX, PTCAL_P_CY, PTCAL_P_K1,
 
 typedef struct ptcal_refine_result {
     ptcal_real fx, fy, skew, cx, cy;
-    ptcal_real K[9];     /* row-major, K[8] = 1 */
-    ptcal_real k1, k2;   /* radial distortion (0 where not estimated) */
+    ptcal_real K[9];   /* row-major, K[8] = 1 */
+    ptcal_real k1, k2; /* radial distortion (0 where not estimated) */
     /* 1-sigma of fx, fy, skew, cx, cy, k1, k2 (PTCAL_P_*); 0 for what was
      * fixed by the constraints or the model. */
     ptcal_real sigma[PTCAL_P_COUNT];
-    ptcal_real rms_px;   /* RMS reprojection error of the inliers, pixels */
-    int frames;          /* the reference included */
+    ptcal_real rms_px; /* RMS reprojection error of the inliers, pixels */
+    int frames;        /* the reference included */
     /* Per frame: rotation (row-major, R[0] = I), RMS error and number of
      * inlier observations; zero past the last frame. */
     ptcal_real R[PTCAL_REFINE_MAX_FRAMES][9];
     ptcal_real frame_rms_px[PTCAL_REFINE_MAX_FRAMES];
     int frame_points[PTCAL_REFINE_MAX_FRAMES];
-    int n;               /* matches given */
-    int inliers;         /* matches kept */
-    int iterations;      /* Levenberg-Marquardt iterations */
+    int n;          /* matches given */
+    int inliers;    /* matches kept */
+    int iterations; /* Levenberg-Marquardt iterations */
 } ptcal_refine_result;
 
 /* Defaults as documented above (width and height 0: the caller sets them). */
@@ -108,10 +108,10 @@ void ptcal_refine_options_default(ptcal_refine_options *opt);
  * an iteration), plus the reduced system.  The macro, for static buffers,
  * is at least the query. */
 size_t ptcal_refine_workspace_size(int frames, int n);
-#define PTCAL_REFINE_WORKSPACE_SIZE(frames, n)                                                          \
-    ((size_t)(n) * 39u * sizeof(ptcal_real) +                                                         \
-     ((size_t)(frames) * 3u + 7u) * ((size_t)(frames) * 3u + 7u) * sizeof(ptcal_real) +                \
-     (size_t)(frames) * (size_t)(frames) + (size_t)(frames) * 40u * sizeof(ptcal_real) + 64u)
+#define PTCAL_REFINE_WORKSPACE_SIZE(frames, n)                                                                         \
+    ((size_t)(n)*39u * sizeof(ptcal_real) +                                                                            \
+     ((size_t)(frames)*3u + 7u) * ((size_t)(frames)*3u + 7u) * sizeof(ptcal_real) +                                    \
+     (size_t)(frames) * (size_t)(frames) + (size_t)(frames)*40u * sizeof(ptcal_real) + 64u)
 
 /*
  * Refine from n matches m between `frames` frames, started from K0 (3 x 3

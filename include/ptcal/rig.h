@@ -123,7 +123,7 @@ typedef struct ptcal_rig_plan {
      * inside the waits too: a wait, grab or settle gets at most what is
      * left of it, so the routine ends at its deadline. */
     long deadline_ms;
-    ptcal_real nominal_hfov_deg;  /* lens guess for the alignment seed (60) */
+    ptcal_real nominal_hfov_deg; /* lens guess for the alignment seed (60) */
     /* calibration constraints (PTCAL_ZERO_SKEW: what OpenCV and ROS users
      * expect, and what OpenCV's projectPoints can represent) */
     unsigned constraints;
@@ -135,14 +135,14 @@ typedef struct ptcal_rig_plan {
     int track_points;
     ptcal_distortion distortion;
     /* gate */
-    ptcal_real max_rotation_error; /* per homography, ||Q^T Q - I|| (0.02) */
-    ptcal_real max_corner_sigma;   /* alignment uncertainty, px (0.25) */
+    ptcal_real max_rotation_error;             /* per homography, ||Q^T Q - I|| (0.02) */
+    ptcal_real max_corner_sigma;               /* alignment uncertainty, px (0.25) */
     ptcal_real min_servo_gain, max_servo_gain; /* measured / commanded (0.7, 1.3) */
-    ptcal_real max_aspect_error;   /* |fx / fy - 1| (0.1) */
+    ptcal_real max_aspect_error;               /* |fx / fy - 1| (0.1) */
     /* refined results: the reprojection RMS (unmodelled distortion,
      * parallax, a moving scene) and the focal length's relative 1-sigma */
-    ptcal_real max_rms_px;         /* (0.5) */
-    ptcal_real max_focal_sigma;    /* sigma(fx) / fx and sigma(fy) / fy (0.01) */
+    ptcal_real max_rms_px;      /* (0.5) */
+    ptcal_real max_focal_sigma; /* sigma(fx) / fx and sigma(fy) / fy (0.01) */
     /* Not a gate but a hard check: an axis whose read-back position is
      * farther than this from its command (degrees) stops the routine with
      * PTCAL_ERR_DEVICE (0.5). */
@@ -169,22 +169,24 @@ int ptcal_rig_align_points(const ptcal_rig_plan *plan, int width, int height);
 
 /* Gate checks that failed (bits of ptcal_rig_result.gate). */
 #define PTCAL_GATE_ROTATION 1u /* a homography is not a rotation under K (linear K only) */
-#define PTCAL_GATE_ALIGN    2u /* an alignment is too uncertain, or (when tracking) fewer
-                                  than half of its tracked patches confirm it */
-#define PTCAL_GATE_SERVO    4u /* a servo gain (measured / commanded angle) is outside
-                                  [min_servo_gain, max_servo_gain] */
+/* an alignment is too uncertain, or (when tracking) fewer than half of its
+ * tracked patches confirm it */
+#define PTCAL_GATE_ALIGN 2u
+/* a servo gain (measured / commanded angle) is outside [min_servo_gain,
+ * max_servo_gain] */
+#define PTCAL_GATE_SERVO 4u
 /* fx / fy implausible (beyond max_aspect_error); or square pixels declared
  * while a free aspect (zero skew kept) fits significantly better, with its
  * fx / fy more than max_focal_sigma from 1, or gives an fx or fy more than
  * max_focal_sigma from the plan's (refined: likelihood ratio; linear only:
  * a free-aspect linear K whose fx / fy, plus three times its spread, is
  * more than 4 % from 1) */
-#define PTCAL_GATE_ASPECT   8u
-#define PTCAL_GATE_RMS      16u /* refined: reprojection RMS above max_rms_px */
+#define PTCAL_GATE_ASPECT 8u
+#define PTCAL_GATE_RMS 16u /* refined: reprojection RMS above max_rms_px */
 /* focal length too uncertain (max_focal_sigma): refined, the refinement's
  * sigma; linear only, the linear K's spread when each alignment's H is
  * moved by its corner sigma */
-#define PTCAL_GATE_SIGMA    32u
+#define PTCAL_GATE_SIGMA 32u
 /* refined without a distortion model: a k1 k2 model fits the same matches
  * significantly better (likelihood ratio), so the lens does distort, or
  * gives an fx or fy more than max_focal_sigma from the plan's (the data
@@ -192,7 +194,7 @@ int ptcal_rig_align_points(const ptcal_rig_plan *plan, int width, int height);
  * not refined (track_points 0) with a lens model other than none: nothing
  * measured the distortion, and the linear K would carry its bias unseen
  * (a linear-only plan passes only for a lens declared distortion-free) */
-#define PTCAL_GATE_MODEL    64u
+#define PTCAL_GATE_MODEL 64u
 
 /* The full result: 3,944 bytes with float reals on a 64-bit host (3,932 on
  * a Cortex-M), 7,344 with double, most of it the linear and refined results
@@ -208,17 +210,17 @@ typedef struct ptcal_rig_result {
     ptcal_real K[9];
     ptcal_real k1, k2;
     int refined;
-    ptcal_refine_result refine;                 /* when refined: sigma, RMS, rotations */
-    ptcal_result calib;                         /* the linear start: K and per-rotation motion */
-    int n;                                      /* rotations measured */
+    ptcal_refine_result refine; /* when refined: sigma, RMS, rotations */
+    ptcal_result calib;         /* the linear start: K and per-rotation motion */
+    int n;                      /* rotations measured */
     ptcal_real commanded_deg[PTCAL_RIG_MAX_POSES];
-    ptcal_real measured_deg[PTCAL_RIG_MAX_POSES];  /* signed, from the camera */
+    ptcal_real measured_deg[PTCAL_RIG_MAX_POSES]; /* signed, from the camera */
     ptcal_align_quality align[PTCAL_RIG_MAX_POSES];
-    ptcal_real pan_gain, tilt_gain;             /* servo's real degrees per commanded degree */
-    ptcal_real pan_axis[3], tilt_axis[3];       /* rig axes in the camera frame */
+    ptcal_real pan_gain, tilt_gain;       /* servo's real degrees per commanded degree */
+    ptcal_real pan_axis[3], tilt_axis[3]; /* rig axes in the camera frame */
     int width, height;
-    int pass;                                   /* 1 when every gate check held */
-    unsigned gate;                              /* PTCAL_GATE_* that failed */
+    int pass;      /* 1 when every gate check held */
+    unsigned gate; /* PTCAL_GATE_* that failed */
 } ptcal_rig_result;
 
 /* The compact result for firmware (108 bytes with float reals): what a
@@ -236,12 +238,12 @@ typedef struct ptcal_rig_summary {
      * refinement's; linear only, fx and fy from the linear K's spread under
      * the alignments' uncertainty (what PTCAL_GATE_SIGMA judges), the rest 0 */
     ptcal_real sigma[PTCAL_P_COUNT];
-    ptcal_real rms_px;              /* refined: reprojection RMS, pixels (0 when linear) */
+    ptcal_real rms_px; /* refined: reprojection RMS, pixels (0 when linear) */
     int width, height;
-    int n;                          /* rotations measured */
+    int n; /* rotations measured */
     int refined;
-    int pass;                       /* 1 when every gate check held */
-    unsigned gate;                  /* PTCAL_GATE_* that failed */
+    int pass;      /* 1 when every gate check held */
+    unsigned gate; /* PTCAL_GATE_* that failed */
 } ptcal_rig_summary;
 
 void ptcal_rig_plan_default(ptcal_rig_plan *plan);
@@ -272,20 +274,20 @@ size_t ptcal_rig_workspace_size(const ptcal_rig_plan *plan, int width, int heigh
  * the tracker (15 x 15 patches) and the refinement (5 frames, 4 poses of
  * patches). */
 #define PTCAL__MAX(a, b) ((a) > (b) ? (a) : (b))
-#define PTCAL__RIG_POINTS(w, h)                                                                                   \
-    ((size_t)(w) * (size_t)(h) / 96u < 500u     ? 500u                                                           \
-     : (size_t)(w) * (size_t)(h) / 96u > 10000u ? 10000u                                                         \
+#define PTCAL__RIG_POINTS(w, h)                                                                                        \
+    ((size_t)(w) * (size_t)(h) / 96u < 500u     ? 500u                                                                 \
+     : (size_t)(w) * (size_t)(h) / 96u > 10000u ? 10000u                                                               \
                                                 : (size_t)(w) * (size_t)(h) / 96u)
-#define PTCAL__RIG_TRACK(w, h)                                                                                    \
-    ((size_t)(w) * (size_t)(h) / 1536u < 100u   ? 100u                                                           \
-     : (size_t)(w) * (size_t)(h) / 1536u > 200u ? 200u                                                           \
+#define PTCAL__RIG_TRACK(w, h)                                                                                         \
+    ((size_t)(w) * (size_t)(h) / 1536u < 100u   ? 100u                                                                 \
+     : (size_t)(w) * (size_t)(h) / 1536u > 200u ? 200u                                                                 \
                                                 : (size_t)(w) * (size_t)(h) / 1536u)
-#define PTCAL_RIG_WORKSPACE_SIZE(w, h)                                                                            \
-    (2u * ((size_t)(w) * (size_t)(h) + 8u) + 2u * sizeof(ptcal_result) + 2u * sizeof(ptcal_refine_result) +     \
-     PTCAL_RIG_MAX_POSES * (sizeof(ptcal_align_quality) + 33u * sizeof(ptcal_real)) + 288u +                    \
-     PTCAL__RIG_TRACK(w, h) * (PTCAL_RIG_MAX_POSES * sizeof(ptcal_match) + 4u * sizeof(ptcal_real)) +         \
-     PTCAL__MAX(PTCAL__MAX(PTCAL_ALIGN_WORKSPACE_SIZE(w, h, PTCAL__RIG_POINTS(w, h)),                          \
-                           2u * ((size_t)(w) / 2u * ((size_t)(h) / 2u) + 8u) + 4096u),                          \
+#define PTCAL_RIG_WORKSPACE_SIZE(w, h)                                                                                 \
+    (2u * ((size_t)(w) * (size_t)(h) + 8u) + 2u * sizeof(ptcal_result) + 2u * sizeof(ptcal_refine_result) +            \
+     PTCAL_RIG_MAX_POSES * (sizeof(ptcal_align_quality) + 33u * sizeof(ptcal_real)) + 288u +                           \
+     PTCAL__RIG_TRACK(w, h) * (PTCAL_RIG_MAX_POSES * sizeof(ptcal_match) + 4u * sizeof(ptcal_real)) +                  \
+     PTCAL__MAX(PTCAL__MAX(PTCAL_ALIGN_WORKSPACE_SIZE(w, h, PTCAL__RIG_POINTS(w, h)),                                  \
+                           2u * ((size_t)(w) / 2u * ((size_t)(h) / 2u) + 8u) + 4096u),                                 \
                 PTCAL_REFINE_WORKSPACE_SIZE(PTCAL_RIG_MAX_POSES + 1, PTCAL_RIG_MAX_POSES * PTCAL__RIG_TRACK(w, h))))
 
 /* The frame size the rig's camera will deliver, before streaming (its

@@ -135,15 +135,15 @@ const char *ptcal_version(void);
 /* What the library was built as: a program can check it against its own
  * view (sizeof(ptcal_real), PTCAL_MAX_HOMOGRAPHIES) at start-up. */
 typedef struct ptcal_build {
-    const char *version;    /* ptcal_version() */
-    const char *real_type;  /* "float" or "double" */
-    size_t real_size;       /* 4 or 8 */
+    const char *version;   /* ptcal_version() */
+    const char *real_type; /* "float" or "double" */
+    size_t real_size;      /* 4 or 8 */
     /* "speed" (the hot path unrolled and specialised) or "size" (one
      * compact copy of each step, the Cortex-M build) */
     const char *shape;
-    int max_homographies;   /* capacity of a ptcal_result */
-    int max_poses;          /* capacity of a ptcal_rig_result */
-    int align_max_levels;   /* pyramid levels the aligner can use */
+    int max_homographies; /* capacity of a ptcal_result */
+    int max_poses;        /* capacity of a ptcal_rig_result */
+    int align_max_levels; /* pyramid levels the aligner can use */
 } ptcal_build;
 
 /* Never NULL; a static const record. */

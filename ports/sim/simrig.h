@@ -18,23 +18,23 @@
 
 typedef struct simrig {
     int w, h;
-    double k[5];                    /* fx fy skew cx cy */
-    double k1, k2;                  /* radial distortion (OpenCV's model) */
+    double k[5];   /* fx fy skew cx cy */
+    double k1, k2; /* radial distortion (OpenCV's model) */
     double pan_axis[3], tilt_axis[3];
-    double pan_gain, tilt_gain;     /* real degrees per commanded degree */
+    double pan_gain, tilt_gain; /* real degrees per commanded degree */
     double pan_cmd, tilt_cmd;
     double noise;
     unsigned seed;
     unsigned char *frame;
     int started, stopped, locked, grabs;
     /* faults */
-    int grab_fail_at;               /* grab number that fails (0 = never) */
+    int grab_fail_at; /* grab number that fails (0 = never) */
     int grab_fail_status;
-    int shrink_at;                  /* from this grab on, 16 x 16 frames (0 = never) */
-    int wait_fail;                  /* axis wait returns PTCAL_ERR_TIMEOUT */
-    int wait_hang;                  /* ... after using up its whole timeout on the clock */
-    long longest_wait_ms;           /* the longest timeout a wait was given */
-    double stuck_deg;               /* the pan servo reads back this far off */
+    int shrink_at;        /* from this grab on, 16 x 16 frames (0 = never) */
+    int wait_fail;        /* axis wait returns PTCAL_ERR_TIMEOUT */
+    int wait_hang;        /* ... after using up its whole timeout on the clock */
+    long longest_wait_ms; /* the longest timeout a wait was given */
+    double stuck_deg;     /* the pan servo reads back this far off */
     long clock_ms, ms_per_sleep;
 } simrig;
 
@@ -93,8 +93,8 @@ static ptcal_status sim_grab(void *ctx, ptcal_image *f, int timeout_ms)
                     }
                     const double iu = fx * px + sk * py + cx, iv = fy * py + cy;
                     const double z = hinv[6] * iu + hinv[7] * iv + hinv[8];
-                    acc += ti_texture((hinv[0] * iu + hinv[1] * iv + hinv[2]) / z, (hinv[3] * iu + hinv[4] * iv + hinv[5]) / z,
-                                      7);
+                    acc += ti_texture((hinv[0] * iu + hinv[1] * iv + hinv[2]) / z,
+                                      (hinv[3] * iu + hinv[4] * iv + hinv[5]) / z, 7);
                 }
                 const double val = acc / 4 + (s->noise > 0 ? s->noise * ti_gauss(&sd) : 0);
                 s->frame[(size_t)y * s->w + x] = (unsigned char)(val < 0 ? 0 : val > 255 ? 255 : val + 0.5);

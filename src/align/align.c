@@ -110,9 +110,9 @@ static PTCAL_NOINLINE align_work align_carve(const ptcal_image *a, const ptcal_i
 
 static int options_are_valid(const ptcal_align_options *o)
 {
-    if (o->levels < 0 || o->levels > PTCAL_ALIGN_MAX_LEVELS || o->max_iterations < 1 ||
-        o->max_iterations > 1000 || !(o->tol > 0) || !ptcal_isfinite_r(o->tol) || o->search < PTCAL_ALIGN_SEARCH_AUTO ||
-        o->search > 64 || o->max_points < 0 || o->max_points > 1000000)
+    if (o->levels < 0 || o->levels > PTCAL_ALIGN_MAX_LEVELS || o->max_iterations < 1 || o->max_iterations > 1000 ||
+        !(o->tol > 0) || !ptcal_isfinite_r(o->tol) || o->search < PTCAL_ALIGN_SEARCH_AUTO || o->search > 64 ||
+        o->max_points < 0 || o->max_points > 1000000)
         return 0;
     if (o->initial && !ptcal__finite9(o->initial))
         return 0;
@@ -121,8 +121,8 @@ static int options_are_valid(const ptcal_align_options *o)
 
 /* Step 1: arguments, options and workspace. */
 static ptcal_status align_validate(const ptcal_image *a, const ptcal_image *b, const ptcal_align_options *opt,
-                                   const void *work, size_t work_size, const ptcal_real *h,
-                                   ptcal_align_options *o, int *maxp)
+                                   const void *work, size_t work_size, const ptcal_real *h, ptcal_align_options *o,
+                                   int *maxp)
 {
     if (opt)
         *o = *opt;
@@ -296,8 +296,8 @@ static ptcal_status align_run(const ptcal__level *lv, int nl, const ptcal_align_
 /* Step 3: the quality report: inliers, photometric RMS, covariance sigma^2
  * M^-1 with sigma^2 = cost / (wsum - np), and the corners' uncertainty. */
 static PTCAL_NOINLINE ptcal_status align_report(const ptcal__level *lv, int nl, const ptcal_align_options *o,
-                                                 const pt_t *pts, ptcal__direct_out *d, const align_path *ap,
-                                                 ptcal_align_quality *q)
+                                                const pt_t *pts, ptcal__direct_out *d, const align_path *ap,
+                                                ptcal_align_quality *q)
 {
     /* filled here, copied out whole: q untouched on error, and this frame
      * (the covariance) not on the stack under the feature path */

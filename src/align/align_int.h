@@ -25,8 +25,8 @@ size_t ptcal__feature_bytes(int cap);
  * *n_matches report the support.  work: ptcal__feature_bytes(cap), 8-aligned.
  * PTCAL_ERR_NO_TEXTURE (too few corners), PTCAL_ERR_NO_CONVERGENCE (too
  * few matches or inliers). */
-ptcal_status ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_real hout[9],
-                              int *n_inliers, int *n_matches);
+ptcal_status ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_real hout[9], int *n_inliers,
+                              int *n_matches);
 /* After ptcal__feature_h on work (cap): the corners matched again under h
  * (feature-level pixels), each of a's against b's within reach of where h
  * puts it (nearest, ratio test, one a a b), RANSAC over those at a tighter
@@ -143,8 +143,8 @@ typedef struct ptcal__direct_out {
 static inline int ptcal__n_params(const ptcal_align_options *o)
 {
     return o->photometric == PTCAL_PHOTOMETRIC_EXPOSURE ? NP_EXPOSURE
-           : o->photometric != PTCAL_PHOTOMETRIC_NONE  ? NP_MAX
-                                                       : NP_WARP;
+           : o->photometric != PTCAL_PHOTOMETRIC_NONE   ? NP_MAX
+                                                        : NP_WARP;
 }
 
 /* Warp a normalised point by hn into level pixel coordinates; 0 if outside. */

@@ -15,10 +15,10 @@
 #include "base/arena.h"
 
 #define CELL 12
-#define PATCH 12      /* descriptor pairs within a disc of radius PATCH */
-#define ORIENT_R 12   /* intensity centroid over a disc of this radius */
-#define BORDER 14     /* corners keep this far from the edges (PATCH + box + rounding) */
-#define DESC_WORDS 8  /* 256 bits */
+#define PATCH 12     /* descriptor pairs within a disc of radius PATCH */
+#define ORIENT_R 12  /* intensity centroid over a disc of this radius */
+#define BORDER 14    /* corners keep this far from the edges (PATCH + box + rounding) */
+#define DESC_WORDS 8 /* 256 bits */
 #define NPAIRS (32 * DESC_WORDS)
 #define MIN_RESPONSE (9.0f * 36.0f) /* ~ a gradient of 3 grey levels in every direction */
 #define ANGLE_BINS 36
@@ -141,10 +141,10 @@ static void detect(const ptcal__fimg *im, int which, int level, int cap, corner 
                 corner *k = &c[*n];
                 orient(img, st, bx, by, &k->c, &k->s);
                 /* sub-pixel, per axis */
-                float x = (float)bx +
-                          parabola(min_eig(img, st, bx - 1, by, 2, 1), best, min_eig(img, st, bx + 1, by, 2, 1));
-                float y = (float)by +
-                          parabola(min_eig(img, st, bx, by - 1, 2, 1), best, min_eig(img, st, bx, by + 1, 2, 1));
+                float x =
+                    (float)bx + parabola(min_eig(img, st, bx - 1, by, 2, 1), best, min_eig(img, st, bx + 1, by, 2, 1));
+                float y =
+                    (float)by + parabola(min_eig(img, st, bx, by - 1, 2, 1), best, min_eig(img, st, bx, by + 1, 2, 1));
                 /* to level-lf pixels: x_{l-1} = 2 x_l + 1/2 */
                 for (int l = level; l > 0; l--) {
                     x = 2 * x + 0.5f;
@@ -339,9 +339,9 @@ typedef struct feat_work {
     short *mi;          /* matched pairs (a, b) */
     unsigned char *use; /* orientation bins, then the RANSAC inlier flags */
     signed char *pat;
-    int *hist, *bestb;  /* ANGLE_BINS, then 2 cap ints: b's nearest a */
-    int *count;         /* the corners of a and of b */
-    float (*pm)[4];     /* the matches (xa, ya, xb, yb) */
+    int *hist, *bestb; /* ANGLE_BINS, then 2 cap ints: b's nearest a */
+    int *count;        /* the corners of a and of b */
+    float (*pm)[4];    /* the matches (xa, ya, xb, yb) */
 } feat_work;
 
 /* The area's one description: each part's offset from its start (8
@@ -410,8 +410,8 @@ static void positions(const feat_work *f, int nm)
     }
 }
 
-ptcal_status ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_real hout[9],
-                              int *n_inliers, int *n_matches)
+ptcal_status ptcal__feature_h(const ptcal__fimg *lv, int nlv, int cap, void *work, ptcal_real hout[9], int *n_inliers,
+                              int *n_matches)
 {
     const feat_work f = layout(work, cap);
     corner *ca = f.ca, *cb = f.cb;
@@ -504,9 +504,9 @@ static ptcal_real rotation_h(const feat_work *f, int nm, ptcal_real fl, ptcal_re
     if (n < 4)
         return PTCAL__BIG;
     const ptcal_real xx = s[0], xy = s[1], xz = s[2], yx = s[3], yy = s[4], yz = s[5], zx = s[6], zy = s[7], zz = s[8];
-    ptcal_real m[16] = {xx + yy + zz, yz - zy,      zx - xz,       xy - yx,       /* Horn's N */
-                        yz - zy,      xx - yy - zz, xy + yx,       zx + xz,       /**/
-                        zx - xz,      xy + yx,      -xx + yy - zz, yz + zy,       /**/
+    ptcal_real m[16] = {xx + yy + zz, yz - zy,      zx - xz,       xy - yx, /* Horn's N */
+                        yz - zy,      xx - yy - zz, xy + yx,       zx + xz, /**/
+                        zx - xz,      xy + yx,      -xx + yy - zz, yz + zy, /**/
                         xy - yx,      zx + xz,      yz + zy,       -xx - yy + zz};
     for (int i = 0; i < 16; i++)
         m[i] = (i % 5 == 0 ? (ptcal_real)n : 0) - m[i]; /* N's eigenvalues are at most n */
@@ -514,9 +514,10 @@ static ptcal_real rotation_h(const feat_work *f, int nm, ptcal_real fl, ptcal_re
     if (ptcal_psd_null(m, 4, q, 0) != PTCAL_OK)
         return PTCAL__BIG;
     const ptcal_real w = q[0], x = q[1], y = q[2], z = q[3];
-    const ptcal_real r[9] = {w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y),
-                             2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x),
-                             2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z};
+    const ptcal_real r[9] = {
+        w * w + x * x - y * y - z * z, 2 * (x * y - w * z),           2 * (x * z + w * y),
+        2 * (x * y + w * z),           w * w - x * x + y * y - z * z, 2 * (y * z - w * x),
+        2 * (x * z - w * y),           2 * (y * z + w * x),           w * w - x * x - y * y + z * z};
     const ptcal_real kk[9] = {fl, 0, cx, 0, fl, cy, 0, 0, 1};
     const ptcal_real ki[9] = {1 / fl, 0, -cx / fl, 0, 1 / fl, -cy / fl, 0, 0, 1};
     ptcal_real t[9];

@@ -25,8 +25,8 @@
 /* dp = (M + lambda diag M)^-1 rhs for the np x np normal matrix m (left
  * as it is; mm, np x np, receives the factor), by Cholesky;
  * PTCAL_ERR_SINGULAR when the damped matrix is not positive definite. */
-static ptcal_status solve_damped(const ptcal_real *m, const ptcal_real *rhs, int np, ptcal_real lambda,
-                                 ptcal_real *dp, ptcal_real *mm)
+static ptcal_status solve_damped(const ptcal_real *m, const ptcal_real *rhs, int np, ptcal_real lambda, ptcal_real *dp,
+                                 ptcal_real *mm)
 {
     for (int i = 0; i < np * np; i++)
         mm[i] = m[i];
@@ -93,8 +93,7 @@ static ptcal_real tone_model(const ptcal__gn_state *st, const pt_t *q)
 static ptcal_real tone_slope(const ptcal__gn_state *st, const pt_t *q)
 {
     const ptcal_real a = (ptcal_real)q[2], t = (a - R_(128.0)) * R_(0.0078125);
-    const ptcal_real d =
-        st->gain + spatial_gain(st, q) + (R_(2.0) * st->c2 + R_(3.0) * st->c3 * t) * t * R_(0.0078125);
+    const ptcal_real d = st->gain + spatial_gain(st, q) + (R_(2.0) * st->c2 + R_(3.0) * st->c3 * t) * t * R_(0.0078125);
     return d > R_(0.05) * st->gain ? d : R_(0.05) * st->gain;
 }
 
@@ -202,9 +201,8 @@ static void block_weights(const pt_t *pts, int n, ptcal_real scale, ptcal_real *
 
 /* Normal equations of the IC step over the inside points; returns the
  * weighted cost, fills m (10 x 10 or 8 x 8) and b. */
-static ptcal_real normal_equations(const ptcal__gn_state *st, const pt_t *pts, int n, ptcal_real scale,
-                                   int tukey, const ptcal_real *bw, int np, ptcal_real *m, ptcal_real *b,
-                                   ptcal_real *wsum)
+static ptcal_real normal_equations(const ptcal__gn_state *st, const pt_t *pts, int n, ptcal_real scale, int tukey,
+                                   const ptcal_real *bw, int np, ptcal_real *m, ptcal_real *b, ptcal_real *wsum)
 {
     for (int i = 0; i < np * np; i++)
         m[i] = 0;

@@ -489,8 +489,8 @@ static ptcal_status track_validate(const ptcal_image *a, const ptcal_image *b, c
     if (!a || !b || !h || !work || !pts || !n || cap < 0 || !a->data || !b->data || ((size_t)work & 7u) ||
         o->max_points < 1 || o->max_points > 100000 || o->radius < MIN_RADIUS || o->radius > MAX_RADIUS ||
         o->max_iterations < 1 || o->max_iterations > 1000 || !(o->max_shift > 0 && o->max_shift < 1000) ||
-        !(o->min_ncc >= -1 && o->min_ncc <= 1) || (o->field_pass != 0 && o->field_pass != 1) ||
-        !ptcal__finite9(h) || a->stride < a->width || b->stride < b->width)
+        !(o->min_ncc >= -1 && o->min_ncc <= 1) || (o->field_pass != 0 && o->field_pass != 1) || !ptcal__finite9(h) ||
+        a->stride < a->width || b->stride < b->width)
         return PTCAL_ERR_ARG;
     if (a->width != b->width || a->height != b->height)
         return PTCAL_ERR_SIZE;
@@ -503,8 +503,7 @@ static ptcal_status track_validate(const ptcal_image *a, const ptcal_image *b, c
 }
 
 ptcal_status ptcal_track(const ptcal_image *a, const ptcal_image *b, const ptcal_real h[9],
-                         const ptcal_track_options *opt, void *work, size_t work_size, ptcal_real *pts, int cap,
-                         int *n)
+                         const ptcal_track_options *opt, void *work, size_t work_size, ptcal_real *pts, int cap, int *n)
 {
     ptcal_track_options o;
     const ptcal_status vs = track_validate(a, b, h, opt, work, work_size, pts, cap, n, &o);

@@ -59,14 +59,14 @@ ptcal_status ptcal_focal_from_homography(const ptcal_real h[9], ptcal_real cx, p
     const ptcal_real tiny = FOCAL_MIN_DENOM;
     /* f of the source frame (x_b ~ H x_a: frame a), from R's rows */
     ptcal_real d1 = g[0] * g[3] + g[1] * g[4], d2 = g[0] * g[0] + g[1] * g[1] - g[3] * g[3] - g[4] * g[4];
-    const ptcal_real fa2 = pick_f2(-g[2] * g[5], RFABS(d1) > tiny ? d1 : 0, g[5] * g[5] - g[2] * g[2],
-                                   RFABS(d2) > tiny ? d2 : 0);
+    const ptcal_real fa2 =
+        pick_f2(-g[2] * g[5], RFABS(d1) > tiny ? d1 : 0, g[5] * g[5] - g[2] * g[2], RFABS(d2) > tiny ? d2 : 0);
     /* f of the destination frame, from R's columns */
     d1 = g[6] * g[7];
     d2 = (g[7] - g[6]) * (g[7] + g[6]);
-    const ptcal_real fb2 = pick_f2(-(g[0] * g[1] + g[3] * g[4]), RFABS(d1) > tiny * tiny ? d1 : 0,
-                                   g[0] * g[0] + g[3] * g[3] - g[1] * g[1] - g[4] * g[4],
-                                   RFABS(d2) > tiny * tiny ? d2 : 0);
+    const ptcal_real fb2 =
+        pick_f2(-(g[0] * g[1] + g[3] * g[4]), RFABS(d1) > tiny * tiny ? d1 : 0,
+                g[0] * g[0] + g[3] * g[3] - g[1] * g[1] - g[4] * g[4], RFABS(d2) > tiny * tiny ? d2 : 0);
     ptcal_real f2;
     if (fa2 > 0 && fb2 > 0)
         f2 = RSQRT(fa2 * fb2); /* one camera: the geometric mean of both sides */

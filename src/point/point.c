@@ -50,9 +50,10 @@ ptcal_status ptcal_rig_model_check(const ptcal_rig_model *m)
     if (!m)
         return PTCAL_ERR_ARG;
     /* the reals of the struct, field by field (no layout assumption) */
-    const ptcal_real r[] = {m->k1,       m->k2,       m->pan_axis[0], m->pan_axis[1], m->pan_axis[2],
-                            m->tilt_axis[0], m->tilt_axis[1], m->tilt_axis[2], m->pan_gain, m->tilt_gain,
-                            m->pan_zero, m->tilt_zero, m->pan_min, m->pan_max, m->tilt_min, m->tilt_max};
+    const ptcal_real r[] = {m->k1,          m->k2,           m->pan_axis[0],  m->pan_axis[1],
+                            m->pan_axis[2], m->tilt_axis[0], m->tilt_axis[1], m->tilt_axis[2],
+                            m->pan_gain,    m->tilt_gain,    m->pan_zero,     m->tilt_zero,
+                            m->pan_min,     m->pan_max,      m->tilt_min,     m->tilt_max};
     if (!ptcal__finite9(m->K) || !finite_n(r, (int)(sizeof r / sizeof r[0])))
         return PTCAL_ERR_NONFINITE;
     if (!(m->K[0] > 0 && m->K[4] > 0) || m->K[3] != 0 || m->K[6] != 0 || m->K[7] != 0 || m->K[8] != 1)
@@ -77,8 +78,22 @@ void ptcal_rig_model_init(ptcal_rig_model *m, ptcal_real fx, ptcal_real fy, ptca
 {
     if (!m)
         return;
-    const ptcal_rig_model z = {{fx, 0, cx, 0, fy, cy, 0, 0, 1}, 0, 0, width, height, {0, 1, 0}, {1, 0, 0}, 1, 1, 0, 0,
-                               PTCAL_TILT_ON_PAN, 0, 0, 0, 0};
+    const ptcal_rig_model z = {{fx, 0, cx, 0, fy, cy, 0, 0, 1},
+                               0,
+                               0,
+                               width,
+                               height,
+                               {0, 1, 0},
+                               {1, 0, 0},
+                               1,
+                               1,
+                               0,
+                               0,
+                               PTCAL_TILT_ON_PAN,
+                               0,
+                               0,
+                               0,
+                               0};
     *m = z;
 }
 
@@ -172,8 +187,8 @@ static ptcal_status at_pose(const ptcal_rig_model *m, ptcal_real pan_now, ptcal_
 
 static int in_limits(const stage *s, ptcal_real cmd) { return !(s->lo < s->hi) || (cmd >= s->lo && cmd <= s->hi); }
 
-ptcal_status ptcal_point(const ptcal_rig_model *m, ptcal_real pan_now, ptcal_real tilt_now, ptcal_real x,
-                         ptcal_real y, ptcal_real u, ptcal_real v, ptcal_real *dpan, ptcal_real *dtilt)
+ptcal_status ptcal_point(const ptcal_rig_model *m, ptcal_real pan_now, ptcal_real tilt_now, ptcal_real x, ptcal_real y,
+                         ptcal_real u, ptcal_real v, ptcal_real *dpan, ptcal_real *dtilt)
 {
     if (!m || !dpan || !dtilt)
         return PTCAL_ERR_ARG;
@@ -294,7 +309,8 @@ ptcal_status ptcal_fov(const ptcal_rig_model *m, ptcal_real *h_deg, ptcal_real *
     const ptcal_real w = (ptcal_real)m->width, h = (ptcal_real)m->height;
     ptcal_real f[3];
     if ((st = between(m, 0, m->K[5], w, m->K[5], &f[0])) != PTCAL_OK ||
-        (st = between(m, m->K[2], 0, m->K[2], h, &f[1])) != PTCAL_OK || (st = between(m, 0, 0, w, h, &f[2])) != PTCAL_OK)
+        (st = between(m, m->K[2], 0, m->K[2], h, &f[1])) != PTCAL_OK ||
+        (st = between(m, 0, 0, w, h, &f[2])) != PTCAL_OK)
         return st;
     if (h_deg)
         *h_deg = f[0];

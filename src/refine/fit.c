@@ -36,7 +36,7 @@ int ptcal__refine_seen(const ptcal__rstate *s, const ptcal__cam *cam, const ptca
                        ptcal_real e[4])
 {
     const ptcal_match *mm = &s->m[i];
-    const int *fr = &mm->a; /* a b */
+    const int *fr = &mm->a;         /* a b */
     const ptcal_real *xy = &mm->xa; /* xa ya xb yb */
     for (int o = 0; o < 2; o++) {
         const ptcal_real u = ptcal__nu(s, xy[2 * o]), v = ptcal__nv(s, xy[2 * o + 1]);
@@ -52,8 +52,8 @@ int ptcal__refine_seen(const ptcal__rstate *s, const ptcal__cam *cam, const ptca
  * with the reduced system's index.  Then the ray block: U = J_d^T W J_d
  * (damped) and its inverse, g_d, and per column E = J^T W J_d and g. */
 typedef struct local {
-    int n;                           /* columns */
-    int gl[6 + PTCAL_P_COUNT];       /* their reduced-system indices */
+    int n;                                 /* columns */
+    int gl[6 + PTCAL_P_COUNT];             /* their reduced-system indices */
     ptcal_real z[4 * (6 + PTCAL_P_COUNT)]; /* column c at 4 c */
     ptcal_real gt[6 + PTCAL_P_COUNT];
     /* the match's LC_CACHE reals: U^-1 ([0 1; 1 2]), g_d, then E (two a
@@ -81,7 +81,7 @@ static ptcal_status linearise(const ptcal__rstate *s, int i, ptcal_real w, local
 {
     const ptcal_match *mm = &s->m[i];
     const ptcal_real *d = s->ray + 3 * i;
-    const int *fr = &mm->a; /* a b */
+    const int *fr = &mm->a;         /* a b */
     const ptcal_real *xy = &mm->xa; /* xa ya xb yb */
     ptcal_real uv[4];
     for (int k = 0; k < 4; k++)
@@ -297,9 +297,7 @@ ptcal_real ptcal__refine_errors(ptcal__rstate *s)
     for (int i = 0; i < s->n; i++) {
         ptcal_real e[4];
         /* a weight of -1: out of the probe's subset, left out */
-        s->err[i] = s->w[i] >= 0 && ptcal__refine_seen(s, &s->cam, s->rot, s->ray + 3 * i, i, e)
-                        ? sq4(e)
-                        : PTCAL__BIG;
+        s->err[i] = s->w[i] >= 0 && ptcal__refine_seen(s, &s->cam, s->rot, s->ray + 3 * i, i, e) ? sq4(e) : PTCAL__BIG;
         if (s->err[i] < SEEN_BELOW) {
             hi = s->err[i] > hi ? s->err[i] : hi;
             k++;
@@ -321,4 +319,3 @@ ptcal_real ptcal__refine_errors(ptcal__rstate *s)
     const ptcal_real sig = RSQRT(R_(0.5) * hi) / MEDIAN_TO_SIGMA;
     return sig > SIGMA_FLOOR ? sig : SIGMA_FLOOR;
 }
-

@@ -43,8 +43,8 @@ void ptcal__rotate(const ptcal_real w[3], ptcal_real r[9])
     memcpy(r, t, sizeof t);
 }
 
-int ptcal__observe(const ptcal__cam *c, const ptcal_real *r, const ptcal_real d[3], const ptcal_real t[6],
-                   ptcal_real u, ptcal_real v, ptcal_real e[2], ptcal_real *jd, ptcal_real *jw, ptcal_real *jq)
+int ptcal__observe(const ptcal__cam *c, const ptcal_real *r, const ptcal_real d[3], const ptcal_real t[6], ptcal_real u,
+                   ptcal_real v, ptcal_real e[2], ptcal_real *jd, ptcal_real *jw, ptcal_real *jq)
 {
     const ptcal_real *q = c->q;
     ptcal_real x[3];

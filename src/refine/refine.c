@@ -144,8 +144,8 @@ static ptcal_status setup(ptcal__rstate *s, const ptcal_real k0[9], const ptcal_
     const int sq = (cons & PTCAL_SQUARE_PIXEL) != 0, zs = sq || (cons & PTCAL_ZERO_SKEW) != 0;
     const int pp = (cons & PTCAL_KNOWN_PP) != 0;
     /* which raw parameters are free (fy shares fx's under square pixels) */
-    const int free_[PTCAL_P_COUNT] = {1, !sq, !zs, !pp, !pp, o->distortion >= PTCAL_DISTORTION_K1,
-                                      o->distortion >= PTCAL_DISTORTION_K1K2};
+    const int free_[PTCAL_P_COUNT] = {
+        1, !sq, !zs, !pp, !pp, o->distortion >= PTCAL_DISTORTION_K1, o->distortion >= PTCAL_DISTORTION_K1K2};
     int na = 0;
     for (int k = 0; k < PTCAL_P_COUNT; k++)
         s->act[k] = free_[k] ? na++ : -1;
@@ -269,9 +269,9 @@ static ptcal_status robust_fit(ptcal__rstate *s, ptcal_real tau)
         for (int i = 0; i < s->n; i++) {
             const ptcal_real rho = RSQRT(R_(0.5) * s->err[i]);
             const ptcal_real w = !(s->err[i] < SEEN_BELOW) ? 0
-                                 : hard                  ? (rho <= tau * sig ? R_(1.0) : 0)
-                                 : rho <= HUBER_K * sig  ? R_(1.0)
-                                                         : HUBER_K * sig / rho;
+                                 : hard                    ? (rho <= tau * sig ? R_(1.0) : 0)
+                                 : rho <= HUBER_K * sig    ? R_(1.0)
+                                                           : HUBER_K * sig / rho;
             changed |= w != s->w[i];
             s->w[i] = w;
         }

@@ -18,8 +18,8 @@ typedef struct ptcal__cam {
  * update along t (3 x 2, columns), jw (2 x 3) on the rotation update
  * R <- exp([w]x) R (left alone for the reference), jq (2 x 7) on the raw
  * intrinsics.  0 when the ray points behind the camera. */
-int ptcal__observe(const ptcal__cam *c, const ptcal_real *r, const ptcal_real d[3], const ptcal_real t[6],
-                   ptcal_real u, ptcal_real v, ptcal_real e[2], ptcal_real *jd, ptcal_real *jw, ptcal_real *jq);
+int ptcal__observe(const ptcal__cam *c, const ptcal_real *r, const ptcal_real d[3], const ptcal_real t[6], ptcal_real u,
+                   ptcal_real v, ptcal_real e[2], ptcal_real *jd, ptcal_real *jw, ptcal_real *jq);
 
 /* An orthonormal tangent basis (columns t[0..2], t[3..5]) of unit d. */
 void ptcal__tangent(const ptcal_real d[3], ptcal_real t[6]);

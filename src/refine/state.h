@@ -47,10 +47,10 @@ typedef struct ptcal__rstate {
     ptcal_real *w, *err;     /* n: weight, |e|^2 of the match (both frames) */
     ptcal_real *lcc;         /* n x LC_CACHE: the ray blocks of the last build */
     ptcal__bsys sys;
-    ptcal_real *rhs;         /* nt */
+    ptcal_real *rhs; /* nt */
     ptcal_real lambda;
     int iterations, max_iterations;
-    ptcal_real tol;          /* relative cost decrease that ends a ptcal__refine_lm */
+    ptcal_real tol; /* relative cost decrease that ends a ptcal__refine_lm */
     const ptcal_refine_options *opt;
 } ptcal__rstate;
 

@@ -42,7 +42,7 @@ void ptcal_rig_plan_default(ptcal_rig_plan *p)
  * prefix of the table.  A new pattern is a new table (PTCAL_RIG_MAX_POSES
  * and the static-size macro bound its length). */
 static const struct {
-    signed char pan, tilt; /* +1, -1: the plan's angle, signed; 0: none */
+    signed char pan, tilt;  /* +1, -1: the plan's angle, signed; 0: none */
     unsigned char opposite; /* 1: only with both_directions */
     ptcal_axis axis;
 } pose_table[] = {
@@ -124,16 +124,15 @@ int ptcal__rig_is_plan_valid(const ptcal_rig_plan *p)
            RFABS(p->tilt_deg) >= R_(0.5) && RFABS(p->pan_deg) <= 45 && RFABS(p->tilt_deg) <= 45 &&
            p->frames_per_pose >= 1 && p->frames_per_pose <= 16 && p->settle_ms >= 0 && p->settle_ms <= 10000 &&
            p->grab_timeout_ms > 0 && p->grab_timeout_ms <= 60000 && p->move_timeout_ms > 0 &&
-           p->move_timeout_ms <= 60000 && p->deadline_ms >= 0 && p->deadline_ms <= 3600000 &&
-           p->nominal_hfov_deg > 5 && p->nominal_hfov_deg < 170 &&
-           p->max_rotation_error > 0 && p->max_corner_sigma > 0 && p->min_servo_gain > 0 &&
+           p->move_timeout_ms <= 60000 && p->deadline_ms >= 0 && p->deadline_ms <= 3600000 && p->nominal_hfov_deg > 5 &&
+           p->nominal_hfov_deg < 170 && p->max_rotation_error > 0 && p->max_corner_sigma > 0 && p->min_servo_gain > 0 &&
            p->max_servo_gain > p->min_servo_gain && p->max_aspect_error > 0 && p->max_position_error > 0 &&
            (p->track_points >= 0 || p->track_points == PTCAL_RIG_TRACK_AUTO) &&
-           p->track_points <= PTCAL_RIG_MAX_TRACK &&
-           (unsigned)p->distortion <= (unsigned)PTCAL_DISTORTION_K1K2 && p->max_rms_px > 0 && p->max_focal_sigma > 0 &&
-           p->align_points >= 0 && p->align_points <= 1000000 && p->align_levels >= 0 &&
-           p->align_levels <= PTCAL_ALIGN_MAX_LEVELS && p->align_search >= PTCAL_ALIGN_SEARCH_AUTO &&
-           p->align_search <= 64 && (unsigned)p->method <= (unsigned)PTCAL_METHOD_ALG2;
+           p->track_points <= PTCAL_RIG_MAX_TRACK && (unsigned)p->distortion <= (unsigned)PTCAL_DISTORTION_K1K2 &&
+           p->max_rms_px > 0 && p->max_focal_sigma > 0 && p->align_points >= 0 && p->align_points <= 1000000 &&
+           p->align_levels >= 0 && p->align_levels <= PTCAL_ALIGN_MAX_LEVELS &&
+           p->align_search >= PTCAL_ALIGN_SEARCH_AUTO && p->align_search <= 64 &&
+           (unsigned)p->method <= (unsigned)PTCAL_METHOD_ALG2;
 }
 
 /* The largest of what runs in the shared area one after the other: a

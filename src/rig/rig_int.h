@@ -80,7 +80,7 @@ typedef struct ptcal__rig_run {
     ptcal_progress_fn progress;
     void *user;
     int step, total, nposes, nmatch;
-    const char *what; /* the step under way, for the polls inside it */
+    const char *what;         /* the step under way, for the polls inside it */
     unsigned char *ref, *cur; /* the reference and the current frame */
     ptcal__rig_scratch *x;
     ptcal_match *m;

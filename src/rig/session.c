@@ -145,8 +145,7 @@ ptcal_status ptcal_rig_home(ptcal_rig_session *s)
 ptcal_status ptcal_rig_capture(ptcal_rig_session *s, ptcal_real pan_deg, ptcal_real tilt_deg, void *scratch,
                                size_t scratch_size, unsigned char *out)
 {
-    if (!s || !s->open || !out || ((size_t)scratch & 1u) || !ptcal_isfinite_r(pan_deg) ||
-        !ptcal_isfinite_r(tilt_deg))
+    if (!s || !s->open || !out || ((size_t)scratch & 1u) || !ptcal_isfinite_r(pan_deg) || !ptcal_isfinite_r(tilt_deg))
         return PTCAL_ERR_ARG;
     const int w = s->width, h = s->height;
     if (s->plan.frames_per_pose > 2 && (!scratch || scratch_size < ptcal_rig_capture_size(w, h)))
