@@ -19,8 +19,15 @@ static inline double ti_hash(int x, int y, int seed)
 static inline double ti_noise(double x, double y, int seed)
 {
     double fx = floor(x), fy = floor(y);
+    /* a ray near the plane's horizon lands beyond int: fold such lattice
+     * coordinates (the noise is the same everywhere) instead of
+     * overflowing the conversion; ordinary coordinates are untouched */
+    if (!(fabs(fx) < 1e9))
+        fx = isfinite(fx) ? fmod(fx, 1e9) : 0;
+    if (!(fabs(fy) < 1e9))
+        fy = isfinite(fy) ? fmod(fy, 1e9) : 0;
     int ix = (int)fx, iy = (int)fy;
-    double tx = x - fx, ty = y - fy;
+    double tx = x - floor(x), ty = y - floor(y);
     tx = tx * tx * (3 - 2 * tx);
     ty = ty * ty * (3 - 2 * ty);
     double a = ti_hash(ix, iy, seed), b = ti_hash(ix + 1, iy, seed), c = ti_hash(ix, iy + 1, seed),
