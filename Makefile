@@ -233,6 +233,7 @@ test-cli: $(B)/ptcal $(B)/ptcal-render $(B)/tests/mkpair $(B)/tests/test_pgm $(B
 	$(PY) tests/test_cli.py $(B)/ptcal $(B)/tests/mkpair
 	$(PY) tests/test_faults.py $(B)/ptcal $(B)/tests/faultfs.so
 	$(PY) tests/test_safety.py $(B)/ptcal
+	$(PY) tests/test_bounded.py $(B)/ptcal
 
 # libFuzzer harnesses (tests/fuzz/): clang with ASan, UBSan and
 # float-cast-overflow; `make fuzz FUZZ_SECONDS=N` runs each for N seconds.

@@ -15,6 +15,7 @@
 
 #include "cmds.h"
 #include "json.h"
+#include "lines.h"
 #include "refine_host.h"
 
 /* all matches, and so each frame's, fit the homography fit's capacity */
@@ -26,19 +27,12 @@
 static int read_matches(FILE *in, const char *name, ptcal_match *m, int cap, int *frames)
 {
     char line[1024];
-    int n = 0, lineno = 0;
+    int n = 0, lineno = 0, got;
     *frames = 0;
-    while (fgets(line, sizeof line, in)) {
-        lineno++;
-        const size_t len = strlen(line);
-        if (len == sizeof line - 1 && line[len - 1] != '\n') {
-            fprintf(stderr, "ptcal: %s:%d: line too long\n", name, lineno);
+    /* whole lines, no NUL, bounded in length and count (read_line) */
+    while ((got = read_line(in, line, sizeof line, &lineno, name)) != 0) {
+        if (got < 0)
             return -1;
-        }
-        if (memchr(line, 0, len) != NULL && strlen(line) != len) {
-            fprintf(stderr, "ptcal: %s:%d: NUL byte\n", name, lineno);
-            return -1;
-        }
         char *hash = strchr(line, '#');
         if (hash)
             *hash = 0;
@@ -70,10 +64,6 @@ static int read_matches(FILE *in, const char *name, ptcal_match *m, int cap, int
         m[n++] = (ptcal_match){0, (int)fi, (ptcal_real)v[0], (ptcal_real)v[1], (ptcal_real)v[2], (ptcal_real)v[3]};
         if ((int)fi + 1 > *frames)
             *frames = (int)fi + 1;
-    }
-    if (ferror(in)) {
-        fprintf(stderr, "ptcal: %s: %s\n", name, strerror(errno));
-        return -1;
     }
     return n;
 }

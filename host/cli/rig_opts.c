@@ -7,7 +7,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
 
 #include "calflags.h"
 #include "numlist.h"
@@ -118,15 +117,13 @@ static int used;
  * long): nothing is cut or split silently. */
 static int parse_config(const char *path, rig_cfg *c, int record, int depth)
 {
-    FILE *f = fopen(path, "r");
+    int notreg;
+    FILE *f = open_regular(path, &notreg);
     if (!f) {
-        fprintf(stderr, "ptcal: --config %s: %s\n", path, strerror(errno));
-        return 2;
-    }
-    struct stat sb;
-    if (fstat(fileno(f), &sb) != 0 || !S_ISREG(sb.st_mode)) {
-        fprintf(stderr, "ptcal: --config %s: not a regular file\n", path);
-        fclose(f);
+        if (notreg)
+            fprintf(stderr, "ptcal: --config %s: not a regular file (a FIFO, device or directory)\n", path);
+        else
+            fprintf(stderr, "ptcal: --config %s: %s\n", path, strerror(errno));
         return 2;
     }
     char line[1024];

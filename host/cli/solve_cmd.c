@@ -16,6 +16,7 @@
 #include "calflags.h"
 #include "cmds.h"
 #include "json.h"
+#include "lines.h"
 #include "opts.h"
 #include "refine_host.h"
 #include "ptcal/ptcal.h"
@@ -47,14 +48,11 @@ static void solve_usage(FILE *f)
 static int read_homographies(FILE *in, const char *name, double (*h)[9], int cap)
 {
     char line[4096];
-    int n = 0, lineno = 0;
-    while (fgets(line, sizeof line, in)) {
-        lineno++;
-        size_t len = strlen(line);
-        if (len == sizeof line - 1 && line[len - 1] != '\n') {
-            fprintf(stderr, "ptcal: %s:%d: line too long\n", name, lineno);
+    int n = 0, lineno = 0, got;
+    /* whole lines, no NUL, bounded in length and count (read_line) */
+    while ((got = read_line(in, line, sizeof line, &lineno, name)) != 0) {
+        if (got < 0)
             return -1;
-        }
         char *hash = strchr(line, '#');
         if (hash)
             *hash = '\0';

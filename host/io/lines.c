@@ -3,18 +3,23 @@
 #include "lines.h"
 
 #include <errno.h>
+#include <fcntl.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 int read_line(FILE *f, char *buf, size_t cap, int *lineno, const char *path)
 {
     size_t n = 0;
-    int c, over = 0, nul = 0;
-    while ((c = getc(f)) != EOF && c != '\n') {
+    int c = 0, over = 0, nul = 0;
+    /* stop at the first bad byte: /dev/zero or an endless line must end
+     * at once, not after reading it all */
+    while (!over && !nul && (c = getc(f)) != EOF && c != '\n') {
         if (c == 0)
             nul = 1;
-        if (n + 1 < cap)
+        else if (n + 1 < cap)
             buf[n++] = (char)c;
         else
             over = 1;
@@ -25,6 +30,10 @@ int read_line(FILE *f, char *buf, size_t cap, int *lineno, const char *path)
     }
     if (c == EOF && n == 0 && !over && !nul)
         return 0;
+    if (*lineno >= READ_LINE_MAX_LINES) {
+        fprintf(stderr, "ptcal: %s:%d: more than %d lines\n", path, *lineno + 1, READ_LINE_MAX_LINES);
+        return -1;
+    }
     (*lineno)++;
     buf[n] = 0;
     if (n > 0 && buf[n - 1] == '\r')
@@ -38,6 +47,32 @@ int read_line(FILE *f, char *buf, size_t cap, int *lineno, const char *path)
         return -1;
     }
     return 1;
+}
+
+FILE *open_regular(const char *path, int *not_regular)
+{
+    *not_regular = 0;
+    /* non-blocking open: a FIFO without a writer must not hang us before
+     * the check below refuses it */
+    const int fd = open(path, O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+    if (fd < 0)
+        return NULL;
+    struct stat sb;
+    if (fstat(fd, &sb) != 0 || !S_ISREG(sb.st_mode)) {
+        close(fd);
+        *not_regular = 1;
+        return NULL;
+    }
+    const int fl = fcntl(fd, F_GETFL);
+    if (fl >= 0)
+        (void)fcntl(fd, F_SETFL, fl & ~O_NONBLOCK);
+    FILE *f = fdopen(fd, "r");
+    if (!f) {
+        const int e = errno;
+        close(fd);
+        errno = e;
+    }
+    return f;
 }
 
 static int blank(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }

@@ -6,7 +6,6 @@
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
-#include <sys/stat.h>
 
 #include "lines.h"
 
@@ -20,15 +19,13 @@ int manifest_read(const char *dir, manifest *s)
 {
     char mp[4096];
     snprintf(mp, sizeof mp, "%s/manifest.txt", dir);
-    FILE *f = fopen(mp, "r");
+    int notreg;
+    FILE *f = open_regular(mp, &notreg);
     if (!f) {
-        fprintf(stderr, "ptcal: %s: cannot open: %s\n", mp, strerror(errno));
-        return -1;
-    }
-    struct stat sb;
-    if (fstat(fileno(f), &sb) != 0 || !S_ISREG(sb.st_mode)) {
-        fprintf(stderr, "ptcal: %s: not a regular file\n", mp);
-        fclose(f);
+        if (notreg)
+            fprintf(stderr, "ptcal: %s: not a regular file (a FIFO, device or directory)\n", mp);
+        else
+            fprintf(stderr, "ptcal: %s: cannot open: %s\n", mp, strerror(errno));
         return -1;
     }
     char line[1024];
