@@ -9,6 +9,7 @@
 - A FIFO as DIR/manifest.txt (`frames DIR`, the `replay:` camera), as
   `--config` or as a frame file is refused as "not a regular file" at once
   (fopen used to block on the FIFO before the regular-file check).
+- `point --calib` refuses a FIFO and a NUL byte (naming the line) likewise.
 - Normal inputs still work: homographies and matches made here from a known
   K give that K back, `frames` on a bundled sequence gives its manifest's
   truth, and a regular `--config` file still configures `ptcal rig`.
@@ -192,6 +193,24 @@ def main():
             f.write("# a regular config file\nsettle 0\n")
         r = run(RIG + ["--config", conf, "--out", out], timeout=60)
         check(r is not None and r[0] == 0 and os.path.exists(out), "rig --config FILE: %r" % (r,))
+
+        # the calibration `point --calib` reads: a FIFO and a NUL are refused,
+        # the file itself still aims
+        if os.path.exists(out):
+            pfifo = os.path.join(t, "calib.fifo")
+            os.mkfifo(pfifo)
+            fails(["point", "--calib", pfifo, "--from", "5,-3", "10", "200"], [pfifo, "not a regular file"], 1,
+                  "point: a FIFO --calib")
+            with open(out, "rb") as f:
+                lines = f.read().split(b"\n")
+            lines[3] += b"\0"
+            nfile = os.path.join(t, "nul.yaml")
+            with open(nfile, "wb") as f:
+                f.write(b"\n".join(lines))
+            fails(["point", "--calib", nfile, "--from", "5,-3", "10", "200"], [nfile + ":4:", "NUL"], 1,
+                  "point: a NUL in the calibration's line 4")
+            r = run(["point", "--calib", out, "--from", "5,-3", "10", "200"])
+            check(r is not None and r[0] == 0 and "pan_deg" in r[1], "point --calib FILE: %r" % (r,))
     finally:
         shutil.rmtree(t, ignore_errors=True)
     print("test_bounded: %d passed, %d failed" % (passed, failed))

@@ -9,6 +9,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "lines.h"
+
 static const char *distortion_name(ptcal_distortion d)
 {
     return d == PTCAL_DISTORTION_NONE ? "none" : d == PTCAL_DISTORTION_K1 ? "k1" : "k1k2";
@@ -153,9 +155,11 @@ static int parse_value(const char *s, double *v)
 
 int calfile_read_model(const char *path, ptcal_rig_model *m, char *err, size_t errcap)
 {
-    FILE *f = fopen(path, "rb");
+    int notreg;
+    FILE *f = open_regular(path, &notreg); /* a FIFO must not block */
     if (!f) {
-        snprintf(err, errcap, "cannot read %s: %s", path, strerror(errno));
+        snprintf(err, errcap, "cannot read %s: %s", path,
+                 notreg ? "not a regular file (a FIFO, device or directory)" : strerror(errno));
         return -1;
     }
     enum { CAP = 1 << 20 };
@@ -169,6 +173,15 @@ int calfile_read_model(const char *path, ptcal_rig_model *m, char *err, size_t e
         return -1;
     }
     text[len] = '\0';
+    const char *nul = memchr(text, 0, len);
+    if (nul) {
+        int line = 1;
+        for (const char *p = text; p < nul; p++)
+            line += *p == '\n';
+        snprintf(err, errcap, "%s:%d: a NUL byte in the line", path, line);
+        free(text);
+        return -1;
+    }
     double K[9], dist[14] = {0}, w = 0, h = 0, pa[3] = {0, 1, 0}, ta[3] = {1, 0, 0}, gp = 1, gt = 1, z[2] = {0, 0};
     double lim[4] = {0, 0, 0, 0};
     int nk = 0, nd = 0, stacking = PTCAL_TILT_ON_PAN, rig_pa = 0, rig_ta = 0, rig_gp = 0, rig_gt = 0;
