@@ -56,6 +56,25 @@ ptcal_real ptcal__transfer2(const ptcal_real h[9], const float *m)
 }
 
 /* Normalised DLT over the flagged correspondences. */
+/* One normalised correspondence (x, y) -> (u, v) into the DLT's normal
+ * matrix: its two rows' products, upper triangle only. */
+static void dlt_add(ptcal_real nm[81], ptcal_real x, ptcal_real y, ptcal_real u, ptcal_real v)
+{
+    const ptcal_real r[2][9] = {{x, y, 1, 0, 0, 0, -u * x, -u * y, -u}, {0, 0, 0, x, y, 1, -v * x, -v * y, -v}};
+    for (int e = 0; e < 2; e++)
+        for (int a = 0; a < 9; a++)
+            for (int b = a; b < 9; b++)
+                nm[9 * a + b] += r[e][a] * r[e][b];
+}
+
+/* The lower triangle from the upper. */
+static void dlt_mirror(ptcal_real nm[81])
+{
+    for (int a = 0; a < 9; a++)
+        for (int b = 0; b < a; b++)
+            nm[9 * a + b] = nm[9 * b + a];
+}
+
 int ptcal__dlt(const float (*pm)[4], const unsigned char *use, int n, ptcal_real h[9])
 {
     ptcal_real ca[2] = {0, 0}, cb[2] = {0, 0}, sa = 0, sb = 0;
@@ -89,17 +108,9 @@ int ptcal__dlt(const float (*pm)[4], const unsigned char *use, int n, ptcal_real
     for (int i = 0; i < n; i++) {
         if (!use[i])
             continue;
-        const ptcal_real x = (pm[i][0] - ca[0]) * sa, y = (pm[i][1] - ca[1]) * sa;
-        const ptcal_real u = (pm[i][2] - cb[0]) * sb, v = (pm[i][3] - cb[1]) * sb;
-        const ptcal_real r[2][9] = {{x, y, 1, 0, 0, 0, -u * x, -u * y, -u}, {0, 0, 0, x, y, 1, -v * x, -v * y, -v}};
-        for (int e = 0; e < 2; e++)
-            for (int a = 0; a < 9; a++)
-                for (int b = a; b < 9; b++)
-                    nm[9 * a + b] += r[e][a] * r[e][b];
+        dlt_add(nm, (pm[i][0] - ca[0]) * sa, (pm[i][1] - ca[1]) * sa, (pm[i][2] - cb[0]) * sb, (pm[i][3] - cb[1]) * sb);
     }
-    for (int a = 0; a < 9; a++)
-        for (int b = 0; b < a; b++)
-            nm[9 * a + b] = nm[9 * b + a];
+    dlt_mirror(nm);
     ptcal_real hn[9];
     if (ptcal_psd_null(nm, 9, hn, 0) != PTCAL_OK)
         return 0;
@@ -293,17 +304,10 @@ ptcal_status ptcal_fit_homography_dlt(const ptcal_real *pts, int n, ptcal_real h
     for (int i = 0; i < 81; i++)
         nm[i] = 0;
     for (int i = 0; i < n; i++) {
-        const ptcal_real x = (pts[4 * i] - ca[0]) * sa, y = (pts[4 * i + 1] - ca[1]) * sa;
-        const ptcal_real u = (pts[4 * i + 2] - cb[0]) * sb, v = (pts[4 * i + 3] - cb[1]) * sb;
-        const ptcal_real r[2][9] = {{x, y, 1, 0, 0, 0, -u * x, -u * y, -u}, {0, 0, 0, x, y, 1, -v * x, -v * y, -v}};
-        for (int e = 0; e < 2; e++)
-            for (int a = 0; a < 9; a++)
-                for (int b = a; b < 9; b++)
-                    nm[9 * a + b] += r[e][a] * r[e][b];
+        dlt_add(nm, (pts[4 * i] - ca[0]) * sa, (pts[4 * i + 1] - ca[1]) * sa, (pts[4 * i + 2] - cb[0]) * sb,
+                (pts[4 * i + 3] - cb[1]) * sb);
     }
-    for (int a = 0; a < 9; a++)
-        for (int b = 0; b < a; b++)
-            nm[9 * a + b] = nm[9 * b + a];
+    dlt_mirror(nm);
     ptcal_real hn[9], gap = 0;
     if (ptcal_psd_null(nm, 9, hn, &gap) != PTCAL_OK)
         return PTCAL_ERR_DEGENERATE;

@@ -378,30 +378,33 @@ static ptcal_status run(const ptcal_rig *rig, const ptcal_rig_plan *plan, void *
     return ptcal_rig_end(&r->s);
 }
 
-ptcal_status ptcal_rig_calibrate(const ptcal_rig *rig, const ptcal_rig_plan *plan, ptcal_progress_fn progress,
-                                 void *user, void *work, size_t work_size, ptcal_rig_result *res)
+/* The routine once, then one of the two reports (each fills only its own
+ * result, and only on success). */
+static ptcal_status run_and_report(const ptcal_rig *rig, const ptcal_rig_plan *plan, ptcal_progress_fn progress,
+                                   void *user, void *work, size_t work_size, ptcal_rig_result *full,
+                                   ptcal_rig_summary *summary)
 {
-    if (!res)
+    if (!full && !summary)
         return PTCAL_ERR_ARG;
     ptcal__rig_run r;
     r.progress = progress;
     r.user = user;
     const ptcal_status st = run(rig, plan, work, work_size, &r);
-    if (st == PTCAL_OK)
-        ptcal__rig_report(&r, res);
+    if (st == PTCAL_OK && full)
+        ptcal__rig_report(&r, full);
+    if (st == PTCAL_OK && summary)
+        ptcal__rig_summary(&r, summary);
     return st;
+}
+
+ptcal_status ptcal_rig_calibrate(const ptcal_rig *rig, const ptcal_rig_plan *plan, ptcal_progress_fn progress,
+                                 void *user, void *work, size_t work_size, ptcal_rig_result *res)
+{
+    return run_and_report(rig, plan, progress, user, work, work_size, res, NULL);
 }
 
 ptcal_status ptcal_rig_calibrate_summary(const ptcal_rig *rig, const ptcal_rig_plan *plan, ptcal_progress_fn progress,
                                          void *user, void *work, size_t work_size, ptcal_rig_summary *res)
 {
-    if (!res)
-        return PTCAL_ERR_ARG;
-    ptcal__rig_run r;
-    r.progress = progress;
-    r.user = user;
-    const ptcal_status st = run(rig, plan, work, work_size, &r);
-    if (st == PTCAL_OK)
-        ptcal__rig_summary(&r, res);
-    return st;
+    return run_and_report(rig, plan, progress, user, work, work_size, NULL, res);
 }
