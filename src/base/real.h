@@ -133,6 +133,16 @@ static inline int ptcal__finite9(const ptcal_real a[9])
     return z == z;
 }
 
+/* 1 when each of the n entries is finite (any length; ptcal__finite9 is
+ * the fixed-size form the hot paths unroll). */
+static inline int ptcal__finite_n(const ptcal_real *a, int n)
+{
+    ptcal_real z = 0;
+    for (int i = 0; i < n; i++)
+        z += a[i] - a[i];
+    return z == z;
+}
+
 #if PTCAL_SPEED
 /* Speed builds: 1 / cbrt(x) for x > 0: an exponent-halving bit estimate (within ~3 %),
  * then division-free Newton steps on y^-3 = x (error e -> 2 e^2), the last

@@ -37,14 +37,6 @@ static PTCAL_NOINLINE void rot(const ptcal_real e[3], ptcal_real ang, const ptca
 /* a + 2 pi k nearest ref (no floor in the core's libm set: atan2 wraps) */
 static ptcal_real wrap(ptcal_real a, ptcal_real ref) { return ref + RATAN2(RSIN(a - ref), RCOS(a - ref)); }
 
-static int finite_n(const ptcal_real *a, int n)
-{
-    ptcal_real z = 0;
-    for (int i = 0; i < n; i++)
-        z += a[i] - a[i];
-    return z == z;
-}
-
 ptcal_status ptcal_rig_model_check(const ptcal_rig_model *m)
 {
     if (!m)
@@ -54,7 +46,7 @@ ptcal_status ptcal_rig_model_check(const ptcal_rig_model *m)
                             m->pan_axis[2], m->tilt_axis[0], m->tilt_axis[1], m->tilt_axis[2],
                             m->pan_gain,    m->tilt_gain,    m->pan_zero,     m->tilt_zero,
                             m->pan_min,     m->pan_max,      m->tilt_min,     m->tilt_max};
-    if (!ptcal__finite9(m->K) || !finite_n(r, (int)(sizeof r / sizeof r[0])))
+    if (!ptcal__finite9(m->K) || !ptcal__finite_n(r, (int)(sizeof r / sizeof r[0])))
         return PTCAL_ERR_NONFINITE;
     if (!(m->K[0] > 0 && m->K[4] > 0) || m->K[3] != 0 || m->K[6] != 0 || m->K[7] != 0 || m->K[8] != 1)
         return PTCAL_ERR_ARG;
@@ -193,7 +185,7 @@ ptcal_status ptcal_point(const ptcal_rig_model *m, ptcal_real pan_now, ptcal_rea
     if (!m || !dpan || !dtilt)
         return PTCAL_ERR_ARG;
     const ptcal_real in[6] = {pan_now, tilt_now, x, y, u, v};
-    if (!finite_n(in, 6))
+    if (!ptcal__finite_n(in, 6))
         return PTCAL_ERR_NONFINITE;
     pose q;
     ptcal_real n[3], c[3];
@@ -257,7 +249,7 @@ ptcal_status ptcal_project(const ptcal_rig_model *m, ptcal_real pan_now, ptcal_r
     if (!m || !u || !v)
         return PTCAL_ERR_ARG;
     const ptcal_real in[6] = {pan_now, tilt_now, dpan, dtilt, x, y};
-    if (!finite_n(in, 6))
+    if (!ptcal__finite_n(in, 6))
         return PTCAL_ERR_NONFINITE;
     pose q;
     const ptcal_status st = at_pose(m, pan_now, tilt_now, x, y, &q);
